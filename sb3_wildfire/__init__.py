@@ -1,0 +1,30 @@
+"""sb3-wildfire: multi-drone wildfire suppression for Stable-Baselines3 and PettingZoo.
+
+``import sb3_wildfire`` registers ``sb3_wildfire/wildfire-v0`` in PettingZoo's registry and stays light:
+the environment module is imported on first use of :func:`parallel_env`, :func:`env` or :class:`raw_env`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from pettingzoo import register as _register_pettingzoo
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__", "env", "parallel_env", "raw_env"]
+
+if TYPE_CHECKING:
+    from sb3_wildfire.wildfire import env, parallel_env, raw_env
+
+_LAZY = {"env": "sb3_wildfire.wildfire", "parallel_env": "sb3_wildfire.wildfire", "raw_env": "sb3_wildfire.wildfire"}
+
+_register_pettingzoo("parallel", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire:parallel_env")
+_register_pettingzoo("aec", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire:env")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'sb3_wildfire' has no attribute {name!r}")

@@ -1,0 +1,82 @@
+"""Throughput benchmarks: ``python -m sb3_wildfire.bench`` prints the figures.
+
+Figures are wall-clock rates on whatever machine runs them; compare variants measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from sb3_wildfire.config import WildfireConfig
+from sb3_wildfire.simulator import WildfireSimulator
+
+__all__ = ["bench_parallel_env", "bench_simulator", "main"]
+
+
+def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:
+    """Step the PettingZoo ParallelEnv with uniform random actions for about ``seconds``.
+
+    Returns env steps per second (one step moves every drone), drone-steps per second and episodes.
+    """
+    from sb3_wildfire.wildfire import parallel_env
+
+    env = parallel_env(grid_size=grid_size, n_drones=n_drones)
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    steps = episodes = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        env.step(dict(zip(env.agents, rng.integers(8, size=len(env.agents)).tolist(), strict=True)))
+        steps += 1
+        if not env.agents:
+            episodes += 1
+            env.reset()
+    elapsed = time.perf_counter() - start
+    return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * n_drones / elapsed, "episodes": episodes}
+
+
+def bench_simulator(
+    n_forests: int, grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0
+) -> dict[str, float]:
+    """Step the batched simulator over ``n_forests`` forests (finished forests reset), random actions."""
+    sim = WildfireSimulator(n_forests, WildfireConfig(grid_size=grid_size, n_drones=n_drones), np.random.default_rng(seed))
+    rng = np.random.default_rng(seed + 1)
+    sim.reset()
+    steps = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        result = sim.step(rng.integers(8, size=(n_forests, n_drones)))
+        done = np.flatnonzero(result.terminated | result.truncated)
+        if done.size:
+            sim.reset(done)
+        steps += 1
+    elapsed = time.perf_counter() - start
+    return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * n_forests * n_drones / elapsed}
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m sb3_wildfire.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="time per measurement (default: 3)")
+    parser.add_argument("--n-drones", type=int, default=5, help="drones per forest (default: 5)")
+    args = parser.parse_args(argv)
+    if args.seconds <= 0:
+        parser.error(f"argument --seconds: must be > 0, got {args.seconds}")
+
+    print(f"PettingZoo ParallelEnv, {args.n_drones} drones, uniform random actions, one process")
+    print(f"{'grid':>6} {'env steps/s':>12} {'drone-steps/s':>14} {'episodes':>9}")
+    for grid_size in (32, 64):
+        r = bench_parallel_env(grid_size, args.n_drones, args.seconds)
+        print(f"{grid_size:>6} {r['steps_per_s']:>12,.0f} {r['drone_steps_per_s']:>14,.0f} {r['episodes']:>9}")
+    print()
+    print(f"Batched simulator, grid 32, {args.n_drones} drones per forest, finished forests reset")
+    print(f"{'forests':>8} {'batch steps/s':>14} {'drone-steps/s':>14}")
+    for n_forests in (1, 16, 64):
+        r = bench_simulator(n_forests, 32, args.n_drones, args.seconds)
+        print(f"{n_forests:>8} {r['steps_per_s']:>14,.0f} {r['drone_steps_per_s']:>14,.0f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,84 @@
+"""Frames of one forest: an RGB picture (vegetation, fire, burned ground, temperature, drones) and text."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_wildfire.forest import BURNED, BURNING, HEALTHY
+
+__all__ = ["ansi_frame", "rgb_frame"]
+
+_LIGHT_GREEN = np.array([214, 232, 160], dtype=np.float64)
+_DARK_GREEN = np.array([24, 94, 32], dtype=np.float64)
+_FIRE = np.array([255, 96, 0], dtype=np.uint8)
+_ASH = np.array([60, 52, 48], dtype=np.uint8)
+_DRONE = np.array([30, 144, 255], dtype=np.uint8)
+_DRONE_EDGE = np.array([255, 255, 255], dtype=np.uint8)
+_SEPARATOR = np.array([255, 255, 255], dtype=np.uint8)
+
+
+def _heat_colours(level: np.ndarray) -> np.ndarray:
+    """A black-red-yellow-white ramp (an infrared camera's palette) for ``level`` in [0, 1]."""
+    level = np.clip(level, 0.0, 1.0)[..., None]
+    stops = np.array([[0, 0, 0], [180, 0, 0], [255, 200, 0], [255, 255, 255]], dtype=np.float64)
+    position = level * (len(stops) - 1)
+    low = np.clip(np.floor(position).astype(int), 0, len(stops) - 2)
+    frac = position - low
+    colours = stops[low[..., 0]] * (1 - frac) + stops[low[..., 0] + 1] * frac
+    return colours.astype(np.uint8)
+
+
+def _draw_drones(panel: np.ndarray, positions: np.ndarray, scale: int) -> None:
+    """A blue square with a white rim in the middle of each drone's cell."""
+    rim = max(scale // 5, 1)
+    for row, col in positions:
+        top, left = row * scale, col * scale
+        panel[top + rim : top + scale - rim, left + rim : left + scale - rim] = _DRONE_EDGE
+        inner = rim + max(scale // 8, 1)
+        panel[top + inner : top + scale - inner, left + inner : left + scale - inner] = _DRONE
+
+
+def rgb_frame(
+    cells: np.ndarray,
+    density: np.ndarray,
+    temperature: np.ndarray,
+    positions: np.ndarray,
+    max_temperature: float,
+    scale: int | None = None,
+) -> np.ndarray:
+    """Two panels side by side, ``(H, 2W + gap, 3)`` uint8.
+
+    Left, the forest: healthy cells shaded from light (sparse) to dark green (dense) vegetation, burning
+    cells orange, burned cells dark grey. Right, the temperature field on a log scale (black cold, white
+    at ``max_temperature``). Drones are blue squares on both.
+    """
+    size = cells.shape[0]
+    scale = scale if scale is not None else max(4, 256 // size)
+    shade = density[..., None]
+    forest = (_LIGHT_GREEN * (1 - shade) + _DARK_GREEN * shade).astype(np.uint8)
+    forest[cells == BURNING] = _FIRE
+    forest[cells == BURNED] = _ASH
+    heat = _heat_colours(np.log1p(temperature) / np.log1p(max_temperature))
+    panels = []
+    for image in (forest, heat):
+        panel = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
+        _draw_drones(panel, positions, scale)
+        panels.append(panel)
+    gap = np.empty((size * scale, max(scale // 2, 2), 3), dtype=np.uint8)
+    gap[:] = _SEPARATOR
+    return np.concatenate([panels[0], gap, panels[1]], axis=1)
+
+
+def ansi_frame(cells: np.ndarray, positions: np.ndarray, step: int) -> str:
+    """The grid as text: ``.`` healthy, ``*`` burning, ``#`` burned, a drone's index (mod 10) on its cell
+    (``@`` where several share one), under a header line with the step and the cell counts."""
+    glyphs = np.array([".", "*", "#"])[cells]
+    seen: dict[tuple[int, int], int] = {}
+    for index, (row, col) in enumerate(positions):
+        seen[(row, col)] = seen.get((row, col), 0) + 1
+        glyphs[row, col] = str(index % 10) if seen[(row, col)] == 1 else "@"
+    header = (
+        f"step {step}: {np.count_nonzero(cells == BURNING)} burning, {np.count_nonzero(cells == BURNED)} burned, "
+        f"{np.count_nonzero(cells == HEALTHY)} healthy"
+    )
+    return "\n".join([header, *("".join(row) for row in glyphs)]) + "\n"

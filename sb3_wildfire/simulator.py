@@ -1,0 +1,107 @@
+"""The whole model over a batch of forests: the one simulator behind the PettingZoo env and the vector env."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sb3_wildfire.config import WildfireConfig
+from sb3_wildfire.drones import Drones
+from sb3_wildfire.forest import BURNING, Forest
+
+__all__ = ["REWARD_COMPONENTS", "StepResult", "WildfireSimulator"]
+
+#: Names of the reward components, in the order of the last axis of ``StepResult.reward_components``.
+REWARD_COMPONENTS = ("clean", "temperature", "help")
+
+
+@dataclass
+class StepResult:
+    """What one step of the batch returns. Arrays have a leading ``n_forests`` axis.
+
+    :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
+    :param reward_components: ``(n_forests, n_drones, 3)`` clean, temperature and help
+    :param rewards: ``(n_forests, n_drones)``, the sum of the three components
+    :param terminated: ``(n_forests,)`` no cell burns any more
+    :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
+    :param scores: ``(n_forests,)`` ``1 - burned / N^2``, cells still burning counted as burned
+    :param lengths: ``(n_forests,)`` steps since the forest's reset
+    """
+
+    observations: np.ndarray
+    reward_components: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    scores: np.ndarray
+    lengths: np.ndarray
+
+
+class WildfireSimulator:
+    """A batch of ``n_forests`` forests with their drones, stepped as arrays.
+
+    Step order: drones move, retardant, fire spread and burn-out, temperature, then observations and
+    rewards. One ``np.random.Generator`` (:attr:`rng`) drives the whole batch.
+
+    :param n_forests: number of forests stepped together
+    :param config: the model's parameters
+    :param rng: the generator; replace it with :meth:`seed`
+    """
+
+    def __init__(self, n_forests: int, config: WildfireConfig, rng: np.random.Generator | None = None) -> None:
+        self.n_forests = n_forests
+        self.config = config
+        self.max_cycles = config.max_cycles
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.forest = Forest(n_forests, config)
+        self.drones = Drones(n_forests, config)
+        self.lengths = np.zeros(n_forests, dtype=np.int64)
+
+    def seed(self, seed: int | None) -> None:
+        """Replace the generator by ``np.random.default_rng(seed)``."""
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, indices: Iterable[int] | None = None) -> np.ndarray:
+        """New fires in the forests of ``indices`` (all when ``None``); returns every forest's observations."""
+        for b in range(self.n_forests) if indices is None else indices:
+            # one forest at a time, so a batch of one draws exactly what a lone env draws
+            self.forest.reset(self.rng, [b])
+            self.drones.reset(self.rng, [b])
+            self.lengths[b] = 0
+        return self.drones.observe(self.forest.temperature)
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""
+        forest, drones = self.forest, self.drones
+        old_temperature = forest.temperature
+        old_positions = drones.positions.copy()
+        drones.move(actions)
+        doused, doused_cells = drones.douse(forest.cells, old_temperature)
+        forest.douse(doused_cells)
+        forest.spread(self.rng)
+        forest.update_temperature()
+        self.lengths += 1
+        components = drones.rewards(old_positions, old_temperature, doused)
+        observations = drones.observe(forest.temperature)
+        terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
+        truncated = ~terminated & (self.lengths >= self.max_cycles)
+        rewards = components[..., 0] + components[..., 1] + components[..., 2]
+        return StepResult(
+            observations=observations,
+            reward_components=components,
+            rewards=rewards,
+            terminated=terminated,
+            truncated=truncated,
+            scores=forest.scores(),
+            lengths=self.lengths.copy(),
+        )
+
+    def state(self) -> np.ndarray:
+        """Global state of every forest, ``(n_forests, 3, N, N)`` float32: cell states, temperature and
+        the number of drones on each cell."""
+        return np.stack(
+            [self.forest.cells, self.forest.temperature, self.drones.occupancy()],
+            axis=1,
+        ).astype(np.float32)

@@ -1,0 +1,90 @@
+"""Every bad keyword gets a clear error naming the argument, the value and what is allowed."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+
+from sb3_wildfire import parallel_env
+
+BAD = [
+    ("grid_size", 4, ValueError, r"`grid_size` must be in \[5, 1024\], got 4"),
+    ("grid_size", 32.0, TypeError, r"`grid_size` must be an int, got 32.0"),
+    ("grid_size", True, TypeError, r"`grid_size` must be an int"),
+    ("n_drones", 0, ValueError, r"`n_drones` must be >= 1, got 0"),
+    ("n_drones", -3, ValueError, r"`n_drones` must be in \[0, 1024\], got -3"),
+    ("n_drones", "5", TypeError, r"`n_drones` must be an int, got '5'"),
+    ("ignition_rate", 1.5, ValueError, r"`ignition_rate` must be a finite float in \[0.0, 1.0\], got 1.5"),
+    ("ignition_rate", float("nan"), ValueError, r"`ignition_rate` must be a finite float"),
+    ("ignition_rate", None, TypeError, r"`ignition_rate` must be a float, got None"),
+    ("burnout_rate", -0.1, ValueError, r"`burnout_rate` must be a finite float in \[0.0, 1.0\], got -0.1"),
+    ("density_sigma", -1.0, ValueError, r"`density_sigma` must be a finite float >= 0.0, got -1.0"),
+    ("density_sigma", float("inf"), ValueError, r"`density_sigma` must be a finite float"),
+    ("min_ignition_density", 0.95, ValueError, r"`min_ignition_density` must be a finite float in \[0.0, 0.9\]"),
+    ("temperature_sigma", -0.5, ValueError, r"`temperature_sigma` must be a finite float >= 0.0, got -0.5"),
+    ("cooling", 1.2, ValueError, r"`cooling` must be a finite float in \[0.0, 1.0\], got 1.2"),
+    ("max_temperature", 0.0, ValueError, r"`max_temperature` must be a finite float > 0.0, got 0.0"),
+    ("retardant_threshold", -1.0, ValueError, r"`retardant_threshold` must be a finite float >= 0.0"),
+    ("help_feature", 1, TypeError, r"`help_feature` must be a bool, got 1"),
+    ("log_temperature", "yes", TypeError, r"`log_temperature` must be a bool, got 'yes'"),
+    ("max_cycles", 0, ValueError, r"`max_cycles` must be >= 1, got 0"),
+    ("max_cycles", 10.5, TypeError, r"`max_cycles` must be an int, got 10.5"),
+    ("render_mode", "rgb", ValueError, r"`render_mode` must be None or one of \['human', 'rgb_array', 'ansi'\], got 'rgb'"),
+]
+
+
+@pytest.mark.parametrize("name, value, error, message", BAD, ids=[f"{b[0]}={b[1]!r}" for b in BAD])
+def test_bad_keyword(name, value, error, message):
+    with pytest.raises(error, match=message):
+        parallel_env(**{name: value})
+
+
+def test_bad_keyword_allocates_nothing(monkeypatch):
+    import sb3_wildfire.wildfire as module
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the simulator was built before validation")
+
+    monkeypatch.setattr(module, "WildfireSimulator", fail)
+    with pytest.raises(ValueError, match="grid_size"):
+        parallel_env(grid_size=2)
+
+
+def test_unknown_keyword():
+    with pytest.raises(TypeError, match="n_agents"):
+        parallel_env(n_agents=3)
+
+
+def test_numpy_scalars_are_accepted():
+    env = parallel_env(grid_size=np.int64(12), ignition_rate=np.float32(0.2))
+    assert env.config.grid_size == 12 and isinstance(env.config.grid_size, int)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"max_cycles": 20}, "below 50"),
+        ({"retardant_threshold": 99.0}, "can never drop retardant"),
+        ({"burnout_rate": 0.0}, "never burn out"),
+        ({"min_ignition_density": 0.8}, "few vegetation maps"),
+    ],
+)
+def test_odd_values_warn(kwargs, message):
+    with pytest.warns(UserWarning, match=message):
+        parallel_env(**kwargs)
+
+
+def test_defaults_do_not_warn():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        parallel_env()
+
+
+def test_max_cycles_setter_validates():
+    env = parallel_env()
+    env.max_cycles = 200
+    assert env.max_cycles == 200
+    with pytest.raises(ValueError, match="max_cycles"):
+        env.max_cycles = 0
