@@ -28,14 +28,23 @@ def _heat_colours(level: np.ndarray) -> np.ndarray:
     return colours.astype(np.uint8)
 
 
+def _drone_mask(scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """A diamond filling the cell (its outline and its inside), as boolean ``(scale, scale)`` masks."""
+    centre = (scale - 1) / 2
+    rows, cols = np.mgrid[0:scale, 0:scale]
+    distance = np.abs(rows - centre) + np.abs(cols - centre)
+    outer = distance <= centre + 0.5
+    inner = distance <= centre - max(scale / 10, 1.0)
+    return outer & ~inner, inner
+
+
 def _draw_drones(panel: np.ndarray, positions: np.ndarray, scale: int) -> None:
-    """A blue square with a white rim in the middle of each drone's cell."""
-    rim = max(scale // 5, 1)
+    """A blue diamond with a white rim on each drone's cell."""
+    rim, body = _drone_mask(scale)
     for row, col in positions:
-        top, left = row * scale, col * scale
-        panel[top + rim : top + scale - rim, left + rim : left + scale - rim] = _DRONE_EDGE
-        inner = rim + max(scale // 8, 1)
-        panel[top + inner : top + scale - inner, left + inner : left + scale - inner] = _DRONE
+        cell = panel[row * scale : (row + 1) * scale, col * scale : (col + 1) * scale]
+        cell[rim] = _DRONE_EDGE
+        cell[body] = _DRONE
 
 
 def rgb_frame(
@@ -49,16 +58,16 @@ def rgb_frame(
     """Two panels side by side, ``(H, 2W + gap, 3)`` uint8.
 
     Left, the forest: healthy cells shaded from light (sparse) to dark green (dense) vegetation, burning
-    cells orange, burned cells dark grey. Right, the temperature field on a log scale (black cold, white
-    at ``max_temperature``). Drones are blue squares on both.
+    cells orange, burned cells dark grey. Right, the temperature field (black cold, through red and
+    yellow, to white at ``max_temperature``). Drones are blue diamonds on both.
     """
     size = cells.shape[0]
-    scale = scale if scale is not None else max(4, 256 // size)
+    scale = scale if scale is not None else max(4, 384 // size)
     shade = density[..., None]
     forest = (_LIGHT_GREEN * (1 - shade) + _DARK_GREEN * shade).astype(np.uint8)
     forest[cells == BURNING] = _FIRE
     forest[cells == BURNED] = _ASH
-    heat = _heat_colours(np.log1p(temperature) / np.log1p(max_temperature))
+    heat = _heat_colours(temperature / max_temperature)
     panels = []
     for image in (forest, heat):
         panel = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
