@@ -104,9 +104,9 @@ def test_render_frames_show_the_model():
     par = parallel_env(grid_size=16, render_mode="rgb_array")
     par.reset(seed=0)
     frame = par.render()
-    assert frame.dtype == np.uint8 and frame.shape[0] == 16 * 16 and frame.shape[2] == 3
+    scale = 384 // 16
+    assert frame.dtype == np.uint8 and frame.shape[0] == 16 * scale and frame.shape[2] == 3
     # the burning start fire is orange in the left panel, drones are blue somewhere
-    scale = 16
     row, col = 8, 8
     np.testing.assert_array_equal(frame[row * scale, col * scale], [255, 96, 0])
     assert np.any(np.all(frame == [30, 144, 255], axis=-1))
