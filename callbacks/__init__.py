@@ -1,3 +1,7 @@
 """Stable-Baselines3 callbacks for the wildfire envs, installed as ``sb3_wildfire.callbacks``."""
 
-__all__: list[str] = []
+from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
+from sb3_wildfire.callbacks.metrics import METRIC_TAGS, WildfireMetricsCallback
+from sb3_wildfire.callbacks.render import RenderEpisodeCallback
+
+__all__ = ["METRIC_TAGS", "RenderEpisodeCallback", "WildfireEvalCallback", "WildfireMetricsCallback"]

@@ -13,7 +13,7 @@ import numpy as np
 from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.simulator import WildfireSimulator
 
-__all__ = ["bench_parallel_env", "bench_simulator", "main"]
+__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_vec_env", "main"]
 
 
 def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:
@@ -55,6 +55,63 @@ def bench_simulator(
         steps += 1
     elapsed = time.perf_counter() - start
     return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * n_forests * n_drones / elapsed}
+
+
+def bench_vec_env(
+    n_forests: int, grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0
+) -> dict[str, float]:
+    """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions."""
+    from sb3_wildfire.vec_env import WildfireVecEnv
+
+    env = WildfireVecEnv(n_envs=n_forests, seed=seed, grid_size=grid_size, n_drones=n_drones)
+    rng = np.random.default_rng(seed + 1)
+    env.reset()
+    steps = 0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        env.step(rng.integers(8, size=env.num_envs))
+        steps += 1
+    elapsed = time.perf_counter() - start
+    return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * env.num_envs / elapsed}
+
+
+def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> dict[str, float]:
+    """Train the paper's MADQN for ``total_timesteps`` with one torch thread; the env's share of the time.
+
+    The env is timed by a pass-through ``VecEnvWrapper`` around it, so the share is measured, not estimated.
+    """
+    import torch
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    from sb3_wildfire.policies import PAPER_DQN_KWARGS
+    from sb3_wildfire.vec_env import WildfireVecEnv
+
+    class _Timed(VecEnvWrapper):
+        def __init__(self, venv) -> None:
+            super().__init__(venv)
+            self.seconds = 0.0
+
+        def reset(self):
+            return self.venv.reset()
+
+        def step_wait(self):
+            start = time.perf_counter()
+            out = self.venv.step_wait()
+            self.seconds += time.perf_counter() - start
+            return out
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        env = _Timed(WildfireVecEnv(n_envs=n_envs, seed=seed))
+        model = DQN("MlpPolicy", env, seed=seed, device="cpu", **PAPER_DQN_KWARGS)
+        start = time.perf_counter()
+        model.learn(total_timesteps)
+        elapsed = time.perf_counter() - start
+    finally:
+        torch.set_num_threads(threads)
+    return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -6,7 +6,7 @@ import numpy as np
 
 from sb3_wildfire.forest import BURNED, BURNING, HEALTHY
 
-__all__ = ["ansi_frame", "rgb_frame"]
+__all__ = ["ansi_frame", "montage", "rgb_frame", "save_gif"]
 
 _LIGHT_GREEN = np.array([214, 232, 160], dtype=np.float64)
 _DARK_GREEN = np.array([24, 94, 32], dtype=np.float64)
@@ -91,3 +91,35 @@ def ansi_frame(cells: np.ndarray, positions: np.ndarray, step: int) -> str:
         f"{np.count_nonzero(cells == HEALTHY)} healthy"
     )
     return "\n".join([header, *("".join(row) for row in glyphs)]) + "\n"
+
+
+def _pillow():
+    try:
+        from PIL import Image
+    except ImportError as error:
+        raise ImportError(
+            "writing images needs Pillow: install the `render` extra, pip install 'sb3-wildfire[render]'"
+        ) from error
+    return Image
+
+
+def save_gif(frames: list[np.ndarray], path: str, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path`` as an animated GIF (needs the ``render`` extra, Pillow)."""
+    if not frames:
+        raise ValueError("`frames` is empty: nothing to write")
+    image = _pillow()
+    pictures = [image.fromarray(frame) for frame in frames]
+    pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
+
+
+def montage(frames: list[np.ndarray], columns: int = 2) -> np.ndarray:
+    """Frames tiled row by row into one image (blank cells padded white)."""
+    if not frames:
+        raise ValueError("`frames` is empty")
+    height, width, _ = frames[0].shape
+    rows = -(-len(frames) // columns)
+    canvas = np.full((rows * height, columns * width, 3), 255, dtype=np.uint8)
+    for index, frame in enumerate(frames):
+        row, col = divmod(index, columns)
+        canvas[row * height : (row + 1) * height, col * width : (col + 1) * width] = frame
+    return canvas

@@ -33,9 +33,10 @@ class WildfireVecEnv(VecEnv):
     forest), its slots' infos carrying ``terminal_observation`` and ``TimeLimit.truncated`` (true when
     ``max_cycles`` cut the fire); ``seed()`` takes effect at the next ``reset()``. Every slot's info holds
     ``reward_clean``, ``reward_temperature`` and ``reward_help``; on the last step of a fire also ``score``,
-    ``burned_fraction``, ``episode_length`` and ``episode`` (``{"r", "l", "t"}``, that drone's return,
-    the length and the elapsed time, as SB3's ``Monitor`` writes them), so episode statistics reach SB3's
-    ``ep_info_buffer`` without a ``VecMonitor``.
+    ``burned_fraction``, ``episode_length``, ``episode`` (``{"r", "l", "t"}``: that drone's return, the
+    length and the elapsed time, as SB3's ``Monitor`` writes them, so episode statistics reach SB3's
+    ``ep_info_buffer`` without a ``VecMonitor``) and ``episode_components`` (that drone's episode sum of
+    each reward component, ``{"clean", "temperature", "help"}``).
 
     One ``np.random.Generator`` drives the whole batch: ``seed(s)`` (SB3 gives slot ``i`` the seed ``s + i``)
     reseeds it with ``s``, the first slot's seed, at the next ``reset()``. With ``n_envs=1`` and the same
@@ -66,6 +67,7 @@ class WildfireVecEnv(VecEnv):
         super().__init__(self.n_forests * self.n_drones, observation_space(config), spaces.Discrete(8))
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
+        self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)
         self._started = np.zeros(self.n_forests, dtype=np.float64)
         self._actions: np.ndarray | None = None
         if seed is not None:
@@ -77,6 +79,7 @@ class WildfireVecEnv(VecEnv):
             self.sim.seed(self._seeds[0])
         observations = self.sim.reset()
         self._returns[:] = 0.0
+        self._component_sums[:] = 0.0
         self._started[:] = time.perf_counter()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
@@ -97,12 +100,14 @@ class WildfireVecEnv(VecEnv):
         n_drones = self.n_drones
         rewards = result.rewards.reshape(-1)
         self._returns += rewards
+        components = result.reward_components.reshape(-1, 3)
+        self._component_sums += components
         finished = result.terminated | result.truncated
         dones = np.repeat(finished, n_drones)
         observations = result.observations.reshape(self.num_envs, -1)
         infos: list[dict[str, Any]] = [
             {"reward_clean": clean, "reward_temperature": temperature, "reward_help": help_, "TimeLimit.truncated": False}
-            for clean, temperature, help_ in result.reward_components.reshape(-1, 3).tolist()
+            for clean, temperature, help_ in components.tolist()
         ]
         done_forests = np.flatnonzero(finished)
         if done_forests.size:
@@ -114,16 +119,19 @@ class WildfireVecEnv(VecEnv):
                 elapsed = round(now - self._started[forest], 6)
                 truncated = bool(result.truncated[forest])
                 for slot in range(forest * n_drones, (forest + 1) * n_drones):
+                    clean, temperature, help_ = self._component_sums[slot].tolist()
                     infos[slot].update(
                         score=score,
                         burned_fraction=1.0 - score,
                         episode_length=length,
                         terminal_observation=terminal[slot],
                         episode={"r": float(self._returns[slot]), "l": length, "t": elapsed},
+                        episode_components={"clean": clean, "temperature": temperature, "help": help_},
                     )
                     infos[slot]["TimeLimit.truncated"] = truncated
                     self.reset_infos[slot] = {}
                 self._returns[forest * n_drones : (forest + 1) * n_drones] = 0.0
+                self._component_sums[forest * n_drones : (forest + 1) * n_drones] = 0.0
                 self._started[forest] = now
             observations = self.sim.reset(done_forests).reshape(self.num_envs, -1)
         return observations, rewards.astype(np.float32), dones, infos

@@ -1,0 +1,126 @@
+"""Periodic evaluation over whole fires, keeping the best model by mean score."""
+
+from __future__ import annotations
+
+import os
+import time
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, evaluate
+from sb3_wildfire.vec_env import WildfireVecEnv
+
+__all__ = ["WildfireEvalCallback"]
+
+
+class WildfireEvalCallback(BaseCallback):
+    """Every ``eval_freq`` calls, evaluate the model on ``n_eval_episodes`` fires of a separate env.
+
+    Logs ``eval/score_mean``, ``eval/score_ci95``, ``eval/episode_length`` and ``eval/fires_trained``
+    (fires finished in training so far), saves ``best_model.zip`` in ``best_model_save_path`` whenever the
+    mean score improves, and appends every evaluation to ``evaluations.npz`` there. The evaluation fires
+    are the same at every evaluation (``seed``), so scores are comparable across evaluations.
+
+    ``eval_freq`` counts calls of the callback, that is vector-env steps: with ``n_envs`` forests of
+    ``n_drones`` drones one call is ``n_envs * n_drones`` timesteps.
+
+    :param eval_env: a :class:`sb3_wildfire.WildfireVecEnv` to evaluate on, or ``None`` to build one from
+        ``env_kwargs``
+    :param env_kwargs: environment keyword arguments of the evaluation env (when ``eval_env`` is ``None``)
+    :param n_eval_episodes: fires per evaluation
+    :param eval_freq: calls between evaluations
+    :param seed: seed of the evaluation fires
+    :param best_model_save_path: folder for ``best_model.zip`` and ``evaluations.npz`` (``None``: no files)
+    :param deterministic: greedy actions
+    :param stop_score: stop training once an evaluation reaches this mean score (``None``: never)
+    :param verbose: 0 silent, 1 a line per evaluation
+    """
+
+    def __init__(
+        self,
+        *,
+        eval_env: WildfireVecEnv | None = None,
+        env_kwargs: dict[str, Any] | None = None,
+        n_eval_episodes: int = 200,
+        eval_freq: int = 2_000,
+        seed: int = EVAL_SEED,
+        best_model_save_path: str | None = None,
+        deterministic: bool = True,
+        stop_score: float | None = None,
+        verbose: int = 1,
+    ) -> None:
+        super().__init__(verbose=verbose)
+        if eval_freq < 1:
+            raise ValueError(f"`eval_freq` must be >= 1, got {eval_freq}")
+        if n_eval_episodes < 1:
+            raise ValueError(f"`n_eval_episodes` must be >= 1, got {n_eval_episodes}")
+        if eval_env is not None and env_kwargs:
+            raise ValueError("pass either `eval_env` or `env_kwargs`, not both")
+        self.eval_env = (
+            eval_env if eval_env is not None else WildfireVecEnv(n_envs=min(n_eval_episodes, 128), **(env_kwargs or {}))
+        )
+        self.n_eval_episodes = n_eval_episodes
+        self.eval_freq = eval_freq
+        self.seed = seed
+        self.best_model_save_path = best_model_save_path
+        self.deterministic = deterministic
+        self.stop_score = stop_score
+        self.best_mean_score = -np.inf
+        self.last_result: EvaluationResult | None = None
+        self.history: list[dict[str, float]] = []
+        self._fires_trained = 0
+        self._start = time.perf_counter()
+
+    def _init_callback(self) -> None:
+        if self.best_model_save_path is not None:
+            os.makedirs(self.best_model_save_path, exist_ok=True)
+        self._start = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        dones = np.asarray(self.locals["dones"])
+        n_drones = self.eval_env.n_drones
+        self._fires_trained += int(np.count_nonzero(dones[::n_drones]))
+        if self.n_calls % self.eval_freq != 0:
+            return True
+        return self.evaluate_now()
+
+    def evaluate_now(self) -> bool:
+        """Evaluate now; returns ``False`` when ``stop_score`` is reached."""
+        result = evaluate(
+            self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
+        )
+        self.last_result = result
+        mean, half = result.mean_score, result.score_ci95
+        record = {
+            "timesteps": self.num_timesteps,
+            "fires_trained": self._fires_trained,
+            "wall_clock_s": time.perf_counter() - self._start,
+            "score_mean": mean,
+            "score_ci95": half,
+            "episode_length": float(result.lengths.mean()),
+        }
+        self.history.append(record)
+        self.logger.record("eval/score_mean", mean)
+        self.logger.record("eval/score_ci95", half)
+        self.logger.record("eval/episode_length", record["episode_length"])
+        self.logger.record("eval/fires_trained", self._fires_trained)
+        if self.verbose >= 1:
+            print(
+                f"Eval at {self.num_timesteps} timesteps ({self._fires_trained} fires, {record['wall_clock_s']:.0f} s): "
+                f"score {mean:.3f} +/- {half:.3f} over {result.n_episodes} fires"
+            )
+        if self.best_model_save_path is not None:
+            np.savez(
+                os.path.join(self.best_model_save_path, "evaluations.npz"),
+                **{key: np.array([r[key] for r in self.history]) for key in record},
+            )
+        if mean > self.best_mean_score:
+            self.best_mean_score = mean
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                if self.verbose >= 1:
+                    print("New best mean score!")
+        self.logger.dump(self.num_timesteps)
+        return self.stop_score is None or mean < self.stop_score

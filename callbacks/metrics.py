@@ -1,0 +1,108 @@
+"""Per-fire metrics to TensorBoard: score, burned fraction, length, team return and each reward component."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+__all__ = ["METRIC_TAGS", "WildfireMetricsCallback"]
+
+#: The TensorBoard tags written once per finished fire (x axis: the number of fires finished so far).
+METRIC_TAGS = (
+    "wildfire/score",
+    "wildfire/burned_fraction",
+    "wildfire/episode_length",
+    "wildfire/team_return",
+    "wildfire/reward_clean",
+    "wildfire/reward_temperature",
+    "wildfire/reward_help",
+)
+
+
+class WildfireMetricsCallback(BaseCallback):
+    """Write one TensorBoard point per finished fire for each tag of :data:`METRIC_TAGS`.
+
+    The x axis of these points is the fire count, not the timestep, so the paper's Fig. 3 (reward and
+    score against episodes) can be redrawn straight from the event files, and no point is merged or
+    dropped when several fires end between two logger dumps. Reward components are summed over the
+    fire's steps and its drones; the team return is the sum of the drones' returns. The means over the
+    last ``stats_window`` fires also go to SB3's logger (``rollout/score_mean``, ...) for the console.
+
+    Works with :class:`sb3_wildfire.WildfireVecEnv` (it reads the ``score`` and ``episode_components``
+    infos of a forest's last step), with any algorithm.
+
+    :param log_dir: where to write the event file if the model logs to no TensorBoard folder; by default
+        the model's own TensorBoard writer is used
+    :param stats_window: number of recent fires averaged for the console
+    :param start_fire: fires already logged by an earlier part of the run (when resuming), so the x axis
+        goes on where it stopped
+    :param verbose: 0 silent, 1 a line per 100 fires, 2 a line per fire
+    """
+
+    def __init__(self, *, log_dir: str | None = None, stats_window: int = 100, start_fire: int = 0, verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
+        if stats_window < 1:
+            raise ValueError(f"`stats_window` must be >= 1, got {stats_window}")
+        self.log_dir = log_dir
+        self.stats_window = stats_window
+        self.n_fires = start_fire
+        self.recent_scores: list[float] = []
+        self._writer: Any = None
+        self._own_writer = False
+        self._n_drones = 1
+
+    def _init_callback(self) -> None:
+        self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
+        for output in self.logger.output_formats:
+            if isinstance(output, TensorBoardOutputFormat):
+                self._writer = output.writer
+                return
+        if self.log_dir is None:
+            raise ValueError(
+                "WildfireMetricsCallback needs a TensorBoard folder: create the model with "
+                "`tensorboard_log=...` or pass `log_dir=...` to the callback"
+            )
+        from torch.utils.tensorboard import SummaryWriter
+
+        self._writer = SummaryWriter(log_dir=self.log_dir)
+        self._own_writer = True
+
+    def _on_step(self) -> bool:
+        dones = self.locals["dones"]
+        infos = self.locals["infos"]
+        n_drones = self._n_drones
+        for forest in np.flatnonzero(np.asarray(dones)[::n_drones]).tolist():
+            slots = infos[forest * n_drones : (forest + 1) * n_drones]
+            self._write_fire(slots)
+        return True
+
+    def _write_fire(self, slots: list[dict[str, Any]]) -> None:
+        first = slots[0]
+        self.n_fires += 1
+        values = {
+            "wildfire/score": first["score"],
+            "wildfire/burned_fraction": first["burned_fraction"],
+            "wildfire/episode_length": first["episode_length"],
+            "wildfire/team_return": sum(info["episode"]["r"] for info in slots),
+            "wildfire/reward_clean": sum(info["episode_components"]["clean"] for info in slots),
+            "wildfire/reward_temperature": sum(info["episode_components"]["temperature"] for info in slots),
+            "wildfire/reward_help": sum(info["episode_components"]["help"] for info in slots),
+        }
+        for tag, value in values.items():
+            self._writer.add_scalar(tag, value, self.n_fires)
+        self.recent_scores = [*self.recent_scores[-(self.stats_window - 1) :], first["score"]]
+        self.logger.record("rollout/score_mean", float(np.mean(self.recent_scores)))
+        self.logger.record("rollout/fires", self.n_fires)
+        if self.verbose >= 2 or (self.verbose >= 1 and self.n_fires % 100 == 0):
+            print(
+                f"fire {self.n_fires}: score {first['score']:.3f}, mean of last {len(self.recent_scores)} "
+                f"{np.mean(self.recent_scores):.3f}"
+            )
+
+    def _on_training_end(self) -> None:
+        self._writer.flush()
+        if self._own_writer:
+            self._writer.close()

@@ -1,0 +1,302 @@
+"""The ``sb3-wildfire`` command: train, evaluate, render and bench."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_wildfire.config import WildfireConfig
+
+__all__ = ["main"]
+
+_ENV_FIELDS = list(dataclasses.fields(WildfireConfig))
+#: Timesteps of ``sb3-wildfire train`` when ``--timesteps`` is not given.
+DEFAULT_TIMESTEPS = 2_000_000
+
+
+# ------------------------------------------------------------------ argument types
+def _int_at_least(low: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
+        return value
+
+    parse.__name__ = f"int >= {low}"
+    return parse
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def _float(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+
+
+def _hyperparams(text: str) -> dict[str, Any]:
+    source = Path(text).read_text() if not text.lstrip().startswith("{") and Path(text).is_file() else text
+    try:
+        value = json.loads(source)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"must be a JSON object or a JSON file, got {text!r} ({error})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
+
+
+def _add_env_arguments(parser: argparse.ArgumentParser, defaults: bool = True) -> None:
+    group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
+    for field in _ENV_FIELDS:
+        flag = "--" + field.name.replace("_", "-")
+        if field.type in ("bool", bool):
+            group.add_argument(
+                f"--no-{field.name.replace('_', '-')}",
+                dest=field.name,
+                action="store_false",
+                default=argparse.SUPPRESS,
+                help=f"turn off `{field.name}` (default: on)",
+            )
+            continue
+        kind = _int if field.type in ("int", int) else _float
+        shown = f" (default: {field.default})" if defaults else ""
+        group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
+
+
+def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
+    try:
+        WildfireConfig(**kwargs)
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return kwargs
+
+
+def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    from sb3_wildfire.evaluation import EVAL_SEED
+    from sb3_wildfire.train import ALGORITHMS
+
+    parser = argparse.ArgumentParser(
+        prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
+    )
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    train = commands.add_parser("train", help="train a policy shared by all drones (default: the paper's MADQN)")
+    train.add_argument("--algo", choices=ALGORITHMS, default="dqn", help="algorithm (default: dqn)")
+    train.add_argument("--n-envs", type=_int_at_least(1), default=8, help="forests stepped together (default: 8)")
+    train.add_argument(
+        "--timesteps",
+        type=_int_at_least(1),
+        default=None,
+        help=f"total timesteps, one per drone per step (default: {DEFAULT_TIMESTEPS}; with --resume: the run's own)",
+    )
+    train.add_argument(
+        "--seed", type=_int_at_least(0), default=0, help="seed of the model and the training fires (default: 0)"
+    )
+    train.add_argument("--output", default="runs", help="folder that receives the new run folder (default: ./runs)")
+    train.add_argument("--run-name", default=None, help="name of the run folder (default: ALGO_N, the first free N)")
+    train.add_argument(
+        "--checkpoint-freq",
+        type=_int_at_least(0),
+        default=200_000,
+        help="timesteps between checkpoints, 0 for none (default: 200000)",
+    )
+    train.add_argument(
+        "--eval-freq",
+        type=_int_at_least(0),
+        default=100_000,
+        help="timesteps between evaluations, 0 for none (default: 100000)",
+    )
+    train.add_argument("--eval-episodes", type=_int_at_least(1), default=200, help="fires per evaluation (default: 200)")
+    train.add_argument("--stop-score", type=_float, default=None, help="stop once an evaluation reaches this mean score")
+    train.add_argument(
+        "--hyperparams",
+        type=_hyperparams,
+        default=None,
+        help="JSON object (or file) updating the algorithm's keyword arguments",
+    )
+    train.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
+    train.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    train.add_argument(
+        "--progress-bar",
+        action=argparse.BooleanOptionalAction,
+        default=sys.stderr.isatty(),
+        help="show a progress bar (default: on a terminal)",
+    )
+    train.add_argument("--quiet", action="store_true", help="print only the run folder")
+    _add_env_arguments(train)
+
+    evaluate = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
+    evaluate.add_argument("model", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
+    evaluate.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
+    evaluate.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    evaluate.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
+    evaluate.add_argument("--json", action="store_true", help="print the figures as JSON")
+    evaluate.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    _add_env_arguments(evaluate, defaults=False)
+
+    render = commands.add_parser("render", help="one fire played by a model, as a GIF")
+    render.add_argument("model", help="a model .zip")
+    render.add_argument("--output", required=True, help="the GIF to write (must not exist)")
+    render.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the fire (default: 0)")
+    render.add_argument("--fps", type=_float, default=10.0, help="frames per second (default: 10)")
+    _add_env_arguments(render, defaults=False)
+
+    bench = commands.add_parser("bench", help="throughput of the vector env and of DQN training")
+    bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
+    bench.add_argument(
+        "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
+    )
+    return parser, {"train": train, "evaluate": evaluate, "render": render, "bench": bench}
+
+
+# ------------------------------------------------------------------------ commands
+def _run_config_for(model_path: Path) -> dict[str, Any]:
+    """The ``config.json`` of the run a model file belongs to, if any."""
+    for folder in (model_path.parent, model_path.parent.parent):
+        config = folder / "config.json"
+        if config.is_file():
+            try:
+                return json.loads(config.read_text())
+            except json.JSONDecodeError:
+                return {}
+    return {}
+
+
+def _load(parser: argparse.ArgumentParser, path: str):
+    from sb3_wildfire.train import ModelFileError, load_model
+
+    try:
+        return load_model(path)
+    except ModelFileError as error:
+        parser.exit(2, f"sb3-wildfire: error: {error}\n")
+
+
+def _command_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.train import TrainingInterrupted, resume, train
+
+    verbose = 0 if args.quiet else 1
+    try:
+        if args.resume is not None:
+            if not Path(args.resume, "config.json").is_file():
+                parser.error(f"argument --resume: {args.resume!r} is not a run folder (no config.json)")
+            _, run_dir = resume(
+                args.resume,
+                total_timesteps=args.timesteps,
+                progress_bar=args.progress_bar,
+                threads=args.threads,
+                verbose=verbose,
+            )
+        else:
+            env_kwargs = _env_kwargs(parser, args)
+            _, run_dir = train(
+                args.algo,
+                n_envs=args.n_envs,
+                total_timesteps=args.timesteps if args.timesteps is not None else DEFAULT_TIMESTEPS,
+                seed=args.seed,
+                env_kwargs=env_kwargs,
+                hyperparams=args.hyperparams,
+                output=args.output,
+                run_name=args.run_name,
+                checkpoint_freq=args.checkpoint_freq,
+                eval_freq=args.eval_freq,
+                eval_episodes=args.eval_episodes,
+                stop_score=args.stop_score,
+                progress_bar=args.progress_bar,
+                threads=args.threads,
+                verbose=verbose,
+            )
+    except TrainingInterrupted as stop:
+        print(
+            f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}",
+            file=sys.stderr,
+        )
+        return 128 + stop.signum
+    except FileExistsError as error:
+        parser.exit(2, f"sb3-wildfire: error: {error}\n")
+    except FileNotFoundError as error:
+        parser.exit(2, f"sb3-wildfire: error: {error}\n")
+    print(run_dir)
+    return 0
+
+
+def _command_evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import torch
+
+    from sb3_wildfire.evaluation import evaluate
+
+    torch.set_num_threads(args.threads)
+    model = _load(parser, args.model)
+    env_kwargs = {**_run_config_for(Path(args.model)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
+    result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
+    summary = {"model": args.model, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{args.model}: {result.n_episodes} fires (seed {args.seed})")
+        print(f"  score          {summary['score_mean']:.4f} +/- {summary['score_ci95']:.4f} (95% CI)")
+        print(f"  episode length {summary['episode_length_mean']:.1f}")
+        print(f"  team return    {summary['team_return_mean']:.3f}")
+        print(
+            f"  components     clean {summary['reward_clean_mean']:.3f}, "
+            f"temperature {summary['reward_temperature_mean']:.3f}, help {summary['reward_help_mean']:.3f}"
+        )
+    return 0
+
+
+def _command_render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.episodes import record_episode
+    from sb3_wildfire.render import save_gif
+
+    output = Path(args.output)
+    if output.exists():
+        parser.error(f"argument --output: {str(output)!r} already exists; it is not overwritten")
+    if not output.parent.exists():
+        parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
+    model = _load(parser, args.model)
+    env_kwargs = {**_run_config_for(Path(args.model)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
+    frames, info = record_episode(model, seed=args.seed, **env_kwargs)
+    save_gif(frames, str(output), fps=args.fps)
+    print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
+    return 0
+
+
+def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.bench import bench_dqn, bench_vec_env
+
+    print("Vector env (grid 32, 5 drones, random actions, finished forests reset)")
+    print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")
+    for n_forests in (1, 16, 64):
+        figures = bench_vec_env(n_forests, seconds=args.seconds)
+        print(f"{n_forests:>8} {n_forests * 5:>6} {figures['drone_steps_per_s']:>14,.0f}")
+    figures = bench_dqn(args.dqn_timesteps)
+    print()
+    print(f"DQN, the paper's MADQN, 8 forests (40 slots), {args.dqn_timesteps} timesteps, 1 torch thread")
+    print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
+    print(f"  share in the env    {100 * figures['env_share']:.1f}%")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``sb3-wildfire``; returns the exit status."""
+    parser, subparsers = _parser()
+    args = parser.parse_args(argv)
+    handlers = {"train": _command_train, "evaluate": _command_evaluate, "render": _command_render, "bench": _command_bench}
+    return handlers[args.command](subparsers[args.command], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,35 @@
+"""Play one rendered fire with a policy (for GIFs and TensorBoard images)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.wildfire import raw_env
+
+__all__ = ["record_episode"]
+
+
+def record_episode(
+    model: Any, *, seed: int | None = None, deterministic: bool = True, max_frames: int | None = None, **env_kwargs: Any
+) -> tuple[list[np.ndarray], dict[str, Any]]:
+    """Play one fire on the PettingZoo env with ``model.predict`` acting for every drone.
+
+    Returns the ``rgb_array`` frames (the first one before any move) and the last step's info of
+    ``drone_0`` (``score``, ``episode_length``, ...). ``max_frames`` keeps evenly spaced frames only.
+    """
+    env = raw_env(render_mode="rgb_array", **env_kwargs)
+    observations, _ = env.reset(seed=seed)
+    frames = [env.render()]
+    info: dict[str, Any] = {}
+    while env.agents:
+        batch = np.stack([observations[agent] for agent in env.agents])
+        actions, _ = model.predict(batch, deterministic=deterministic)
+        observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
+        info = infos["drone_0"]
+        frames.append(env.render())
+    if max_frames is not None and len(frames) > max_frames:
+        keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
+        frames = [frames[i] for i in keep]
+    return frames, info

@@ -1,0 +1,136 @@
+"""Evaluate a drone policy over whole fires: mean score with a 95% confidence interval.
+
+SB3's ``evaluate_policy`` counts an episode per vector-env slot, that is once per drone, and stops each
+slot at a quota of episodes; here the unit is the fire (one forest's episode). Each of up to
+``max_parallel`` forests runs a fixed quota of fires, so short fires are not over-represented.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Protocol
+
+import numpy as np
+from scipy import stats
+
+from sb3_wildfire.vec_env import WildfireVecEnv
+
+__all__ = ["EVAL_SEED", "EvaluationResult", "evaluate", "mean_ci"]
+
+#: Default seed of evaluation fires, distinct from the default training seed 0.
+EVAL_SEED = 1_000_003
+
+
+class Predictor(Protocol):
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False): ...
+
+
+def mean_ci(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
+    """Mean and the half-width of its Student-t confidence interval (0 for fewer than two values)."""
+    values = np.asarray(values, dtype=np.float64)
+    mean = float(values.mean()) if values.size else float("nan")
+    if values.size < 2:
+        return mean, 0.0
+    half = stats.t.ppf(0.5 + confidence / 2, values.size - 1) * values.std(ddof=1) / np.sqrt(values.size)
+    return mean, float(half)
+
+
+@dataclasses.dataclass
+class EvaluationResult:
+    """Per-fire results of :func:`evaluate`; reward components are summed over the team's drones.
+
+    :param scores: ``1 - burned fraction`` of each fire
+    :param lengths: steps of each fire
+    :param team_returns: sum over drones of each drone's return
+    :param components: ``(n, 3)`` team sums of the clean, temperature and help components
+    """
+
+    scores: np.ndarray
+    lengths: np.ndarray
+    team_returns: np.ndarray
+    components: np.ndarray
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.scores.size)
+
+    @property
+    def mean_score(self) -> float:
+        return mean_ci(self.scores)[0]
+
+    @property
+    def score_ci95(self) -> float:
+        """Half-width of the 95% confidence interval of the mean score."""
+        return mean_ci(self.scores)[1]
+
+    def summary(self) -> dict[str, float | int]:
+        """Means (and the score's 95% CI half-width), ready for JSON."""
+        clean, temperature, help_ = self.components.mean(axis=0).tolist()
+        return {
+            "episodes": self.n_episodes,
+            "score_mean": self.mean_score,
+            "score_ci95": self.score_ci95,
+            "score_std": float(self.scores.std(ddof=1)) if self.n_episodes > 1 else 0.0,
+            "episode_length_mean": float(self.lengths.mean()),
+            "team_return_mean": float(self.team_returns.mean()),
+            "reward_clean_mean": clean,
+            "reward_temperature_mean": temperature,
+            "reward_help_mean": help_,
+        }
+
+
+def evaluate(
+    model: Predictor,
+    n_episodes: int = 100,
+    *,
+    seed: int | None = EVAL_SEED,
+    deterministic: bool = True,
+    max_parallel: int = 128,
+    env: WildfireVecEnv | None = None,
+    **env_kwargs: Any,
+) -> EvaluationResult:
+    """Run ``n_episodes`` fires with ``model.predict`` acting for every drone.
+
+    :param model: an SB3 model or anything with its ``predict(observation, deterministic=...)``
+    :param n_episodes: number of fires
+    :param seed: seed of the evaluation fires (the same seed gives the same fires)
+    :param deterministic: greedy actions
+    :param max_parallel: most forests stepped at once
+    :param env: an existing :class:`WildfireVecEnv` to evaluate on (reset with ``seed``); otherwise one is
+        built from ``env_kwargs``
+    """
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
+        raise ValueError(f"`n_episodes` must be an int >= 1, got {n_episodes!r}")
+    if env is None:
+        env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
+    elif env_kwargs:
+        raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
+    n_forests, n_drones = env.n_forests, env.n_drones
+    quota = np.full(n_forests, n_episodes // n_forests)
+    quota[: n_episodes % n_forests] += 1
+    done = np.zeros(n_forests, dtype=np.int64)
+    scores, lengths, returns, components = [], [], [], []
+    if seed is not None:
+        env.seed(seed)
+    observations = env.reset()
+    while np.any(done < quota):
+        actions, _ = model.predict(observations, deterministic=deterministic)
+        observations, _, dones, infos = env.step(actions)
+        for slot in np.flatnonzero(dones[::n_drones]).tolist():
+            forest_slots = range(slot * n_drones, (slot + 1) * n_drones)
+            if done[slot] >= quota[slot]:
+                continue
+            done[slot] += 1
+            info = infos[slot * n_drones]
+            scores.append(info["score"])
+            lengths.append(info["episode_length"])
+            returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
+            components.append(
+                [sum(infos[i]["episode_components"][key] for i in forest_slots) for key in ("clean", "temperature", "help")]
+            )
+    return EvaluationResult(
+        scores=np.asarray(scores, dtype=np.float64),
+        lengths=np.asarray(lengths, dtype=np.int64),
+        team_returns=np.asarray(returns, dtype=np.float64),
+        components=np.asarray(components, dtype=np.float64).reshape(-1, 3),
+    )

@@ -1,0 +1,396 @@
+"""Training runs with checkpoints, resumption and nothing lost: what ``sb3-wildfire train`` calls.
+
+A run folder holds ``config.json`` (everything needed to resume or evaluate), ``tb/`` (TensorBoard),
+``checkpoints/`` (model and replay buffer every ``checkpoint_freq`` timesteps and on interruption),
+``eval/`` (``best_model.zip``, ``evaluations.npz``) and ``final_model.zip``.
+"""
+
+from __future__ import annotations
+
+import copy
+import importlib
+import json
+import os
+import re
+import signal
+import time
+import zipfile
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
+from sb3_wildfire.vec_env import WildfireVecEnv
+
+__all__ = [
+    "ALGORITHMS",
+    "DEFAULT_HYPERPARAMS",
+    "ModelFileError",
+    "TrainingInterrupted",
+    "algorithm_class",
+    "load_model",
+    "resume",
+    "save_checkpoint",
+    "train",
+]
+
+ALGORITHMS = ("dqn", "ppo", "a2c", "qrdqn")
+
+#: Default keyword arguments of each algorithm (the same 512-256 ReLU network everywhere).
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
+    "dqn": PAPER_DQN_KWARGS,
+    "qrdqn": {**PAPER_DQN_KWARGS, "policy_kwargs": MADQN_POLICY_KWARGS},
+    "ppo": {"policy_kwargs": MADQN_POLICY_KWARGS},
+    "a2c": {"policy_kwargs": MADQN_POLICY_KWARGS},
+}
+
+
+class ModelFileError(ValueError):
+    """A model file that is missing, truncated or not a Stable-Baselines3 model."""
+
+
+class TrainingInterrupted(RuntimeError):
+    """Training stopped by SIGINT or SIGTERM, after a checkpoint was written."""
+
+    def __init__(self, checkpoint: Path, signum: int) -> None:
+        super().__init__(f"interrupted by {signal.Signals(signum).name}; checkpoint written to {checkpoint}")
+        self.checkpoint = checkpoint
+        self.signum = signum
+
+
+def algorithm_class(algo: str) -> type[BaseAlgorithm]:
+    """The class of ``algo`` (one of :data:`ALGORITHMS`); QR-DQN needs the ``contrib`` extra."""
+    if algo == "dqn":
+        return DQN
+    if algo == "ppo":
+        return PPO
+    if algo == "a2c":
+        return A2C
+    if algo == "qrdqn":
+        try:
+            from sb3_contrib import QRDQN
+        except ImportError as error:
+            raise ImportError(
+                "QR-DQN needs sb3-contrib: install the `contrib` extra, pip install 'sb3-wildfire[contrib]'"
+            ) from error
+        return QRDQN
+    raise ValueError(f"`algo` must be one of {list(ALGORITHMS)}, got {algo!r}")
+
+
+# ------------------------------------------------------------------------ model files
+def _algo_of_model_file(path: Path) -> str:
+    """Which algorithm saved ``path``, read from the zip's ``data`` entry, with clear errors."""
+    if not path.exists():
+        raise ModelFileError(f"model file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ModelFileError(f"model file {str(path)!r} is not a file")
+    if not zipfile.is_zipfile(path):
+        raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (not a zip archive, or truncated)")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+            if "data" not in names or "policy.pth" not in names:
+                raise ModelFileError(f"{str(path)!r} is a zip archive but not a Stable-Baselines3 model (no data/policy.pth)")
+            data = json.loads(archive.read("data"))
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, json.JSONDecodeError, OSError, EOFError) as error:
+        raise ModelFileError(f"{str(path)!r} is damaged or truncated: {error}") from error
+    if bad is not None:
+        raise ModelFileError(f"{str(path)!r} is damaged: entry {bad!r} fails its CRC check")
+    policy = json.dumps(data.get("policy_class", ""))
+    if "sb3_contrib.qrdqn" in policy:
+        return "qrdqn"
+    if "stable_baselines3.dqn" in policy:
+        return "dqn"
+    if "clip_range" in data:
+        return "ppo"
+    if "ActorCriticPolicy" in policy:
+        return "a2c"
+    raise ModelFileError(f"{str(path)!r} was saved by an algorithm sb3-wildfire does not know ({policy[:120]})")
+
+
+def load_model(path: str | os.PathLike, env: Any = None, **kwargs: Any) -> BaseAlgorithm:
+    """Load a model saved by any algorithm of :data:`ALGORITHMS`; a bad file raises :class:`ModelFileError`."""
+    path = Path(path)
+    algo = _algo_of_model_file(path)
+    try:
+        return algorithm_class(algo).load(path, env=env, device="cpu", **kwargs)
+    except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError) as error:
+        raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {error}") from error
+
+
+# ----------------------------------------------------------------------------- runs
+def _new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
+    output.mkdir(parents=True, exist_ok=True)
+    if run_name is not None:
+        run_dir = output / run_name
+        if run_dir.exists():
+            raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
+        run_dir.mkdir()
+        return run_dir
+    for index in range(1, 100_000):
+        run_dir = output / f"{algo}_{index}"
+        try:
+            run_dir.mkdir()
+        except FileExistsError:
+            continue
+        return run_dir
+    raise RuntimeError(f"no free run folder name under {str(output)!r}")
+
+
+def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None, int]:
+    checkpoints = []
+    for file in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        match = re.fullmatch(r"model_(\d+)_steps\.zip", file.name)
+        if match:
+            checkpoints.append((int(match.group(1)), file))
+    if not checkpoints:
+        raise FileNotFoundError(f"no checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
+    steps, file = max(checkpoints)
+    buffer = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps.pkl"
+    return file, buffer if buffer.exists() else None, steps
+
+
+def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path:
+    """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``, with
+    ``model_N_steps.json`` recording the number of fires finished so far."""
+    folder = run_dir / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    steps = model.num_timesteps
+    path = folder / f"model_{steps}_steps.zip"
+    if isinstance(model, OffPolicyAlgorithm):
+        model.save_replay_buffer(folder / f"replay_buffer_{steps}_steps.pkl")
+    (folder / f"model_{steps}_steps.json").write_text(json.dumps({"timesteps": steps, "fires": fires}) + "\n")
+    model.save(path)  # last: a checkpoint whose zip exists is complete
+    return path
+
+
+def _checkpoint_fires(model_file: Path) -> int:
+    meta = model_file.with_suffix(".json")
+    try:
+        return int(json.loads(meta.read_text())["fires"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return 0
+
+
+class _CheckpointCallback(BaseCallback):
+    """Model and replay buffer every ``save_freq`` calls (vector steps)."""
+
+    def __init__(self, run_dir: Path, save_freq: int, metrics: BaseCallback) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+        self.save_freq = save_freq
+        self.metrics = metrics
+
+    def _on_step(self) -> bool:
+        if self.n_calls % self.save_freq == 0:
+            save_checkpoint(self.model, self.run_dir, fires=self.metrics.n_fires)
+        return True
+
+
+class _SignalStop(BaseException):
+    """Raised inside ``learn`` by the SIGINT/SIGTERM handler (a BaseException, so nothing swallows it)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_stop(signum: int, frame: Any) -> None:
+    raise _SignalStop(signum)
+
+
+@contextmanager
+def _signals_raise() -> Iterator[None]:
+    """Turn SIGINT and SIGTERM into :class:`_SignalStop` for the duration."""
+    previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, old in previous.items():
+            signal.signal(sig, old)
+
+
+def _json_ready(value: Any) -> Any:
+    """Hyperparameters as JSON: classes (activation, optimizer, ...) become ``{"class": "module.Name"}``."""
+    if isinstance(value, dict):
+        return {key: _json_ready(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_ready(item) for item in value]
+    if isinstance(value, type):
+        return {"class": f"{value.__module__}.{value.__qualname__}"}
+    return value
+
+
+def _from_json(value: Any) -> Any:
+    if isinstance(value, dict):
+        if set(value) == {"class"} and isinstance(value["class"], str):
+            module, _, name = value["class"].rpartition(".")
+            return getattr(importlib.import_module(module), name)
+        return {key: _from_json(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [_from_json(item) for item in value]
+    return value
+
+
+def train(
+    algo: str = "dqn",
+    *,
+    n_envs: int = 8,
+    total_timesteps: int = 1_000_000,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    hyperparams: dict[str, Any] | None = None,
+    output: str | os.PathLike = "runs",
+    run_name: str | None = None,
+    checkpoint_freq: int = 200_000,
+    eval_freq: int = 100_000,
+    eval_episodes: int = 200,
+    stop_score: float | None = None,
+    progress_bar: bool = False,
+    threads: int = 1,
+    verbose: int = 1,
+    callbacks: list[BaseCallback] | None = None,
+) -> tuple[BaseAlgorithm, Path]:
+    """Train ``algo`` on the parameter-sharing vector env in a new run folder; returns the model and folder.
+
+    Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
+    (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the algorithm's defaults
+    (:data:`DEFAULT_HYPERPARAMS`). SIGINT or SIGTERM writes a checkpoint and raises
+    :class:`TrainingInterrupted`; :func:`resume` continues from the last checkpoint.
+    """
+    algorithm_class(algo)  # validates algo and the extra before any file is written
+    env_kwargs = dict(env_kwargs or {})
+    params = copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
+    params.update(hyperparams or {})
+    WildfireVecEnv(n_envs=n_envs, **env_kwargs)  # validate the env before creating the folder
+    run_dir = _new_run_dir(Path(output), algo, run_name)
+    config = {
+        "algo": algo,
+        "n_envs": n_envs,
+        "total_timesteps": total_timesteps,
+        "seed": seed,
+        "env_kwargs": env_kwargs,
+        "hyperparams": _json_ready(params),
+        "checkpoint_freq": checkpoint_freq,
+        "eval_freq": eval_freq,
+        "eval_episodes": eval_episodes,
+        "stop_score": stop_score,
+    }
+    (run_dir / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    if verbose:
+        print(f"Run folder: {run_dir}")
+    return _run(
+        run_dir, config, resume_from=None, progress_bar=progress_bar, threads=threads, verbose=verbose, callbacks=callbacks
+    )
+
+
+def resume(
+    run_dir: str | os.PathLike,
+    *,
+    total_timesteps: int | None = None,
+    progress_bar: bool = False,
+    threads: int = 1,
+    verbose: int = 1,
+    callbacks: list[BaseCallback] | None = None,
+) -> tuple[BaseAlgorithm, Path]:
+    """Continue the run in ``run_dir`` from its last checkpoint, with its step count and replay buffer.
+
+    The environment restarts with fresh fires (its generator seeded with the run's seed plus the step
+    count), so a resumed run is not bit-identical to an uninterrupted one.
+    """
+    run_dir = Path(run_dir)
+    config_file = run_dir / "config.json"
+    if not config_file.is_file():
+        raise FileNotFoundError(f"{str(run_dir)!r} is not a run folder (no config.json)")
+    config = json.loads(config_file.read_text())
+    checkpoint = _latest_checkpoint(run_dir)
+    if total_timesteps is not None and total_timesteps != config["total_timesteps"]:
+        config["total_timesteps"] = total_timesteps
+        config_file.write_text(json.dumps(config, indent=2) + "\n")
+    return _run(
+        run_dir,
+        config,
+        resume_from=checkpoint,
+        progress_bar=progress_bar,
+        threads=threads,
+        verbose=verbose,
+        callbacks=callbacks,
+    )
+
+
+def _run(
+    run_dir: Path,
+    config: dict[str, Any],
+    *,
+    resume_from: tuple[Path, Path | None, int] | None,
+    progress_bar: bool,
+    threads: int,
+    verbose: int,
+    callbacks: list[BaseCallback] | None,
+) -> tuple[BaseAlgorithm, Path]:
+    from sb3_wildfire.callbacks import WildfireEvalCallback, WildfireMetricsCallback
+
+    torch.set_num_threads(threads)
+    algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]
+    env_kwargs = config["env_kwargs"]
+    cls = algorithm_class(algo)
+    start_steps = resume_from[2] if resume_from else 0
+    env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
+    if resume_from is None:
+        params = _from_json(config["hyperparams"])
+        model = cls("MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device="cpu", **params)
+    else:
+        model_file, buffer_file, _ = resume_from
+        model = cls.load(model_file, env=env, device="cpu", tensorboard_log=str(run_dir / "tb"), verbose=verbose)
+        if buffer_file is not None and isinstance(model, OffPolicyAlgorithm):
+            model.load_replay_buffer(buffer_file)
+        if verbose:
+            print(f"Resuming {run_dir} from {model_file.name} ({model.num_timesteps} timesteps)")
+    per_call = env.num_envs
+    metrics = WildfireMetricsCallback(start_fire=_checkpoint_fires(resume_from[0]) if resume_from else 0)
+    callback_list: list[BaseCallback] = [metrics]
+    if config["checkpoint_freq"]:
+        callback_list.append(_CheckpointCallback(run_dir, max(config["checkpoint_freq"] // per_call, 1), metrics))
+    if config["eval_freq"]:
+        callback_list.append(
+            WildfireEvalCallback(
+                env_kwargs=env_kwargs,
+                n_eval_episodes=config["eval_episodes"],
+                eval_freq=max(config["eval_freq"] // per_call, 1),
+                best_model_save_path=str(run_dir / "eval"),
+                stop_score=config.get("stop_score"),
+                verbose=verbose,
+            )
+        )
+    callback_list.extend(callbacks or [])
+    remaining = config["total_timesteps"] - model.num_timesteps
+    started, first_step = time.perf_counter(), model.num_timesteps
+    try:
+        with _signals_raise():
+            if remaining > 0:
+                model.learn(
+                    remaining,
+                    callback=CallbackList(callback_list),
+                    reset_num_timesteps=resume_from is None,
+                    tb_log_name=algo,
+                    progress_bar=progress_bar,
+                )
+    except _SignalStop as stop:
+        checkpoint = save_checkpoint(model, run_dir, fires=metrics.n_fires)
+        raise TrainingInterrupted(checkpoint, stop.signum) from None
+    save_checkpoint(model, run_dir, fires=metrics.n_fires)
+    model.save(run_dir / "final_model")
+    if verbose:
+        print(
+            f"Trained {model.num_timesteps - first_step} timesteps ({model.num_timesteps} in all) in "
+            f"{time.perf_counter() - started:.0f} s; final model: {run_dir / 'final_model.zip'}"
+        )
+    return model, run_dir

@@ -1,0 +1,130 @@
+"""The callbacks, read back from TensorBoard's own event files."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+from stable_baselines3 import DQN
+from stable_baselines3.common.callbacks import BaseCallback
+from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+from sb3_wildfire import make_vec_env
+from sb3_wildfire.callbacks import METRIC_TAGS, RenderEpisodeCallback, WildfireEvalCallback, WildfireMetricsCallback
+
+TINY = {"grid_size": 8, "max_cycles": 60}
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+class FireCounter(BaseCallback):
+    """Counts finished fires independently, and the steps on which several ended at once."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.scores: list[float] = []
+        self.crowded_steps = 0
+
+    def _on_step(self) -> bool:
+        ended = np.flatnonzero(self.locals["dones"][::5])
+        self.scores.extend(self.locals["infos"][forest * 5]["score"] for forest in ended)
+        self.crowded_steps += int(ended.size >= 2)
+        return True
+
+
+def accumulator(folder):
+    (events,) = list(folder.rglob("events.out.tfevents.*"))
+    acc = EventAccumulator(str(events.parent), size_guidance={"scalars": 0, "images": 0})
+    acc.Reload()
+    return acc
+
+
+def model_on(tmp_path, n_envs=6):
+    return DQN(
+        "MlpPolicy",
+        make_vec_env(n_envs=n_envs, seed=0, **TINY),
+        seed=0,
+        learning_starts=10_000,
+        buffer_size=2_000,
+        tensorboard_log=str(tmp_path),
+        device="cpu",
+    )
+
+
+def test_metrics_one_point_per_fire(tmp_path):
+    model = model_on(tmp_path)
+    counter = FireCounter()
+    model.learn(6_000, callback=[WildfireMetricsCallback(), counter])
+    assert counter.crowded_steps > 0  # several fires ended between two logger dumps
+    acc = accumulator(tmp_path)
+    assert set(METRIC_TAGS) <= set(acc.Tags()["scalars"])
+    for tag in METRIC_TAGS:
+        events = acc.Scalars(tag)
+        assert [e.step for e in events] == list(range(1, len(counter.scores) + 1)), tag
+    np.testing.assert_allclose([e.value for e in acc.Scalars("wildfire/score")], counter.scores, rtol=1e-6)
+    burned = [e.value for e in acc.Scalars("wildfire/burned_fraction")]
+    np.testing.assert_allclose(burned, 1 - np.array(counter.scores), rtol=1e-5, atol=1e-6)
+    lengths = [e.value for e in acc.Scalars("wildfire/episode_length")]
+    assert all(1 <= length <= 60 for length in lengths)
+    # the team return is the sum of the three component sums
+    team = np.array([e.value for e in acc.Scalars("wildfire/team_return")])
+    parts = sum(np.array([e.value for e in acc.Scalars(f"wildfire/reward_{c}")]) for c in ("clean", "temperature", "help"))
+    np.testing.assert_allclose(team, parts, rtol=1e-4, atol=1e-4)
+
+
+def test_metrics_without_tensorboard_needs_a_folder(tmp_path):
+    model = DQN("MlpPolicy", make_vec_env(n_envs=1, seed=0, **TINY), seed=0, learning_starts=10_000, buffer_size=1_000)
+    with pytest.raises(ValueError, match="tensorboard_log"):
+        model.learn(100, callback=WildfireMetricsCallback())
+    model.learn(500, callback=WildfireMetricsCallback(log_dir=str(tmp_path / "tb")))
+    assert "wildfire/score" in accumulator(tmp_path / "tb").Tags()["scalars"]
+
+
+def test_eval_callback_logs_and_keeps_the_best(tmp_path):
+    model = model_on(tmp_path, n_envs=2)
+    callback = WildfireEvalCallback(
+        env_kwargs=TINY, n_eval_episodes=6, eval_freq=50, best_model_save_path=str(tmp_path / "best")
+    )
+    model.learn(2_000, callback=callback)
+    assert len(callback.history) == 2_000 // 10 // 50
+    assert (tmp_path / "best" / "best_model.zip").is_file()
+    saved = np.load(tmp_path / "best" / "evaluations.npz")
+    assert saved["score_mean"].shape == (4,) and np.all((0 <= saved["score_mean"]) & (saved["score_mean"] <= 1))
+    assert callback.best_mean_score == saved["score_mean"].max()
+    acc = accumulator(tmp_path)
+    assert len(acc.Scalars("eval/score_mean")) == 4
+
+
+def test_eval_callback_can_stop_training(tmp_path):
+    model = model_on(tmp_path, n_envs=2)
+    callback = WildfireEvalCallback(env_kwargs=TINY, n_eval_episodes=4, eval_freq=20, stop_score=0.0, verbose=0)
+    model.learn(5_000, callback=callback)
+    assert model.num_timesteps == 200 and len(callback.history) == 1
+
+
+def test_eval_callback_validates():
+    with pytest.raises(ValueError, match="eval_freq"):
+        WildfireEvalCallback(eval_freq=0)
+    with pytest.raises(ValueError, match="either"):
+        WildfireEvalCallback(eval_env=make_vec_env(), env_kwargs=TINY)
+
+
+def test_render_callback_logs_an_image(tmp_path):
+    model = model_on(tmp_path, n_envs=1)
+    model.learn(200, callback=RenderEpisodeCallback(render_freq=20, env_kwargs=TINY, n_frames=4))
+    acc = accumulator(tmp_path)
+    assert "render/episode" in acc.Tags()["images"]
+    image = acc.Images("render/episode")[0]
+    assert image.width > 0 and image.height > 0
+    assert "render/score" in acc.Tags()["scalars"]
+
+
+def test_render_callback_names_the_missing_extra(monkeypatch):
+    monkeypatch.setitem(sys.modules, "PIL", None)
+    with pytest.raises(ImportError, match=r"render` extra"):
+        RenderEpisodeCallback()
+    monkeypatch.setitem(sys.modules, "moviepy", None)
+    with pytest.raises(ImportError, match=r"video` extra"):
+        RenderEpisodeCallback(mode="video")
+    with pytest.raises(ValueError, match="mode"):
+        RenderEpisodeCallback(mode="gif")

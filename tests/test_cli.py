@@ -1,0 +1,134 @@
+"""The ``sb3-wildfire`` command, through subprocess as a user runs it."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY_FLAGS = ["--grid-size", "8", "--max-cycles", "60"]
+
+
+def cli(*args, cwd, check=True):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(f"exit {result.returncode}\n{result.stdout}\n{result.stderr}")
+    return result
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("cli")
+    result = cli(
+        "train",
+        "--timesteps",
+        "2000",
+        "--n-envs",
+        "2",
+        "--eval-freq",
+        "1000",
+        "--eval-episodes",
+        "4",
+        "--checkpoint-freq",
+        "1000",
+        "--hyperparams",
+        '{"learning_starts": 100, "buffer_size": 5000}',
+        *TINY_FLAGS,
+        cwd=folder,
+    )
+    run_dir = folder / result.stdout.strip().splitlines()[-1]
+    return folder, run_dir
+
+
+def test_train_prints_its_new_run_folder(trained_run):
+    folder, run_dir = trained_run
+    assert run_dir.parent == folder / "runs" and run_dir.name == "dqn_1"
+    assert (run_dir / "final_model.zip").is_file() and (run_dir / "eval" / "best_model.zip").is_file()
+    assert list((run_dir / "tb").rglob("events.out.tfevents.*"))
+    config = json.loads((run_dir / "config.json").read_text())
+    assert config["env_kwargs"] == {"grid_size": 8, "max_cycles": 60}
+    assert config["hyperparams"]["learning_rate"] == 1e-4
+
+
+def test_evaluate_json(trained_run):
+    folder, run_dir = trained_run
+    result = cli("evaluate", run_dir / "final_model.zip", "--episodes", "12", "--json", cwd=folder)
+    summary = json.loads(result.stdout)
+    assert summary["episodes"] == 12 and 0 <= summary["score_mean"] <= 1 and summary["score_ci95"] >= 0
+    assert summary["env_kwargs"] == {"grid_size": 8, "max_cycles": 60}  # read from the run's config
+    for key in ("episode_length_mean", "reward_clean_mean", "reward_temperature_mean", "reward_help_mean"):
+        assert key in summary
+    text = cli("evaluate", run_dir / "final_model.zip", "--episodes", "5", cwd=folder).stdout
+    assert re.search(r"score\s+\d\.\d{4} \+/- \d\.\d{4} \(95% CI\)", text)
+
+
+def test_render_gif(trained_run):
+    folder, run_dir = trained_run
+    output = folder / "fire.gif"
+    result = cli("render", run_dir / "final_model.zip", "--output", output, cwd=folder)
+    assert output.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    assert "frames" in result.stdout
+    again = cli("render", run_dir / "final_model.zip", "--output", output, cwd=folder, check=False)
+    assert again.returncode == 2 and "already exists" in again.stderr
+
+
+def test_resume_a_finished_run_to_more_timesteps(trained_run):
+    folder, run_dir = trained_run
+    result = cli("train", "--resume", run_dir, "--timesteps", "3000", cwd=folder)
+    assert "Resuming" in result.stdout and "3000 in all" in result.stdout
+
+
+def test_bad_inputs_get_clear_errors(trained_run, tmp_path):
+    folder, run_dir = trained_run
+    (tmp_path / "foreign.zip").write_bytes(b"PK\x05\x06" + b"\x00" * 18)
+    cases = [
+        (["train", "--timesteps", "0"], "argument --timesteps: must be >= 1, got 0"),
+        (["train", "--n-envs", "many"], "argument --n-envs: must be an integer, got 'many'"),
+        (["train", "--grid-size", "2"], "`grid_size` must be in [5, 1024], got 2"),
+        (["train", "--algo", "sac"], "invalid choice: 'sac'"),
+        (["train", "--hyperparams", "{oops"], "argument --hyperparams: must be a JSON object"),
+        (["train", "--resume", tmp_path], "is not a run folder"),
+        (["train", "--run-name", "dqn_1", "--timesteps", "10"], "already exists"),
+        (["evaluate", tmp_path / "missing.zip"], "does not exist"),
+        (["evaluate", tmp_path / "foreign.zip"], "not a Stable-Baselines3 model"),
+        (["evaluate", run_dir / "config.json"], "not a Stable-Baselines3 model"),
+    ]
+    for args, message in cases:
+        result = cli(*args, cwd=folder, check=False)
+        assert result.returncode == 2, (args, result.stderr)
+        assert message in result.stderr, (args, result.stderr)
+        assert "Traceback" not in result.stderr
+    assert sorted(p.name for p in (folder / "runs").iterdir()) == ["dqn_1"]  # nothing new, nothing lost
+
+
+def test_bench_prints_figures(tmp_path):
+    result = cli("bench", "--seconds", "0.2", "--dqn-timesteps", "2000", cwd=tmp_path)
+    assert re.search(r"^\s+64\s+320\s+[\d,]+$", result.stdout, re.MULTILINE), result.stdout
+    assert "slot-steps/s" in result.stdout and "share in the env" in result.stdout
+    assert list(tmp_path.iterdir()) == []  # a benchmark writes no files
+
+
+def test_readme_training_example_runs_as_written(tmp_path):
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## Train in a few lines") :]
+    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
+    assert len(code.strip().splitlines()) < 10
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
+    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "madqn.zip").is_file()
+    assert list((tmp_path / "runs").rglob("events.out.tfevents.*"))
