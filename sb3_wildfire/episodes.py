@@ -21,14 +21,14 @@ def record_episode(
     """
     env = raw_env(render_mode="rgb_array", **env_kwargs)
     observations, _ = env.reset(seed=seed)
-    frames = [env.render()]
+    frames: list[np.ndarray] = [env._frame()]
     info: dict[str, Any] = {}
     while env.agents:
         batch = np.stack([observations[agent] for agent in env.agents])
         actions, _ = model.predict(batch, deterministic=deterministic)
         observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
         info = infos["drone_0"]
-        frames.append(env.render())
+        frames.append(env._frame())
     if max_frames is not None and len(frames) > max_frames:
         keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
         frames = [frames[i] for i in keep]

@@ -22,7 +22,9 @@ EVAL_SEED = 1_000_003
 
 
 class Predictor(Protocol):
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None, deterministic: bool = False): ...
+    """Anything with SB3's ``predict`` (a model, or a baseline policy)."""
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any: ...
 
 
 def mean_ci(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:

@@ -26,6 +26,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
 from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
 from sb3_wildfire.vec_env import WildfireVecEnv
 
@@ -183,7 +184,7 @@ def _checkpoint_fires(model_file: Path) -> int:
 class _CheckpointCallback(BaseCallback):
     """Model and replay buffer every ``save_freq`` calls (vector steps)."""
 
-    def __init__(self, run_dir: Path, save_freq: int, metrics: BaseCallback) -> None:
+    def __init__(self, run_dir: Path, save_freq: int, metrics: WildfireMetricsCallback) -> None:
         super().__init__()
         self.run_dir = run_dir
         self.save_freq = save_freq
@@ -336,7 +337,7 @@ def _run(
     verbose: int,
     callbacks: list[BaseCallback] | None,
 ) -> tuple[BaseAlgorithm, Path]:
-    from sb3_wildfire.callbacks import WildfireEvalCallback, WildfireMetricsCallback
+    from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
 
     torch.set_num_threads(threads)
     algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]

@@ -52,6 +52,14 @@ class WildfireVecEnv(VecEnv):
     :param env_kwargs: the environment's keyword arguments (``grid_size``, ``n_drones``, ...)
     """
 
+    config: WildfireConfig
+    sim: WildfireSimulator
+    n_forests: int
+    n_drones: int
+    _returns: np.ndarray
+    _component_sums: np.ndarray
+    _started: np.ndarray
+
     def __init__(self, n_envs: int = 1, seed: int | None = None, render_mode: str | None = None, **env_kwargs: Any) -> None:
         if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
             raise ValueError(f"`n_envs` must be an int >= 1, got {n_envs!r}")

@@ -294,15 +294,24 @@ class raw_env(ParallelEnv):
         if self.render_mode is None:
             gymnasium.logger.warn("You are calling render method without specifying any render mode.")
             return None
-        positions = self._sim.drones.positions[0]
         if self.render_mode == "rgb_array":
-            forest = self._sim.forest
-            return rgb_frame(forest.cells[0], forest.density[0], forest.temperature[0], positions, self.config.max_temperature)
-        text = ansi_frame(self._sim.forest.cells[0], positions, int(self._sim.lengths[0]))
+            return self._frame()
+        text = ansi_frame(self._sim.forest.cells[0], self._sim.drones.positions[0], int(self._sim.lengths[0]))
         if self.render_mode == "human":
             print(text)
             return None
         return text
+
+    def _frame(self) -> np.ndarray:
+        """The ``rgb_array`` frame, whatever the render mode."""
+        forest = self._sim.forest
+        return rgb_frame(
+            forest.cells[0],
+            forest.density[0],
+            forest.temperature[0],
+            self._sim.drones.positions[0],
+            self.config.max_temperature,
+        )
 
     def close(self) -> None:
         pass

@@ -6,12 +6,12 @@ import sys
 
 import numpy as np
 import pytest
+from sb3_wildfire.callbacks import METRIC_TAGS, RenderEpisodeCallback, WildfireEvalCallback, WildfireMetricsCallback
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.callbacks import METRIC_TAGS, RenderEpisodeCallback, WildfireEvalCallback, WildfireMetricsCallback
 
 TINY = {"grid_size": 8, "max_cycles": 60}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")

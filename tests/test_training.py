@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -102,7 +101,7 @@ def test_bad_model_files_get_clear_errors(tmp_path):
 
     with zipfile.ZipFile(tmp_path / "foreign.zip", "w") as archive:
         archive.writestr("hello.txt", "hi")
-    with pytest.raises(ModelFileError, match="no data/policy.pth"):
+    with pytest.raises(ModelFileError, match=r"no data/policy\.pth"):
         load_model(tmp_path / "foreign.zip")
 
 
