@@ -55,6 +55,17 @@ class Drones:
         self.config = config
         self.n_drones = n_drones = config.n_drones
         self.positions = np.zeros((n_forests, n_drones, 2), dtype=np.int64)
+        # lookup tables over the N*N cells (flat index row * N + col): moves, positions and 3x3 windows
+        size = config.grid_size
+        grid = np.stack(np.divmod(np.arange(size * size), size), axis=-1)  # (N*N, 2) row, col
+        moved = np.clip(grid[:, None, :] + MOVES, 0, size - 1)
+        self._move_table = moved[..., 0] * size + moved[..., 1]  # (N*N, 8) cell after each action
+        self._position_table = grid
+        window = grid[:, None, :] + WINDOW
+        self._window_inside_table = np.all((window >= 0) & (window < size), axis=-1)  # (N*N, 9)
+        window = np.clip(window, 0, size - 1)
+        self._window_table = window[..., 0] * size + window[..., 1]  # (N*N, 9), clipped
+        self.cell = np.zeros((n_forests, n_drones), dtype=np.int64)
         # state carried from one observation to the next (help reward of eq. h)
         self.help = np.zeros((n_forests, n_drones), dtype=bool)
         self.nearest = np.zeros((n_forests, n_drones), dtype=np.int64)
@@ -62,13 +73,14 @@ class Drones:
         self._forest_offset = (np.arange(n_forests, dtype=np.int64) * config.grid_size**2)[:, None, None]
         self._batch = np.arange(n_forests)[:, None]
         self._drone = np.arange(n_drones)[None, :]
-        self._update_windows()
+        self._set_cells(self.cell)
 
     def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None) -> None:
         """Place the drones of each forest in ``indices`` on independent uniform border cells."""
         for b in range(self.n_forests) if indices is None else indices:
-            self.positions[b] = self._border[rng.integers(len(self._border), size=self.n_drones)]
-        self._update_windows()
+            cells = self._border[rng.integers(len(self._border), size=self.n_drones)]
+            self.cell[b] = cells[:, 0] * self.config.grid_size + cells[:, 1]
+        self._set_cells(self.cell)
 
     def place(self, positions: np.ndarray) -> None:
         """Put the drones at ``positions``, shape ``(n_forests, n_drones, 2)`` (row, col), for constructed states."""
@@ -78,23 +90,19 @@ class Drones:
             raise ValueError(
                 f"`positions` must have shape {self.positions.shape} with values in [0, {size - 1}], got {positions!r}"
             )
-        self.positions[...] = positions
-        self._update_windows()
+        self._set_cells(positions[..., 0] * size + positions[..., 1])
 
     def move(self, actions: np.ndarray) -> None:
         """Apply ``actions`` of shape ``(n_forests, n_drones)``; a move off the grid is clipped per axis."""
-        moved = self.positions + MOVES[actions]
-        np.minimum(np.maximum(moved, 0, out=moved), self.config.grid_size - 1, out=self.positions)
-        self._update_windows()
+        self._set_cells(self._move_table[self.cell, actions])
 
-    def _update_windows(self) -> None:
-        """Flat indices into a ``(n_forests, N, N)`` array of each drone's 3x3 window (clipped to the grid),
-        and which of them are inside the grid; recomputed whenever drones move."""
-        size = self.config.grid_size
-        rows = self.positions[:, :, 0:1] + WINDOW[:, 0]
-        cols = self.positions[:, :, 1:2] + WINDOW[:, 1]
-        self.window_inside = (rows >= 0) & (rows < size) & (cols >= 0) & (cols < size)
-        self.window = self._forest_offset + np.clip(rows, 0, size - 1) * size + np.clip(cols, 0, size - 1)
+    def _set_cells(self, cell: np.ndarray) -> None:
+        """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3
+        windows: flat indices into a ``(n_forests, N, N)`` array (clipped to the grid) and which are inside."""
+        self.cell = cell
+        self.positions = self._position_table[cell]
+        self.window = self._forest_offset + self._window_table[cell]
+        self.window_inside = self._window_inside_table[cell]
 
     def douse(self, cells: np.ndarray, temperature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Retardant: a drone whose own cell is hotter than ``retardant_threshold`` clears its 3x3.
@@ -144,6 +152,7 @@ class Drones:
     def rewards(
         self,
         old_positions: np.ndarray,
+        old_cells: np.ndarray,
         old_temperature: np.ndarray,
         doused: np.ndarray,
     ) -> np.ndarray:
@@ -151,14 +160,13 @@ class Drones:
         clean, temperature and help, in that order. Uses the help flags of the previous observation, so
         call it before :meth:`observe`."""
         n_drones = self.n_drones
-        size = self.config.grid_size
         rewards = np.zeros((self.n_forests, n_drones, 3), dtype=np.float64)
         if n_drones == 0:
             return rewards
         rewards[:, :, 0] = np.where(doused > 0, doused / 5.0, -1.0 / (10 * n_drones))
         flat_t = old_temperature.reshape(-1)
         new_t = flat_t[self.window[:, :, 4]]
-        old_t = flat_t[self._forest_offset[:, :, 0] + old_positions[..., 0] * size + old_positions[..., 1]]
+        old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
         rewards[:, :, 1] = np.where(new_t > old_t, 1.0 / (10 * n_drones), 0.0)
         if n_drones > 1 and self.config.help_feature:
             target = old_positions[self._batch, self.nearest]
@@ -171,6 +179,6 @@ class Drones:
         """Number of drones on each cell, shape ``(n_forests, N, N)``."""
         size = self.config.grid_size
         counts = np.zeros(self.n_forests * size * size, dtype=np.int64)
-        flat = self._forest_offset[:, :, 0] + self.positions[..., 0] * size + self.positions[..., 1]
+        flat = self._forest_offset[:, :, 0] + self.cell
         np.add.at(counts, flat.reshape(-1), 1)
         return counts.reshape(self.n_forests, size, size)

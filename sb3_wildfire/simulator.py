@@ -76,14 +76,14 @@ class WildfireSimulator:
         """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""
         forest, drones = self.forest, self.drones
         old_temperature = forest.temperature
-        old_positions = drones.positions.copy()
+        old_positions, old_cells = drones.positions, drones.cell
         drones.move(actions)
         doused, doused_cells = drones.douse(forest.cells, old_temperature)
         forest.douse(doused_cells)
         forest.spread(self.rng)
         forest.update_temperature()
         self.lengths += 1
-        components = drones.rewards(old_positions, old_temperature, doused)
+        components = drones.rewards(old_positions, old_cells, old_temperature, doused)
         observations = drones.observe(forest.temperature)
         terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
         truncated = ~terminated & (self.lengths >= self.max_cycles)
