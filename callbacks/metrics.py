@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from typing import Any
 
 import numpy as np
@@ -61,10 +62,13 @@ class WildfireMetricsCallback(BaseCallback):
                 self._writer = output.writer
                 return
         if self.log_dir is None:
-            raise ValueError(
-                "WildfireMetricsCallback needs a TensorBoard folder: create the model with "
-                "`tensorboard_log=...` or pass `log_dir=...` to the callback"
+            warnings.warn(
+                "WildfireMetricsCallback has no TensorBoard folder (create the model with `tensorboard_log=...` or "
+                "pass `log_dir=...`): per-fire points are not written, only the means go to SB3's logger",
+                UserWarning,
+                stacklevel=2,
             )
+            return
         from torch.utils.tensorboard import SummaryWriter
 
         self._writer = SummaryWriter(log_dir=self.log_dir)
@@ -91,8 +95,9 @@ class WildfireMetricsCallback(BaseCallback):
             "wildfire/reward_temperature": sum(info["episode_components"]["temperature"] for info in slots),
             "wildfire/reward_help": sum(info["episode_components"]["help"] for info in slots),
         }
-        for tag, value in values.items():
-            self._writer.add_scalar(tag, value, self.n_fires)
+        if self._writer is not None:
+            for tag, value in values.items():
+                self._writer.add_scalar(tag, value, self.n_fires)
         self.recent_scores = [*self.recent_scores[-(self.stats_window - 1) :], first["score"]]
         self.logger.record("rollout/score_mean", float(np.mean(self.recent_scores)))
         self.logger.record("rollout/fires", self.n_fires)
@@ -103,6 +108,8 @@ class WildfireMetricsCallback(BaseCallback):
             )
 
     def _on_training_end(self) -> None:
+        if self._writer is None:
+            return
         self._writer.flush()
         if self._own_writer:
             self._writer.close()

@@ -190,7 +190,12 @@ class WildfireVecEnv(VecEnv):
         return [method(*method_args, **method_kwargs) for _ in self._slots(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._slots(indices)]
+        """No Gymnasium wrapper is inside; ``Monitor`` counts as present because every slot's last info
+        carries the ``episode`` statistics that ``Monitor`` would write (so ``evaluate_policy`` uses them)."""
+        from stable_baselines3.common.monitor import Monitor
+
+        wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)
+        return [wrapped for _ in self._slots(indices)]
 
     @property
     def max_cycles(self) -> int:

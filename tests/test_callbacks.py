@@ -14,7 +14,7 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sb3_wildfire import make_vec_env
 
 TINY = {"grid_size": 8, "max_cycles": 60}
-pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+pytestmark = pytest.mark.filterwarnings("ignore:`max_cycles`")
 
 
 class FireCounter(BaseCallback):
@@ -72,10 +72,10 @@ def test_metrics_one_point_per_fire(tmp_path):
     np.testing.assert_allclose(team, parts, rtol=1e-4, atol=1e-4)
 
 
-def test_metrics_without_tensorboard_needs_a_folder(tmp_path):
+def test_metrics_without_tensorboard_warns_or_uses_its_folder(tmp_path):
     model = DQN("MlpPolicy", make_vec_env(n_envs=1, seed=0, **TINY), seed=0, learning_starts=10_000, buffer_size=1_000)
-    with pytest.raises(ValueError, match="tensorboard_log"):
-        model.learn(100, callback=WildfireMetricsCallback())
+    with pytest.warns(UserWarning, match="tensorboard_log"):
+        model.learn(300, callback=WildfireMetricsCallback())
     model.learn(500, callback=WildfireMetricsCallback(log_dir=str(tmp_path / "tb")))
     assert "wildfire/score" in accumulator(tmp_path / "tb").Tags()["scalars"]
 

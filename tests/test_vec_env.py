@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import supersuit as ss
 from stable_baselines3 import DQN
+from stable_baselines3.common.evaluation import evaluate_policy
+from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_wildfire import make_vec_env, parallel_env
@@ -115,7 +118,8 @@ def test_reset_infos_and_attributes():
         env.set_attr("max_cycles", 60, indices=[0])
     with pytest.raises(ValueError, match="max_cycles"):
         env.set_attr("max_cycles", 0)
-    assert env.env_is_wrapped(object) == [False] * 10
+    assert env.env_is_wrapped(gym.Wrapper) == [False] * 10
+    assert env.env_is_wrapped(Monitor) == [True] * 10  # the episode statistics are Monitor's
     assert env.env_method("get_attr", "n_drones", indices=[1, 2]) == [[5] * 10, [5] * 10]
     with pytest.raises(IndexError):
         env.get_attr("n_drones", indices=[10])
@@ -242,3 +246,11 @@ def test_episode_statistics_reach_sb3():
 
 def test_vec_env_class_is_exported():
     assert isinstance(make_vec_env(), WildfireVecEnv)
+
+
+def test_sb3_evaluate_policy_counts_drone_episodes():
+    env = make_vec_env(n_envs=2, seed=0, grid_size=8)
+    model = DQN("MlpPolicy", env, seed=0, device="cpu")
+    rewards, lengths = evaluate_policy(model, env, n_eval_episodes=20, return_episode_rewards=True, warn=True)
+    assert len(rewards) == len(lengths) == 20  # ten drones' episodes = two fires per forest
+    assert all(length >= 1 for length in lengths)
