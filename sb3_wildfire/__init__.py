@@ -1,6 +1,7 @@
 """sb3-wildfire: multi-drone wildfire suppression for Stable-Baselines3 and PettingZoo.
 
-``import sb3_wildfire`` registers ``sb3_wildfire/wildfire-v0`` in PettingZoo's registry and stays light:
+``import sb3_wildfire`` registers ``sb3_wildfire/wildfire-v0`` in PettingZoo's registry (parallel and AEC)
+and ``sb3_wildfire/Wildfire-v0`` (joint control, for rl-zoo3) in Gymnasium's, and stays light:
 the environment module is imported on first use of :func:`parallel_env`, :func:`env` or :class:`raw_env`.
 """
 
@@ -9,6 +10,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from gymnasium import register as _register_gymnasium
 from pettingzoo import register as _register_pettingzoo
 
 __version__ = "0.1.0"
@@ -29,6 +31,8 @@ _LAZY = {
 
 _register_pettingzoo("parallel", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire:parallel_env")
 _register_pettingzoo("aec", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire:env")
+# joint control of all drones, for Gymnasium tools such as rl-zoo3 (see sb3_wildfire.zoo for parameter sharing)
+_register_gymnasium("sb3_wildfire/Wildfire-v0", entry_point="sb3_wildfire.gym_env:WildfireJointEnv")
 
 
 def __getattr__(name: str) -> Any:

@@ -155,12 +155,33 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     render.add_argument("--fps", type=_float, default=10.0, help="frames per second (default: 10)")
     _add_env_arguments(render, defaults=False)
 
+    tune = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
+    tune.add_argument(
+        "--storage",
+        default=None,
+        help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)",
+    )
+    tune.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
+    tune.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")
+    tune.add_argument(
+        "--timesteps", type=_int_at_least(1), default=200_000, help="training timesteps per trial (default: 200000)"
+    )
+    tune.add_argument("--n-envs", type=_int_at_least(1), default=8, help="forests per trial (default: 8)")
+    tune.add_argument(
+        "--eval-episodes", type=_int_at_least(1), default=200, help="fires of each trial's evaluation (default: 200)"
+    )
+    tune.add_argument("--seed", type=_int_at_least(0), default=None, help="seed of this worker's sampler (default: fresh)")
+    tune.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    tune.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
+    tune.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
+    _add_env_arguments(tune)
+
     bench = commands.add_parser("bench", help="throughput of the vector env and of DQN training")
     bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
     )
-    return parser, {"train": train, "evaluate": evaluate, "render": render, "bench": bench}
+    return parser, {"train": train, "evaluate": evaluate, "render": render, "tune": tune, "bench": bench}
 
 
 # ------------------------------------------------------------------------ commands
@@ -274,6 +295,39 @@ def _command_render(parser: argparse.ArgumentParser, args: argparse.Namespace) -
     return 0
 
 
+def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.tune import best_hyperparams, describe, make_storage, open_study, run_worker
+
+    try:
+        storage = make_storage(args.storage)
+    except ValueError as error:
+        parser.error(f"argument --storage: {error}")
+    env_kwargs = _env_kwargs(parser, args)
+    if args.show_best:
+        study = open_study(storage, args.study_name)
+        if not any(t.value is not None for t in study.trials):
+            parser.exit(2, f"sb3-wildfire: error: study {args.study_name!r} has no finished trial yet\n")
+        print(json.dumps(best_hyperparams(study)))
+        return 0
+    if args.create_only:
+        study = open_study(storage, args.study_name)
+        print(f"study {study.study_name!r} ready ({len(study.trials)} trials so far)")
+        return 0
+    study = run_worker(
+        storage,
+        args.study_name,
+        args.n_trials,
+        timesteps=args.timesteps,
+        n_envs=args.n_envs,
+        eval_episodes=args.eval_episodes,
+        env_kwargs=env_kwargs,
+        seed=args.seed,
+        threads=args.threads,
+    )
+    print(describe(study))
+    return 0
+
+
 def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.bench import bench_dqn, bench_vec_env
 
@@ -294,7 +348,13 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``sb3-wildfire``; returns the exit status."""
     parser, subparsers = _parser()
     args = parser.parse_args(argv)
-    handlers = {"train": _command_train, "evaluate": _command_evaluate, "render": _command_render, "bench": _command_bench}
+    handlers = {
+        "train": _command_train,
+        "evaluate": _command_evaluate,
+        "render": _command_render,
+        "tune": _command_tune,
+        "bench": _command_bench,
+    }
     return handlers[args.command](subparsers[args.command], args)
 
 

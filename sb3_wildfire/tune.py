@@ -1,0 +1,138 @@
+"""The paper's random hyperparameter search, on Optuna, one study shared by any number of workers.
+
+Every worker started with the same ``storage`` and ``study_name`` joins one study: a journal file works on
+one machine or a shared disk, an RDB URL (PostgreSQL, MySQL) across machines. The objective is the mean
+score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomSampler`` over the paper's
+four hyperparameters (:func:`sb3_wildfire.zoo.sample_madqn_params`).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from typing import Any
+
+import optuna
+import torch
+from stable_baselines3 import DQN
+
+from sb3_wildfire.evaluation import EVAL_SEED, evaluate
+from sb3_wildfire.policies import PAPER_DQN_KWARGS
+from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.zoo import sample_madqn_params
+
+__all__ = ["best_hyperparams", "make_storage", "open_study", "run_worker"]
+
+_RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
+
+
+def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
+    """An Optuna storage for ``url``: ``None`` (in memory, one process), ``journal:PATH`` or a path ending in
+    ``.log``/``.journal`` (a journal file), or an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``,
+    ``mysql://...``). Anything else, or a server that does not answer, raises ``ValueError``."""
+    if url is None:
+        return None
+    if url.startswith("journal:") or url.endswith((".log", ".journal")):
+        path = url.removeprefix("journal:")
+        if not path:
+            raise ValueError(f"`storage` journal URL needs a file path, got {url!r}")
+        folder = os.path.dirname(os.path.abspath(path))
+        if not os.path.isdir(folder):
+            raise ValueError(f"`storage` journal file {path!r}: folder {folder!r} does not exist")
+        from optuna.storages.journal import JournalFileBackend
+
+        return optuna.storages.JournalStorage(JournalFileBackend(path))
+    scheme = url.split(":", 1)[0].split("+", 1)[0]
+    if "://" not in url or scheme not in _RDB_SCHEMES:
+        raise ValueError(
+            f"`storage` must be journal:PATH, a .log file, or an SQLAlchemy URL with scheme {list(_RDB_SCHEMES)}, got {url!r}"
+        )
+    if scheme in ("postgresql", "postgres"):
+        url = "postgresql" + url[len(scheme) :]
+    try:
+        return optuna.storages.RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
+    except Exception as error:  # SQLAlchemy and driver errors have many types
+        raise ValueError(
+            f"`storage` {url!r} could not be opened: {type(error).__name__}: {str(error).splitlines()[0]}"
+        ) from None
+
+
+def open_study(storage: optuna.storages.BaseStorage | None, study_name: str, seed: int | None = None) -> optuna.Study:
+    """Create the study, or join it if another worker did (also when two create it at the same moment)."""
+    sampler = optuna.samplers.RandomSampler(seed=seed)
+    try:
+        return optuna.create_study(
+            study_name=study_name, storage=storage, direction="maximize", sampler=sampler, load_if_exists=True
+        )
+    except optuna.exceptions.DuplicatedStudyError:
+        if storage is None:  # an in-memory study cannot be duplicated
+            raise
+        return optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+
+
+def objective(
+    trial: optuna.Trial,
+    *,
+    timesteps: int,
+    n_envs: int,
+    eval_episodes: int,
+    env_kwargs: dict[str, Any],
+) -> float:
+    """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires."""
+    params = {**PAPER_DQN_KWARGS, **sample_madqn_params(trial, 8, n_envs, {})}
+    started = time.perf_counter()
+    env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
+    model = DQN("MlpPolicy", env, seed=trial.number, device="cpu", **params)
+    model.learn(timesteps)
+    result = evaluate(model, eval_episodes, seed=EVAL_SEED, **env_kwargs)
+    trial.set_user_attr("score_ci95", result.score_ci95)
+    trial.set_user_attr("wall_clock_s", time.perf_counter() - started)
+    trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
+    trial.set_user_attr("timesteps", model.num_timesteps)
+    return result.mean_score
+
+
+def run_worker(
+    storage: optuna.storages.BaseStorage | None,
+    study_name: str,
+    n_trials: int,
+    *,
+    timesteps: int = 200_000,
+    n_envs: int = 8,
+    eval_episodes: int = 200,
+    env_kwargs: dict[str, Any] | None = None,
+    seed: int | None = None,
+    threads: int = 1,
+) -> optuna.Study:
+    """Run ``n_trials`` trials of the study as one worker; other workers may run beside it."""
+    torch.set_num_threads(threads)
+    study = open_study(storage, study_name, seed=seed)
+    kwargs = dict(env_kwargs or {})
+    study.optimize(
+        lambda trial: objective(trial, timesteps=timesteps, n_envs=n_envs, eval_episodes=eval_episodes, env_kwargs=kwargs),
+        n_trials=n_trials,
+    )
+    return study
+
+
+def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
+    """The best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``."""
+    params = dict(study.best_trial.params)
+    epsilon = params.pop("exploration_final_eps")
+    return {**params, "exploration_initial_eps": epsilon, "exploration_final_eps": epsilon}
+
+
+def describe(study: optuna.Study) -> str:
+    """A line per finished trial, best first."""
+    trials = sorted(
+        (t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None),
+        key=lambda t: float(t.value or 0.0),
+        reverse=True,
+    )
+    lines = [f"study {study.study_name!r}: {len(trials)} finished trials"]
+    for trial in trials:
+        ci = trial.user_attrs.get("score_ci95", float("nan"))
+        lines.append(f"  #{trial.number:<4} score {trial.value:.4f} +/- {ci:.4f}  {json.dumps(trial.params, sort_keys=True)}")
+    return "\n".join(lines)

@@ -1,0 +1,81 @@
+"""rl-zoo3 glue: the parameter-sharing ``vec_env_wrapper`` and a MADQN hyperparameter sampler.
+
+``python -m rl_zoo3.train --algo dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo
+--conf-file zoo_configs/dqn.yml`` trains the shared MADQN: the YAML's ``vec_env_wrapper`` is
+:func:`parameter_sharing`, which replaces rl-zoo3's vector env of ``n_envs`` joint-control forests by a
+:class:`~sb3_wildfire.WildfireVecEnv` of ``n_envs`` forests, one slot per drone.
+
+What rl-zoo3's numbers then mean:
+
+- ``n_envs`` (YAML) is the number of forests; the model sees ``n_envs * n_drones`` slots.
+- ``n_timesteps`` (YAML) and ``-n`` count SB3 timesteps: one per drone per step.
+- ``--eval-freq`` and ``--save-freq`` are divided by ``n_envs`` by rl-zoo3 and counted in vector steps,
+  so they count *forest-steps*: ``--eval-freq 10000`` evaluates every 10,000 / ``n_envs`` vector steps,
+  that is every 10,000 * ``n_drones`` timesteps.
+- ``--eval-episodes K`` counts drones' episodes (SB3's ``evaluate_policy``); with rl-zoo3's single
+  evaluation forest that is ``K / n_drones`` fires, so use a multiple of ``n_drones``. The reported reward
+  is a drone's return. For the score over whole fires use ``sb3-wildfire evaluate`` on the saved model.
+
+Importing this module also makes rl-zoo3's ``--optimize`` sample DQN hyperparameters with
+:func:`sample_madqn_params` (the paper's four, network kept at 512-256) instead of rl-zoo3's DQN sampler,
+which replaces ``net_arch``; this applies to the whole process that imported it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_wildfire.policies import MADQN_POLICY_KWARGS
+from sb3_wildfire.vec_env import WildfireVecEnv
+
+__all__ = ["parameter_sharing", "sample_madqn_params"]
+
+
+def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
+    """rl-zoo3 ``vec_env_wrapper``: a vector env of ``n`` :class:`WildfireJointEnv` becomes a
+    :class:`WildfireVecEnv` of ``n`` forests with the same environment keyword arguments, one slot per drone.
+
+    The joint envs are closed and not used again. The model's seed reaches the new env through SB3's
+    ``env.seed()`` when the model is built; ``seed`` seeds it for the first reset otherwise.
+    """
+    if not isinstance(venv, VecEnv):
+        raise TypeError(f"`venv` must be a VecEnv, got {type(venv).__name__}")
+    try:
+        (env_kwargs,) = venv.get_attr("env_kwargs", [0])
+    except AttributeError:
+        env_kwargs = None
+    if not isinstance(env_kwargs, dict):
+        raise TypeError("parameter_sharing() wraps vector envs of sb3_wildfire/Wildfire-v0 (WildfireJointEnv)")
+    n_forests = venv.num_envs
+    venv.close()
+    return WildfireVecEnv(n_envs=n_forests, seed=seed, **env_kwargs)
+
+
+def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """rl-zoo3 sampler for DQN: the paper's random-search space, with the 512-256 ReLU network kept.
+
+    learning rate log-uniform in [1e-5, 1e-3], discount in [0.9, 0.999], a fixed exploration rate in
+    [0.01, 0.3], batch size in {16, 32, 64, 128, 256}.
+    """
+    epsilon = trial.suggest_float("exploration_final_eps", 0.01, 0.3)
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "gamma": trial.suggest_float("gamma", 0.9, 0.999),
+        "exploration_initial_eps": epsilon,
+        "exploration_final_eps": epsilon,
+        "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64, 128, 256]),
+        "policy_kwargs": dict(MADQN_POLICY_KWARGS),
+    }
+
+
+def _register_sampler() -> None:
+    try:
+        from rl_zoo3 import hyperparams_opt
+    except ImportError:  # rl-zoo3 is optional
+        return
+    hyperparams_opt.HYPERPARAMS_SAMPLER["dqn"] = sample_madqn_params
+
+
+_register_sampler()

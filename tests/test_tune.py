@@ -1,0 +1,156 @@
+"""The random search on Optuna: two real worker processes share one study (journal file, PostgreSQL)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import optuna
+import pytest
+
+from sb3_wildfire.tune import best_hyperparams, make_storage, open_study
+
+POSTGRES_URL = os.environ.get("SB3_WILDFIRE_POSTGRES_URL")
+TRIAL = [
+    "--n-trials",
+    "1",
+    "--timesteps",
+    "400",
+    "--n-envs",
+    "2",
+    "--eval-episodes",
+    "4",
+    "--grid-size",
+    "8",
+    "--max-cycles",
+    "60",
+]
+
+
+def tune(*args, cwd, wait=True):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sb3_wildfire.cli", "tune", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    if not wait:
+        return process
+    stdout, stderr = process.communicate(timeout=600)
+    assert process.returncode == 0, stderr[-3000:]
+    return stdout
+
+
+def two_workers_one_study(storage_url, study_name, cwd):
+    tune("--storage", storage_url, "--study-name", study_name, "--create-only", cwd=cwd)
+    workers = [tune("--storage", storage_url, "--study-name", study_name, *TRIAL, cwd=cwd, wait=False) for _ in range(2)]
+    for worker in workers:
+        _, stderr = worker.communicate(timeout=600)
+        assert worker.returncode == 0, stderr[-3000:]
+    study = optuna.load_study(study_name=study_name, storage=make_storage(storage_url))
+    finished = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(finished) == 2
+    assert len({t.user_attrs["worker"] for t in finished}) == 2  # one trial from each process
+    assert all(0.0 <= t.value <= 1.0 for t in finished)  # the objective is the mean score
+    best = json.loads(tune("--storage", storage_url, "--study-name", study_name, "--show-best", cwd=cwd))
+    assert set(best) == {"learning_rate", "gamma", "batch_size", "exploration_initial_eps", "exploration_final_eps"}
+    return best
+
+
+def test_two_workers_share_a_journal_study(tmp_path):
+    best = two_workers_one_study(f"journal:{tmp_path / 'journal.log'}", "journal-study", tmp_path)
+    # the best trial feeds straight back into training
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sb3_wildfire.cli",
+            "train",
+            "--timesteps",
+            "200",
+            "--n-envs",
+            "1",
+            "--grid-size",
+            "8",
+            "--eval-freq",
+            "0",
+            "--checkpoint-freq",
+            "0",
+            "--quiet",
+            "--hyperparams",
+            json.dumps(best),
+        ],
+        cwd=tmp_path,
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    config = json.loads((tmp_path / "runs" / "dqn_1" / "config.json").read_text())
+    assert config["hyperparams"]["learning_rate"] == best["learning_rate"]
+
+
+@pytest.mark.skipif(POSTGRES_URL is None and not os.environ.get("CI"), reason="set SB3_WILDFIRE_POSTGRES_URL (.ci/run does)")
+def test_two_workers_share_a_postgresql_study(tmp_path):
+    assert POSTGRES_URL is not None, "CI must start PostgreSQL and set SB3_WILDFIRE_POSTGRES_URL"
+    name = f"pg-study-{os.getpid()}"
+    two_workers_one_study(POSTGRES_URL, name, tmp_path)
+    optuna.delete_study(study_name=name, storage=make_storage(POSTGRES_URL))
+
+
+def test_creating_the_same_study_twice_joins_it(tmp_path):
+    storage = make_storage(f"journal:{tmp_path / 'j.log'}")
+    first, second = open_study(storage, "s"), open_study(storage, "s")
+    assert first._study_id == second._study_id
+
+
+@pytest.mark.parametrize(
+    "url, message",
+    [
+        ("bogus://x", "must be journal:PATH"),
+        ("journal:", "needs a file path"),
+        ("journal:/no/such/dir/j.log", "does not exist"),
+        ("postgresql://nobody@127.0.0.1:1/none", "could not be opened"),
+    ],
+)
+def test_bad_storage_urls(url, message):
+    with pytest.raises(ValueError, match=message):
+        make_storage(url)
+
+
+def test_bad_storage_on_the_command_line(tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "tune", "--storage", "bogus://x"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "argument --storage" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_best_hyperparams_turns_epsilon_into_a_fixed_schedule():
+    study = optuna.create_study(direction="maximize")
+    study.add_trial(
+        optuna.trial.create_trial(
+            params={"learning_rate": 1e-4, "gamma": 0.98, "exploration_final_eps": 0.15, "batch_size": 32},
+            distributions={
+                "learning_rate": optuna.distributions.FloatDistribution(1e-5, 1e-3, log=True),
+                "gamma": optuna.distributions.FloatDistribution(0.9, 0.999),
+                "exploration_final_eps": optuna.distributions.FloatDistribution(0.01, 0.3),
+                "batch_size": optuna.distributions.CategoricalDistribution([16, 32, 64, 128, 256]),
+            },
+            value=0.9,
+        )
+    )
+    assert best_hyperparams(study) == {
+        "learning_rate": 1e-4,
+        "gamma": 0.98,
+        "batch_size": 32,
+        "exploration_initial_eps": 0.15,
+        "exploration_final_eps": 0.15,
+    }
