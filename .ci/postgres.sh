@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # Start a throw-away PostgreSQL server on loopback for the tuning tests; prints its URL on stdout.
-# Usage: url=$(bash .ci/postgres.sh start DIR PORT); ...; bash .ci/postgres.sh stop DIR
+# Usage: url=$(bash .ci/postgres.sh start DIR [PORT]); ...; bash .ci/postgres.sh stop DIR
+# Without PORT a free loopback port is picked.
 set -euo pipefail
 action=$1
-dir=$2
-port=${3:-54329}
+dir=$(cd "$(dirname "$2")" && pwd)/$(basename "$2")
+port=${3:-$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')}
+cd /  # the server user may not be allowed into the caller's folder
 bin=$(ls -d /usr/lib/postgresql/*/bin | sort -V | tail -n 1)
 run_as_postgres() { if [ "$(id -u)" = 0 ]; then su postgres -s /bin/bash -c "$*"; else bash -c "$*"; fi; }
 case "$action" in
