@@ -155,6 +155,13 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     render.add_argument("--fps", type=_float, default=10.0, help="frames per second (default: 10)")
     _add_env_arguments(render, defaults=False)
 
+    baseline = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
+    baseline.add_argument("--policy", choices=["none", "random", "greedy", "oracle"], required=True, help="the baseline")
+    baseline.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
+    baseline.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    baseline.add_argument("--json", action="store_true", help="print the figures as JSON")
+    _add_env_arguments(baseline)
+
     tune = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
     tune.add_argument(
         "--storage",
@@ -181,7 +188,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
     )
-    return parser, {"train": train, "evaluate": evaluate, "render": render, "tune": tune, "bench": bench}
+    subparsers = {"train": train, "evaluate": evaluate, "render": render, "baseline": baseline, "tune": tune, "bench": bench}
+    return parser, subparsers
 
 
 # ------------------------------------------------------------------------ commands
@@ -264,17 +272,7 @@ def _command_evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace)
     env_kwargs = {**_run_config_for(Path(args.model)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
     summary = {"model": args.model, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"{args.model}: {result.n_episodes} fires (seed {args.seed})")
-        print(f"  score          {summary['score_mean']:.4f} +/- {summary['score_ci95']:.4f} (95% CI)")
-        print(f"  episode length {summary['episode_length_mean']:.1f}")
-        print(f"  team return    {summary['team_return_mean']:.3f}")
-        print(
-            f"  components     clean {summary['reward_clean_mean']:.3f}, "
-            f"temperature {summary['reward_temperature_mean']:.3f}, help {summary['reward_help_mean']:.3f}"
-        )
+    _print_result(args.model, args.seed, summary, args.json)
     return 0
 
 
@@ -292,6 +290,36 @@ def _command_render(parser: argparse.ArgumentParser, args: argparse.Namespace) -
     frames, info = record_episode(model, seed=args.seed, **env_kwargs)
     save_gif(frames, str(output), fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
+    return 0
+
+
+def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    print(f"{label}: {summary['episodes']} fires (seed {seed})")
+    print(f"  score          {summary['score_mean']:.4f} +/- {summary['score_ci95']:.4f} (95% CI)")
+    print(f"  episode length {summary['episode_length_mean']:.1f}")
+    print(f"  team return    {summary['team_return_mean']:.3f}")
+    print(
+        f"  components     clean {summary['reward_clean_mean']:.3f}, "
+        f"temperature {summary['reward_temperature_mean']:.3f}, help {summary['reward_help_mean']:.3f}"
+    )
+
+
+def _command_baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.baselines import evaluate_no_drones, make_baseline
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.vec_env import WildfireVecEnv
+
+    env_kwargs = _env_kwargs(parser, args)
+    if args.policy == "none":
+        result = evaluate_no_drones(args.episodes, seed=args.seed, **env_kwargs)
+    else:
+        env = WildfireVecEnv(n_envs=min(args.episodes, 128), **env_kwargs)
+        result = evaluate(make_baseline(args.policy, env=env, seed=args.seed), args.episodes, seed=args.seed, env=env)
+    summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
+    _print_result(f"baseline {args.policy}", args.seed, summary, args.json)
     return 0
 
 
@@ -352,6 +380,7 @@ def main(argv: list[str] | None = None) -> int:
         "train": _command_train,
         "evaluate": _command_evaluate,
         "render": _command_render,
+        "baseline": _command_baseline,
         "tune": _command_tune,
         "bench": _command_bench,
     }
