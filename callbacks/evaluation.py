@@ -97,6 +97,7 @@ class WildfireEvalCallback(BaseCallback):
             "timesteps": self.num_timesteps,
             "fires_trained": self._fires_trained,
             "wall_clock_s": time.perf_counter() - self._start,
+            "perf_counter": time.perf_counter(),
             "score_mean": mean,
             "score_ci95": half,
             "episode_length": float(result.lengths.mean()),

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import Any
 
 import numpy as np
 
@@ -112,6 +113,36 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> 
     finally:
         torch.set_num_threads(threads)
     return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
+
+
+def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200) -> dict[str, Any]:
+    """``sb3-wildfire train`` on its defaults in a temporary folder, stopped at the first ``eval_episodes``-fire
+    evaluation whose mean score reaches ``target``: wall-clock from the start (model and env construction and
+    every evaluation included) and fires trained until then. The folder is deleted afterwards."""
+    import tempfile
+
+    from sb3_wildfire.train import train
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as folder:
+        model, _ = train(
+            output=folder, seed=seed, stop_score=target, eval_episodes=eval_episodes, checkpoint_freq=0, verbose=0
+        )
+        history = _eval_history(model)
+    hit = next((record for record in history if record["score_mean"] >= target), None)
+    best = max(history, key=lambda record: record["score_mean"]) if history else None
+    return {
+        "target": target,
+        "reached": hit is not None,
+        "wall_clock_s": round(hit["perf_counter"] - start, 1) if hit else None,
+        "fires": hit["fires_trained"] if hit else None,
+        "timesteps": hit["timesteps"] if hit else None,
+        "score": round(hit["score_mean"], 4) if hit else None,
+        "score_ci95": round(hit["score_ci95"], 4) if hit else None,
+        "best_score": round(best["score_mean"], 4) if best else None,
+        "evaluations": len(history),
+        "total_wall_clock_s": round(time.perf_counter() - start, 1),
+    }
 
 
 def main(argv: list[str] | None = None) -> None:

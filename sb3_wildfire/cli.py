@@ -15,7 +15,7 @@ __all__ = ["main"]
 
 _ENV_FIELDS = list(dataclasses.fields(WildfireConfig))
 #: Timesteps of ``sb3-wildfire train`` when ``--timesteps`` is not given.
-DEFAULT_TIMESTEPS = 2_000_000
+DEFAULT_TIMESTEPS = 400_000
 
 
 # ------------------------------------------------------------------ argument types
@@ -87,7 +87,7 @@ def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> di
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
     from sb3_wildfire.evaluation import EVAL_SEED
-    from sb3_wildfire.train import ALGORITHMS
+    from sb3_wildfire.train import ALGORITHMS, PRESETS
 
     parser = argparse.ArgumentParser(
         prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
@@ -96,6 +96,12 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
 
     train = commands.add_parser("train", help="train a policy shared by all drones (default: the paper's MADQN)")
     train.add_argument("--algo", choices=ALGORITHMS, default="dqn", help="algorithm (default: dqn)")
+    train.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default="tuned",
+        help="hyperparameters: tuned (ours, DQN and QR-DQN) or paper (the paper's) (default: tuned)",
+    )
     train.add_argument("--n-envs", type=_int_at_least(1), default=8, help="forests stepped together (default: 8)")
     train.add_argument(
         "--timesteps",
@@ -111,14 +117,14 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     train.add_argument(
         "--checkpoint-freq",
         type=_int_at_least(0),
-        default=200_000,
-        help="timesteps between checkpoints, 0 for none (default: 200000)",
+        default=100_000,
+        help="timesteps between checkpoints, 0 for none (default: 100000)",
     )
     train.add_argument(
         "--eval-freq",
         type=_int_at_least(0),
-        default=100_000,
-        help="timesteps between evaluations, 0 for none (default: 100000)",
+        default=25_000,
+        help="timesteps between evaluations, 0 for none (default: 25000)",
     )
     train.add_argument("--eval-episodes", type=_int_at_least(1), default=200, help="fires per evaluation (default: 200)")
     train.add_argument("--stop-score", type=_float, default=None, help="stop once an evaluation reaches this mean score")
@@ -183,7 +189,10 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     tune.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
     _add_env_arguments(tune)
 
-    bench = commands.add_parser("bench", help="throughput of the vector env and of DQN training")
+    bench = commands.add_parser("bench", help="throughput of the vector env and DQN (env), or time to a 0.90 MADQN (train)")
+    bench.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
+    bench.add_argument("--target", type=_float, default=0.90, help="train: the 200-fire score to reach (default: 0.90)")
+    bench.add_argument("--seed", type=_int_at_least(0), default=0, help="train: the training seed (default: 0)")
     bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
@@ -236,6 +245,7 @@ def _command_train(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
                 n_envs=args.n_envs,
                 total_timesteps=args.timesteps if args.timesteps is not None else DEFAULT_TIMESTEPS,
                 seed=args.seed,
+                preset=args.preset,
                 env_kwargs=env_kwargs,
                 hyperparams=args.hyperparams,
                 output=args.output,
@@ -357,7 +367,12 @@ def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
 
 
 def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.bench import bench_dqn, bench_vec_env
+    from sb3_wildfire.bench import bench_dqn, bench_train, bench_vec_env
+
+    if args.what == "train":
+        figures = bench_train(target=args.target, seed=args.seed)
+        print(json.dumps(figures, indent=2))
+        return 0
 
     print("Vector env (grid 32, 5 drones, random actions, finished forests reset)")
     print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")

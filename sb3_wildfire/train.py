@@ -27,7 +27,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
-from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
+from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS, tuned_dqn_kwargs
 from sb3_wildfire.vec_env import WildfireVecEnv
 
 __all__ = [
@@ -36,6 +36,7 @@ __all__ = [
     "ModelFileError",
     "TrainingInterrupted",
     "algorithm_class",
+    "default_hyperparams",
     "load_model",
     "resume",
     "save_checkpoint",
@@ -43,14 +44,25 @@ __all__ = [
 ]
 
 ALGORITHMS = ("dqn", "ppo", "a2c", "qrdqn")
+PRESETS = ("tuned", "paper")
 
-#: Default keyword arguments of each algorithm (the same 512-256 ReLU network everywhere).
+#: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere).
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "dqn": PAPER_DQN_KWARGS,
-    "qrdqn": {**PAPER_DQN_KWARGS, "policy_kwargs": MADQN_POLICY_KWARGS},
+    "qrdqn": PAPER_DQN_KWARGS,
     "ppo": {"policy_kwargs": MADQN_POLICY_KWARGS},
     "a2c": {"policy_kwargs": MADQN_POLICY_KWARGS},
 }
+
+
+def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
+    """Keyword arguments of ``algo`` for ``preset``: ``"tuned"`` (our settings, DQN and QR-DQN only; see
+    :func:`~sb3_wildfire.policies.tuned_dqn_kwargs`) or ``"paper"`` (the paper's, SB3's defaults elsewhere)."""
+    if preset not in PRESETS:
+        raise ValueError(f"`preset` must be one of {list(PRESETS)}, got {preset!r}")
+    if preset == "tuned" and algo in ("dqn", "qrdqn"):
+        return tuned_dqn_kwargs(total_timesteps, grid_size)
+    return copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
 
 
 class ModelFileError(ValueError):
@@ -245,14 +257,15 @@ def train(
     algo: str = "dqn",
     *,
     n_envs: int = 8,
-    total_timesteps: int = 1_000_000,
+    total_timesteps: int = 400_000,
     seed: int = 0,
+    preset: str = "tuned",
     env_kwargs: dict[str, Any] | None = None,
     hyperparams: dict[str, Any] | None = None,
     output: str | os.PathLike = "runs",
     run_name: str | None = None,
-    checkpoint_freq: int = 200_000,
-    eval_freq: int = 100_000,
+    checkpoint_freq: int = 100_000,
+    eval_freq: int = 25_000,
     eval_episodes: int = 200,
     stop_score: float | None = None,
     progress_bar: bool = False,
@@ -263,21 +276,23 @@ def train(
     """Train ``algo`` on the parameter-sharing vector env in a new run folder; returns the model and folder.
 
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
-    (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the algorithm's defaults
-    (:data:`DEFAULT_HYPERPARAMS`). SIGINT or SIGTERM writes a checkpoint and raises
-    :class:`TrainingInterrupted`; :func:`resume` continues from the last checkpoint.
+    (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the ``preset``'s keyword
+    arguments (:func:`default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``). SIGINT or
+    SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues from the
+    last checkpoint.
     """
     algorithm_class(algo)  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
-    params = copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
+    probe = WildfireVecEnv(n_envs=n_envs, **env_kwargs)  # validate the env before creating the folder
+    params = default_hyperparams(algo, preset, total_timesteps, probe.config.grid_size)
     params.update(hyperparams or {})
-    WildfireVecEnv(n_envs=n_envs, **env_kwargs)  # validate the env before creating the folder
     run_dir = _new_run_dir(Path(output), algo, run_name)
     config = {
         "algo": algo,
         "n_envs": n_envs,
         "total_timesteps": total_timesteps,
         "seed": seed,
+        "preset": preset,
         "env_kwargs": env_kwargs,
         "hyperparams": _json_ready(params),
         "checkpoint_freq": checkpoint_freq,
