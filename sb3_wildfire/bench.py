@@ -125,10 +125,11 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200) -
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
-        model, _ = train(
+        _, run_dir = train(
             output=folder, seed=seed, stop_score=target, eval_episodes=eval_episodes, checkpoint_freq=0, verbose=0
         )
-        history = _eval_history(model)
+        saved = np.load(run_dir / "eval" / "evaluations.npz")
+        history = [{key: saved[key][i].item() for key in saved.files} for i in range(len(saved["score_mean"]))]
     hit = next((record for record in history if record["score_mean"] >= target), None)
     best = max(history, key=lambda record: record["score_mean"]) if history else None
     return {
