@@ -168,6 +168,22 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     baseline.add_argument("--json", action="store_true", help="print the figures as JSON")
     _add_env_arguments(baseline)
 
+    experiment = commands.add_parser(
+        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms, curves)"
+    )
+    experiment.add_argument("name", choices=["ablation", "drones", "algorithms", "curves"], help="the experiment")
+    experiment.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
+    experiment.add_argument("--seeds", type=_int_at_least(1), default=5, help="seeds per configuration (default: 5)")
+    experiment.add_argument("--timesteps", type=_int_at_least(1), default=300_000, help="timesteps per run (default: 300000)")
+    experiment.add_argument(
+        "--final-episodes", type=_int_at_least(1), default=500, help="fires scoring each model (default: 500)"
+    )
+    experiment.add_argument("--workers", type=_int_at_least(1), default=1, help="parallel processes (default: 1)")
+    experiment.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
+    experiment.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
+    experiment.add_argument("--summary-only", action="store_true", help="print the table of the finished jobs and exit")
+    experiment.add_argument("--run", default=None, help="curves: the training run folder to plot")
+
     tune = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
     tune.add_argument(
         "--storage",
@@ -197,7 +213,15 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
     )
-    subparsers = {"train": train, "evaluate": evaluate, "render": render, "baseline": baseline, "tune": tune, "bench": bench}
+    subparsers = {
+        "train": train,
+        "evaluate": evaluate,
+        "render": render,
+        "baseline": baseline,
+        "experiment": experiment,
+        "tune": tune,
+        "bench": bench,
+    }
     return parser, subparsers
 
 
@@ -333,6 +357,28 @@ def _command_baseline(parser: argparse.ArgumentParser, args: argparse.Namespace)
     return 0
 
 
+def _command_experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire import experiments
+
+    if args.name == "curves":
+        if args.run is None:
+            parser.error("argument --run: the curves experiment needs a training run folder")
+        for path in experiments.plot_curves(args.run, args.output):
+            print(path)
+        return 0
+    jobs = experiments.jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
+    if not args.summary_only:
+        if args.storage is not None:
+            try:
+                experiments.run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name)
+            except ValueError as error:
+                parser.error(f"argument --storage: {error}")
+        else:
+            experiments.run_jobs(jobs, args.output, workers=args.workers)
+    print(experiments.summarize(args.name, args.output))
+    return 0
+
+
 def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.tune import best_hyperparams, describe, make_storage, open_study, run_worker
 
@@ -396,6 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         "evaluate": _command_evaluate,
         "render": _command_render,
         "baseline": _command_baseline,
+        "experiment": _command_experiment,
         "tune": _command_tune,
         "bench": _command_bench,
     }

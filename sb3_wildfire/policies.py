@@ -68,17 +68,17 @@ def observation_scale(grid_size: int = 32) -> list[float]:
 def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
     """Our DQN settings for the shared MADQN, which reach the paper's 0.90 in minutes (``docs/results.md``).
 
-    Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), learning
-    rate 3e-4, batch 128, four gradient steps per vector step (``train_freq=1``), a target network copied
-    every 20,000 timesteps, and exploration decaying linearly from 1.0 to 0.05 over the first 150,000
-    timesteps (hence the dependence on ``total_timesteps``). Network (512-256 ReLU) and gamma (0.98) are the
-    paper's.
+    Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), discount
+    0.90 (not 0.98), batch 128, four gradient steps per vector step (``train_freq=1``), a target network
+    copied every 20,000 timesteps, and exploration decaying linearly from 1.0 to 0.05 over the first 150,000
+    timesteps (hence the dependence on ``total_timesteps``). Network (512-256 ReLU) and learning rate (1e-4)
+    are the paper's.
     """
     if total_timesteps < 1:
         raise ValueError(f"`total_timesteps` must be >= 1, got {total_timesteps}")
     return {
-        "learning_rate": 3e-4,
-        "gamma": 0.98,
+        "learning_rate": 1e-4,
+        "gamma": 0.90,
         "batch_size": 128,
         "buffer_size": 1_000_000,
         "learning_starts": 100,

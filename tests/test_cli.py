@@ -61,7 +61,7 @@ def test_train_prints_its_new_run_folder(trained_run):
     assert list((run_dir / "tb").rglob("events.out.tfevents.*"))
     config = json.loads((run_dir / "config.json").read_text())
     assert config["env_kwargs"] == {"grid_size": 8, "max_cycles": 60}
-    assert config["hyperparams"]["learning_rate"] == 1e-4
+    assert config["preset"] == "tuned" and config["hyperparams"]["gamma"] == 0.90
 
 
 def test_evaluate_json(trained_run):

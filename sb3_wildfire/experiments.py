@@ -1,0 +1,275 @@
+"""The paper's experiments as sweeps of independent, resumable jobs: ``sb3-wildfire experiment NAME``.
+
+Each job trains one model (:func:`sb3_wildfire.train.train`, the eval callback keeping the best of its
+200-fire evaluations), then scores that model on ``final_episodes`` fresh fires (a different seed from the
+selection fires, so the figure carries no selection bias) and writes ``<output>/<experiment>/<job>.json``.
+A job whose JSON exists is skipped, so an interrupted sweep resumes where it stopped. Jobs run in parallel
+processes (``workers``), or spread over machines through an Optuna storage: every worker started with the
+same storage takes the next job of a grid over configuration x seed.
+
+Experiments: ``ablation`` (Table I: help x log), ``drones`` (Fig. 5b: 1 to 8 drones, help on and off),
+``algorithms`` (MADQN against PPO, A2C and QR-DQN at an equal budget), and ``curves`` (Fig. 3 from one
+training run's event files, see :func:`plot_curves`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from collections.abc import Iterable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.evaluation import mean_ci
+
+__all__ = ["EXPERIMENTS", "PAPER_TABLE_I", "Job", "jobs_for", "run_job", "run_jobs", "summarize"]
+
+EXPERIMENTS = ("ablation", "drones", "algorithms", "curves")
+
+#: The paper's Table I, keyed by (help_feature, log_temperature).
+PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (False, False): 0.65}
+#: Seed of the fires each job's final model is scored on (selection used the evaluation seed).
+FINAL_SEED = 2_000_003
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One training run of a sweep and its final evaluation."""
+
+    experiment: str
+    config: str
+    seed: int
+    algo: str = "dqn"
+    preset: str = "tuned"
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    timesteps: int = 300_000
+    n_envs: int = 8
+    final_episodes: int = 500
+    eval_freq: int = 25_000
+
+    @property
+    def name(self) -> str:
+        return f"{self.config}_seed{self.seed}"
+
+
+def jobs_for(
+    experiment: str, seeds: Iterable[int] = range(5), timesteps: int = 300_000, final_episodes: int = 500
+) -> list[Job]:
+    """The jobs of ``experiment`` (``ablation``, ``drones`` or ``algorithms``)."""
+    seeds = list(seeds)
+    common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
+    jobs: list[Job] = []
+    if experiment == "ablation":
+        for help_feature in (True, False):
+            for log_temperature in (True, False):
+                config = f"help{'On' if help_feature else 'Off'}_log{'On' if log_temperature else 'Off'}"
+                env: dict[str, Any] = {"help_feature": help_feature, "log_temperature": log_temperature}
+                jobs += [Job(config=config, seed=s, env_kwargs=env, **common) for s in seeds]
+    elif experiment == "drones":
+        for n_drones in range(1, 9):
+            for help_feature in (True, False):
+                config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
+                env = {"n_drones": n_drones, "help_feature": help_feature}
+                jobs += [Job(config=config, seed=s, env_kwargs=env, **common) for s in seeds]
+    elif experiment == "algorithms":
+        variants = [
+            ("dqn_tuned", "dqn", "tuned"),
+            ("dqn_paper", "dqn", "paper"),
+            ("qrdqn_tuned", "qrdqn", "tuned"),
+            ("ppo", "ppo", "paper"),
+            ("a2c", "a2c", "paper"),
+        ]
+        for config, algo, preset in variants:
+            jobs += [Job(config=config, seed=s, algo=algo, preset=preset, **common) for s in seeds]
+    else:
+        raise ValueError(f"`experiment` must be one of ['ablation', 'drones', 'algorithms'] for jobs, got {experiment!r}")
+    return jobs
+
+
+def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any]:
+    """Train and score one job; returns (and writes) its result. Skips a job whose result exists."""
+    import torch
+
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.train import load_model, train
+
+    folder = Path(output) / job.experiment
+    result_file = folder / f"{job.name}.json"
+    if result_file.exists():
+        return json.loads(result_file.read_text())
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(threads)
+    started = time.perf_counter()
+    runs = folder / "runs"
+    run_dir = runs / job.name
+    if run_dir.exists():  # an interrupted earlier attempt: start it again from scratch
+        import shutil
+
+        shutil.rmtree(run_dir)
+    _, run_dir = train(
+        job.algo,
+        n_envs=job.n_envs,
+        total_timesteps=job.timesteps,
+        seed=job.seed,
+        preset=job.preset,
+        env_kwargs=job.env_kwargs,
+        output=runs,
+        run_name=job.name,
+        checkpoint_freq=0,
+        eval_freq=job.eval_freq,
+        eval_episodes=200,
+        verbose=0,
+        threads=threads,
+    )
+    train_seconds = time.perf_counter() - started
+    best = run_dir / "eval" / "best_model.zip"
+    model = load_model(best if best.exists() else run_dir / "final_model.zip")
+    final = evaluate(model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+    result = {
+        "job": dataclasses.asdict(job),
+        **final.summary(),
+        "train_seconds": round(train_seconds, 1),
+        "total_seconds": round(time.perf_counter() - started, 1),
+        "model": str(best.relative_to(folder)) if best.exists() else None,
+    }
+    result_file.write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any]:
+    return run_job(*args)
+
+
+def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1) -> list[dict[str, Any]]:
+    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default)."""
+    if workers <= 1:
+        return [run_job(job, output, threads) for job in jobs]
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        return list(pool.map(_run_job_args, [(job, str(output), threads) for job in jobs]))
+
+
+def run_jobs_on_storage(
+    jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1
+) -> None:
+    """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
+    import optuna
+
+    from sb3_wildfire.tune import make_storage
+
+    storage = make_storage(storage_url)
+    if storage is None:
+        raise ValueError("a storage URL is needed to spread jobs over machines")
+    sampler = optuna.samplers.GridSampler({"job": list(range(len(jobs)))}, seed=0)
+    try:
+        study = optuna.create_study(
+            study_name=study_name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
+        )
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+
+    def objective(trial: optuna.Trial) -> float:
+        job = jobs[trial.suggest_categorical("job", list(range(len(jobs))))]
+        trial.set_user_attr("job", job.name)
+        return float(run_job(job, output, threads)["score_mean"])
+
+    study.optimize(objective, n_trials=len(jobs))
+
+
+def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, Any]]:
+    """Every finished job's result of ``experiment`` under ``output``."""
+    folder = Path(output) / experiment
+    return [json.loads(file.read_text()) for file in sorted(folder.glob("*.json"))]
+
+
+def summarize(experiment: str, output: str | os.PathLike) -> str:
+    """A Markdown table: per configuration (in the sweep's order), the mean over seeds of each model's
+    500-fire score, its 95% CI over seeds (Student t), the seeds done, and (ablation) the paper's number."""
+    results = load_results(experiment, output)
+    order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
+    by_config: dict[str, list[dict[str, Any]]] = {}
+    for result in sorted(results, key=lambda r: (order.get(r["job"]["config"], len(order)), r["job"]["seed"])):
+        by_config.setdefault(result["job"]["config"], []).append(result)
+    lines = [
+        "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires per eval | train s (mean) |"
+        + (" paper |" if experiment == "ablation" else ""),
+        "|---|---:|---:|---|---:|---:|" + ("---:|" if experiment == "ablation" else ""),
+    ]
+    for config, rows in by_config.items():
+        scores = np.array([row["score_mean"] for row in rows])
+        mean, half = mean_ci(scores)
+        per_seed = ", ".join(f"{row['score_mean']:.3f}" for row in sorted(rows, key=lambda r: r["job"]["seed"]))
+        line = (
+            f"| {config} | {len(rows)} | {mean:.3f} ± {half:.3f} | {per_seed} | {rows[0]['episodes']} | "
+            f"{np.mean([row['train_seconds'] for row in rows]):.0f} |"
+        )
+        if experiment == "ablation":
+            env = rows[0]["job"]["env_kwargs"]
+            line += f" {PAPER_TABLE_I[(env['help_feature'], env['log_temperature'])]:.2f} |"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
+    """Fig. 3 from a training run's event files: total reward (team return) and each reward component with
+    moving averages over 100 and 500 fires, and score x 10, over the first 1,000 fires and over all of
+    them (``curves_1000.png``, ``curves_all.png``). Needs matplotlib (the ``experiments`` extra)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise ImportError(
+            "plotting needs matplotlib: install the `experiments` extra, pip install 'sb3-wildfire[experiments]'"
+        ) from error
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
+    if not events:
+        raise FileNotFoundError(f"no TensorBoard event file under {str(run_dir)!r}")
+    series: dict[str, list[tuple[int, float]]] = {}
+    for file in events:
+        accumulator = EventAccumulator(str(file), size_guidance={"scalars": 0})
+        accumulator.Reload()
+        for tag in accumulator.Tags()["scalars"]:
+            if tag.startswith("wildfire/"):
+                series.setdefault(tag, []).extend((e.step, e.value) for e in accumulator.Scalars(tag))
+    if "wildfire/score" not in series:
+        raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
+    values = {tag: np.array([v for _, v in sorted(points)]) for tag, points in series.items()}
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    curves = [
+        ("wildfire/team_return", "total reward", 1.0),
+        ("wildfire/reward_clean", "clean", 1.0),
+        ("wildfire/reward_temperature", "temperature", 1.0),
+        ("wildfire/reward_help", "help", 1.0),
+        ("wildfire/score", "score x 10", 10.0),
+    ]
+    written = []
+    for limit, window, name in ((1000, 100, "curves_1000.png"), (None, 500, "curves_all.png")):
+        figure, axes = plt.subplots(figsize=(8, 4.5))
+        for tag, label, factor in curves:
+            data = values.get(tag)
+            if data is None:
+                continue
+            data = data[:limit] * factor
+            if len(data) >= window:
+                smooth = np.convolve(data, np.ones(window) / window, mode="valid")
+                axes.plot(np.arange(window, len(data) + 1), smooth, label=label)
+        n = min(len(values["wildfire/score"]), limit or len(values["wildfire/score"]))
+        axes.set_xlabel("fire (episode)")
+        axes.set_title(f"Reward and score, moving average of {window} fires ({n} fires)")
+        axes.legend()
+        axes.grid(alpha=0.3)
+        figure.tight_layout()
+        figure.savefig(output / name, dpi=120)
+        plt.close(figure)
+        written.append(output / name)
+    return written
