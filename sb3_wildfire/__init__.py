@@ -15,9 +15,10 @@ from pettingzoo import register as _register_pettingzoo
 
 __version__ = "0.1.0"
 
-__all__ = ["WildfireVecEnv", "__version__", "env", "make_vec_env", "parallel_env", "raw_env"]
+__all__ = ["WildfireVecEnv", "__version__", "env", "make_vec_env", "parallel_env", "pretrained_model_path", "raw_env"]
 
 if TYPE_CHECKING:
+    from sb3_wildfire.pretrained import pretrained_model_path
     from sb3_wildfire.vec_env import WildfireVecEnv, make_vec_env
     from sb3_wildfire.wildfire import env, parallel_env, raw_env
 
@@ -27,6 +28,7 @@ _LAZY = {
     "raw_env": "sb3_wildfire.wildfire",
     "make_vec_env": "sb3_wildfire.vec_env",
     "WildfireVecEnv": "sb3_wildfire.vec_env",
+    "pretrained_model_path": "sb3_wildfire.pretrained",
 }
 
 _register_pettingzoo("parallel", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire:parallel_env")

@@ -146,7 +146,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     _add_env_arguments(train)
 
     evaluate = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
-    evaluate.add_argument("model", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
+    evaluate.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
+    evaluate.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
     evaluate.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
     evaluate.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     evaluate.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
@@ -155,7 +156,8 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     _add_env_arguments(evaluate, defaults=False)
 
     render = commands.add_parser("render", help="one fire played by a model, as a GIF")
-    render.add_argument("model", help="a model .zip")
+    render.add_argument("model", nargs="?", help="a model .zip")
+    render.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
     render.add_argument("--output", required=True, help="the GIF to write (must not exist)")
     render.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the fire (default: 0)")
     render.add_argument("--fps", type=_float, default=10.0, help="frames per second (default: 10)")
@@ -238,6 +240,17 @@ def _run_config_for(model_path: Path) -> dict[str, Any]:
     return {}
 
 
+def _model_argument(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """MODEL or --pretrained, exactly one of them."""
+    if args.pretrained == (args.model is not None):
+        parser.error("give either MODEL or --pretrained")
+    if args.pretrained:
+        from sb3_wildfire.pretrained import pretrained_model_path
+
+        return str(pretrained_model_path())
+    return args.model
+
+
 def _load(parser: argparse.ArgumentParser, path: str):
     from sb3_wildfire.train import ModelFileError, load_model
 
@@ -302,11 +315,12 @@ def _command_evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace)
     from sb3_wildfire.evaluation import evaluate
 
     torch.set_num_threads(args.threads)
-    model = _load(parser, args.model)
-    env_kwargs = {**_run_config_for(Path(args.model)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
+    path = _model_argument(parser, args)
+    model = _load(parser, path)
+    env_kwargs = {**_run_config_for(Path(path)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
-    summary = {"model": args.model, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
-    _print_result(args.model, args.seed, summary, args.json)
+    summary = {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
+    _print_result(path, args.seed, summary, args.json)
     return 0
 
 
@@ -319,8 +333,9 @@ def _command_render(parser: argparse.ArgumentParser, args: argparse.Namespace) -
         parser.error(f"argument --output: {str(output)!r} already exists; it is not overwritten")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
-    model = _load(parser, args.model)
-    env_kwargs = {**_run_config_for(Path(args.model)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
+    path = _model_argument(parser, args)
+    model = _load(parser, path)
+    env_kwargs = {**_run_config_for(Path(path)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
     frames, info = record_episode(model, seed=args.seed, **env_kwargs)
     save_gif(frames, str(output), fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")

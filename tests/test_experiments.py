@@ -1,0 +1,76 @@
+"""The experiment sweeps: jobs, parallel and resumable runs, the storage grid, the tables and the curves."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import pytest
+
+from sb3_wildfire import experiments
+from sb3_wildfire.experiments import Job, jobs_for, run_job, run_jobs, run_jobs_on_storage, summarize
+
+TINY = {"grid_size": 8, "max_cycles": 60}
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def tiny(job: Job) -> Job:
+    return dataclasses.replace(
+        job, timesteps=600, n_envs=1, final_episodes=6, eval_freq=300, env_kwargs={**job.env_kwargs, **TINY}
+    )
+
+
+def test_job_tables():
+    ablation = jobs_for("ablation", seeds=range(5))
+    assert len(ablation) == 20 and len({job.name for job in ablation}) == 20
+    assert {(j.env_kwargs["help_feature"], j.env_kwargs["log_temperature"]) for j in ablation} == set(
+        experiments.PAPER_TABLE_I
+    )
+    drones = jobs_for("drones", seeds=range(5))
+    assert len(drones) == 8 * 2 * 5 and {j.env_kwargs["n_drones"] for j in drones} == set(range(1, 9))
+    algorithms = jobs_for("algorithms", seeds=[0])
+    assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"]
+    assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
+    assert all(j.final_episodes >= 500 for j in ablation)
+    with pytest.raises(ValueError, match="experiment"):
+        jobs_for("curves")
+
+
+def test_parallel_runs_resume_and_summary(tmp_path):
+    jobs = [tiny(job) for job in jobs_for("ablation", seeds=[0])][:2]
+    results = run_jobs(jobs, tmp_path, workers=2)
+    assert [r["job"]["config"] for r in results] == [jobs[0].config, jobs[1].config]
+    for result in results:
+        assert result["episodes"] == 6 and 0 <= result["score_mean"] <= 1
+    first = tmp_path / "ablation" / f"{jobs[0].name}.json"
+    before = first.read_text()
+    again = run_job(jobs[0], tmp_path)  # finished jobs are skipped, their results kept
+    assert first.read_text() == before and again == json.loads(before)
+    table = summarize("ablation", tmp_path)
+    assert table.splitlines()[2].startswith("| helpOn_logOn | 1 |") and "0.90 |" in table
+
+
+def test_jobs_spread_through_an_optuna_storage(tmp_path):
+    jobs = [tiny(job) for job in jobs_for("ablation", seeds=[0])][:2]
+    run_jobs_on_storage(jobs, tmp_path, f"journal:{tmp_path / 'grid.log'}", "grid")
+    assert sorted(p.name for p in (tmp_path / "ablation").glob("*.json")) == sorted(f"{j.name}.json" for j in jobs)
+
+
+def test_curves_from_a_training_run(tmp_path):
+    from sb3_wildfire.train import train
+
+    _, run_dir = train(
+        n_envs=4,
+        total_timesteps=6_000,
+        env_kwargs=TINY,
+        output=tmp_path,
+        checkpoint_freq=0,
+        eval_freq=0,
+        verbose=0,
+        hyperparams={"buffer_size": 5_000},
+    )
+    written = experiments.plot_curves(run_dir, tmp_path / "figures")
+    assert [p.name for p in written] == ["curves_1000.png", "curves_all.png"]
+    assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
+    with pytest.raises(FileNotFoundError):
+        experiments.plot_curves(tmp_path / "nothing", tmp_path / "figures")
