@@ -115,7 +115,7 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> 
     return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
 
 
-def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200) -> dict[str, Any]:
+def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, preset: str = "tuned") -> dict[str, Any]:
     """``sb3-wildfire train`` on its defaults in a temporary folder, stopped at the first ``eval_episodes``-fire
     evaluation whose mean score reaches ``target``: wall-clock from the start (model and env construction and
     every evaluation included) and fires trained until then. The folder is deleted afterwards."""
@@ -126,13 +126,20 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200) -
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
         _, run_dir = train(
-            output=folder, seed=seed, stop_score=target, eval_episodes=eval_episodes, checkpoint_freq=0, verbose=0
+            output=folder,
+            seed=seed,
+            preset=preset,
+            stop_score=target,
+            eval_episodes=eval_episodes,
+            checkpoint_freq=0,
+            verbose=0,
         )
         saved = np.load(run_dir / "eval" / "evaluations.npz")
         history = [{key: saved[key][i].item() for key in saved.files} for i in range(len(saved["score_mean"]))]
     hit = next((record for record in history if record["score_mean"] >= target), None)
     best = max(history, key=lambda record: record["score_mean"]) if history else None
     return {
+        "preset": preset,
         "target": target,
         "reached": hit is not None,
         "wall_clock_s": round(hit["perf_counter"] - start, 1) if hit else None,

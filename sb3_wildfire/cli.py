@@ -211,6 +211,9 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     bench.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
     bench.add_argument("--target", type=_float, default=0.90, help="train: the 200-fire score to reach (default: 0.90)")
     bench.add_argument("--seed", type=_int_at_least(0), default=0, help="train: the training seed (default: 0)")
+    bench.add_argument(
+        "--preset", choices=["tuned", "paper"], default="tuned", help="train: the hyperparameters (default: tuned)"
+    )
     bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
@@ -431,7 +434,7 @@ def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
     from sb3_wildfire.bench import bench_dqn, bench_train, bench_vec_env
 
     if args.what == "train":
-        figures = bench_train(target=args.target, seed=args.seed)
+        figures = bench_train(target=args.target, seed=args.seed, preset=args.preset)
         print(json.dumps(figures, indent=2))
         return 0
 
