@@ -76,8 +76,9 @@ def bench_vec_env(
     return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * env.num_envs / elapsed}
 
 
-def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> dict[str, float]:
-    """Train the paper's MADQN for ``total_timesteps`` with one torch thread; the env's share of the time.
+def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0, preset: str = "paper") -> dict[str, float]:
+    """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread; the
+    env's share of the time.
 
     The env is timed by a pass-through ``VecEnvWrapper`` around it, so the share is measured, not estimated.
     """
@@ -85,7 +86,7 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> 
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    from sb3_wildfire.policies import PAPER_DQN_KWARGS
+    from sb3_wildfire.train import default_hyperparams
     from sb3_wildfire.vec_env import WildfireVecEnv
 
     class _Timed(VecEnvWrapper):
@@ -106,7 +107,7 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0) -> 
     torch.set_num_threads(1)
     try:
         env = _Timed(WildfireVecEnv(n_envs=n_envs, seed=seed))
-        model = DQN("MlpPolicy", env, seed=seed, device="cpu", **PAPER_DQN_KWARGS)
+        model = DQN("MlpPolicy", env, seed=seed, device="cpu", **default_hyperparams("dqn", preset, total_timesteps))
         start = time.perf_counter()
         model.learn(total_timesteps)
         elapsed = time.perf_counter() - start

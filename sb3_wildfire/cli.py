@@ -443,11 +443,12 @@ def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
     for n_forests in (1, 16, 64):
         figures = bench_vec_env(n_forests, seconds=args.seconds)
         print(f"{n_forests:>8} {n_forests * 5:>6} {figures['drone_steps_per_s']:>14,.0f}")
-    figures = bench_dqn(args.dqn_timesteps)
-    print()
-    print(f"DQN, the paper's MADQN, 8 forests (40 slots), {args.dqn_timesteps} timesteps, 1 torch thread")
-    print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
-    print(f"  share in the env    {100 * figures['env_share']:.1f}%")
+    for preset in ("paper", "tuned"):
+        figures = bench_dqn(args.dqn_timesteps, preset=preset)
+        print()
+        print(f"DQN ({preset} preset), 8 forests (40 slots), {args.dqn_timesteps} timesteps, 1 torch thread")
+        print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
+        print(f"  share in the env    {100 * figures['env_share']:.1f}%")
     return 0
 
 
