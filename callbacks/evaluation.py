@@ -35,7 +35,11 @@ class WildfireEvalCallback(BaseCallback):
     :param best_model_save_path: folder for ``best_model.zip`` and ``evaluations.npz`` (``None``: no files)
     :param deterministic: greedy actions
     :param stop_score: stop training once an evaluation reaches this mean score (``None``: never)
-    :param verbose: 0 silent, 1 a line per evaluation
+    :param start_fires: fires trained before this callback started (when resuming a run)
+    :param verbose: 0 silent, 1 a line per evaluation, 2 also the per-fire scores' spread
+
+    When ``best_model_save_path`` already holds an ``evaluations.npz`` (a resumed run), its history and best
+    score are kept: evaluations are appended and ``best_model.zip`` is replaced only by a better model.
     """
 
     def __init__(
@@ -49,6 +53,7 @@ class WildfireEvalCallback(BaseCallback):
         best_model_save_path: str | None = None,
         deterministic: bool = True,
         stop_score: float | None = None,
+        start_fires: int = 0,
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose=verbose)
@@ -70,18 +75,25 @@ class WildfireEvalCallback(BaseCallback):
         self.best_mean_score = -np.inf
         self.last_result: EvaluationResult | None = None
         self.history: list[dict[str, float]] = []
-        self._fires_trained = 0
+        self._fires_trained = start_fires
+        self._n_drones = 1
         self._start = time.perf_counter()
 
     def _init_callback(self) -> None:
+        self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
         if self.best_model_save_path is not None:
             os.makedirs(self.best_model_save_path, exist_ok=True)
+            saved = os.path.join(self.best_model_save_path, "evaluations.npz")
+            if os.path.isfile(saved):
+                with np.load(saved) as data:
+                    self.history = [{key: data[key][i].item() for key in data.files} for i in range(len(data["score_mean"]))]
+                if self.history:
+                    self.best_mean_score = max(record["score_mean"] for record in self.history)
         self._start = time.perf_counter()
 
     def _on_step(self) -> bool:
         dones = np.asarray(self.locals["dones"])
-        n_drones = self.eval_env.n_drones
-        self._fires_trained += int(np.count_nonzero(dones[::n_drones]))
+        self._fires_trained += int(np.count_nonzero(dones[:: self._n_drones]))
         if self.n_calls % self.eval_freq != 0:
             return True
         return self.evaluate_now()
@@ -107,6 +119,9 @@ class WildfireEvalCallback(BaseCallback):
         self.logger.record("eval/score_ci95", half)
         self.logger.record("eval/episode_length", record["episode_length"])
         self.logger.record("eval/fires_trained", self._fires_trained)
+        if self.verbose >= 2:
+            low, median, high = np.percentile(result.scores, [5, 50, 95]).tolist()
+            print(f"  per-fire scores: 5% {low:.3f}, median {median:.3f}, 95% {high:.3f}")
         if self.verbose >= 1:
             print(
                 f"Eval at {self.num_timesteps} timesteps ({self._fires_trained} fires, {record['wall_clock_s']:.0f} s): "

@@ -29,8 +29,9 @@ class WildfireMetricsCallback(BaseCallback):
     The x axis of these points is the fire count, not the timestep, so the paper's Fig. 3 (reward and
     score against episodes) can be redrawn straight from the event files, and no point is merged or
     dropped when several fires end between two logger dumps. Reward components are summed over the
-    fire's steps and its drones; the team return is the sum of the drones' returns. The means over the
-    last ``stats_window`` fires also go to SB3's logger (``rollout/score_mean``, ...) for the console.
+    fire's steps and its drones; the team return is the sum of the drones' returns. The mean score over the
+    last ``stats_window`` fires and the fire count also go to SB3's logger (``wildfire/score_mean``,
+    ``wildfire/fires``) for the console.
 
     Works with :class:`sb3_wildfire.WildfireVecEnv` (it reads the ``score`` and ``episode_components``
     infos of a forest's last step), with any algorithm.
@@ -99,8 +100,8 @@ class WildfireMetricsCallback(BaseCallback):
             for tag, value in values.items():
                 self._writer.add_scalar(tag, value, self.n_fires)
         self.recent_scores = [*self.recent_scores[-(self.stats_window - 1) :], first["score"]]
-        self.logger.record("rollout/score_mean", float(np.mean(self.recent_scores)))
-        self.logger.record("rollout/fires", self.n_fires)
+        self.logger.record("wildfire/score_mean", float(np.mean(self.recent_scores)))
+        self.logger.record("wildfire/fires", self.n_fires)
         if self.verbose >= 2 or (self.verbose >= 1 and self.n_fires % 100 == 0):
             print(
                 f"fire {self.n_fires}: score {first['score']:.3f}, mean of last {len(self.recent_scores)} "

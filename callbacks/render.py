@@ -8,6 +8,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image, Video
 
+from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.episodes import record_episode
 from sb3_wildfire.render import montage
 
@@ -51,6 +52,7 @@ class RenderEpisodeCallback(BaseCallback):
             raise ValueError(f"`n_frames` must be >= 1, got {n_frames}")
         self.render_freq = render_freq
         self.env_kwargs = dict(env_kwargs or {})
+        WildfireConfig(**self.env_kwargs).require_drones()  # fail now, not at the first render
         self.mode = mode
         self.n_frames = n_frames
         self.seed = seed

@@ -17,12 +17,20 @@ import numpy as np
 
 from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.drones import MOVES, WINDOW
-from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult
+from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, check_episodes
 from sb3_wildfire.forest import BURNING
 from sb3_wildfire.simulator import WildfireSimulator
 from sb3_wildfire.vec_env import WildfireVecEnv
 
-__all__ = ["BASELINES", "GreedyPolicy", "OraclePolicy", "RandomPolicy", "evaluate_no_drones", "make_baseline"]
+__all__ = [
+    "BASELINES",
+    "BaselinePolicy",
+    "GreedyPolicy",
+    "OraclePolicy",
+    "RandomPolicy",
+    "evaluate_no_drones",
+    "make_baseline",
+]
 
 BASELINES = ("none", "random", "greedy", "oracle")
 
@@ -34,13 +42,15 @@ for _action, (_dr, _dc) in enumerate(MOVES):
     _ACTION_FOR_SIGN[_dr + 1, _dc + 1] = _action
 
 
-class _Policy:
+class BaselinePolicy:
     """Common ``predict``: ``(observation[s]) -> (actions, None)`` as SB3's models return."""
 
     def __init__(self, seed: int | None = None) -> None:
         self.rng = np.random.default_rng(seed)
 
-    def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False):
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False
+    ) -> tuple[np.ndarray, None]:
         observation = np.asarray(observation, dtype=np.float32)
         single = observation.ndim == 1
         actions = self._act(observation.reshape(-1, observation.shape[-1]))
@@ -58,7 +68,7 @@ class _Policy:
         return actions
 
 
-class RandomPolicy(_Policy):
+class RandomPolicy(BaselinePolicy):
     """Uniform random moves for every drone.
 
     :param seed: seed of the policy's own generator
@@ -68,7 +78,7 @@ class RandomPolicy(_Policy):
         return self.rng.integers(8, size=len(observations))
 
 
-class GreedyPolicy(_Policy):
+class GreedyPolicy(BaselinePolicy):
     """Each drone steps to the hottest cell of its 3x3 map; on a flat map it heads for the ignition point.
 
     Uses only the drone's own 15 features (features 6-14 are the map, 0-1 the offset to the ignition point).
@@ -87,7 +97,7 @@ class GreedyPolicy(_Policy):
         return actions
 
 
-class OraclePolicy(_Policy):
+class OraclePolicy(BaselinePolicy):
     """Every drone heads for the nearest burning cell of its forest, seen on the full map.
 
     It reads the simulator of ``env`` (a :class:`~sb3_wildfire.WildfireVecEnv`), so pass the same env to
@@ -119,7 +129,7 @@ class OraclePolicy(_Policy):
         return self._towards(delta.reshape(-1, 2))
 
 
-def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None = None) -> _Policy:
+def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None = None) -> BaselinePolicy:
     """The drone policy called ``name`` (``random``, ``greedy`` or ``oracle``; the oracle needs ``env``)."""
     if name == "random":
         return RandomPolicy(seed)
@@ -134,8 +144,7 @@ def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None
 
 def evaluate_no_drones(n_episodes: int = 100, *, seed: int | None = EVAL_SEED, **env_kwargs: Any) -> EvaluationResult:
     """The fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``)."""
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
-        raise ValueError(f"`n_episodes` must be an int >= 1, got {n_episodes!r}")
+    n_episodes = check_episodes(n_episodes)
     config = WildfireConfig(**{**env_kwargs, "n_drones": 0})
     sim = WildfireSimulator(n_episodes, config, np.random.default_rng(seed))
     sim.reset()

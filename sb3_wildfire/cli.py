@@ -14,8 +14,20 @@ from sb3_wildfire.config import WildfireConfig
 __all__ = ["main"]
 
 _ENV_FIELDS = list(dataclasses.fields(WildfireConfig))
+#: Defaults of ``sb3-wildfire train`` for a new run (with ``--resume`` the run's own values hold).
+_TRAIN = {
+    "algo": "dqn",
+    "preset": "tuned",
+    "n_envs": 8,
+    "seed": 0,
+    "checkpoint_freq": 100_000,
+    "eval_freq": 25_000,
+    "eval_episodes": 200,
+}
 #: Timesteps of ``sb3-wildfire train`` when ``--timesteps`` is not given.
 DEFAULT_TIMESTEPS = 400_000
+#: Flags that describe a new run, so they cannot go with ``--resume``.
+_NEW_RUN_ONLY = (*_TRAIN, "run_name", "stop_score", "hyperparams")
 
 
 # ------------------------------------------------------------------ argument types
@@ -47,6 +59,13 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+def _positive_float(text: str) -> float:
+    value = _float(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
 def _hyperparams(text: str) -> dict[str, Any]:
     source = Path(text).read_text() if not text.lstrip().startswith("{") and Path(text).is_file() else text
     try:
@@ -63,12 +82,13 @@ def _add_env_arguments(parser: argparse.ArgumentParser, defaults: bool = True) -
     for field in _ENV_FIELDS:
         flag = "--" + field.name.replace("_", "-")
         if field.type in ("bool", bool):
+            shown = " (default: on)" if defaults else ""
             group.add_argument(
-                f"--no-{field.name.replace('_', '-')}",
+                flag,
                 dest=field.name,
-                action="store_false",
+                action=argparse.BooleanOptionalAction,
                 default=argparse.SUPPRESS,
-                help=f"turn off `{field.name}` (default: on)",
+                help=f"`{field.name}`{shown}",
             )
             continue
         kind = _int if field.type in ("int", int) else _float
@@ -86,7 +106,9 @@ def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> di
 
 
 def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
+    from sb3_wildfire.baselines import BASELINES
     from sb3_wildfire.evaluation import EVAL_SEED
+    from sb3_wildfire.experiments import EXPERIMENTS
     from sb3_wildfire.train import ALGORITHMS, PRESETS
 
     parser = argparse.ArgumentParser(
@@ -94,15 +116,17 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     )
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    train = commands.add_parser("train", help="train a policy shared by all drones (default: the paper's MADQN)")
-    train.add_argument("--algo", choices=ALGORITHMS, default="dqn", help="algorithm (default: dqn)")
+    train = commands.add_parser("train", help="train a policy shared by all drones (default: our tuned MADQN)")
+    train.add_argument("--algo", choices=ALGORITHMS, default=None, help=f"algorithm (default: {_TRAIN['algo']})")
     train.add_argument(
         "--preset",
         choices=PRESETS,
-        default="tuned",
-        help="hyperparameters: tuned (ours, DQN and QR-DQN) or paper (the paper's) (default: tuned)",
+        default=None,
+        help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's) (default: tuned)",
     )
-    train.add_argument("--n-envs", type=_int_at_least(1), default=8, help="forests stepped together (default: 8)")
+    train.add_argument(
+        "--n-envs", type=_int_at_least(1), default=None, help=f"forests stepped together (default: {_TRAIN['n_envs']})"
+    )
     train.add_argument(
         "--timesteps",
         type=_int_at_least(1),
@@ -110,29 +134,34 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
         help=f"total timesteps, one per drone per step (default: {DEFAULT_TIMESTEPS}; with --resume: the run's own)",
     )
     train.add_argument(
-        "--seed", type=_int_at_least(0), default=0, help="seed of the model and the training fires (default: 0)"
+        "--seed", type=_int_at_least(0), default=None, help="seed of the model and the training fires (default: 0)"
     )
     train.add_argument("--output", default="runs", help="folder that receives the new run folder (default: ./runs)")
     train.add_argument("--run-name", default=None, help="name of the run folder (default: ALGO_N, the first free N)")
     train.add_argument(
         "--checkpoint-freq",
         type=_int_at_least(0),
-        default=100_000,
-        help="timesteps between checkpoints, 0 for none (default: 100000)",
+        default=None,
+        help=f"timesteps between checkpoints, 0 for none (default: {_TRAIN['checkpoint_freq']})",
     )
     train.add_argument(
         "--eval-freq",
         type=_int_at_least(0),
-        default=25_000,
-        help="timesteps between evaluations, 0 for none (default: 25000)",
+        default=None,
+        help=f"timesteps between evaluations, 0 for none (default: {_TRAIN['eval_freq']})",
     )
-    train.add_argument("--eval-episodes", type=_int_at_least(1), default=200, help="fires per evaluation (default: 200)")
+    train.add_argument(
+        "--eval-episodes",
+        type=_int_at_least(1),
+        default=None,
+        help=f"fires per evaluation (default: {_TRAIN['eval_episodes']})",
+    )
     train.add_argument("--stop-score", type=_float, default=None, help="stop once an evaluation reaches this mean score")
     train.add_argument(
         "--hyperparams",
         type=_hyperparams,
         default=None,
-        help="JSON object (or file) updating the algorithm's keyword arguments",
+        help="JSON object (or file) updating the preset's keyword arguments",
     )
     train.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     train.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
@@ -160,11 +189,11 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     render.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
     render.add_argument("--output", required=True, help="the GIF to write (must not exist)")
     render.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the fire (default: 0)")
-    render.add_argument("--fps", type=_float, default=10.0, help="frames per second (default: 10)")
+    render.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default: 10)")
     _add_env_arguments(render, defaults=False)
 
     baseline = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
-    baseline.add_argument("--policy", choices=["none", "random", "greedy", "oracle"], required=True, help="the baseline")
+    baseline.add_argument("--policy", choices=BASELINES, required=True, help="the baseline")
     baseline.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
     baseline.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     baseline.add_argument("--json", action="store_true", help="print the figures as JSON")
@@ -173,7 +202,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     experiment = commands.add_parser(
         "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms, curves)"
     )
-    experiment.add_argument("name", choices=["ablation", "drones", "algorithms", "curves"], help="the experiment")
+    experiment.add_argument("name", choices=EXPERIMENTS, help="the experiment")
     experiment.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
     experiment.add_argument("--seeds", type=_int_at_least(1), default=5, help="seeds per configuration (default: 5)")
     experiment.add_argument("--timesteps", type=_int_at_least(1), default=300_000, help="timesteps per run (default: 300000)")
@@ -211,9 +240,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     bench.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
     bench.add_argument("--target", type=_float, default=0.90, help="train: the 200-fire score to reach (default: 0.90)")
     bench.add_argument("--seed", type=_int_at_least(0), default=0, help="train: the training seed (default: 0)")
-    bench.add_argument(
-        "--preset", choices=["tuned", "paper"], default="tuned", help="train: the hyperparameters (default: tuned)"
-    )
+    bench.add_argument("--preset", choices=PRESETS, default="tuned", help="train: the hyperparameters (default: tuned)")
     bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
     bench.add_argument(
         "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
@@ -267,8 +294,17 @@ def _command_train(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
     from sb3_wildfire.train import TrainingInterrupted, resume, train
 
     verbose = 0 if args.quiet else 1
+    given = [name for name in _NEW_RUN_ONLY if getattr(args, name) is not None]
+    given += [field.name for field in _ENV_FIELDS if hasattr(args, field.name)]
+    if args.resume is None:
+        for name, value in _TRAIN.items():
+            if getattr(args, name) is None:
+                setattr(args, name, value)
     try:
         if args.resume is not None:
+            if given:
+                flags = ", ".join("--" + name.replace("_", "-") for name in given)
+                parser.error(f"argument --resume: continues the run with its own settings; drop {flags}")
             if not Path(args.resume, "config.json").is_file():
                 parser.error(f"argument --resume: {args.resume!r} is not a run folder (no config.json)")
             _, run_dir = resume(

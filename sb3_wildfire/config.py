@@ -5,12 +5,32 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
+import sys
 import warnings
 from typing import Any
 
 __all__ = ["RENDER_MODES", "WildfireConfig"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
+
+
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+
+
+def user_stacklevel() -> int:
+    """The ``stacklevel`` that makes a warning raised here point at the first caller outside the package
+    (and outside the code ``dataclasses`` generates), where the user's call is."""
+    frame = sys._getframe(1)
+    level = 1
+    while frame is not None:
+        code = frame.f_code
+        generated = code.co_filename.startswith("<") and code.co_name == "__init__"  # the dataclass's __init__
+        if not (code.co_filename.startswith(_PACKAGE) or generated):
+            return level
+        frame = frame.f_back  # type: ignore[assignment]
+        level += 1
+    return 1
 
 
 def _check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
@@ -101,28 +121,34 @@ class WildfireConfig:
                 f"`max_cycles`={self.max_cycles} is below 50: most fires are cut before they end, "
                 "so scores mostly measure the step cap (cells still burning count as burned)",
                 UserWarning,
-                stacklevel=4,
+                stacklevel=user_stacklevel(),
             )
         if self.retardant_threshold >= self.cooling * self.max_temperature:
             warnings.warn(
                 f"`retardant_threshold`={self.retardant_threshold} is at or above the hottest reachable "
                 f"temperature ({self.cooling * self.max_temperature:g}): drones can never drop retardant",
                 UserWarning,
-                stacklevel=4,
+                stacklevel=user_stacklevel(),
             )
         if self.burnout_rate == 0.0:
             warnings.warn(
                 "`burnout_rate`=0: fires never burn out by themselves and end only by drones or `max_cycles`",
                 UserWarning,
-                stacklevel=4,
+                stacklevel=user_stacklevel(),
             )
         if self.min_ignition_density > 0.75:
             warnings.warn(
                 f"`min_ignition_density`={self.min_ignition_density} is above 0.75: few vegetation maps "
                 "pass, so resets redraw many maps (and fail after 10,000 draws)",
                 UserWarning,
-                stacklevel=4,
+                stacklevel=user_stacklevel(),
             )
+
+    def require_drones(self) -> WildfireConfig:
+        """This config, after checking it has at least one drone (the faces with agents need one)."""
+        if self.n_drones < 1:
+            raise ValueError(f"`n_drones` must be >= 1, got {self.n_drones}")
+        return self
 
     @property
     def ignition_point(self) -> tuple[int, int]:

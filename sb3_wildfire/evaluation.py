@@ -8,6 +8,7 @@ slot at a quota of episodes; here the unit is the fire (one forest's episode). E
 from __future__ import annotations
 
 import dataclasses
+import numbers
 from typing import Any, Protocol
 
 import numpy as np
@@ -15,7 +16,7 @@ from scipy import stats
 
 from sb3_wildfire.vec_env import WildfireVecEnv
 
-__all__ = ["EVAL_SEED", "EvaluationResult", "evaluate", "mean_ci"]
+__all__ = ["EVAL_SEED", "EvaluationResult", "Predictor", "check_episodes", "evaluate", "mean_ci"]
 
 #: Default seed of evaluation fires, distinct from the default training seed 0.
 EVAL_SEED = 1_000_003
@@ -25,6 +26,13 @@ class Predictor(Protocol):
     """Anything with SB3's ``predict`` (a model, or a baseline policy)."""
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any: ...
+
+
+def check_episodes(n_episodes: Any) -> int:
+    """``n_episodes`` as an int >= 1, or a clear error."""
+    if isinstance(n_episodes, bool) or not isinstance(n_episodes, numbers.Integral) or n_episodes < 1:
+        raise ValueError(f"`n_episodes` must be an int >= 1, got {n_episodes!r}")
+    return int(n_episodes)
 
 
 def mean_ci(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
@@ -101,8 +109,7 @@ def evaluate(
     :param env: an existing :class:`WildfireVecEnv` to evaluate on (reset with ``seed``); otherwise one is
         built from ``env_kwargs``
     """
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, int) or n_episodes < 1:
-        raise ValueError(f"`n_episodes` must be an int >= 1, got {n_episodes!r}")
+    n_episodes = check_episodes(n_episodes)
     if env is None:
         env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
     elif env_kwargs:

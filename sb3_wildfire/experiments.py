@@ -17,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
+import socket
 import time
 from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
@@ -28,7 +29,19 @@ import numpy as np
 
 from sb3_wildfire.evaluation import mean_ci
 
-__all__ = ["EXPERIMENTS", "PAPER_TABLE_I", "Job", "jobs_for", "run_job", "run_jobs", "summarize"]
+__all__ = [
+    "EXPERIMENTS",
+    "FINAL_SEED",
+    "PAPER_TABLE_I",
+    "Job",
+    "jobs_for",
+    "load_results",
+    "plot_curves",
+    "run_job",
+    "run_jobs",
+    "run_jobs_on_storage",
+    "summarize",
+]
 
 EXPERIMENTS = ("ablation", "drones", "algorithms", "curves")
 
@@ -92,8 +105,42 @@ def jobs_for(
     return jobs
 
 
-def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any]:
-    """Train and score one job; returns (and writes) its result. Skips a job whose result exists."""
+def _claim(lock: Path) -> bool:
+    """Take ``lock`` for this process (an exclusive create); a lock left by a dead process on this host is
+    taken over. ``False`` when another live worker holds it."""
+    me = f"{socket.gethostname()}:{os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            host, _, pid = lock.read_text().partition(":")
+            if host != socket.gethostname() or not pid.isdigit() or _alive(int(pid)):
+                return False
+            lock.unlink(missing_ok=True)  # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as handle:
+            handle.write(me)
+        return True
+    return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any] | None:
+    """Train and score one job; returns (and writes) its result.
+
+    A job whose result exists is not run again (its result is returned); a job another live worker holds
+    (``<job>.lock``) is skipped (``None``). Each attempt trains in a new run folder under ``runs/<job>/``,
+    so nothing already written is deleted.
+    """
     import torch
 
     from sb3_wildfire.evaluation import evaluate
@@ -104,54 +151,58 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     if result_file.exists():
         return json.loads(result_file.read_text())
     folder.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(threads)
-    started = time.perf_counter()
-    runs = folder / "runs"
-    run_dir = runs / job.name
-    if run_dir.exists():  # an interrupted earlier attempt: start it again from scratch
-        import shutil
+    lock = folder / f"{job.name}.lock"
+    if not _claim(lock):
+        return None
+    try:
+        torch.set_num_threads(threads)
+        started = time.perf_counter()
+        _, run_dir = train(
+            job.algo,
+            n_envs=job.n_envs,
+            total_timesteps=job.timesteps,
+            seed=job.seed,
+            preset=job.preset,
+            env_kwargs=job.env_kwargs,
+            output=folder / "runs" / job.name,
+            checkpoint_freq=0,
+            eval_freq=job.eval_freq,
+            eval_episodes=200,
+            verbose=0,
+            threads=threads,
+        )
+        train_seconds = time.perf_counter() - started
+        best = run_dir / "eval" / "best_model.zip"
+        model = load_model(best if best.exists() else run_dir / "final_model.zip")
+        final = evaluate(model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+        result = {
+            "job": dataclasses.asdict(job),
+            **final.summary(),
+            "train_seconds": round(train_seconds, 1),
+            "total_seconds": round(time.perf_counter() - started, 1),
+            "model": str((best if best.exists() else run_dir / "final_model.zip").relative_to(folder)),
+        }
+        tmp = result_file.with_name(f".{result_file.name}.tmp")
+        tmp.write_text(json.dumps(result, indent=2) + "\n")
+        os.replace(tmp, result_file)
+        return result
+    finally:
+        lock.unlink(missing_ok=True)
 
-        shutil.rmtree(run_dir)
-    _, run_dir = train(
-        job.algo,
-        n_envs=job.n_envs,
-        total_timesteps=job.timesteps,
-        seed=job.seed,
-        preset=job.preset,
-        env_kwargs=job.env_kwargs,
-        output=runs,
-        run_name=job.name,
-        checkpoint_freq=0,
-        eval_freq=job.eval_freq,
-        eval_episodes=200,
-        verbose=0,
-        threads=threads,
-    )
-    train_seconds = time.perf_counter() - started
-    best = run_dir / "eval" / "best_model.zip"
-    model = load_model(best if best.exists() else run_dir / "final_model.zip")
-    final = evaluate(model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
-    result = {
-        "job": dataclasses.asdict(job),
-        **final.summary(),
-        "train_seconds": round(train_seconds, 1),
-        "total_seconds": round(time.perf_counter() - started, 1),
-        "model": str(best.relative_to(folder)) if best.exists() else None,
-    }
-    result_file.write_text(json.dumps(result, indent=2) + "\n")
-    return result
 
-
-def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any]:
+def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any] | None:
     return run_job(*args)
 
 
 def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1) -> list[dict[str, Any]]:
-    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default)."""
+    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default); returns
+    the results of the jobs finished (now or before), leaving out those another worker holds."""
     if workers <= 1:
-        return [run_job(job, output, threads) for job in jobs]
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        return list(pool.map(_run_job_args, [(job, str(output), threads) for job in jobs]))
+        results = [run_job(job, output, threads) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            results = list(pool.map(_run_job_args, [(job, str(output), threads) for job in jobs]))
+    return [result for result in results if result is not None]
 
 
 def run_jobs_on_storage(
@@ -165,7 +216,7 @@ def run_jobs_on_storage(
     storage = make_storage(storage_url)
     if storage is None:
         raise ValueError("a storage URL is needed to spread jobs over machines")
-    sampler = optuna.samplers.GridSampler({"job": list(range(len(jobs)))}, seed=0)
+    sampler = optuna.samplers.GridSampler({"job": list(range(len(jobs)))})
     try:
         study = optuna.create_study(
             study_name=study_name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
@@ -176,7 +227,10 @@ def run_jobs_on_storage(
     def objective(trial: optuna.Trial) -> float:
         job = jobs[trial.suggest_categorical("job", list(range(len(jobs))))]
         trial.set_user_attr("job", job.name)
-        return float(run_job(job, output, threads)["score_mean"])
+        result = run_job(job, output, threads)
+        if result is None:  # another worker runs this job right now
+            raise optuna.TrialPruned(f"{job.name} is being run by another worker")
+        return float(result["score_mean"])
 
     study.optimize(objective, n_trials=len(jobs))
 

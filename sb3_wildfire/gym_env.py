@@ -30,13 +30,11 @@ class WildfireJointEnv(gym.Env):
     the last step's also ``score``, ``burned_fraction`` and ``episode_length``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "ansi"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)
+    metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(self, render_mode: str | None = None, **env_kwargs: Any) -> None:
-        self.render_mode = check_render_mode(render_mode, ("rgb_array", "ansi"))
-        self.config = WildfireConfig(**env_kwargs)
-        if self.config.n_drones < 1:
-            raise ValueError(f"`n_drones` must be >= 1, got {self.config.n_drones}")
+        self.render_mode = check_render_mode(render_mode)
+        self.config = WildfireConfig(**env_kwargs).require_drones()
         self.env_kwargs = dict(env_kwargs)
         drone = observation_space(self.config)
         n_drones = self.config.n_drones
@@ -53,7 +51,11 @@ class WildfireJointEnv(gym.Env):
         return self._sim.reset()[0], {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        result = self._sim.step(np.asarray(action, dtype=np.int64).reshape(1, -1))
+        action = np.asarray(action)
+        n_drones = self.config.n_drones
+        if action.shape != (n_drones,) or not np.issubdtype(action.dtype, np.integer) or np.any((action < 0) | (action >= 8)):
+            raise ValueError(f"`action` must be {n_drones} integers in [0, 7], got {action!r}")
+        result = self._sim.step(action.astype(np.int64).reshape(1, -1))
         team = result.reward_components[0].sum(axis=0)
         info: dict[str, Any] = {
             "reward_clean": float(team[0]),
@@ -70,6 +72,9 @@ class WildfireJointEnv(gym.Env):
         forest, positions = self._sim.forest, self._sim.drones.positions[0]
         if self.render_mode == "rgb_array":
             return rgb_frame(forest.cells[0], forest.density[0], forest.temperature[0], positions, self.config.max_temperature)
+        text = ansi_frame(forest.cells[0], positions, int(self._sim.lengths[0]))
         if self.render_mode == "ansi":
-            return ansi_frame(forest.cells[0], positions, int(self._sim.lengths[0]))
+            return text
+        if self.render_mode == "human":
+            print(text)
         return None

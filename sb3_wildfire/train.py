@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import copy
 import importlib
+import inspect
 import json
+import numbers
 import os
 import re
 import signal
 import time
+import warnings
 import zipfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -27,12 +30,14 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
+from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS, tuned_dqn_kwargs
 from sb3_wildfire.vec_env import WildfireVecEnv
 
 __all__ = [
     "ALGORITHMS",
     "DEFAULT_HYPERPARAMS",
+    "PRESETS",
     "ModelFileError",
     "TrainingInterrupted",
     "algorithm_class",
@@ -159,29 +164,47 @@ def _new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
 
 
 def _latest_checkpoint(run_dir: Path) -> tuple[Path, Path | None, int]:
+    """The newest complete checkpoint (a readable zip) and its replay buffer, if any."""
     checkpoints = []
     for file in (run_dir / "checkpoints").glob("model_*_steps.zip"):
         match = re.fullmatch(r"model_(\d+)_steps\.zip", file.name)
-        if match:
+        if match and zipfile.is_zipfile(file):
             checkpoints.append((int(match.group(1)), file))
     if not checkpoints:
-        raise FileNotFoundError(f"no checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
+        raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
     steps, file = max(checkpoints)
     buffer = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps.pkl"
     return file, buffer if buffer.exists() else None, steps
 
 
+def _atomic(path: Path, write: Any) -> None:
+    """``write(tmp)`` then rename onto ``path``, so a file that exists is complete."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
 def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path:
     """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``, with
-    ``model_N_steps.json`` recording the number of fires finished so far."""
+    ``model_N_steps.json`` recording the number of fires finished so far.
+
+    Every file is written under a temporary name and renamed, and the model last, so a checkpoint whose
+    zip exists is complete. Older replay buffers (large) are deleted once the new checkpoint is complete;
+    older models are kept.
+    """
     folder = run_dir / "checkpoints"
     folder.mkdir(parents=True, exist_ok=True)
     steps = model.num_timesteps
     path = folder / f"model_{steps}_steps.zip"
+    buffer = folder / f"replay_buffer_{steps}_steps.pkl"
     if isinstance(model, OffPolicyAlgorithm):
-        model.save_replay_buffer(folder / f"replay_buffer_{steps}_steps.pkl")
-    (folder / f"model_{steps}_steps.json").write_text(json.dumps({"timesteps": steps, "fires": fires}) + "\n")
-    model.save(path)  # last: a checkpoint whose zip exists is complete
+        _atomic(buffer, lambda tmp: model.save_replay_buffer(tmp))
+    meta = json.dumps({"timesteps": steps, "fires": fires}) + "\n"
+    _atomic(folder / f"model_{steps}_steps.json", lambda tmp: tmp.write_text(meta))
+    _atomic(path, lambda tmp: model.save(tmp))
+    for old in folder.glob("replay_buffer_*_steps.pkl"):
+        if old != buffer:
+            old.unlink()
     return path
 
 
@@ -194,38 +217,55 @@ def _checkpoint_fires(model_file: Path) -> int:
 
 
 class _CheckpointCallback(BaseCallback):
-    """Model and replay buffer every ``save_freq`` calls (vector steps)."""
+    """Model and replay buffer each time ``num_timesteps`` passes a multiple of ``save_freq`` (so a resumed
+    run keeps the cadence of the original one)."""
 
-    def __init__(self, run_dir: Path, save_freq: int, metrics: WildfireMetricsCallback) -> None:
+    def __init__(self, *, run_dir: Path, save_freq: int, metrics: WildfireMetricsCallback) -> None:
         super().__init__()
         self.run_dir = run_dir
         self.save_freq = save_freq
         self.metrics = metrics
 
     def _on_step(self) -> bool:
-        if self.n_calls % self.save_freq == 0:
+        step = self.model.n_envs
+        if self.num_timesteps // self.save_freq != (self.num_timesteps - step) // self.save_freq:
             save_checkpoint(self.model, self.run_dir, fires=self.metrics.n_fires)
         return True
 
 
-class _SignalStop(BaseException):
-    """Raised inside ``learn`` by the SIGINT/SIGTERM handler (a BaseException, so nothing swallows it)."""
+class _StopOnSignal(BaseCallback):
+    """Ends ``learn`` cleanly at the next step once SIGINT or SIGTERM arrived (see :func:`_signals_stop`)."""
 
-    def __init__(self, signum: int) -> None:
-        super().__init__(signum)
-        self.signum = signum
+    def __init__(self, flag: dict[str, int | None]) -> None:
+        super().__init__()
+        self.flag = flag
 
-
-def _raise_stop(signum: int, frame: Any) -> None:
-    raise _SignalStop(signum)
+    def _on_step(self) -> bool:
+        if self.flag["signum"] is None:
+            return True
+        if isinstance(self.model, OffPolicyAlgorithm) and "replay_buffer" in self.locals:
+            # SB3 stops before storing this step's transition, though it already counted the step: store it,
+            # as collect_rollouts would have, so the checkpoint's buffer matches its step count
+            loc = self.locals
+            self.model._update_info_buffer(loc["infos"], loc["dones"])
+            self.model._store_transition(
+                loc["replay_buffer"], loc["buffer_actions"], loc["new_obs"], loc["rewards"], loc["dones"], loc["infos"]
+            )
+        return False
 
 
 @contextmanager
-def _signals_raise() -> Iterator[None]:
-    """Turn SIGINT and SIGTERM into :class:`_SignalStop` for the duration."""
-    previous = {sig: signal.signal(sig, _raise_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+def _signals_stop() -> Iterator[dict[str, int | None]]:
+    """While active, SIGINT and SIGTERM only set ``flag["signum"]``; :class:`_StopOnSignal` then ends
+    ``learn`` at the next step, in a consistent state."""
+    flag: dict[str, int | None] = {"signum": None}
+
+    def handler(signum: int, frame: Any) -> None:
+        flag["signum"] = signum
+
+    previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield flag
     finally:
         for sig, old in previous.items():
             signal.signal(sig, old)
@@ -253,6 +293,35 @@ def _from_json(value: Any) -> Any:
     return value
 
 
+def _check_run_arguments(**values: int) -> None:
+    lows = {
+        "n_envs": 1,
+        "total_timesteps": 1,
+        "seed": 0,
+        "checkpoint_freq": 0,
+        "eval_freq": 0,
+        "eval_episodes": 1,
+        "threads": 1,
+    }
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < lows[name]:
+            raise ValueError(f"`{name}` must be an int >= {lows[name]}, got {value!r}")
+
+
+def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None:
+    """Unknown keyword arguments, or ones ``train`` sets itself, fail before any file is written."""
+    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    reserved = {"seed", "tensorboard_log", "verbose", "device", "_init_setup_model"}
+    unknown = sorted(set(params) - accepted)
+    if unknown:
+        raise ValueError(
+            f"`hyperparams` has keys {cls.__name__} does not take: {unknown}; it takes {sorted(accepted - reserved)}"
+        )
+    clashing = sorted(set(params) & reserved)
+    if clashing:
+        raise ValueError(f"`hyperparams` must not set {clashing}: train() sets them (use its own arguments)")
+
+
 def train(
     algo: str = "dqn",
     *,
@@ -262,7 +331,7 @@ def train(
     preset: str = "tuned",
     env_kwargs: dict[str, Any] | None = None,
     hyperparams: dict[str, Any] | None = None,
-    output: str | os.PathLike = "runs",
+    output: str | os.PathLike,
     run_name: str | None = None,
     checkpoint_freq: int = 100_000,
     eval_freq: int = 25_000,
@@ -273,7 +342,8 @@ def train(
     verbose: int = 1,
     callbacks: list[BaseCallback] | None = None,
 ) -> tuple[BaseAlgorithm, Path]:
-    """Train ``algo`` on the parameter-sharing vector env in a new run folder; returns the model and folder.
+    """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``; returns the model
+    and the folder. Every argument is checked before any file is written.
 
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
     (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the ``preset``'s keyword
@@ -281,13 +351,23 @@ def train(
     SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues from the
     last checkpoint.
     """
-    algorithm_class(algo)  # validates algo and the extra before any file is written
+    cls = algorithm_class(algo)  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
-    probe = WildfireVecEnv(n_envs=n_envs, **env_kwargs)  # validate the env before creating the folder
-    params = default_hyperparams(algo, preset, total_timesteps, probe.config.grid_size)
+    config = WildfireConfig(**env_kwargs).require_drones()  # validates the env
+    _check_run_arguments(
+        n_envs=n_envs,
+        total_timesteps=total_timesteps,
+        seed=seed,
+        checkpoint_freq=checkpoint_freq,
+        eval_freq=eval_freq,
+        eval_episodes=eval_episodes,
+        threads=threads,
+    )
+    params = default_hyperparams(algo, preset, total_timesteps, config.grid_size)
     params.update(hyperparams or {})
+    _check_hyperparams(cls, params)
     run_dir = _new_run_dir(Path(output), algo, run_name)
-    config = {
+    record = {
         "algo": algo,
         "n_envs": n_envs,
         "total_timesteps": total_timesteps,
@@ -300,11 +380,11 @@ def train(
         "eval_episodes": eval_episodes,
         "stop_score": stop_score,
     }
-    (run_dir / "config.json").write_text(json.dumps(config, indent=2) + "\n")
+    (run_dir / "config.json").write_text(json.dumps(record, indent=2) + "\n")
     if verbose:
         print(f"Run folder: {run_dir}")
     return _run(
-        run_dir, config, resume_from=None, progress_bar=progress_bar, threads=threads, verbose=verbose, callbacks=callbacks
+        run_dir, record, resume_from=None, progress_bar=progress_bar, threads=threads, verbose=verbose, callbacks=callbacks
     )
 
 
@@ -319,8 +399,10 @@ def resume(
 ) -> tuple[BaseAlgorithm, Path]:
     """Continue the run in ``run_dir`` from its last checkpoint, with its step count and replay buffer.
 
-    The environment restarts with fresh fires (its generator seeded with the run's seed plus the step
-    count), so a resumed run is not bit-identical to an uninterrupted one.
+    The environment restarts with fresh fires (the model, the env and SB3's global generators are seeded
+    with the run's seed plus the step count), so a resumed run is not bit-identical to an uninterrupted one.
+    Evaluations go on in ``eval/evaluations.npz`` and ``eval/best_model.zip`` is replaced only by a better
+    one. A run whose last checkpoint has no replay buffer resumes with an empty one, with a warning.
     """
     run_dir = Path(run_dir)
     config_file = run_dir / "config.json"
@@ -365,16 +447,23 @@ def _run(
         model = cls("MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device="cpu", **params)
     else:
         model_file, buffer_file, _ = resume_from
-        model = cls.load(model_file, env=env, device="cpu", tensorboard_log=str(run_dir / "tb"), verbose=verbose)
-        if buffer_file is not None and isinstance(model, OffPolicyAlgorithm):
-            model.load_replay_buffer(buffer_file)
+        model = load_model(model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
+        model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
+        if isinstance(model, OffPolicyAlgorithm):
+            if buffer_file is not None:
+                model.load_replay_buffer(buffer_file)
+            else:
+                warnings.warn(
+                    f"{model_file.name} has no replay buffer beside it: resuming with an empty one", UserWarning, stacklevel=2
+                )
         if verbose:
             print(f"Resuming {run_dir} from {model_file.name} ({model.num_timesteps} timesteps)")
     per_call = env.num_envs
-    metrics = WildfireMetricsCallback(start_fire=_checkpoint_fires(resume_from[0]) if resume_from else 0)
+    fires_before = _checkpoint_fires(resume_from[0]) if resume_from else 0
+    metrics = WildfireMetricsCallback(start_fire=fires_before)
     callback_list: list[BaseCallback] = [metrics]
     if config["checkpoint_freq"]:
-        callback_list.append(_CheckpointCallback(run_dir, max(config["checkpoint_freq"] // per_call, 1), metrics))
+        callback_list.append(_CheckpointCallback(run_dir=run_dir, save_freq=config["checkpoint_freq"], metrics=metrics))
     if config["eval_freq"]:
         callback_list.append(
             WildfireEvalCallback(
@@ -383,25 +472,25 @@ def _run(
                 eval_freq=max(config["eval_freq"] // per_call, 1),
                 best_model_save_path=str(run_dir / "eval"),
                 stop_score=config.get("stop_score"),
+                start_fires=fires_before,
                 verbose=verbose,
             )
         )
     callback_list.extend(callbacks or [])
     remaining = config["total_timesteps"] - model.num_timesteps
     started, first_step = time.perf_counter(), model.num_timesteps
-    try:
-        with _signals_raise():
-            if remaining > 0:
-                model.learn(
-                    remaining,
-                    callback=CallbackList(callback_list),
-                    reset_num_timesteps=resume_from is None,
-                    tb_log_name=algo,
-                    progress_bar=progress_bar,
-                )
-    except _SignalStop as stop:
-        checkpoint = save_checkpoint(model, run_dir, fires=metrics.n_fires)
-        raise TrainingInterrupted(checkpoint, stop.signum) from None
+    with _signals_stop() as flag:
+        if remaining > 0:
+            model.learn(
+                remaining,
+                callback=CallbackList([_StopOnSignal(flag), *callback_list]),
+                reset_num_timesteps=resume_from is None,
+                tb_log_name=algo,
+                progress_bar=progress_bar,
+            )
+        if flag["signum"] is not None:
+            checkpoint = save_checkpoint(model, run_dir, fires=metrics.n_fires)
+            raise TrainingInterrupted(checkpoint, flag["signum"])
     save_checkpoint(model, run_dir, fires=metrics.n_fires)
     model.save(run_dir / "final_model")
     if verbose:

@@ -14,8 +14,14 @@ import socket
 import time
 from typing import Any
 
-import optuna
 import torch
+
+try:
+    import optuna
+except ImportError as error:  # pragma: no cover - depends on the install
+    raise ImportError(
+        "the hyperparameter search needs Optuna: install the `tune` extra, pip install 'sb3-wildfire[tune]'"
+    ) from error
 from stable_baselines3 import DQN
 
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
@@ -23,7 +29,7 @@ from sb3_wildfire.policies import PAPER_DQN_KWARGS
 from sb3_wildfire.vec_env import WildfireVecEnv
 from sb3_wildfire.zoo import sample_madqn_params
 
-__all__ = ["best_hyperparams", "make_storage", "open_study", "run_worker"]
+__all__ = ["best_hyperparams", "describe", "make_storage", "objective", "open_study", "run_worker"]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
 
@@ -49,8 +55,8 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
         raise ValueError(
             f"`storage` must be journal:PATH, a .log file, or an SQLAlchemy URL with scheme {list(_RDB_SCHEMES)}, got {url!r}"
         )
-    if scheme in ("postgresql", "postgres"):
-        url = "postgresql" + url[len(scheme) :]
+    if scheme in ("postgresql", "postgres") and url.split("://", 1)[0] in ("postgresql", "postgres"):
+        url = "postgresql+psycopg" + url[url.index("://") :]  # the driver of the `postgres` extra (psycopg 3)
     try:
         return optuna.storages.RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
     except Exception as error:  # SQLAlchemy and driver errors have many types

@@ -34,7 +34,7 @@ class WildfireVecEnv(VecEnv):
     ``max_cycles`` cut the fire); ``seed()`` takes effect at the next ``reset()``. Every slot's info holds
     ``reward_clean``, ``reward_temperature`` and ``reward_help``; on the last step of a fire also ``score``,
     ``burned_fraction``, ``episode_length``, ``episode`` (``{"r", "l", "t"}``: that drone's return, the
-    length and the elapsed time, as SB3's ``Monitor`` writes them, so episode statistics reach SB3's
+    length and the seconds since the env was built, as SB3's ``Monitor`` writes them, so episode statistics reach SB3's
     ``ep_info_buffer`` without a ``VecMonitor``) and ``episode_components`` (that drone's episode sum of
     each reward component, ``{"clean", "temperature", "help"}``).
 
@@ -58,17 +58,17 @@ class WildfireVecEnv(VecEnv):
     n_drones: int
     _returns: np.ndarray
     _component_sums: np.ndarray
-    _started: np.ndarray
+    _t_start: float
 
     def __init__(self, n_envs: int = 1, seed: int | None = None, render_mode: str | None = None, **env_kwargs: Any) -> None:
-        if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral) or n_envs < 1:
-            raise ValueError(f"`n_envs` must be an int >= 1, got {n_envs!r}")
+        if isinstance(n_envs, bool) or not isinstance(n_envs, numbers.Integral):
+            raise TypeError(f"`n_envs` must be an int, got {n_envs!r} of type {type(n_envs).__name__}")
+        if n_envs < 1:
+            raise ValueError(f"`n_envs` must be >= 1, got {n_envs}")
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, numbers.Integral) or seed < 0):
             raise ValueError(f"`seed` must be None or an int >= 0, got {seed!r}")
         self.render_mode = check_render_mode(render_mode, ("rgb_array",))
-        self.config = config = WildfireConfig(**env_kwargs)
-        if config.n_drones < 1:
-            raise ValueError(f"`n_drones` must be >= 1, got {config.n_drones}")
+        self.config = config = WildfireConfig(**env_kwargs).require_drones()
         self.n_forests = int(n_envs)
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
@@ -76,7 +76,7 @@ class WildfireVecEnv(VecEnv):
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
         self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)
-        self._started = np.zeros(self.n_forests, dtype=np.float64)
+        self._t_start = time.perf_counter()
         self._actions: np.ndarray | None = None
         if seed is not None:
             self.seed(int(seed))
@@ -88,7 +88,6 @@ class WildfireVecEnv(VecEnv):
         observations = self.sim.reset()
         self._returns[:] = 0.0
         self._component_sums[:] = 0.0
-        self._started[:] = time.perf_counter()
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -98,6 +97,8 @@ class WildfireVecEnv(VecEnv):
         actions = np.asarray(actions)
         if actions.shape not in ((self.num_envs,), (self.num_envs, 1)):
             raise ValueError(f"`actions` must have shape ({self.num_envs},), got {actions.shape}")
+        if not np.issubdtype(actions.dtype, np.integer) or np.any((actions < 0) | (actions >= 8)):
+            raise ValueError(f"`actions` must be integers in [0, 7], got {actions.dtype} values {np.unique(actions)[:10]}")
         self._actions = actions.reshape(self.n_forests, self.n_drones).astype(np.int64, copy=False)
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -124,7 +125,7 @@ class WildfireVecEnv(VecEnv):
             for forest in done_forests.tolist():
                 score = float(result.scores[forest])
                 length = int(result.lengths[forest])
-                elapsed = round(now - self._started[forest], 6)
+                elapsed = round(now - self._t_start, 6)
                 truncated = bool(result.truncated[forest])
                 for slot in range(forest * n_drones, (forest + 1) * n_drones):
                     clean, temperature, help_ = self._component_sums[slot].tolist()
@@ -140,7 +141,6 @@ class WildfireVecEnv(VecEnv):
                     self.reset_infos[slot] = {}
                 self._returns[forest * n_drones : (forest + 1) * n_drones] = 0.0
                 self._component_sums[forest * n_drones : (forest + 1) * n_drones] = 0.0
-                self._started[forest] = now
             observations = self.sim.reset(done_forests).reshape(self.num_envs, -1)
         return observations, rewards.astype(np.float32), dones, infos
 

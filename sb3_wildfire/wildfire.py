@@ -203,9 +203,7 @@ class raw_env(ParallelEnv):
             log_temperature=log_temperature,
             max_cycles=max_cycles,
         )
-        if config.n_drones < 1:
-            raise ValueError(f"`n_drones` must be >= 1, got {config.n_drones}")
-        self.config = config
+        self.config = config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
         self.agents: list[str] = []
         box = observation_space(config)

@@ -37,8 +37,8 @@ def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
     """rl-zoo3 ``vec_env_wrapper``: a vector env of ``n`` :class:`WildfireJointEnv` becomes a
     :class:`WildfireVecEnv` of ``n`` forests with the same environment keyword arguments, one slot per drone.
 
-    The joint envs are closed and not used again. The model's seed reaches the new env through SB3's
-    ``env.seed()`` when the model is built; ``seed`` seeds it for the first reset otherwise.
+    The joint envs are closed and not used again. The first reset uses ``seed``, or else the seed rl-zoo3
+    gave the joint envs (so its evaluation env is seeded too); a model built on the env re-seeds it.
     """
     if not isinstance(venv, VecEnv):
         raise TypeError(f"`venv` must be a VecEnv, got {type(venv).__name__}")
@@ -49,6 +49,8 @@ def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
     if not isinstance(env_kwargs, dict):
         raise TypeError("parameter_sharing() wraps vector envs of sb3_wildfire/Wildfire-v0 (WildfireJointEnv)")
     n_forests = venv.num_envs
+    if seed is None:  # rl-zoo3's make_vec_env(seed=...) left its seed for the first reset
+        seed = getattr(venv, "_seeds", [None])[0]
     venv.close()
     return WildfireVecEnv(n_envs=n_forests, seed=seed, **env_kwargs)
 

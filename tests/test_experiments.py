@@ -74,3 +74,17 @@ def test_curves_from_a_training_run(tmp_path):
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
     with pytest.raises(FileNotFoundError):
         experiments.plot_curves(tmp_path / "nothing", tmp_path / "figures")
+
+
+def test_a_job_held_by_another_live_worker_is_skipped(tmp_path):
+    import os
+    import socket
+
+    job = tiny(jobs_for("ablation", seeds=[0])[0])
+    folder = tmp_path / "ablation"
+    folder.mkdir()
+    (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:{os.getppid()}")  # a live process
+    assert run_job(job, tmp_path) is None and not (folder / f"{job.name}.json").exists()
+    (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:999999999")  # a dead one: taken over
+    assert run_job(job, tmp_path)["episodes"] == 6
+    assert not (folder / f"{job.name}.lock").exists()
