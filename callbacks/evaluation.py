@@ -128,10 +128,8 @@ class WildfireEvalCallback(BaseCallback):
                 f"score {mean:.3f} +/- {half:.3f} over {result.n_episodes} fires"
             )
         if self.best_model_save_path is not None:
-            np.savez(
-                os.path.join(self.best_model_save_path, "evaluations.npz"),
-                **{key: np.array([r[key] for r in self.history]) for key in record},
-            )
+            arrays: dict[str, Any] = {key: np.array([r[key] for r in self.history]) for key in record}
+            np.savez(os.path.join(self.best_model_save_path, "evaluations.npz"), **arrays)
         if mean > self.best_mean_score:
             self.best_mean_score = mean
             if self.best_model_save_path is not None:

@@ -18,8 +18,8 @@ __all__ = ["RenderEpisodeCallback"]
 class RenderEpisodeCallback(BaseCallback):
     """Every ``render_freq`` calls, play one fire greedily and log it to TensorBoard.
 
-    ``mode="image"`` logs ``render/episode``, a montage of ``n_frames`` evenly spaced frames (needs
-    Pillow: the ``render`` extra); ``mode="video"`` logs the whole fire as a video (needs moviepy: the
+    ``mode="image"`` logs ``render/episode``, a montage of ``n_frames`` evenly spaced frames (with
+    Pillow, a dependency); ``mode="video"`` logs the whole fire as a video (needs moviepy: the
     ``video`` extra). The fire is the same at every call (``seed``), so progress is easy to compare.
 
     ``render_freq`` counts calls of the callback, that is vector-env steps (``n_envs * n_drones``
@@ -90,8 +90,7 @@ def _check_dependency(mode: str) -> None:
             import PIL  # noqa: F401
         except ImportError as error:
             raise ImportError(
-                "RenderEpisodeCallback(mode='image') needs Pillow: install the `render` extra, "
-                "pip install 'sb3-wildfire[render]'"
+                "RenderEpisodeCallback(mode='image') needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'"
             ) from error
     else:
         try:

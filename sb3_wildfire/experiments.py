@@ -296,7 +296,8 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
                 series.setdefault(tag, []).extend((e.step, e.value) for e in accumulator.Scalars(tag))
     if "wildfire/score" not in series:
         raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
-    values = {tag: np.array([v for _, v in sorted(points)]) for tag, points in series.items()}
+    # one value per fire: a resumed run may have logged a fire index twice, keep the later point
+    values = {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     curves = [

@@ -148,10 +148,6 @@ class Forest:
         self.temperature = temperature
 
     # -------------------------------------------------------------- queries
-    def burning_counts(self) -> np.ndarray:
-        """Number of burning cells of each forest, shape ``(n_forests,)``."""
-        return np.count_nonzero(self.cells == BURNING, axis=(1, 2))
-
     def scores(self) -> np.ndarray:
         """``1 - (burned cells) / N^2`` of each forest, counting cells still burning as burned."""
         size = self.config.grid_size

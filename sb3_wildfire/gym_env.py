@@ -18,7 +18,7 @@ from gymnasium import spaces
 from sb3_wildfire.config import WildfireConfig, check_render_mode
 from sb3_wildfire.render import ansi_frame, rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
-from sb3_wildfire.wildfire import observation_space
+from sb3_wildfire.wildfire import drone_observation_space
 
 __all__ = ["WildfireJointEnv"]
 
@@ -36,7 +36,7 @@ class WildfireJointEnv(gym.Env):
         self.render_mode = check_render_mode(render_mode)
         self.config = WildfireConfig(**env_kwargs).require_drones()
         self.env_kwargs = dict(env_kwargs)
-        drone = observation_space(self.config)
+        drone = drone_observation_space(self.config)
         n_drones = self.config.n_drones
         self.observation_space = spaces.Box(
             low=np.tile(drone.low, (n_drones, 1)), high=np.tile(drone.high, (n_drones, 1)), dtype=np.float32

@@ -97,9 +97,7 @@ def _pillow():
     try:
         from PIL import Image
     except ImportError as error:
-        raise ImportError(
-            "writing images needs Pillow: install the `render` extra, pip install 'sb3-wildfire[render]'"
-        ) from error
+        raise ImportError("writing images needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'") from error
     return Image
 
 

@@ -11,10 +11,7 @@ from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.drones import Drones
 from sb3_wildfire.forest import BURNING, Forest
 
-__all__ = ["REWARD_COMPONENTS", "StepResult", "WildfireSimulator"]
-
-#: Names of the reward components, in the order of the last axis of ``StepResult.reward_components``.
-REWARD_COMPONENTS = ("clean", "temperature", "help")
+__all__ = ["StepResult", "WildfireSimulator"]
 
 
 @dataclass

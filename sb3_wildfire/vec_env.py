@@ -21,7 +21,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from sb3_wildfire.config import WildfireConfig, check_render_mode
 from sb3_wildfire.render import rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
-from sb3_wildfire.wildfire import observation_space
+from sb3_wildfire.wildfire import drone_observation_space
 
 __all__ = ["WildfireVecEnv", "make_vec_env"]
 
@@ -72,7 +72,7 @@ class WildfireVecEnv(VecEnv):
         self.n_forests = int(n_envs)
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
-        super().__init__(self.n_forests * self.n_drones, observation_space(config), spaces.Discrete(8))
+        super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), spaces.Discrete(8))
         self.metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
         self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)

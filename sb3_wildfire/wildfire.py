@@ -133,17 +133,17 @@ from typing import Any
 import gymnasium
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
+from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from sb3_wildfire.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.render import ansi_frame, rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
 
-__all__ = ["env", "observation_space", "parallel_env", "raw_env"]
+__all__ = ["drone_observation_space", "env", "parallel_env", "raw_env", "state_space"]
 
 
-def observation_space(config: WildfireConfig) -> spaces.Box:
+def drone_observation_space(config: WildfireConfig) -> spaces.Box:
     """The 15-feature Box every observation of an env with ``config`` lies in."""
     span = float(config.grid_size - 1)
     t_bound = math.log1p(config.max_temperature) if config.log_temperature else config.max_temperature
@@ -206,12 +206,11 @@ class raw_env(ParallelEnv):
         self.config = config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
         self.agents: list[str] = []
-        box = observation_space(config)
+        box = drone_observation_space(config)
         self.observation_spaces = {agent: box for agent in self.possible_agents}
         self.action_spaces = {agent: spaces.Discrete(8) for agent in self.possible_agents}
         self.state_space = state_space(config)
         self._sim = WildfireSimulator(1, config)
-        self._last_observations: np.ndarray | None = None
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -237,7 +236,6 @@ class raw_env(ParallelEnv):
             self._sim.seed(seed)
         self.agents = self.possible_agents[:]
         observations = self._sim.reset()[0]
-        self._last_observations = observations
         if self.render_mode == "human":
             self.render()
         return (
@@ -256,7 +254,6 @@ class raw_env(ParallelEnv):
             raise ValueError(f"actions must be in [0, 7], got {dict(zip(self.agents, chosen.tolist(), strict=True))}")
         result = self._sim.step(chosen[None, :])
         observations = result.observations[0]
-        self._last_observations = observations
         terminated = bool(result.terminated[0])
         truncated = bool(result.truncated[0])
         components = result.reward_components[0]
@@ -328,7 +325,7 @@ class raw_env(ParallelEnv):
 
     @property
     def temperature(self) -> np.ndarray:
-        """The temperature field, ``(N, N)`` float64 (read-only)."""
+        """The temperature field, ``(N, N)`` float32 (read-only)."""
         return self._read_only(self._sim.forest.temperature[0])
 
     @property
@@ -347,6 +344,6 @@ def parallel_env(**kwargs: Any) -> raw_env:
     return raw_env(**kwargs)
 
 
-def env(**kwargs: Any):
+def env(**kwargs: Any) -> AECEnv:
     """The wildfire env under PettingZoo's AEC API (``parallel_to_aec`` over :func:`parallel_env`)."""
     return parallel_to_aec(parallel_env(**kwargs))

@@ -121,7 +121,7 @@ def test_render_callback_logs_an_image(tmp_path):
 
 def test_render_callback_names_the_missing_extra(monkeypatch):
     monkeypatch.setitem(sys.modules, "PIL", None)
-    with pytest.raises(ImportError, match=r"render` extra"):
+    with pytest.raises(ImportError, match=r"needs Pillow"):
         RenderEpisodeCallback()
     monkeypatch.setitem(sys.modules, "moviepy", None)
     with pytest.raises(ImportError, match=r"video` extra"):

@@ -129,6 +129,12 @@ def test_train_writes_a_new_run_folder_and_never_overwrites(tmp_path):
         train("dqn", run_name="dqn_1", **kwargs)
     with pytest.raises(ValueError, match="grid_size"):
         train("dqn", **{**kwargs, "env_kwargs": {"grid_size": 1}})
+    with pytest.raises(ValueError, match="checkpoint_freq"):
+        train("dqn", **{**kwargs, "checkpoint_freq": -5})
+    with pytest.raises(ValueError, match="learnig_rate"):
+        train("dqn", **{**kwargs, "hyperparams": {"learnig_rate": 1e-3}})
+    with pytest.raises(ValueError, match="must not set"):
+        train("dqn", **{**kwargs, "hyperparams": {"seed": 3}})
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dqn_1", "dqn_2"]
 
 
@@ -142,15 +148,19 @@ def test_resume_keeps_step_count_and_buffer(tmp_path):
         hyperparams=params,
         output=tmp_path,
         checkpoint_freq=0,
-        eval_freq=0,
+        eval_freq=500,
+        eval_episodes=4,
         verbose=0,
     )
     buffer_size = model.replay_buffer.size()
+    assert len(np.load(run_dir / "eval" / "evaluations.npz")["score_mean"]) == 2
     resumed, same_dir = resume(run_dir, total_timesteps=2_000, verbose=0)
     assert same_dir == run_dir
     assert resumed.num_timesteps == 2_000
     assert resumed.replay_buffer.size() == buffer_size + 1_000 // 10
     assert json.loads((run_dir / "config.json").read_text())["total_timesteps"] == 2_000
+    evaluations = np.load(run_dir / "eval" / "evaluations.npz")
+    assert evaluations["timesteps"].tolist() == [500, 1000, 1500, 2000]  # appended, not overwritten
 
 
 def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):

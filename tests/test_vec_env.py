@@ -155,6 +155,10 @@ def test_bad_actions():
     env.reset()
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, dtype=np.int64))
+    with pytest.raises(ValueError, match=r"integers in \[0, 7\]"):
+        env.step(np.full(5, -1))
+    with pytest.raises(ValueError, match=r"integers in \[0, 7\]"):
+        env.step(np.full(5, 1.5))
 
 
 # ------------------------------------------------------------------ equivalences
