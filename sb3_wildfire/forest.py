@@ -148,7 +148,13 @@ class Forest:
         self.temperature = temperature
 
     # -------------------------------------------------------------- queries
-    def scores(self) -> np.ndarray:
-        """``1 - (burned cells) / N^2`` of each forest, counting cells still burning as burned."""
+    def scores(self, indices: np.ndarray | None = None) -> np.ndarray:
+        """``1 - (burned cells) / N^2`` of each forest, counting cells still burning as burned; with
+        ``indices``, only those forests are counted and the others are NaN."""
         size = self.config.grid_size
-        return np.count_nonzero(self.cells == HEALTHY, axis=(1, 2)) / (size * size)
+        if indices is None:
+            return np.count_nonzero(self.cells == HEALTHY, axis=(1, 2)) / (size * size)
+        scores = np.full(self.n_forests, np.nan)
+        if len(indices):
+            scores[indices] = np.count_nonzero(self.cells[indices] == HEALTHY, axis=(1, 2)) / (size * size)
+        return scores

@@ -23,7 +23,8 @@ class StepResult:
     :param rewards: ``(n_forests, n_drones)``, the sum of the three components
     :param terminated: ``(n_forests,)`` no cell burns any more
     :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
-    :param scores: ``(n_forests,)`` ``1 - burned / N^2``, cells still burning counted as burned
+    :param scores: ``(n_forests,)`` ``1 - burned / N^2`` of the forests whose episode ended this step (cells
+        still burning counted as burned); NaN for the others
     :param lengths: ``(n_forests,)`` steps since the forest's reset
     """
 
@@ -91,7 +92,7 @@ class WildfireSimulator:
             rewards=rewards,
             terminated=terminated,
             truncated=truncated,
-            scores=forest.scores(),
+            scores=forest.scores(np.flatnonzero(terminated | truncated)),
             lengths=self.lengths.copy(),
         )
 
