@@ -115,17 +115,21 @@ class Drones:
         doused = (cells.reshape(-1)[index] == BURNING) & inside & hot[:, :, None]
         return np.count_nonzero(doused, axis=-1), index[doused]
 
-    def observe(self, temperature: np.ndarray) -> np.ndarray:
-        """The 15 features of every drone, shape ``(n_forests, n_drones, 15)``, float32.
+    def observe(self, temperature: np.ndarray, forests: np.ndarray | None = None) -> np.ndarray:
+        """The 15 features of every drone, shape ``(n_forests, n_drones, 15)``, float32; with ``forests``,
+        only those forests' rows, ``(len(forests), n_drones, 15)``.
 
         Also stores each drone's help flag and nearest drone for the next step's help reward.
         """
         cfg = self.config
-        n_forests, n_drones = self.n_forests, self.n_drones
+        n_drones = self.n_drones
+        sel = slice(None) if forests is None else forests
+        positions = self.positions[sel]
+        n_forests = len(positions)
         obs = np.zeros((n_forests, n_drones, N_FEATURES), dtype=np.float32)
-        obs[:, :, 0:2] = np.asarray(cfg.ignition_point) - self.positions
+        obs[:, :, 0:2] = np.asarray(cfg.ignition_point) - positions
 
-        index, inside = self.window, self.window_inside
+        index, inside = self.window[sel], self.window_inside[sel]
         window = np.where(inside, temperature.reshape(-1)[index], 0.0)
         own = window[:, :, 4:5]
         if cfg.log_temperature:
@@ -134,19 +138,21 @@ class Drones:
             obs[:, :, 6:15] = window - own
 
         if n_drones > 1:
-            offsets = self.positions[:, None, :, :] - self.positions[:, :, None, :]  # [b, m, k] = X_k - X_m
+            offsets = positions[:, None, :, :] - positions[:, :, None, :]  # [b, m, k] = X_k - X_m
             dist2 = (offsets[..., 0] ** 2 + offsets[..., 1] ** 2).astype(np.float64)
             dist2[:, self._drone[0], self._drone[0]] = np.inf
             nearest = np.argmin(dist2, axis=-1)
-            self.nearest = nearest
-            batch, drone = self._batch, self._drone
+            batch = self._batch if forests is None else np.arange(n_forests)[:, None]
+            drone = self._drone
             obs[:, :, 2] = np.sqrt(dist2[batch, drone, nearest])
             obs[:, :, 3:5] = offsets[batch, drone, nearest]
+            self.nearest[sel] = nearest
             if cfg.help_feature:
                 hottest = window.max(axis=-1)
                 neighbour_hottest = hottest[batch, nearest]
-                self.help = (neighbour_hottest > cfg.max_temperature / 2) & (hottest < cfg.max_temperature / 5)
-                obs[:, :, 5] = self.help
+                help_flag = (neighbour_hottest > cfg.max_temperature / 2) & (hottest < cfg.max_temperature / 5)
+                self.help[sel] = help_flag
+                obs[:, :, 5] = help_flag
         return obs
 
     def rewards(

@@ -56,19 +56,27 @@ class WildfireSimulator:
         self.forest = Forest(n_forests, config)
         self.drones = Drones(n_forests, config)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
+        self.observations: np.ndarray | None = None
 
     def seed(self, seed: int | None) -> None:
         """Replace the generator by ``np.random.default_rng(seed)``."""
         self.rng = np.random.default_rng(seed)
 
     def reset(self, indices: Iterable[int] | None = None) -> np.ndarray:
-        """New fires in the forests of ``indices`` (all when ``None``); returns every forest's observations."""
-        for b in range(self.n_forests) if indices is None else indices:
+        """New fires in the forests of ``indices`` (all when ``None``); returns every forest's observations
+        (a new array; only the reset forests are observed again)."""
+        forests = np.arange(self.n_forests) if indices is None else np.asarray(list(indices), dtype=np.int64)
+        for b in forests.tolist():
             # one forest at a time, so a batch of one draws exactly what a lone env draws
             self.forest.reset(self.rng, [b])
             self.drones.reset(self.rng, [b])
             self.lengths[b] = 0
-        return self.drones.observe(self.forest.temperature)
+        if indices is None or self.observations is None:
+            self.observations = self.drones.observe(self.forest.temperature)
+        else:
+            self.observations = self.observations.copy()
+            self.observations[forests] = self.drones.observe(self.forest.temperature, forests)
+        return self.observations.copy()
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""
@@ -83,6 +91,7 @@ class WildfireSimulator:
         self.lengths += 1
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
         observations = drones.observe(forest.temperature)
+        self.observations = observations
         terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
         truncated = ~terminated & (self.lengths >= self.max_cycles)
         rewards = components[..., 0] + components[..., 1] + components[..., 2]
