@@ -250,7 +250,7 @@ def summarize(experiment: str, output: str | os.PathLike) -> str:
     for result in sorted(results, key=lambda r: (order.get(r["job"]["config"], len(order)), r["job"]["seed"])):
         by_config.setdefault(result["job"]["config"], []).append(result)
     lines = [
-        "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires per eval | train s (mean) |"
+        "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires scored per model | train s (mean) |"
         + (" paper |" if experiment == "ablation" else ""),
         "|---|---:|---:|---|---:|---:|" + ("---:|" if experiment == "ablation" else ""),
     ]
