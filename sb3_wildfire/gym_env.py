@@ -16,7 +16,6 @@ import numpy as np
 from gymnasium import spaces
 
 from sb3_wildfire.config import WildfireConfig, check_render_mode
-from sb3_wildfire.render import ansi_frame, rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
 from sb3_wildfire.wildfire import drone_observation_space
 
@@ -69,10 +68,9 @@ class WildfireJointEnv(gym.Env):
         return result.observations[0], float(result.rewards[0].sum()), terminated, truncated, info
 
     def render(self) -> np.ndarray | str | None:
-        forest, positions = self._sim.forest, self._sim.drones.positions[0]
         if self.render_mode == "rgb_array":
-            return rgb_frame(forest.cells[0], forest.density[0], forest.temperature[0], positions, self.config.max_temperature)
-        text = ansi_frame(forest.cells[0], positions, int(self._sim.lengths[0]))
+            return self._sim.frame(0)
+        text = self._sim.text(0)
         if self.render_mode == "ansi":
             return text
         if self.render_mode == "human":

@@ -10,6 +10,7 @@ import numpy as np
 from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.drones import Drones
 from sb3_wildfire.forest import BURNING, Forest
+from sb3_wildfire.render import ansi_frame, rgb_frame
 
 __all__ = ["StepResult", "WildfireSimulator"]
 
@@ -104,6 +105,17 @@ class WildfireSimulator:
             scores=forest.scores(np.flatnonzero(terminated | truncated)),
             lengths=self.lengths.copy(),
         )
+
+    def frame(self, forest: int) -> np.ndarray:
+        """The ``rgb_array`` picture of one forest (see :func:`sb3_wildfire.render.rgb_frame`)."""
+        cells, density, temperature = self.forest.cells, self.forest.density, self.forest.temperature
+        return rgb_frame(
+            cells[forest], density[forest], temperature[forest], self.drones.positions[forest], self.config.max_temperature
+        )
+
+    def text(self, forest: int) -> str:
+        """The ``ansi`` picture of one forest (see :func:`sb3_wildfire.render.ansi_frame`)."""
+        return ansi_frame(self.forest.cells[forest], self.drones.positions[forest], int(self.lengths[forest]))
 
     def state(self) -> np.ndarray:
         """Global state of every forest, ``(n_forests, 3, N, N)`` float32: cell states, temperature and

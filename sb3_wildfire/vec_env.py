@@ -19,7 +19,6 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from sb3_wildfire.config import WildfireConfig, check_render_mode
-from sb3_wildfire.render import rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
 from sb3_wildfire.wildfire import drone_observation_space
 
@@ -150,13 +149,7 @@ class WildfireVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
             return [None] * self.num_envs
-        forest, drones = self.sim.forest, self.sim.drones
-        frames = [
-            rgb_frame(
-                forest.cells[b], forest.density[b], forest.temperature[b], drones.positions[b], self.config.max_temperature
-            )
-            for b in range(self.n_forests)
-        ]
+        frames = [self.sim.frame(b) for b in range(self.n_forests)]
         return [frames[slot // self.n_drones] for slot in range(self.num_envs)]
 
     # ------------------------------------------------------ attributes and methods

@@ -137,7 +137,6 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from sb3_wildfire.config import RENDER_MODES, WildfireConfig, check_render_mode
-from sb3_wildfire.render import ansi_frame, rgb_frame
 from sb3_wildfire.simulator import WildfireSimulator
 
 __all__ = ["drone_observation_space", "env", "parallel_env", "raw_env", "state_space"]
@@ -291,7 +290,7 @@ class raw_env(ParallelEnv):
             return None
         if self.render_mode == "rgb_array":
             return self._frame()
-        text = ansi_frame(self._sim.forest.cells[0], self._sim.drones.positions[0], int(self._sim.lengths[0]))
+        text = self._sim.text(0)
         if self.render_mode == "human":
             print(text)
             return None
@@ -299,14 +298,7 @@ class raw_env(ParallelEnv):
 
     def _frame(self) -> np.ndarray:
         """The ``rgb_array`` frame, whatever the render mode."""
-        forest = self._sim.forest
-        return rgb_frame(
-            forest.cells[0],
-            forest.density[0],
-            forest.temperature[0],
-            self._sim.drones.positions[0],
-            self.config.max_temperature,
-        )
+        return self._sim.frame(0)
 
     def close(self) -> None:
         pass
