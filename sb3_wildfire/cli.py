@@ -430,6 +430,8 @@ def _command_experiment(parser: argparse.ArgumentParser, args: argparse.Namespac
         else:
             experiments.run_jobs(jobs, args.output, workers=args.workers)
     print(experiments.summarize(args.name, args.output))
+    if args.name == "drones" and experiments.load_results("drones", args.output):
+        print(experiments.plot_drones(args.output, Path(args.output) / "drones.png"))
     return 0
 
 

@@ -30,6 +30,7 @@ import numpy as np
 from sb3_wildfire.evaluation import mean_ci
 
 __all__ = [
+    "DRONE_SLOTS",
     "EXPERIMENTS",
     "FINAL_SEED",
     "PAPER_TABLE_I",
@@ -37,6 +38,7 @@ __all__ = [
     "jobs_for",
     "load_results",
     "plot_curves",
+    "plot_drones",
     "run_job",
     "run_jobs",
     "run_jobs_on_storage",
@@ -47,6 +49,8 @@ EXPERIMENTS = ("ablation", "drones", "algorithms", "curves")
 
 #: The paper's Table I, keyed by (help_feature, log_temperature).
 PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (False, False): 0.65}
+#: Drone slots per vector step in the ``drones`` sweep (8 forests x 5 drones, as in the other sweeps).
+DRONE_SLOTS = 40
 #: Seed of the fires each job's final model is scored on (selection used the evaluation seed).
 FINAL_SEED = 2_000_003
 
@@ -74,22 +78,29 @@ class Job:
 def jobs_for(
     experiment: str, seeds: Iterable[int] = range(5), timesteps: int = 300_000, final_episodes: int = 500
 ) -> list[Job]:
-    """The jobs of ``experiment`` (``ablation``, ``drones`` or ``algorithms``)."""
-    seeds = list(seeds)
+    """The jobs of ``experiment`` (``ablation``, ``drones`` or ``algorithms``), seed by seed: every
+    configuration's job at the first seed, then at the second, and so on.
+
+    ``drones`` runs ``round(DRONE_SLOTS / n_drones)`` forests per job (40 forests for 1 drone, 8 for 5,
+    5 for 8), so every team size trains with the same gradient steps per timestep and the same budget of
+    timesteps (drone-steps)."""
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
-    jobs: list[Job] = []
+    configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
         for help_feature in (True, False):
             for log_temperature in (True, False):
                 config = f"help{'On' if help_feature else 'Off'}_log{'On' if log_temperature else 'Off'}"
                 env: dict[str, Any] = {"help_feature": help_feature, "log_temperature": log_temperature}
-                jobs += [Job(config=config, seed=s, env_kwargs=env, **common) for s in seeds]
+                configs.append({"config": config, "env_kwargs": env})
     elif experiment == "drones":
         for n_drones in range(1, 9):
+            # about DRONE_SLOTS drone slots per vector step whatever the team size, so that every job sees
+            # the same gradient steps per timestep (the tuned preset trains 4 per vector step)
+            n_envs = max(1, round(DRONE_SLOTS / n_drones))
             for help_feature in (True, False):
                 config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
                 env = {"n_drones": n_drones, "help_feature": help_feature}
-                jobs += [Job(config=config, seed=s, env_kwargs=env, **common) for s in seeds]
+                configs.append({"config": config, "env_kwargs": env, "n_envs": n_envs})
     elif experiment == "algorithms":
         variants = [
             ("dqn_tuned", "dqn", "tuned"),
@@ -98,11 +109,11 @@ def jobs_for(
             ("ppo", "ppo", "paper"),
             ("a2c", "a2c", "paper"),
         ]
-        for config, algo, preset in variants:
-            jobs += [Job(config=config, seed=s, algo=algo, preset=preset, **common) for s in seeds]
+        configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
     else:
         raise ValueError(f"`experiment` must be one of ['ablation', 'drones', 'algorithms'] for jobs, got {experiment!r}")
-    return jobs
+    # seed-major: a sweep stopped early has every configuration at its first seeds
+    return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]
 
 
 def _claim(lock: Path) -> bool:
@@ -269,10 +280,7 @@ def summarize(experiment: str, output: str | os.PathLike) -> str:
     return "\n".join(lines)
 
 
-def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
-    """Fig. 3 from a training run's event files: total reward (team return) and each reward component with
-    moving averages over 100 and 500 fires, and score x 10, over the first 1,000 fires and over all of
-    them (``curves_1000.png``, ``curves_all.png``). Needs matplotlib (the ``experiments`` extra)."""
+def _pyplot() -> Any:
     try:
         import matplotlib
 
@@ -282,6 +290,54 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
         raise ImportError(
             "plotting needs matplotlib: install the `experiments` extra, pip install 'sb3-wildfire[experiments]'"
         ) from error
+    return plt
+
+
+def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Fig. 5b from the finished ``drones`` jobs under ``output``: the mean 500-fire score against the number
+    of drones, help feature on and off, with 95% CIs over seeds (Student t), written as PNG to ``path``.
+    Needs matplotlib (the ``experiments`` extra)."""
+    results = load_results("drones", output)
+    if not results:
+        raise FileNotFoundError(f"no finished drones job under {str(Path(output) / 'drones')!r}")
+    plt = _pyplot()
+    figure, axes = plt.subplots(figsize=(6.5, 4))
+    for help_feature, label, marker in ((True, "help feature on", "o"), (False, "help feature off", "s")):
+        points = []
+        for n_drones in range(1, 9):
+            scores = [
+                r["score_mean"]
+                for r in results
+                if r["job"]["env_kwargs"]["n_drones"] == n_drones and r["job"]["env_kwargs"]["help_feature"] == help_feature
+            ]
+            if scores:
+                mean, half = mean_ci(np.array(scores))
+                points.append((n_drones, mean, half if len(scores) > 1 else 0.0))
+        if points:
+            x, y, err = np.array(points).T
+            offset = -0.06 if help_feature else 0.06  # keep the two error bars apart
+            axes.errorbar(x + offset, y, yerr=err, marker=marker, capsize=3, label=label)
+    seeds = len({r["job"]["seed"] for r in results})
+    axes.set_xlabel("drones")
+    axes.set_ylabel("score (500 fires per model)")
+    axes.set_title(f"Score against team size, mean and 95% CI over {seeds} seeds")
+    axes.set_xticks(range(1, 9))
+    axes.legend()
+    axes.grid(alpha=0.3)
+    figure.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+    return path
+
+
+def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
+    """Fig. 3 from a training run's event files: total reward (team return) and each reward component with
+    moving averages over 100 and 500 fires, and score x 10, over the first 1,000 and the first 10,000 fires
+    (``curves_1000.png``, ``curves_10000.png``; a shorter run draws all of its fires and says how many).
+    Needs matplotlib (the ``experiments`` extra)."""
+    plt = _pyplot()
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
@@ -308,7 +364,7 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
         ("wildfire/score", "score x 10", 10.0),
     ]
     written = []
-    for limit, window, name in ((1000, 100, "curves_1000.png"), (None, 500, "curves_all.png")):
+    for limit, window, name in ((1000, 100, "curves_1000.png"), (10_000, 500, "curves_10000.png")):
         figure, axes = plt.subplots(figsize=(8, 4.5))
         for tag, label, factor in curves:
             data = values.get(tag)
@@ -318,7 +374,7 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
             if len(data) >= window:
                 smooth = np.convolve(data, np.ones(window) / window, mode="valid")
                 axes.plot(np.arange(window, len(data) + 1), smooth, label=label)
-        n = min(len(values["wildfire/score"]), limit or len(values["wildfire/score"]))
+        n = min(len(values["wildfire/score"]), limit)
         axes.set_xlabel("fire (episode)")
         axes.set_title(f"Reward and score, moving average of {window} fires ({n} fires)")
         axes.legend()

@@ -38,6 +38,7 @@ __all__ = [
     "ALGORITHMS",
     "DEFAULT_HYPERPARAMS",
     "PRESETS",
+    "QRDQN_N_QUANTILES",
     "ModelFileError",
     "TrainingInterrupted",
     "algorithm_class",
@@ -51,10 +52,18 @@ __all__ = [
 ALGORITHMS = ("dqn", "ppo", "a2c", "qrdqn")
 PRESETS = ("tuned", "paper")
 
+#: Quantiles of our QR-DQN (sb3-contrib's default is 200): the quantile Huber loss compares every pair of
+#: quantiles, and at 200 it took 227 ms per gradient step of batch 128 on one CPU thread against 4 ms at 25
+#: (``docs/results.md``); 25 is rl-zoo3's own choice for its small control tasks.
+QRDQN_N_QUANTILES = 25
+
 #: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere).
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "dqn": PAPER_DQN_KWARGS,
-    "qrdqn": PAPER_DQN_KWARGS,
+    "qrdqn": {
+        **PAPER_DQN_KWARGS,
+        "policy_kwargs": {**PAPER_DQN_KWARGS["policy_kwargs"], "n_quantiles": QRDQN_N_QUANTILES},
+    },
     "ppo": {"policy_kwargs": MADQN_POLICY_KWARGS},
     "a2c": {"policy_kwargs": MADQN_POLICY_KWARGS},
 }
@@ -65,8 +74,12 @@ def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size:
     :func:`~sb3_wildfire.policies.tuned_dqn_kwargs`) or ``"paper"`` (the paper's, SB3's defaults elsewhere)."""
     if preset not in PRESETS:
         raise ValueError(f"`preset` must be one of {list(PRESETS)}, got {preset!r}")
-    if preset == "tuned" and algo in ("dqn", "qrdqn"):
+    if preset == "tuned" and algo == "dqn":
         return tuned_dqn_kwargs(total_timesteps, grid_size)
+    if preset == "tuned" and algo == "qrdqn":
+        kwargs = tuned_dqn_kwargs(total_timesteps, grid_size)
+        kwargs["policy_kwargs"]["n_quantiles"] = QRDQN_N_QUANTILES
+        return kwargs
     return copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
 
 

@@ -28,6 +28,11 @@ def test_job_tables():
     )
     drones = jobs_for("drones", seeds=range(5))
     assert len(drones) == 8 * 2 * 5 and {j.env_kwargs["n_drones"] for j in drones} == set(range(1, 9))
+    # every team size steps about 40 drone slots per vector step: 40 forests of 1 drone, 8 of 5, 5 of 8
+    slots = {j.env_kwargs["n_drones"]: j.n_envs * j.env_kwargs["n_drones"] for j in drones}
+    assert slots[1] == slots[5] == slots[8] == experiments.DRONE_SLOTS and all(38 <= n <= 42 for n in slots.values())
+    # seed-major: all 16 configurations at seed 0 come before any at seed 1
+    assert [j.seed for j in drones] == sorted(j.seed for j in drones) and len({j.config for j in drones[:16]}) == 16
     algorithms = jobs_for("algorithms", seeds=[0])
     assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"]
     assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
@@ -70,10 +75,29 @@ def test_curves_from_a_training_run(tmp_path):
         hyperparams={"buffer_size": 5_000},
     )
     written = experiments.plot_curves(run_dir, tmp_path / "figures")
-    assert [p.name for p in written] == ["curves_1000.png", "curves_all.png"]
+    assert [p.name for p in written] == ["curves_1000.png", "curves_10000.png"]
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
     with pytest.raises(FileNotFoundError):
         experiments.plot_curves(tmp_path / "nothing", tmp_path / "figures")
+
+
+def test_drones_figure_and_table_from_finished_jobs(tmp_path, capsys):
+    from sb3_wildfire.cli import main
+
+    folder = tmp_path / "drones"
+    folder.mkdir()
+    for job in jobs_for("drones", seeds=[0, 1]):
+        if job.env_kwargs["n_drones"] in (1, 8):  # a partial sweep: two team sizes, two seeds
+            score = 0.5 + 0.05 * job.env_kwargs["n_drones"] + 0.01 * job.seed
+            result = {"job": dataclasses.asdict(job), "episodes": 500, "score_mean": score, "train_seconds": 1.0}
+            (folder / f"{job.name}.json").write_text(json.dumps(result))
+    assert main(["experiment", "drones", "--output", str(tmp_path), "--summary-only"]) == 0
+    printed = capsys.readouterr().out
+    assert "| drones1_helpOn | 2 | 0.555 ± 0.064 | 0.550, 0.560 | 500 | 1 |" in printed
+    assert printed.splitlines()[-1] == str(tmp_path / "drones.png")
+    assert (tmp_path / "drones.png").read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(FileNotFoundError, match="no finished drones job"):
+        experiments.plot_drones(tmp_path / "empty", tmp_path / "x.png")
 
 
 def test_a_job_held_by_another_live_worker_is_skipped(tmp_path):

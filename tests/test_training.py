@@ -85,6 +85,17 @@ def test_other_algorithms_train_on_the_same_env(algo, tmp_path):
     assert {PPO: "ppo", A2C: "a2c"}.get(cls, algo) == algo
 
 
+@pytest.mark.parametrize("preset", ["tuned", "paper"])
+def test_qrdqn_presets_use_25_quantiles(preset):
+    from sb3_wildfire.train import QRDQN_N_QUANTILES, default_hyperparams
+
+    kwargs = default_hyperparams("qrdqn", preset, 300_000)
+    assert kwargs["policy_kwargs"]["n_quantiles"] == QRDQN_N_QUANTILES == 25
+    assert "n_quantiles" not in default_hyperparams("dqn", preset, 300_000)["policy_kwargs"]  # DQN untouched
+    model = algorithm_class("qrdqn")("MlpPolicy", make_vec_env(n_envs=1, **TINY), device="cpu", **kwargs)
+    assert model.policy.quantile_net.n_quantiles == 25
+
+
 def test_bad_model_files_get_clear_errors(tmp_path):
     with pytest.raises(ModelFileError, match="does not exist"):
         load_model(tmp_path / "missing.zip")

@@ -5,7 +5,8 @@
 #
 # How this block was tuned: not tuned; the paper's DQN settings (lr 1e-4, gamma 0.98, fixed epsilon
 # 0.15, batch 32, 512-256 network) carried over so that the comparison with DQN changes only the
-# algorithm; SB3-contrib defaults otherwise (50 quantiles).
+# algorithm; 25 quantiles (sb3-contrib's default, 200, makes each gradient step ~50x dearer on a CPU:
+# see QRDQN_N_QUANTILES in sb3_wildfire/train.py); SB3-contrib defaults otherwise.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
@@ -15,7 +16,7 @@ sb3_wildfire/Wildfire-v0:
   batch_size: 32
   exploration_initial_eps: 0.15
   exploration_final_eps: 0.15
-  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU)"
+  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, n_quantiles=25)"
   env_kwargs:
     grid_size: 32
     n_drones: 5
