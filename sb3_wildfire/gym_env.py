@@ -63,8 +63,7 @@ class WildfireJointEnv(gym.Env):
         }
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         if terminated or truncated:
-            info.update(score=float(result.scores[0]), burned_fraction=1 - float(result.scores[0]))
-            info["episode_length"] = int(result.lengths[0])
+            info.update(result.final_info(0))
         return result.observations[0], float(result.rewards[0].sum()), terminated, truncated, info
 
     def render(self) -> np.ndarray | str | None:

@@ -37,6 +37,12 @@ class StepResult:
     scores: np.ndarray
     lengths: np.ndarray
 
+    def final_info(self, forest: int) -> dict[str, float | int]:
+        """``score``, ``burned_fraction`` and ``episode_length`` of ``forest``, whose episode ended this step:
+        the keys every face adds to the info of a fire's last step."""
+        score = float(self.scores[forest])
+        return {"score": score, "burned_fraction": 1.0 - score, "episode_length": int(self.lengths[forest])}
+
 
 class WildfireSimulator:
     """A batch of ``n_forests`` forests with their drones, stepped as arrays.

@@ -122,16 +122,14 @@ class WildfireVecEnv(VecEnv):
             now = time.perf_counter()
             terminal = observations.copy()
             for forest in done_forests.tolist():
-                score = float(result.scores[forest])
-                length = int(result.lengths[forest])
+                final = result.final_info(forest)
+                length = final["episode_length"]
                 elapsed = round(now - self._t_start, 6)
                 truncated = bool(result.truncated[forest])
                 for slot in range(forest * n_drones, (forest + 1) * n_drones):
                     clean, temperature, help_ = self._component_sums[slot].tolist()
                     infos[slot].update(
-                        score=score,
-                        burned_fraction=1.0 - score,
-                        episode_length=length,
+                        final,
                         terminal_observation=terminal[slot],
                         episode={"r": float(self._returns[slot]), "l": length, "t": elapsed},
                         episode_components={"clean": clean, "temperature": temperature, "help": help_},

@@ -264,9 +264,7 @@ class raw_env(ParallelEnv):
                 "reward_help": float(components[i, 2]),
             }
             if terminated or truncated:
-                info["score"] = float(result.scores[0])
-                info["burned_fraction"] = 1.0 - info["score"]
-                info["episode_length"] = int(result.lengths[0])
+                info.update(result.final_info(0))
             infos[agent] = info
         agents = self.agents
         obs = {agent: observations[i] for i, agent in enumerate(agents)}
