@@ -17,7 +17,7 @@ import numpy as np
 
 from sb3_wildfire.config import WildfireConfig
 from sb3_wildfire.drones import MOVES, WINDOW
-from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, check_episodes
+from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, check_episodes, evaluate
 from sb3_wildfire.forest import BURNING
 from sb3_wildfire.simulator import WildfireSimulator
 from sb3_wildfire.vec_env import WildfireVecEnv
@@ -28,6 +28,7 @@ __all__ = [
     "GreedyPolicy",
     "OraclePolicy",
     "RandomPolicy",
+    "evaluate_baseline",
     "evaluate_no_drones",
     "make_baseline",
 ]
@@ -161,3 +162,25 @@ def evaluate_no_drones(n_episodes: int = 100, *, seed: int | None = EVAL_SEED, *
     return EvaluationResult(
         scores=scores, lengths=lengths, team_returns=np.zeros(n_episodes), components=np.zeros((n_episodes, 3))
     )
+
+
+def evaluate_baseline(
+    name: str,
+    n_episodes: int = 100,
+    *,
+    seed: int | None = EVAL_SEED,
+    policy_seed: int | None = None,
+    max_parallel: int = 128,
+    **env_kwargs: Any,
+) -> EvaluationResult:
+    """Score the baseline ``name`` (one of :data:`BASELINES`) on ``n_episodes`` fires of seed ``seed``, the
+    policy's own generator seeded with ``policy_seed`` (``seed`` when ``None``): what
+    ``sb3-wildfire baseline`` prints."""
+    if name not in BASELINES:
+        raise ValueError(f"`name` must be one of {list(BASELINES)}, got {name!r}")
+    if name == "none":
+        return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)
+    n_episodes = check_episodes(n_episodes)
+    env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
+    policy = make_baseline(name, env=env, seed=seed if policy_seed is None else policy_seed)
+    return evaluate(policy, n_episodes, seed=seed, env=env)

@@ -396,16 +396,10 @@ def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool)
 
 
 def _command_baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.baselines import evaluate_no_drones, make_baseline
-    from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.vec_env import WildfireVecEnv
+    from sb3_wildfire.baselines import evaluate_baseline
 
     env_kwargs = _env_kwargs(parser, args)
-    if args.policy == "none":
-        result = evaluate_no_drones(args.episodes, seed=args.seed, **env_kwargs)
-    else:
-        env = WildfireVecEnv(n_envs=min(args.episodes, 128), **env_kwargs)
-        result = evaluate(make_baseline(args.policy, env=env, seed=args.seed), args.episodes, seed=args.seed, env=env)
+    result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, **env_kwargs)
     summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
     _print_result(f"baseline {args.policy}", args.seed, summary, args.json)
     return 0

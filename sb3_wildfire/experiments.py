@@ -57,7 +57,8 @@ FINAL_SEED = 2_000_003
 
 @dataclasses.dataclass(frozen=True)
 class Job:
-    """One training run of a sweep and its final evaluation."""
+    """One training run of a sweep and its final evaluation; with ``algo="baseline"``, no training, and
+    ``preset`` names the baseline policy (:data:`sb3_wildfire.baselines.BASELINES`) scored on the same fires."""
 
     experiment: str
     config: str
@@ -110,6 +111,9 @@ def jobs_for(
             ("a2c", "a2c", "paper"),
         ]
         configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
+        from sb3_wildfire.baselines import BASELINES  # the baselines, scored on the same fires
+
+        configs += [{"config": f"baseline_{name}", "algo": "baseline", "preset": name} for name in BASELINES]
     else:
         raise ValueError(f"`experiment` must be one of ['ablation', 'drones', 'algorithms'] for jobs, got {experiment!r}")
     # seed-major: a sweep stopped early has every configuration at its first seeds
@@ -168,6 +172,8 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     try:
         torch.set_num_threads(threads)
         started = time.perf_counter()
+        if job.algo == "baseline":
+            return _write_result(job, result_file, _run_baseline(job), started, model=None)
         _, run_dir = train(
             job.algo,
             n_envs=job.n_envs,
@@ -184,21 +190,34 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
         )
         train_seconds = time.perf_counter() - started
         best = run_dir / "eval" / "best_model.zip"
-        model = load_model(best if best.exists() else run_dir / "final_model.zip")
-        final = evaluate(model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
-        result = {
-            "job": dataclasses.asdict(job),
-            **final.summary(),
-            "train_seconds": round(train_seconds, 1),
-            "total_seconds": round(time.perf_counter() - started, 1),
-            "model": str((best if best.exists() else run_dir / "final_model.zip").relative_to(folder)),
-        }
-        tmp = result_file.with_name(f".{result_file.name}.tmp")
-        tmp.write_text(json.dumps(result, indent=2) + "\n")
-        os.replace(tmp, result_file)
-        return result
+        model_file = best if best.exists() else run_dir / "final_model.zip"
+        final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+        return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds)
     finally:
         lock.unlink(missing_ok=True)
+
+
+def _run_baseline(job: Job) -> Any:
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    return evaluate_baseline(job.preset, job.final_episodes, seed=FINAL_SEED, policy_seed=job.seed, **job.env_kwargs)
+
+
+def _write_result(
+    job: Job, result_file: Path, final: Any, started: float, model: Path | None, train_seconds: float = 0.0
+) -> dict[str, Any]:
+    """Write ``result_file`` atomically (a temporary file, then a rename) and return its content."""
+    result = {
+        "job": dataclasses.asdict(job),
+        **final.summary(),
+        "train_seconds": round(train_seconds, 1),
+        "total_seconds": round(time.perf_counter() - started, 1),
+        "model": None if model is None else str(model),
+    }
+    tmp = result_file.with_name(f".{result_file.name}.tmp")
+    tmp.write_text(json.dumps(result, indent=2) + "\n")
+    os.replace(tmp, result_file)
+    return result
 
 
 def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any] | None:

@@ -11,7 +11,14 @@ import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.baselines import GreedyPolicy, OraclePolicy, RandomPolicy, evaluate_no_drones, make_baseline
+from sb3_wildfire.baselines import (
+    GreedyPolicy,
+    OraclePolicy,
+    RandomPolicy,
+    evaluate_baseline,
+    evaluate_no_drones,
+    make_baseline,
+)
 from sb3_wildfire.drones import MOVES
 from sb3_wildfire.evaluation import evaluate
 
@@ -69,6 +76,8 @@ def test_unknown_baseline():
         make_baseline("clever")
     with pytest.raises(ValueError, match="pass the `env`"):
         make_baseline("oracle")
+    with pytest.raises(ValueError, match=r"`name` must be one of \['none', 'random', 'greedy', 'oracle'\], got 'clever'"):
+        evaluate_baseline("clever")
 
 
 def test_baseline_command(tmp_path):

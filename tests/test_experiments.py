@@ -34,7 +34,8 @@ def test_job_tables():
     # seed-major: all 16 configurations at seed 0 come before any at seed 1
     assert [j.seed for j in drones] == sorted(j.seed for j in drones) and len({j.config for j in drones[:16]}) == 16
     algorithms = jobs_for("algorithms", seeds=[0])
-    assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"]
+    assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"] + ["baseline"] * 4
+    assert [j.preset for j in algorithms[5:]] == ["none", "random", "greedy", "oracle"]
     assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
     assert all(j.final_episodes >= 500 for j in ablation)
     with pytest.raises(ValueError, match="experiment"):
@@ -53,6 +54,19 @@ def test_parallel_runs_resume_and_summary(tmp_path):
     assert first.read_text() == before and again == json.loads(before)
     table = summarize("ablation", tmp_path)
     assert table.splitlines()[2].startswith("| helpOn_logOn | 1 |") and "0.90 |" in table
+
+
+def test_baseline_jobs_score_the_same_fires_without_training(tmp_path):
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline"]
+    results = run_jobs(jobs, tmp_path)
+    assert [r["job"]["preset"] for r in results] == ["none", "random", "greedy", "oracle"]
+    assert all(r["model"] is None and r["train_seconds"] == 0 for r in results)
+    expected = evaluate_baseline("random", 6, seed=experiments.FINAL_SEED, policy_seed=3, **TINY)
+    assert results[1]["score_mean"] == expected.mean_score and results[1]["episodes"] == 6
+    assert not (tmp_path / "algorithms" / "runs").exists()  # nothing trained, no run folder
+    assert "| baseline_oracle | 1 |" in summarize("algorithms", tmp_path)
 
 
 def test_jobs_spread_through_an_optuna_storage(tmp_path):
