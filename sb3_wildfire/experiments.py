@@ -273,7 +273,8 @@ def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, A
 
 def summarize(experiment: str, output: str | os.PathLike) -> str:
     """A Markdown table: per configuration (in the sweep's order), the mean over seeds of each model's
-    500-fire score, its 95% CI over seeds (Student t), the seeds done, and (ablation) the paper's number."""
+    500-fire score, its 95% CI over seeds (Student t; none with one seed), the seeds done, and (ablation)
+    the paper's number."""
     results = load_results(experiment, output)
     order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
     by_config: dict[str, list[dict[str, Any]]] = {}
@@ -289,7 +290,8 @@ def summarize(experiment: str, output: str | os.PathLike) -> str:
         mean, half = mean_ci(scores)
         per_seed = ", ".join(f"{row['score_mean']:.3f}" for row in sorted(rows, key=lambda r: r["job"]["seed"]))
         line = (
-            f"| {config} | {len(rows)} | {mean:.3f} ± {half:.3f} | {per_seed} | {rows[0]['episodes']} | "
+            f"| {config} | {len(rows)} | {mean:.3f}{f' ± {half:.3f}' if len(rows) > 1 else ''} | {per_seed} | "
+            f"{rows[0]['episodes']} | "
             f"{np.mean([row['train_seconds'] for row in rows]):.0f} |"
         )
         if experiment == "ablation":
