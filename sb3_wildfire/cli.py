@@ -212,7 +212,11 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     experiment.add_argument("--workers", type=_int_at_least(1), default=1, help="parallel processes (default: 1)")
     experiment.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
     experiment.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
-    experiment.add_argument("--summary-only", action="store_true", help="print the table of the finished jobs and exit")
+    experiment.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="print the table of the finished jobs (drones: and write OUTPUT/drones.png) and exit",
+    )
     experiment.add_argument("--run", default=None, help="curves: the training run folder to plot")
 
     tune = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
