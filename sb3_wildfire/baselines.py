@@ -173,11 +173,20 @@ def evaluate_baseline(
     max_parallel: int = 128,
     **env_kwargs: Any,
 ) -> EvaluationResult:
-    """Score the baseline ``name`` (one of :data:`BASELINES`) on ``n_episodes`` fires of seed ``seed``, the
-    policy's own generator seeded with ``policy_seed`` (``seed`` when ``None``): what
-    ``sb3-wildfire baseline`` prints."""
+    """Score the baseline ``name`` on ``n_episodes`` fires: what ``sb3-wildfire baseline`` prints.
+
+    :param name: one of :data:`BASELINES`
+    :param n_episodes: number of fires
+    :param seed: seed of the fires
+    :param policy_seed: seed of the policy's own generator (``seed`` when ``None``); ``none`` has no policy
+        and ignores it
+    :param max_parallel: most forests stepped at once (``none`` steps all ``n_episodes`` together)
+    :param env_kwargs: environment keywords
+    """
     if name not in BASELINES:
         raise ValueError(f"`name` must be one of {list(BASELINES)}, got {name!r}")
+    if isinstance(max_parallel, bool) or not isinstance(max_parallel, int) or max_parallel < 1:
+        raise ValueError(f"`max_parallel` must be an integer >= 1, got {max_parallel!r}")
     if name == "none":
         return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)
     n_episodes = check_episodes(n_episodes)

@@ -215,7 +215,7 @@ def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParse
     experiment.add_argument(
         "--summary-only",
         action="store_true",
-        help="print the table of the finished jobs (drones: and write OUTPUT/drones.png) and exit",
+        help="print the table of the finished jobs and exit (drones also writes OUTPUT/drones.png, with or without it)",
     )
     experiment.add_argument("--run", default=None, help="curves: the training run folder to plot")
 
@@ -429,7 +429,10 @@ def _command_experiment(parser: argparse.ArgumentParser, args: argparse.Namespac
             experiments.run_jobs(jobs, args.output, workers=args.workers)
     print(experiments.summarize(args.name, args.output))
     if args.name == "drones" and experiments.load_results("drones", args.output):
-        print(experiments.plot_drones(args.output, Path(args.output) / "drones.png"))
+        try:
+            print(experiments.plot_drones(args.output, Path(args.output) / "drones.png"))
+        except ImportError as error:  # the table is the result; the figure needs an extra
+            print(f"no figure: {error}", file=sys.stderr)
     return 0
 
 

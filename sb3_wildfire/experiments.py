@@ -1,15 +1,17 @@
 """The paper's experiments as sweeps of independent, resumable jobs: ``sb3-wildfire experiment NAME``.
 
 Each job trains one model (:func:`sb3_wildfire.train.train`, the eval callback keeping the best of its
-200-fire evaluations), then scores that model on ``final_episodes`` fresh fires (a different seed from the
-selection fires, so the figure carries no selection bias) and writes ``<output>/<experiment>/<job>.json``.
-A job whose JSON exists is skipped, so an interrupted sweep resumes where it stopped. Jobs run in parallel
-processes (``workers``), or spread over machines through an Optuna storage: every worker started with the
-same storage takes the next job of a grid over configuration x seed.
+200-fire evaluations), then scores that model on ``final_episodes`` fresh fires (seed :data:`FINAL_SEED`,
+not the selection fires' seed, so the figure carries no selection bias) and writes
+``<output>/<experiment>/<job>.json``; a baseline job (``algo="baseline"``) trains nothing and scores the
+baseline policy on fires of the same seed. A job whose JSON exists is skipped, so an interrupted sweep
+resumes where it stopped. Jobs run in parallel processes (``workers``), or spread over machines through an
+Optuna storage: every worker started with the same storage takes the next job of a grid over the jobs'
+names (configuration x seed).
 
-Experiments: ``ablation`` (Table I: help x log), ``drones`` (Fig. 5b: 1 to 8 drones, help on and off),
-``algorithms`` (MADQN against PPO, A2C and QR-DQN at an equal budget), and ``curves`` (Fig. 3 from one
-training run's event files, see :func:`plot_curves`).
+Experiments: ``ablation`` (Table I: help x log), ``drones`` (Fig. 5b: 1 to 8 drones, help on and off;
+:func:`plot_drones` draws it), ``algorithms`` (MADQN against PPO, A2C and QR-DQN at an equal budget, and
+the baselines), and ``curves`` (Fig. 3 from one training run's event files, see :func:`plot_curves`).
 """
 
 from __future__ import annotations
@@ -23,11 +25,14 @@ from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from sb3_wildfire.evaluation import mean_ci
+
+if TYPE_CHECKING:
+    from sb3_wildfire.evaluation import EvaluationResult
 
 __all__ = [
     "DRONE_SLOTS",
@@ -57,8 +62,21 @@ FINAL_SEED = 2_000_003
 
 @dataclasses.dataclass(frozen=True)
 class Job:
-    """One training run of a sweep and its final evaluation; with ``algo="baseline"``, no training, and
-    ``preset`` names the baseline policy (:data:`sb3_wildfire.baselines.BASELINES`) scored on the same fires."""
+    """One training run of a sweep and its final evaluation.
+
+    :param experiment: the sweep (``ablation``, ``drones`` or ``algorithms``), the folder of its results
+    :param config: the configuration's name; with ``seed``, the job's :attr:`name`
+    :param seed: seed of the model and the training fires (of the policy, for a baseline)
+    :param algo: one of :data:`sb3_wildfire.train.ALGORITHMS`, or ``"baseline"``: no training, the policy
+        ``preset`` scored on the final fires
+    :param preset: the hyperparameter preset (``tuned`` or ``paper``); for a baseline, its name (one of
+        :data:`sb3_wildfire.baselines.BASELINES`)
+    :param env_kwargs: environment keywords (:class:`~sb3_wildfire.config.WildfireConfig`)
+    :param timesteps: training budget, one timestep per drone per step (unused by a baseline)
+    :param n_envs: forests stepped together in training (unused by a baseline)
+    :param final_episodes: fires the final model (or baseline) is scored on, seed :data:`FINAL_SEED`
+    :param eval_freq: timesteps between the 200-fire evaluations that pick the best model
+    """
 
     experiment: str
     config: str
@@ -83,8 +101,9 @@ def jobs_for(
     configuration's job at the first seed, then at the second, and so on.
 
     ``drones`` runs ``round(DRONE_SLOTS / n_drones)`` forests per job (40 forests for 1 drone, 8 for 5,
-    5 for 8), so every team size trains with the same gradient steps per timestep and the same budget of
-    timesteps (drone-steps)."""
+    5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
+    (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
+    per timestep within 5%. ``algorithms`` ends with the four baselines (``algo="baseline"``)."""
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
     configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
@@ -96,7 +115,7 @@ def jobs_for(
     elif experiment == "drones":
         for n_drones in range(1, 9):
             # about DRONE_SLOTS drone slots per vector step whatever the team size, so that every job sees
-            # the same gradient steps per timestep (the tuned preset trains 4 per vector step)
+            # the same gradient steps per timestep within 5% (the tuned preset trains 4 per vector step)
             n_envs = max(1, round(DRONE_SLOTS / n_drones))
             for help_feature in (True, False):
                 config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
@@ -150,9 +169,10 @@ def _alive(pid: int) -> bool:
 
 
 def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any] | None:
-    """Train and score one job; returns (and writes) its result.
+    """Train and score one job (a baseline job: only score); returns (and writes) its result.
 
-    A job whose result exists is not run again (its result is returned); a job another live worker holds
+    A job whose result exists is not run again (its result is returned), unless that result was written for
+    different settings under the same name, which raises ``ValueError``; a job another live worker holds
     (``<job>.lock``) is skipped (``None``). Each attempt trains in a new run folder under ``runs/<job>/``,
     so nothing already written is deleted.
     """
@@ -164,7 +184,9 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     folder = Path(output) / job.experiment
     result_file = folder / f"{job.name}.json"
     if result_file.exists():
-        return json.loads(result_file.read_text())
+        result = json.loads(result_file.read_text())
+        _check_same_job(job, result.get("job", {}), result_file)
+        return result
     folder.mkdir(parents=True, exist_ok=True)
     lock = folder / f"{job.name}.lock"
     if not _claim(lock):
@@ -197,14 +219,26 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
         lock.unlink(missing_ok=True)
 
 
-def _run_baseline(job: Job) -> Any:
+def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> None:
+    expected = json.loads(json.dumps(dataclasses.asdict(job)))  # as JSON would give it back
+    differ = [
+        f"{key}: {recorded.get(key)!r} there, {value!r} here" for key, value in expected.items() if recorded.get(key) != value
+    ]
+    if differ:
+        raise ValueError(
+            f"{str(result_file)!r} holds the result of another job of the same name ({'; '.join(differ)}): "
+            "move it away or give another output folder"
+        )
+
+
+def _run_baseline(job: Job) -> EvaluationResult:
     from sb3_wildfire.baselines import evaluate_baseline
 
     return evaluate_baseline(job.preset, job.final_episodes, seed=FINAL_SEED, policy_seed=job.seed, **job.env_kwargs)
 
 
 def _write_result(
-    job: Job, result_file: Path, final: Any, started: float, model: Path | None, train_seconds: float = 0.0
+    job: Job, result_file: Path, final: EvaluationResult, started: float, model: Path | None, train_seconds: float = 0.0
 ) -> dict[str, Any]:
     """Write ``result_file`` atomically (a temporary file, then a rename) and return its content."""
     result = {
@@ -246,7 +280,8 @@ def run_jobs_on_storage(
     storage = make_storage(storage_url)
     if storage is None:
         raise ValueError("a storage URL is needed to spread jobs over machines")
-    sampler = optuna.samplers.GridSampler({"job": list(range(len(jobs)))})
+    by_name = {job.name: job for job in jobs}  # a grid over names, so that the job list's order may change
+    sampler = optuna.samplers.GridSampler({"job": list(by_name)})
     try:
         study = optuna.create_study(
             study_name=study_name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
@@ -255,8 +290,7 @@ def run_jobs_on_storage(
         study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
 
     def objective(trial: optuna.Trial) -> float:
-        job = jobs[trial.suggest_categorical("job", list(range(len(jobs))))]
-        trial.set_user_attr("job", job.name)
+        job = by_name[str(trial.suggest_categorical("job", list(by_name)))]
         result = run_job(job, output, threads)
         if result is None:  # another worker runs this job right now
             raise optuna.TrialPruned(f"{job.name} is being run by another worker")
@@ -272,9 +306,10 @@ def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, A
 
 
 def summarize(experiment: str, output: str | os.PathLike) -> str:
-    """A Markdown table: per configuration (in the sweep's order), the mean over seeds of each model's
-    500-fire score, its 95% CI over seeds (Student t; none with one seed), the seeds done, and (ablation)
-    the paper's number."""
+    """A Markdown table: per configuration (in the sweep's order), the mean over seeds of each model's final
+    score (over its ``final_episodes`` fires), its 95% CI over seeds (Student t; none with one seed), the
+    seeds done, and (ablation) the paper's number. A baseline's interval is over its policy's seeds (the
+    ``none`` baseline draws no random numbers, so its interval is 0)."""
     results = load_results(experiment, output)
     order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
     by_config: dict[str, list[dict[str, Any]]] = {}
@@ -315,14 +350,17 @@ def _pyplot() -> Any:
 
 
 def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
-    """Fig. 5b from the finished ``drones`` jobs under ``output``: the mean 500-fire score against the number
-    of drones, help feature on and off, with 95% CIs over seeds (Student t), written as PNG to ``path``.
-    Needs matplotlib (the ``experiments`` extra)."""
+    """Fig. 5b from the finished ``drones`` jobs under ``output``: each model's final score (mean over its
+    ``final_episodes`` fires) averaged over seeds against the number of drones, help feature on and off,
+    with 95% CIs over seeds (Student t; none for a point with one seed), written as PNG to ``path``
+    (through a temporary file, so a reader never sees half a figure). Needs matplotlib (the
+    ``experiments`` extra)."""
     results = load_results("drones", output)
     if not results:
         raise FileNotFoundError(f"no finished drones job under {str(Path(output) / 'drones')!r}")
     plt = _pyplot()
     figure, axes = plt.subplots(figsize=(6.5, 4))
+    seeds_per_point = []
     for help_feature, label, marker in ((True, "help feature on", "o"), (False, "help feature off", "s")):
         points = []
         for n_drones in range(1, 9):
@@ -332,24 +370,29 @@ def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
                 if r["job"]["env_kwargs"]["n_drones"] == n_drones and r["job"]["env_kwargs"]["help_feature"] == help_feature
             ]
             if scores:
+                seeds_per_point.append(len(scores))
                 mean, half = mean_ci(np.array(scores))
                 points.append((n_drones, mean, half if len(scores) > 1 else 0.0))
         if points:
             x, y, err = np.array(points).T
             offset = -0.06 if help_feature else 0.06  # keep the two error bars apart
             axes.errorbar(x + offset, y, yerr=err, marker=marker, capsize=3, label=label)
-    seeds = len({r["job"]["seed"] for r in results})
+    low, high = min(seeds_per_point), max(seeds_per_point)
+    seeds = f"{low}" if low == high else f"{low} to {high}"
+    episodes = sorted({r["episodes"] for r in results})
     axes.set_xlabel("drones")
-    axes.set_ylabel("score (500 fires per model)")
-    axes.set_title(f"Score against team size, mean and 95% CI over {seeds} seeds")
+    axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
+    axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
     axes.set_xticks(range(1, 9))
     axes.legend()
     axes.grid(alpha=0.3)
     figure.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    figure.savefig(path, dpi=120)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    figure.savefig(tmp, dpi=120)
     plt.close(figure)
+    os.replace(tmp, path)
     return path
 
 

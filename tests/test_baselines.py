@@ -78,6 +78,8 @@ def test_unknown_baseline():
         make_baseline("oracle")
     with pytest.raises(ValueError, match=r"`name` must be one of \['none', 'random', 'greedy', 'oracle'\], got 'clever'"):
         evaluate_baseline("clever")
+    with pytest.raises(ValueError, match=r"`max_parallel` must be an integer >= 1, got 0"):
+        evaluate_baseline("greedy", max_parallel=0)
 
 
 def test_baseline_command(tmp_path):

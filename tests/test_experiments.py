@@ -52,11 +52,15 @@ def test_parallel_runs_resume_and_summary(tmp_path):
     before = first.read_text()
     again = run_job(jobs[0], tmp_path)  # finished jobs are skipped, their results kept
     assert first.read_text() == before and again == json.loads(before)
+    # the same name with other settings (an older sweep's folder) is refused, and the result kept
+    with pytest.raises(ValueError, match=r"another job of the same name \(timesteps: 600 there, 700 here\)"):
+        run_job(dataclasses.replace(jobs[0], timesteps=700), tmp_path)
+    assert first.read_text() == before
     table = summarize("ablation", tmp_path)
     assert table.splitlines()[2].startswith("| helpOn_logOn | 1 |") and "0.90 |" in table
 
 
-def test_baseline_jobs_score_the_same_fires_without_training(tmp_path):
+def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
     from sb3_wildfire.baselines import evaluate_baseline
 
     jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline"]

@@ -92,6 +92,7 @@ def test_qrdqn_presets_use_25_quantiles(preset):
     kwargs = default_hyperparams("qrdqn", preset, 300_000)
     assert kwargs["policy_kwargs"]["n_quantiles"] == QRDQN_N_QUANTILES == 25
     assert "n_quantiles" not in default_hyperparams("dqn", preset, 300_000)["policy_kwargs"]  # DQN untouched
+    kwargs["buffer_size"] = 1_000
     model = algorithm_class("qrdqn")("MlpPolicy", make_vec_env(n_envs=1, **TINY), device="cpu", **kwargs)
     assert model.policy.quantile_net.n_quantiles == 25
 
