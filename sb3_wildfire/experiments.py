@@ -103,7 +103,8 @@ def jobs_for(
     ``drones`` runs ``round(DRONE_SLOTS / n_drones)`` forests per job (40 forests for 1 drone, 8 for 5,
     5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
     (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
-    per timestep within 5%. ``algorithms`` ends with the four baselines (``algo="baseline"``)."""
+    per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
+    ``algorithms`` ends with the four baselines (``algo="baseline"``)."""
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
     configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
@@ -121,6 +122,11 @@ def jobs_for(
                 config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
                 env = {"n_drones": n_drones, "help_feature": help_feature}
                 configs.append({"config": config, "env_kwargs": env, "n_envs": n_envs})
+        for name in ("greedy", "oracle"):  # the heuristics at every team size, scored on the same seed's fires
+            configs += [
+                {"config": f"drones{n}_{name}", "algo": "baseline", "preset": name, "env_kwargs": {"n_drones": n}}
+                for n in range(1, 9)
+            ]
     elif experiment == "algorithms":
         variants = [
             ("dqn_tuned", "dqn", "tuned"),
@@ -361,22 +367,25 @@ def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
     plt = _pyplot()
     figure, axes = plt.subplots(figsize=(6.5, 4))
     seeds_per_point = []
-    for help_feature, label, marker in ((True, "help feature on", "o"), (False, "help feature off", "s")):
+    lines: list[tuple[str, dict[str, Any], dict[str, Any], float]] = [
+        ("help feature on", {"algo": "dqn", "help_feature": True}, {"marker": "o"}, -0.06),
+        ("help feature off", {"algo": "dqn", "help_feature": False}, {"marker": "s"}, 0.06),
+        ("local greedy baseline", {"algo": "baseline", "preset": "greedy"}, {"linestyle": ":", "color": "gray"}, 0.0),
+        ("full-map oracle", {"algo": "baseline", "preset": "oracle"}, {"linestyle": "--", "color": "black"}, 0.0),
+    ]
+    for label, match, style, offset in lines:  # offsets keep the two models' error bars apart
         points = []
         for n_drones in range(1, 9):
-            scores = [
-                r["score_mean"]
-                for r in results
-                if r["job"]["env_kwargs"]["n_drones"] == n_drones and r["job"]["env_kwargs"]["help_feature"] == help_feature
-            ]
+            scores = [r["score_mean"] for r in results if _matches(r["job"], n_drones, match)]
             if scores:
-                seeds_per_point.append(len(scores))
+                if match["algo"] != "baseline":
+                    seeds_per_point.append(len(scores))
                 mean, half = mean_ci(np.array(scores))
                 points.append((n_drones, mean, half if len(scores) > 1 else 0.0))
         if points:
             x, y, err = np.array(points).T
-            offset = -0.06 if help_feature else 0.06  # keep the two error bars apart
-            axes.errorbar(x + offset, y, yerr=err, marker=marker, capsize=3, label=label)
+            axes.errorbar(x + offset, y, yerr=err, capsize=3, label=label, **style)
+    seeds_per_point = seeds_per_point or [0]
     low, high = min(seeds_per_point), max(seeds_per_point)
     seeds = f"{low}" if low == high else f"{low} to {high}"
     episodes = sorted({r["episodes"] for r in results})
@@ -394,6 +403,15 @@ def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
     plt.close(figure)
     os.replace(tmp, path)
     return path
+
+
+def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
+    env = job["env_kwargs"]
+    if env.get("n_drones") != n_drones or job.get("algo", "dqn") != match["algo"]:
+        return False
+    if match["algo"] == "baseline":
+        return bool(job["preset"] == match["preset"])
+    return bool(env.get("help_feature", True) == match["help_feature"])
 
 
 def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:

@@ -26,8 +26,12 @@ def test_job_tables():
     assert {(j.env_kwargs["help_feature"], j.env_kwargs["log_temperature"]) for j in ablation} == set(
         experiments.PAPER_TABLE_I
     )
-    drones = jobs_for("drones", seeds=range(5))
+    drones = [job for job in jobs_for("drones", seeds=range(5)) if job.algo == "dqn"]
     assert len(drones) == 8 * 2 * 5 and {j.env_kwargs["n_drones"] for j in drones} == set(range(1, 9))
+    heuristics = [job for job in jobs_for("drones", seeds=range(5)) if job.algo == "baseline"]
+    assert {(j.preset, j.env_kwargs["n_drones"]) for j in heuristics} == {
+        (name, n) for name in ("greedy", "oracle") for n in range(1, 9)
+    } and len(heuristics) == 2 * 8 * 5
     # every team size steps about 40 drone slots per vector step: 40 forests of 1 drone, 8 of 5, 5 of 8
     slots = {j.env_kwargs["n_drones"]: j.n_envs * j.env_kwargs["n_drones"] for j in drones}
     assert slots[1] == slots[5] == slots[8] == experiments.DRONE_SLOTS and all(38 <= n <= 42 for n in slots.values())
@@ -105,13 +109,21 @@ def test_drones_figure_and_table_from_finished_jobs(tmp_path, capsys):
     folder = tmp_path / "drones"
     folder.mkdir()
     for job in jobs_for("drones", seeds=[0, 1]):
-        if job.env_kwargs["n_drones"] in (1, 8):  # a partial sweep: two team sizes, two seeds
+        if job.env_kwargs["n_drones"] in (1, 8):  # a partial sweep: two team sizes, two seeds, and baselines
             score = 0.5 + 0.05 * job.env_kwargs["n_drones"] + 0.01 * job.seed
             result = {"job": dataclasses.asdict(job), "episodes": 500, "score_mean": score, "train_seconds": 1.0}
             (folder / f"{job.name}.json").write_text(json.dumps(result))
     assert main(["experiment", "drones", "--output", str(tmp_path), "--summary-only"]) == 0
     printed = capsys.readouterr().out
     assert "| drones1_helpOn | 2 | 0.555 ± 0.064 | 0.550, 0.560 | 500 | 1 |" in printed
+    assert "| drones8_oracle | 2 | 0.905 ± 0.064 | 0.900, 0.910 | 500 | 1 |" in printed
+    # each curve of the figure takes its own jobs: models by help feature, baselines by policy
+    oracle, help_on = {"algo": "baseline", "preset": "oracle"}, {"algo": "dqn", "help_feature": True}
+    assert experiments._matches({"algo": "baseline", "preset": "oracle", "env_kwargs": {"n_drones": 8}}, 8, oracle)
+    assert not experiments._matches({"algo": "baseline", "preset": "greedy", "env_kwargs": {"n_drones": 8}}, 8, oracle)
+    assert not experiments._matches({"algo": "baseline", "preset": "oracle", "env_kwargs": {"n_drones": 8}}, 8, help_on)
+    assert experiments._matches({"env_kwargs": {"n_drones": 2}}, 2, help_on)  # defaults: DQN, help on
+    assert not experiments._matches({"algo": "dqn", "env_kwargs": {"n_drones": 2, "help_feature": False}}, 2, help_on)
     assert printed.splitlines()[-1] == str(tmp_path / "drones.png")
     assert (tmp_path / "drones.png").read_bytes()[:4] == b"\x89PNG"
     with pytest.raises(FileNotFoundError, match="no finished drones job"):
