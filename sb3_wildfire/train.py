@@ -53,8 +53,8 @@ ALGORITHMS = ("dqn", "ppo", "a2c", "qrdqn")
 PRESETS = ("tuned", "paper")
 
 #: Quantiles of our QR-DQN (sb3-contrib's default is 200): the quantile Huber loss compares every pair of
-#: quantiles, and at 200 it took 227 ms per gradient step of batch 128 on one CPU thread against 4 ms at 25
-#: (``docs/results.md``, algorithms); rl-zoo3 uses 10 to 25 on its small control tasks.
+#: quantiles, and at 200 one loss and backward pass at batch 128 took 222.5 ms on one CPU thread against
+#: 3.7 ms at 25 (``docs/results.md``, algorithms); rl-zoo3 uses 10 to 25 on its small control tasks.
 QRDQN_N_QUANTILES = 25
 
 #: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere).
