@@ -9,8 +9,11 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, evaluate
-from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
+from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, evaluate
+from sb3_wildfire.runs import load_evaluations, save_evaluations
 
 __all__ = ["WildfireEvalCallback"]
 
@@ -57,14 +60,14 @@ class WildfireEvalCallback(BaseCallback):
         verbose: int = 1,
     ) -> None:
         super().__init__(verbose=verbose)
-        if eval_freq < 1:
-            raise ValueError(f"`eval_freq` must be >= 1, got {eval_freq}")
-        if n_eval_episodes < 1:
-            raise ValueError(f"`n_eval_episodes` must be >= 1, got {n_eval_episodes}")
+        check_int("eval_freq", eval_freq, 1)
+        check_int("n_eval_episodes", n_eval_episodes, 1)
         if eval_env is not None and env_kwargs:
             raise ValueError("pass either `eval_env` or `env_kwargs`, not both")
         self.eval_env = (
-            eval_env if eval_env is not None else WildfireVecEnv(n_envs=min(n_eval_episodes, 128), **(env_kwargs or {}))
+            eval_env
+            if eval_env is not None
+            else WildfireVecEnv(n_envs=min(n_eval_episodes, MAX_PARALLEL), **(env_kwargs or {}))
         )
         self.n_eval_episodes = n_eval_episodes
         self.eval_freq = eval_freq
@@ -85,8 +88,7 @@ class WildfireEvalCallback(BaseCallback):
             os.makedirs(self.best_model_save_path, exist_ok=True)
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
             if os.path.isfile(saved):
-                with np.load(saved) as data:
-                    self.history = [{key: data[key][i].item() for key in data.files} for i in range(len(data["score_mean"]))]
+                self.history = load_evaluations(saved)
                 if self.history:
                     self.best_mean_score = max(record["score_mean"] for record in self.history)
         self._start = time.perf_counter()
@@ -99,7 +101,7 @@ class WildfireEvalCallback(BaseCallback):
         return self.evaluate_now()
 
     def evaluate_now(self) -> bool:
-        """Evaluate now; returns ``False`` when ``stop_score`` is reached."""
+        """Evaluate now; return ``False`` when ``stop_score`` is reached."""
         result = evaluate(
             self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
         )
@@ -128,12 +130,11 @@ class WildfireEvalCallback(BaseCallback):
                 f"score {mean:.3f} +/- {half:.3f} over {result.n_episodes} fires"
             )
         if self.best_model_save_path is not None:
-            arrays: dict[str, Any] = {key: np.array([r[key] for r in self.history]) for key in record}
-            np.savez(os.path.join(self.best_model_save_path, "evaluations.npz"), **arrays)
+            save_evaluations(os.path.join(self.best_model_save_path, "evaluations.npz"), self.history)
         if mean > self.best_mean_score:
             self.best_mean_score = mean
             if self.best_model_save_path is not None:
-                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+                atomic_write(os.path.join(self.best_model_save_path, "best_model.zip"), self.model.save)
                 if self.verbose >= 1:
                     print("New best mean score!")
         self.logger.dump(self.num_timesteps)

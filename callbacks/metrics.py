@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 from typing import Any
 
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import TensorBoardOutputFormat
+
+from sb3_wildfire.algos import stamp_model
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS
 
 __all__ = ["METRIC_TAGS", "WildfireMetricsCallback"]
 
@@ -17,9 +23,7 @@ METRIC_TAGS = (
     "wildfire/burned_fraction",
     "wildfire/episode_length",
     "wildfire/team_return",
-    "wildfire/reward_clean",
-    "wildfire/reward_temperature",
-    "wildfire/reward_help",
+    *(f"wildfire/{key}" for key in REWARD_INFO_KEYS),
 )
 
 
@@ -46,8 +50,7 @@ class WildfireMetricsCallback(BaseCallback):
 
     def __init__(self, *, log_dir: str | None = None, stats_window: int = 100, start_fire: int = 0, verbose: int = 0) -> None:
         super().__init__(verbose=verbose)
-        if stats_window < 1:
-            raise ValueError(f"`stats_window` must be >= 1, got {stats_window}")
+        check_int("stats_window", stats_window, 1)
         self.log_dir = log_dir
         self.stats_window = stats_window
         self.n_fires = start_fire
@@ -58,6 +61,13 @@ class WildfireMetricsCallback(BaseCallback):
 
     def _init_callback(self) -> None:
         self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
+        # a model trained elsewhere (rl-zoo3) records its algorithm and env in the files it saves
+        try:
+            (config,) = self.training_env.get_attr("config", [0])
+        except AttributeError:
+            config = None
+        if isinstance(config, WildfireConfig):
+            stamp_model(self.model, dataclasses.asdict(config))
         for output in self.logger.output_formats:
             if isinstance(output, TensorBoardOutputFormat):
                 self._writer = output.writer
@@ -92,10 +102,9 @@ class WildfireMetricsCallback(BaseCallback):
             "wildfire/burned_fraction": first["burned_fraction"],
             "wildfire/episode_length": first["episode_length"],
             "wildfire/team_return": sum(info["episode"]["r"] for info in slots),
-            "wildfire/reward_clean": sum(info["episode_components"]["clean"] for info in slots),
-            "wildfire/reward_temperature": sum(info["episode_components"]["temperature"] for info in slots),
-            "wildfire/reward_help": sum(info["episode_components"]["help"] for info in slots),
         }
+        for name, key in zip(REWARD_COMPONENTS, REWARD_INFO_KEYS, strict=True):
+            values[f"wildfire/{key}"] = sum(info["episode_components"][name] for info in slots)
         if self._writer is not None:
             for tag, value in values.items():
                 self._writer.add_scalar(tag, value, self.n_fires)

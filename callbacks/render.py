@@ -8,9 +8,10 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image, Video
 
-from sb3_wildfire.config import WildfireConfig
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.episodes import record_episode
-from sb3_wildfire.render import montage
+from sb3_wildfire.envs.render import montage
 
 __all__ = ["RenderEpisodeCallback"]
 
@@ -46,10 +47,8 @@ class RenderEpisodeCallback(BaseCallback):
         super().__init__(verbose=verbose)
         if mode not in ("image", "video"):
             raise ValueError(f"`mode` must be one of ['image', 'video'], got {mode!r}")
-        if render_freq < 1:
-            raise ValueError(f"`render_freq` must be >= 1, got {render_freq}")
-        if n_frames < 1:
-            raise ValueError(f"`n_frames` must be >= 1, got {n_frames}")
+        check_int("render_freq", render_freq, 1)
+        check_int("n_frames", n_frames, 1)
         self.render_freq = render_freq
         self.env_kwargs = dict(env_kwargs or {})
         WildfireConfig(**self.env_kwargs).require_drones()  # fail now, not at the first render
@@ -64,7 +63,7 @@ class RenderEpisodeCallback(BaseCallback):
         return True
 
     def log_episode(self) -> None:
-        """Play and log one fire now."""
+        """Play one fire now and log it."""
         frames, info = record_episode(
             self.model,
             seed=self.seed,

@@ -11,16 +11,19 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.config import WildfireConfig
-from sb3_wildfire.drones import MOVES, WINDOW
-from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, check_episodes, evaluate
-from sb3_wildfire.forest import BURNING
-from sb3_wildfire.simulator import WildfireSimulator
-from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import MOVES, N_ACTIONS, WINDOW
+from sb3_wildfire.envs.forest import BURNING
+from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, check_episodes, evaluate
+
+if TYPE_CHECKING:
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 __all__ = [
     "BASELINES",
@@ -65,7 +68,7 @@ class BaselinePolicy:
         sign = np.sign(delta).astype(np.int64)
         actions = _ACTION_FOR_SIGN[sign[:, 0] + 1, sign[:, 1] + 1]
         still = actions < 0
-        actions[still] = self.rng.integers(8, size=int(still.sum()))
+        actions[still] = self.rng.integers(N_ACTIONS, size=int(still.sum()))
         return actions
 
 
@@ -76,7 +79,7 @@ class RandomPolicy(BaselinePolicy):
     """
 
     def _act(self, observations: np.ndarray) -> np.ndarray:
-        return self.rng.integers(8, size=len(observations))
+        return self.rng.integers(N_ACTIONS, size=len(observations))
 
 
 class GreedyPolicy(BaselinePolicy):
@@ -101,7 +104,7 @@ class GreedyPolicy(BaselinePolicy):
 class OraclePolicy(BaselinePolicy):
     """Every drone heads for the nearest burning cell of its forest, seen on the full map.
 
-    It reads the simulator of ``env`` (a :class:`~sb3_wildfire.WildfireVecEnv`), so pass the same env to
+    It reads the simulator of ``env`` (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`), so pass the same env to
     the evaluation. Observations only fix the batch size.
 
     :param env: the vector env whose forests the drones fly over
@@ -131,7 +134,7 @@ class OraclePolicy(BaselinePolicy):
 
 
 def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None = None) -> BaselinePolicy:
-    """The drone policy called ``name`` (``random``, ``greedy`` or ``oracle``; the oracle needs ``env``)."""
+    """Return the drone policy called ``name`` (``random``, ``greedy`` or ``oracle``; the oracle needs ``env``)."""
     if name == "random":
         return RandomPolicy(seed)
     if name == "greedy":
@@ -143,8 +146,8 @@ def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None
     raise ValueError(f"`name` must be one of {list(BASELINES[1:])} (or 'none', see evaluate_no_drones), got {name!r}")
 
 
-def evaluate_no_drones(n_episodes: int = 100, *, seed: int | None = EVAL_SEED, **env_kwargs: Any) -> EvaluationResult:
-    """The fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``)."""
+def evaluate_no_drones(n_episodes: int = 200, *, seed: int | None = EVAL_SEED, **env_kwargs: Any) -> EvaluationResult:
+    """Score the fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``)."""
     n_episodes = check_episodes(n_episodes)
     config = WildfireConfig(**{**env_kwargs, "n_drones": 0})
     sim = WildfireSimulator(n_episodes, config, np.random.default_rng(seed))
@@ -166,11 +169,11 @@ def evaluate_no_drones(n_episodes: int = 100, *, seed: int | None = EVAL_SEED, *
 
 def evaluate_baseline(
     name: str,
-    n_episodes: int = 100,
+    n_episodes: int = 200,
     *,
     seed: int | None = EVAL_SEED,
     policy_seed: int | None = None,
-    max_parallel: int = 128,
+    max_parallel: int = MAX_PARALLEL,
     **env_kwargs: Any,
 ) -> EvaluationResult:
     """Score the baseline ``name`` on ``n_episodes`` fires: what ``sb3-wildfire baseline`` prints.
@@ -185,10 +188,11 @@ def evaluate_baseline(
     """
     if name not in BASELINES:
         raise ValueError(f"`name` must be one of {list(BASELINES)}, got {name!r}")
-    if isinstance(max_parallel, bool) or not isinstance(max_parallel, int) or max_parallel < 1:
-        raise ValueError(f"`max_parallel` must be an integer >= 1, got {max_parallel!r}")
+    max_parallel = check_int("max_parallel", max_parallel, 1)
     if name == "none":
         return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
     n_episodes = check_episodes(n_episodes)
     env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
     policy = make_baseline(name, env=env, seed=seed if policy_seed is None else policy_seed)

@@ -1,28 +1,28 @@
-"""Throughput benchmarks: ``python -m sb3_wildfire.bench`` prints the figures.
+"""Benchmarks behind ``sb3-wildfire bench``: env throughput, DQN throughput and time to a 0.90 MADQN.
 
 Figures are wall-clock rates on whatever machine runs them; compare variants measured in the same run.
 """
 
 from __future__ import annotations
 
-import argparse
 import time
 from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.config import WildfireConfig
-from sb3_wildfire.simulator import WildfireSimulator
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.simulator import WildfireSimulator
 
-__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_vec_env", "main"]
+__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_train", "bench_vec_env"]
 
 
 def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:
     """Step the PettingZoo ParallelEnv with uniform random actions for about ``seconds``.
 
-    Returns env steps per second (one step moves every drone), drone-steps per second and episodes.
+    Return env steps per second (one step moves every drone), drone-steps per second and episodes.
     """
-    from sb3_wildfire.wildfire import parallel_env
+    from sb3_wildfire.envs.pettingzoo_env import parallel_env
 
     env = parallel_env(grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed)
@@ -30,7 +30,7 @@ def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 
     steps = episodes = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        env.step(dict(zip(env.agents, rng.integers(8, size=len(env.agents)).tolist(), strict=True)))
+        env.step(dict(zip(env.agents, rng.integers(N_ACTIONS, size=len(env.agents)).tolist(), strict=True)))
         steps += 1
         if not env.agents:
             episodes += 1
@@ -49,7 +49,7 @@ def bench_simulator(
     steps = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        result = sim.step(rng.integers(8, size=(n_forests, n_drones)))
+        result = sim.step(rng.integers(N_ACTIONS, size=(n_forests, n_drones)))
         done = np.flatnonzero(result.terminated | result.truncated)
         if done.size:
             sim.reset(done)
@@ -62,7 +62,7 @@ def bench_vec_env(
     n_forests: int, grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0
 ) -> dict[str, float]:
     """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions."""
-    from sb3_wildfire.vec_env import WildfireVecEnv
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     env = WildfireVecEnv(n_envs=n_forests, seed=seed, grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed + 1)
@@ -70,24 +70,23 @@ def bench_vec_env(
     steps = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        env.step(rng.integers(8, size=env.num_envs))
+        env.step(rng.integers(N_ACTIONS, size=env.num_envs))
         steps += 1
     elapsed = time.perf_counter() - start
     return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * env.num_envs / elapsed}
 
 
 def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0, preset: str = "paper") -> dict[str, float]:
-    """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread; the
-    env's share of the time.
+    """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread.
 
-    The env is timed by a pass-through ``VecEnvWrapper`` around it, so the share is measured, not estimated.
+    Return the timesteps per second and the env's share of the time. The env is timed by a pass-through ``VecEnvWrapper`` around it, so the share is measured, not estimated.
     """
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    from sb3_wildfire.train import default_hyperparams
-    from sb3_wildfire.vec_env import WildfireVecEnv
+    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     class _Timed(VecEnvWrapper):
         def __init__(self, venv) -> None:
@@ -117,11 +116,15 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0, pre
 
 
 def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, preset: str = "tuned") -> dict[str, Any]:
-    """``sb3-wildfire train`` on its defaults in a temporary folder, stopped at the first ``eval_episodes``-fire
-    evaluation whose mean score reaches ``target``: wall-clock from the start (model and env construction and
-    every evaluation included) and fires trained until then. The folder is deleted afterwards."""
+    """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.
+
+    Training stops at the first ``eval_episodes``-fire evaluation whose mean score reaches ``target``.
+    Return the wall-clock from the start (model and env construction and every evaluation included) and
+    the fires trained until then. The folder is deleted afterwards.
+    """
     import tempfile
 
+    from sb3_wildfire.runs import load_evaluations
     from sb3_wildfire.train import train
 
     start = time.perf_counter()
@@ -135,8 +138,7 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, p
             checkpoint_freq=0,
             verbose=0,
         )
-        saved = np.load(run_dir / "eval" / "evaluations.npz")
-        history = [{key: saved[key][i].item() for key in saved.files} for i in range(len(saved["score_mean"]))]
+        history = load_evaluations(run_dir / "eval" / "evaluations.npz")
     hit = next((record for record in history if record["score_mean"] >= target), None)
     best = max(history, key=lambda record: record["score_mean"]) if history else None
     return {
@@ -152,28 +154,3 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, p
         "evaluations": len(history),
         "total_wall_clock_s": round(time.perf_counter() - start, 1),
     }
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m sb3_wildfire.bench", description=__doc__.splitlines()[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="time per measurement (default: 3)")
-    parser.add_argument("--n-drones", type=int, default=5, help="drones per forest (default: 5)")
-    args = parser.parse_args(argv)
-    if args.seconds <= 0:
-        parser.error(f"argument --seconds: must be > 0, got {args.seconds}")
-
-    print(f"PettingZoo ParallelEnv, {args.n_drones} drones, uniform random actions, one process")
-    print(f"{'grid':>6} {'env steps/s':>12} {'drone-steps/s':>14} {'episodes':>9}")
-    for grid_size in (32, 64):
-        r = bench_parallel_env(grid_size, args.n_drones, args.seconds)
-        print(f"{grid_size:>6} {r['steps_per_s']:>12,.0f} {r['drone_steps_per_s']:>14,.0f} {r['episodes']:>9}")
-    print()
-    print(f"Batched simulator, grid 32, {args.n_drones} drones per forest, finished forests reset")
-    print(f"{'forests':>8} {'batch steps/s':>14} {'drone-steps/s':>14}")
-    for n_forests in (1, 16, 64):
-        r = bench_simulator(n_forests, 32, args.n_drones, args.seconds)
-        print(f"{n_forests:>8} {r['steps_per_s']:>14,.0f} {r['drone_steps_per_s']:>14,.0f}")
-
-
-if __name__ == "__main__":
-    main()

@@ -1,37 +1,58 @@
-"""The ``sb3-wildfire`` command: train, evaluate, render and bench."""
+"""The ``sb3-wildfire`` command: a thin dispatcher over the package's functions.
+
+Each subcommand has one parser (``add_parser`` with ``set_defaults(handler=...)``) and one small handler.
+Defaults are read from the function or dataclass a flag configures, never written here twice, and the
+learning libraries are imported inside the handlers, so ``sb3-wildfire --help`` stays fast.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
+import inspect
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from sb3_wildfire.config import WildfireConfig
+from sb3_wildfire import __version__
+from sb3_wildfire.algos import ALGOS, PRESETS
+from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.evaluation import EVAL_SEED, evaluate
+from sb3_wildfire.experiments.plots import PLOTS
+from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
+from sb3_wildfire.train import train
 
 __all__ = ["main"]
 
-_ENV_FIELDS = list(dataclasses.fields(WildfireConfig))
-#: Defaults of ``sb3-wildfire train`` for a new run (with ``--resume`` the run's own values hold).
-_TRAIN = {
-    "algo": "dqn",
-    "preset": "tuned",
-    "n_envs": 8,
-    "seed": 0,
-    "checkpoint_freq": 100_000,
-    "eval_freq": 25_000,
-    "eval_episodes": 200,
-}
+_ENV_FIELDS = dataclasses.fields(WildfireConfig)
 #: Timesteps of ``sb3-wildfire train`` when ``--timesteps`` is not given.
-DEFAULT_TIMESTEPS = 400_000
-#: Flags that describe a new run, so they cannot go with ``--resume``.
-_NEW_RUN_ONLY = (*_TRAIN, "run_name", "stop_score", "hyperparams")
+DEFAULT_TIMESTEPS = inspect.signature(train).parameters["total_timesteps"].default
+#: ``train`` flags that describe a new run, so they cannot go with ``--resume`` (each is an argument of train()).
+_NEW_RUN_ONLY = (
+    "algo",
+    "preset",
+    "n_envs",
+    "seed",
+    "checkpoint_freq",
+    "eval_freq",
+    "eval_episodes",
+    "run_name",
+    "stop_score",
+    "hyperparams",
+)
+
+
+def _default(function: Callable[..., Any], name: str) -> Any:
+    """Return the default of ``function``'s parameter ``name``."""
+    return inspect.signature(function).parameters[name].default
 
 
 # ------------------------------------------------------------------ argument types
-def _int_at_least(low: int):
+def _int_at_least(low: int) -> Callable[[str], int]:
     def parse(text: str) -> int:
         try:
             value = int(text)
@@ -77,26 +98,27 @@ def _hyperparams(text: str) -> dict[str, Any]:
     return value
 
 
-def _add_env_arguments(parser: argparse.ArgumentParser, defaults: bool = True) -> None:
+_seed = _int_at_least(0)
+
+
+# ------------------------------------------------------------------ environment flags
+def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True) -> None:
+    """One flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent)."""
     group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
     for field in _ENV_FIELDS:
         flag = "--" + field.name.replace("_", "-")
+        shown = f" (default: {field.default})" if show_defaults else ""
         if field.type in ("bool", bool):
-            shown = " (default: on)" if defaults else ""
             group.add_argument(
-                flag,
-                dest=field.name,
-                action=argparse.BooleanOptionalAction,
-                default=argparse.SUPPRESS,
-                help=f"`{field.name}`{shown}",
+                flag, dest=field.name, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}"
             )
-            continue
-        kind = _int if field.type in ("int", int) else _float
-        shown = f" (default: {field.default})" if defaults else ""
-        group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
+        else:
+            kind = _int if field.type in ("int", int) else _float
+            group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
 
 
 def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """The environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
     kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
     try:
         WildfireConfig(**kwargs)
@@ -105,205 +127,57 @@ def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> di
     return kwargs
 
 
-def _parser() -> tuple[argparse.ArgumentParser, dict[str, argparse.ArgumentParser]]:
-    from sb3_wildfire.baselines import BASELINES
-    from sb3_wildfire.evaluation import EVAL_SEED
-    from sb3_wildfire.experiments import EXPERIMENTS
-    from sb3_wildfire.train import ALGORITHMS, PRESETS
+def _error(message: str) -> int:
+    print(f"sb3-wildfire: error: {message}", file=sys.stderr)
+    return 2
 
-    parser = argparse.ArgumentParser(
-        prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
-    )
-    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    train = commands.add_parser("train", help="train a policy shared by all drones (default: our tuned MADQN)")
-    train.add_argument("--algo", choices=ALGORITHMS, default=None, help=f"algorithm (default: {_TRAIN['algo']})")
-    train.add_argument(
-        "--preset",
-        choices=PRESETS,
-        default=None,
-        help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's) (default: tuned)",
-    )
-    train.add_argument(
-        "--n-envs", type=_int_at_least(1), default=None, help=f"forests stepped together (default: {_TRAIN['n_envs']})"
-    )
-    train.add_argument(
+# ------------------------------------------------------------------------ train
+def _add_train(commands: Any) -> None:
+    parser = commands.add_parser("train", help="train a policy shared by all drones (default: our tuned MADQN)")
+    default = _default
+
+    def new_run(flag: str, **kwargs: Any) -> None:
+        name = flag.removeprefix("--").replace("-", "_")
+        kwargs["help"] += f" (default: {default(train, name)})"
+        parser.add_argument(flag, default=None, **kwargs)
+
+    new_run("--algo", choices=list(ALGOS), help="algorithm")
+    new_run("--preset", choices=PRESETS, help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's)")
+    new_run("--n-envs", type=_int_at_least(1), help="forests stepped together")
+    parser.add_argument(
         "--timesteps",
         type=_int_at_least(1),
         default=None,
         help=f"total timesteps, one per drone per step (default: {DEFAULT_TIMESTEPS}; with --resume: the run's own)",
     )
-    train.add_argument(
-        "--seed", type=_int_at_least(0), default=None, help="seed of the model and the training fires (default: 0)"
-    )
-    train.add_argument("--output", default="runs", help="folder that receives the new run folder (default: ./runs)")
-    train.add_argument("--run-name", default=None, help="name of the run folder (default: ALGO_N, the first free N)")
-    train.add_argument(
-        "--checkpoint-freq",
-        type=_int_at_least(0),
-        default=None,
-        help=f"timesteps between checkpoints, 0 for none (default: {_TRAIN['checkpoint_freq']})",
-    )
-    train.add_argument(
-        "--eval-freq",
-        type=_int_at_least(0),
-        default=None,
-        help=f"timesteps between evaluations, 0 for none (default: {_TRAIN['eval_freq']})",
-    )
-    train.add_argument(
-        "--eval-episodes",
-        type=_int_at_least(1),
-        default=None,
-        help=f"fires per evaluation (default: {_TRAIN['eval_episodes']})",
-    )
-    train.add_argument("--stop-score", type=_float, default=None, help="stop once an evaluation reaches this mean score")
-    train.add_argument(
-        "--hyperparams",
-        type=_hyperparams,
-        default=None,
-        help="JSON object (or file) updating the preset's keyword arguments",
-    )
-    train.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
-    train.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
-    train.add_argument(
+    new_run("--seed", type=_seed, help="seed of the model and the training fires")
+    parser.add_argument("--output", default="runs", help="folder that receives the new run folder (default: ./runs)")
+    new_run("--run-name", help="name of the run folder (ALGO_N, the first free N, when None)")
+    new_run("--checkpoint-freq", type=_int_at_least(0), help="timesteps between checkpoints, 0 for none")
+    new_run("--eval-freq", type=_int_at_least(0), help="timesteps between evaluations, 0 for none")
+    new_run("--eval-episodes", type=_int_at_least(1), help="fires per evaluation")
+    new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
+    new_run("--hyperparams", type=_hyperparams, help="JSON object (or file) updating the preset's keyword arguments")
+    parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
+    parser.add_argument("--threads", type=_int_at_least(1), default=default(train, "threads"), help="torch threads (default: 1)")
+    parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
         default=sys.stderr.isatty(),
         help="show a progress bar (default: on a terminal)",
     )
-    train.add_argument("--quiet", action="store_true", help="print only the run folder")
-    _add_env_arguments(train)
-
-    evaluate = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
-    evaluate.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
-    evaluate.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
-    evaluate.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
-    evaluate.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
-    evaluate.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
-    evaluate.add_argument("--json", action="store_true", help="print the figures as JSON")
-    evaluate.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
-    _add_env_arguments(evaluate, defaults=False)
-
-    render = commands.add_parser("render", help="one fire played by a model, as a GIF")
-    render.add_argument("model", nargs="?", help="a model .zip")
-    render.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
-    render.add_argument("--output", required=True, help="the GIF to write (must not exist)")
-    render.add_argument("--seed", type=_int_at_least(0), default=0, help="seed of the fire (default: 0)")
-    render.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default: 10)")
-    _add_env_arguments(render, defaults=False)
-
-    baseline = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
-    baseline.add_argument("--policy", choices=BASELINES, required=True, help="the baseline")
-    baseline.add_argument("--episodes", type=_int_at_least(1), default=200, help="number of fires (default: 200)")
-    baseline.add_argument("--seed", type=_int_at_least(0), default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
-    baseline.add_argument("--json", action="store_true", help="print the figures as JSON")
-    _add_env_arguments(baseline)
-
-    experiment = commands.add_parser(
-        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms, curves)"
-    )
-    experiment.add_argument("name", choices=EXPERIMENTS, help="the experiment")
-    experiment.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
-    experiment.add_argument("--seeds", type=_int_at_least(1), default=5, help="seeds per configuration (default: 5)")
-    experiment.add_argument("--timesteps", type=_int_at_least(1), default=300_000, help="timesteps per run (default: 300000)")
-    experiment.add_argument(
-        "--final-episodes", type=_int_at_least(1), default=500, help="fires scoring each model (default: 500)"
-    )
-    experiment.add_argument("--workers", type=_int_at_least(1), default=1, help="parallel processes (default: 1)")
-    experiment.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
-    experiment.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
-    experiment.add_argument(
-        "--summary-only",
-        action="store_true",
-        help="print the table of the finished jobs and exit (drones also writes OUTPUT/drones.png, with or without it)",
-    )
-    experiment.add_argument("--run", default=None, help="curves: the training run folder to plot")
-
-    tune = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
-    tune.add_argument(
-        "--storage",
-        default=None,
-        help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)",
-    )
-    tune.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
-    tune.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")
-    tune.add_argument(
-        "--timesteps", type=_int_at_least(1), default=200_000, help="training timesteps per trial (default: 200000)"
-    )
-    tune.add_argument("--n-envs", type=_int_at_least(1), default=8, help="forests per trial (default: 8)")
-    tune.add_argument(
-        "--eval-episodes", type=_int_at_least(1), default=200, help="fires of each trial's evaluation (default: 200)"
-    )
-    tune.add_argument("--seed", type=_int_at_least(0), default=None, help="seed of this worker's sampler (default: fresh)")
-    tune.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
-    tune.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
-    tune.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
-    _add_env_arguments(tune)
-
-    bench = commands.add_parser("bench", help="throughput of the vector env and DQN (env), or time to a 0.90 MADQN (train)")
-    bench.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
-    bench.add_argument("--target", type=_float, default=0.90, help="train: the 200-fire score to reach (default: 0.90)")
-    bench.add_argument("--seed", type=_int_at_least(0), default=0, help="train: the training seed (default: 0)")
-    bench.add_argument("--preset", choices=PRESETS, default="tuned", help="train: the hyperparameters (default: tuned)")
-    bench.add_argument("--seconds", type=_float, default=3.0, help="time per vector-env figure (default: 3)")
-    bench.add_argument(
-        "--dqn-timesteps", type=_int_at_least(1000), default=50_000, help="timesteps of the DQN measurement (default: 50000)"
-    )
-    subparsers = {
-        "train": train,
-        "evaluate": evaluate,
-        "render": render,
-        "baseline": baseline,
-        "experiment": experiment,
-        "tune": tune,
-        "bench": bench,
-    }
-    return parser, subparsers
+    parser.add_argument("--quiet", action="store_true", help="print only the run folder")
+    _add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_train, parser))
 
 
-# ------------------------------------------------------------------------ commands
-def _run_config_for(model_path: Path) -> dict[str, Any]:
-    """The ``config.json`` of the run a model file belongs to, if any."""
-    for folder in (model_path.parent, model_path.parent.parent):
-        config = folder / "config.json"
-        if config.is_file():
-            try:
-                return json.loads(config.read_text())
-            except json.JSONDecodeError:
-                return {}
-    return {}
-
-
-def _model_argument(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
-    """MODEL or --pretrained, exactly one of them."""
-    if args.pretrained == (args.model is not None):
-        parser.error("give either MODEL or --pretrained")
-    if args.pretrained:
-        from sb3_wildfire.pretrained import pretrained_model_path
-
-        return str(pretrained_model_path())
-    return args.model
-
-
-def _load(parser: argparse.ArgumentParser, path: str):
-    from sb3_wildfire.train import ModelFileError, load_model
-
-    try:
-        return load_model(path)
-    except ModelFileError as error:
-        parser.exit(2, f"sb3-wildfire: error: {error}\n")
-
-
-def _command_train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.train import TrainingInterrupted, resume, train
+def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 1
     given = [name for name in _NEW_RUN_ONLY if getattr(args, name) is not None]
     given += [field.name for field in _ENV_FIELDS if hasattr(args, field.name)]
-    if args.resume is None:
-        for name, value in _TRAIN.items():
-            if getattr(args, name) is None:
-                setattr(args, name, value)
     try:
         if args.resume is not None:
             if given:
@@ -312,74 +186,112 @@ def _command_train(parser: argparse.ArgumentParser, args: argparse.Namespace) ->
             if not Path(args.resume, "config.json").is_file():
                 parser.error(f"argument --resume: {args.resume!r} is not a run folder (no config.json)")
             _, run_dir = resume(
-                args.resume,
-                total_timesteps=args.timesteps,
-                progress_bar=args.progress_bar,
-                threads=args.threads,
-                verbose=verbose,
+                args.resume, total_timesteps=args.timesteps, progress_bar=args.progress_bar, threads=args.threads, verbose=verbose
             )
         else:
-            env_kwargs = _env_kwargs(parser, args)
+            chosen = {name: getattr(args, name) for name in _NEW_RUN_ONLY if getattr(args, name) is not None}
+            if args.timesteps is not None:
+                chosen["total_timesteps"] = args.timesteps
             _, run_dir = train(
-                args.algo,
-                n_envs=args.n_envs,
-                total_timesteps=args.timesteps if args.timesteps is not None else DEFAULT_TIMESTEPS,
-                seed=args.seed,
-                preset=args.preset,
-                env_kwargs=env_kwargs,
-                hyperparams=args.hyperparams,
+                **chosen,
+                env_kwargs=_env_kwargs(parser, args),
                 output=args.output,
-                run_name=args.run_name,
-                checkpoint_freq=args.checkpoint_freq,
-                eval_freq=args.eval_freq,
-                eval_episodes=args.eval_episodes,
-                stop_score=args.stop_score,
                 progress_bar=args.progress_bar,
                 threads=args.threads,
                 verbose=verbose,
             )
     except TrainingInterrupted as stop:
-        print(
-            f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}",
-            file=sys.stderr,
-        )
+        print(f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}", file=sys.stderr)
         return 128 + stop.signum
-    except FileExistsError as error:
-        parser.exit(2, f"sb3-wildfire: error: {error}\n")
-    except FileNotFoundError as error:
-        parser.exit(2, f"sb3-wildfire: error: {error}\n")
+    except (FileExistsError, FileNotFoundError) as error:
+        return _error(str(error))
     print(run_dir)
     return 0
 
 
-def _command_evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+# ------------------------------------------------------------- evaluate and render
+def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
+    parser.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
+
+
+def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """MODEL or --pretrained, exactly one of them."""
+    if args.pretrained == (args.model is not None):
+        parser.error("give either MODEL or --pretrained")
+    if args.pretrained:
+        from sb3_wildfire.pretrained import pretrained_model_path
+
+        return str(pretrained_model_path())
+    return str(args.model)
+
+
+def _load(path: str) -> Any:
+    """The model at ``path`` and the environment keywords of the run it came from (``None`` for a bad file)."""
+    from sb3_wildfire.algos import ModelFileError, load_model
+    from sb3_wildfire.runs import run_config_for
+
+    try:
+        model = load_model(path)
+    except ModelFileError as error:
+        _error(str(error))
+        return None, {}
+    return model, run_config_for(Path(path)).get("env_kwargs", {})
+
+
+def _add_evaluate(commands: Any) -> None:
+    parser = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
+    _add_model_arguments(parser)
+    episodes = _default(evaluate, "n_episodes")
+    parser.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
+    parser.add_argument("--seed", type=_seed, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    _add_env_arguments(parser, show_defaults=False)
+    parser.set_defaults(handler=functools.partial(_evaluate, parser))
+
+
+def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import torch
 
-    from sb3_wildfire.evaluation import evaluate
-
     torch.set_num_threads(args.threads)
-    path = _model_argument(parser, args)
-    model = _load(parser, path)
-    env_kwargs = {**_run_config_for(Path(path)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
+    path = _model_path(parser, args)
+    model, run_env = _load(path)
+    if model is None:
+        return 2
+    env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
-    summary = {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
-    _print_result(path, args.seed, summary, args.json)
+    _print_result(path, args.seed, {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}, args.json)
     return 0
 
 
-def _command_render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+def _add_render(commands: Any) -> None:
+    from sb3_wildfire.envs.render import save_gif
+
+    parser = commands.add_parser("render", help="one fire played by a model, as a GIF")
+    _add_model_arguments(parser)
+    parser.add_argument("--output", required=True, help="the GIF to write (must not exist)")
+    parser.add_argument("--seed", type=_seed, default=0, help="seed of the fire (default: 0)")
+    fps = _default(save_gif, "fps")
+    parser.add_argument("--fps", type=_positive_float, default=fps, help=f"frames per second (default: {fps:g})")
+    _add_env_arguments(parser, show_defaults=False)
+    parser.set_defaults(handler=functools.partial(_render, parser))
+
+
+def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.envs.render import save_gif
     from sb3_wildfire.episodes import record_episode
-    from sb3_wildfire.render import save_gif
 
     output = Path(args.output)
     if output.exists():
         parser.error(f"argument --output: {str(output)!r} already exists; it is not overwritten")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
-    path = _model_argument(parser, args)
-    model = _load(parser, path)
-    env_kwargs = {**_run_config_for(Path(path)).get("env_kwargs", {}), **_env_kwargs(parser, args)}
-    frames, info = record_episode(model, seed=args.seed, **env_kwargs)
+    model, run_env = _load(_model_path(parser, args))
+    if model is None:
+        return 2
+    frames, info = record_episode(model, seed=args.seed, **{**run_env, **_env_kwargs(parser, args)})
     save_gif(frames, str(output), fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
     return 0
@@ -399,7 +311,21 @@ def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool)
     )
 
 
-def _command_baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+# ------------------------------------------------------------------------ baseline
+def _add_baseline(commands: Any) -> None:
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    parser = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
+    parser.add_argument("--policy", choices=BASELINES, required=True, help="the baseline")
+    episodes = _default(evaluate_baseline, "n_episodes")
+    parser.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
+    parser.add_argument("--seed", type=_seed, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    _add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_baseline, parser))
+
+
+def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.baselines import evaluate_baseline
 
     env_kwargs = _env_kwargs(parser, args)
@@ -409,34 +335,107 @@ def _command_baseline(parser: argparse.ArgumentParser, args: argparse.Namespace)
     return 0
 
 
-def _command_experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire import experiments
+# ----------------------------------------------------------------- experiment and plot
+def _add_experiment(commands: Any) -> None:
+    from sb3_wildfire.experiments.runner import run_jobs
 
-    if args.name == "curves":
-        if args.run is None:
-            parser.error("argument --run: the curves experiment needs a training run folder")
-        for path in experiments.plot_curves(args.run, args.output):
-            print(path)
-        return 0
-    jobs = experiments.jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
+    parser = commands.add_parser("experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)")
+    parser.add_argument("name", choices=EXPERIMENTS, help="the experiment")
+    parser.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
+    seeds = len(_default(jobs_for, "seeds"))
+    timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
+    parser.add_argument("--seeds", type=_int_at_least(1), default=seeds, help=f"seeds per configuration (default: {seeds})")
+    parser.add_argument("--timesteps", type=_int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})")
+    parser.add_argument(
+        "--final-episodes", type=_int_at_least(1), default=final, help=f"fires scoring each model (default: {final})"
+    )
+    workers = _default(run_jobs, "workers")
+    parser.add_argument("--workers", type=_int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
+    parser.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
+    parser.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
+    parser.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="print the table of the finished jobs and exit (drones also writes OUTPUT/drones.png, with or without it)",
+    )
+    parser.set_defaults(handler=functools.partial(_experiment, parser))
+
+
+def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.experiments import load_results, plot_drones, run_jobs, run_jobs_on_storage, summarize
+
+    jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
     if not args.summary_only:
         if args.storage is not None:
             try:
-                experiments.run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name)
+                run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name)
             except ValueError as error:
                 parser.error(f"argument --storage: {error}")
         else:
-            experiments.run_jobs(jobs, args.output, workers=args.workers)
-    print(experiments.summarize(args.name, args.output))
-    if args.name == "drones" and experiments.load_results("drones", args.output):
+            run_jobs(jobs, args.output, workers=args.workers)
+    print(summarize(args.name, args.output))
+    if args.name == "drones" and load_results("drones", args.output):
         try:
-            print(experiments.plot_drones(args.output, Path(args.output) / "drones.png"))
+            print(plot_drones(args.output, Path(args.output) / "drones.png"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
     return 0
 
 
-def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+def _add_plot(commands: Any) -> None:
+    parser = commands.add_parser("plot", help="the paper's figures: curves (Fig. 3, from a run) or drones (Fig. 5b)")
+    parser.add_argument("name", choices=PLOTS, help="the figure")
+    parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
+    parser.add_argument(
+        "--results", default="runs/experiments", help="drones: the experiment folder holding drones/ (default: runs/experiments)"
+    )
+    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones: the PNG to write")
+    parser.set_defaults(handler=functools.partial(_plot, parser))
+
+
+def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.experiments.plots import plot_curves, plot_drones
+
+    try:
+        if args.name == "curves":
+            if args.run is None:
+                parser.error("argument --run: the curves figure needs a training run folder")
+            paths = plot_curves(args.run, args.output)
+        else:
+            paths = [plot_drones(args.results, args.output)]
+    except (FileNotFoundError, ValueError, ImportError) as error:
+        return _error(str(error))
+    for path in paths:
+        print(path)
+    return 0
+
+
+# ------------------------------------------------------------------------ tune
+def _add_tune(commands: Any) -> None:
+    from sb3_wildfire.tune import run_worker
+
+    parser = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
+    parser.add_argument(
+        "--storage", default=None, help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)"
+    )
+    parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
+    parser.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")
+    for flag, name, low, text in (
+        ("--timesteps", "timesteps", 1, "training timesteps per trial"),
+        ("--n-envs", "n_envs", 1, "forests per trial"),
+        ("--eval-episodes", "eval_episodes", 1, "fires of each trial's evaluation"),
+        ("--threads", "threads", 1, "torch threads"),
+    ):
+        value = _default(run_worker, name)
+        parser.add_argument(flag, type=_int_at_least(low), default=value, help=f"{text} (default: {value})")
+    parser.add_argument("--seed", type=_seed, default=None, help="seed of this worker's sampler (default: fresh)")
+    parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
+    parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
+    _add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_tune, parser))
+
+
+def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.tune import best_hyperparams, describe, make_storage, open_study, run_worker
 
     try:
@@ -447,7 +446,7 @@ def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
     if args.show_best:
         study = open_study(storage, args.study_name)
         if not any(t.value is not None for t in study.trials):
-            parser.exit(2, f"sb3-wildfire: error: study {args.study_name!r} has no finished trial yet\n")
+            return _error(f"study {args.study_name!r} has no finished trial yet")
         print(json.dumps(best_hyperparams(study)))
         return 0
     if args.create_only:
@@ -469,42 +468,71 @@ def _command_tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
     return 0
 
 
-def _command_bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+# ------------------------------------------------------------------------ bench
+def _add_bench(commands: Any) -> None:
     from sb3_wildfire.bench import bench_dqn, bench_train, bench_vec_env
 
-    if args.what == "train":
-        figures = bench_train(target=args.target, seed=args.seed, preset=args.preset)
-        print(json.dumps(figures, indent=2))
-        return 0
+    parser = commands.add_parser(
+        "bench", help="throughput of the envs and of DQN (env, the default), or time to a 0.90 MADQN (train)"
+    )
+    parser.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
+    target, preset = _default(bench_train, "target"), _default(bench_train, "preset")
+    parser.add_argument("--target", type=_float, default=target, help=f"train: the 200-fire score to reach (default: {target})")
+    parser.add_argument("--seed", type=_seed, default=_default(bench_train, "seed"), help="train: the training seed (default: 0)")
+    parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
+    seconds, timesteps = _default(bench_vec_env, "seconds"), _default(bench_dqn, "total_timesteps")
+    parser.add_argument("--seconds", type=_positive_float, default=seconds, help=f"time per env figure (default: {seconds:g})")
+    parser.add_argument(
+        "--dqn-timesteps",
+        type=_int_at_least(1000),
+        default=timesteps,
+        help=f"timesteps of the DQN measurement (default: {timesteps})",
+    )
+    parser.set_defaults(handler=functools.partial(_bench, parser))
 
-    print("Vector env (grid 32, 5 drones, random actions, finished forests reset)")
-    print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")
-    for n_forests in (1, 16, 64):
-        figures = bench_vec_env(n_forests, seconds=args.seconds)
-        print(f"{n_forests:>8} {n_forests * 5:>6} {figures['drone_steps_per_s']:>14,.0f}")
-    for preset in ("paper", "tuned"):
+
+def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.bench import bench_dqn, bench_parallel_env, bench_simulator, bench_train, bench_vec_env
+
+    if args.what == "train":
+        print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+        return 0
+    n_drones = WildfireConfig().n_drones
+    print(f"PettingZoo ParallelEnv, {n_drones} drones, uniform random actions, one process")
+    print(f"{'grid':>8} {'env steps/s':>14} {'drone-steps/s':>14}")
+    for grid_size in (32, 64):
+        figures = bench_parallel_env(grid_size, seconds=args.seconds)
+        print(f"{grid_size:>8} {figures['steps_per_s']:>14,.0f} {figures['drone_steps_per_s']:>14,.0f}")
+    for label, bench in (("Batched simulator", bench_simulator), ("Vector env (infos and auto-reset)", bench_vec_env)):
+        print()
+        print(f"{label}, grid 32, {n_drones} drones per forest, random actions, finished forests reset")
+        print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")
+        for n_forests in (1, 16, 64):
+            figures = bench(n_forests, seconds=args.seconds)
+            print(f"{n_forests:>8} {n_forests * n_drones:>6} {figures['drone_steps_per_s']:>14,.0f}")
+    for preset in reversed(PRESETS):
         figures = bench_dqn(args.dqn_timesteps, preset=preset)
         print()
-        print(f"DQN ({preset} preset), 8 forests (40 slots), {args.dqn_timesteps} timesteps, 1 torch thread")
+        print(f"DQN ({preset} preset), 8 forests, {args.dqn_timesteps} timesteps, 1 torch thread")
         print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
         print(f"  share in the env    {100 * figures['env_share']:.1f}%")
     return 0
 
 
+# ------------------------------------------------------------------------ main
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (_add_train, _add_evaluate, _add_render, _add_baseline, _add_experiment, _add_plot, _add_tune, _add_bench):
+        add(commands)
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``sb3-wildfire``; returns the exit status."""
-    parser, subparsers = _parser()
-    args = parser.parse_args(argv)
-    handlers = {
-        "train": _command_train,
-        "evaluate": _command_evaluate,
-        "render": _command_render,
-        "baseline": _command_baseline,
-        "experiment": _command_experiment,
-        "tune": _command_tune,
-        "bench": _command_bench,
-    }
-    return handlers[args.command](subparsers[args.command], args)
+    """Run ``sb3-wildfire`` with ``argv`` (the process's arguments when ``None``); return the exit status."""
+    args = _parser().parse_args(argv)
+    return int(args.handler(args))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.wildfire import raw_env
+from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 
 __all__ = ["record_episode"]
 
@@ -19,7 +19,7 @@ def record_episode(
     Returns the ``rgb_array`` frames (the first one before any move) and the last step's info of
     ``drone_0`` (``score``, ``episode_length``, ...). ``max_frames`` keeps evenly spaced frames only.
     """
-    env = raw_env(render_mode="rgb_array", **env_kwargs)
+    env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)
     observations, _ = env.reset(seed=seed)
     frames: list[np.ndarray] = [env._frame()]
     info: dict[str, Any] = {}

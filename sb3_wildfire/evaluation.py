@@ -8,18 +8,22 @@ slot at a quota of episodes; here the unit is the fire (one forest's episode). E
 from __future__ import annotations
 
 import dataclasses
-import numbers
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
-from scipy import stats
 
-from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
 
-__all__ = ["EVAL_SEED", "EvaluationResult", "Predictor", "check_episodes", "evaluate", "mean_ci"]
+if TYPE_CHECKING:
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+__all__ = ["EVAL_SEED", "MAX_PARALLEL", "EvaluationResult", "Predictor", "check_episodes", "evaluate", "mean_ci"]
 
 #: Default seed of evaluation fires, distinct from the default training seed 0.
 EVAL_SEED = 1_000_003
+#: Most forests an evaluation steps at once, unless told otherwise.
+MAX_PARALLEL = 128
 
 
 class Predictor(Protocol):
@@ -29,14 +33,14 @@ class Predictor(Protocol):
 
 
 def check_episodes(n_episodes: Any) -> int:
-    """``n_episodes`` as an int >= 1, or a clear error."""
-    if isinstance(n_episodes, bool) or not isinstance(n_episodes, numbers.Integral) or n_episodes < 1:
-        raise ValueError(f"`n_episodes` must be an int >= 1, got {n_episodes!r}")
-    return int(n_episodes)
+    """Return ``n_episodes`` as an int >= 1, or raise a clear error."""
+    return check_int("n_episodes", n_episodes, 1)
 
 
 def mean_ci(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
-    """Mean and the half-width of its Student-t confidence interval (0 for fewer than two values)."""
+    """Return the mean and the half-width of its Student-t confidence interval (0 for fewer than two values)."""
+    from scipy import stats
+
     values = np.asarray(values, dtype=np.float64)
     mean = float(values.mean()) if values.size else float("nan")
     if values.size < 2:
@@ -74,7 +78,7 @@ class EvaluationResult:
         return mean_ci(self.scores)[1]
 
     def summary(self) -> dict[str, float | int]:
-        """Means (and the score's 95% CI half-width), ready for JSON."""
+        """Return the means (and the score's 95% CI half-width), ready for JSON."""
         clean, temperature, help_ = self.components.mean(axis=0).tolist()
         return {
             "episodes": self.n_episodes,
@@ -91,11 +95,11 @@ class EvaluationResult:
 
 def evaluate(
     model: Predictor,
-    n_episodes: int = 100,
+    n_episodes: int = 200,
     *,
     seed: int | None = EVAL_SEED,
     deterministic: bool = True,
-    max_parallel: int = 128,
+    max_parallel: int = MAX_PARALLEL,
     env: WildfireVecEnv | None = None,
     **env_kwargs: Any,
 ) -> EvaluationResult:
@@ -109,7 +113,11 @@ def evaluate(
     :param env: an existing :class:`WildfireVecEnv` to evaluate on (reset with ``seed``); otherwise one is
         built from ``env_kwargs``
     """
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
     n_episodes = check_episodes(n_episodes)
+    seed = check_seed("seed", seed)
+    max_parallel = check_int("max_parallel", max_parallel, 1)
     if env is None:
         env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
     elif env_kwargs:
@@ -135,7 +143,7 @@ def evaluate(
             lengths.append(info["episode_length"])
             returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
             components.append(
-                [sum(infos[i]["episode_components"][key] for i in forest_slots) for key in ("clean", "temperature", "help")]
+                [sum(infos[i]["episode_components"][key] for i in forest_slots) for key in REWARD_COMPONENTS]
             )
     return EvaluationResult(
         scores=np.asarray(scores, dtype=np.float64),

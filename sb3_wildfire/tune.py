@@ -3,7 +3,7 @@
 Every worker started with the same ``storage`` and ``study_name`` joins one study: a journal file works on
 one machine or a shared disk, an RDB URL (PostgreSQL, MySQL) across machines. The objective is the mean
 score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomSampler`` over the paper's
-four hyperparameters (:func:`sb3_wildfire.zoo.sample_madqn_params`).
+four hyperparameters (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
 """
 
 from __future__ import annotations
@@ -12,34 +12,39 @@ import json
 import os
 import socket
 import time
-from typing import Any
-
-import torch
-
-try:
-    import optuna
-except ImportError as error:  # pragma: no cover - depends on the install
-    raise ImportError(
-        "the hyperparameter search needs Optuna: install the `tune` extra, pip install 'sb3-wildfire[tune]'"
-    ) from error
-from stable_baselines3 import DQN
+from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
-from sb3_wildfire.policies import PAPER_DQN_KWARGS
-from sb3_wildfire.vec_env import WildfireVecEnv
-from sb3_wildfire.zoo import sample_madqn_params
+
+if TYPE_CHECKING:
+    import optuna
 
 __all__ = ["best_hyperparams", "describe", "make_storage", "objective", "open_study", "run_worker"]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
 
 
+def _optuna() -> Any:
+    """Return the ``optuna`` module, or raise ``ImportError`` naming the extra that installs it."""
+    try:
+        import optuna
+    except ImportError as error:
+        raise ImportError(
+            "the hyperparameter search needs Optuna: install the `tune` extra, pip install 'sb3-wildfire[tune]'"
+        ) from error
+    return optuna
+
+
 def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
-    """An Optuna storage for ``url``: ``None`` (in memory, one process), ``journal:PATH`` or a path ending in
-    ``.log``/``.journal`` (a journal file), or an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``,
-    ``mysql://...``). Anything else, or a server that does not answer, raises ``ValueError``."""
+    """Return an Optuna storage for ``url``.
+
+    ``None`` is in memory (one process); ``journal:PATH`` or a path ending in ``.log``/``.journal`` a journal
+    file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database. Anything
+    else, or a server that does not answer, raises ``ValueError``.
+    """
     if url is None:
         return None
+    optuna = _optuna()
     if url.startswith("journal:") or url.endswith((".log", ".journal")):
         path = url.removeprefix("journal:")
         if not path:
@@ -67,6 +72,7 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
 
 def open_study(storage: optuna.storages.BaseStorage | None, study_name: str, seed: int | None = None) -> optuna.Study:
     """Create the study, or join it if another worker did (also when two create it at the same moment)."""
+    optuna = _optuna()
     sampler = optuna.samplers.RandomSampler(seed=seed)
     try:
         return optuna.create_study(
@@ -87,6 +93,11 @@ def objective(
     env_kwargs: dict[str, Any],
 ) -> float:
     """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires."""
+    from stable_baselines3 import DQN
+
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS, sample_madqn_params
+
     params = {**PAPER_DQN_KWARGS, **sample_madqn_params(trial, 8, n_envs, {})}
     started = time.perf_counter()
     env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
@@ -113,6 +124,8 @@ def run_worker(
     threads: int = 1,
 ) -> optuna.Study:
     """Run ``n_trials`` trials of the study as one worker; other workers may run beside it."""
+    import torch
+
     torch.set_num_threads(threads)
     study = open_study(storage, study_name, seed=seed)
     kwargs = dict(env_kwargs or {})
@@ -124,14 +137,15 @@ def run_worker(
 
 
 def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
-    """The best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``."""
+    """Return the best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``."""
     params = dict(study.best_trial.params)
     epsilon = params.pop("exploration_final_eps")
     return {**params, "exploration_initial_eps": epsilon, "exploration_final_eps": epsilon}
 
 
 def describe(study: optuna.Study) -> str:
-    """A line per finished trial, best first."""
+    """Return a line per finished trial, best first."""
+    optuna = _optuna()
     trials = sorted(
         (t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None),
         key=lambda t: float(t.value or 0.0),

@@ -3,7 +3,7 @@
 ``python -m rl_zoo3.train --algo dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo
 --conf-file zoo_configs/dqn.yml`` trains the shared MADQN: the YAML's ``vec_env_wrapper`` is
 :func:`parameter_sharing`, which replaces rl-zoo3's vector env of ``n_envs`` joint-control forests by a
-:class:`~sb3_wildfire.WildfireVecEnv` of ``n_envs`` forests, one slot per drone.
+:class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` of ``n_envs`` forests, one slot per drone.
 
 What rl-zoo3's numbers then mean:
 
@@ -17,7 +17,7 @@ What rl-zoo3's numbers then mean:
   is a drone's return. For the score over whole fires use ``sb3-wildfire evaluate`` on the saved model.
 
 Importing this module also makes rl-zoo3's ``--optimize`` sample DQN hyperparameters with
-:func:`sample_madqn_params` (the paper's four, network kept at 512-256) instead of rl-zoo3's DQN sampler,
+:func:`sb3_wildfire.hyperparams.sample_madqn_params` (the paper's four, network kept at 512-256) instead of rl-zoo3's DQN sampler,
 which replaces ``net_arch``; this applies to the whole process that imported it.
 """
 
@@ -27,14 +27,16 @@ from typing import Any
 
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_wildfire.policies import MADQN_POLICY_KWARGS
-from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
+from sb3_wildfire.hyperparams import sample_madqn_params
 
 __all__ = ["parameter_sharing", "sample_madqn_params"]
 
 
 def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
-    """rl-zoo3 ``vec_env_wrapper``: a vector env of ``n`` :class:`WildfireJointEnv` becomes a
+    """Turn rl-zoo3's vector env into the parameter-sharing one (an rl-zoo3 ``vec_env_wrapper``).
+
+    A vector env of ``n`` :class:`WildfireJointEnv` becomes a
     :class:`WildfireVecEnv` of ``n`` forests with the same environment keyword arguments, one slot per drone.
 
     The joint envs are closed and not used again. The first reset uses ``seed``, or else the seed rl-zoo3
@@ -53,23 +55,6 @@ def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
         seed = getattr(venv, "_seeds", [None])[0]
     venv.close()
     return WildfireVecEnv(n_envs=n_forests, seed=seed, **env_kwargs)
-
-
-def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """rl-zoo3 sampler for DQN: the paper's random-search space, with the 512-256 ReLU network kept.
-
-    learning rate log-uniform in [1e-5, 1e-3], discount in [0.9, 0.999], a fixed exploration rate in
-    [0.01, 0.3], batch size in {16, 32, 64, 128, 256}.
-    """
-    epsilon = trial.suggest_float("exploration_final_eps", 0.01, 0.3)
-    return {
-        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
-        "gamma": trial.suggest_float("gamma", 0.9, 0.999),
-        "exploration_initial_eps": epsilon,
-        "exploration_final_eps": epsilon,
-        "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64, 128, 256]),
-        "policy_kwargs": dict(MADQN_POLICY_KWARGS),
-    }
 
 
 def _register_sampler() -> None:

@@ -19,7 +19,7 @@ from sb3_wildfire.baselines import (
     evaluate_no_drones,
     make_baseline,
 )
-from sb3_wildfire.drones import MOVES
+from sb3_wildfire.envs.drones import MOVES
 from sb3_wildfire.evaluation import evaluate
 
 SMALL = {"grid_size": 16}
@@ -78,7 +78,7 @@ def test_unknown_baseline():
         make_baseline("oracle")
     with pytest.raises(ValueError, match=r"`name` must be one of \['none', 'random', 'greedy', 'oracle'\], got 'clever'"):
         evaluate_baseline("clever")
-    with pytest.raises(ValueError, match=r"`max_parallel` must be an integer >= 1, got 0"):
+    with pytest.raises(ValueError, match=r"`max_parallel` must be >= 1, got 0"):
         evaluate_baseline("greedy", max_parallel=0)
 
 

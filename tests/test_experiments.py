@@ -29,7 +29,7 @@ def test_job_tables():
     drones = [job for job in jobs_for("drones", seeds=range(5)) if job.algo == "dqn"]
     assert len(drones) == 8 * 2 * 5 and {j.env_kwargs["n_drones"] for j in drones} == set(range(1, 9))
     heuristics = [job for job in jobs_for("drones", seeds=range(5)) if job.algo == "baseline"]
-    assert {(j.preset, j.env_kwargs["n_drones"]) for j in heuristics} == {
+    assert {(j.policy, j.env_kwargs["n_drones"]) for j in heuristics} == {
         (name, n) for name in ("greedy", "oracle") for n in range(1, 9)
     } and len(heuristics) == 2 * 8 * 5
     # every team size steps about 40 drone slots per vector step: 40 forests of 1 drone, 8 of 5, 5 of 8
@@ -39,7 +39,7 @@ def test_job_tables():
     assert [j.seed for j in drones] == sorted(j.seed for j in drones) and len({j.config for j in drones[:16]}) == 16
     algorithms = jobs_for("algorithms", seeds=[0])
     assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"] + ["baseline"] * 4
-    assert [j.preset for j in algorithms[5:]] == ["none", "random", "greedy", "oracle"]
+    assert [j.policy for j in algorithms[5:]] == ["none", "random", "greedy", "oracle"]
     assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
     assert all(j.final_episodes >= 500 for j in ablation)
     with pytest.raises(ValueError, match="experiment"):
@@ -69,7 +69,7 @@ def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
 
     jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline"]
     results = run_jobs(jobs, tmp_path)
-    assert [r["job"]["preset"] for r in results] == ["none", "random", "greedy", "oracle"]
+    assert [r["job"]["policy"] for r in results] == ["none", "random", "greedy", "oracle"]
     assert all(r["model"] is None and r["train_seconds"] == 0 for r in results)
     expected = evaluate_baseline("random", 6, seed=experiments.FINAL_SEED, policy_seed=3, **TINY)
     assert results[1]["score_mean"] == expected.mean_score and results[1]["episodes"] == 6
@@ -118,12 +118,14 @@ def test_drones_figure_and_table_from_finished_jobs(tmp_path, capsys):
     assert "| drones1_helpOn | 2 | 0.555 ± 0.064 | 0.550, 0.560 | 500 | 1 |" in printed
     assert "| drones8_oracle | 2 | 0.905 ± 0.064 | 0.900, 0.910 | 500 | 1 |" in printed
     # each curve of the figure takes its own jobs: models by help feature, baselines by policy
-    oracle, help_on = {"algo": "baseline", "preset": "oracle"}, {"algo": "dqn", "help_feature": True}
-    assert experiments._matches({"algo": "baseline", "preset": "oracle", "env_kwargs": {"n_drones": 8}}, 8, oracle)
-    assert not experiments._matches({"algo": "baseline", "preset": "greedy", "env_kwargs": {"n_drones": 8}}, 8, oracle)
-    assert not experiments._matches({"algo": "baseline", "preset": "oracle", "env_kwargs": {"n_drones": 8}}, 8, help_on)
-    assert experiments._matches({"env_kwargs": {"n_drones": 2}}, 2, help_on)  # defaults: DQN, help on
-    assert not experiments._matches({"algo": "dqn", "env_kwargs": {"n_drones": 2, "help_feature": False}}, 2, help_on)
+    from sb3_wildfire.experiments.plots import _matches
+
+    oracle, help_on = {"algo": "baseline", "policy": "oracle"}, {"algo": "dqn", "help_feature": True}
+    assert _matches({"algo": "baseline", "policy": "oracle", "env_kwargs": {"n_drones": 8}}, 8, oracle)
+    assert not _matches({"algo": "baseline", "policy": "greedy", "env_kwargs": {"n_drones": 8}}, 8, oracle)
+    assert not _matches({"algo": "baseline", "policy": "oracle", "env_kwargs": {"n_drones": 8}}, 8, help_on)
+    assert _matches({"env_kwargs": {"n_drones": 2}}, 2, help_on)  # defaults: DQN, help on
+    assert not _matches({"algo": "dqn", "env_kwargs": {"n_drones": 2, "help_feature": False}}, 2, help_on)
     assert printed.splitlines()[-1] == str(tmp_path / "drones.png")
     assert (tmp_path / "drones.png").read_bytes()[:4] == b"\x89PNG"
     with pytest.raises(FileNotFoundError, match="no finished drones job"):
@@ -142,3 +144,18 @@ def test_a_job_held_by_another_live_worker_is_skipped(tmp_path):
     (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:999999999")  # a dead one: taken over
     assert run_job(job, tmp_path)["episodes"] == 6
     assert not (folder / f"{job.name}.lock").exists()
+
+
+def test_results_of_version_0_1_read_with_the_policy_in_its_own_field(tmp_path):
+    """0.1 named a baseline's policy in `preset`: such results still count, and are not taken for other jobs."""
+    job = tiny(jobs_for("algorithms", seeds=[0])[-1])  # baseline_oracle
+    old = {key: value for key, value in job.record().items() if key != "policy"}
+    old["preset"] = job.policy
+    folder = tmp_path / "algorithms"
+    folder.mkdir()
+    (folder / f"{job.name}.json").write_text(json.dumps({"job": old, "episodes": 6, "score_mean": 0.9, "train_seconds": 0}))
+    assert run_job(job, tmp_path)["score_mean"] == 0.9  # recognised as the same job: not run again
+    (result,) = experiments.load_results("algorithms", tmp_path)
+    assert result["job"]["policy"] == "oracle" and result["job"]["preset"] == "tuned"
+    with pytest.raises(ValueError, match="a job has a `policy` exactly when `algo` is 'baseline'"):
+        dataclasses.replace(job, policy=None)

@@ -9,10 +9,10 @@ import pytest
 from scipy.ndimage import gaussian_filter
 
 from sb3_wildfire import parallel_env
-from sb3_wildfire.config import WildfireConfig
-from sb3_wildfire.drones import MOVES, border_cells
-from sb3_wildfire.forest import BURNED, BURNING, HEALTHY, Forest
-from sb3_wildfire.simulator import WildfireSimulator
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import MOVES, border_cells
+from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY, Forest
+from sb3_wildfire.envs.simulator import WildfireSimulator
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -46,7 +46,7 @@ def test_regeneration_keeps_dense_ignition_boxes():
 
 
 def test_impossible_regeneration_fails_clearly(monkeypatch):
-    monkeypatch.setattr("sb3_wildfire.forest.MAX_DENSITY_DRAWS", 3)
+    monkeypatch.setattr("sb3_wildfire.envs.forest.MAX_DENSITY_DRAWS", 3)
     forest = Forest(1, WildfireConfig(min_ignition_density=0.9))
     with pytest.raises(RuntimeError, match="min_ignition_density"):
         forest.draw_density(np.random.default_rng(0))

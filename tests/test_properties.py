@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sb3_wildfire import parallel_env
-from sb3_wildfire.forest import BURNED, HEALTHY
+from sb3_wildfire.envs.forest import BURNED, HEALTHY
 
 keyword_sets = st.fixed_dictionaries(
     {

@@ -16,8 +16,9 @@ import torch
 from stable_baselines3 import A2C, DQN, PPO
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.policies import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
-from sb3_wildfire.train import ModelFileError, algorithm_class, load_model, resume, train
+from sb3_wildfire.hyperparams import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
+from sb3_wildfire.algos import ModelFileError, algorithm_class, load_model, stamp_model
+from sb3_wildfire.train import resume, train
 
 TINY = {"grid_size": 8, "max_cycles": 100}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -80,14 +81,21 @@ def test_other_algorithms_train_on_the_same_env(algo, tmp_path):
     model = cls("MlpPolicy", env, seed=0, device="cpu", policy_kwargs=dict(MADQN_POLICY_KWARGS), **extra)
     model.learn(400)
     model.save(tmp_path / "model.zip")
+    if algo in ("ppo", "a2c"):  # they share their policy class: a file saved outside our runs must be named
+        with pytest.raises(ModelFileError, match="does not say which algorithm saved it"):
+            load_model(tmp_path / "model.zip")
+        assert type(load_model(tmp_path / "model.zip", algo=algo)) is cls
+    else:  # DQN and QR-DQN have a policy class of their own, which names them
+        assert type(load_model(tmp_path / "model.zip")) is cls
+    stamp_model(model, TINY)  # what train() and WildfireMetricsCallback do: the file records its algorithm
+    model.save(tmp_path / "model.zip")
     loaded = load_model(tmp_path / "model.zip")
-    assert type(loaded) is cls
-    assert {PPO: "ppo", A2C: "a2c"}.get(cls, algo) == algo
+    assert type(loaded) is cls and loaded.wildfire["algo"] == algo and loaded.wildfire["env_kwargs"] == TINY
 
 
 @pytest.mark.parametrize("preset", ["tuned", "paper"])
 def test_qrdqn_presets_use_25_quantiles(preset):
-    from sb3_wildfire.train import QRDQN_N_QUANTILES, default_hyperparams
+    from sb3_wildfire.hyperparams import QRDQN_N_QUANTILES, default_hyperparams
 
     kwargs = default_hyperparams("qrdqn", preset, 300_000)
     assert kwargs["policy_kwargs"]["n_quantiles"] == QRDQN_N_QUANTILES == 25

@@ -42,7 +42,7 @@ def test_bad_keyword(name, value, error, message):
 
 
 def test_bad_keyword_allocates_nothing(monkeypatch):
-    import sb3_wildfire.wildfire as module
+    import sb3_wildfire.envs.pettingzoo_env as module
 
     def fail(*args, **kwargs):
         raise AssertionError("the simulator was built before validation")

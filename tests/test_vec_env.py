@@ -12,7 +12,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_wildfire import make_vec_env, parallel_env
-from sb3_wildfire.vec_env import WildfireVecEnv
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 SMALL = {"grid_size": 10, "max_cycles": 200}
 

@@ -17,9 +17,10 @@ import yaml
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_wildfire
-from sb3_wildfire.gym_env import WildfireJointEnv
-from sb3_wildfire.vec_env import WildfireVecEnv
-from sb3_wildfire.zoo import parameter_sharing, sample_madqn_params
+from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
+from sb3_wildfire.hyperparams import sample_madqn_params
+from sb3_wildfire.zoo import parameter_sharing
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "zoo_configs").glob("*.yml"))

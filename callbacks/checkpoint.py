@@ -1,0 +1,60 @@
+"""Callbacks of a training run: periodic checkpoints and a clean stop on SIGINT or SIGTERM."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+from sb3_wildfire.runs import save_checkpoint
+
+__all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
+
+
+class RunCheckpointCallback(BaseCallback):
+    """Save a checkpoint of the run (model, replay buffer, fires) each time ``num_timesteps`` passes a multiple of ``save_freq``.
+
+    Counting multiples of the timestep, not calls, keeps a resumed run on the cadence of the original one.
+
+    :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
+    :param save_freq: timesteps between checkpoints
+    :param fires: a callable returning the fires finished so far (recorded beside each checkpoint)
+    """
+
+    def __init__(self, *, run_dir: Path, save_freq: int, fires: Any) -> None:
+        super().__init__()
+        self.run_dir = run_dir
+        self.save_freq = save_freq
+        self.fires = fires
+
+    def _on_step(self) -> bool:
+        step = self.model.n_envs
+        if self.num_timesteps // self.save_freq != (self.num_timesteps - step) // self.save_freq:
+            save_checkpoint(self.model, self.run_dir, fires=self.fires())
+        return True
+
+
+class StopOnSignalCallback(BaseCallback):
+    """End ``learn`` cleanly at the next step once ``flag["signum"]`` is set (by a signal handler).
+
+    :param flag: a dict whose ``"signum"`` a signal handler sets
+    """
+
+    def __init__(self, flag: dict[str, int | None]) -> None:
+        super().__init__()
+        self.flag = flag
+
+    def _on_step(self) -> bool:
+        if self.flag["signum"] is None:
+            return True
+        if isinstance(self.model, OffPolicyAlgorithm) and "replay_buffer" in self.locals:
+            # SB3 stops before storing this step's transition, though it already counted the step: store it,
+            # as collect_rollouts would have, so the checkpoint's buffer matches its step count
+            loc = self.locals
+            self.model._update_info_buffer(loc["infos"], loc["dones"])
+            self.model._store_transition(
+                loc["replay_buffer"], loc["buffer_actions"], loc["new_obs"], loc["rewards"], loc["dones"], loc["infos"]
+            )
+        return False

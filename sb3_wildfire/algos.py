@@ -1,0 +1,224 @@
+"""The algorithm registry, as rl-zoo3's ``ALGOS``, and loading a model file of any of them.
+
+``ALGOS["dqn"]`` is SB3's ``DQN``; the classes are imported on first access, so the names (``list(ALGOS)``)
+cost nothing to read. Every model :func:`sb3_wildfire.train.train` builds carries a ``wildfire`` record
+(:data:`MODEL_RECORD`: the algorithm's name, the package version and the environment keywords), which SB3
+saves inside the zip with the rest of the model's data; :func:`load_model` takes the algorithm from it.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import zipfile
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+__all__ = [
+    "ALGOS",
+    "MODEL_RECORD",
+    "PRESETS",
+    "ModelFileError",
+    "algo_name",
+    "algorithm_class",
+    "algo_of_model_file",
+    "load_model",
+    "model_record",
+    "stamp_model",
+]
+
+#: Hyperparameter presets: ``tuned`` (ours) and ``paper`` (the paper's; SB3's defaults where it is silent).
+PRESETS = ("tuned", "paper")
+#: Name of the attribute (and of the key in a saved zip's ``data``) holding the model's own record.
+MODEL_RECORD = "wildfire"
+
+#: The algorithms, by name: where each class lives, and the extra that installs it.
+_ALGO_CLASSES = {
+    "dqn": ("stable_baselines3", "DQN", None),
+    "ppo": ("stable_baselines3", "PPO", None),
+    "a2c": ("stable_baselines3", "A2C", None),
+    "qrdqn": ("sb3_contrib", "QRDQN", "contrib"),
+}
+
+
+class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
+    """A read-only ``{name: class}`` mapping that imports each class on first access."""
+
+    def __getitem__(self, name: str) -> type[BaseAlgorithm]:
+        if name not in _ALGO_CLASSES:
+            raise ValueError(f"`algo` must be one of {list(_ALGO_CLASSES)}, got {name!r}")
+        module, attribute, extra = _ALGO_CLASSES[name]
+        try:
+            return getattr(importlib.import_module(module), attribute)
+        except ImportError as error:
+            raise ImportError(
+                f"{attribute} needs {module.replace('_', '-')}: install the `{extra}` extra, "
+                f"pip install 'sb3-wildfire[{extra}]'"
+            ) from error
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_ALGO_CLASSES)
+
+    def __len__(self) -> int:
+        return len(_ALGO_CLASSES)
+
+    def __contains__(self, name: object) -> bool:
+        return name in _ALGO_CLASSES
+
+
+#: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``).
+ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
+
+
+class ModelFileError(ValueError):
+    """A model file that is missing, truncated or not a model of an algorithm in :data:`ALGOS`."""
+
+
+def model_record(algo: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
+    """Return the record a model carries in its ``wildfire`` attribute, saved inside its zip."""
+    from sb3_wildfire import __version__
+
+    return {"algo": algo, "version": __version__, "env_kwargs": dict(env_kwargs)}
+
+
+def algo_name(model: BaseAlgorithm) -> str | None:
+    """Return the name in :data:`ALGOS` of ``model``'s class (``None`` for an algorithm not in the registry)."""
+    for name, (module, attribute, _) in _ALGO_CLASSES.items():
+        cls = type(model)
+        if cls.__name__ == attribute and cls.__module__.split(".")[0] == module:
+            return name
+    return None
+
+
+def stamp_model(model: BaseAlgorithm, env_kwargs: Mapping[str, Any]) -> None:
+    """Give ``model`` its :func:`model_record` (kept if it has one), so every later ``save`` carries it."""
+    if isinstance(getattr(model, MODEL_RECORD, None), dict):
+        return
+    algo = algo_name(model)
+    if algo is not None:
+        setattr(model, MODEL_RECORD, model_record(algo, env_kwargs))
+
+
+def _read_model_data(path: Path) -> dict[str, Any]:
+    """Return the JSON ``data`` entry of the SB3 zip at ``path``, with clear errors for anything else."""
+    if not path.exists():
+        raise ModelFileError(f"model file {str(path)!r} does not exist")
+    if not path.is_file():
+        raise ModelFileError(f"model file {str(path)!r} is not a file")
+    if not zipfile.is_zipfile(path):
+        raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (not a zip archive, or truncated)")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+            if "data" not in names or "policy.pth" not in names:
+                raise ModelFileError(f"{str(path)!r} is a zip archive but not a Stable-Baselines3 model (no data/policy.pth)")
+            data = json.loads(archive.read("data"))
+            bad = archive.testzip()
+    except (zipfile.BadZipFile, json.JSONDecodeError, OSError, EOFError) as error:
+        raise ModelFileError(f"{str(path)!r} is damaged or truncated: {error}") from error
+    if bad is not None:
+        raise ModelFileError(f"{str(path)!r} is damaged: entry {bad!r} fails its CRC check")
+    if not isinstance(data, dict):
+        raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (its data is not a JSON object)")
+    return data
+
+
+def _algo_of_run_folder(path: Path) -> str | None:
+    """Return the ``algo`` a run folder records for the model at ``path``, if it lies in one.
+
+    An ``sb3-wildfire train`` run has ``config.json`` one or two levels up; an rl-zoo3 run has
+    ``ENV/args.yml`` beside the model, read with a safe YAML loader (rl-zoo3 writes an ``OrderedDict``).
+    """
+    for folder in (path.parent, path.parent.parent):
+        config = folder / "config.json"
+        if config.is_file():
+            try:
+                algo = json.loads(config.read_text()).get("algo")
+            except (OSError, ValueError, AttributeError):
+                return None
+            return algo if algo in ALGOS else None
+    for args_file in sorted(path.parent.glob("*/args.yml")):
+        algo = _zoo_args(args_file).get("algo")
+        if algo in ALGOS:
+            return str(algo)
+    return None
+
+
+def _zoo_args(path: Path) -> dict[str, Any]:
+    """Return rl-zoo3's ``args.yml`` as a dict, built by a safe loader (no object is constructed)."""
+    try:
+        import yaml
+    except ImportError:  # rl-zoo3 brings PyYAML; without it, no rl-zoo3 run can be there
+        return {}
+
+    class _Loader(yaml.SafeLoader):
+        pass
+
+    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
+        pairs = loader.construct_sequence(node.value[0], deep=True) if node.value else []  # type: ignore[index]
+        return {key: value for key, value in pairs}
+
+    _Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
+    try:
+        value = yaml.load(path.read_text(), Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+    except (OSError, yaml.YAMLError):
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def algo_of_model_file(path: str | os.PathLike) -> str:
+    """Return the name in :data:`ALGOS` of the algorithm that saved the model at ``path``.
+
+    In order: the model's own ``wildfire`` record (every model trained by this package since 0.2), the
+    ``algo`` of the run folder's ``config.json`` (runs of 0.1), the package of the saved policy class
+    (``stable_baselines3.dqn`` or ``sb3_contrib.qrdqn``: one algorithm each). PPO and A2C share their policy
+    class, so a PPO or A2C file with neither record is refused with a message saying so.
+    """
+    path = Path(path)
+    data = _read_model_data(path)
+    record = data.get(MODEL_RECORD)
+    if isinstance(record, dict) and record.get("algo") in ALGOS:
+        return str(record["algo"])
+    from_run = _algo_of_run_folder(path)
+    if from_run is not None:
+        return from_run
+    policy = data.get("policy_class")
+    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
+    for name, package in (("qrdqn", "sb3_contrib.qrdqn."), ("dqn", "stable_baselines3.dqn.")):
+        if module.startswith(package):
+            return name
+    raise ModelFileError(
+        f"{str(path)!r} does not say which algorithm saved it (policy {module or 'unknown'!r}, no run folder "
+        f"config.json beside it): name it (`algo=` or --algo, one of {list(ALGOS)})"
+    )
+
+
+def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = None, **kwargs: Any) -> BaseAlgorithm:
+    """Load a model saved by any algorithm of :data:`ALGOS`, on the CPU; a bad file raises :class:`ModelFileError`.
+
+    :param path: the model's zip
+    :param env: the env to attach (as SB3's ``load``)
+    :param algo: the algorithm, for a file that does not record it (see :func:`algo_of_model_file`); by
+        default it is read from the file
+    :param kwargs: more keyword arguments of SB3's ``load``
+    """
+    path = Path(path)
+    if algo is None:
+        algo = algo_of_model_file(path)
+    else:
+        ALGOS[algo]  # validates the name and the extra
+        _read_model_data(path)
+    try:
+        return ALGOS[algo].load(path, env=env, device="cpu", **kwargs)
+    except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError) as error:
+        raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {error}") from error
+
+
+def algorithm_class(algo: str) -> type[BaseAlgorithm]:
+    """Return the class of ``algo`` (``ALGOS[algo]``), with an error naming the extra it needs."""
+    return ALGOS[algo]

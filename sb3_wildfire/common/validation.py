@@ -1,0 +1,97 @@
+"""Argument checks used by every public function: ``TypeError`` for a wrong type, ``ValueError`` for a wrong value.
+
+Each message names the argument, the value and what is allowed, e.g. "`n_drones` must be >= 1, got 0".
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import os
+import sys
+from typing import Any
+
+__all__ = ["MAX_SEED", "check_bool", "check_float", "check_int", "check_seed", "user_stacklevel"]
+
+#: Seeds are stored as unsigned 32-bit integers by SB3 and NumPy's legacy seeding: 0 to 2**32 - 1.
+MAX_SEED = 2**32 - 1
+
+_PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def user_stacklevel() -> int:
+    """Return the ``stacklevel`` that makes a warning point at the first caller outside the package.
+
+    Frames of the package and of the ``__init__`` that ``dataclasses`` generates are skipped, so the warning
+    names the user's call.
+    """
+    frame = sys._getframe(1)
+    level = 1
+    while frame is not None:
+        code = frame.f_code
+        generated = code.co_filename.startswith("<") and code.co_name == "__init__"  # the dataclass's __init__
+        if not (code.co_filename.startswith(_PACKAGE) or generated):
+            return level
+        frame = frame.f_back  # type: ignore[assignment]
+        level += 1
+    return 1
+
+
+def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
+    """Return ``value`` as an ``int`` in ``[low, high]`` (either bound may be ``None``); bools are refused."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"`{name}` must be an int, got {value!r} of type {type(value).__name__}")
+    value = int(value)
+    if (low is not None and value < low) or (high is not None and value > high):
+        if high is None:
+            allowed = f">= {low}"
+        elif low is None:
+            allowed = f"<= {high}"
+        else:
+            allowed = f"in [{low}, {high}]"
+        raise ValueError(f"`{name}` must be {allowed}, got {value}")
+    return value
+
+
+def check_float(
+    name: str,
+    value: Any,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_open: bool = False,
+) -> float:
+    """Return ``value`` as a finite ``float`` in ``[low, high]`` (``(low, high]`` with ``low_open``)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"`{name}` must be a float, got {value!r} of type {type(value).__name__}")
+    value = float(value)
+    too_low = low is not None and (value <= low if low_open else value < low)
+    too_high = high is not None and value > high
+    if not math.isfinite(value) or too_low or too_high:
+        left = "(" if low_open else "["
+        if low is None and high is None:
+            allowed = ""
+        elif high is None:
+            allowed = f" > {low}" if low_open else f" >= {low}"
+        elif low is None:
+            allowed = f" <= {high}"
+        else:
+            allowed = f" in {left}{low}, {high}]"
+        raise ValueError(f"`{name}` must be a finite float{allowed}, got {value}")
+    return value
+
+
+def check_bool(name: str, value: Any) -> bool:
+    """Return ``value`` if it is a ``bool`` (``0``, ``1`` and strings are refused)."""
+    if not isinstance(value, bool):
+        raise TypeError(f"`{name}` must be a bool, got {value!r} of type {type(value).__name__}")
+    return value
+
+
+def check_seed(name: str, value: Any, *, optional: bool = True) -> int | None:
+    """Return ``value`` as a seed in ``[0, 2**32 - 1]``, or ``None`` where ``optional``."""
+    if value is None and optional:
+        return None
+    if value is None:
+        raise TypeError(f"`{name}` must be an int, got None")
+    return check_int(name, value, 0, MAX_SEED)

@@ -1,0 +1,115 @@
+"""The wildfire model's parameters: one validated record shared by every face of the simulator."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from typing import Any
+
+from sb3_wildfire.common.validation import check_bool, check_float, check_int, user_stacklevel
+
+__all__ = ["RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
+
+RENDER_MODES = ("human", "rgb_array", "ansi")
+
+
+@dataclasses.dataclass(frozen=True)
+class WildfireConfig:
+    """Every constant of the wildfire model, validated on construction.
+
+    This dataclass is the one place the model's defaults are written: the PettingZoo and Gymnasium
+    faces, the vector env and the command line's flags take theirs from it. Wrong types raise
+    ``TypeError`` and out-of-range values ``ValueError``, both naming the argument, the value and what is
+    allowed. Legal but unusual values emit a ``UserWarning`` saying why. The meaning of each field is
+    documented in :mod:`sb3_wildfire.envs.pettingzoo_env`.
+    """
+
+    grid_size: int = 32
+    n_drones: int = 5
+    ignition_rate: float = 0.25
+    burnout_rate: float = 0.1
+    density_sigma: float = 10.0
+    min_ignition_density: float = 0.5
+    temperature_sigma: float = 1.0
+    cooling: float = 0.965
+    max_temperature: float = 100.0
+    retardant_threshold: float = 1.0
+    help_feature: bool = True
+    log_temperature: bool = True
+    max_cycles: int = 500
+
+    def __post_init__(self) -> None:
+        checked = {
+            "grid_size": check_int("grid_size", self.grid_size, 5, 1024),
+            "n_drones": check_int("n_drones", self.n_drones, 0, 1024),
+            "ignition_rate": check_float("ignition_rate", self.ignition_rate, 0.0, 1.0),
+            "burnout_rate": check_float("burnout_rate", self.burnout_rate, 0.0, 1.0),
+            "density_sigma": check_float("density_sigma", self.density_sigma, 0.0),
+            "min_ignition_density": check_float("min_ignition_density", self.min_ignition_density, 0.0, 0.9),
+            "temperature_sigma": check_float("temperature_sigma", self.temperature_sigma, 0.0),
+            "cooling": check_float("cooling", self.cooling, 0.0, 1.0),
+            "max_temperature": check_float("max_temperature", self.max_temperature, 0.0, low_open=True),
+            "retardant_threshold": check_float("retardant_threshold", self.retardant_threshold, 0.0),
+            "help_feature": check_bool("help_feature", self.help_feature),
+            "log_temperature": check_bool("log_temperature", self.log_temperature),
+            "max_cycles": check_int("max_cycles", self.max_cycles, 1),
+        }
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+        self._warn_unusual()
+
+    def _warn_unusual(self) -> None:
+        if self.max_cycles < 50:
+            warnings.warn(
+                f"`max_cycles`={self.max_cycles} is below 50: most fires are cut before they end, "
+                "so scores mostly measure the step cap (cells still burning count as burned)",
+                UserWarning,
+                stacklevel=user_stacklevel(),
+            )
+        if self.retardant_threshold >= self.cooling * self.max_temperature:
+            warnings.warn(
+                f"`retardant_threshold`={self.retardant_threshold} is at or above the hottest reachable "
+                f"temperature ({self.cooling * self.max_temperature:g}): drones can never drop retardant",
+                UserWarning,
+                stacklevel=user_stacklevel(),
+            )
+        if self.burnout_rate == 0.0:
+            warnings.warn(
+                "`burnout_rate`=0: fires never burn out by themselves and end only by drones or `max_cycles`",
+                UserWarning,
+                stacklevel=user_stacklevel(),
+            )
+        if self.min_ignition_density > 0.75:
+            warnings.warn(
+                f"`min_ignition_density`={self.min_ignition_density} is above 0.75: few vegetation maps "
+                "pass, so resets redraw many maps (and fail after 10,000 draws)",
+                UserWarning,
+                stacklevel=user_stacklevel(),
+            )
+
+    def require_drones(self) -> WildfireConfig:
+        """Return this config after checking it has at least one drone (the faces with agents need one)."""
+        if self.n_drones < 1:
+            raise ValueError(f"`n_drones` must be >= 1, got {self.n_drones}")
+        return self
+
+    @property
+    def ignition_point(self) -> tuple[int, int]:
+        """Row and column of the centre of the 3x3 start fire."""
+        return self.grid_size // 2, self.grid_size // 2
+
+    def replace(self, **changes: Any) -> WildfireConfig:
+        """Return a copy with some fields changed (and validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def env_defaults() -> dict[str, Any]:
+    """Return every keyword argument of the model with its default, in the order of :class:`WildfireConfig`."""
+    return {field.name: field.default for field in dataclasses.fields(WildfireConfig)}
+
+
+def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = RENDER_MODES) -> str | None:
+    """Return ``render_mode`` if it is ``None`` or one of ``allowed``, else raise ``ValueError``."""
+    if render_mode is not None and render_mode not in allowed:
+        raise ValueError(f"`render_mode` must be None or one of {list(allowed)}, got {render_mode!r}")
+    return render_mode

@@ -1,0 +1,67 @@
+"""The wildfire as a single Gymnasium env with joint control of all drones (``sb3_wildfire/Wildfire-v0``).
+
+This is the id rl-zoo3 and other Gymnasium tools are given. On its own it is a centralised-control env:
+the observation stacks every drone's 15 features, ``(n_drones, 15)``, the action is one move per drone
+(``MultiDiscrete([N_ACTIONS] * n_drones)``) and the reward is the team's (the sum of the drones' rewards). For
+parameter sharing, :func:`sb3_wildfire.zoo.parameter_sharing` turns a vector env of these into a
+:class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` with one slot per drone.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.envs.spaces import joint_action_space, joint_observation_space
+
+__all__ = ["WildfireJointEnv"]
+
+
+class WildfireJointEnv(gym.Env):
+    """All drones of one forest under one controller; keyword arguments as :func:`sb3_wildfire.parallel_env`.
+
+    The info of every step holds the team's ``reward_clean``, ``reward_temperature`` and ``reward_help``;
+    the last step's also ``score``, ``burned_fraction`` and ``episode_length``.
+    """
+
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)
+
+    def __init__(self, render_mode: str | None = None, **env_kwargs: Any) -> None:
+        self.render_mode = check_render_mode(render_mode)
+        self.config = WildfireConfig(**env_kwargs).require_drones()
+        self.env_kwargs = dict(env_kwargs)
+        self.observation_space = joint_observation_space(self.config)
+        self.action_space = joint_action_space(self.config)
+        self._sim = WildfireSimulator(1, self.config)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self._sim.seed(seed)
+        return self._sim.reset()[0], {}
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        action = np.asarray(action)
+        n_drones = self.config.n_drones
+        integers = np.issubdtype(action.dtype, np.integer)
+        if action.shape != (n_drones,) or not integers or np.any((action < 0) | (action >= N_ACTIONS)):
+            raise ValueError(f"`action` must be {n_drones} integers in [0, {N_ACTIONS - 1}], got {action!r}")
+        result = self._sim.step(action.astype(np.int64).reshape(1, -1))
+        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        reward = float(result.rewards[0].sum())
+        return result.observations[0], reward, terminated, truncated, result.step_info(0)
+
+    def render(self) -> np.ndarray | str | None:
+        if self.render_mode == "rgb_array":
+            return self._sim.frame(0)
+        text = self._sim.text(0)
+        if self.render_mode == "ansi":
+            return text
+        if self.render_mode == "human":
+            print(text)
+        return None

@@ -1,0 +1,329 @@
+"""
+# Wildfire
+
+Drones douse a stochastic wildfire spreading over a forest of uneven vegetation (Collignon, Perrusquía,
+Tsourdos and Guo, *Wildfire Contention and Suppression using Drones: A Multi-Agent Deep Reinforcement
+Learning Approach*).
+
+| Import               | `from sb3_wildfire import parallel_env`                                                     |
+|----------------------|---------------------------------------------------------------------------------------------|
+| Creation             | `pettingzoo.make("parallel", "sb3_wildfire/wildfire-v0")` (also `"aec"`)                    |
+| Actions              | Discrete                                                                                    |
+| Parallel API         | Yes                                                                                         |
+| Manual Control       | No                                                                                          |
+| Agents               | `agents= ['drone_0', 'drone_1', ..., 'drone_4']`                                            |
+| Agents               | 5 (`n_drones`)                                                                              |
+| Action Shape         | (1,)                                                                                        |
+| Action Values        | Discrete(8)                                                                                 |
+| Observation Shape    | (15,)                                                                                       |
+| Observation Values   | see *Observations*; bounded by the grid size and `max_temperature`                          |
+| State Shape          | (3, `grid_size`, `grid_size`)                                                               |
+| State Values         | cell state [0, 2], temperature [0, `max_temperature`], drones per cell [0, `n_drones`]      |
+
+The forest is an N x N grid (`grid_size`, row 0 at the top). Each cell has a vegetation density d in
+[0, 1]: a uniform random field filtered by a Gaussian of width `density_sigma` (mode "reflect") and
+min-max rescaled to [0, 1] per map (without the rescaling the filtered field is nearly constant). The map
+is redrawn until the 7x7 box centred on the ignition point has mean density >= `min_ignition_density`.
+
+Each cell is healthy (0), burning (1) or burned (2). An episode starts with a 3x3 burning square centred
+on (N//2, N//2). At every step a healthy cell with n burning 4-neighbours ignites with probability
+1 - (1 - `ignition_rate` * d)^n, and a burning cell burns out with probability `burnout_rate`; both read
+the same burning set, and burned cells never reignite. A temperature field follows the fire:
+T(k+1) = `cooling` * G(`max_temperature` * 1[burning] + 1[not burning] * T(k)), G a Gaussian filter of
+width `temperature_sigma` with zero outside the grid; T(0) = `cooling` * G(`max_temperature` * 1[burning]).
+
+The drones start on independent uniform draws over the 4N - 4 border cells and may share a cell. A step
+is: drones move, retardant, fire spread and burn-out, temperature, observations and rewards. After its
+move, a drone whose own cell is hotter than `retardant_threshold` turns every burning cell of its 3x3
+neighbourhood into burned. Drones do not change the temperature.
+
+The episode terminates for every drone when no cell burns, and is truncated after `max_cycles` steps; on
+truncation cells still burning count as burned. The score is 1 - (burned cells) / N^2.
+
+### Observations
+
+15 float32 features per drone, in this order:
+
+* `u` (2): the ignition centre minus the drone's position (rows, columns), in cells.
+* `v` (1): Euclidean distance to the nearest other drone (lowest index on ties).
+* `u_c` (2): the nearest drone's position minus the drone's position. With one drone `v` and `u_c` are 0.
+* `h` (1): the help flag, 1 when the hottest cell of the nearest drone's 3x3 is above `max_temperature`/2
+  and the hottest cell of the drone's own 3x3 is below `max_temperature`/5. Always 0 when
+  `help_feature=False` or with one drone.
+* `t` (9): the 3x3 temperature map around the drone, row-major, own cell in the middle:
+  ln(T + 1) - ln(T_own + 1) when `log_temperature=True`, else T - T_own. Cells outside the grid read T = 0.
+
+The observation space's bounds are the tightest simple bounds these features satisfy: |u|, |u_c| <= N - 1,
+0 <= v <= sqrt(2) (N - 1), h in {0, 1}, |t| <= ln(`max_temperature` + 1) (or `max_temperature`).
+
+### Actions
+
+Discrete(8): 0 up, 1 down, 2 left, 3 right, 4 up-left, 5 up-right, 6 down-left, 7 down-right. A move off
+the grid is clipped on that axis (a drone in a corner moving diagonally outwards stays put).
+
+### Rewards
+
+Each drone's reward is the sum of three components, each reported in its info every step as
+`reward_clean`, `reward_temperature` and `reward_help` (M is `n_drones`):
+
+* clean: +1/5 per burning cell the drone doused this step (a cell in two drones' windows counts for
+  both), -1/(10M) if it doused none.
+* temperature: +1/(10M) if its new cell was hotter than its old cell (temperatures before this step's
+  fire update), else 0.
+* help: only when the drone's `h` was 1 in its previous observation: +1/M if its distance to the nearest
+  drone's pre-move position shrank, else -1/M. Always 0 when `help_feature=False`.
+
+On the last step of an episode each drone's info also holds `score`, `burned_fraction` (= 1 - score) and
+`episode_length`.
+
+### Arguments
+
+```python
+from sb3_wildfire import parallel_env
+
+parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, density_sigma=10.0,
+             min_ignition_density=0.5, temperature_sigma=1.0, cooling=0.965, max_temperature=100.0,
+             retardant_threshold=1.0, help_feature=True, log_temperature=True, max_cycles=500,
+             render_mode=None)
+```
+
+`grid_size`: N, the side of the square grid (5 to 1024).
+
+`n_drones`: M, the number of drones (agents), at least 1.
+
+`ignition_rate`: alpha, the base probability that a burning cell ignites a healthy neighbour of density 1.
+
+`burnout_rate`: beta, the probability that a burning cell burns out by itself at each step.
+
+`density_sigma`: width of the Gaussian filter that smooths the vegetation map.
+
+`min_ignition_density`: maps whose 7x7 box around the ignition point has a lower mean density are redrawn
+(0 disables; at most 0.9).
+
+`temperature_sigma`: width of the Gaussian filter that diffuses heat.
+
+`cooling`: c in [0, 1], the factor applied to the temperature at every step.
+
+`max_temperature`: the temperature of a burning cell.
+
+`retardant_threshold`: a drone drops retardant only where its own cell is hotter than this.
+
+`help_feature`: the help flag `h` and the help reward (ablation switch of the paper's Table I).
+
+`log_temperature`: the 3x3 map in log temperature (True) or raw temperature (ablation switch).
+
+`max_cycles`: the step cap; after `max_cycles` steps every drone is truncated.
+
+`render_mode`: None, "rgb_array" (two panels: the forest and the log-temperature field, drones in blue),
+"ansi" (the grid as text) or "human" (the text printed to stdout).
+
+Wrong types raise `TypeError` and out-of-range values `ValueError`, before anything is allocated. Legal but
+unusual values (`max_cycles` below 50, a `retardant_threshold` no cell can exceed, ...) warn.
+
+### Version History
+
+* v0: Initial release.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space, state_space
+
+__all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
+
+
+class WildfireParallelEnv(ParallelEnv):
+    """The wildfire as a PettingZoo ``ParallelEnv``: one agent per drone, all acting at every step.
+
+    The module docstring documents the model, the spaces and every argument; the defaults are those of
+    :class:`~sb3_wildfire.envs.config.WildfireConfig`.
+    """
+
+    metadata = {  # noqa: RUF012 (PettingZoo's convention)
+        "name": "wildfire_v0",
+        "render_modes": list(RENDER_MODES),
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(
+        self,
+        grid_size: int = 32,
+        n_drones: int = 5,
+        ignition_rate: float = 0.25,
+        burnout_rate: float = 0.1,
+        density_sigma: float = 10.0,
+        min_ignition_density: float = 0.5,
+        temperature_sigma: float = 1.0,
+        cooling: float = 0.965,
+        max_temperature: float = 100.0,
+        retardant_threshold: float = 1.0,
+        help_feature: bool = True,
+        log_temperature: bool = True,
+        max_cycles: int = 500,
+        render_mode: str | None = None,
+    ) -> None:
+        self.render_mode = check_render_mode(render_mode)
+        config = WildfireConfig(
+            grid_size=grid_size,
+            n_drones=n_drones,
+            ignition_rate=ignition_rate,
+            burnout_rate=burnout_rate,
+            density_sigma=density_sigma,
+            min_ignition_density=min_ignition_density,
+            temperature_sigma=temperature_sigma,
+            cooling=cooling,
+            max_temperature=max_temperature,
+            retardant_threshold=retardant_threshold,
+            help_feature=help_feature,
+            log_temperature=log_temperature,
+            max_cycles=max_cycles,
+        )
+        config.require_drones()
+        self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
+        self.agents: list[str] = []
+        box, discrete = drone_observation_space(config), drone_action_space()
+        self.observation_spaces = {agent: box for agent in self.possible_agents}
+        self.action_spaces = {agent: discrete for agent in self.possible_agents}
+        self.state_space = state_space(config)
+        self._sim = WildfireSimulator(1, config)
+
+    @property
+    def config(self) -> WildfireConfig:
+        """The model's parameters (read-only; ``max_cycles`` may be changed through its setter)."""
+        return self._sim.config
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return self.action_spaces[agent]
+
+    @property
+    def max_cycles(self) -> int:
+        """The step cap; may be changed between episodes."""
+        return self._sim.max_cycles
+
+    @max_cycles.setter
+    def max_cycles(self, value: int) -> None:
+        self._sim.set_max_cycles(value)
+
+    # ---------------------------------------------------------------- dynamics
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self._sim.seed(seed)
+        self.agents = self.possible_agents[:]
+        observations = self._sim.reset()[0]
+        if self.render_mode == "human":
+            self.render()
+        return (
+            {agent: observations[i] for i, agent in enumerate(self.agents)},
+            {agent: {} for agent in self.agents},
+        )
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode: call reset() first")
+        missing = [agent for agent in self.agents if actions.get(agent) is None]
+        if missing:
+            raise ValueError(f"`actions` has no action for {missing}; every live drone acts at every step")
+        chosen = np.array([int(actions[agent]) for agent in self.agents], dtype=np.int64)
+        if np.any((chosen < 0) | (chosen >= N_ACTIONS)):
+            allowed = f"[0, {N_ACTIONS - 1}]"
+            raise ValueError(f"actions must be in {allowed}, got {dict(zip(self.agents, chosen.tolist(), strict=True))}")
+        result = self._sim.step(chosen[None, :])
+        observations = result.observations[0]
+        terminated = bool(result.terminated[0])
+        truncated = bool(result.truncated[0])
+        agents = self.agents
+        infos = {agent: result.step_info(0, i) for i, agent in enumerate(agents)}
+        obs = {agent: observations[i] for i, agent in enumerate(agents)}
+        rewards = {agent: float(result.rewards[0, i]) for i, agent in enumerate(agents)}
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if terminated or truncated:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """Return the global state ``(3, N, N)``: cell states, temperature and the number of drones per cell."""
+        return self._sim.state()[0]
+
+    # --------------------------------------------------------------- rendering
+    def render(self) -> np.ndarray | str | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("You are calling render method without specifying any render mode.")
+            return None
+        if self.render_mode == "rgb_array":
+            return self._frame()
+        text = self._sim.text(0)
+        if self.render_mode == "human":
+            print(text)
+            return None
+        return text
+
+    def _frame(self) -> np.ndarray:
+        """Return the ``rgb_array`` frame, whatever the render mode."""
+        return self._sim.frame(0)
+
+    def close(self) -> None:
+        pass
+
+    # ------------------------------------------------------- read-only views
+    @staticmethod
+    def _read_only(array: np.ndarray) -> np.ndarray:
+        view = array.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def cells(self) -> np.ndarray:
+        """Cell states, ``(N, N)`` int8: 0 healthy, 1 burning, 2 burned (read-only)."""
+        return self._read_only(self._sim.forest.cells[0])
+
+    @property
+    def temperature(self) -> np.ndarray:
+        """The temperature field, ``(N, N)`` float32 (read-only)."""
+        return self._read_only(self._sim.forest.temperature[0])
+
+    @property
+    def density(self) -> np.ndarray:
+        """Vegetation density in [0, 1], ``(N, N)`` float64 (read-only)."""
+        return self._read_only(self._sim.forest.density[0])
+
+    @property
+    def drone_positions(self) -> np.ndarray:
+        """Drone cells, ``(n_drones, 2)`` as (row, col) (read-only)."""
+        return self._read_only(self._sim.drones.positions[0])
+
+
+def parallel_env(**kwargs: Any) -> WildfireParallelEnv:
+    """Return the wildfire ParallelEnv; keyword arguments as in the module docstring."""
+    return WildfireParallelEnv(**kwargs)
+
+
+def raw_env(**kwargs: Any) -> AECEnv:
+    """Return the wildfire env under PettingZoo's AEC API, unwrapped (PettingZoo's ``raw_env`` convention)."""
+    return parallel_to_aec_wrapper(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any) -> AECEnv:
+    """Return the wildfire env under PettingZoo's AEC API, with PettingZoo's order-enforcing wrapper."""
+    return wrappers.OrderEnforcingWrapper(raw_env(**kwargs))

@@ -1,0 +1,123 @@
+"""Frames of one forest: an RGB picture (vegetation, fire, burned ground, temperature, drones) and text."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
+
+__all__ = ["ansi_frame", "montage", "rgb_frame", "save_gif"]
+
+_LIGHT_GREEN = np.array([214, 232, 160], dtype=np.float64)
+_DARK_GREEN = np.array([24, 94, 32], dtype=np.float64)
+_FIRE = np.array([255, 96, 0], dtype=np.uint8)
+_ASH = np.array([60, 52, 48], dtype=np.uint8)
+_DRONE = np.array([30, 144, 255], dtype=np.uint8)
+_DRONE_EDGE = np.array([255, 255, 255], dtype=np.uint8)
+_SEPARATOR = np.array([255, 255, 255], dtype=np.uint8)
+
+
+def _heat_colours(level: np.ndarray) -> np.ndarray:
+    """A black-red-yellow-white ramp (an infrared camera's palette) for ``level`` in [0, 1]."""
+    level = np.clip(level, 0.0, 1.0)[..., None]
+    stops = np.array([[0, 0, 0], [180, 0, 0], [255, 200, 0], [255, 255, 255]], dtype=np.float64)
+    position = level * (len(stops) - 1)
+    low = np.clip(np.floor(position).astype(int), 0, len(stops) - 2)
+    frac = position - low
+    colours = stops[low[..., 0]] * (1 - frac) + stops[low[..., 0] + 1] * frac
+    return colours.astype(np.uint8)
+
+
+def _drone_mask(scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """A diamond filling the cell (its outline and its inside), as boolean ``(scale, scale)`` masks."""
+    centre = (scale - 1) / 2
+    rows, cols = np.mgrid[0:scale, 0:scale]
+    distance = np.abs(rows - centre) + np.abs(cols - centre)
+    outer = distance <= centre + 0.5
+    inner = distance <= centre - max(scale / 10, 1.0)
+    return outer & ~inner, inner
+
+
+def _draw_drones(panel: np.ndarray, positions: np.ndarray, scale: int) -> None:
+    """A blue diamond with a white rim on each drone's cell."""
+    rim, body = _drone_mask(scale)
+    for row, col in positions:
+        cell = panel[row * scale : (row + 1) * scale, col * scale : (col + 1) * scale]
+        cell[rim] = _DRONE_EDGE
+        cell[body] = _DRONE
+
+
+def rgb_frame(
+    cells: np.ndarray,
+    density: np.ndarray,
+    temperature: np.ndarray,
+    positions: np.ndarray,
+    max_temperature: float,
+    scale: int | None = None,
+) -> np.ndarray:
+    """Two panels side by side, ``(H, 2W + gap, 3)`` uint8.
+
+    Left, the forest: healthy cells shaded from light (sparse) to dark green (dense) vegetation, burning
+    cells orange, burned cells dark grey. Right, the temperature field (black cold, through red and
+    yellow, to white at ``max_temperature``). Drones are blue diamonds on both.
+    """
+    size = cells.shape[0]
+    scale = scale if scale is not None else max(4, 384 // size)
+    shade = density[..., None]
+    forest = (_LIGHT_GREEN * (1 - shade) + _DARK_GREEN * shade).astype(np.uint8)
+    forest[cells == BURNING] = _FIRE
+    forest[cells == BURNED] = _ASH
+    heat = _heat_colours(temperature / max_temperature)
+    panels = []
+    for image in (forest, heat):
+        panel = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
+        _draw_drones(panel, positions, scale)
+        panels.append(panel)
+    gap = np.empty((size * scale, max(scale // 2, 2), 3), dtype=np.uint8)
+    gap[:] = _SEPARATOR
+    return np.concatenate([panels[0], gap, panels[1]], axis=1)
+
+
+def ansi_frame(cells: np.ndarray, positions: np.ndarray, step: int) -> str:
+    """The grid as text: ``.`` healthy, ``*`` burning, ``#`` burned, a drone's index (mod 10) on its cell
+    (``@`` where several share one), under a header line with the step and the cell counts."""
+    glyphs = np.array([".", "*", "#"])[cells]
+    seen: dict[tuple[int, int], int] = {}
+    for index, (row, col) in enumerate(positions):
+        seen[(row, col)] = seen.get((row, col), 0) + 1
+        glyphs[row, col] = str(index % 10) if seen[(row, col)] == 1 else "@"
+    header = (
+        f"step {step}: {np.count_nonzero(cells == BURNING)} burning, {np.count_nonzero(cells == BURNED)} burned, "
+        f"{np.count_nonzero(cells == HEALTHY)} healthy"
+    )
+    return "\n".join([header, *("".join(row) for row in glyphs)]) + "\n"
+
+
+def _pillow():
+    try:
+        from PIL import Image
+    except ImportError as error:
+        raise ImportError("writing images needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'") from error
+    return Image
+
+
+def save_gif(frames: list[np.ndarray], path: str, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path`` as an animated GIF (needs the ``render`` extra, Pillow)."""
+    if not frames:
+        raise ValueError("`frames` is empty: nothing to write")
+    image = _pillow()
+    pictures = [image.fromarray(frame) for frame in frames]
+    pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
+
+
+def montage(frames: list[np.ndarray], columns: int = 2) -> np.ndarray:
+    """Frames tiled row by row into one image (blank cells padded white)."""
+    if not frames:
+        raise ValueError("`frames` is empty")
+    height, width, _ = frames[0].shape
+    rows = -(-len(frames) // columns)
+    canvas = np.full((rows * height, columns * width, 3), 255, dtype=np.uint8)
+    for index, frame in enumerate(frames):
+        row, col = divmod(index, columns)
+        canvas[row * height : (row + 1) * height, col * width : (col + 1) * width] = frame
+    return canvas

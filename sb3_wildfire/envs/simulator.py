@@ -1,0 +1,170 @@
+"""The whole model over a batch of forests: the one simulator behind the PettingZoo env and the vector env."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import Drones
+from sb3_wildfire.envs.forest import BURNING, Forest
+from sb3_wildfire.envs.render import ansi_frame, rgb_frame
+
+__all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
+
+#: The reward components, in the order of :attr:`StepResult.reward_components`' last axis.
+REWARD_COMPONENTS = ("clean", "temperature", "help")
+#: The info keys of the reward components, present in every step's info.
+REWARD_INFO_KEYS = tuple(f"reward_{name}" for name in REWARD_COMPONENTS)
+#: The info keys added on the last step of a fire (:meth:`StepResult.final_info`).
+FINAL_INFO_KEYS = ("score", "burned_fraction", "episode_length")
+
+
+@dataclass
+class StepResult:
+    """What one step of the batch returns. Arrays have a leading ``n_forests`` axis.
+
+    :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
+    :param reward_components: ``(n_forests, n_drones, 3)`` clean, temperature and help
+    :param rewards: ``(n_forests, n_drones)``, the sum of the three components
+    :param terminated: ``(n_forests,)`` no cell burns any more
+    :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
+    :param scores: ``(n_forests,)`` ``1 - burned / N^2`` of the forests whose episode ended this step (cells
+        still burning counted as burned); NaN for the others
+    :param lengths: ``(n_forests,)`` steps since the forest's reset
+    """
+
+    observations: np.ndarray
+    reward_components: np.ndarray
+    rewards: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    scores: np.ndarray
+    lengths: np.ndarray
+
+    def reward_info(self, forest: int, drone: int | None = None) -> dict[str, float]:
+        """Return the reward components of one drone of ``forest`` (the team's sum when ``drone`` is ``None``).
+
+        The keys are :data:`REWARD_INFO_KEYS`, as every face reports them in each step's info.
+        """
+        components = self.reward_components[forest]
+        values = components.sum(axis=0) if drone is None else components[drone]
+        return dict(zip(REWARD_INFO_KEYS, values.tolist(), strict=True))
+
+    def step_info(self, forest: int, drone: int | None = None) -> dict[str, float | int]:
+        """Return the info of one drone (or the team) of ``forest``: :meth:`reward_info`, then :meth:`final_info`
+        when the fire ended this step."""
+        info: dict[str, float | int] = dict(self.reward_info(forest, drone))
+        if self.terminated[forest] or self.truncated[forest]:
+            info.update(self.final_info(forest))
+        return info
+
+    def final_info(self, forest: int) -> dict[str, float | int]:
+        """Return ``score``, ``burned_fraction`` and ``episode_length`` of ``forest``, whose fire ended this step.
+
+        These are the :data:`FINAL_INFO_KEYS` every face adds to the info of a fire's last step.
+        """
+        score = float(self.scores[forest])
+        return dict(zip(FINAL_INFO_KEYS, (score, 1.0 - score, int(self.lengths[forest])), strict=True))
+
+
+class WildfireSimulator:
+    """A batch of ``n_forests`` forests with their drones, stepped as arrays.
+
+    Step order: drones move, retardant, fire spread and burn-out, temperature, then observations and
+    rewards. One ``np.random.Generator`` (:attr:`rng`) drives the whole batch.
+
+    :param n_forests: number of forests stepped together
+    :param config: the model's parameters
+    :param rng: the generator; replace it with :meth:`seed`
+    """
+
+    def __init__(self, n_forests: int, config: WildfireConfig, rng: np.random.Generator | None = None) -> None:
+        self.n_forests = n_forests
+        self.config = config
+        self.rng = rng if rng is not None else np.random.default_rng()
+        self.forest = Forest(n_forests, config)
+        self.drones = Drones(n_forests, config)
+        self.lengths = np.zeros(n_forests, dtype=np.int64)
+        self.observations: np.ndarray | None = None
+
+    @property
+    def max_cycles(self) -> int:
+        """The step cap of every forest (``config.max_cycles``)."""
+        return self.config.max_cycles
+
+    def set_max_cycles(self, value: int) -> None:
+        """Change the step cap through a new validated config (takes effect at once)."""
+        self.config = self.config.replace(max_cycles=value)
+
+    def seed(self, seed: int | None) -> None:
+        """Replace the generator by ``np.random.default_rng(seed)``."""
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, indices: Iterable[int] | None = None) -> np.ndarray:
+        """Start new fires in the forests of ``indices`` (all when ``None``); return every forest's observations.
+
+        The returned array is new; only the reset forests are observed again.
+        """
+        forests = np.arange(self.n_forests) if indices is None else np.asarray(list(indices), dtype=np.int64)
+        for b in forests.tolist():
+            # one forest at a time, so a batch of one draws exactly what a lone env draws
+            self.forest.reset(self.rng, [b])
+            self.drones.reset(self.rng, [b])
+            self.lengths[b] = 0
+        if indices is None or self.observations is None:
+            self.observations = self.drones.observe(self.forest.temperature)
+        else:
+            self.observations = self.observations.copy()
+            self.observations[forests] = self.drones.observe(self.forest.temperature, forests)
+        return self.observations.copy()
+
+    def step(self, actions: np.ndarray) -> StepResult:
+        """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""
+        forest, drones = self.forest, self.drones
+        old_temperature = forest.temperature
+        old_positions, old_cells = drones.positions, drones.cell
+        drones.move(actions)
+        doused, doused_cells = drones.douse(forest.cells, old_temperature)
+        forest.douse(doused_cells)
+        forest.spread(self.rng)
+        forest.update_temperature()
+        self.lengths += 1
+        components = drones.rewards(old_positions, old_cells, old_temperature, doused)
+        observations = drones.observe(forest.temperature)
+        self.observations = observations
+        terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
+        truncated = ~terminated & (self.lengths >= self.max_cycles)
+        rewards = components[..., 0] + components[..., 1] + components[..., 2]
+        return StepResult(
+            observations=observations,
+            reward_components=components,
+            rewards=rewards,
+            terminated=terminated,
+            truncated=truncated,
+            scores=forest.scores(np.flatnonzero(terminated | truncated)),
+            lengths=self.lengths.copy(),
+        )
+
+    def frame(self, forest: int) -> np.ndarray:
+        """Return the ``rgb_array`` picture of one forest (see :func:`sb3_wildfire.envs.render.rgb_frame`)."""
+        cells, density, temperature = self.forest.cells, self.forest.density, self.forest.temperature
+        return rgb_frame(
+            cells[forest], density[forest], temperature[forest], self.drones.positions[forest], self.config.max_temperature
+        )
+
+    def text(self, forest: int) -> str:
+        """Return the ``ansi`` picture of one forest (see :func:`sb3_wildfire.envs.render.ansi_frame`)."""
+        return ansi_frame(self.forest.cells[forest], self.drones.positions[forest], int(self.lengths[forest]))
+
+    def state(self) -> np.ndarray:
+        """Return the global state of every forest, ``(n_forests, 3, N, N)`` float32.
+
+        The three planes are the cell states, the temperature and the number of drones on each cell.
+        """
+        return np.stack(
+            [self.forest.cells, self.forest.temperature, self.drones.occupancy()],
+            axis=1,
+        ).astype(np.float32)

@@ -1,0 +1,54 @@
+"""The spaces of the wildfire model, built once from its config and shared by every face."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from gymnasium import spaces
+
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import N_ACTIONS, N_FEATURES
+
+__all__ = ["drone_action_space", "drone_observation_space", "joint_action_space", "joint_observation_space", "state_space"]
+
+
+def drone_observation_space(config: WildfireConfig) -> spaces.Box:
+    """Return the Box of one drone's :data:`~sb3_wildfire.envs.drones.N_FEATURES` features under ``config``.
+
+    The bounds are the tightest simple bounds the features satisfy: offsets within ``grid_size - 1`` cells,
+    distances up to the grid's diagonal, the help flag in {0, 1} and the 3x3 map within
+    ``ln(max_temperature + 1)`` (or ``max_temperature`` without the log).
+    """
+    span = float(config.grid_size - 1)
+    t_bound = math.log1p(config.max_temperature) if config.log_temperature else config.max_temperature
+    n_map = N_FEATURES - 6
+    low = np.array([-span, -span, 0.0, -span, -span, 0.0] + [-t_bound] * n_map, dtype=np.float32)
+    high = np.array([span, span, math.sqrt(2.0) * span, span, span, 1.0] + [t_bound] * n_map, dtype=np.float32)
+    return spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def drone_action_space() -> spaces.Discrete:
+    """Return ``Discrete(N_ACTIONS)``: one action per row of :data:`~sb3_wildfire.envs.drones.MOVES`."""
+    return spaces.Discrete(N_ACTIONS)
+
+
+def joint_observation_space(config: WildfireConfig) -> spaces.Box:
+    """Return the Box of every drone's features stacked, ``(n_drones, N_FEATURES)``."""
+    drone = drone_observation_space(config)
+    return spaces.Box(
+        low=np.tile(drone.low, (config.n_drones, 1)), high=np.tile(drone.high, (config.n_drones, 1)), dtype=np.float32
+    )
+
+
+def joint_action_space(config: WildfireConfig) -> spaces.MultiDiscrete:
+    """Return ``MultiDiscrete([N_ACTIONS] * n_drones)``: one move per drone."""
+    return spaces.MultiDiscrete([N_ACTIONS] * config.n_drones)
+
+
+def state_space(config: WildfireConfig) -> spaces.Box:
+    """Return the Box of the global state: cell states, temperature and drones per cell, ``(3, N, N)``."""
+    size = config.grid_size
+    high = np.empty((3, size, size), dtype=np.float32)
+    high[0], high[1], high[2] = 2.0, config.max_temperature, config.n_drones
+    return spaces.Box(low=np.zeros_like(high), high=high, dtype=np.float32)

@@ -1,0 +1,205 @@
+"""Parameter sharing for Stable-Baselines3: every drone of every forest is one slot of a ``VecEnv``.
+
+Slot ``i`` is drone ``i % n_drones`` of forest ``i // n_drones``. All forests step together as one batch of
+the same simulator as the PettingZoo env, so SB3's single-agent algorithms train one shared policy on all
+drones' experience: with ``DQN`` this is the paper's MADQN (one Q-network, one target network, one replay
+buffer fed by every drone).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+
+from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS, WildfireSimulator
+from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
+
+__all__ = ["WildfireVecEnv", "make_vec_env"]
+
+
+class WildfireVecEnv(VecEnv):
+    """``n_envs`` forests of ``n_drones`` drones as an SB3 ``VecEnv`` of ``n_envs * n_drones`` slots.
+
+    It follows SB3's ``DummyVecEnv`` contract: bool dones; a finished forest is reset at once (only that
+    forest), its slots' infos carrying ``terminal_observation`` and ``TimeLimit.truncated`` (true when
+    ``max_cycles`` cut the fire); ``seed()`` takes effect at the next ``reset()``. Every slot's info holds
+    ``reward_clean``, ``reward_temperature`` and ``reward_help``; on the last step of a fire also ``score``,
+    ``burned_fraction``, ``episode_length``, ``episode`` (``{"r", "l", "t"}``: that drone's return, the
+    length and the seconds since the env was built, as SB3's ``Monitor`` writes them, so episode statistics reach SB3's
+    ``ep_info_buffer`` without a ``VecMonitor``) and ``episode_components`` (that drone's episode sum of
+    each reward component, ``{"clean", "temperature", "help"}``).
+
+    One ``np.random.Generator`` drives the whole batch: ``seed(s)`` (SB3 gives slot ``i`` the seed ``s + i``)
+    reseeds it with ``s``, the first slot's seed, at the next ``reset()``. With ``n_envs=1`` and the same
+    seed, the episodes are those of ``sb3_wildfire.parallel_env`` reset with that seed.
+
+    The slots share one simulator, so ``get_attr`` returns the batch's attribute for every slot,
+    ``set_attr`` changes it for all slots (indices must cover them all), and ``env_method`` calls it once
+    per requested slot.
+
+    :param n_envs: number of forests stepped together
+    :param seed: seed for the first ``reset()`` (``None``: fresh entropy)
+    :param render_mode: ``None`` or ``"rgb_array"`` (one frame per slot, of its forest)
+    :param env_kwargs: the environment's keyword arguments (``grid_size``, ``n_drones``, ...)
+    """
+
+    sim: WildfireSimulator
+    n_forests: int
+    n_drones: int
+    _returns: np.ndarray
+    _component_sums: np.ndarray
+    _t_start: float
+
+    def __init__(self, n_envs: int = 1, seed: int | None = None, render_mode: str | None = None, **env_kwargs: Any) -> None:
+        self.n_forests = check_int("n_envs", n_envs, 1)
+        seed = check_seed("seed", seed)
+        self.render_mode = check_render_mode(render_mode, ("rgb_array",))
+        config = WildfireConfig(**env_kwargs).require_drones()
+        self.n_drones = config.n_drones
+        self.sim = WildfireSimulator(self.n_forests, config)
+        super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
+        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+        self._returns = np.zeros(self.num_envs, dtype=np.float64)
+        self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)
+        self._t_start = time.perf_counter()
+        self._actions: np.ndarray | None = None
+        if seed is not None:
+            self.seed(seed)
+
+    @property
+    def config(self) -> WildfireConfig:
+        """The model's parameters (``max_cycles`` may be changed with ``set_attr``)."""
+        return self.sim.config
+
+    # ---------------------------------------------------------------- the contract
+    def reset(self) -> VecEnvObs:
+        if self._seeds[0] is not None:
+            self.sim.seed(self._seeds[0])
+        observations = self.sim.reset()
+        self._returns[:] = 0.0
+        self._component_sums[:] = 0.0
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return observations.reshape(self.num_envs, -1)
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        if actions.shape not in ((self.num_envs,), (self.num_envs, 1)):
+            raise ValueError(f"`actions` must have shape ({self.num_envs},), got {actions.shape}")
+        if not np.issubdtype(actions.dtype, np.integer) or np.any((actions < 0) | (actions >= N_ACTIONS)):
+            raise ValueError(
+                f"`actions` must be integers in [0, {N_ACTIONS - 1}], got {actions.dtype} values {np.unique(actions)[:10]}"
+            )
+        self._actions = actions.reshape(self.n_forests, self.n_drones).astype(np.int64, copy=False)
+
+    def step_wait(self) -> VecEnvStepReturn:
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        result = self.sim.step(self._actions)
+        self._actions = None
+        n_drones = self.n_drones
+        rewards = result.rewards.reshape(-1)
+        self._returns += rewards
+        components = result.reward_components.reshape(-1, 3)
+        self._component_sums += components
+        finished = result.terminated | result.truncated
+        dones = np.repeat(finished, n_drones)
+        observations = result.observations.reshape(self.num_envs, -1)
+        clean_key, temperature_key, help_key = REWARD_INFO_KEYS
+        infos: list[dict[str, Any]] = [
+            {clean_key: clean, temperature_key: temperature, help_key: help_, "TimeLimit.truncated": False}
+            for clean, temperature, help_ in components.tolist()
+        ]
+        done_forests = np.flatnonzero(finished)
+        if done_forests.size:
+            now = time.perf_counter()
+            terminal = observations.copy()
+            for forest in done_forests.tolist():
+                final = result.final_info(forest)
+                length = final["episode_length"]
+                elapsed = round(now - self._t_start, 6)
+                truncated = bool(result.truncated[forest])
+                for slot in range(forest * n_drones, (forest + 1) * n_drones):
+                    infos[slot].update(
+                        final,
+                        terminal_observation=terminal[slot],
+                        episode={"r": float(self._returns[slot]), "l": length, "t": elapsed},
+                        episode_components=dict(zip(REWARD_COMPONENTS, self._component_sums[slot].tolist(), strict=True)),
+                    )
+                    infos[slot]["TimeLimit.truncated"] = truncated
+                    self.reset_infos[slot] = {}
+                self._returns[forest * n_drones : (forest + 1) * n_drones] = 0.0
+                self._component_sums[forest * n_drones : (forest + 1) * n_drones] = 0.0
+            observations = self.sim.reset(done_forests).reshape(self.num_envs, -1)
+        return observations, rewards.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def get_images(self) -> Sequence[np.ndarray | None]:
+        if self.render_mode != "rgb_array":
+            return [None] * self.num_envs
+        frames = [self.sim.frame(b) for b in range(self.n_forests)]
+        return [frames[slot // self.n_drones] for slot in range(self.num_envs)]
+
+    # ------------------------------------------------------ attributes and methods
+    def _slots(self, indices: VecEnvIndices) -> list[int]:
+        slots = list(self._get_indices(indices))
+        bad = [i for i in slots if not 0 <= int(i) < self.num_envs]
+        if bad:
+            raise IndexError(f"slot indices must be in [0, {self.num_envs - 1}], got {bad}")
+        return slots
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self, attr_name)
+        return [value for _ in self._slots(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        slots = self._slots(indices)
+        if sorted(set(slots)) != list(range(self.num_envs)):
+            raise ValueError(
+                f"set_attr({attr_name!r}) must target every slot (the {self.num_envs} slots share one simulator), "
+                f"got indices {slots}"
+            )
+        if attr_name == "max_cycles":
+            self.sim.set_max_cycles(value)
+            return
+        setattr(self, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        method = getattr(self, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._slots(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
+        """No Gymnasium wrapper is inside; ``Monitor`` counts as present because every slot's last info
+        carries the ``episode`` statistics that ``Monitor`` would write (so ``evaluate_policy`` uses them)."""
+        from stable_baselines3.common.monitor import Monitor
+
+        wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)
+        return [wrapped for _ in self._slots(indices)]
+
+    @property
+    def max_cycles(self) -> int:
+        """The step cap of every forest."""
+        return self.sim.max_cycles
+
+
+def make_vec_env(n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> WildfireVecEnv:
+    """Return a :class:`WildfireVecEnv` of ``n_envs`` forests: ``n_envs * n_drones`` slots, one per drone.
+
+    :param n_envs: number of forests
+    :param seed: seed of the first ``reset()``
+    :param env_kwargs: keyword arguments of the environment (and ``render_mode``)
+    """
+    return WildfireVecEnv(n_envs=n_envs, seed=seed, **env_kwargs)

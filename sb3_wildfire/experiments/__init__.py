@@ -1,0 +1,28 @@
+"""The paper's experiments as resumable sweeps: ``sb3-wildfire experiment NAME`` and ``sb3-wildfire plot NAME``.
+
+:mod:`.sweeps` says what each sweep trains and scores, :mod:`.runner` runs its jobs (locks, a local pool of
+processes, an Optuna grid over machines), :mod:`.results` tabulates them and :mod:`.plots` draws the
+figures. The names below are importable from here.
+"""
+
+from sb3_wildfire.experiments.plots import PLOTS, plot_curves, plot_drones
+from sb3_wildfire.experiments.results import load_results, summarize
+from sb3_wildfire.experiments.runner import run_job, run_jobs, run_jobs_on_storage
+from sb3_wildfire.experiments.sweeps import DRONE_SLOTS, EXPERIMENTS, FINAL_SEED, PAPER_TABLE_I, Job, jobs_for
+
+__all__ = [
+    "DRONE_SLOTS",
+    "EXPERIMENTS",
+    "FINAL_SEED",
+    "PAPER_TABLE_I",
+    "PLOTS",
+    "Job",
+    "jobs_for",
+    "load_results",
+    "plot_curves",
+    "plot_drones",
+    "run_job",
+    "run_jobs",
+    "run_jobs_on_storage",
+    "summarize",
+]

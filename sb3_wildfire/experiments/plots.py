@@ -1,0 +1,144 @@
+"""The paper's figures from finished runs: Fig. 5b from the ``drones`` sweep, Fig. 3 from one training run."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
+from sb3_wildfire.evaluation import mean_ci
+from sb3_wildfire.experiments.results import load_results
+
+__all__ = ["PLOTS", "plot_curves", "plot_drones"]
+
+#: The figures ``sb3-wildfire plot`` draws.
+PLOTS = ("curves", "drones")
+
+
+def _pyplot() -> Any:
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError as error:
+        raise ImportError(
+            "plotting needs matplotlib: install the `experiments` extra, pip install 'sb3-wildfire[experiments]'"
+        ) from error
+    return plt
+
+
+def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Draw Fig. 5b from the finished ``drones`` jobs under ``output``: each model's final score (mean over its
+    ``final_episodes`` fires) averaged over seeds against the number of drones, help feature on and off,
+    with 95% CIs over seeds (Student t; none for a point with one seed), written as PNG to ``path``
+    (through a temporary file, so a reader never sees half a figure). Needs matplotlib (the
+    ``experiments`` extra)."""
+    results = load_results("drones", output)
+    if not results:
+        raise FileNotFoundError(f"no finished drones job under {str(Path(output) / 'drones')!r}")
+    plt = _pyplot()
+    figure, axes = plt.subplots(figsize=(6.5, 4))
+    seeds_per_point = []
+    lines: list[tuple[str, dict[str, Any], dict[str, Any], float]] = [
+        ("help feature on", {"algo": "dqn", "help_feature": True}, {"marker": "o"}, -0.06),
+        ("help feature off", {"algo": "dqn", "help_feature": False}, {"marker": "s"}, 0.06),
+        ("local greedy baseline", {"algo": "baseline", "policy": "greedy"}, {"linestyle": ":", "color": "gray"}, 0.0),
+        ("full-map oracle", {"algo": "baseline", "policy": "oracle"}, {"linestyle": "--", "color": "black"}, 0.0),
+    ]
+    for label, match, style, offset in lines:  # offsets keep the two models' error bars apart
+        points = []
+        for n_drones in range(1, 9):
+            scores = [r["score_mean"] for r in results if _matches(r["job"], n_drones, match)]
+            if scores:
+                if match["algo"] != "baseline":
+                    seeds_per_point.append(len(scores))
+                mean, half = mean_ci(np.array(scores))
+                points.append((n_drones, mean, half if len(scores) > 1 else 0.0))
+        if points:
+            x, y, err = np.array(points).T
+            axes.errorbar(x + offset, y, yerr=err, capsize=3, label=label, **style)
+    seeds_per_point = seeds_per_point or [0]
+    low, high = min(seeds_per_point), max(seeds_per_point)
+    seeds = f"{low}" if low == high else f"{low} to {high}"
+    episodes = sorted({r["episodes"] for r in results})
+    axes.set_xlabel("drones")
+    axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
+    axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
+    axes.set_xticks(range(1, 9))
+    axes.legend()
+    axes.grid(alpha=0.3)
+    figure.tight_layout()
+    return _save(figure, Path(path))
+
+
+def _save(figure: Any, path: Path) -> Path:
+    """Write ``figure`` as an image to ``path`` (format from its suffix), atomically, and close it."""
+    plt = _pyplot()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda tmp: figure.savefig(tmp, dpi=120))
+    plt.close(figure)
+    return path
+
+
+def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
+    env = job["env_kwargs"]
+    if env.get("n_drones") != n_drones or job.get("algo", "dqn") != match["algo"]:
+        return False
+    if match["algo"] == "baseline":
+        return bool(job.get("policy") == match["policy"])
+    return bool(env.get("help_feature", True) == match["help_feature"])
+
+
+def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
+    """Draw Fig. 3 from a training run's event files: total reward (team return) and each reward component with
+    moving averages over 100 and 500 fires, and score x 10, over the first 1,000 and the first 10,000 fires
+    (``curves_1000.png``, ``curves_10000.png``; a shorter run draws all of its fires and says how many).
+    Needs matplotlib (the ``experiments`` extra)."""
+    plt = _pyplot()
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
+    if not events:
+        raise FileNotFoundError(f"no TensorBoard event file under {str(run_dir)!r}")
+    series: dict[str, list[tuple[int, float]]] = {}
+    for file in events:
+        accumulator = EventAccumulator(str(file), size_guidance={"scalars": 0})
+        accumulator.Reload()
+        for tag in accumulator.Tags()["scalars"]:
+            if tag.startswith("wildfire/"):
+                series.setdefault(tag, []).extend((e.step, e.value) for e in accumulator.Scalars(tag))
+    if "wildfire/score" not in series:
+        raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
+    # one value per fire: a resumed run may have logged a fire index twice, keep the later point
+    values = {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
+    output = Path(output)
+    output.mkdir(parents=True, exist_ok=True)
+    curves = [
+        ("wildfire/team_return", "total reward", 1.0),
+        *((f"wildfire/reward_{name}", name, 1.0) for name in REWARD_COMPONENTS),
+        ("wildfire/score", "score x 10", 10.0),
+    ]
+    written = []
+    for limit, window, name in ((1000, 100, "curves_1000.png"), (10_000, 500, "curves_10000.png")):
+        figure, axes = plt.subplots(figsize=(8, 4.5))
+        for tag, label, factor in curves:
+            data = values.get(tag)
+            if data is None:
+                continue
+            data = data[:limit] * factor
+            if len(data) >= window:
+                smooth = np.convolve(data, np.ones(window) / window, mode="valid")
+                axes.plot(np.arange(window, len(data) + 1), smooth, label=label)
+        n = min(len(values["wildfire/score"]), limit)
+        axes.set_xlabel("fire (episode)")
+        axes.set_title(f"Reward and score, moving average of {window} fires ({n} fires)")
+        axes.legend()
+        axes.grid(alpha=0.3)
+        figure.tight_layout()
+        written.append(_save(figure, output / name))
+    return written

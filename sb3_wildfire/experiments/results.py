@@ -1,0 +1,55 @@
+"""A sweep's finished jobs as a Markdown table."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.evaluation import mean_ci
+from sb3_wildfire.experiments.sweeps import PAPER_TABLE_I, Job, jobs_for
+
+__all__ = ["load_results", "summarize"]
+
+
+def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, Any]]:
+    """Return every finished job's result of ``experiment`` under ``output``, its job record in today's fields."""
+    folder = Path(output) / experiment
+    results = [json.loads(file.read_text()) for file in sorted(folder.glob("*.json"))]
+    return [{**result, "job": Job.normalize_record(result["job"])} for result in results]
+
+
+def summarize(experiment: str, output: str | os.PathLike) -> str:
+    """Return a Markdown table of ``experiment``'s finished jobs under ``output``.
+
+    Per configuration (in the sweep's order), the mean over seeds of each model's final
+    score (over its ``final_episodes`` fires), its 95% CI over seeds (Student t; none with one seed), the
+    seeds done, and (ablation) the paper's number. A baseline's interval is over its policy's seeds (the
+    ``none`` baseline draws no random numbers, so its interval is 0)."""
+    results = load_results(experiment, output)
+    order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
+    by_config: dict[str, list[dict[str, Any]]] = {}
+    for result in sorted(results, key=lambda r: (order.get(r["job"]["config"], len(order)), r["job"]["seed"])):
+        by_config.setdefault(result["job"]["config"], []).append(result)
+    lines = [
+        "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires scored per model | train s (mean) |"
+        + (" paper |" if experiment == "ablation" else ""),
+        "|---|---:|---:|---|---:|---:|" + ("---:|" if experiment == "ablation" else ""),
+    ]
+    for config, rows in by_config.items():
+        scores = np.array([row["score_mean"] for row in rows])
+        mean, half = mean_ci(scores)
+        per_seed = ", ".join(f"{row['score_mean']:.3f}" for row in sorted(rows, key=lambda r: r["job"]["seed"]))
+        line = (
+            f"| {config} | {len(rows)} | {mean:.3f}{f' ± {half:.3f}' if len(rows) > 1 else ''} | {per_seed} | "
+            f"{rows[0]['episodes']} | "
+            f"{np.mean([row['train_seconds'] for row in rows]):.0f} |"
+        )
+        if experiment == "ablation":
+            env = rows[0]["job"]["env_kwargs"]
+            line += f" {PAPER_TABLE_I[(env['help_feature'], env['log_temperature'])]:.2f} |"
+        lines.append(line)
+    return "\n".join(lines)

@@ -1,0 +1,188 @@
+"""Running a sweep's jobs: one at a time, in a local pool of processes, or over machines through Optuna.
+
+Each job trains one model (:func:`sb3_wildfire.train.train`, the eval callback keeping the best of its
+200-fire evaluations), then scores that model on ``final_episodes`` fresh fires (seed
+:data:`~sb3_wildfire.experiments.sweeps.FINAL_SEED`, not the selection fires' seed, so the figure carries
+no selection bias) and writes ``<output>/<experiment>/<job>.json``; a baseline job trains nothing and
+scores its policy on fires of the same seed. A job whose JSON exists is skipped, so an interrupted sweep
+resumes where it stopped. A job is claimed with a lock file, so workers never run the same job twice.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import time
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from sb3_wildfire.common.files import write_json
+from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
+
+if TYPE_CHECKING:
+    from sb3_wildfire.evaluation import EvaluationResult
+
+__all__ = ["run_job", "run_jobs", "run_jobs_on_storage"]
+
+
+def _claim(lock: Path) -> bool:
+    """Take ``lock`` for this process (an exclusive create); a lock left by a dead process on this host is
+    taken over. ``False`` when another live worker holds it."""
+    me = f"{socket.gethostname()}:{os.getpid()}"
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            host, _, pid = lock.read_text().partition(":")
+            if host != socket.gethostname() or not pid.isdigit() or _alive(int(pid)):
+                return False
+            lock.unlink(missing_ok=True)  # stale: its process is gone
+            continue
+        with os.fdopen(fd, "w") as handle:
+            handle.write(me)
+        return True
+    return False
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any] | None:
+    """Train and score one job (a baseline job: only score); returns (and writes) its result.
+
+    A job whose result exists is not run again (its result is returned), unless that result was written for
+    different settings under the same name, which raises ``ValueError``; a job another live worker holds
+    (``<job>.lock``) is skipped (``None``). Each attempt trains in a new run folder under ``runs/<job>/``,
+    so nothing already written is deleted.
+    """
+    import torch
+
+    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.train import train
+
+    folder = Path(output) / job.experiment
+    result_file = folder / f"{job.name}.json"
+    if result_file.exists():
+        result = json.loads(result_file.read_text())
+        _check_same_job(job, result.get("job", {}), result_file)
+        return result
+    folder.mkdir(parents=True, exist_ok=True)
+    lock = folder / f"{job.name}.lock"
+    if not _claim(lock):
+        return None
+    try:
+        torch.set_num_threads(threads)
+        started = time.perf_counter()
+        if job.algo == "baseline":
+            return _write_result(job, result_file, _run_baseline(job), started, model=None)
+        _, run_dir = train(
+            job.algo,
+            n_envs=job.n_envs,
+            total_timesteps=job.timesteps,
+            seed=job.seed,
+            preset=job.preset,
+            env_kwargs=job.env_kwargs,
+            output=folder / "runs" / job.name,
+            checkpoint_freq=0,
+            eval_freq=job.eval_freq,
+            eval_episodes=200,
+            verbose=0,
+            threads=threads,
+        )
+        train_seconds = time.perf_counter() - started
+        best = run_dir / "eval" / "best_model.zip"
+        model_file = best if best.exists() else run_dir / "final_model.zip"
+        final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+        return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds)
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> None:
+    expected = json.loads(json.dumps(job.record()))  # as JSON would give it back
+    recorded = Job.normalize_record(recorded)
+    differ = [
+        f"{key}: {recorded.get(key)!r} there, {value!r} here" for key, value in expected.items() if recorded.get(key) != value
+    ]
+    if differ:
+        raise ValueError(
+            f"{str(result_file)!r} holds the result of another job of the same name ({'; '.join(differ)}): "
+            "move it away or give another output folder"
+        )
+
+
+def _run_baseline(job: Job) -> EvaluationResult:
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    return evaluate_baseline(str(job.policy), job.final_episodes, seed=FINAL_SEED, policy_seed=job.seed, **job.env_kwargs)
+
+
+def _write_result(
+    job: Job, result_file: Path, final: EvaluationResult, started: float, model: Path | None, train_seconds: float = 0.0
+) -> dict[str, Any]:
+    """Write ``result_file`` atomically and return its content."""
+    result = {
+        "job": job.record(),
+        **final.summary(),
+        "train_seconds": round(train_seconds, 1),
+        "total_seconds": round(time.perf_counter() - started, 1),
+        "model": None if model is None else str(model),
+    }
+    write_json(result_file, result)
+    return result
+
+
+def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any] | None:
+    return run_job(*args)
+
+
+def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1) -> list[dict[str, Any]]:
+    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default); returns
+    the results of the jobs finished (now or before), leaving out those another worker holds."""
+    if workers <= 1:
+        results = [run_job(job, output, threads) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+            results = list(pool.map(_run_job_args, [(job, str(output), threads) for job in jobs]))
+    return [result for result in results if result is not None]
+
+
+def run_jobs_on_storage(
+    jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1
+) -> None:
+    """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
+    import optuna
+
+    from sb3_wildfire.tune import make_storage
+
+    storage = make_storage(storage_url)
+    if storage is None:
+        raise ValueError("a storage URL is needed to spread jobs over machines")
+    by_name = {job.name: job for job in jobs}  # a grid over names, so that the job list's order may change
+    sampler = optuna.samplers.GridSampler({"job": list(by_name)})
+    try:
+        study = optuna.create_study(
+            study_name=study_name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
+        )
+    except optuna.exceptions.DuplicatedStudyError:
+        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+
+    def objective(trial: optuna.Trial) -> float:
+        job = by_name[str(trial.suggest_categorical("job", list(by_name)))]
+        result = run_job(job, output, threads)
+        if result is None:  # another worker runs this job right now
+            raise optuna.TrialPruned(f"{job.name} is being run by another worker")
+        return float(result["score_mean"])
+
+    study.optimize(objective, n_trials=len(jobs))

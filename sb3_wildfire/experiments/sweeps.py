@@ -1,0 +1,135 @@
+"""The paper's experiments as sweeps of independent jobs: what each sweep trains and scores.
+
+Experiments: ``ablation`` (Table I: help feature x log temperature), ``drones`` (Fig. 5b: 1 to 8 drones,
+help on and off, with the local greedy and full-map oracle at every team size) and ``algorithms`` (MADQN
+against PPO, A2C and QR-DQN at an equal budget, and the four baselines). :mod:`.runner` runs the jobs,
+:mod:`.results` tabulates them and :mod:`.plots` draws Fig. 5b and Fig. 3.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "Job", "jobs_for"]
+
+EXPERIMENTS = ("ablation", "drones", "algorithms")
+
+#: The paper's Table I, keyed by (help_feature, log_temperature).
+PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (False, False): 0.65}
+#: Drone slots per vector step in the ``drones`` sweep (8 forests x 5 drones, as in the other sweeps).
+DRONE_SLOTS = 40
+#: Seed of the fires each job's final model is scored on (selection used the evaluation seed).
+FINAL_SEED = 2_000_003
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    """One training run of a sweep and its final evaluation.
+
+    :param experiment: the sweep (``ablation``, ``drones`` or ``algorithms``), the folder of its results
+    :param config: the configuration's name; with ``seed``, the job's :attr:`name`
+    :param seed: seed of the model and the training fires (of the policy, for a baseline)
+    :param algo: one of :data:`sb3_wildfire.algos.ALGOS`, or ``"baseline"``: no training, the heuristic
+        ``policy`` scored on the final fires
+    :param preset: the hyperparameter preset (``tuned`` or ``paper``) of a trained job
+    :param policy: the heuristic of a baseline job (one of :data:`sb3_wildfire.baselines.BASELINES`);
+        ``None`` for a trained job
+    :param env_kwargs: environment keywords (:class:`~sb3_wildfire.envs.config.WildfireConfig`)
+    :param timesteps: training budget, one timestep per drone per step (unused by a baseline)
+    :param n_envs: forests stepped together in training (unused by a baseline)
+    :param final_episodes: fires the final model (or baseline) is scored on, seed :data:`FINAL_SEED`
+    :param eval_freq: timesteps between the 200-fire evaluations that pick the best model
+    """
+
+    experiment: str
+    config: str
+    seed: int
+    algo: str = "dqn"
+    preset: str = "tuned"
+    policy: str | None = None
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
+    timesteps: int = 300_000
+    n_envs: int = 8
+    final_episodes: int = 500
+    eval_freq: int = 25_000
+
+    def __post_init__(self) -> None:
+        if (self.algo == "baseline") != (self.policy is not None):
+            raise ValueError(
+                f"a job has a `policy` exactly when `algo` is 'baseline', got algo={self.algo!r}, policy={self.policy!r}"
+            )
+
+    @property
+    def name(self) -> str:
+        """The job's name: its configuration and seed (the file name of its result)."""
+        return f"{self.config}_seed{self.seed}"
+
+    def record(self) -> dict[str, Any]:
+        """Return the job as a result file records it (JSON types)."""
+        return dataclasses.asdict(self)
+
+    @staticmethod
+    def normalize_record(record: dict[str, Any]) -> dict[str, Any]:
+        """Return a result file's job record in today's fields.
+
+        Results of version 0.1 named a baseline's policy in ``preset``; they read as ``policy`` now.
+        """
+        record = dict(record)
+        if record.get("algo") == "baseline" and "policy" not in record:
+            record["policy"], record["preset"] = record.get("preset"), "tuned"
+        record.setdefault("policy", None)
+        return record
+
+
+def jobs_for(
+    experiment: str, seeds: Iterable[int] = range(5), timesteps: int = 300_000, final_episodes: int = 500
+) -> list[Job]:
+    """Return the jobs of ``experiment`` (one of :data:`EXPERIMENTS`), seed by seed.
+
+    Every configuration's job at the first seed comes first, then at the second, and so on.
+
+    ``drones`` runs ``round(DRONE_SLOTS / n_drones)`` forests per job (40 forests for 1 drone, 8 for 5,
+    5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
+    (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
+    per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
+    ``algorithms`` ends with the four baselines (``algo="baseline"``)."""
+    common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
+    configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
+    if experiment == "ablation":
+        for help_feature in (True, False):
+            for log_temperature in (True, False):
+                config = f"help{'On' if help_feature else 'Off'}_log{'On' if log_temperature else 'Off'}"
+                env: dict[str, Any] = {"help_feature": help_feature, "log_temperature": log_temperature}
+                configs.append({"config": config, "env_kwargs": env})
+    elif experiment == "drones":
+        for n_drones in range(1, 9):
+            # about DRONE_SLOTS drone slots per vector step whatever the team size, so that every job sees
+            # the same gradient steps per timestep within 5% (the tuned preset trains 4 per vector step)
+            n_envs = max(1, round(DRONE_SLOTS / n_drones))
+            for help_feature in (True, False):
+                config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
+                env = {"n_drones": n_drones, "help_feature": help_feature}
+                configs.append({"config": config, "env_kwargs": env, "n_envs": n_envs})
+        for name in ("greedy", "oracle"):  # the heuristics at every team size, scored on the same seed's fires
+            configs += [
+                {"config": f"drones{n}_{name}", "algo": "baseline", "policy": name, "env_kwargs": {"n_drones": n}}
+                for n in range(1, 9)
+            ]
+    elif experiment == "algorithms":
+        variants = [
+            ("dqn_tuned", "dqn", "tuned"),
+            ("dqn_paper", "dqn", "paper"),
+            ("qrdqn_tuned", "qrdqn", "tuned"),
+            ("ppo", "ppo", "paper"),
+            ("a2c", "a2c", "paper"),
+        ]
+        configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
+        from sb3_wildfire.baselines import BASELINES  # the baselines, scored on the same fires
+
+        configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in BASELINES]
+    else:
+        raise ValueError(f"`experiment` must be one of {list(EXPERIMENTS)}, got {experiment!r}")
+    # seed-major: a sweep stopped early has every configuration at its first seeds
+    return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]

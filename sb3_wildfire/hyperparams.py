@@ -1,0 +1,144 @@
+"""Hyperparameters: the paper's MADQN, our tuned preset, every algorithm's defaults and the random-search space.
+
+With :func:`sb3_wildfire.make_vec_env` every drone is one slot of the vector env, so ``DQN`` built with
+these arguments is the paper's MADQN: one Q-network and one target network shared by all drones (two
+hidden layers of 512 and 256 ReLU units), trained from one replay buffer that every drone feeds::
+
+    from stable_baselines3 import DQN
+    from sb3_wildfire import make_vec_env
+    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS
+
+    model = DQN("MlpPolicy", make_vec_env(n_envs=8, seed=0), seed=0, **PAPER_DQN_KWARGS)
+
+:func:`tuned_dqn_kwargs` gives our settings, which keep the paper's network and reach its score far sooner;
+:func:`default_hyperparams` gives each algorithm's keyword arguments for a preset, and
+:func:`sample_madqn_params` is the paper's random-search space (for ``sb3-wildfire tune`` and rl-zoo3's
+``--optimize``).
+"""
+
+from __future__ import annotations
+
+import copy
+from typing import Any
+
+from torch import nn
+
+from sb3_wildfire.algos import ALGOS, PRESETS
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.torch_layers import ScaledObservation
+
+__all__ = [
+    "DEFAULT_HYPERPARAMS",
+    "MADQN_POLICY_KWARGS",
+    "PAPER_DQN_KWARGS",
+    "QRDQN_N_QUANTILES",
+    "default_hyperparams",
+    "observation_scale",
+    "sample_madqn_params",
+    "tuned_dqn_kwargs",
+]
+
+#: Two fully connected hidden layers of 512 and 256 ReLU units (the paper's section II-B).
+MADQN_POLICY_KWARGS: dict[str, Any] = {"net_arch": [512, 256], "activation_fn": nn.ReLU}
+
+#: The paper's random-search optimum: learning rate 1e-4, discount 0.98, epsilon fixed at 0.15, batch 32.
+#: Everything the paper does not state keeps SB3's ``DQN`` default.
+PAPER_DQN_KWARGS: dict[str, Any] = {
+    "learning_rate": 1e-4,
+    "gamma": 0.98,
+    "exploration_initial_eps": 0.15,
+    "exploration_final_eps": 0.15,
+    "batch_size": 32,
+    "policy_kwargs": MADQN_POLICY_KWARGS,
+}
+
+
+def observation_scale(grid_size: int = 32) -> list[float]:
+    """Return one factor per feature: offsets and distances (features 0-4) in units of half the grid.
+
+    The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1.
+    """
+    return [2.0 / grid_size] * 5 + [1.0] * 10
+
+
+def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
+    """Return our DQN settings for the shared MADQN, which reach the paper's 0.90 in minutes (docs/results.md).
+
+    Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), discount
+    0.90 (not 0.98), batch 128, four gradient steps per vector step (``train_freq=1``), a target network
+    copied every 20,000 timesteps, and exploration decaying linearly from 1.0 to 0.05 over the first 150,000
+    timesteps (hence the dependence on ``total_timesteps``). Network (512-256 ReLU) and learning rate (1e-4)
+    are the paper's.
+    """
+    total_timesteps = check_int("total_timesteps", total_timesteps, 1)
+    return {
+        "learning_rate": 1e-4,
+        "gamma": 0.90,
+        "batch_size": 128,
+        "buffer_size": 1_000_000,
+        "learning_starts": 100,
+        "train_freq": 1,
+        "gradient_steps": 4,
+        "target_update_interval": 20_000,
+        "exploration_initial_eps": 1.0,
+        "exploration_final_eps": 0.05,
+        "exploration_fraction": min(1.0, 150_000 / total_timesteps),
+        "policy_kwargs": {
+            **MADQN_POLICY_KWARGS,
+            "features_extractor_class": ScaledObservation,
+            "features_extractor_kwargs": {"scale": observation_scale(grid_size)},
+        },
+    }
+
+
+#: Quantiles of our QR-DQN (sb3-contrib's default is 200): the quantile Huber loss compares every pair of
+#: quantiles, so its cost grows with their square (docs/results.md measures it); rl-zoo3 uses 10 to 25 on
+#: its small control tasks.
+QRDQN_N_QUANTILES = 25
+
+#: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere).
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
+    "dqn": PAPER_DQN_KWARGS,
+    "qrdqn": {
+        **PAPER_DQN_KWARGS,
+        "policy_kwargs": {**PAPER_DQN_KWARGS["policy_kwargs"], "n_quantiles": QRDQN_N_QUANTILES},
+    },
+    "ppo": {"policy_kwargs": MADQN_POLICY_KWARGS},
+    "a2c": {"policy_kwargs": MADQN_POLICY_KWARGS},
+}
+
+
+def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
+    """Return the keyword arguments of ``algo`` for ``preset`` (a new dict, free to change).
+
+    ``"tuned"`` is our settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned
+    preset and get the paper's network on SB3's defaults), ``"paper"`` the paper's.
+    """
+    if algo not in ALGOS:
+        raise ValueError(f"`algo` must be one of {list(ALGOS)}, got {algo!r}")
+    if preset not in PRESETS:
+        raise ValueError(f"`preset` must be one of {list(PRESETS)}, got {preset!r}")
+    if preset == "tuned" and algo in ("dqn", "qrdqn"):
+        kwargs = tuned_dqn_kwargs(total_timesteps, grid_size)
+        if algo == "qrdqn":
+            kwargs["policy_kwargs"]["n_quantiles"] = QRDQN_N_QUANTILES
+        return kwargs
+    return copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
+
+
+def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample DQN keyword arguments from the paper's random-search space, the 512-256 ReLU network kept.
+
+    Learning rate log-uniform in [1e-5, 1e-3], discount in [0.9, 0.999], a fixed exploration rate in
+    [0.01, 0.3], batch size in {16, 32, 64, 128, 256}. The signature is rl-zoo3's sampler signature, so
+    the same function serves ``sb3-wildfire tune`` and rl-zoo3's ``--optimize``.
+    """
+    epsilon = trial.suggest_float("exploration_final_eps", 0.01, 0.3)
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-3, log=True),
+        "gamma": trial.suggest_float("gamma", 0.9, 0.999),
+        "exploration_initial_eps": epsilon,
+        "exploration_final_eps": epsilon,
+        "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64, 128, 256]),
+        "policy_kwargs": dict(MADQN_POLICY_KWARGS),
+    }

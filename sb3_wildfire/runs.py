@@ -1,0 +1,184 @@
+"""Run folders: the files a training run writes, and how they are read back.
+
+A run folder holds ``config.json`` (everything needed to resume or evaluate), ``tb/`` (TensorBoard),
+``checkpoints/`` (model, replay buffer and fire count every ``checkpoint_freq`` timesteps and on
+interruption), ``eval/`` (``best_model.zip``, ``evaluations.npz``) and ``final_model.zip``. Every file is
+written through :func:`sb3_wildfire.common.files.atomic_write`, so a file that exists is complete.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import re
+import zipfile
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sb3_wildfire.common.files import atomic_write, write_json
+
+if TYPE_CHECKING:
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+__all__ = [
+    "Checkpoint",
+    "latest_checkpoint",
+    "load_evaluations",
+    "new_run_dir",
+    "read_run_config",
+    "run_config_for",
+    "save_checkpoint",
+    "save_evaluations",
+    "write_run_config",
+]
+
+CONFIG = "config.json"
+
+
+def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
+    """Create and return a new run folder under ``output``: ``run_name``, or ``ALGO_N`` with the first free N.
+
+    An existing folder is never reused.
+    """
+    output.mkdir(parents=True, exist_ok=True)
+    if run_name is not None:
+        run_dir = output / run_name
+        if run_dir.exists():
+            raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
+        run_dir.mkdir()
+        return run_dir
+    for index in range(1, 100_000):
+        run_dir = output / f"{algo}_{index}"
+        try:
+            run_dir.mkdir()
+        except FileExistsError:
+            continue
+        return run_dir
+    raise RuntimeError(f"no free run folder name under {str(output)!r}")
+
+
+def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
+    """Write ``config.json`` of ``run_dir`` (atomically)."""
+    write_json(run_dir / CONFIG, config)
+
+
+def read_run_config(run_dir: Path) -> dict[str, Any]:
+    """Return ``config.json`` of ``run_dir``; a folder without one raises ``FileNotFoundError``."""
+    config_file = run_dir / CONFIG
+    if not config_file.is_file():
+        raise FileNotFoundError(f"{str(run_dir)!r} is not a run folder (no {CONFIG})")
+    return json.loads(config_file.read_text())
+
+
+def run_config_for(model_path: Path) -> dict[str, Any]:
+    """Return the ``config.json`` of the run a model file belongs to (one or two folders up), or ``{}``."""
+    for folder in (model_path.parent, model_path.parent.parent):
+        config = folder / CONFIG
+        if config.is_file():
+            try:
+                value = json.loads(config.read_text())
+            except json.JSONDecodeError:
+                return {}
+            return value if isinstance(value, dict) else {}
+    return {}
+
+
+# ------------------------------------------------------------------ hyperparameters as JSON
+def json_ready(value: Any) -> Any:
+    """Return hyperparameters as JSON: classes (activation, optimizer, ...) become ``{"class": "module.Name"}``."""
+    if isinstance(value, dict):
+        return {key: json_ready(item) for key, item in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(item) for item in value]
+    if isinstance(value, type):
+        return {"class": f"{value.__module__}.{value.__qualname__}"}
+    return value
+
+
+def from_json(value: Any) -> Any:
+    """Return the hyperparameters :func:`json_ready` wrote, with their classes imported again."""
+    if isinstance(value, dict):
+        if set(value) == {"class"} and isinstance(value["class"], str):
+            module, _, name = value["class"].rpartition(".")
+            return getattr(importlib.import_module(module), name)
+        return {key: from_json(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [from_json(item) for item in value]
+    return value
+
+
+# ------------------------------------------------------------------------------ checkpoints
+class Checkpoint:
+    """One checkpoint of a run: the model file, its replay buffer (if any), timesteps and fires finished.
+
+    :param model_file: ``checkpoints/model_N_steps.zip``
+    :param buffer_file: ``checkpoints/replay_buffer_N_steps.pkl``, or ``None``
+    :param timesteps: N
+    """
+
+    def __init__(self, model_file: Path, buffer_file: Path | None, timesteps: int) -> None:
+        self.model_file = model_file
+        self.buffer_file = buffer_file
+        self.timesteps = timesteps
+
+    @property
+    def fires(self) -> int:
+        """Fires finished in training up to this checkpoint (0 when its record is missing)."""
+        try:
+            return int(json.loads(self.model_file.with_suffix(".json").read_text())["fires"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return 0
+
+
+def latest_checkpoint(run_dir: Path) -> Checkpoint:
+    """Return the newest complete checkpoint of ``run_dir`` (a readable zip) with its replay buffer, if any."""
+    checkpoints = []
+    for file in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        match = re.fullmatch(r"model_(\d+)_steps\.zip", file.name)
+        if match and zipfile.is_zipfile(file):
+            checkpoints.append((int(match.group(1)), file))
+    if not checkpoints:
+        raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
+    steps, file = max(checkpoints)
+    buffer = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps.pkl"
+    return Checkpoint(file, buffer if buffer.exists() else None, steps)
+
+
+def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path:
+    """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``.
+
+    ``model_N_steps.json`` records the number of fires finished so far. Every file is written atomically,
+    and the model last, so a checkpoint whose zip exists is complete. Older replay buffers (large) are
+    deleted once the new checkpoint is complete; older models are kept.
+    """
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    folder = run_dir / "checkpoints"
+    folder.mkdir(parents=True, exist_ok=True)
+    steps = model.num_timesteps
+    path = folder / f"model_{steps}_steps.zip"
+    buffer = folder / f"replay_buffer_{steps}_steps.pkl"
+    if isinstance(model, OffPolicyAlgorithm):
+        atomic_write(buffer, model.save_replay_buffer)
+    write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
+    atomic_write(path, model.save)
+    for old in folder.glob("replay_buffer_*_steps.pkl"):
+        if old != buffer:
+            old.unlink()
+    return path
+
+
+# ------------------------------------------------------------------------------ evaluations
+def load_evaluations(path: str | os.PathLike) -> list[dict[str, float]]:
+    """Return the records of an ``evaluations.npz`` that :class:`~sb3_wildfire.callbacks.WildfireEvalCallback` wrote."""
+    with np.load(path) as data:
+        return [{key: data[key][i].item() for key in data.files} for i in range(len(data["score_mean"]))]
+
+
+def save_evaluations(path: str | os.PathLike, history: list[dict[str, float]]) -> None:
+    """Write evaluation records to ``evaluations.npz`` (one array per key), atomically."""
+    arrays: dict[str, Any] = {key: np.array([record[key] for record in history]) for key in history[0]}
+    atomic_write(path, lambda tmp: np.savez(tmp, **arrays))
