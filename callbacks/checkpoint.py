@@ -14,9 +14,10 @@ __all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
 
 
 class RunCheckpointCallback(BaseCallback):
-    """Save a checkpoint of the run (model, replay buffer, fires) each time ``num_timesteps`` passes a multiple of ``save_freq``.
+    """Save a checkpoint of the run (model, replay buffer, fires) every ``save_freq`` timesteps.
 
-    Counting multiples of the timestep, not calls, keeps a resumed run on the cadence of the original one.
+    A checkpoint is written each time ``num_timesteps`` passes a multiple of ``save_freq``. Counting
+    multiples of the timestep, not calls, keeps a resumed run on the cadence of the original one.
 
     :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
     :param save_freq: timesteps between checkpoints

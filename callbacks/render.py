@@ -10,8 +10,8 @@ from stable_baselines3.common.logger import Image, Video
 
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.episodes import record_episode
 from sb3_wildfire.envs.render import montage
+from sb3_wildfire.episodes import record_episode
 
 __all__ = ["RenderEpisodeCallback"]
 

@@ -25,8 +25,8 @@ __all__ = [
     "PRESETS",
     "ModelFileError",
     "algo_name",
-    "algorithm_class",
     "algo_of_model_file",
+    "algorithm_class",
     "load_model",
     "model_record",
     "stamp_model",
@@ -165,7 +165,7 @@ def _zoo_args(path: Path) -> dict[str, Any]:
 
     _Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
     try:
-        value = yaml.load(path.read_text(), Loader=_Loader)  # noqa: S506 (a SafeLoader subclass)
+        value = yaml.load(path.read_text(), Loader=_Loader)
     except (OSError, yaml.YAMLError):
         return {}
     return value if isinstance(value, dict) else {}

@@ -79,14 +79,15 @@ def bench_vec_env(
 def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0, preset: str = "paper") -> dict[str, float]:
     """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread.
 
-    Return the timesteps per second and the env's share of the time. The env is timed by a pass-through ``VecEnvWrapper`` around it, so the share is measured, not estimated.
+    Return the timesteps per second and the env's share of the time. The env is timed by a pass-through
+    ``VecEnvWrapper`` around it, so the share is measured, not estimated.
     """
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
-    from sb3_wildfire.hyperparams import default_hyperparams
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
+    from sb3_wildfire.hyperparams import default_hyperparams
 
     class _Timed(VecEnvWrapper):
         def __init__(self, venv) -> None:

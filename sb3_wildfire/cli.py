@@ -110,7 +110,11 @@ def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tr
         shown = f" (default: {field.default})" if show_defaults else ""
         if field.type in ("bool", bool):
             group.add_argument(
-                flag, dest=field.name, action=argparse.BooleanOptionalAction, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}"
+                flag,
+                dest=field.name,
+                action=argparse.BooleanOptionalAction,
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}",
             )
         else:
             kind = _int if field.type in ("int", int) else _float
@@ -160,7 +164,9 @@ def _add_train(commands: Any) -> None:
     new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
     new_run("--hyperparams", type=_hyperparams, help="JSON object (or file) updating the preset's keyword arguments")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
-    parser.add_argument("--threads", type=_int_at_least(1), default=default(train, "threads"), help="torch threads (default: 1)")
+    parser.add_argument(
+        "--threads", type=_int_at_least(1), default=default(train, "threads"), help="torch threads (default: 1)"
+    )
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -186,7 +192,11 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             if not Path(args.resume, "config.json").is_file():
                 parser.error(f"argument --resume: {args.resume!r} is not a run folder (no config.json)")
             _, run_dir = resume(
-                args.resume, total_timesteps=args.timesteps, progress_bar=args.progress_bar, threads=args.threads, verbose=verbose
+                args.resume,
+                total_timesteps=args.timesteps,
+                progress_bar=args.progress_bar,
+                threads=args.threads,
+                verbose=verbose,
             )
         else:
             chosen = {name: getattr(args, name) for name in _NEW_RUN_ONLY if getattr(args, name) is not None}
@@ -201,7 +211,10 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 verbose=verbose,
             )
     except TrainingInterrupted as stop:
-        print(f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}", file=sys.stderr)
+        print(
+            f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}",
+            file=sys.stderr,
+        )
         return 128 + stop.signum
     except (FileExistsError, FileNotFoundError) as error:
         return _error(str(error))
@@ -339,13 +352,17 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _add_experiment(commands: Any) -> None:
     from sb3_wildfire.experiments.runner import run_jobs
 
-    parser = commands.add_parser("experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)")
+    parser = commands.add_parser(
+        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)"
+    )
     parser.add_argument("name", choices=EXPERIMENTS, help="the experiment")
     parser.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
     seeds = len(_default(jobs_for, "seeds"))
     timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
     parser.add_argument("--seeds", type=_int_at_least(1), default=seeds, help=f"seeds per configuration (default: {seeds})")
-    parser.add_argument("--timesteps", type=_int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})")
+    parser.add_argument(
+        "--timesteps", type=_int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
+    )
     parser.add_argument(
         "--final-episodes", type=_int_at_least(1), default=final, help=f"fires scoring each model (default: {final})"
     )
@@ -387,7 +404,9 @@ def _add_plot(commands: Any) -> None:
     parser.add_argument("name", choices=PLOTS, help="the figure")
     parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
     parser.add_argument(
-        "--results", default="runs/experiments", help="drones: the experiment folder holding drones/ (default: runs/experiments)"
+        "--results",
+        default="runs/experiments",
+        help="drones: the experiment folder holding drones/ (default: runs/experiments)",
     )
     parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
@@ -416,7 +435,9 @@ def _add_tune(commands: Any) -> None:
 
     parser = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
     parser.add_argument(
-        "--storage", default=None, help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)"
+        "--storage",
+        default=None,
+        help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)",
     )
     parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
     parser.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")
@@ -477,8 +498,12 @@ def _add_bench(commands: Any) -> None:
     )
     parser.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
     target, preset = _default(bench_train, "target"), _default(bench_train, "preset")
-    parser.add_argument("--target", type=_float, default=target, help=f"train: the 200-fire score to reach (default: {target})")
-    parser.add_argument("--seed", type=_seed, default=_default(bench_train, "seed"), help="train: the training seed (default: 0)")
+    parser.add_argument(
+        "--target", type=_float, default=target, help=f"train: the 200-fire score to reach (default: {target})"
+    )
+    parser.add_argument(
+        "--seed", type=_seed, default=_default(bench_train, "seed"), help="train: the training seed (default: 0)"
+    )
     parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
     seconds, timesteps = _default(bench_vec_env, "seconds"), _default(bench_dqn, "total_timesteps")
     parser.add_argument("--seconds", type=_positive_float, default=seconds, help=f"time per env figure (default: {seconds:g})")
@@ -521,7 +546,9 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 # ------------------------------------------------------------------------ main
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
+    parser = argparse.ArgumentParser(
+        prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
+    )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_train, _add_evaluate, _add_render, _add_baseline, _add_experiment, _add_plot, _add_tune, _add_bench):

@@ -142,9 +142,7 @@ def evaluate(
             scores.append(info["score"])
             lengths.append(info["episode_length"])
             returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
-            components.append(
-                [sum(infos[i]["episode_components"][key] for i in forest_slots) for key in REWARD_COMPONENTS]
-            )
+            components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in REWARD_COMPONENTS])
     return EvaluationResult(
         scores=np.asarray(scores, dtype=np.float64),
         lengths=np.asarray(lengths, dtype=np.int64),

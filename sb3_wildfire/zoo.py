@@ -17,13 +17,11 @@ What rl-zoo3's numbers then mean:
   is a drone's return. For the score over whole fires use ``sb3-wildfire evaluate`` on the saved model.
 
 Importing this module also makes rl-zoo3's ``--optimize`` sample DQN hyperparameters with
-:func:`sb3_wildfire.hyperparams.sample_madqn_params` (the paper's four, network kept at 512-256) instead of rl-zoo3's DQN sampler,
-which replaces ``net_arch``; this applies to the whole process that imported it.
+:func:`sb3_wildfire.hyperparams.sample_madqn_params` (the paper's four, network kept at 512-256) instead
+of rl-zoo3's DQN sampler, which replaces ``net_arch``; this applies to the whole process that imported it.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 from stable_baselines3.common.vec_env import VecEnv
 

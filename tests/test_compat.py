@@ -60,11 +60,11 @@ def test_old_class_paths_that_saved_files_name_resolve_silently():
 
 
 def test_the_shipped_model_names_the_old_path_and_loads_without_a_warning():
+    import base64
+
     from stable_baselines3 import DQN
 
     from sb3_wildfire.torch_layers import ScaledObservation
-
-    import base64
 
     data = json.loads(zipfile.ZipFile(sb3_wildfire.pretrained_model_path()).read("data"))
     pickled = base64.b64decode(data["policy_kwargs"][":serialized:"])

@@ -48,7 +48,9 @@ def _parallel_env_trace(seed: int, **env_kwargs) -> tuple[str, int]:
                 base.drone_positions,
                 *(observations[agent] for agent in agents),
                 np.array([rewards[agent] for agent in agents]),
-                np.array([[infos[agent][key] for key in ("reward_clean", "reward_temperature", "reward_help")] for agent in agents]),
+                np.array(
+                    [[infos[agent][key] for key in ("reward_clean", "reward_temperature", "reward_help")] for agent in agents]
+                ),
                 np.array([terminations[agent] for agent in agents] + [truncations[agent] for agent in agents]),
             ).encode()
         )
@@ -102,7 +104,11 @@ def test_shipped_model_acts_as_it_did():
         actions_seen.append(actions)
         observations, _, dones, infos = env.step(actions)
         scores += [info["score"] for info, done in zip(infos[:: env.n_drones], dones[:: env.n_drones], strict=True) if done]
-    assert (_digest(np.array(actions_seen)), len(scores), round(float(np.mean(scores)), 6)) == ("1a724c13d9eae014", 80, 0.948376)
+    assert (_digest(np.array(actions_seen)), len(scores), round(float(np.mean(scores)), 6)) == (
+        "1a724c13d9eae014",
+        80,
+        0.948376,
+    )
 
 
 def test_seeded_training_is_unchanged(tmp_path):

@@ -1,4 +1,4 @@
-"""The model against its formulas (DESIGN.md section 1), on constructed states."""
+"""The model against its formulas (the env docstring), on constructed states."""
 
 from __future__ import annotations
 

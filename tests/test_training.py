@@ -13,11 +13,11 @@ import time
 import numpy as np
 import pytest
 import torch
-from stable_baselines3 import A2C, DQN, PPO
+from stable_baselines3 import DQN
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.hyperparams import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
 from sb3_wildfire.algos import ModelFileError, algorithm_class, load_model, stamp_model
+from sb3_wildfire.hyperparams import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
 from sb3_wildfire.train import resume, train
 
 TINY = {"grid_size": 8, "max_cycles": 100}

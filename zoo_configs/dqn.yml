@@ -3,9 +3,9 @@
 #       --conf-file zoo_configs/dqn.yml
 # n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
-# --eval-episodes counts drones' episodes (use a multiple of n_drones). See sb3_wildfire/zoo.py.
+# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: the paper's random-search optimum (PAPER.md II-B.5: lr 1e-4, gamma 0.98,
+# How this block was tuned: the paper's random-search optimum (the paper's section II-B: lr 1e-4, gamma 0.98,
 # epsilon fixed at 0.15, batch 32) with the paper's 512-256 ReLU network; all other settings are SB3's
 # DQN defaults. These are the paper's numbers, not ours.
 sb3_wildfire/Wildfire-v0:

@@ -36,9 +36,7 @@ def moved_module(
         except AttributeError:
             raise AttributeError(f"module {old!r} has no attribute {name!r} (it moved to {new!r})") from None
         if name not in silent:
-            warnings.warn(
-                f"{old}.{name} is deprecated: import {target} from {module}", DeprecationWarning, stacklevel=2
-            )
+            warnings.warn(f"{old}.{name} is deprecated: import {target} from {module}", DeprecationWarning, stacklevel=2)
         return value
 
     return __getattr__

@@ -66,7 +66,7 @@ class WildfireVecEnv(VecEnv):
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
         super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
-        self.metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+        self.metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
         self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)
         self._t_start = time.perf_counter()
