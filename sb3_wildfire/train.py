@@ -99,8 +99,9 @@ def train(
     verbose: int = 1,
     callbacks: list[BaseCallback] | None = None,
 ) -> tuple[BaseAlgorithm, Path]:
-    """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``; returns the model
-    and the folder. Every argument is checked before any file is written.
+    """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
+
+    Return the model and the folder. Every argument is checked before any file is written.
 
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
     (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the ``preset``'s keyword

@@ -1,6 +1,9 @@
-"""One source for every default: the env's defaults live in WildfireConfig; the PettingZoo signature, the
-env docstring's Arguments block, the README block and the command line's flags agree with it; the command
-line reads the defaults of the functions it calls; ``--help`` loads no learning library."""
+"""One source for every default, and the layout's rules.
+
+The env's defaults live in WildfireConfig; the PettingZoo signature, the env docstring's Arguments block,
+the README block and the command line's flags agree with it; the command line reads the defaults of the
+functions it calls; ``--help`` loads no learning library.
+"""
 
 from __future__ import annotations
 

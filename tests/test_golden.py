@@ -26,8 +26,10 @@ def _digest(*arrays: np.ndarray) -> str:
 
 
 def _parallel_env_trace(seed: int, **env_kwargs) -> tuple[str, int]:
-    """One fire of the PettingZoo env with seeded random actions: a hash of every step's cells, temperature,
-    positions, observations, rewards and infos, and the fire's length."""
+    """Play one fire of the PettingZoo env with seeded random actions; return a hash of it and its length.
+
+    The hash covers every step's cells, temperature, positions, observations, rewards and infos.
+    """
     env = sb3_wildfire.parallel_env(**env_kwargs)
     actions_rng = np.random.default_rng(10_000 + seed)
     observations, _ = env.reset(seed=seed)

@@ -99,8 +99,11 @@ class Drones:
         self._set_cells(self._move_table[self.cell, actions])
 
     def _set_cells(self, cell: np.ndarray) -> None:
-        """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3
-        windows: flat indices into a ``(n_forests, N, N)`` array (clipped to the grid) and which are inside."""
+        """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3 windows.
+
+        The windows are flat indices into a ``(n_forests, N, N)`` array (clipped to the grid) and a mask of
+        which are inside.
+        """
         self.cell = cell
         self.positions = self._position_table[cell]
         self.window = self._forest_offset + self._window_table[cell]
@@ -118,8 +121,9 @@ class Drones:
         return np.count_nonzero(doused, axis=-1), index[doused]
 
     def observe(self, temperature: np.ndarray, forests: np.ndarray | None = None) -> np.ndarray:
-        """The 15 features of every drone, shape ``(n_forests, n_drones, 15)``, float32; with ``forests``,
-        only those forests' rows, ``(len(forests), n_drones, 15)``.
+        """Return the 15 features of every drone, shape ``(n_forests, n_drones, 15)``, float32.
+
+        With ``forests``, only those forests' rows, ``(len(forests), n_drones, 15)``.
 
         Also stores each drone's help flag and nearest drone for the next step's help reward.
         """
@@ -164,9 +168,11 @@ class Drones:
         old_temperature: np.ndarray,
         doused: np.ndarray,
     ) -> np.ndarray:
-        """The three reward components of every drone after a move, shape ``(n_forests, n_drones, 3)``:
-        clean, temperature and help, in that order. Uses the help flags of the previous observation, so
-        call it before :meth:`observe`."""
+        """Return the three reward components of every drone after a move, shape ``(n_forests, n_drones, 3)``.
+
+        The components are clean, temperature and help, in that order. The help reward uses the help flags
+        of the previous observation, so call this before :meth:`observe`.
+        """
         n_drones = self.n_drones
         rewards = np.zeros((self.n_forests, n_drones, 3), dtype=np.float64)
         if n_drones == 0:

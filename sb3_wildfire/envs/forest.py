@@ -71,9 +71,12 @@ class Forest:
 
     # ------------------------------------------------------------------ reset
     def draw_density(self, rng: np.random.Generator) -> np.ndarray:
-        """One vegetation map: a uniform field filtered by ``gaussian_filter(..., sigma=density_sigma,
-        mode="reflect")`` (computed as the equivalent matrix product), min-max rescaled to [0, 1], redrawn
-        until the 7x7 box around the ignition point has mean density >= ``min_ignition_density``."""
+        """Draw one vegetation map.
+
+        A uniform field is filtered by ``gaussian_filter(..., sigma=density_sigma, mode="reflect")``
+        (computed as the equivalent matrix product) and min-max rescaled to [0, 1]; it is redrawn until the
+        7x7 box around the ignition point has mean density >= ``min_ignition_density``.
+        """
         cfg = self.config
         size = cfg.grid_size
         for _ in range(MAX_DENSITY_DRAWS):
@@ -135,8 +138,10 @@ class Forest:
         flat_cells[burned_out] = BURNED
 
     def update_temperature(self) -> None:
-        """``T <- cooling * G(max_temperature * 1[burning] + 1[not burning] * T)``, G the Gaussian filter
-        with ``mode="constant"``, computed as ``(cooling * K) @ X @ K.T`` over the whole batch in float32.
+        """Update the temperature field: ``T <- cooling * G(max_temperature * 1[burning] + 1[not burning] * T)``.
+
+        G is the Gaussian filter with ``mode="constant"``, computed as ``(cooling * K) @ X @ K.T`` over the
+        whole batch in float32.
 
         Values below :data:`FLUSH_BELOW` are set to 0 (they carry no information and would otherwise
         decay into float32 subnormals, which are slow).
@@ -149,8 +154,10 @@ class Forest:
 
     # -------------------------------------------------------------- queries
     def scores(self, indices: np.ndarray | None = None) -> np.ndarray:
-        """``1 - (burned cells) / N^2`` of each forest, counting cells still burning as burned; with
-        ``indices``, only those forests are counted and the others are NaN."""
+        """Return ``1 - (burned cells) / N^2`` of each forest, counting cells still burning as burned.
+
+        With ``indices``, only those forests are counted and the others are NaN.
+        """
         size = self.config.grid_size
         if indices is None:
             return np.count_nonzero(self.cells == HEALTHY, axis=(1, 2)) / (size * size)

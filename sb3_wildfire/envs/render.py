@@ -79,8 +79,11 @@ def rgb_frame(
 
 
 def ansi_frame(cells: np.ndarray, positions: np.ndarray, step: int) -> str:
-    """The grid as text: ``.`` healthy, ``*`` burning, ``#`` burned, a drone's index (mod 10) on its cell
-    (``@`` where several share one), under a header line with the step and the cell counts."""
+    """Return the grid as text, under a header line with the step and the cell counts.
+
+    ``.`` is healthy, ``*`` burning, ``#`` burned, and a drone's index (mod 10) marks its cell (``@`` where
+    several share one).
+    """
     glyphs = np.array([".", "*", "#"])[cells]
     seen: dict[tuple[int, int], int] = {}
     for index, (row, col) in enumerate(positions):

@@ -54,8 +54,10 @@ class StepResult:
         return dict(zip(REWARD_INFO_KEYS, values.tolist(), strict=True))
 
     def step_info(self, forest: int, drone: int | None = None) -> dict[str, float | int]:
-        """Return the info of one drone (or the team) of ``forest``: :meth:`reward_info`, then :meth:`final_info`
-        when the fire ended this step."""
+        """Return the info of one drone (or the team) of ``forest`` for this step.
+
+        It is :meth:`reward_info`, then :meth:`final_info` when the fire ended this step.
+        """
         info: dict[str, float | int] = dict(self.reward_info(forest, drone))
         if self.terminated[forest] or self.truncated[forest]:
             info.update(self.final_info(forest))

@@ -182,8 +182,11 @@ class WildfireVecEnv(VecEnv):
         return [method(*method_args, **method_kwargs) for _ in self._slots(indices)]
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """No Gymnasium wrapper is inside; ``Monitor`` counts as present because every slot's last info
-        carries the ``episode`` statistics that ``Monitor`` would write (so ``evaluate_policy`` uses them)."""
+        """Say which slots are wrapped in ``wrapper_class``: none, but ``Monitor`` counts as present.
+
+        Every slot's last info carries the ``episode`` statistics that ``Monitor`` would write, so
+        ``evaluate_policy`` uses them.
+        """
         from stable_baselines3.common.monitor import Monitor
 
         wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)

@@ -33,11 +33,13 @@ def _pyplot() -> Any:
 
 
 def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
-    """Draw Fig. 5b from the finished ``drones`` jobs under ``output``: each model's final score (mean over its
-    ``final_episodes`` fires) averaged over seeds against the number of drones, help feature on and off,
-    with 95% CIs over seeds (Student t; none for a point with one seed), written as PNG to ``path``
-    (through a temporary file, so a reader never sees half a figure). Needs matplotlib (the
-    ``experiments`` extra)."""
+    """Draw Fig. 5b from the finished ``drones`` jobs under ``output`` and write it as PNG to ``path``.
+
+    Each model's final score (mean over its ``final_episodes`` fires), averaged over seeds, against the
+    number of drones, help feature on and off, with 95% CIs over seeds (Student t; none for a point with
+    one seed), beside the local greedy and full-map oracle baselines. The file is written atomically, so a
+    reader never sees half a figure. Needs matplotlib (the ``experiments`` extra).
+    """
     results = load_results("drones", output)
     if not results:
         raise FileNotFoundError(f"no finished drones job under {str(Path(output) / 'drones')!r}")
@@ -95,10 +97,13 @@ def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
 
 
 def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
-    """Draw Fig. 3 from a training run's event files: total reward (team return) and each reward component with
-    moving averages over 100 and 500 fires, and score x 10, over the first 1,000 and the first 10,000 fires
-    (``curves_1000.png``, ``curves_10000.png``; a shorter run draws all of its fires and says how many).
-    Needs matplotlib (the ``experiments`` extra)."""
+    """Draw Fig. 3 from a training run's event files.
+
+    Total reward (team return) and each reward component with moving averages over 100 and 500 fires,
+    and score x 10, over the first 1,000 and the first 10,000 fires (``curves_1000.png``,
+    ``curves_10000.png``; a shorter run draws all of its fires and says how many).
+    Needs matplotlib (the ``experiments`` extra).
+    """
     plt = _pyplot()
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

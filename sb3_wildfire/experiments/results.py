@@ -28,7 +28,8 @@ def summarize(experiment: str, output: str | os.PathLike) -> str:
     Per configuration (in the sweep's order), the mean over seeds of each model's final
     score (over its ``final_episodes`` fires), its 95% CI over seeds (Student t; none with one seed), the
     seeds done, and (ablation) the paper's number. A baseline's interval is over its policy's seeds (the
-    ``none`` baseline draws no random numbers, so its interval is 0)."""
+    ``none`` baseline draws no random numbers, so its interval is 0).
+    """
     results = load_results(experiment, output)
     order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
     by_config: dict[str, list[dict[str, Any]]] = {}

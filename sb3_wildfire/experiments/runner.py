@@ -29,8 +29,10 @@ __all__ = ["run_job", "run_jobs", "run_jobs_on_storage"]
 
 
 def _claim(lock: Path) -> bool:
-    """Take ``lock`` for this process (an exclusive create); a lock left by a dead process on this host is
-    taken over. ``False`` when another live worker holds it."""
+    """Take ``lock`` for this process (an exclusive create); return ``False`` when another live worker holds it.
+
+    A lock left by a dead process on this host is taken over.
+    """
     me = f"{socket.gethostname()}:{os.getpid()}"
     for _ in range(2):
         try:
@@ -148,8 +150,10 @@ def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any] | None:
 
 
 def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1) -> list[dict[str, Any]]:
-    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default); returns
-    the results of the jobs finished (now or before), leaving out those another worker holds."""
+    """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default).
+
+    Return the results of the jobs finished (now or before), leaving out those another worker holds.
+    """
     if workers <= 1:
         results = [run_job(job, output, threads) for job in jobs]
     else:

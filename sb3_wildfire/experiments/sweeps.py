@@ -94,7 +94,8 @@ def jobs_for(
     5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
     (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
     per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
-    ``algorithms`` ends with the four baselines (``algo="baseline"``)."""
+    ``algorithms`` ends with the four baselines (``algo="baseline"``).
+    """
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
     configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
