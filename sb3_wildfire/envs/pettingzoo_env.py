@@ -5,7 +5,7 @@ Drones douse a stochastic wildfire spreading over a forest of uneven vegetation 
 Tsourdos and Guo, *Wildfire Contention and Suppression using Drones: A Multi-Agent Deep Reinforcement
 Learning Approach*).
 
-| Import               | `from sb3_wildfire import parallel_env`                                                     |
+| Import               | `from sb3_wildfire import wildfire_v0` (or `from sb3_wildfire import parallel_env`)           |
 |----------------------|---------------------------------------------------------------------------------------------|
 | Creation             | `pettingzoo.make("parallel", "sb3_wildfire/wildfire-v0")` (also `"aec"`)                    |
 | Actions              | Discrete                                                                                    |
@@ -122,7 +122,8 @@ unusual values (`max_cycles` below 50, a `retardant_threshold` no cell can excee
 
 ### Version History
 
-* v0: Initial release.
+* v0: Initial release. (Package version 0.2 moved this module to `sb3_wildfire.envs.pettingzoo_env` and
+  named the class `WildfireParallelEnv`; the model and its numbers are unchanged.)
 """
 
 from __future__ import annotations
