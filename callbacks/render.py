@@ -8,7 +8,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image, Video
 
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.render import montage
 from sb3_wildfire.episodes import record_episode
@@ -45,8 +45,7 @@ class RenderEpisodeCallback(BaseCallback):
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose=verbose)
-        if mode not in ("image", "video"):
-            raise ValueError(f"`mode` must be one of ['image', 'video'], got {mode!r}")
+        check_choice("mode", mode, ("image", "video"))
         check_int("render_freq", render_freq, 1)
         check_int("n_frames", n_frames, 1)
         self.render_freq = render_freq

@@ -16,6 +16,8 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from sb3_wildfire.common.validation import check_choice
+
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
@@ -50,8 +52,7 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
     """A read-only ``{name: class}`` mapping that imports each class on first access."""
 
     def __getitem__(self, name: str) -> type[BaseAlgorithm]:
-        if name not in _ALGO_CLASSES:
-            raise ValueError(f"`algo` must be one of {list(_ALGO_CLASSES)}, got {name!r}")
+        check_choice("algo", name, _ALGO_CLASSES)
         module, attribute, extra = _ALGO_CLASSES[name]
         try:
             return getattr(importlib.import_module(module), attribute)

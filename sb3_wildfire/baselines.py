@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import MOVES, N_ACTIONS, WINDOW
 from sb3_wildfire.envs.forest import BURNING
@@ -186,8 +186,7 @@ def evaluate_baseline(
     :param max_parallel: most forests stepped at once (``none`` steps all ``n_episodes`` together)
     :param env_kwargs: environment keywords
     """
-    if name not in BASELINES:
-        raise ValueError(f"`name` must be one of {list(BASELINES)}, got {name!r}")
+    check_choice("name", name, BASELINES)
     max_parallel = check_int("max_parallel", max_parallel, 1)
     if name == "none":
         return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)

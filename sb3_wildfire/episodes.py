@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 
 __all__ = ["record_episode"]
@@ -19,6 +20,8 @@ def record_episode(
     Returns the ``rgb_array`` frames (the first one before any move) and the last step's info of
     ``drone_0`` (``score``, ``episode_length``, ...). ``max_frames`` keeps evenly spaced frames only.
     """
+    if max_frames is not None:
+        check_int("max_frames", max_frames, 1)
     env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)
     observations, _ = env.reset(seed=seed)
     frames: list[np.ndarray] = [env._frame()]

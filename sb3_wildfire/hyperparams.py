@@ -24,7 +24,7 @@ from typing import Any
 from torch import nn
 
 from sb3_wildfire.algos import ALGOS, PRESETS
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.torch_layers import ScaledObservation
 
 __all__ = [
@@ -114,10 +114,8 @@ def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size:
     ``"tuned"`` is our settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned
     preset and get the paper's network on SB3's defaults), ``"paper"`` the paper's.
     """
-    if algo not in ALGOS:
-        raise ValueError(f"`algo` must be one of {list(ALGOS)}, got {algo!r}")
-    if preset not in PRESETS:
-        raise ValueError(f"`preset` must be one of {list(PRESETS)}, got {preset!r}")
+    check_choice("algo", algo, ALGOS)
+    check_choice("preset", preset, PRESETS)
     if preset == "tuned" and algo in ("dqn", "qrdqn"):
         kwargs = tuned_dqn_kwargs(total_timesteps, grid_size)
         if algo == "qrdqn":

@@ -31,7 +31,7 @@ BAD = [
     ("log_temperature", "yes", TypeError, r"`log_temperature` must be a bool, got 'yes'"),
     ("max_cycles", 0, ValueError, r"`max_cycles` must be >= 1, got 0"),
     ("max_cycles", 10.5, TypeError, r"`max_cycles` must be an int, got 10.5"),
-    ("render_mode", "rgb", ValueError, r"`render_mode` must be None or one of \['human', 'rgb_array', 'ansi'\], got 'rgb'"),
+    ("render_mode", "rgb", ValueError, r"`render_mode` must be one of \[None, 'human', 'rgb_array', 'ansi'\], got 'rgb'"),
 ]
 
 
@@ -88,3 +88,51 @@ def test_max_cycles_setter_validates():
     assert env.max_cycles == 200
     with pytest.raises(ValueError, match="max_cycles"):
         env.max_cycles = 0
+
+
+# ------------------------------------------------ one helper, one convention, every public function
+def _public_calls():
+    import sb3_wildfire
+    from sb3_wildfire.baselines import RandomPolicy, evaluate_baseline
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.experiments import jobs_for, run_jobs
+    from sb3_wildfire.hyperparams import tuned_dqn_kwargs
+    from sb3_wildfire.train import train
+
+    def tmp_train(**kwargs):  # arguments are checked before any folder is made, so nothing is written
+        return train(output="/nonexistent/never-written", **kwargs)
+
+    policy = RandomPolicy(0)
+    return [
+        ("n_envs", lambda v: sb3_wildfire.make_vec_env(n_envs=v)),
+        ("seed", lambda v: sb3_wildfire.make_vec_env(seed=v)),
+        ("grid_size", lambda v: sb3_wildfire.parallel_env(grid_size=v)),
+        ("n_envs", lambda v: tmp_train(n_envs=v)),
+        ("total_timesteps", lambda v: tmp_train(total_timesteps=v)),
+        ("eval_episodes", lambda v: tmp_train(eval_episodes=v)),
+        ("seed", lambda v: tmp_train(seed=v)),
+        ("n_episodes", lambda v: evaluate(policy, v)),
+        ("n_episodes", lambda v: evaluate_baseline("random", v)),
+        ("max_parallel", lambda v: evaluate_baseline("random", 2, max_parallel=v)),
+        ("total_timesteps", lambda v: tuned_dqn_kwargs(v)),
+        ("timesteps", lambda v: jobs_for("ablation", timesteps=v)),
+        ("workers", lambda v: run_jobs([], "/nonexistent", workers=v)),
+    ]
+
+
+@pytest.mark.parametrize("index", range(13))
+def test_every_public_function_raises_type_error_for_types_and_value_error_for_values(index):
+    name, call = _public_calls()[index]
+    with pytest.raises(TypeError, match=rf"`{name}` must be an int, got 1.5 of type float"):
+        call(1.5)
+    with pytest.raises(TypeError, match=rf"`{name}` must be an int, got True of type bool"):
+        call(True)
+    with pytest.raises(ValueError, match=rf"`{name}` must be"):
+        call(-1)
+
+
+def test_seeds_are_bounded_by_what_numpy_and_sb3_store():
+    import sb3_wildfire
+
+    with pytest.raises(ValueError, match=r"`seed` must be in \[0, 4294967295\], got 4294967296"):
+        sb3_wildfire.make_vec_env(seed=2**32)

@@ -9,9 +9,12 @@ import math
 import numbers
 import os
 import sys
-from typing import Any
+from collections.abc import Iterable
+from typing import Any, TypeVar
 
-__all__ = ["MAX_SEED", "check_bool", "check_float", "check_int", "check_seed", "user_stacklevel"]
+T = TypeVar("T")
+
+__all__ = ["MAX_SEED", "check_bool", "check_choice", "check_float", "check_int", "check_seed", "user_stacklevel"]
 
 #: Seeds are stored as unsigned 32-bit integers by SB3 and NumPy's legacy seeding: 0 to 2**32 - 1.
 MAX_SEED = 2**32 - 1
@@ -95,3 +98,11 @@ def check_seed(name: str, value: Any, *, optional: bool = True) -> int | None:
     if value is None:
         raise TypeError(f"`{name}` must be an int, got None")
     return check_int(name, value, 0, MAX_SEED)
+
+
+def check_choice(name: str, value: T, choices: Iterable[T]) -> T:
+    """Return ``value`` if it is one of ``choices``, else raise ``ValueError`` listing them."""
+    allowed = list(choices)
+    if value not in allowed:
+        raise ValueError(f"`{name}` must be one of {allowed}, got {value!r}")
+    return value

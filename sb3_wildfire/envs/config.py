@@ -6,7 +6,7 @@ import dataclasses
 import warnings
 from typing import Any
 
-from sb3_wildfire.common.validation import check_bool, check_float, check_int, user_stacklevel
+from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
 
 __all__ = ["RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
 
@@ -89,8 +89,7 @@ class WildfireConfig:
 
     def require_drones(self) -> WildfireConfig:
         """Return this config after checking it has at least one drone (the faces with agents need one)."""
-        if self.n_drones < 1:
-            raise ValueError(f"`n_drones` must be >= 1, got {self.n_drones}")
+        check_int("n_drones", self.n_drones, 1)
         return self
 
     @property
@@ -110,6 +109,4 @@ def env_defaults() -> dict[str, Any]:
 
 def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = RENDER_MODES) -> str | None:
     """Return ``render_mode`` if it is ``None`` or one of ``allowed``, else raise ``ValueError``."""
-    if render_mode is not None and render_mode not in allowed:
-        raise ValueError(f"`render_mode` must be None or one of {list(allowed)}, got {render_mode!r}")
-    return render_mode
+    return check_choice("render_mode", render_mode, (None, *allowed))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
 
 __all__ = ["ansi_frame", "montage", "rgb_frame", "save_gif"]
@@ -108,6 +109,7 @@ def save_gif(frames: list[np.ndarray], path: str, fps: float = 10.0) -> None:
     """Write RGB ``frames`` to ``path`` as an animated GIF (needs the ``render`` extra, Pillow)."""
     if not frames:
         raise ValueError("`frames` is empty: nothing to write")
+    fps = check_float("fps", fps, 0.0, low_open=True)
     image = _pillow()
     pictures = [image.fromarray(frame) for frame in frames]
     pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
@@ -117,6 +119,7 @@ def montage(frames: list[np.ndarray], columns: int = 2) -> np.ndarray:
     """Frames tiled row by row into one image (blank cells padded white)."""
     if not frames:
         raise ValueError("`frames` is empty")
+    columns = check_int("columns", columns, 1)
     height, width, _ = frames[0].shape
     rows = -(-len(frames) // columns)
     canvas = np.full((rows * height, columns * width, 3), 255, dtype=np.uint8)

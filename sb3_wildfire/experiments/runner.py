@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
 
 if TYPE_CHECKING:
@@ -154,6 +155,7 @@ def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threa
 
     Return the results of the jobs finished (now or before), leaving out those another worker holds.
     """
+    workers, threads = check_int("workers", workers, 1), check_int("threads", threads, 1)
     if workers <= 1:
         results = [run_job(job, output, threads) for job in jobs]
     else:

@@ -12,6 +12,8 @@ import dataclasses
 from collections.abc import Iterable
 from typing import Any
 
+from sb3_wildfire.common.validation import check_choice, check_int
+
 __all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "Job", "jobs_for"]
 
 EXPERIMENTS = ("ablation", "drones", "algorithms")
@@ -96,6 +98,10 @@ def jobs_for(
     per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
     ``algorithms`` ends with the four baselines (``algo="baseline"``).
     """
+    check_choice("experiment", experiment, EXPERIMENTS)
+    check_int("timesteps", timesteps, 1)
+    check_int("final_episodes", final_episodes, 1)
+    seeds = [check_int("seeds", seed, 0) for seed in seeds]
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
     configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
@@ -118,7 +124,7 @@ def jobs_for(
                 {"config": f"drones{n}_{name}", "algo": "baseline", "policy": name, "env_kwargs": {"n_drones": n}}
                 for n in range(1, 9)
             ]
-    elif experiment == "algorithms":
+    else:  # algorithms
         variants = [
             ("dqn_tuned", "dqn", "tuned"),
             ("dqn_paper", "dqn", "paper"),
@@ -130,7 +136,5 @@ def jobs_for(
         from sb3_wildfire.baselines import BASELINES  # the baselines, scored on the same fires
 
         configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in BASELINES]
-    else:
-        raise ValueError(f"`experiment` must be one of {list(EXPERIMENTS)}, got {experiment!r}")
     # seed-major: a sweep stopped early has every configuration at its first seeds
     return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]
