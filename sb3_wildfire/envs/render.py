@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
+from sb3_wildfire.common.files import atomic_write
 from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
 
@@ -105,14 +108,16 @@ def _pillow():
     return Image
 
 
-def save_gif(frames: list[np.ndarray], path: str, fps: float = 10.0) -> None:
-    """Write RGB ``frames`` to ``path`` as an animated GIF (needs the ``render`` extra, Pillow)."""
+def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path`` as an animated GIF (with Pillow), atomically."""
     if not frames:
         raise ValueError("`frames` is empty: nothing to write")
     fps = check_float("fps", fps, 0.0, low_open=True)
     image = _pillow()
     pictures = [image.fromarray(frame) for frame in frames]
-    pictures[0].save(path, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
+    atomic_write(
+        path, lambda tmp: pictures[0].save(tmp, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
+    )
 
 
 def montage(frames: list[np.ndarray], columns: int = 2) -> np.ndarray:
