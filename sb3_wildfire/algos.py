@@ -202,12 +202,20 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
 def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = None, **kwargs: Any) -> BaseAlgorithm:
     """Load a model saved by any algorithm of :data:`ALGOS`, on the CPU; a bad file raises :class:`ModelFileError`.
 
+    Nothing in the file is unpickled by ``pickle`` itself: every pickled entry goes through
+    :func:`sb3_wildfire.common.safe_pickle.model_custom_objects`, which resolves only plain data types and
+    the classes of the libraries we train with, so a crafted file is refused instead of running code
+    (SB3 loads the weights with ``torch.load(weights_only=True)``). This is the way to load a model file
+    from someone else; ``DQN.load`` unpickles whatever the file holds.
+
     :param path: the model's zip
     :param env: the env to attach (as SB3's ``load``)
     :param algo: the algorithm, for a file that does not record it (see :func:`algo_of_model_file`); by
         default it is read from the file
     :param kwargs: more keyword arguments of SB3's ``load``
     """
+    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
+
     path = Path(path)
     if algo is None:
         algo = algo_of_model_file(path)
@@ -215,7 +223,11 @@ def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = N
         ALGOS[algo]  # validates the name and the extra
         _read_model_data(path)
     try:
-        return ALGOS[algo].load(path, env=env, device="cpu", **kwargs)
+        custom_objects = {**model_custom_objects(path), **kwargs.pop("custom_objects", {})}
+    except UnsafePickleError as error:
+        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
+    try:
+        return ALGOS[algo].load(path, env=env, device="cpu", custom_objects=custom_objects, **kwargs)
     except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError) as error:
         raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {error}") from error
 

@@ -179,6 +179,8 @@ def _add_train(commands: Any) -> None:
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.algos import ModelFileError
+    from sb3_wildfire.runs import RunFileError
     from sb3_wildfire.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 1
@@ -216,7 +218,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 128 + stop.signum
-    except (FileExistsError, FileNotFoundError) as error:
+    except (FileExistsError, FileNotFoundError, ModelFileError, RunFileError) as error:
         return _error(str(error))
     print(run_dir)
     return 0

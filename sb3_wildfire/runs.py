@@ -2,7 +2,8 @@
 
 A run folder holds ``config.json`` (everything needed to resume or evaluate), ``tb/`` (TensorBoard),
 ``checkpoints/`` (model, replay buffer and fire count every ``checkpoint_freq`` timesteps and on
-interruption), ``eval/`` (``best_model.zip``, ``evaluations.npz``) and ``final_model.zip``. Every file is
+interruption), ``eval/`` (``best_model.zip``, ``evaluations.npz``) and ``final_model.zip``. The replay
+buffer is kept as plain arrays (``replay_buffer_N_steps.npz``), read back without pickle. Every file is
 written through :func:`sb3_wildfire.common.files.atomic_write`, so a file that exists is complete.
 """
 
@@ -25,17 +26,24 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Checkpoint",
+    "RunFileError",
     "latest_checkpoint",
     "load_evaluations",
+    "load_replay_buffer",
     "new_run_dir",
     "read_run_config",
     "run_config_for",
     "save_checkpoint",
     "save_evaluations",
+    "save_replay_buffer",
     "write_run_config",
 ]
 
 CONFIG = "config.json"
+
+
+class RunFileError(ValueError):
+    """A file of a run folder that is damaged, does not fit the run, or could run code if loaded."""
 
 
 def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
@@ -115,7 +123,7 @@ class Checkpoint:
     """One checkpoint of a run: the model file, its replay buffer (if any), timesteps and fires finished.
 
     :param model_file: ``checkpoints/model_N_steps.zip``
-    :param buffer_file: ``checkpoints/replay_buffer_N_steps.pkl``, or ``None``
+    :param buffer_file: ``checkpoints/replay_buffer_N_steps.npz`` (``.pkl`` in runs of version 0.1), or ``None``
     :param timesteps: N
     """
 
@@ -143,8 +151,8 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
     if not checkpoints:
         raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
     steps, file = max(checkpoints)
-    buffer = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps.pkl"
-    return Checkpoint(file, buffer if buffer.exists() else None, steps)
+    buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
+    return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
 
 
 def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path:
@@ -160,15 +168,88 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path
     folder.mkdir(parents=True, exist_ok=True)
     steps = model.num_timesteps
     path = folder / f"model_{steps}_steps.zip"
-    buffer = folder / f"replay_buffer_{steps}_steps.pkl"
+    buffer = folder / f"replay_buffer_{steps}_steps.npz"
     if isinstance(model, OffPolicyAlgorithm):
-        atomic_write(buffer, model.save_replay_buffer)
+        save_replay_buffer(model, buffer)
     write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
     atomic_write(path, model.save)
-    for old in folder.glob("replay_buffer_*_steps.pkl"):
+    for old in [*folder.glob("replay_buffer_*_steps.npz"), *folder.glob("replay_buffer_*_steps.pkl")]:
         if old != buffer:
             old.unlink()
     return path
+
+
+# ------------------------------------------------------------------------------ replay buffers
+#: The arrays of SB3's ``ReplayBuffer`` a checkpoint keeps (``next_observations`` is absent when the
+#: buffer optimises memory).
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
+    """Write ``model``'s replay buffer to ``path`` as plain arrays (``.npz``, no pickle), atomically.
+
+    Only the filled rows are written, with the write position and whether the buffer wrapped around, so
+    a loaded buffer samples exactly what the saved one did.
+    """
+    buffer = model.replay_buffer
+    rows = buffer.buffer_size if buffer.full else buffer.pos
+    arrays = {name: getattr(buffer, name)[:rows] for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None}
+    meta = {
+        "pos": int(buffer.pos),
+        "full": bool(buffer.full),
+        "buffer_size": int(buffer.buffer_size),
+        "n_envs": int(buffer.n_envs),
+    }
+    atomic_write(path, lambda tmp: np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays))
+
+
+def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
+    """Fill ``model``'s replay buffer from ``path``.
+
+    A ``.npz`` of :func:`save_replay_buffer` is read with ``allow_pickle=False``; a ``.pkl`` of version
+    0.1 is unpickled by :func:`sb3_wildfire.common.safe_pickle.safe_loads`, which refuses anything but
+    the buffer's own data types. A file that is damaged, unsafe or of another shape (other env, other
+    ``buffer_size``) raises :class:`RunFileError` naming it.
+    """
+    import pickle
+    import zipfile
+
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
+
+    path = Path(path)
+    buffer = model.replay_buffer
+    if path.suffix == ".pkl":
+        try:
+            loaded = safe_loads(path.read_bytes())
+        except UnsafePickleError as error:
+            raise RunFileError(f"refusing to load the replay buffer {str(path)!r}: {error}") from None
+        except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError) as error:
+            raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
+        if not isinstance(loaded, ReplayBuffer):
+            raise RunFileError(f"{str(path)!r} does not hold a replay buffer (it holds a {type(loaded).__name__})")
+        meta = {"pos": loaded.pos, "full": loaded.full, "buffer_size": loaded.buffer_size, "n_envs": loaded.n_envs}
+        rows = loaded.buffer_size if loaded.full else loaded.pos
+        arrays = {name: getattr(loaded, name)[:rows] for name in _BUFFER_ARRAYS if getattr(loaded, name, None) is not None}
+    else:
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                arrays = {name: data[name] for name in data.files if name != "meta"}
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+            raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
+    if (meta["buffer_size"], meta["n_envs"]) != (buffer.buffer_size, buffer.n_envs):
+        raise RunFileError(
+            f"{str(path)!r} holds a buffer of {meta['buffer_size']} rows x {meta['n_envs']} envs, "
+            f"the model's has {buffer.buffer_size} x {buffer.n_envs}"
+        )
+    for name, array in arrays.items():
+        target = getattr(buffer, name, None)
+        if target is None or target.shape[1:] != array.shape[1:] or len(array) > len(target):
+            raise RunFileError(f"{str(path)!r}: its {name} do not fit the model's replay buffer")
+        target[: len(array)] = array
+    buffer.pos, buffer.full = int(meta["pos"]), bool(meta["full"])
 
 
 # ------------------------------------------------------------------------------ evaluations

@@ -27,6 +27,7 @@ from sb3_wildfire.runs import (
     from_json,
     json_ready,
     latest_checkpoint,
+    load_replay_buffer,
     new_run_dir,
     read_run_config,
     save_checkpoint,
@@ -216,7 +217,7 @@ def _run(
         model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
         if isinstance(model, OffPolicyAlgorithm):
             if buffer_file is not None:
-                model.load_replay_buffer(buffer_file)
+                load_replay_buffer(model, buffer_file)
             else:
                 warnings.warn(
                     f"{model_file.name} has no replay buffer beside it: resuming with an empty one", UserWarning, stacklevel=2

@@ -143,7 +143,7 @@ def test_train_writes_a_new_run_folder_and_never_overwrites(tmp_path):
     for name in ("config.json", "final_model.zip", "eval/best_model.zip", "eval/evaluations.npz"):
         assert (first / name).is_file(), name
     checkpoints = sorted(p.name for p in (first / "checkpoints").iterdir())
-    assert "model_1000_steps.zip" in checkpoints and "replay_buffer_1000_steps.pkl" in checkpoints
+    assert "model_1000_steps.zip" in checkpoints and "replay_buffer_1000_steps.npz" in checkpoints
     assert json.loads((first / "config.json").read_text())["env_kwargs"] == TINY
     with pytest.raises(FileExistsError, match="already exists"):
         train("dqn", run_name="dqn_1", **kwargs)

@@ -1,0 +1,152 @@
+"""Model and buffer files from strangers: loading one never runs code from it."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import pickle
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sb3_wildfire
+from sb3_wildfire.algos import ModelFileError, load_model
+from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
+
+DATA = Path(__file__).parent / "data"
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+class _Payload:
+    """Unpickling this calls ``os.system`` (writes ``marker``): what a crafted file would do."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+def _crafted_model(tmp_path: Path, entry: str = "observation_space") -> tuple[Path, Path]:
+    """The shipped model with one pickled entry replaced by the payload."""
+    marker = tmp_path / "pwned"
+    crafted = tmp_path / "crafted.zip"
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data[entry][":serialized:"] = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    return crafted, marker
+
+
+def test_plain_pickle_would_run_the_payload(tmp_path):
+    """The control: the crafted entry really runs code when unpickled the usual way."""
+    crafted, marker = _crafted_model(tmp_path)
+    data = json.loads(zipfile.ZipFile(crafted).read("data"))
+    pickle.loads(base64.b64decode(data["observation_space"][":serialized:"]))
+    assert marker.exists()
+
+
+@pytest.mark.parametrize("entry", ["observation_space", "policy_kwargs", "exploration_schedule", "_last_obs"])
+def test_a_crafted_model_is_refused_and_runs_nothing(tmp_path, entry):
+    crafted, marker = _crafted_model(tmp_path, entry)
+    with pytest.raises(
+        ModelFileError, match=rf"refusing to load .*its '{entry}' entry cannot be loaded safely: it names (posix|os)\.system"
+    ):
+        load_model(crafted)
+    assert not marker.exists()
+
+
+def test_the_command_line_refuses_a_crafted_model_in_one_line(tmp_path):
+    crafted, marker = _crafted_model(tmp_path)
+    for command in (
+        ["evaluate", str(crafted), "--episodes", "2"],
+        ["render", str(crafted), "--output", str(tmp_path / "f.gif")],
+    ):
+        result = subprocess.run(
+            [sys.executable, "-m", "sb3_wildfire.cli", *command], cwd=tmp_path, capture_output=True, text=True, timeout=300
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1 and "refusing to load" in result.stderr
+    assert not marker.exists() and not (tmp_path / "f.gif").exists()
+
+
+def test_safe_loading_gives_the_same_model():
+    from stable_baselines3 import DQN
+
+    plain = DQN.load(sb3_wildfire.pretrained_model_path(), device="cpu")
+    safe = load_model(sb3_wildfire.pretrained_model_path())
+    assert safe.observation_space == plain.observation_space and safe.exploration_rate == plain.exploration_rate
+    observations = np.random.default_rng(0).normal(size=(64, 15)).astype(np.float32)
+    assert np.array_equal(
+        safe.predict(observations, deterministic=True)[0], plain.predict(observations, deterministic=True)[0]
+    )
+    with pytest.raises(UnsafePickleError, match=r"it names builtins\.eval"):
+        safe_loads(pickle.dumps(eval))
+
+
+def _run_v01(tmp_path: Path) -> Path:
+    run = tmp_path / "run"
+    shutil.copytree(DATA / "run_ppo_v0.1", run)
+    return run
+
+
+def test_a_crafted_replay_buffer_is_refused_on_resume(tmp_path):
+    """A run folder of 0.1 stores its replay buffer as a pickle; a crafted one must not run on --resume."""
+    from sb3_wildfire.cli import main
+    from sb3_wildfire.train import train
+
+    _, run = train(
+        n_envs=1,
+        total_timesteps=200,
+        seed=0,
+        env_kwargs={"grid_size": 8, "max_cycles": 40},
+        hyperparams={"learning_starts": 50, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}},
+        output=tmp_path,
+        checkpoint_freq=100,
+        eval_freq=0,
+        verbose=0,
+    )
+    checkpoints = run / "checkpoints"
+    (npz,) = checkpoints.glob("replay_buffer_*_steps.npz")
+    marker = tmp_path / "pwned"
+    npz.with_suffix(".pkl").write_bytes(pickle.dumps(_Payload(marker)))
+    npz.unlink()
+    assert main(["train", "--resume", str(run), "--timesteps", "300", "--quiet"]) == 2
+    assert not marker.exists()
+
+
+def test_the_replay_buffer_round_trips_without_pickle(tmp_path):
+    from stable_baselines3 import DQN
+
+    from sb3_wildfire.runs import load_replay_buffer, save_replay_buffer
+
+    env = sb3_wildfire.make_vec_env(n_envs=2, seed=0, grid_size=8)
+    model = DQN("MlpPolicy", env, seed=0, learning_starts=50, buffer_size=300, policy_kwargs={"net_arch": [8]}, device="cpu")
+    for steps in (200, 600):  # part-filled, then wrapped around
+        model.learn(steps, reset_num_timesteps=False)
+        save_replay_buffer(model, tmp_path / "buffer.npz")
+        other = DQN(
+            "MlpPolicy", env, seed=1, learning_starts=50, buffer_size=300, policy_kwargs={"net_arch": [8]}, device="cpu"
+        )
+        load_replay_buffer(other, tmp_path / "buffer.npz")
+        a, b = model.replay_buffer, other.replay_buffer
+        assert (a.pos, a.full) == (b.pos, b.full)
+        for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    with np.load(tmp_path / "buffer.npz", allow_pickle=False) as data:  # readable with pickle off
+        assert "observations" in data.files
+    small = DQN("MlpPolicy", env, buffer_size=100, policy_kwargs={"net_arch": [8]}, device="cpu")
+    from sb3_wildfire.runs import RunFileError
+
+    with pytest.raises(RunFileError, match="holds a buffer of 30 rows x 10 envs, the model.s has 10 x 10"):
+        load_replay_buffer(small, tmp_path / "buffer.npz")
