@@ -106,12 +106,32 @@ def json_ready(value: Any) -> Any:
     return value
 
 
+#: Packages whose classes a run's ``config.json`` may name (activations, optimizers, extractors, policies).
+_CLASS_PACKAGES = ("torch.nn", "torch.optim", "stable_baselines3", "sb3_contrib", "sb3_wildfire")
+
+
 def from_json(value: Any) -> Any:
-    """Return the hyperparameters :func:`json_ready` wrote, with their classes imported again."""
+    """Return the hyperparameters :func:`json_ready` wrote, with their classes imported again.
+
+    Only classes of :data:`_CLASS_PACKAGES` are imported; any other name (a tampered ``config.json``)
+    raises :class:`RunFileError` before its module is imported.
+    """
     if isinstance(value, dict):
         if set(value) == {"class"} and isinstance(value["class"], str):
             module, _, name = value["class"].rpartition(".")
-            return getattr(importlib.import_module(module), name)
+            if not any(module == package or module.startswith(package + ".") for package in _CLASS_PACKAGES):
+                raise RunFileError(
+                    f"a run's hyperparameters may name classes of {list(_CLASS_PACKAGES)}, got {value['class']!r}"
+                )
+            try:
+                found = getattr(importlib.import_module(module), name)
+            except (ImportError, AttributeError) as error:
+                raise RunFileError(
+                    f"the class {value['class']!r} of a run's hyperparameters does not exist: {error}"
+                ) from None
+            if not isinstance(found, type):
+                raise RunFileError(f"{value['class']!r} in a run's hyperparameters is not a class")
+            return found
         return {key: from_json(item) for key, item in value.items()}
     if isinstance(value, list):
         return [from_json(item) for item in value]

@@ -148,5 +148,15 @@ def test_the_replay_buffer_round_trips_without_pickle(tmp_path):
     small = DQN("MlpPolicy", env, buffer_size=100, policy_kwargs={"net_arch": [8]}, device="cpu")
     from sb3_wildfire.runs import RunFileError
 
-    with pytest.raises(RunFileError, match="holds a buffer of 30 rows x 10 envs, the model.s has 10 x 10"):
+    with pytest.raises(RunFileError, match=r"holds a buffer of 30 rows x 10 envs, the model's has 10 x 10"):
         load_replay_buffer(small, tmp_path / "buffer.npz")
+
+
+def test_a_tampered_run_config_imports_nothing_outside_the_learning_libraries():
+    from sb3_wildfire.runs import RunFileError, from_json
+
+    assert from_json({"activation_fn": {"class": "torch.nn.modules.activation.ReLU"}})["activation_fn"].__name__ == "ReLU"
+    with pytest.raises(RunFileError, match="may name classes of"):
+        from_json({"activation_fn": {"class": "os.system"}})
+    with pytest.raises(RunFileError, match="is not a class"):
+        from_json({"activation_fn": {"class": "torch.nn.functional.relu"}})
