@@ -19,7 +19,7 @@ from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 if TYPE_CHECKING:
     import optuna
 
-__all__ = ["best_hyperparams", "describe", "make_storage", "objective", "open_study", "run_worker"]
+__all__ = ["best_hyperparams", "describe", "make_storage", "mask_url", "objective", "open_study", "run_worker"]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
 
@@ -35,12 +35,31 @@ def _optuna() -> Any:
     return optuna
 
 
+def mask_url(url: str) -> str:
+    """Return ``url`` with its password replaced by ``***`` (``postgresql://user:***@host/db``), for printing."""
+    scheme, separator, rest = url.partition("://")
+    if not separator or "@" not in rest:
+        return url
+    credentials, _, host = rest.rpartition("@")
+    user, colon, _ = credentials.partition(":")
+    return f"{scheme}://{user}{':***' if colon else ''}@{host}"
+
+
+def _without_secret(text: str, url: str) -> str:
+    """Return ``text`` with the password of ``url`` masked wherever it appears (drivers may echo it)."""
+    _, separator, rest = url.partition("://")
+    credentials = rest.rpartition("@")[0] if separator else ""
+    password = credentials.partition(":")[2]
+    return text.replace(url, mask_url(url)).replace(password, "***") if password else text
+
+
 def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     """Return an Optuna storage for ``url``.
 
     ``None`` is in memory (one process); ``journal:PATH`` or a path ending in ``.log``/``.journal`` a journal
     file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database. Anything
-    else, or a server that does not answer, raises ``ValueError``.
+    else, or a server that does not answer, raises ``ValueError``; its message shows the URL with the
+    password masked (:func:`mask_url`).
     """
     if url is None:
         return None
@@ -58,16 +77,16 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     scheme = url.split(":", 1)[0].split("+", 1)[0]
     if "://" not in url or scheme not in _RDB_SCHEMES:
         raise ValueError(
-            f"`storage` must be journal:PATH, a .log file, or an SQLAlchemy URL with scheme {list(_RDB_SCHEMES)}, got {url!r}"
+            f"`storage` must be journal:PATH, a .log file, or an SQLAlchemy URL with scheme {list(_RDB_SCHEMES)}, "
+            f"got {mask_url(url)!r}"
         )
     if scheme in ("postgresql", "postgres") and url.split("://", 1)[0] in ("postgresql", "postgres"):
         url = "postgresql+psycopg" + url[url.index("://") :]  # the driver of the `postgres` extra (psycopg 3)
     try:
         return optuna.storages.RDBStorage(url, engine_kwargs={"pool_pre_ping": True})
     except Exception as error:  # SQLAlchemy and driver errors have many types
-        raise ValueError(
-            f"`storage` {url!r} could not be opened: {type(error).__name__}: {str(error).splitlines()[0]}"
-        ) from None
+        reason = _without_secret(str(error).splitlines()[0] if str(error) else "", url)
+        raise ValueError(f"`storage` {mask_url(url)!r} could not be opened: {type(error).__name__}: {reason}") from None
 
 
 def open_study(storage: optuna.storages.BaseStorage | None, study_name: str, seed: int | None = None) -> optuna.Study:

@@ -154,3 +154,27 @@ def test_best_hyperparams_turns_epsilon_into_a_fixed_schedule():
         "exploration_initial_eps": 0.15,
         "exploration_final_eps": 0.15,
     }
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        "postgresql://alice:s3cret-pw@127.0.0.1:1/none",  # a server that does not answer
+        "bogus://alice:s3cret-pw@db-host/wildfire",  # an unknown scheme
+        "mysql://alice:s3cret-pw@127.0.0.1:1/none",  # a driver that is not installed
+    ],
+)
+def test_a_storage_password_is_never_printed(url, tmp_path):
+    from sb3_wildfire.tune import mask_url
+
+    with pytest.raises(ValueError) as raised:
+        make_storage(url)
+    assert "s3cret-pw" not in str(raised.value) and "alice:***@" in str(raised.value)
+    for command in (["tune", "--storage", url, "--create-only"], ["experiment", "ablation", "--storage", url, "--seeds", "1"]):
+        result = subprocess.run(
+            [sys.executable, "-m", "sb3_wildfire.cli", *command], cwd=tmp_path, capture_output=True, text=True, timeout=120
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert "s3cret-pw" not in result.stderr + result.stdout and "alice:***@" in result.stderr
+    assert mask_url("postgresql://bob@host/db") == "postgresql://bob@host/db"  # no password, nothing to mask
+    assert mask_url("postgresql://bob:p@ss@host/db") == "postgresql://bob:***@host/db"
