@@ -218,7 +218,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 128 + stop.signum
-    except (FileExistsError, FileNotFoundError, ModelFileError, RunFileError) as error:
+    except (FileExistsError, FileNotFoundError, ModelFileError, RunFileError, ValueError, TypeError) as error:
         return _error(str(error))
     print(run_dir)
     return 0
@@ -299,8 +299,9 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.episodes import record_episode
 
     output = Path(args.output)
-    if output.exists():
-        parser.error(f"argument --output: {str(output)!r} already exists; it is not overwritten")
+    if output.exists() or output.is_symlink():
+        what = "is a symbolic link" if output.is_symlink() else "already exists"
+        parser.error(f"argument --output: {str(output)!r} {what}; it is not overwritten or written through")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
     model, run_env = _load(_model_path(parser, args))

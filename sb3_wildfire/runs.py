@@ -51,6 +51,8 @@ def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
 
     An existing folder is never reused.
     """
+    if run_name is not None:
+        check_folder_name("run_name", run_name)
     output.mkdir(parents=True, exist_ok=True)
     if run_name is not None:
         run_dir = output / run_name
@@ -66,6 +68,16 @@ def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
             continue
         return run_dir
     raise RuntimeError(f"no free run folder name under {str(output)!r}")
+
+
+def check_folder_name(name: str, value: Any) -> str:
+    """Return ``value`` if it names one folder inside its parent (no separator, not ``.`` or ``..``)."""
+    if not isinstance(value, str):
+        raise TypeError(f"`{name}` must be a str, got {value!r} of type {type(value).__name__}")
+    separators = {os.sep, os.altsep or os.sep, "\0"}
+    if value in ("", ".", "..") or any(separator in value for separator in separators):
+        raise ValueError(f"`{name}` must be the name of one folder (no path separator, not '.' or '..'), got {value!r}")
+    return value
 
 
 def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:

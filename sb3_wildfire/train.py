@@ -24,6 +24,7 @@ from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
     Checkpoint,
+    check_folder_name,
     from_json,
     json_ready,
     latest_checkpoint,
@@ -124,6 +125,8 @@ def train(
     check_int("threads", threads, 1)
     if stop_score is not None:
         check_float("stop_score", stop_score)
+    if run_name is not None:
+        check_folder_name("run_name", run_name)
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size)
     params.update(hyperparams or {})
     _check_hyperparams(cls, params)

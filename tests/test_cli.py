@@ -132,3 +132,26 @@ def test_readme_training_example_runs_as_written(tmp_path):
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "madqn.zip").is_file()
     assert list((tmp_path / "runs").rglob("events.out.tfevents.*"))
+
+
+def test_a_run_name_cannot_leave_the_output_folder(tmp_path):
+    from sb3_wildfire.train import train
+
+    output = tmp_path / "runs"
+    for name in ("../../escaped", "a/b", "..", ""):
+        with pytest.raises(ValueError, match="`run_name` must be the name of one folder"):
+            train(output=output, run_name=name, total_timesteps=10)
+        result = cli("train", "--run-name", name, "--output", str(output), "--timesteps", "10", cwd=tmp_path, check=False)
+        assert result.returncode == 2 and "`run_name` must be the name of one folder" in result.stderr
+        assert "Traceback" not in result.stderr
+    assert not (tmp_path.parent / "escaped").exists() and not output.exists()  # nothing was made
+
+
+def test_render_refuses_to_write_through_a_symlink(tmp_path):
+    target = tmp_path / "elsewhere" / "victim.gif"
+    (tmp_path / "elsewhere").mkdir()
+    link = tmp_path / "fire.gif"
+    link.symlink_to(target)  # dangling: the target does not exist yet
+    result = cli("render", "--pretrained", "--output", str(link), cwd=tmp_path, check=False)
+    assert result.returncode == 2 and "is a symbolic link" in result.stderr
+    assert not target.exists() and link.is_symlink()
