@@ -1,7 +1,15 @@
 """Stable-Baselines3 callbacks for the wildfire envs, installed as ``sb3_wildfire.callbacks``."""
 
+from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback
 from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
 from sb3_wildfire.callbacks.metrics import METRIC_TAGS, WildfireMetricsCallback
 from sb3_wildfire.callbacks.render import RenderEpisodeCallback
 
-__all__ = ["METRIC_TAGS", "RenderEpisodeCallback", "WildfireEvalCallback", "WildfireMetricsCallback"]
+__all__ = [
+    "METRIC_TAGS",
+    "RenderEpisodeCallback",
+    "RunCheckpointCallback",
+    "StopOnSignalCallback",
+    "WildfireEvalCallback",
+    "WildfireMetricsCallback",
+]

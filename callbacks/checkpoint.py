@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.runs import save_checkpoint
 
 __all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
@@ -22,18 +23,21 @@ class RunCheckpointCallback(BaseCallback):
     :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
     :param save_freq: timesteps between checkpoints
     :param fires: a callable returning the fires finished so far (recorded beside each checkpoint)
+    :param verbose: 0 silent, 1 a line per checkpoint
     """
 
-    def __init__(self, *, run_dir: Path, save_freq: int, fires: Any) -> None:
-        super().__init__()
+    def __init__(self, *, run_dir: Path, save_freq: int, fires: Callable[[], int] = lambda: 0, verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
         self.run_dir = run_dir
-        self.save_freq = save_freq
+        self.save_freq = check_int("save_freq", save_freq, 1)
         self.fires = fires
 
     def _on_step(self) -> bool:
         step = self.model.n_envs
         if self.num_timesteps // self.save_freq != (self.num_timesteps - step) // self.save_freq:
-            save_checkpoint(self.model, self.run_dir, fires=self.fires())
+            path = save_checkpoint(self.model, self.run_dir, fires=self.fires())
+            if self.verbose >= 1:
+                print(f"Checkpoint at {self.num_timesteps} timesteps: {path}")
         return True
 
 
@@ -41,10 +45,11 @@ class StopOnSignalCallback(BaseCallback):
     """End ``learn`` cleanly at the next step once ``flag["signum"]`` is set (by a signal handler).
 
     :param flag: a dict whose ``"signum"`` a signal handler sets
+    :param verbose: 0 silent, 1 a line when the signal stops training
     """
 
-    def __init__(self, flag: dict[str, int | None]) -> None:
-        super().__init__()
+    def __init__(self, *, flag: dict[str, int | None], verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
         self.flag = flag
 
     def _on_step(self) -> bool:
@@ -58,4 +63,6 @@ class StopOnSignalCallback(BaseCallback):
             self.model._store_transition(
                 loc["replay_buffer"], loc["buffer_actions"], loc["new_obs"], loc["rewards"], loc["dones"], loc["infos"]
             )
+        if self.verbose >= 1:
+            print(f"Stopping at {self.num_timesteps} timesteps on signal {self.flag['signum']}")
         return False

@@ -23,9 +23,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "ALGOS",
+    "ALGO_NAMES",
     "MODEL_RECORD",
     "PRESETS",
     "ModelFileError",
+    "UnknownAlgorithmError",
     "algo_name",
     "algo_of_model_file",
     "algorithm_class",
@@ -48,15 +50,27 @@ _ALGO_CLASSES = {
 }
 
 
+class UnknownAlgorithmError(KeyError, ValueError):
+    """An algorithm name not in :data:`ALGOS` (a ``KeyError``, as mappings raise, and a ``ValueError``)."""
+
+    def __str__(self) -> str:
+        return str(self.args[0])
+
+
 class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
     """A read-only ``{name: class}`` mapping that imports each class on first access."""
 
     def __getitem__(self, name: str) -> type[BaseAlgorithm]:
-        check_choice("algo", name, _ALGO_CLASSES)
+        try:
+            check_choice("algo", name, _ALGO_CLASSES)
+        except ValueError as error:
+            raise UnknownAlgorithmError(str(error)) from None
         module, attribute, extra = _ALGO_CLASSES[name]
         try:
             return getattr(importlib.import_module(module), attribute)
         except ImportError as error:
+            if extra is None:
+                raise
             raise ImportError(
                 f"{attribute} needs {module.replace('_', '-')}: install the `{extra}` extra, "
                 f"pip install 'sb3-wildfire[{extra}]'"
@@ -74,6 +88,8 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
 
 #: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``).
 ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
+#: The names of :data:`ALGOS`, as a tuple.
+ALGO_NAMES = tuple(_ALGO_CLASSES)
 
 
 class ModelFileError(ValueError):
@@ -135,14 +151,11 @@ def _algo_of_run_folder(path: Path) -> str | None:
     An ``sb3-wildfire train`` run has ``config.json`` one or two levels up; an rl-zoo3 run has
     ``ENV/args.yml`` beside the model, read with a safe YAML loader (rl-zoo3 writes an ``OrderedDict``).
     """
-    for folder in (path.parent, path.parent.parent):
-        config = folder / "config.json"
-        if config.is_file():
-            try:
-                algo = json.loads(config.read_text()).get("algo")
-            except (OSError, ValueError, AttributeError):
-                return None
-            return algo if algo in ALGOS else None
+    from sb3_wildfire.runs import run_config_for
+
+    algo = run_config_for(path).get("algo")
+    if algo in ALGOS:
+        return str(algo)
     for args_file in sorted(path.parent.glob("*/args.yml")):
         algo = _zoo_args(args_file).get("algo")
         if algo in ALGOS:

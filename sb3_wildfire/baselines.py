@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.validation import check_choice, check_int
+from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import MOVES, N_ACTIONS, WINDOW
 from sb3_wildfire.envs.forest import BURNING
@@ -47,10 +47,13 @@ for _action, (_dr, _dc) in enumerate(MOVES):
 
 
 class BaselinePolicy:
-    """Common ``predict``: ``(observation[s]) -> (actions, None)`` as SB3's models return."""
+    """The ``predict`` every baseline shares: ``(observation[s]) -> (actions, None)``, as SB3's models return.
+
+    :param seed: seed of the policy's own generator (``None``: fresh entropy)
+    """
 
     def __init__(self, seed: int | None = None) -> None:
-        self.rng = np.random.default_rng(seed)
+        self.rng = np.random.default_rng(check_seed("seed", seed))
 
     def predict(
         self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False
@@ -64,7 +67,7 @@ class BaselinePolicy:
         raise NotImplementedError
 
     def _towards(self, delta: np.ndarray) -> np.ndarray:
-        """Action moving by ``sign(delta)``; a random move where ``delta`` is 0 on both axes."""
+        """Return the action moving by ``sign(delta)``; a random move where ``delta`` is 0 on both axes."""
         sign = np.sign(delta).astype(np.int64)
         actions = _ACTION_FOR_SIGN[sign[:, 0] + 1, sign[:, 1] + 1]
         still = actions < 0

@@ -5,7 +5,10 @@ Figures are wall-clock rates on whatever machine runs them; compare variants mea
 
 from __future__ import annotations
 
+import inspect
+import sys
 import time
+import warnings
 from typing import Any
 
 import numpy as np
@@ -13,11 +16,19 @@ import numpy as np
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.train import train
 
-__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_train", "bench_vec_env"]
+#: The env's own defaults, so a benchmark measures the model users get.
+_GRID, _DRONES = WildfireConfig().grid_size, WildfireConfig().n_drones
+#: Forests of a training run on its defaults.
+_FORESTS = inspect.signature(train).parameters["n_envs"].default
+
+__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_train", "bench_vec_env", "main"]
 
 
-def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:
+def bench_parallel_env(
+    grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
+) -> dict[str, float]:
     """Step the PettingZoo ParallelEnv with uniform random actions for about ``seconds``.
 
     Return env steps per second (one step moves every drone), drone-steps per second and episodes.
@@ -40,7 +51,7 @@ def bench_parallel_env(grid_size: int = 32, n_drones: int = 5, seconds: float = 
 
 
 def bench_simulator(
-    n_forests: int, grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0
+    n_forests: int, grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
 ) -> dict[str, float]:
     """Step the batched simulator over ``n_forests`` forests (finished forests reset), random actions."""
     sim = WildfireSimulator(n_forests, WildfireConfig(grid_size=grid_size, n_drones=n_drones), np.random.default_rng(seed))
@@ -59,7 +70,7 @@ def bench_simulator(
 
 
 def bench_vec_env(
-    n_forests: int, grid_size: int = 32, n_drones: int = 5, seconds: float = 3.0, seed: int = 0
+    n_forests: int, grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
 ) -> dict[str, float]:
     """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions."""
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -76,7 +87,7 @@ def bench_vec_env(
     return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * env.num_envs / elapsed}
 
 
-def bench_dqn(total_timesteps: int = 50_000, n_envs: int = 8, seed: int = 0, preset: str = "paper") -> dict[str, float]:
+def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int = 0, preset: str = "paper") -> dict[str, float]:
     """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread.
 
     Return the timesteps per second and the env's share of the time. The env is timed by a pass-through
@@ -126,7 +137,6 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, p
     import tempfile
 
     from sb3_wildfire.runs import load_evaluations
-    from sb3_wildfire.train import train
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
@@ -155,3 +165,15 @@ def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, p
         "evaluations": len(history),
         "total_wall_clock_s": round(time.perf_counter() - start, 1),
     }
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run ``sb3-wildfire bench`` (deprecated entry point of version 0.1: ``python -m sb3_wildfire.bench``)."""
+    from sb3_wildfire.cli import main as cli_main
+
+    warnings.warn("python -m sb3_wildfire.bench is deprecated: run sb3-wildfire bench", DeprecationWarning, stacklevel=2)
+    sys.exit(cli_main(["bench", *(sys.argv[1:] if argv is None else argv)]))
+
+
+if __name__ == "__main__":
+    main()

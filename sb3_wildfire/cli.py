@@ -18,8 +18,9 @@ from pathlib import Path
 from typing import Any
 
 from sb3_wildfire import __version__
-from sb3_wildfire.algos import ALGOS, PRESETS
+from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
@@ -31,6 +32,8 @@ __all__ = ["main"]
 _ENV_FIELDS = dataclasses.fields(WildfireConfig)
 #: Timesteps of ``sb3-wildfire train`` when ``--timesteps`` is not given.
 DEFAULT_TIMESTEPS = inspect.signature(train).parameters["total_timesteps"].default
+#: Where ``experiment`` writes its results and ``plot drones`` reads them.
+EXPERIMENTS_FOLDER = "runs/experiments"
 #: ``train`` flags that describe a new run, so they cannot go with ``--resume`` (each is an argument of train()).
 _NEW_RUN_ONLY = (
     "algo",
@@ -52,20 +55,6 @@ def _default(function: Callable[..., Any], name: str) -> Any:
 
 
 # ------------------------------------------------------------------ argument types
-def _int_at_least(low: int) -> Callable[[str], int]:
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
-        return value
-
-    parse.__name__ = f"int >= {low}"
-    return parse
-
-
 def _int(text: str) -> int:
     try:
         return int(text)
@@ -80,11 +69,25 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+def _int_at_least(low: int) -> Callable[[str], int]:
+    """Return an argparse type: an integer >= ``low``, checked by :func:`check_int`."""
+
+    def parse(text: str) -> int:
+        try:
+            return check_int("value", _int(text), low)
+        except ValueError as error:
+            raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+
+    parse.__name__ = f"int >= {low}"
+    return parse
+
+
 def _positive_float(text: str) -> float:
-    value = _float(text)
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
+    """Parse a finite number > 0, checked by :func:`check_float`."""
+    try:
+        return check_float("value", _float(text), 0.0, low_open=True)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
 
 
 def _hyperparams(text: str) -> dict[str, Any]:
@@ -103,7 +106,7 @@ _seed = _int_at_least(0)
 
 # ------------------------------------------------------------------ environment flags
 def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True) -> None:
-    """One flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent)."""
+    """Add one flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent)."""
     group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
     for field in _ENV_FIELDS:
         flag = "--" + field.name.replace("_", "-")
@@ -122,7 +125,7 @@ def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tr
 
 
 def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
-    """The environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
+    """Return the environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
     kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
     try:
         WildfireConfig(**kwargs)
@@ -146,7 +149,7 @@ def _add_train(commands: Any) -> None:
         kwargs["help"] += f" (default: {default(train, name)})"
         parser.add_argument(flag, default=None, **kwargs)
 
-    new_run("--algo", choices=list(ALGOS), help="algorithm")
+    new_run("--algo", choices=ALGO_NAMES, help="algorithm")
     new_run("--preset", choices=PRESETS, help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's)")
     new_run("--n-envs", type=_int_at_least(1), help="forests stepped together")
     parser.add_argument(
@@ -164,9 +167,8 @@ def _add_train(commands: Any) -> None:
     new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
     new_run("--hyperparams", type=_hyperparams, help="JSON object (or file) updating the preset's keyword arguments")
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
-    parser.add_argument(
-        "--threads", type=_int_at_least(1), default=default(train, "threads"), help="torch threads (default: 1)"
-    )
+    threads = default(train, "threads")
+    parser.add_argument("--threads", type=_int_at_least(1), default=threads, help=f"torch threads (default: {threads})")
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -179,7 +181,6 @@ def _add_train(commands: Any) -> None:
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.algos import ModelFileError
     from sb3_wildfire.runs import RunFileError
     from sb3_wildfire.train import TrainingInterrupted, resume
 
@@ -191,8 +192,6 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             if given:
                 flags = ", ".join("--" + name.replace("_", "-") for name in given)
                 parser.error(f"argument --resume: continues the run with its own settings; drop {flags}")
-            if not Path(args.resume, "config.json").is_file():
-                parser.error(f"argument --resume: {args.resume!r} is not a run folder (no config.json)")
             _, run_dir = resume(
                 args.resume,
                 total_timesteps=args.timesteps,
@@ -228,6 +227,12 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
     parser.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
+    parser.add_argument(
+        "--algo",
+        choices=ALGO_NAMES,
+        default=None,
+        help="the algorithm that saved MODEL (default: read from the file; PPO and A2C files saved by SB3 itself need it)",
+    )
 
 
 def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
@@ -241,17 +246,20 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     return str(args.model)
 
 
-def _load(path: str) -> Any:
-    """The model at ``path`` and the environment keywords of the run it came from (``None`` for a bad file)."""
-    from sb3_wildfire.algos import ModelFileError, load_model
+def _load(path: str, algo: str | None) -> tuple[Any, dict[str, Any]]:
+    """Return the model at ``path`` and the environment keywords it was trained on.
+
+    The keywords are the run folder's (``config.json``), else the model's own record, else none (the
+    defaults). A bad file raises :class:`ModelFileError`, which :func:`main` prints in one line.
+    """
+    from sb3_wildfire.algos import MODEL_RECORD, load_model
     from sb3_wildfire.runs import run_config_for
 
-    try:
-        model = load_model(path)
-    except ModelFileError as error:
-        _error(str(error))
-        return None, {}
-    return model, run_config_for(Path(path)).get("env_kwargs", {})
+    model = load_model(path, algo=algo)
+    record = getattr(model, MODEL_RECORD, None)
+    recorded = record.get("env_kwargs", {}) if isinstance(record, dict) else {}
+    from_run = run_config_for(Path(path)).get("env_kwargs")
+    return model, dict(from_run if isinstance(from_run, dict) else recorded)
 
 
 def _add_evaluate(commands: Any) -> None:
@@ -272,9 +280,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     path = _model_path(parser, args)
-    model, run_env = _load(path)
-    if model is None:
-        return 2
+    model, run_env = _load(path, args.algo)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
     _print_result(path, args.seed, {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}, args.json)
@@ -304,9 +310,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"argument --output: {str(output)!r} {what}; it is not overwritten or written through")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
-    model, run_env = _load(_model_path(parser, args))
-    if model is None:
-        return 2
+    model, run_env = _load(_model_path(parser, args), args.algo)
     frames, info = record_episode(model, seed=args.seed, **{**run_env, **_env_kwargs(parser, args)})
     save_gif(frames, str(output), fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
@@ -359,7 +363,7 @@ def _add_experiment(commands: Any) -> None:
         "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)"
     )
     parser.add_argument("name", choices=EXPERIMENTS, help="the experiment")
-    parser.add_argument("--output", default="runs/experiments", help="folder of the results (default: runs/experiments)")
+    parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(_default(jobs_for, "seeds"))
     timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
     parser.add_argument("--seeds", type=_int_at_least(1), default=seeds, help=f"seeds per configuration (default: {seeds})")
@@ -408,8 +412,8 @@ def _add_plot(commands: Any) -> None:
     parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
     parser.add_argument(
         "--results",
-        default="runs/experiments",
-        help="drones: the experiment folder holding drones/ (default: runs/experiments)",
+        default=EXPERIMENTS_FOLDER,
+        help=f"drones: the experiment folder holding drones/ (default: {EXPERIMENTS_FOLDER})",
     )
     parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
@@ -500,13 +504,12 @@ def _add_bench(commands: Any) -> None:
         "bench", help="throughput of the envs and of DQN (env, the default), or time to a 0.90 MADQN (train)"
     )
     parser.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
-    target, preset = _default(bench_train, "target"), _default(bench_train, "preset")
+    target, preset, seed = _default(bench_train, "target"), _default(bench_train, "preset"), _default(bench_train, "seed")
+    fires = _default(bench_train, "eval_episodes")
     parser.add_argument(
-        "--target", type=_float, default=target, help=f"train: the 200-fire score to reach (default: {target})"
+        "--target", type=_float, default=target, help=f"train: the {fires}-fire score to reach (default: {target})"
     )
-    parser.add_argument(
-        "--seed", type=_seed, default=_default(bench_train, "seed"), help="train: the training seed (default: 0)"
-    )
+    parser.add_argument("--seed", type=_seed, default=seed, help=f"train: the training seed (default: {seed})")
     parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
     seconds, timesteps = _default(bench_vec_env, "seconds"), _default(bench_dqn, "total_timesteps")
     parser.add_argument("--seconds", type=_positive_float, default=seconds, help=f"time per env figure (default: {seconds:g})")
@@ -515,6 +518,10 @@ def _add_bench(commands: Any) -> None:
         type=_int_at_least(1000),
         default=timesteps,
         help=f"timesteps of the DQN measurement (default: {timesteps})",
+    )
+    n_drones = WildfireConfig().n_drones
+    parser.add_argument(
+        "--n-drones", type=_int_at_least(1), default=n_drones, help=f"env: drones per forest (default: {n_drones})"
     )
     parser.set_defaults(handler=functools.partial(_bench, parser))
 
@@ -525,23 +532,24 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.what == "train":
         print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
         return 0
-    n_drones = WildfireConfig().n_drones
+    n_drones, grid = args.n_drones, WildfireConfig().grid_size
     print(f"PettingZoo ParallelEnv, {n_drones} drones, uniform random actions, one process")
     print(f"{'grid':>8} {'env steps/s':>14} {'drone-steps/s':>14}")
-    for grid_size in (32, 64):
-        figures = bench_parallel_env(grid_size, seconds=args.seconds)
+    for grid_size in (grid, 2 * grid):
+        figures = bench_parallel_env(grid_size, n_drones, seconds=args.seconds)
         print(f"{grid_size:>8} {figures['steps_per_s']:>14,.0f} {figures['drone_steps_per_s']:>14,.0f}")
     for label, bench in (("Batched simulator", bench_simulator), ("Vector env (infos and auto-reset)", bench_vec_env)):
         print()
-        print(f"{label}, grid 32, {n_drones} drones per forest, random actions, finished forests reset")
+        print(f"{label}, grid {grid}, {n_drones} drones per forest, random actions, finished forests reset")
         print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")
         for n_forests in (1, 16, 64):
-            figures = bench(n_forests, seconds=args.seconds)
+            figures = bench(n_forests, n_drones=n_drones, seconds=args.seconds)
             print(f"{n_forests:>8} {n_forests * n_drones:>6} {figures['drone_steps_per_s']:>14,.0f}")
+    forests = _default(bench_dqn, "n_envs")
     for preset in reversed(PRESETS):
         figures = bench_dqn(args.dqn_timesteps, preset=preset)
         print()
-        print(f"DQN ({preset} preset), 8 forests, {args.dqn_timesteps} timesteps, 1 torch thread")
+        print(f"DQN ({preset} preset), {forests} forests, {args.dqn_timesteps} timesteps, 1 torch thread")
         print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
         print(f"  share in the env    {100 * figures['env_share']:.1f}%")
     return 0
@@ -562,7 +570,10 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run ``sb3-wildfire`` with ``argv`` (the process's arguments when ``None``); return the exit status."""
     args = _parser().parse_args(argv)
-    return int(args.handler(args))
+    try:
+        return int(args.handler(args))
+    except ModelFileError as error:  # a missing, damaged, foreign or unsafe model file
+        return _error(str(error))
 
 
 if __name__ == "__main__":

@@ -2,4 +2,5 @@
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(__name__, "sb3_wildfire.envs.config", silent=frozenset({"WildfireConfig"}))
+__getattr__, __dir__, _moved = moved_module(__name__, "sb3_wildfire.envs.config", silent=frozenset({"WildfireConfig"}))
+__all__ = _moved

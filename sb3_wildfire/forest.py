@@ -2,4 +2,5 @@
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(__name__, "sb3_wildfire.envs.forest", silent=frozenset({"Forest"}))
+__getattr__, __dir__, _moved = moved_module(__name__, "sb3_wildfire.envs.forest", silent=frozenset({"Forest"}))
+__all__ = _moved

@@ -2,4 +2,7 @@
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(__name__, "sb3_wildfire.envs.gymnasium_env", silent=frozenset({"WildfireJointEnv"}))
+__getattr__, __dir__, _moved = moved_module(
+    __name__, "sb3_wildfire.envs.gymnasium_env", silent=frozenset({"WildfireJointEnv"})
+)
+__all__ = _moved

@@ -6,9 +6,10 @@ as their features extractor; it resolves to :class:`sb3_wildfire.torch_layers.Sc
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(
+__getattr__, __dir__, _moved = moved_module(
     __name__,
     "sb3_wildfire.hyperparams",
     renamed={"ScaledObservation": ("sb3_wildfire.torch_layers", "ScaledObservation")},
     silent=frozenset({"ScaledObservation"}),
 )
+__all__ = _moved

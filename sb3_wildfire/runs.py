@@ -9,6 +9,7 @@ written through :func:`sb3_wildfire.common.files.atomic_write`, so a file that e
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
@@ -25,8 +26,12 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
 __all__ = [
+    "CONFIG",
     "Checkpoint",
     "RunFileError",
+    "check_folder_name",
+    "from_json",
+    "json_ready",
     "latest_checkpoint",
     "load_evaluations",
     "load_replay_buffer",
@@ -151,6 +156,7 @@ def from_json(value: Any) -> Any:
 
 
 # ------------------------------------------------------------------------------ checkpoints
+@dataclasses.dataclass(frozen=True)
 class Checkpoint:
     """One checkpoint of a run: the model file, its replay buffer (if any), timesteps and fires finished.
 
@@ -159,10 +165,9 @@ class Checkpoint:
     :param timesteps: N
     """
 
-    def __init__(self, model_file: Path, buffer_file: Path | None, timesteps: int) -> None:
-        self.model_file = model_file
-        self.buffer_file = buffer_file
-        self.timesteps = timesteps
+    model_file: Path
+    buffer_file: Path | None
+    timesteps: int
 
     @property
     def fires(self) -> int:

@@ -2,4 +2,7 @@
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(__name__, "sb3_wildfire.envs.simulator", silent=frozenset({"StepResult", "WildfireSimulator"}))
+__getattr__, __dir__, _moved = moved_module(
+    __name__, "sb3_wildfire.envs.simulator", silent=frozenset({"StepResult", "WildfireSimulator"})
+)
+__all__ = _moved

@@ -7,6 +7,7 @@ learning libraries are imported when a run starts), so the command line reads it
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import os
 import signal
@@ -227,7 +228,7 @@ def _run(
                 )
         if verbose:
             print(f"Resuming {run_dir} from {model_file.name} ({model.num_timesteps} timesteps)")
-    stamp_model(model, env_kwargs)  # every file saved from now on records its algorithm and env
+    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)))  # every later file records its algo and env
     per_call = env.num_envs
     fires_before = resume_from.fires if resume_from else 0
     metrics = WildfireMetricsCallback(start_fire=fires_before)
@@ -255,7 +256,7 @@ def _run(
         if remaining > 0:
             model.learn(
                 remaining,
-                callback=CallbackList([StopOnSignalCallback(flag), *callback_list]),
+                callback=CallbackList([StopOnSignalCallback(flag=flag), *callback_list]),
                 reset_num_timesteps=resume_from is None,
                 tb_log_name=algo,
                 progress_bar=progress_bar,
@@ -277,10 +278,10 @@ __getattr__ = moved_module(
     __name__,
     "sb3_wildfire.algos",
     renamed={
-        "ALGORITHMS": ("sb3_wildfire.algos", "ALGOS"),
+        "ALGORITHMS": ("sb3_wildfire.algos", "ALGO_NAMES"),
         "DEFAULT_HYPERPARAMS": ("sb3_wildfire.hyperparams", "DEFAULT_HYPERPARAMS"),
         "QRDQN_N_QUANTILES": ("sb3_wildfire.hyperparams", "QRDQN_N_QUANTILES"),
         "default_hyperparams": ("sb3_wildfire.hyperparams", "default_hyperparams"),
         "save_checkpoint": ("sb3_wildfire.runs", "save_checkpoint"),
     },
-)
+)[0]

@@ -8,23 +8,39 @@ four hyperparameters (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import socket
 import time
 from typing import TYPE_CHECKING, Any
 
+from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
+from sb3_wildfire.train import train
+
+#: ``train``'s parameters: a trial trains with the same forests and evaluation fires by default.
+_TRAIN_DEFAULTS = inspect.signature(train).parameters
 
 if TYPE_CHECKING:
     import optuna
 
-__all__ = ["best_hyperparams", "describe", "make_storage", "mask_url", "objective", "open_study", "run_worker"]
+__all__ = [
+    "best_hyperparams",
+    "describe",
+    "import_optuna",
+    "make_storage",
+    "mask_url",
+    "objective",
+    "open_study",
+    "run_worker",
+]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
 
 
-def _optuna() -> Any:
+def import_optuna() -> Any:
     """Return the ``optuna`` module, or raise ``ImportError`` naming the extra that installs it."""
     try:
         import optuna
@@ -63,7 +79,7 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     """
     if url is None:
         return None
-    optuna = _optuna()
+    optuna = import_optuna()
     if url.startswith("journal:") or url.endswith((".log", ".journal")):
         path = url.removeprefix("journal:")
         if not path:
@@ -89,10 +105,21 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
         raise ValueError(f"`storage` {mask_url(url)!r} could not be opened: {type(error).__name__}: {reason}") from None
 
 
-def open_study(storage: optuna.storages.BaseStorage | None, study_name: str, seed: int | None = None) -> optuna.Study:
-    """Create the study, or join it if another worker did (also when two create it at the same moment)."""
-    optuna = _optuna()
-    sampler = optuna.samplers.RandomSampler(seed=seed)
+def open_study(
+    storage: optuna.storages.BaseStorage | None,
+    study_name: str,
+    seed: int | None = None,
+    sampler: optuna.samplers.BaseSampler | None = None,
+) -> optuna.Study:
+    """Create the study, or join it if another worker did (also when two create it at the same moment).
+
+    :param storage: where the study lives (:func:`make_storage`)
+    :param study_name: the study every worker joins
+    :param seed: seed of the default sampler, Optuna's ``RandomSampler`` (the paper's random search)
+    :param sampler: another sampler (the experiments' grid over jobs)
+    """
+    optuna = import_optuna()
+    sampler = sampler if sampler is not None else optuna.samplers.RandomSampler(seed=seed)
     try:
         return optuna.create_study(
             study_name=study_name, storage=storage, direction="maximize", sampler=sampler, load_if_exists=True
@@ -117,7 +144,7 @@ def objective(
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
     from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS, sample_madqn_params
 
-    params = {**PAPER_DQN_KWARGS, **sample_madqn_params(trial, 8, n_envs, {})}
+    params = {**PAPER_DQN_KWARGS, **sample_madqn_params(trial, N_ACTIONS, n_envs, {})}
     started = time.perf_counter()
     env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
     model = DQN("MlpPolicy", env, seed=trial.number, device="cpu", **params)
@@ -136,13 +163,19 @@ def run_worker(
     n_trials: int,
     *,
     timesteps: int = 200_000,
-    n_envs: int = 8,
-    eval_episodes: int = 200,
+    n_envs: int = _TRAIN_DEFAULTS["n_envs"].default,
+    eval_episodes: int = _TRAIN_DEFAULTS["eval_episodes"].default,
     env_kwargs: dict[str, Any] | None = None,
     seed: int | None = None,
     threads: int = 1,
 ) -> optuna.Study:
     """Run ``n_trials`` trials of the study as one worker; other workers may run beside it."""
+    check_int("n_trials", n_trials, 0)
+    check_int("timesteps", timesteps, 1)
+    check_int("n_envs", n_envs, 1)
+    check_int("eval_episodes", eval_episodes, 1)
+    check_int("threads", threads, 1)
+    check_seed("seed", seed)
     import torch
 
     torch.set_num_threads(threads)
@@ -164,7 +197,7 @@ def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
 
 def describe(study: optuna.Study) -> str:
     """Return a line per finished trial, best first."""
-    optuna = _optuna()
+    optuna = import_optuna()
     trials = sorted(
         (t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE and t.value is not None),
         key=lambda t: float(t.value or 0.0),

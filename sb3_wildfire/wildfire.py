@@ -6,7 +6,7 @@ In version 0.1 ``raw_env`` here was the ``ParallelEnv`` class; it still is (save
 
 from sb3_wildfire.common.compat import moved_module
 
-__getattr__ = moved_module(
+__getattr__, __dir__, _moved = moved_module(
     __name__,
     "sb3_wildfire.envs.pettingzoo_env",
     renamed={
@@ -16,3 +16,4 @@ __getattr__ = moved_module(
     },
     silent=frozenset({"raw_env"}),
 )
+__all__ = _moved

@@ -25,7 +25,7 @@ README = Path(__file__).parent.parent / "README.md"
 
 
 def _call_keywords(text: str, marker: str) -> dict[str, object]:
-    """The keyword arguments of the first ``parallel_env(...)`` call in the code block after ``marker``."""
+    """Return the keyword arguments of the first ``parallel_env(...)`` call in the code block after ``marker``."""
     block = text[text.index(marker) :]
     block = block[block.index("```python") + len("```python") : block.index("```", block.index("```python") + 3)]
     for node in ast.walk(ast.parse(block)):

@@ -183,7 +183,7 @@ def test_fire_does_not_wrap_around_rows_or_forests():
 
 # ------------------------------------------------------------ drones, retardant
 def still_fire_simulator(**kwargs):
-    """A simulator whose fire neither spreads nor burns out, so only drones change cells."""
+    """Return a simulator whose fire neither spreads nor burns out, so only drones change cells."""
     return simulator(ignition_rate=0.0, burnout_rate=0.0, **kwargs)
 
 

@@ -34,7 +34,7 @@ class _Payload:
 
 
 def _crafted_model(tmp_path: Path, entry: str = "observation_space") -> tuple[Path, Path]:
-    """The shipped model with one pickled entry replaced by the payload."""
+    """Write the shipped model with one pickled entry replaced by the payload; return it and the marker."""
     marker = tmp_path / "pwned"
     crafted = tmp_path / "crafted.zip"
     with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:

@@ -16,8 +16,11 @@ __all__ = ["moved_module"]
 
 def moved_module(
     old: str, new: str, *, renamed: Mapping[str, tuple[str, str]] | None = None, silent: frozenset[str] = frozenset()
-) -> Callable[[str], Any]:
-    """Return the ``__getattr__`` of the alias module ``old``, whose names now live in ``new``.
+) -> tuple[Callable[[str], Any], Callable[[], list[str]], list[str]]:
+    """Return the ``__getattr__``, ``__dir__`` and ``__all__`` of the alias module ``old``, whose names now live in ``new``.
+
+    ``__all__`` is the new module's ``__all__`` and the ``renamed`` names, so ``from old import *`` keeps
+    importing what it did (with a warning per name).
 
     :param old: the old module path
     :param new: the module that holds the names now
@@ -39,4 +42,9 @@ def moved_module(
             warnings.warn(f"{old}.{name} is deprecated: import {target} from {module}", DeprecationWarning, stacklevel=2)
         return value
 
-    return __getattr__
+    names = sorted({*getattr(importlib.import_module(new), "__all__", ()), *renamed})
+
+    def __dir__() -> list[str]:
+        return names
+
+    return __getattr__, __dir__, list(names)

@@ -20,8 +20,23 @@ class WildfireConfig:
     This dataclass is the one place the model's defaults are written: the PettingZoo and Gymnasium
     faces, the vector env and the command line's flags take theirs from it. Wrong types raise
     ``TypeError`` and out-of-range values ``ValueError``, both naming the argument, the value and what is
-    allowed. Legal but unusual values emit a ``UserWarning`` saying why. The meaning of each field is
-    documented in :mod:`sb3_wildfire.envs.pettingzoo_env`.
+    allowed. Legal but unusual values emit a ``UserWarning`` saying why. The model is documented in
+    :mod:`sb3_wildfire.envs.pettingzoo_env`.
+
+    :param grid_size: N, the side of the square grid (5 to 1024)
+    :param n_drones: M, the number of drones (0 to 1024; the faces with agents need at least 1)
+    :param ignition_rate: alpha, the probability that a burning cell ignites a healthy neighbour of density 1
+    :param burnout_rate: beta, the probability that a burning cell burns out at each step
+    :param density_sigma: width of the Gaussian filter that smooths the vegetation map
+    :param min_ignition_density: maps whose 7x7 box around the ignition point has a lower mean density are
+        redrawn (0 disables; at most 0.9)
+    :param temperature_sigma: width of the Gaussian filter that diffuses heat
+    :param cooling: the factor in [0, 1] applied to the temperature at every step
+    :param max_temperature: the temperature of a burning cell
+    :param retardant_threshold: a drone drops retardant only where its own cell is hotter than this
+    :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
+    :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
+    :param max_cycles: the step cap of an episode
     """
 
     grid_size: int = 32

@@ -12,7 +12,7 @@ import numpy as np
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.forest import BURNING
 
-__all__ = ["MOVES", "N_ACTIONS", "N_FEATURES", "WINDOW", "Drones", "border_cells"]
+__all__ = ["MOVES", "N_ACTIONS", "N_FEATURES", "REWARD_COMPONENTS", "WINDOW", "Drones", "border_cells"]
 
 #: Action encoding: row and column change of each of the 8 moves.
 MOVES = np.array(
@@ -33,10 +33,12 @@ N_ACTIONS = len(MOVES)
 #: The 3x3 neighbourhood I1 in row-major order; index 4 is the drone's own cell.
 WINDOW = np.array([[dr, dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 N_FEATURES = 15
+#: The reward components, in the order of the last axis of :meth:`Drones.rewards`.
+REWARD_COMPONENTS = ("clean", "temperature", "help")
 
 
 def border_cells(grid_size: int) -> np.ndarray:
-    """The ``4 * grid_size - 4`` border cells as ``(row, col)`` rows, clockwise from the top-left corner."""
+    """Return the ``4 * grid_size - 4`` border cells as ``(row, col)`` rows, clockwise from the top-left corner."""
     last = grid_size - 1
     top = [(0, c) for c in range(last)]
     right = [(r, last) for r in range(last)]
@@ -174,7 +176,7 @@ class Drones:
         of the previous observation, so call this before :meth:`observe`.
         """
         n_drones = self.n_drones
-        rewards = np.zeros((self.n_forests, n_drones, 3), dtype=np.float64)
+        rewards = np.zeros((self.n_forests, n_drones, len(REWARD_COMPONENTS)), dtype=np.float64)
         if n_drones == 0:
             return rewards
         rewards[:, :, 0] = np.where(doused > 0, doused / 5.0, -1.0 / (10 * n_drones))
@@ -190,7 +192,7 @@ class Drones:
         return rewards
 
     def occupancy(self) -> np.ndarray:
-        """Number of drones on each cell, shape ``(n_forests, N, N)``."""
+        """Return the number of drones on each cell, shape ``(n_forests, N, N)``."""
         size = self.config.grid_size
         counts = np.zeros(self.n_forests * size * size, dtype=np.int64)
         flat = self._forest_offset[:, :, 0] + self.cell

@@ -9,7 +9,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 from sb3_wildfire.envs.config import WildfireConfig
 
@@ -30,13 +29,15 @@ def filter_matrix(grid_size: int, sigma: float, mode: str) -> np.ndarray:
     separable, ``gaussian_filter(X, sigma, mode=mode) == K @ X @ K.T`` up to rounding. A ``sigma`` below
     1/8 gives scipy's one-tap kernel, the identity (scipy itself divides by zero for tiny ``sigma``).
     """
+    from scipy.ndimage import gaussian_filter1d
+
     if int(4.0 * sigma + 0.5) == 0:  # scipy's radius with its default truncate=4.0
         return np.eye(grid_size)
     return gaussian_filter1d(np.eye(grid_size), sigma, axis=0, mode=mode)
 
 
 def temperature_kernel(grid_size: int, sigma: float) -> np.ndarray:
-    """The temperature filter (``mode="constant"``: zero outside the grid) along one axis, as a matrix."""
+    """Return the temperature filter (``mode="constant"``: zero outside the grid) along one axis, as a matrix."""
     return filter_matrix(grid_size, sigma, "constant")
 
 

@@ -27,6 +27,9 @@ class WildfireJointEnv(gym.Env):
 
     The info of every step holds the team's ``reward_clean``, ``reward_temperature`` and ``reward_help``;
     the last step's also ``score``, ``burned_fraction`` and ``episode_length``.
+
+    :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
+    :param env_kwargs: the model's parameters (:class:`~sb3_wildfire.envs.config.WildfireConfig`)
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)

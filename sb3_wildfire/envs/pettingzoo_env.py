@@ -148,8 +148,11 @@ __all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
 class WildfireParallelEnv(ParallelEnv):
     """The wildfire as a PettingZoo ``ParallelEnv``: one agent per drone, all acting at every step.
 
-    The module docstring documents the model, the spaces and every argument; the defaults are those of
-    :class:`~sb3_wildfire.envs.config.WildfireConfig`.
+    The module docstring documents the model, the spaces and every argument; the model's keywords and
+    their defaults are those of :class:`~sb3_wildfire.envs.config.WildfireConfig`.
+
+    :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
+    :param grid_size: and the other keywords: the model's parameters, validated by ``WildfireConfig``
     """
 
     metadata = {  # noqa: RUF012 (PettingZoo's convention)

@@ -22,7 +22,7 @@ _SEPARATOR = np.array([255, 255, 255], dtype=np.uint8)
 
 
 def _heat_colours(level: np.ndarray) -> np.ndarray:
-    """A black-red-yellow-white ramp (an infrared camera's palette) for ``level`` in [0, 1]."""
+    """Colour ``level`` in [0, 1] on a black-red-yellow-white ramp (an infrared camera's palette)."""
     level = np.clip(level, 0.0, 1.0)[..., None]
     stops = np.array([[0, 0, 0], [180, 0, 0], [255, 200, 0], [255, 255, 255]], dtype=np.float64)
     position = level * (len(stops) - 1)
@@ -33,7 +33,7 @@ def _heat_colours(level: np.ndarray) -> np.ndarray:
 
 
 def _drone_mask(scale: int) -> tuple[np.ndarray, np.ndarray]:
-    """A diamond filling the cell (its outline and its inside), as boolean ``(scale, scale)`` masks."""
+    """Return a diamond filling the cell (its outline and its inside), as boolean ``(scale, scale)`` masks."""
     centre = (scale - 1) / 2
     rows, cols = np.mgrid[0:scale, 0:scale]
     distance = np.abs(rows - centre) + np.abs(cols - centre)
@@ -43,7 +43,7 @@ def _drone_mask(scale: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _draw_drones(panel: np.ndarray, positions: np.ndarray, scale: int) -> None:
-    """A blue diamond with a white rim on each drone's cell."""
+    """Draw a blue diamond with a white rim on each drone's cell."""
     rim, body = _drone_mask(scale)
     for row, col in positions:
         cell = panel[row * scale : (row + 1) * scale, col * scale : (col + 1) * scale]

@@ -8,14 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.envs.drones import Drones
+from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
 from sb3_wildfire.envs.render import ansi_frame, rgb_frame
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
 
-#: The reward components, in the order of :attr:`StepResult.reward_components`' last axis.
-REWARD_COMPONENTS = ("clean", "temperature", "help")
 #: The info keys of the reward components, present in every step's info.
 REWARD_INFO_KEYS = tuple(f"reward_{name}" for name in REWARD_COMPONENTS)
 #: The info keys added on the last step of a fire (:meth:`StepResult.final_info`).

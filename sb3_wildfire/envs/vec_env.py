@@ -68,7 +68,7 @@ class WildfireVecEnv(VecEnv):
         super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
         self.metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
-        self._component_sums = np.zeros((self.num_envs, 3), dtype=np.float64)
+        self._component_sums = np.zeros((self.num_envs, len(REWARD_COMPONENTS)), dtype=np.float64)
         self._t_start = time.perf_counter()
         self._actions: np.ndarray | None = None
         if seed is not None:
@@ -109,7 +109,7 @@ class WildfireVecEnv(VecEnv):
         n_drones = self.n_drones
         rewards = result.rewards.reshape(-1)
         self._returns += rewards
-        components = result.reward_components.reshape(-1, 3)
+        components = result.reward_components.reshape(-1, len(REWARD_COMPONENTS))
         self._component_sums += components
         finished = result.terminated | result.truncated
         dones = np.repeat(finished, n_drones)

@@ -32,17 +32,17 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_drones(output: str | os.PathLike, path: str | os.PathLike) -> Path:
-    """Draw Fig. 5b from the finished ``drones`` jobs under ``output`` and write it as PNG to ``path``.
+def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Draw Fig. 5b from the finished ``drones`` jobs under ``results_dir`` and write it as PNG to ``path``.
 
     Each model's final score (mean over its ``final_episodes`` fires), averaged over seeds, against the
     number of drones, help feature on and off, with 95% CIs over seeds (Student t; none for a point with
     one seed), beside the local greedy and full-map oracle baselines. The file is written atomically, so a
     reader never sees half a figure. Needs matplotlib (the ``experiments`` extra).
     """
-    results = load_results("drones", output)
+    results = load_results("drones", results_dir)
     if not results:
-        raise FileNotFoundError(f"no finished drones job under {str(Path(output) / 'drones')!r}")
+        raise FileNotFoundError(f"no finished drones job under {str(Path(results_dir) / 'drones')!r}")
     plt = _pyplot()
     figure, axes = plt.subplots(figsize=(6.5, 4))
     seeds_per_point = []

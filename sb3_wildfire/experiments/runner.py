@@ -24,6 +24,8 @@ from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
 
 if TYPE_CHECKING:
+    import optuna
+
     from sb3_wildfire.evaluation import EvaluationResult
 
 __all__ = ["run_job", "run_jobs", "run_jobs_on_storage"]
@@ -99,7 +101,6 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
             output=folder / "runs" / job.name,
             checkpoint_freq=0,
             eval_freq=job.eval_freq,
-            eval_episodes=200,
             verbose=0,
             threads=threads,
         )
@@ -168,27 +169,21 @@ def run_jobs_on_storage(
     jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1
 ) -> None:
     """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
-    import optuna
+    from sb3_wildfire.tune import import_optuna, make_storage, open_study
 
-    from sb3_wildfire.tune import make_storage
-
+    samplers, pruned = import_optuna().samplers, import_optuna().TrialPruned
     storage = make_storage(storage_url)
     if storage is None:
         raise ValueError("a storage URL is needed to spread jobs over machines")
     by_name = {job.name: job for job in jobs}  # a grid over names, so that the job list's order may change
-    sampler = optuna.samplers.GridSampler({"job": list(by_name)})
-    try:
-        study = optuna.create_study(
-            study_name=study_name, storage=storage, sampler=sampler, direction="maximize", load_if_exists=True
-        )
-    except optuna.exceptions.DuplicatedStudyError:
-        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+    sampler = samplers.GridSampler({"job": list(by_name)})
+    study = open_study(storage, study_name, sampler=sampler)
 
     def objective(trial: optuna.Trial) -> float:
         job = by_name[str(trial.suggest_categorical("job", list(by_name)))]
         result = run_job(job, output, threads)
         if result is None:  # another worker runs this job right now
-            raise optuna.TrialPruned(f"{job.name} is being run by another worker")
+            raise pruned(f"{job.name} is being run by another worker")
         return float(result["score_mean"])
 
     study.optimize(objective, n_trials=len(jobs))

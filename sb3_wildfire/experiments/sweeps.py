@@ -9,10 +9,17 @@ against PPO, A2C and QR-DQN at an equal budget, and the four baselines). :mod:`.
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Iterable
 from typing import Any
 
-from sb3_wildfire.common.validation import check_choice, check_int
+from sb3_wildfire.algos import ALGO_NAMES, PRESETS
+from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.common.validation import check_choice, check_int, check_seed
+from sb3_wildfire.train import train
+
+#: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
+_TRAIN = inspect.signature(train).parameters
 
 __all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "Job", "jobs_for"]
 
@@ -53,11 +60,18 @@ class Job:
     policy: str | None = None
     env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict)
     timesteps: int = 300_000
-    n_envs: int = 8
+    n_envs: int = _TRAIN["n_envs"].default
     final_episodes: int = 500
-    eval_freq: int = 25_000
+    eval_freq: int = _TRAIN["eval_freq"].default
 
     def __post_init__(self) -> None:
+        check_choice("algo", self.algo, (*ALGO_NAMES, "baseline"))
+        check_choice("preset", self.preset, PRESETS)
+        if self.policy is not None:
+            check_choice("policy", self.policy, BASELINES)
+        check_seed("seed", self.seed, optional=False)
+        for name in ("timesteps", "n_envs", "final_episodes", "eval_freq"):
+            check_int(name, getattr(self, name), 1)
         if (self.algo == "baseline") != (self.policy is not None):
             raise ValueError(
                 f"a job has a `policy` exactly when `algo` is 'baseline', got algo={self.algo!r}, policy={self.policy!r}"
@@ -85,8 +99,14 @@ class Job:
         return record
 
 
+_JOB_DEFAULTS: dict[str, Any] = {field.name: field.default for field in dataclasses.fields(Job)}
+
+
 def jobs_for(
-    experiment: str, seeds: Iterable[int] = range(5), timesteps: int = 300_000, final_episodes: int = 500
+    experiment: str,
+    seeds: Iterable[int] = range(5),
+    timesteps: int = _JOB_DEFAULTS["timesteps"],
+    final_episodes: int = _JOB_DEFAULTS["final_episodes"],
 ) -> list[Job]:
     """Return the jobs of ``experiment`` (one of :data:`EXPERIMENTS`), seed by seed.
 
@@ -133,8 +153,6 @@ def jobs_for(
             ("a2c", "a2c", "paper"),
         ]
         configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
-        from sb3_wildfire.baselines import BASELINES  # the baselines, scored on the same fires
-
         configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in BASELINES]
     # seed-major: a sweep stopped early has every configuration at its first seeds
     return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]
