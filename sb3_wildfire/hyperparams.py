@@ -62,7 +62,7 @@ def observation_scale(grid_size: int = 32) -> list[float]:
 
 
 def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
-    """Return our DQN settings for the shared MADQN, which reach the paper's 0.90 in minutes (docs/results.md).
+    """Return our DQN settings for the shared MADQN, which reach the paper's 0.90 far sooner (docs/results.md).
 
     Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), discount
     0.90 (not 0.98), batch 128, four gradient steps per vector step (``train_freq=1``), a target network

@@ -100,3 +100,37 @@ def test_a_run_of_version_0_1_evaluates_and_resumes(tmp_path, capsys):
         model, _ = resume(run, total_timesteps=320, verbose=0)
     assert model.num_timesteps == 320 and model.wildfire["algo"] == "ppo"
     assert np.isfinite(load_model(run / "final_model.zip").policy.parameters().__next__().detach().numpy()).all()
+
+
+def test_star_imports_of_old_modules_bring_their_names():
+    namespace: dict[str, object] = {}
+    with pytest.warns(DeprecationWarning):
+        exec("from sb3_wildfire.wildfire import *", namespace)
+    assert namespace["parallel_env"] is sb3_wildfire.parallel_env and namespace["raw_env"] is sb3_wildfire.WildfireParallelEnv
+    import importlib
+
+    old_forest = importlib.import_module("sb3_wildfire.forest")
+    assert "Forest" in dir(old_forest) and "HEALTHY" in old_forest.__all__
+
+
+def test_python_m_bench_still_runs_and_says_where_it_went():
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-W", "default", "-m", "sb3_wildfire.bench", "--help"], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0 and "sb3-wildfire bench" in result.stdout
+    assert "deprecated: run sb3-wildfire bench" in result.stderr
+
+
+def test_old_train_names_keep_their_types():
+    import sb3_wildfire.train as train_module
+    from sb3_wildfire.algos import ALGOS, UnknownAlgorithmError
+
+    with pytest.warns(DeprecationWarning):
+        assert train_module.ALGORITHMS == ("dqn", "ppo", "a2c", "qrdqn")  # a tuple, as in 0.1
+    assert ALGOS.get("sac") is None and "sac" not in ALGOS
+    with pytest.raises(UnknownAlgorithmError, match=r"`algo` must be one of \['dqn', 'ppo', 'a2c', 'qrdqn'\], got 'sac'"):
+        ALGOS["sac"]
+    assert issubclass(UnknownAlgorithmError, KeyError) and issubclass(UnknownAlgorithmError, ValueError)

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 import torch
-from stable_baselines3 import DQN
+from stable_baselines3 import DQN, PPO
 
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.algos import ModelFileError, algorithm_class, load_model, stamp_model
@@ -227,3 +227,16 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
     # DQN collects train_freq=4 vector steps (40 timesteps) at a time, so it may run past the target
     assert steps + 500 <= resumed.num_timesteps < steps + 540
     assert resumed.replay_buffer.size() == min(50_000 // 10, resumed.num_timesteps // 10)
+
+
+def test_evaluate_names_the_algorithm_of_a_plain_sb3_file(tmp_path):
+    """A PPO file saved by SB3 alone records no algorithm: --algo names it; the env comes from its record when stamped."""
+    from sb3_wildfire.cli import main
+
+    model = PPO("MlpPolicy", make_vec_env(n_envs=1, **TINY), n_steps=16, batch_size=40, device="cpu", seed=0)
+    model.save(tmp_path / "ppo.zip")
+    assert main(["evaluate", str(tmp_path / "ppo.zip"), "--episodes", "2"]) == 2  # refused, in one line
+    assert main(["evaluate", str(tmp_path / "ppo.zip"), "--episodes", "2", "--algo", "ppo", "--grid-size", "8"]) == 0
+    stamp_model(model, TINY)
+    model.save(tmp_path / "stamped.zip")
+    assert main(["evaluate", str(tmp_path / "stamped.zip"), "--episodes", "2", "--json"]) == 0  # env from the record

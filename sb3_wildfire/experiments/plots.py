@@ -123,9 +123,12 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
     values = {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
+    from sb3_wildfire.callbacks.metrics import METRIC_TAGS
+
+    component_tags = [tag for tag in METRIC_TAGS if tag.startswith("wildfire/reward_")]
     curves = [
         ("wildfire/team_return", "total reward", 1.0),
-        *((f"wildfire/reward_{name}", name, 1.0) for name in REWARD_COMPONENTS),
+        *((tag, name, 1.0) for tag, name in zip(component_tags, REWARD_COMPONENTS, strict=True)),
         ("wildfire/score", "score x 10", 10.0),
     ]
     written = []
