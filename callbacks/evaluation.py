@@ -10,7 +10,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_wildfire.common.files import atomic_write
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, evaluate
 from sb3_wildfire.runs import load_evaluations, save_evaluations
@@ -62,6 +62,10 @@ class WildfireEvalCallback(BaseCallback):
         super().__init__(verbose=verbose)
         check_int("eval_freq", eval_freq, 1)
         check_int("n_eval_episodes", n_eval_episodes, 1)
+        check_seed("seed", seed, optional=False)
+        check_int("start_fires", start_fires, 0)
+        if stop_score is not None:
+            check_float("stop_score", stop_score)
         if eval_env is not None and env_kwargs:
             raise ValueError("pass either `eval_env` or `env_kwargs`, not both")
         self.eval_env = (

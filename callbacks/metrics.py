@@ -51,6 +51,7 @@ class WildfireMetricsCallback(BaseCallback):
     def __init__(self, *, log_dir: str | None = None, stats_window: int = 100, start_fire: int = 0, verbose: int = 0) -> None:
         super().__init__(verbose=verbose)
         check_int("stats_window", stats_window, 1)
+        check_int("start_fire", start_fire, 0)
         self.log_dir = log_dir
         self.stats_window = stats_window
         self.n_fires = start_fire

@@ -191,6 +191,7 @@ def evaluate_baseline(
     """
     check_choice("name", name, BASELINES)
     max_parallel = check_int("max_parallel", max_parallel, 1)
+    check_seed("policy_seed", policy_seed)
     if name == "none":
         return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)
     from sb3_wildfire.envs.vec_env import WildfireVecEnv

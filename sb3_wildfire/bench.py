@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.simulator import WildfireSimulator
@@ -20,8 +21,17 @@ from sb3_wildfire.train import train
 
 #: The env's own defaults, so a benchmark measures the model users get.
 _GRID, _DRONES = WildfireConfig().grid_size, WildfireConfig().n_drones
-#: Forests of a training run on its defaults.
+#: Forests and evaluation fires of a training run on its defaults.
 _FORESTS = inspect.signature(train).parameters["n_envs"].default
+_EVAL_FIRES = inspect.signature(train).parameters["eval_episodes"].default
+
+
+def _check(seconds: float, seed: int, n_forests: int = 1) -> None:
+    """Check the arguments every env benchmark takes."""
+    check_float("seconds", seconds, 0.0, low_open=True)
+    check_seed("seed", seed, optional=False)
+    check_int("n_forests", n_forests, 1)
+
 
 __all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_train", "bench_vec_env", "main"]
 
@@ -33,6 +43,7 @@ def bench_parallel_env(
 
     Return env steps per second (one step moves every drone), drone-steps per second and episodes.
     """
+    _check(seconds, seed)
     from sb3_wildfire.envs.pettingzoo_env import parallel_env
 
     env = parallel_env(grid_size=grid_size, n_drones=n_drones)
@@ -54,6 +65,7 @@ def bench_simulator(
     n_forests: int, grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
 ) -> dict[str, float]:
     """Step the batched simulator over ``n_forests`` forests (finished forests reset), random actions."""
+    _check(seconds, seed, n_forests)
     sim = WildfireSimulator(n_forests, WildfireConfig(grid_size=grid_size, n_drones=n_drones), np.random.default_rng(seed))
     rng = np.random.default_rng(seed + 1)
     sim.reset()
@@ -73,6 +85,7 @@ def bench_vec_env(
     n_forests: int, grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
 ) -> dict[str, float]:
     """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions."""
+    _check(seconds, seed, n_forests)
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     env = WildfireVecEnv(n_envs=n_forests, seed=seed, grid_size=grid_size, n_drones=n_drones)
@@ -93,6 +106,9 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
     Return the timesteps per second and the env's share of the time. The env is timed by a pass-through
     ``VecEnvWrapper`` around it, so the share is measured, not estimated.
     """
+    check_int("total_timesteps", total_timesteps, 1)
+    check_int("n_envs", n_envs, 1)
+    check_seed("seed", seed, optional=False)
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecEnvWrapper
@@ -127,7 +143,9 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
     return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
 
 
-def bench_train(target: float = 0.90, seed: int = 0, eval_episodes: int = 200, preset: str = "tuned") -> dict[str, Any]:
+def bench_train(
+    target: float = 0.90, seed: int = 0, eval_episodes: int = _EVAL_FIRES, preset: str = "tuned"
+) -> dict[str, Any]:
     """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.
 
     Training stops at the first ``eval_episodes``-fire evaluation whose mean score reaches ``target``.

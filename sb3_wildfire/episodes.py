@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 
 __all__ = ["record_episode"]
@@ -22,6 +22,7 @@ def record_episode(
     """
     if max_frames is not None:
         check_int("max_frames", max_frames, 1)
+    check_seed("seed", seed)
     env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)
     observations, _ = env.reset(seed=seed)
     frames: list[np.ndarray] = [env._frame()]

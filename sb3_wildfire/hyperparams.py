@@ -58,6 +58,7 @@ def observation_scale(grid_size: int = 32) -> list[float]:
 
     The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1.
     """
+    grid_size = check_int("grid_size", grid_size, 1)
     return [2.0 / grid_size] * 5 + [1.0] * 10
 
 

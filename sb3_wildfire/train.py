@@ -169,6 +169,7 @@ def resume(
     Evaluations go on in ``eval/evaluations.npz`` and ``eval/best_model.zip`` is replaced only by a better
     one. A run whose last checkpoint has no replay buffer resumes with an empty one, with a warning.
     """
+    check_int("threads", threads, 1)
     run_dir = Path(run_dir)
     config = read_run_config(run_dir)
     checkpoint = latest_checkpoint(run_dir)

@@ -70,6 +70,7 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     (``<job>.lock``) is skipped (``None``). Each attempt trains in a new run folder under ``runs/<job>/``,
     so nothing already written is deleted.
     """
+    threads = check_int("threads", threads, 1)
     import torch
 
     from sb3_wildfire.algos import load_model
