@@ -130,9 +130,44 @@ def test_step_after_end_and_bad_actions():
     par.reset(seed=1)
     with pytest.raises(ValueError, match="no action for"):
         par.step({"drone_0": 0})
-    with pytest.raises(ValueError, match=r"actions must be in \[0, 7\]"):
+    with pytest.raises(ValueError, match=r"must be an integer action in \[0, 7\], got 9"):
         par.step({agent: 9 for agent in par.agents})
     while par.agents:
         par.step({agent: 0 for agent in par.agents})
     with pytest.raises(RuntimeError, match="call reset"):
         par.step({})
+
+
+@pytest.mark.parametrize(
+    "action, error, message",
+    [
+        (-0.5, TypeError, "got -0.5 of type float"),
+        (1.0, TypeError, "got 1.0 of type float"),
+        ("1", TypeError, "got '1' of type str"),
+        (True, TypeError, "got True of type bool"),
+        (np.float32(2), TypeError, "of type float32"),
+        (np.array([1.5]), TypeError, "of type ndarray"),
+        (8, ValueError, r"must be an integer action in \[0, 7\], got 8"),
+        (np.int64(-1), ValueError, "got -1"),
+    ],
+)
+def test_actions_are_integers_only(action, error, message):
+    env = parallel_env(grid_size=8, n_drones=2)
+    env.reset(seed=0)
+    with pytest.raises(error, match=r"`actions\['drone_1'\]` must be an integer action"):
+        env.step({"drone_0": 0, "drone_1": action})
+    with pytest.raises(error, match=message):
+        env.step({"drone_0": 0, "drone_1": action})
+
+
+def test_integer_actions_of_every_documented_form_are_accepted():
+    env = parallel_env(grid_size=8, n_drones=4)
+    env.reset(seed=0)
+    env.step({"drone_0": 1, "drone_1": np.int64(2), "drone_2": np.array([3]), "drone_3": np.array(4, dtype=np.int8)})
+
+
+def test_actions_for_unknown_agents_are_refused():
+    env = parallel_env(grid_size=8, n_drones=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"names agents that are not live: \['drone_7'\]"):
+        env.step({"drone_0": 0, "drone_1": 0, "drone_7": 0})

@@ -258,3 +258,26 @@ def test_sb3_evaluate_policy_counts_drone_episodes():
     rewards, lengths = evaluate_policy(model, env, n_eval_episodes=20, return_episode_rewards=True, warn=True)
     assert len(rewards) == len(lengths) == 20  # ten drones' episodes = two fires per forest
     assert all(length >= 1 for length in lengths)
+
+
+def test_stepping_before_reset_is_refused():
+    env = WildfireVecEnv(n_envs=2, grid_size=8)
+    with pytest.raises(RuntimeError, match=r"step\(\) called before reset\(\)"):
+        env.step(np.zeros(env.num_envs, dtype=np.int64))
+    env.reset()
+    env.step(np.zeros(env.num_envs, dtype=np.int64))
+
+
+@pytest.mark.parametrize("seed, error", [(-1, ValueError), (2**32, ValueError), (1.5, TypeError), ("0", TypeError)])
+def test_a_bad_seed_is_refused_when_given(seed, error):
+    env = WildfireVecEnv(n_envs=1, grid_size=8)
+    with pytest.raises(error, match="`seed` must be"):
+        env.seed(seed)
+
+
+def test_seed_none_draws_nothing_from_the_global_generator():
+    state = np.random.get_state()[1].copy()
+    env = WildfireVecEnv(n_envs=2, grid_size=8)
+    assert env.seed(None) == [None] * env.num_envs
+    env.reset()
+    assert np.array_equal(np.random.get_state()[1], state)

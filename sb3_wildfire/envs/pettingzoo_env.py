@@ -138,9 +138,8 @@ from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
-from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.simulator import WildfireSimulator
-from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space, state_space
+from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
 
 __all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
 
@@ -246,10 +245,10 @@ class WildfireParallelEnv(ParallelEnv):
         missing = [agent for agent in self.agents if actions.get(agent) is None]
         if missing:
             raise ValueError(f"`actions` has no action for {missing}; every live drone acts at every step")
-        chosen = np.array([int(actions[agent]) for agent in self.agents], dtype=np.int64)
-        if np.any((chosen < 0) | (chosen >= N_ACTIONS)):
-            allowed = f"[0, {N_ACTIONS - 1}]"
-            raise ValueError(f"actions must be in {allowed}, got {dict(zip(self.agents, chosen.tolist(), strict=True))}")
+        unknown = sorted(set(actions) - set(self.agents))
+        if unknown:
+            raise ValueError(f"`actions` names agents that are not live: {unknown}; live agents are {self.agents}")
+        chosen = np.array([check_action(f"actions[{agent!r}]", actions[agent]) for agent in self.agents], dtype=np.int64)
         result = self._sim.step(chosen[None, :])
         observations = result.observations[0]
         terminated = bool(result.terminated[0])

@@ -10,7 +10,36 @@ from gymnasium import spaces
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS, N_FEATURES
 
-__all__ = ["drone_action_space", "drone_observation_space", "joint_action_space", "joint_observation_space", "state_space"]
+
+def check_action(name: str, action: object) -> int:
+    """Return one drone's action as an ``int`` in ``[0, N_ACTIONS)``.
+
+    Accepted: an ``int``, a NumPy integer scalar, or an integer array of shape ``()`` or ``(1,)`` (the
+    action space's shape). A bool, a float, a string or anything else raises ``TypeError``, a value out
+    of range ``ValueError``, both naming ``name`` and the value (no action is silently truncated).
+    """
+    value = action
+    if isinstance(value, np.ndarray) and value.shape in ((), (1,)):
+        value = value.reshape(()).item() if np.issubdtype(value.dtype, np.integer) else value
+    elif isinstance(value, np.integer):
+        value = int(value)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(
+            f"`{name}` must be an integer action in [0, {N_ACTIONS - 1}], got {action!r} of type {type(action).__name__}"
+        )
+    if not 0 <= value < N_ACTIONS:
+        raise ValueError(f"`{name}` must be an integer action in [0, {N_ACTIONS - 1}], got {value}")
+    return value
+
+
+__all__ = [
+    "check_action",
+    "drone_action_space",
+    "drone_observation_space",
+    "joint_action_space",
+    "joint_observation_space",
+    "state_space",
+]
 
 
 def drone_observation_space(config: WildfireConfig) -> spaces.Box:

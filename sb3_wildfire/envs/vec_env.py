@@ -71,6 +71,7 @@ class WildfireVecEnv(VecEnv):
         self._component_sums = np.zeros((self.num_envs, len(REWARD_COMPONENTS)), dtype=np.float64)
         self._t_start = time.perf_counter()
         self._actions: np.ndarray | None = None
+        self._needs_reset = True
         if seed is not None:
             self.seed(seed)
 
@@ -80,7 +81,18 @@ class WildfireVecEnv(VecEnv):
         return self.sim.config
 
     # ---------------------------------------------------------------- the contract
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Store ``seed`` (``seed + i`` for slot ``i``, as SB3 does) for the next ``reset()``, after checking it.
+
+        ``None`` keeps the env's own generator (SB3's base class would draw a seed from NumPy's global one).
+        """
+        if check_seed("seed", seed) is None:
+            self._seeds = [None] * self.num_envs
+            return self._seeds
+        return super().seed(seed)
+
     def reset(self) -> VecEnvObs:
+        self._needs_reset = False
         if self._seeds[0] is not None:
             self.sim.seed(self._seeds[0])
         observations = self.sim.reset()
@@ -92,6 +104,8 @@ class WildfireVecEnv(VecEnv):
         return observations.reshape(self.num_envs, -1)
 
     def step_async(self, actions: np.ndarray) -> None:
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset(): call reset() first (the forests have no fire yet)")
         actions = np.asarray(actions)
         if actions.shape not in ((self.num_envs,), (self.num_envs, 1)):
             raise ValueError(f"`actions` must have shape ({self.num_envs},), got {actions.shape}")
