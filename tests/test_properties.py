@@ -17,7 +17,7 @@ keyword_sets = st.fixed_dictionaries(
         "n_drones": st.integers(1, 7),
         "ignition_rate": st.floats(0.0, 1.0),
         "burnout_rate": st.floats(0.01, 1.0),
-        "density_sigma": st.floats(0.0, 12.0),
+        "density_sigma": st.floats(0.0, 10.0),  # at most 2 * grid_size
         "min_ignition_density": st.floats(0.0, 0.6),
         "temperature_sigma": st.floats(0.0, 3.0),
         "cooling": st.floats(0.0, 1.0),

@@ -26,6 +26,9 @@ BAD = [
     ("temperature_sigma", -0.5, ValueError, r"`temperature_sigma` must be a finite float >= 0.0, got -0.5"),
     ("cooling", 1.2, ValueError, r"`cooling` must be a finite float in \[0.0, 1.0\], got 1.2"),
     ("max_temperature", 0.0, ValueError, r"`max_temperature` must be a finite float > 0.0, got 0.0"),
+    ("max_temperature", 1e39, ValueError, r"`max_temperature` must be <= 1e\+30 \(the temperature field is float32"),
+    ("density_sigma", 1e7, ValueError, r"`density_sigma` must be <= 2 \* grid_size = 64 \(a wider Gaussian barely varies"),
+    ("temperature_sigma", 65.0, ValueError, r"`temperature_sigma` must be <= 2 \* grid_size = 64"),
     ("retardant_threshold", -1.0, ValueError, r"`retardant_threshold` must be a finite float >= 0.0"),
     ("help_feature", 1, TypeError, r"`help_feature` must be a bool, got 1"),
     ("log_temperature", "yes", TypeError, r"`log_temperature` must be a bool, got 'yes'"),
@@ -136,3 +139,14 @@ def test_seeds_are_bounded_by_what_numpy_and_sb3_store():
 
     with pytest.raises(ValueError, match=r"`seed` must be in \[0, 4294967295\], got 4294967296"):
         sb3_wildfire.make_vec_env(seed=2**32)
+
+
+def test_the_largest_max_temperature_keeps_observations_finite():
+    env = parallel_env(grid_size=8, max_temperature=1e30, retardant_threshold=1.0)
+    observations, _ = env.reset(seed=0)
+    for _ in range(30):
+        if not env.agents:
+            break
+        observations, *_ = env.step({agent: 0 for agent in env.agents})
+        assert all(np.isfinite(obs).all() for obs in observations.values())
+    assert np.isfinite(env.unwrapped.temperature).all()

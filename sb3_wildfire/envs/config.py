@@ -11,6 +11,12 @@ from sb3_wildfire.common.validation import check_bool, check_choice, check_float
 __all__ = ["RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
+#: Largest ``max_temperature``: the temperature field is float32 (largest value about 3.4e38), and
+#: observations hold differences of temperatures.
+MAX_TEMPERATURE_BOUND = 1e30
+#: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
+#: filter costs about ``grid_size**2 * 8 * sigma`` operations.
+MAX_SIGMA_GRIDS = 2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,12 +33,13 @@ class WildfireConfig:
     :param n_drones: M, the number of drones (0 to 1024; the faces with agents need at least 1)
     :param ignition_rate: alpha, the probability that a burning cell ignites a healthy neighbour of density 1
     :param burnout_rate: beta, the probability that a burning cell burns out at each step
-    :param density_sigma: width of the Gaussian filter that smooths the vegetation map
+    :param density_sigma: width of the Gaussian filter that smooths the vegetation map (at most twice
+        ``grid_size``)
     :param min_ignition_density: maps whose 7x7 box around the ignition point has a lower mean density are
         redrawn (0 disables; at most 0.9)
-    :param temperature_sigma: width of the Gaussian filter that diffuses heat
+    :param temperature_sigma: width of the Gaussian filter that diffuses heat (at most twice ``grid_size``)
     :param cooling: the factor in [0, 1] applied to the temperature at every step
-    :param max_temperature: the temperature of a burning cell
+    :param max_temperature: the temperature of a burning cell (at most 1e30: the field is float32)
     :param retardant_threshold: a drone drops retardant only where its own cell is hotter than this
     :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
     :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
@@ -54,16 +61,17 @@ class WildfireConfig:
     max_cycles: int = 500
 
     def __post_init__(self) -> None:
+        grid = check_int("grid_size", self.grid_size, 5, 1024)
         checked = {
             "grid_size": check_int("grid_size", self.grid_size, 5, 1024),
             "n_drones": check_int("n_drones", self.n_drones, 0, 1024),
             "ignition_rate": check_float("ignition_rate", self.ignition_rate, 0.0, 1.0),
             "burnout_rate": check_float("burnout_rate", self.burnout_rate, 0.0, 1.0),
-            "density_sigma": check_float("density_sigma", self.density_sigma, 0.0),
+            "density_sigma": _check_sigma("density_sigma", self.density_sigma, grid),
             "min_ignition_density": check_float("min_ignition_density", self.min_ignition_density, 0.0, 0.9),
-            "temperature_sigma": check_float("temperature_sigma", self.temperature_sigma, 0.0),
+            "temperature_sigma": _check_sigma("temperature_sigma", self.temperature_sigma, grid),
             "cooling": check_float("cooling", self.cooling, 0.0, 1.0),
-            "max_temperature": check_float("max_temperature", self.max_temperature, 0.0, low_open=True),
+            "max_temperature": _check_max_temperature(self.max_temperature),
             "retardant_threshold": check_float("retardant_threshold", self.retardant_threshold, 0.0),
             "help_feature": check_bool("help_feature", self.help_feature),
             "log_temperature": check_bool("log_temperature", self.log_temperature),
@@ -115,6 +123,29 @@ class WildfireConfig:
     def replace(self, **changes: Any) -> WildfireConfig:
         """Return a copy with some fields changed (and validated again)."""
         return dataclasses.replace(self, **changes)
+
+
+def _check_sigma(name: str, value: Any, grid_size: int) -> float:
+    """Return a filter width in ``[0, MAX_SIGMA_GRIDS * grid_size]``, with the reason for the bound."""
+    value = check_float(name, value, 0.0)
+    limit = MAX_SIGMA_GRIDS * grid_size
+    if value > limit:
+        raise ValueError(
+            f"`{name}` must be <= {MAX_SIGMA_GRIDS} * grid_size = {limit} (a wider Gaussian barely varies over the "
+            f"grid, and building it costs about grid_size**2 * 8 * sigma operations), got {value:g}"
+        )
+    return value
+
+
+def _check_max_temperature(value: Any) -> float:
+    """Return ``max_temperature`` in ``(0, MAX_TEMPERATURE_BOUND]``, with the reason for the bound."""
+    value = check_float("max_temperature", value, 0.0, low_open=True)
+    if value > MAX_TEMPERATURE_BOUND:
+        raise ValueError(
+            f"`max_temperature` must be <= {MAX_TEMPERATURE_BOUND:g} (the temperature field is float32, whose largest "
+            f"value is about 3.4e38), got {value:g}"
+        )
+    return value
 
 
 def env_defaults() -> dict[str, Any]:
