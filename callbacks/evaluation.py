@@ -11,8 +11,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_wildfire.common.files import atomic_write
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, evaluate
+from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, batch_forests, evaluate
 from sb3_wildfire.runs import load_evaluations, save_evaluations
 
 __all__ = ["WildfireEvalCallback"]
@@ -71,7 +72,9 @@ class WildfireEvalCallback(BaseCallback):
         self.eval_env = (
             eval_env
             if eval_env is not None
-            else WildfireVecEnv(n_envs=min(n_eval_episodes, MAX_PARALLEL), **(env_kwargs or {}))
+            else WildfireVecEnv(
+                n_envs=batch_forests(n_eval_episodes, WildfireConfig(**(env_kwargs or {})).grid_size), **(env_kwargs or {})
+            )
         )
         self.n_eval_episodes = n_eval_episodes
         self.eval_freq = eval_freq

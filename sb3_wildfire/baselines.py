@@ -20,7 +20,7 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import MOVES, N_ACTIONS, WINDOW
 from sb3_wildfire.envs.forest import BURNING
 from sb3_wildfire.envs.simulator import WildfireSimulator
-from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, check_episodes, evaluate
+from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, batch_forests, check_episodes, evaluate
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -150,21 +150,29 @@ def make_baseline(name: str, env: WildfireVecEnv | None = None, seed: int | None
 
 
 def evaluate_no_drones(n_episodes: int = 200, *, seed: int | None = EVAL_SEED, **env_kwargs: Any) -> EvaluationResult:
-    """Score the fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``)."""
+    """Score the fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``).
+
+    Fires are played in batches of :func:`~sb3_wildfire.evaluation.batch_forests` forests (all at once up
+    to 4,096 fires at grid 32), so memory does not grow with ``n_episodes``.
+    """
     n_episodes = check_episodes(n_episodes)
     config = WildfireConfig(**{**env_kwargs, "n_drones": 0})
-    sim = WildfireSimulator(n_episodes, config, np.random.default_rng(seed))
-    sim.reset()
+    rng = np.random.default_rng(check_seed("seed", seed))
+    batch = batch_forests(n_episodes, config.grid_size, max_parallel=n_episodes)
     scores = np.zeros(n_episodes)
     lengths = np.zeros(n_episodes, dtype=np.int64)
-    done = np.zeros(n_episodes, dtype=bool)
-    no_actions = np.zeros((n_episodes, 0), dtype=np.int64)
-    while not done.all():
-        result = sim.step(no_actions)
-        finished = (result.terminated | result.truncated) & ~done
-        scores[finished] = result.scores[finished]
-        lengths[finished] = result.lengths[finished]
-        done |= finished
+    for start in range(0, n_episodes, batch):
+        size = min(batch, n_episodes - start)
+        sim = WildfireSimulator(size, config, rng)
+        sim.reset()
+        done = np.zeros(size, dtype=bool)
+        no_actions = np.zeros((size, 0), dtype=np.int64)
+        while not done.all():
+            result = sim.step(no_actions)
+            finished = (result.terminated | result.truncated) & ~done
+            scores[start : start + size][finished] = result.scores[finished]
+            lengths[start : start + size][finished] = result.lengths[finished]
+            done |= finished
     return EvaluationResult(
         scores=scores, lengths=lengths, team_returns=np.zeros(n_episodes), components=np.zeros((n_episodes, 3))
     )
@@ -197,6 +205,7 @@ def evaluate_baseline(
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     n_episodes = check_episodes(n_episodes)
-    env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
+    grid_size = WildfireConfig(**env_kwargs).grid_size
+    env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     policy = make_baseline(name, env=env, seed=seed if policy_seed is None else policy_seed)
     return evaluate(policy, n_episodes, seed=seed, env=env)

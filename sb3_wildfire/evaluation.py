@@ -13,17 +13,40 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
-__all__ = ["EVAL_SEED", "MAX_PARALLEL", "EvaluationResult", "Predictor", "check_episodes", "evaluate", "mean_ci"]
+__all__ = [
+    "EVAL_SEED",
+    "MAX_CELLS",
+    "MAX_PARALLEL",
+    "EvaluationResult",
+    "Predictor",
+    "batch_forests",
+    "check_episodes",
+    "evaluate",
+    "mean_ci",
+]
 
 #: Default seed of evaluation fires, distinct from the default training seed 0.
 EVAL_SEED = 1_000_003
 #: Most forests an evaluation steps at once, unless told otherwise.
 MAX_PARALLEL = 128
+#: Most cells stepped at once (about 30 bytes each while stepping): the number of forests in flight is
+#: capped so that memory does not grow with the grid (4,096 forests of 32 x 32, 4 of 1024 x 1024).
+MAX_CELLS = 2**22
+
+
+def batch_forests(n_episodes: int, grid_size: int, max_parallel: int = MAX_PARALLEL) -> int:
+    """Return how many forests to step at once for ``n_episodes`` fires on a ``grid_size`` grid.
+
+    At most ``max_parallel``, and at most :data:`MAX_CELLS` cells in all, so memory is bounded whatever
+    the number of fires and the grid.
+    """
+    return max(1, min(n_episodes, max_parallel, MAX_CELLS // (grid_size * grid_size)))
 
 
 class Predictor(Protocol):
@@ -109,7 +132,7 @@ def evaluate(
     :param n_episodes: number of fires
     :param seed: seed of the evaluation fires (the same seed gives the same fires)
     :param deterministic: greedy actions
-    :param max_parallel: most forests stepped at once
+    :param max_parallel: most forests stepped at once (fewer on large grids: :func:`batch_forests`)
     :param env: an existing :class:`WildfireVecEnv` to evaluate on (reset with ``seed``); otherwise one is
         built from ``env_kwargs``
     """
@@ -119,7 +142,8 @@ def evaluate(
     seed = check_seed("seed", seed)
     max_parallel = check_int("max_parallel", max_parallel, 1)
     if env is None:
-        env = WildfireVecEnv(n_envs=min(n_episodes, max_parallel), **env_kwargs)
+        grid_size = WildfireConfig(**env_kwargs).grid_size
+        env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     elif env_kwargs:
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
     n_forests, n_drones = env.n_forests, env.n_drones

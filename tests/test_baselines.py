@@ -105,3 +105,42 @@ def test_baseline_command(tmp_path):
     assert result.returncode == 0, result.stderr
     summary = json.loads(result.stdout)
     assert summary["episodes"] == 20 and 0 < summary["score_mean"] < 1 and summary["score_ci95"] > 0
+
+
+def test_fires_are_played_in_batches_whose_size_is_bounded_by_the_grid(monkeypatch):
+    """Memory does not grow with the number of fires: no simulator holds more than MAX_CELLS cells."""
+    import sb3_wildfire.baselines as baselines
+    import sb3_wildfire.evaluation as evaluation
+    from sb3_wildfire.envs.simulator import WildfireSimulator
+
+    sizes = []
+
+    class Spy(WildfireSimulator):
+        def __init__(self, n_forests, config, rng=None):
+            sizes.append(n_forests * config.grid_size**2)
+            super().__init__(n_forests, config, rng)
+
+    monkeypatch.setattr(baselines, "WildfireSimulator", Spy)
+    monkeypatch.setattr(evaluation, "MAX_CELLS", 3 * 16 * 16)  # three forests of 16 x 16 at a time
+    result = baselines.evaluate_no_drones(10, seed=0, grid_size=16, max_cycles=60)
+    assert result.n_episodes == 10 and len(sizes) == 4 and max(sizes) <= 3 * 16 * 16
+    assert evaluation.batch_forests(10, 16) == 3 and evaluation.batch_forests(10, 1024) == 1
+    # the vector env of an evaluation is sized the same way
+    monkeypatch.setattr(evaluation, "MAX_CELLS", 2 * 8 * 8)
+    env_sizes = []
+    real = evaluation.evaluate
+
+    def spy_evaluate(model, n_episodes, **kwargs):
+        env = kwargs.get("env")
+        env_sizes.append(None if env is None else env.n_forests)
+        return real(model, n_episodes, **kwargs)
+
+    monkeypatch.setattr(baselines, "evaluate", spy_evaluate)
+    assert baselines.evaluate_baseline("random", 5, grid_size=8, max_cycles=60).n_episodes == 5
+    assert env_sizes == [2]
+
+
+def test_the_documented_no_drone_figure_is_unchanged_by_batching():
+    """500 fires at grid 32 fit in one batch: the same draws as before batching, so the same figure."""
+    result = evaluate_no_drones(500)
+    assert (result.mean_score, int(result.lengths.sum())) == (0.24475, 82700)
