@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import json
 import os
+import pickle
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -241,8 +242,9 @@ def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = N
         raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
     try:
         return ALGOS[algo].load(path, env=env, device="cpu", custom_objects=custom_objects, **kwargs)
-    except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError) as error:
-        raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {error}") from error
+    except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError) as error:
+        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
+        raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {reason}") from None
 
 
 def algorithm_class(algo: str) -> type[BaseAlgorithm]:

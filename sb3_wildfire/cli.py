@@ -20,11 +20,12 @@ from typing import Any
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
-from sb3_wildfire.common.validation import check_float, check_int
+from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
+from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import train
 
 __all__ = ["main"]
@@ -101,7 +102,12 @@ def _hyperparams(text: str) -> dict[str, Any]:
     return value
 
 
-_seed = _int_at_least(0)
+def _seed(text: str) -> int:
+    """Parse a seed: an integer in [0, 2**32 - 1], checked by :func:`check_seed`."""
+    try:
+        return int(check_seed("value", _int(text), optional=False) or 0)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
 
 
 # ------------------------------------------------------------------ environment flags
@@ -181,7 +187,6 @@ def _add_train(commands: Any) -> None:
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.runs import RunFileError
     from sb3_wildfire.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 1
@@ -262,6 +267,17 @@ def _load(path: str, algo: str | None) -> tuple[Any, dict[str, Any]]:
     return model, dict(from_run if isinstance(from_run, dict) else recorded)
 
 
+def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
+    """Refuse, as a bad model file, a model built for other spaces than the env it is about to play."""
+    from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
+    from sb3_wildfire.evaluation import check_model_fits
+
+    try:
+        check_model_fits(model, drone_observation_space(WildfireConfig(**env_kwargs)), drone_action_space())
+    except ValueError as error:
+        raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
+
+
 def _add_evaluate(commands: Any) -> None:
     parser = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
     _add_model_arguments(parser)
@@ -282,6 +298,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     path = _model_path(parser, args)
     model, run_env = _load(path, args.algo)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
+    _check_fits(model, path, env_kwargs)
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
     _print_result(path, args.seed, {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}, args.json)
     return 0
@@ -310,8 +327,11 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"argument --output: {str(output)!r} {what}; it is not overwritten or written through")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
-    model, run_env = _load(_model_path(parser, args), args.algo)
-    frames, info = record_episode(model, seed=args.seed, **{**run_env, **_env_kwargs(parser, args)})
+    path = _model_path(parser, args)
+    model, run_env = _load(path, args.algo)
+    env_kwargs = {**run_env, **_env_kwargs(parser, args)}
+    _check_fits(model, path, env_kwargs)
+    frames, info = record_episode(model, seed=args.seed, **env_kwargs)
     save_gif(frames, str(output), fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
     return 0
@@ -572,7 +592,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.handler(args))
-    except ModelFileError as error:  # a missing, damaged, foreign or unsafe model file
+    except (ModelFileError, RunFileError) as error:  # a missing, damaged, foreign or unsafe file
         return _error(str(error))
 
 

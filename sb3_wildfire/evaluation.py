@@ -27,6 +27,7 @@ __all__ = [
     "Predictor",
     "batch_forests",
     "check_episodes",
+    "check_model_fits",
     "evaluate",
     "mean_ci",
 ]
@@ -53,6 +54,43 @@ class Predictor(Protocol):
     """Anything with SB3's ``predict`` (a model, or a baseline policy)."""
 
     def predict(self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = False) -> Any: ...
+
+
+def _brief(space: Any) -> str:
+    """Describe a space in a few words (a Box by its shape, not its bounds)."""
+    shape = getattr(space, "shape", None)
+    return f"{type(space).__name__}{tuple(shape)}" if type(space).__name__ == "Box" and shape is not None else str(space)
+
+
+def check_model_fits(model: Any, observation_space: Any, action_space: Any) -> None:
+    """Raise ``ValueError`` if ``model`` (anything with SB3's spaces) was built for other spaces than the env's.
+
+    Observations of another shape or actions of another space are refused with both named (a model of
+    another env, CartPole say); the same shapes with other bounds (another grid size) warn, since scaled
+    features may still transfer.
+    """
+    import warnings
+
+    from gymnasium import spaces
+
+    model_obs, model_act = getattr(model, "observation_space", None), getattr(model, "action_space", None)
+    if model_obs is None or model_act is None:  # a heuristic policy: it has no spaces to compare
+        return
+    same_kind = type(model_obs) is type(observation_space) and model_obs.shape == observation_space.shape
+    if not same_kind or model_act != action_space:
+        raise ValueError(
+            f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
+            f"env gives observations {_brief(observation_space)} and actions {_brief(action_space)}"
+        )
+    if isinstance(model_obs, spaces.Box) and not (
+        np.array_equal(model_obs.low, observation_space.low) and np.array_equal(model_obs.high, observation_space.high)
+    ):
+        warnings.warn(
+            "the model was trained on observations of other bounds (another grid size or max_temperature): "
+            "its scores here measure transfer",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 def check_episodes(n_episodes: Any) -> int:
@@ -146,6 +184,7 @@ def evaluate(
         env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     elif env_kwargs:
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
+    check_model_fits(model, env.observation_space, env.action_space)
     n_forests, n_drones = env.n_forests, env.n_drones
     quota = np.full(n_forests, n_episodes // n_forests)
     quota[: n_episodes % n_forests] += 1

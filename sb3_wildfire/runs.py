@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_wildfire.common.files import atomic_write, write_json
+from sb3_wildfire.common.validation import check_int
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -30,6 +31,7 @@ __all__ = [
     "Checkpoint",
     "RunFileError",
     "check_folder_name",
+    "check_run_config",
     "from_json",
     "json_ready",
     "latest_checkpoint",
@@ -90,24 +92,71 @@ def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
     write_json(run_dir / CONFIG, config)
 
 
+def _load_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise RunFileError(f"{str(path)!r} is damaged: {error}") from None
+
+
+def check_run_config(config: Any, path: Path) -> dict[str, Any]:
+    """Return ``config`` (a run's ``config.json``) after checking every field, or raise :class:`RunFileError`.
+
+    A file edited by hand or damaged is named, with the field and what is allowed, before anything runs.
+    """
+    from sb3_wildfire.algos import ALGO_NAMES, PRESETS
+    from sb3_wildfire.common.validation import check_choice, check_float, check_seed
+    from sb3_wildfire.envs.config import WildfireConfig
+
+    try:
+        if not isinstance(config, dict):
+            raise TypeError(f"it must hold a JSON object, got {type(config).__name__}")
+        missing = sorted({"algo", "n_envs", "total_timesteps", "seed", "env_kwargs", "hyperparams"} - set(config))
+        if missing:
+            raise ValueError(f"it has no {missing}")
+        check_choice("algo", config["algo"], ALGO_NAMES)
+        check_choice("preset", config.get("preset", "tuned"), PRESETS)
+        check_int("n_envs", config["n_envs"], 1)
+        check_int("total_timesteps", config["total_timesteps"], 1)
+        check_seed("seed", config["seed"], optional=False)
+        for name, low in (("checkpoint_freq", 0), ("eval_freq", 0), ("eval_episodes", 1), ("keep_checkpoints", 1)):
+            if config.get(name) is not None:
+                check_int(name, config[name], low)
+        if config.get("stop_score") is not None:
+            check_float("stop_score", config["stop_score"])
+        if not isinstance(config["env_kwargs"], dict) or not isinstance(config["hyperparams"], dict):
+            raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
+        WildfireConfig(**config["env_kwargs"]).require_drones()
+        from_json(config["hyperparams"])  # every class it names must be one of the learning libraries
+    except RunFileError as error:
+        raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
+    except (TypeError, ValueError) as error:
+        raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
+    return config
+
+
 def read_run_config(run_dir: Path) -> dict[str, Any]:
-    """Return ``config.json`` of ``run_dir``; a folder without one raises ``FileNotFoundError``."""
+    """Return ``config.json`` of ``run_dir``, checked; a folder without one raises ``FileNotFoundError``."""
     config_file = run_dir / CONFIG
     if not config_file.is_file():
         raise FileNotFoundError(f"{str(run_dir)!r} is not a run folder (no {CONFIG})")
-    return json.loads(config_file.read_text())
+    return check_run_config(_load_json(config_file), config_file)
 
 
 def run_config_for(model_path: Path) -> dict[str, Any]:
-    """Return the ``config.json`` of the run a model file belongs to (one or two folders up), or ``{}``."""
+    """Return the ``config.json`` of the run a model file belongs to (one or two folders up), or ``{}``.
+
+    A ``config.json`` that is not valid JSON, or a run config with a bad field, raises
+    :class:`RunFileError` (a model is never scored on the default env because its run's file is damaged);
+    a JSON file of something else (no ``env_kwargs``) is not a run config and is ignored.
+    """
     for folder in (model_path.parent, model_path.parent.parent):
-        config = folder / CONFIG
-        if config.is_file():
-            try:
-                value = json.loads(config.read_text())
-            except json.JSONDecodeError:
-                return {}
-            return value if isinstance(value, dict) else {}
+        config_file = folder / CONFIG
+        if config_file.is_file():
+            value = _load_json(config_file)
+            if isinstance(value, dict) and "env_kwargs" in value:
+                return check_run_config(value, config_file)
+            return {}
     return {}
 
 

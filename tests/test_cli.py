@@ -155,3 +155,75 @@ def test_render_refuses_to_write_through_a_symlink(tmp_path):
     result = cli("render", "--pretrained", "--output", str(link), cwd=tmp_path, check=False)
     assert result.returncode == 2 and "is a symbolic link" in result.stderr
     assert not target.exists() and link.is_symlink()
+
+
+# ------------------------------------------------------------ clear errors, never tracebacks
+def _one_line_error(result, *fragments):
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert "Traceback" not in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    for fragment in fragments:
+        assert fragment in result.stderr, result.stderr
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ppo"])
+def test_a_model_of_another_env_is_refused_in_one_line(tmp_path, algo):
+    import gymnasium as gym
+    from stable_baselines3 import DQN, PPO
+
+    cls = {"dqn": DQN, "ppo": PPO}[algo]
+    model = cls("MlpPolicy", gym.make("CartPole-v1"), device="cpu", seed=0)
+    model.save(tmp_path / "cartpole.zip")
+    extra = ["--algo", "ppo"] if algo == "ppo" else []
+    result = cli("evaluate", tmp_path / "cartpole.zip", "--episodes", "2", *extra, cwd=tmp_path, check=False)
+    _one_line_error(result, "does not fit this env", "observations Box(4,)", "observations Box(15,) and actions Discrete(8)")
+
+
+def test_a_bad_policy_file_inside_the_zip_is_one_line(tmp_path):
+    import zipfile
+
+    import sb3_wildfire
+
+    bad = tmp_path / "bad.zip"
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(bad, "w") as target:
+        for item in source.infolist():
+            target.writestr(item, b"not a torch file" if item.filename == "policy.pth" else source.read(item.filename))
+    _one_line_error(cli("evaluate", bad, "--episodes", "2", cwd=tmp_path, check=False), "could not load")
+
+
+def test_a_damaged_config_beside_a_model_is_not_ignored(tmp_path):
+    import shutil
+
+    import sb3_wildfire
+
+    shutil.copy(sb3_wildfire.pretrained_model_path(), tmp_path / "final_model.zip")
+    (tmp_path / "config.json").write_text('{"algo": "dqn", "env_kwargs": {"grid_size": ')  # truncated
+    _one_line_error(cli("evaluate", tmp_path / "final_model.zip", cwd=tmp_path, check=False), "config.json", "is damaged")
+    (tmp_path / "config.json").write_text(json.dumps({"algo": "dqn", "env_kwargs": {"grid_size": 2}}))
+    _one_line_error(cli("evaluate", tmp_path / "final_model.zip", cwd=tmp_path, check=False), "is not a valid run config")
+
+
+def test_a_tampered_run_config_on_resume_is_one_line(tmp_path):
+    from sb3_wildfire.train import train
+
+    _, run = train(
+        n_envs=1,
+        total_timesteps=100,
+        env_kwargs={"grid_size": 8, "max_cycles": 40},
+        hyperparams={"learning_starts": 50, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}},
+        output=tmp_path,
+        checkpoint_freq=50,
+        eval_freq=0,
+        verbose=0,
+    )
+    config = json.loads((run / "config.json").read_text())
+    for field, value, message in (("n_envs", "eight", "`n_envs` must be an int"), ("algo", "sac", "`algo` must be one of")):
+        (run / "config.json").write_text(json.dumps({**config, field: value}))
+        _one_line_error(cli("train", "--resume", run, "--timesteps", "200", cwd=tmp_path, check=False), message)
+    (run / "config.json").write_text(json.dumps({**config, "hyperparams": {"activation_fn": {"class": "os.system"}}}))
+    _one_line_error(cli("train", "--resume", run, "--timesteps", "200", cwd=tmp_path, check=False), "may name classes of")
+
+
+def test_a_seed_beyond_32_bits_is_a_usage_error(tmp_path):
+    result = cli("train", "--seed", str(2**32), "--output", tmp_path / "runs", cwd=tmp_path, check=False)
+    assert result.returncode == 2 and "argument --seed: must be in [0, 4294967295], got 4294967296" in result.stderr
+    assert not (tmp_path / "runs").exists()
