@@ -17,28 +17,46 @@ __all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
 class RunCheckpointCallback(BaseCallback):
     """Save a checkpoint of the run (model, replay buffer, fires) every ``save_freq`` timesteps.
 
-    A checkpoint is written each time ``num_timesteps`` passes a multiple of ``save_freq``. Counting
-    multiples of the timestep, not calls, keeps a resumed run on the cadence of the original one.
+    A checkpoint is written at the end of the rollout in which ``num_timesteps`` passed a multiple of
+    ``save_freq``: SB3 stores a step's transitions after the step's callbacks, so only then does the replay
+    buffer hold exactly the transitions of the step count. Counting multiples of the timestep, not calls,
+    keeps a resumed run on the cadence of the original one.
 
     :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
     :param save_freq: timesteps between checkpoints
     :param fires: a callable returning the fires finished so far (recorded beside each checkpoint)
+    :param keep: the newest checkpoints kept (all when ``None``)
     :param verbose: 0 silent, 1 a line per checkpoint
     """
 
-    def __init__(self, *, run_dir: Path, save_freq: int, fires: Callable[[], int] = lambda: 0, verbose: int = 0) -> None:
+    def __init__(
+        self,
+        *,
+        run_dir: Path,
+        save_freq: int,
+        fires: Callable[[], int] = lambda: 0,
+        keep: int | None = None,
+        verbose: int = 0,
+    ) -> None:
         super().__init__(verbose=verbose)
         self.run_dir = run_dir
         self.save_freq = check_int("save_freq", save_freq, 1)
         self.fires = fires
+        self.keep = None if keep is None else check_int("keep", keep, 1)
+        self._saved = 0
+
+    def _on_training_start(self) -> None:
+        self._saved = self.num_timesteps // self.save_freq
 
     def _on_step(self) -> bool:
-        step = self.model.n_envs
-        if self.num_timesteps // self.save_freq != (self.num_timesteps - step) // self.save_freq:
-            path = save_checkpoint(self.model, self.run_dir, fires=self.fires())
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.num_timesteps // self.save_freq > self._saved:
+            self._saved = self.num_timesteps // self.save_freq
+            path = save_checkpoint(self.model, self.run_dir, fires=self.fires(), keep=self.keep)
             if self.verbose >= 1:
                 print(f"Checkpoint at {self.num_timesteps} timesteps: {path}")
-        return True
 
 
 class StopOnSignalCallback(BaseCallback):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 import time
+import warnings
+import zipfile
 from typing import Any
 
 import numpy as np
@@ -95,10 +97,24 @@ class WildfireEvalCallback(BaseCallback):
             os.makedirs(self.best_model_save_path, exist_ok=True)
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
             if os.path.isfile(saved):
-                self.history = load_evaluations(saved)
+                self.history = self._read_history(saved)
                 if self.history:
                     self.best_mean_score = max(record["score_mean"] for record in self.history)
         self._start = time.perf_counter()
+
+    def _read_history(self, saved: str) -> list[dict[str, float]]:
+        """Return the evaluations of an earlier part of the run; a damaged file is set aside with a warning."""
+        try:
+            return load_evaluations(saved)
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+            kept = next(f"{saved}.damaged-{n}" for n in range(1, 10_000) if not os.path.exists(f"{saved}.damaged-{n}"))
+            os.replace(saved, kept)
+            warnings.warn(
+                f"{saved!r} is damaged ({type(error).__name__}: {error}); it is kept as {kept!r} and a new history starts",
+                UserWarning,
+                stacklevel=2,
+            )
+            return []
 
     def _on_step(self) -> bool:
         dones = np.asarray(self.locals["dones"])

@@ -42,6 +42,7 @@ _NEW_RUN_ONLY = (
     "n_envs",
     "seed",
     "checkpoint_freq",
+    "keep_checkpoints",
     "eval_freq",
     "eval_episodes",
     "run_name",
@@ -168,6 +169,7 @@ def _add_train(commands: Any) -> None:
     parser.add_argument("--output", default="runs", help="folder that receives the new run folder (default: ./runs)")
     new_run("--run-name", help="name of the run folder (ALGO_N, the first free N, when None)")
     new_run("--checkpoint-freq", type=_int_at_least(0), help="timesteps between checkpoints, 0 for none")
+    new_run("--keep-checkpoints", type=_int_at_least(1), help="how many of the newest checkpoints are kept")
     new_run("--eval-freq", type=_int_at_least(0), help="timesteps between evaluations, 0 for none")
     new_run("--eval-episodes", type=_int_at_least(1), help="fires per evaluation")
     new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
@@ -187,6 +189,7 @@ def _add_train(commands: Any) -> None:
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.common.files import FolderInUseError
     from sb3_wildfire.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 1
@@ -222,7 +225,15 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 128 + stop.signum
-    except (FileExistsError, FileNotFoundError, ModelFileError, RunFileError, ValueError, TypeError) as error:
+    except (
+        FileExistsError,
+        FileNotFoundError,
+        FolderInUseError,
+        ModelFileError,
+        RunFileError,
+        ValueError,
+        TypeError,
+    ) as error:
         return _error(str(error))
     print(run_dir)
     return 0
@@ -594,6 +605,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.handler(args))
     except (ModelFileError, RunFileError) as error:  # a missing, damaged, foreign or unsafe file
         return _error(str(error))
+    except OSError as error:  # an unwritable folder, a full disk: the OS names the file
+        return _error(f"could not read or write a file: {error}")
 
 
 if __name__ == "__main__":

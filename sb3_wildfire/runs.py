@@ -28,6 +28,8 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CONFIG",
+    "KEEP_CHECKPOINTS",
+    "LOCK",
     "Checkpoint",
     "RunFileError",
     "check_folder_name",
@@ -47,6 +49,10 @@ __all__ = [
 ]
 
 CONFIG = "config.json"
+#: The lock file a run holds in its folder while it trains (see :func:`sb3_wildfire.common.files.held_lock`).
+LOCK = ".lock"
+#: Checkpoints a run keeps by default (and when its config.json predates the setting): the newest ones.
+KEEP_CHECKPOINTS = 5
 
 
 class RunFileError(ValueError):
@@ -227,26 +233,53 @@ class Checkpoint:
             return 0
 
 
-def latest_checkpoint(run_dir: Path) -> Checkpoint:
-    """Return the newest complete checkpoint of ``run_dir`` (a readable zip) with its replay buffer, if any."""
-    checkpoints = []
+def _checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
+    """Return ``(timesteps, model file)`` of every checkpoint of ``run_dir``, oldest first."""
+    found = []
     for file in (run_dir / "checkpoints").glob("model_*_steps.zip"):
         match = re.fullmatch(r"model_(\d+)_steps\.zip", file.name)
-        if match and zipfile.is_zipfile(file):
-            checkpoints.append((int(match.group(1)), file))
-    if not checkpoints:
-        raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
-    steps, file = max(checkpoints)
-    buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
-    return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
+        if match:
+            found.append((int(match.group(1)), file))
+    return sorted(found)
 
 
-def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path:
+def _intact(file: Path) -> bool:
+    """Say whether a checkpoint zip is complete: a zip whose entries pass their CRC check and whose data is JSON."""
+    try:
+        with zipfile.ZipFile(file) as archive:
+            if archive.testzip() is not None:
+                return False
+            json.loads(archive.read("data"))
+    except (zipfile.BadZipFile, KeyError, OSError, EOFError, ValueError):
+        return False
+    return True
+
+
+def latest_checkpoint(run_dir: Path) -> Checkpoint:
+    """Return the newest intact checkpoint of ``run_dir`` with its replay buffer, if any.
+
+    A damaged newer checkpoint (truncated, or failing its CRC check) is skipped with a ``UserWarning``, so
+    a resume falls back to the one before it.
+    """
+    import warnings
+
+    checkpoints = _checkpoints(run_dir)
+    for steps, file in reversed(checkpoints):
+        if not _intact(file):
+            warnings.warn(f"checkpoint {str(file)!r} is damaged: resuming from the one before it", UserWarning, stacklevel=2)
+            continue
+        buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
+        return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
+    raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
+
+
+def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: int | None = None) -> Path:
     """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``.
 
     ``model_N_steps.json`` records the number of fires finished so far. Every file is written atomically,
     and the model last, so a checkpoint whose zip exists is complete. Older replay buffers (large) are
-    deleted once the new checkpoint is complete; older models are kept.
+    deleted once the new checkpoint is complete; of the models, the newest ``keep`` are kept (all when
+    ``None``).
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
@@ -262,6 +295,10 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0) -> Path
     for old in [*folder.glob("replay_buffer_*_steps.npz"), *folder.glob("replay_buffer_*_steps.pkl")]:
         if old != buffer:
             old.unlink()
+    if keep is not None:
+        for _, old_model in _checkpoints(run_dir)[: -check_int("keep", keep, 1)]:
+            old_model.unlink(missing_ok=True)
+            old_model.with_suffix(".json").unlink(missing_ok=True)
     return path
 
 

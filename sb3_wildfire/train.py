@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import os
+import shutil
 import signal
 import time
 import warnings
@@ -20,10 +21,12 @@ from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.algos import ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
-from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
+    KEEP_CHECKPOINTS,
+    LOCK,
     Checkpoint,
     check_folder_name,
     from_json,
@@ -94,6 +97,7 @@ def train(
     output: str | os.PathLike,
     run_name: str | None = None,
     checkpoint_freq: int = 100_000,
+    keep_checkpoints: int = KEEP_CHECKPOINTS,
     eval_freq: int = 25_000,
     eval_episodes: int = 200,
     stop_score: float | None = None,
@@ -104,13 +108,17 @@ def train(
 ) -> tuple[BaseAlgorithm, Path]:
     """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
 
-    Return the model and the folder. Every argument is checked before any file is written.
+    Return the model and the folder. Every argument is checked before any file is written, and
+    ``config.json`` is written only once the model is built; a run that fails before its first checkpoint
+    leaves no folder behind. The folder is locked while the run goes on (``.lock``), so a ``resume`` of it
+    from another process is refused.
 
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
-    (``n_envs * n_drones`` per vector step); 0 disables. ``hyperparams`` update the ``preset``'s keyword
-    arguments (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``). SIGINT or
-    SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues from the
-    last checkpoint.
+    (``n_envs * n_drones`` per vector step); 0 disables. Only the newest ``keep_checkpoints`` checkpoints are
+    kept. ``hyperparams`` update the ``preset``'s keyword arguments
+    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
+    SIGINT or SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues
+    from the last checkpoint.
     """
     from sb3_wildfire.hyperparams import default_hyperparams
 
@@ -121,6 +129,7 @@ def train(
     check_int("total_timesteps", total_timesteps, 1)
     check_seed("seed", seed, optional=False)
     check_int("checkpoint_freq", checkpoint_freq, 0)
+    check_int("keep_checkpoints", keep_checkpoints, 1)
     check_int("eval_freq", eval_freq, 0)
     check_int("eval_episodes", eval_episodes, 1)
     check_int("threads", threads, 1)
@@ -131,7 +140,6 @@ def train(
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size)
     params.update(hyperparams or {})
     _check_hyperparams(cls, params)
-    run_dir = new_run_dir(Path(output), algo, run_name)
     record = {
         "algo": algo,
         "n_envs": n_envs,
@@ -141,16 +149,25 @@ def train(
         "env_kwargs": env_kwargs,
         "hyperparams": json_ready(params),
         "checkpoint_freq": checkpoint_freq,
+        "keep_checkpoints": keep_checkpoints,
         "eval_freq": eval_freq,
         "eval_episodes": eval_episodes,
         "stop_score": stop_score,
     }
-    write_run_config(run_dir, record)
-    if verbose:
-        print(f"Run folder: {run_dir}")
-    return _run(
-        run_dir, record, resume_from=None, progress_bar=progress_bar, threads=threads, verbose=verbose, callbacks=callbacks
-    )
+    run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
+    try:
+        with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+            model = _build(run_dir, record, None, verbose)
+            write_run_config(run_dir, record)
+            if verbose:
+                print(f"Run folder: {run_dir}")
+            return _learn(model, run_dir, record, None, progress_bar, threads, verbose, callbacks)
+    except TrainingInterrupted:
+        raise
+    except BaseException:
+        if not any((run_dir / "checkpoints").glob("model_*_steps.zip")) and not (run_dir / "final_model.zip").exists():
+            shutil.rmtree(run_dir, ignore_errors=True)  # nothing to resume from: leave nothing misleading behind
+        raise
 
 
 def resume(
@@ -166,84 +183,128 @@ def resume(
 
     The environment restarts with fresh fires (the model, the env and SB3's global generators are seeded
     with the run's seed plus the step count), so a resumed run is not bit-identical to an uninterrupted one.
-    Evaluations go on in ``eval/evaluations.npz`` and ``eval/best_model.zip`` is replaced only by a better
-    one. A run whose last checkpoint has no replay buffer resumes with an empty one, with a warning.
+    A ``total_timesteps`` other than the run's extends (or shortens) it and keeps its exploration schedule:
+    epsilon decays over the same timesteps as before, so a finished run goes on at its final epsilon.
+    ``config.json`` records each resume (from which step, to which total), and is rewritten only once the
+    checkpoint has loaded. Evaluations go on in ``eval/evaluations.npz`` and ``eval/best_model.zip`` is
+    replaced only by a better one. A damaged newest checkpoint is skipped for the one before, with a
+    warning; a checkpoint without a replay buffer resumes with an empty one, with a warning. A run folder
+    another process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
     """
     check_int("threads", threads, 1)
     run_dir = Path(run_dir)
     config = read_run_config(run_dir)
-    checkpoint = latest_checkpoint(run_dir)
-    if total_timesteps is not None and total_timesteps != config["total_timesteps"]:
-        config["total_timesteps"] = check_int("total_timesteps", total_timesteps, 1)
+    if total_timesteps is not None:
+        check_int("total_timesteps", total_timesteps, 1)
+    with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+        for leftover in (run_dir / "checkpoints").glob(".*.tmp*"):  # a writer killed mid-file left these
+            leftover.unlink(missing_ok=True)
+        checkpoint = latest_checkpoint(run_dir)
+        model = _build(run_dir, config, checkpoint, verbose)
+        previous_total = config["total_timesteps"]
+        if total_timesteps is not None and total_timesteps != previous_total:
+            _keep_exploration_schedule(model, previous_total, total_timesteps)
+            config["total_timesteps"] = total_timesteps
+        config.setdefault("resumes", []).append(
+            {
+                "from_timesteps": checkpoint.timesteps,
+                "total_timesteps": config["total_timesteps"],
+                "previous_total": previous_total,
+            }
+        )
         write_run_config(run_dir, config)
-    return _run(
-        run_dir,
-        config,
-        resume_from=checkpoint,
-        progress_bar=progress_bar,
-        threads=threads,
-        verbose=verbose,
-        callbacks=callbacks,
+        return _learn(model, run_dir, config, checkpoint, progress_bar, threads, verbose, callbacks)
+
+
+def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total: int) -> None:
+    """Rescale a DQN-style exploration schedule so that it decays over the same timesteps under ``total``.
+
+    SB3 evaluates schedules at the progress ``num_timesteps / total``; without this, extending a run would
+    move it back into the decay (epsilon from 0.05 up to 0.9 for a finished run).
+    """
+    from stable_baselines3.common.utils import LinearSchedule
+
+    fraction = getattr(model, "exploration_fraction", None)
+    if fraction is None:
+        return
+    new_fraction = min(1.0, fraction * previous_total / total)
+    model.exploration_fraction = new_fraction  # type: ignore[attr-defined]
+    model.exploration_schedule = LinearSchedule(  # type: ignore[attr-defined]
+        model.exploration_initial_eps,  # type: ignore[attr-defined]
+        model.exploration_final_eps,  # type: ignore[attr-defined]
+        new_fraction,
     )
 
 
-def _run(
+def _build(run_dir: Path, config: dict[str, Any], checkpoint: Checkpoint | None, verbose: int) -> BaseAlgorithm:
+    """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]
+    env_kwargs = config["env_kwargs"]
+    start_steps = checkpoint.timesteps if checkpoint else 0
+    env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
+    if checkpoint is None:
+        params = from_json(config["hyperparams"])
+        model = ALGOS[algo](
+            "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device="cpu", **params
+        )
+    else:
+        model = load_model(checkpoint.model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
+        model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
+        if isinstance(model, OffPolicyAlgorithm):
+            if checkpoint.buffer_file is not None:
+                load_replay_buffer(model, checkpoint.buffer_file)
+            else:
+                warnings.warn(
+                    f"{checkpoint.model_file.name} has no replay buffer beside it: resuming with an empty one",
+                    UserWarning,
+                    stacklevel=3,
+                )
+        if verbose:
+            print(f"Resuming {run_dir} from {checkpoint.model_file.name} ({model.num_timesteps} timesteps)")
+    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)))  # every later file records its algo and env
+    return model
+
+
+def _learn(
+    model: BaseAlgorithm,
     run_dir: Path,
     config: dict[str, Any],
-    *,
-    resume_from: Checkpoint | None,
+    checkpoint: Checkpoint | None,
     progress_bar: bool,
     threads: int,
     verbose: int,
     callbacks: list[BaseCallback] | None,
 ) -> tuple[BaseAlgorithm, Path]:
+    """Train ``model`` to the run's total with its checkpoints and evaluations; write the final model."""
     import torch
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback
     from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
     from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     torch.set_num_threads(threads)
-    algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]
-    env_kwargs = config["env_kwargs"]
-    cls = ALGOS[algo]
-    start_steps = resume_from.timesteps if resume_from else 0
-    env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
-    if resume_from is None:
-        params = from_json(config["hyperparams"])
-        model = cls("MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device="cpu", **params)
-    else:
-        model_file, buffer_file = resume_from.model_file, resume_from.buffer_file
-        model = load_model(model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
-        model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
-        if isinstance(model, OffPolicyAlgorithm):
-            if buffer_file is not None:
-                load_replay_buffer(model, buffer_file)
-            else:
-                warnings.warn(
-                    f"{model_file.name} has no replay buffer beside it: resuming with an empty one", UserWarning, stacklevel=2
-                )
-        if verbose:
-            print(f"Resuming {run_dir} from {model_file.name} ({model.num_timesteps} timesteps)")
-    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)))  # every later file records its algo and env
-    per_call = env.num_envs
-    fires_before = resume_from.fires if resume_from else 0
+    keep = config.get("keep_checkpoints", KEEP_CHECKPOINTS)
+    fires_before = checkpoint.fires if checkpoint else 0
     metrics = WildfireMetricsCallback(start_fire=fires_before)
     callback_list: list[BaseCallback] = [metrics]
     if config["checkpoint_freq"]:
         callback_list.append(
-            RunCheckpointCallback(run_dir=run_dir, save_freq=config["checkpoint_freq"], fires=lambda: metrics.n_fires)
+            RunCheckpointCallback(
+                run_dir=run_dir, save_freq=config["checkpoint_freq"], fires=lambda: metrics.n_fires, keep=keep
+            )
         )
     if config["eval_freq"]:
         callback_list.append(
             WildfireEvalCallback(
-                env_kwargs=env_kwargs,
+                env_kwargs=config["env_kwargs"],
                 n_eval_episodes=config["eval_episodes"],
-                eval_freq=max(config["eval_freq"] // per_call, 1),
+                eval_freq=max(config["eval_freq"] // model.n_envs, 1),
                 best_model_save_path=str(run_dir / "eval"),
                 stop_score=config.get("stop_score"),
                 start_fires=fires_before,
@@ -258,14 +319,14 @@ def _run(
             model.learn(
                 remaining,
                 callback=CallbackList([StopOnSignalCallback(flag=flag), *callback_list]),
-                reset_num_timesteps=resume_from is None,
-                tb_log_name=algo,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name=config["algo"],
                 progress_bar=progress_bar,
             )
         if flag["signum"] is not None:
-            checkpoint = save_checkpoint(model, run_dir, fires=metrics.n_fires)
-            raise TrainingInterrupted(checkpoint, flag["signum"])
-    save_checkpoint(model, run_dir, fires=metrics.n_fires)
+            saved = save_checkpoint(model, run_dir, fires=metrics.n_fires, keep=keep)
+            raise TrainingInterrupted(saved, flag["signum"])
+    save_checkpoint(model, run_dir, fires=metrics.n_fires, keep=keep)
     atomic_write(run_dir / "final_model.zip", model.save)
     if verbose:
         print(

@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.files import claim_lock, write_json
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
 
@@ -29,37 +28,6 @@ if TYPE_CHECKING:
     from sb3_wildfire.evaluation import EvaluationResult
 
 __all__ = ["run_job", "run_jobs", "run_jobs_on_storage"]
-
-
-def _claim(lock: Path) -> bool:
-    """Take ``lock`` for this process (an exclusive create); return ``False`` when another live worker holds it.
-
-    A lock left by a dead process on this host is taken over.
-    """
-    me = f"{socket.gethostname()}:{os.getpid()}"
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            host, _, pid = lock.read_text().partition(":")
-            if host != socket.gethostname() or not pid.isdigit() or _alive(int(pid)):
-                return False
-            lock.unlink(missing_ok=True)  # stale: its process is gone
-            continue
-        with os.fdopen(fd, "w") as handle:
-            handle.write(me)
-        return True
-    return False
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any] | None:
@@ -85,7 +53,7 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
         return result
     folder.mkdir(parents=True, exist_ok=True)
     lock = folder / f"{job.name}.lock"
-    if not _claim(lock):
+    if not claim_lock(lock):
         return None
     try:
         torch.set_num_threads(threads)

@@ -1,0 +1,280 @@
+"""Training integrity: exact resumes, atomic files, locked run folders, nothing misleading left behind.
+
+Each test reproduces a defect of version 0.1 (it fails there) and checks the fix.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3.common.callbacks import BaseCallback
+
+from sb3_wildfire.common.files import FolderInUseError
+from sb3_wildfire.runs import latest_checkpoint, load_evaluations
+from sb3_wildfire.train import resume, train
+
+TINY_ENV = {"grid_size": 8, "max_cycles": 60}
+SMALL_NET = {"learning_starts": 20, "buffer_size": 100_000, "policy_kwargs": {"net_arch": [16]}}
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def tiny_run(tmp_path: Path, **kwargs):
+    settings = {
+        "n_envs": 1,  # 5 drone slots per vector step
+        "total_timesteps": 500,
+        "seed": 0,
+        "env_kwargs": TINY_ENV,
+        "hyperparams": SMALL_NET,
+        "output": tmp_path,
+        "checkpoint_freq": 100,
+        "eval_freq": 0,
+        "verbose": 0,
+        **kwargs,
+    }
+    return train(**settings)
+
+
+def _buffer_rows(path: Path) -> int:
+    with np.load(path, allow_pickle=False) as data:
+        return int(json.loads(str(data["meta"]))["pos"])
+
+
+class _Record(BaseCallback):
+    """Record the exploration rate at the first step, then stop."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rates: list[float] = []
+
+    def _on_step(self) -> bool:
+        self.rates.append(float(self.model.exploration_rate))
+        return False
+
+
+def test_extending_a_finished_run_keeps_its_final_epsilon(tmp_path):
+    _, run = tiny_run(tmp_path, hyperparams={**SMALL_NET, "exploration_fraction": 0.5}, total_timesteps=1_000)
+    record = _Record()
+    model, _ = resume(run, total_timesteps=10_000, callbacks=[record], verbose=0)
+    assert record.rates == [pytest.approx(model.exploration_final_eps)]  # 0.1 would have gone back to about 0.9
+    assert model.exploration_schedule(1 - 1_000 / 10_000) == pytest.approx(model.exploration_final_eps)
+    config = json.loads((run / "config.json").read_text())
+    assert config["total_timesteps"] == 10_000
+    assert config["resumes"] == [{"from_timesteps": 1_000, "total_timesteps": 10_000, "previous_total": 1_000}]
+
+
+def test_a_checkpoint_holds_exactly_the_transitions_of_its_step_count(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=330, checkpoint_freq=100, keep_checkpoints=10)
+    checkpoints = run / "checkpoints"
+    steps = sorted(int(p.name.split("_")[1]) for p in checkpoints.glob("model_*_steps.zip"))
+    assert steps == [100, 200, 300, 330]
+    (buffer,) = checkpoints.glob("replay_buffer_*_steps.npz")  # only the newest buffer is kept
+    assert buffer.name == "replay_buffer_330_steps.npz" and _buffer_rows(buffer) == 330 // 5
+    # resumed from a periodic checkpoint: the buffer and the step count agree as well
+    _, run2 = tiny_run(tmp_path / "second", total_timesteps=300, checkpoint_freq=100)
+    assert _buffer_rows(run2 / "checkpoints" / "replay_buffer_300_steps.npz") == 300 // 5
+
+
+def test_old_checkpoints_are_pruned_to_the_count_kept(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=600, checkpoint_freq=100, keep_checkpoints=2)
+    names = sorted(p.name for p in (run / "checkpoints").iterdir())
+    assert names == [
+        "model_500_steps.json",
+        "model_500_steps.zip",
+        "model_600_steps.json",
+        "model_600_steps.zip",
+        "replay_buffer_600_steps.npz",
+    ]
+
+
+def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=300, checkpoint_freq=100)
+    newest = run / "checkpoints" / "model_300_steps.zip"
+    data = bytearray(newest.read_bytes())
+    data[len(data) // 2 : len(data) // 2 + 64] = b"\0" * 64  # damage inside an entry: the CRC check fails
+    newest.write_bytes(bytes(data))
+    with pytest.warns(UserWarning, match="model_300_steps.zip' is damaged: resuming from the one before it"):
+        checkpoint = latest_checkpoint(run)
+    assert checkpoint.timesteps == 200
+    with pytest.warns(UserWarning, match="no replay buffer beside it"):
+        model, _ = resume(run, total_timesteps=400, verbose=0)
+    assert model.num_timesteps == 400
+
+
+def test_a_damaged_evaluation_history_is_set_aside_and_the_run_resumes(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=200, checkpoint_freq=100, eval_freq=100, eval_episodes=2)
+    history = run / "eval" / "evaluations.npz"
+    history.write_bytes(history.read_bytes()[:40])  # truncated, as a kill during a non-atomic write left it
+    with pytest.warns(UserWarning, match="evaluations.npz' is damaged"):
+        resume(run, total_timesteps=300, verbose=0)
+    assert (run / "eval" / "evaluations.npz.damaged-1").read_bytes() and len(load_evaluations(history)) == 1
+
+
+def test_evaluations_and_models_are_written_atomically(tmp_path, monkeypatch):
+    """A writer killed mid-file leaves the previous complete file, never half of one."""
+    import sb3_wildfire.common.files as files
+
+    _, run = tiny_run(tmp_path, total_timesteps=200, checkpoint_freq=100, eval_freq=100, eval_episodes=2)
+    before = (run / "eval" / "evaluations.npz").read_bytes()
+    real_replace = os.replace
+
+    def crash(src, dst):
+        if str(dst).endswith("evaluations.npz"):
+            raise KeyboardInterrupt  # the process dies between writing and renaming
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        resume(run, total_timesteps=300, verbose=0)
+    assert (run / "eval" / "evaluations.npz").read_bytes() == before
+    assert not list((run / "eval").glob(".*tmp*"))  # the temporary file went with the failure
+
+
+def test_a_run_folder_in_use_is_not_resumed_twice(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=100)
+    (run / ".lock").write_text(f"{os.uname().nodename}:{os.getppid()}")  # a live process holds it
+    before = (run / "config.json").read_bytes()
+    with pytest.raises(FolderInUseError, match="is in use by"):
+        resume(run, total_timesteps=200, verbose=0)
+    assert (run / "config.json").read_bytes() == before
+    (run / ".lock").write_text(f"{os.uname().nodename}:999999999")  # a dead one: taken over
+    model, _ = resume(run, total_timesteps=200, verbose=0)
+    assert model.num_timesteps == 200 and not (run / ".lock").exists()
+
+
+def test_a_failed_resume_leaves_the_config_as_it_was(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=100)
+    (buffer,) = (run / "checkpoints").glob("replay_buffer_*.npz")
+    buffer.write_bytes(b"garbage")
+    before = (run / "config.json").read_bytes()
+    from sb3_wildfire.runs import RunFileError
+
+    with pytest.raises(RunFileError, match="is damaged"):
+        resume(run, total_timesteps=5_000, verbose=0)
+    assert (run / "config.json").read_bytes() == before
+
+
+def test_a_run_that_cannot_start_leaves_no_folder(tmp_path):
+    with pytest.raises((ValueError, TypeError)):
+        tiny_run(tmp_path, hyperparams={**SMALL_NET, "policy_kwargs": {"net_arch": "wide"}})
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(ValueError):  # fails at the first gradient step, before any checkpoint
+        tiny_run(tmp_path, hyperparams={**SMALL_NET, "batch_size": -5})
+    assert list(tmp_path.iterdir()) == []
+
+
+def _cli(*args: str, cwd: Path) -> subprocess.Popen:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    return subprocess.Popen(
+        [sys.executable, "-m", "sb3_wildfire.cli", *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+
+
+def test_sigkill_during_training_and_checkpoints_then_resume_is_exact(tmp_path):
+    """Kill the run with SIGKILL at random moments (some inside checkpoint writes), then resume it.
+
+    It ends at the exact step count with exactly one transition per slot-step in its buffer.
+    """
+    hyperparams = json.dumps({**SMALL_NET, "train_freq": 1, "gradient_steps": 1})
+    args = ["--n-envs", "1", "--grid-size", "8", "--max-cycles", "60", "--checkpoint-freq", "50", "--eval-freq", "0"]
+    args += ["--hyperparams", hyperparams, "--timesteps", "3000", "--output", str(tmp_path), "--run-name", "run", "--quiet"]
+    first = _cli("train", *args, cwd=tmp_path)
+    run = tmp_path / "run"
+    rng = np.random.default_rng(0)
+    process = first
+    for _ in range(6):
+        deadline = time.time() + 60
+        while not list((run / "checkpoints").glob("model_*_steps.zip")) and time.time() < deadline:
+            time.sleep(0.05)
+        time.sleep(float(rng.uniform(0.2, 1.2)))
+        if process.poll() is None:
+            process.send_signal(signal.SIGKILL)
+        process.wait()
+        process = _cli("train", "--resume", str(run), "--quiet", cwd=tmp_path)
+    assert process.wait(timeout=300) == 0, process.stderr.read().decode() if process.stderr else ""
+    checkpoint = latest_checkpoint(run)
+    assert checkpoint.timesteps == 3000 and (run / "final_model.zip").is_file()
+    assert _buffer_rows(checkpoint.buffer_file) == 3000 // 5
+    assert json.loads((run / "config.json").read_text())["total_timesteps"] == 3000
+    assert not list((run / "checkpoints").glob(".*tmp*")) and not (run / ".lock").exists()
+
+
+def _mount_tmpfs(path: Path, size: str) -> bool:
+    path.mkdir(parents=True, exist_ok=True)
+    try:
+        result = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)], capture_output=True, timeout=30
+        )
+    except (OSError, subprocess.SubprocessError):
+        return False
+    return result.returncode == 0
+
+
+def test_a_full_disk_is_one_line_and_leaves_no_half_file(tmp_path):
+    disk = tmp_path / "disk"
+    if not _mount_tmpfs(disk, "600k"):
+        pytest.skip("this machine does not let the tests mount a small tmpfs (needs root and mount permission)")
+    try:
+        hyperparams = json.dumps({**SMALL_NET, "policy_kwargs": {"net_arch": [256, 256]}})
+        args = ["--n-envs", "1", "--grid-size", "8", "--max-cycles", "60", "--checkpoint-freq", "100", "--eval-freq", "0"]
+        process = _cli("train", *args, "--hyperparams", hyperparams, "--timesteps", "400", "--output", str(disk), cwd=tmp_path)
+        _, stderr = process.communicate(timeout=300)
+        text = stderr.decode()
+        assert process.returncode == 2 and "Traceback" not in text and "No space left on device" in text, text
+        assert not [p for p in disk.rglob("*") if ".tmp" in p.name]  # no half-written file is left
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True, timeout=30)
+
+
+def test_an_unwritable_output_folder_is_one_line(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip("the test drops to the `nobody` user, which needs root")
+    import shutil
+    import tempfile
+
+    shared = Path(tempfile.mkdtemp(prefix="sb3w-unwritable-"))
+    try:
+        shared.chmod(0o755)  # readable by nobody, not writable
+        try:
+            result = subprocess.run(
+                [sys.executable, "-m", "sb3_wildfire.cli", "train", "--output", str(shared / "runs"), "--timesteps", "10"],
+                cwd="/",
+                env={**os.environ, "HOME": "/tmp", "PYTHONWARNINGS": "ignore"},
+                capture_output=True,
+                text=True,
+                timeout=300,
+                user=65534,
+                group=65534,
+                extra_groups=[],
+            )
+        except PermissionError as error:
+            pytest.skip(f"the `nobody` user cannot run this interpreter (it lies under a private folder): {error}")
+        if "sb3-wildfire" not in result.stderr:
+            pytest.skip(f"the `nobody` user cannot import the package here: {result.stderr[-300:]}")
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert "Permission denied" in result.stderr and str(shared / "runs") in result.stderr
+    finally:
+        shutil.rmtree(shared, ignore_errors=True)
+
+
+def test_a_read_only_output_folder_is_one_line(tmp_path):
+    """The same for root, whom permission bits do not stop: a read-only mount."""
+    folder = tmp_path / "ro"
+    if not _mount_tmpfs(folder, "1m"):
+        pytest.skip("this machine does not let the tests mount a tmpfs (needs root and mount permission)")
+    try:
+        subprocess.run(["mount", "-o", "remount,ro", str(folder)], check=True, capture_output=True, timeout=30)
+        process = _cli("train", "--output", str(folder / "runs"), "--timesteps", "10", cwd=tmp_path)
+        _, stderr = process.communicate(timeout=300)
+        text = stderr.decode()
+        assert process.returncode == 2 and "Traceback" not in text, text
+        assert "Read-only file system" in text and str(folder / "runs") in text
+    finally:
+        subprocess.run(["umount", str(folder)], capture_output=True, timeout=30)
