@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+import json
 import os
 import shutil
 import signal
@@ -164,9 +165,16 @@ def train(
             return _learn(model, run_dir, record, None, progress_bar, threads, verbose, callbacks)
     except TrainingInterrupted:
         raise
-    except BaseException:
-        if not any((run_dir / "checkpoints").glob("model_*_steps.zip")) and not (run_dir / "final_model.zip").exists():
-            shutil.rmtree(run_dir, ignore_errors=True)  # nothing to resume from: leave nothing misleading behind
+    except BaseException as error:
+        if any((run_dir / "checkpoints").glob("model_*_steps.zip")) or (run_dir / "final_model.zip").exists():
+            raise  # the run has something to resume from: keep it
+        shutil.rmtree(run_dir, ignore_errors=True)  # nothing to resume from: leave nothing misleading behind
+        if isinstance(error, (ValueError, TypeError, RuntimeError, AssertionError, IndexError)):
+            # SB3 and torch reject bad values deep inside (some with assert): say which argument to look at
+            raise ValueError(
+                f"the run could not train with these settings ({type(error).__name__}: {error}); check `hyperparams` "
+                f"{json.dumps(record['hyperparams'], default=str)}"
+            ) from error
         raise
 
 

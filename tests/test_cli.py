@@ -227,3 +227,18 @@ def test_a_seed_beyond_32_bits_is_a_usage_error(tmp_path):
     result = cli("train", "--seed", str(2**32), "--output", tmp_path / "runs", cwd=tmp_path, check=False)
     assert result.returncode == 2 and "argument --seed: must be in [0, 4294967295], got 4294967296" in result.stderr
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "hyperparams, message",
+    [
+        ('{"batch_size": -5}', '"batch_size": -5'),
+        ('{"learning_rate": "fast"}', '"learning_rate": "fast"'),
+        ('{"gamma": [1]}', '"gamma": [1]'),
+    ],
+)
+def test_bad_hyperparameter_values_are_one_line(tmp_path, hyperparams, message):
+    args = ["--n-envs", "1", "--grid-size", "8", "--timesteps", "300", "--checkpoint-freq", "0", "--eval-freq", "0"]
+    result = cli("train", *args, "--hyperparams", hyperparams, "--output", tmp_path / "runs", cwd=tmp_path, check=False)
+    _one_line_error(result, "could not train with these settings", "check `hyperparams`", message)
+    assert not list((tmp_path / "runs").glob("*"))  # the failed run left no folder

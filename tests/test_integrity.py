@@ -278,3 +278,46 @@ def test_a_read_only_output_folder_is_one_line(tmp_path):
         assert "Read-only file system" in text and str(folder / "runs") in text
     finally:
         subprocess.run(["umount", str(folder)], capture_output=True, timeout=30)
+
+
+def test_two_concurrent_resumes_of_one_run_do_not_both_run(tmp_path):
+    _, run = tiny_run(tmp_path, total_timesteps=100)
+    first = _cli("train", "--resume", str(run), "--timesteps", "200000", "--quiet", cwd=tmp_path)
+    try:
+        deadline = time.time() + 60
+        while not (run / ".lock").exists() and time.time() < deadline:
+            time.sleep(0.05)
+        with pytest.raises(FolderInUseError, match=f"is in use by .*:{first.pid}"):
+            resume(run, total_timesteps=300, verbose=0)
+        second = _cli("train", "--resume", str(run), "--timesteps", "300", cwd=tmp_path)
+        _, stderr = second.communicate(timeout=120)
+        assert second.returncode == 2 and "is in use by" in stderr.decode() and "Traceback" not in stderr.decode()
+    finally:
+        first.send_signal(signal.SIGTERM)  # stops it; a lock it could not remove is stale and taken over
+        first.wait(timeout=120)
+    resume(run, total_timesteps=model_steps(run) + 5, verbose=0)
+    assert not (run / ".lock").exists()
+
+
+def model_steps(run: Path) -> int:
+    return latest_checkpoint(run).timesteps
+
+
+def test_a_crash_while_a_checkpoint_is_written_leaves_the_previous_checkpoint(tmp_path, monkeypatch):
+    import sb3_wildfire.common.files as files
+
+    _, run = tiny_run(tmp_path, total_timesteps=200, checkpoint_freq=100)
+    real_replace = os.replace
+
+    def crash(src, dst):
+        if Path(dst).name == "model_300_steps.zip":
+            raise KeyboardInterrupt  # killed between writing the zip and renaming it
+        return real_replace(src, dst)
+
+    monkeypatch.setattr(files.os, "replace", crash)
+    with pytest.raises(KeyboardInterrupt):
+        resume(run, total_timesteps=400, verbose=0)
+    monkeypatch.setattr(files.os, "replace", real_replace)
+    assert latest_checkpoint(run).timesteps == 200
+    model, _ = resume(run, total_timesteps=400, verbose=0)
+    assert model.num_timesteps == 400
