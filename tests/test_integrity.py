@@ -234,34 +234,30 @@ def test_a_full_disk_is_one_line_and_leaves_no_half_file(tmp_path):
 
 
 def test_an_unwritable_output_folder_is_one_line(tmp_path):
-    if os.geteuid() != 0:
-        pytest.skip("the test drops to the `nobody` user, which needs root")
+    """As an unprivileged user: root runs the command without the capabilities that bypass permission bits."""
     import shutil
-    import tempfile
 
-    shared = Path(tempfile.mkdtemp(prefix="sb3w-unwritable-"))
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    folder.chmod(0o555)  # readable, not writable
+    command = [sys.executable, "-m", "sb3_wildfire.cli", "train", "--output", str(folder / "runs"), "--timesteps", "10"]
+    if os.geteuid() == 0:
+        setpriv = shutil.which("setpriv")
+        if setpriv is None:
+            pytest.skip("running as root without util-linux's setpriv: cannot drop the capability to bypass permissions")
+        drop = "-dac_override,-dac_read_search"
+        command = [setpriv, f"--bounding-set={drop}", f"--inh-caps={drop}", "--", *command]
     try:
-        shared.chmod(0o755)  # readable by nobody, not writable
-        try:
-            result = subprocess.run(
-                [sys.executable, "-m", "sb3_wildfire.cli", "train", "--output", str(shared / "runs"), "--timesteps", "10"],
-                cwd="/",
-                env={**os.environ, "HOME": "/tmp", "PYTHONWARNINGS": "ignore"},
-                capture_output=True,
-                text=True,
-                timeout=300,
-                user=65534,
-                group=65534,
-                extra_groups=[],
-            )
-        except PermissionError as error:
-            pytest.skip(f"the `nobody` user cannot run this interpreter (it lies under a private folder): {error}")
-        if "sb3-wildfire" not in result.stderr:
-            pytest.skip(f"the `nobody` user cannot import the package here: {result.stderr[-300:]}")
-        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
-        assert "Permission denied" in result.stderr and str(shared / "runs") in result.stderr
+        result = subprocess.run(
+            command, capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONWARNINGS": "ignore"}
+        )
     finally:
-        shutil.rmtree(shared, ignore_errors=True)
+        folder.chmod(0o755)
+    if "Operation not permitted" in result.stderr and "setpriv" in result.stderr:
+        pytest.skip(f"this machine does not let the tests drop capabilities: {result.stderr.strip()}")
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "Permission denied" in result.stderr and str(folder / "runs") in result.stderr
+    assert not (folder / "runs").exists()
 
 
 def test_a_read_only_output_folder_is_one_line(tmp_path):
