@@ -21,7 +21,8 @@ from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
-from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
+from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
@@ -115,6 +116,7 @@ def _seed(text: str) -> int:
 def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True) -> None:
     """Add one flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent)."""
     group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
+    _add_scenario_argument(group)  # type: ignore[arg-type]
     for field in _ENV_FIELDS:
         flag = "--" + field.name.replace("_", "-")
         shown = f" (default: {field.default})" if show_defaults else ""
@@ -126,6 +128,18 @@ def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tr
                 default=argparse.SUPPRESS,
                 help=f"`{field.name}`{shown}",
             )
+        elif field.name == "ignition":
+            group.add_argument(
+                flag, dest=field.name, choices=IGNITIONS, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}"
+            )
+        elif field.name == "wind_direction":
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=_direction,
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}: degrees clockwise from up, or 'random' (drawn per fire)",
+            )
         else:
             kind = _int if field.type in ("int", int) else _float
             group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
@@ -134,11 +148,26 @@ def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tr
 def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
     """Return the environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
     kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
+    kwargs = scenario_kwargs(getattr(args, "scenario", None), kwargs)
     try:
         WildfireConfig(**kwargs)
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return kwargs
+
+
+def _direction(text: str) -> float | None:
+    """Parse a wind direction: degrees, or ``random`` (``None``: drawn per fire)."""
+    return None if text.lower() in ("random", "none") else _float(text)
+
+
+def _add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scenario",
+        choices=list(SCENARIOS),
+        default=None,
+        help="a named set of environment keywords (the flags given override it; default: none, the paper's model)",
+    )
 
 
 def _error(message: str) -> int:
@@ -195,6 +224,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     verbose = 0 if args.quiet else 1
     given = [name for name in _NEW_RUN_ONLY if getattr(args, name) is not None]
     given += [field.name for field in _ENV_FIELDS if hasattr(args, field.name)]
+    given += ["scenario"] if args.scenario is not None else []
     try:
         if args.resume is not None:
             if given:

@@ -8,12 +8,19 @@ from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
 
-__all__ = ["RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
+__all__ = ["IGNITIONS", "MAX_RELIEF", "MAX_WIND_SPEED", "RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
 #: Largest ``max_temperature``: the temperature field is float32 (largest value about 3.4e38), and
 #: observations hold differences of temperatures.
 MAX_TEMPERATURE_BOUND = 1e30
+#: Largest wind speed, m/s: at 40 m/s the downwind factor exp(0.045 V) is already 6, beyond the data of the
+#: fire-spread law (Alexandridis et al. 2008 fitted speeds up to about 15 m/s).
+MAX_WIND_SPEED = 40.0
+#: Largest terrain relief, metres.
+MAX_RELIEF = 5_000.0
+#: Where the start fire is lit: the centre of the grid (the paper's) or anywhere it and the density rule fit.
+IGNITIONS = ("centre", "random")
 #: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
 #: filter costs about ``grid_size**2 * 8 * sigma`` operations.
 MAX_SIGMA_GRIDS = 2
@@ -59,6 +66,20 @@ class WildfireConfig:
     help_feature: bool = True
     log_temperature: bool = True
     max_cycles: int = 500
+    wind_speed: float = 0.0
+    wind_direction: float | None = 0.0
+    wind_drift: float = 0.0
+    heat_advection: float = 0.1
+    moisture: float = 0.0
+    moisture_variation: float = 0.0
+    moisture_sigma: float = 5.0
+    moisture_cycle: float = 0.0
+    moisture_period: int = 240
+    terrain_relief: float = 0.0
+    terrain_sigma: float = 8.0
+    cell_size: float = 30.0
+    ignition: str = "centre"
+    weather_features: bool = True
 
     def __post_init__(self) -> None:
         grid = check_int("grid_size", self.grid_size, 5, 1024)
@@ -76,6 +97,20 @@ class WildfireConfig:
             "help_feature": check_bool("help_feature", self.help_feature),
             "log_temperature": check_bool("log_temperature", self.log_temperature),
             "max_cycles": check_int("max_cycles", self.max_cycles, 1),
+            "wind_speed": check_float("wind_speed", self.wind_speed, 0.0, MAX_WIND_SPEED),
+            "wind_direction": None if self.wind_direction is None else check_float("wind_direction", self.wind_direction),
+            "wind_drift": check_float("wind_drift", self.wind_drift, 0.0, 180.0),
+            "heat_advection": check_float("heat_advection", self.heat_advection, 0.0, 1.0),
+            "moisture": check_float("moisture", self.moisture, 0.0, 1.0),
+            "moisture_variation": check_float("moisture_variation", self.moisture_variation, 0.0, 1.0),
+            "moisture_sigma": _check_sigma("moisture_sigma", self.moisture_sigma, grid),
+            "moisture_cycle": check_float("moisture_cycle", self.moisture_cycle, 0.0, 1.0),
+            "moisture_period": check_int("moisture_period", self.moisture_period, 2),
+            "terrain_relief": check_float("terrain_relief", self.terrain_relief, 0.0, MAX_RELIEF),
+            "terrain_sigma": _check_sigma("terrain_sigma", self.terrain_sigma, grid),
+            "cell_size": check_float("cell_size", self.cell_size, 0.0, 10_000.0, low_open=True),
+            "ignition": check_choice("ignition", self.ignition, IGNITIONS),
+            "weather_features": check_bool("weather_features", self.weather_features),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)
@@ -117,8 +152,35 @@ class WildfireConfig:
 
     @property
     def ignition_point(self) -> tuple[int, int]:
-        """Row and column of the centre of the 3x3 start fire."""
+        """Row and column of the centre of the 3x3 start fire with ``ignition="centre"``."""
         return self.grid_size // 2, self.grid_size // 2
+
+    @property
+    def wind_on(self) -> bool:
+        """Whether the wind blows (``wind_speed > 0``)."""
+        return self.wind_speed > 0.0
+
+    @property
+    def moisture_on(self) -> bool:
+        """Whether fuel moisture damps ignition (a mean, a spatial variation or a daily cycle)."""
+        return self.moisture > 0.0 or self.moisture_variation > 0.0 or self.moisture_cycle > 0.0
+
+    @property
+    def terrain_on(self) -> bool:
+        """Whether the ground has relief (``terrain_relief > 0``)."""
+        return self.terrain_relief > 0.0
+
+    @property
+    def weather_on(self) -> bool:
+        """Whether any of wind, moisture or terrain is on (else the model is exactly the paper's)."""
+        return self.wind_on or self.moisture_on or self.terrain_on
+
+    @property
+    def n_weather_features(self) -> int:
+        """Observation features beyond the paper's 15: wind (2), moisture (1) and slope (2) when on and sensed."""
+        if not self.weather_features:
+            return 0
+        return 2 * self.wind_on + self.moisture_on + 2 * self.terrain_on
 
     def replace(self, **changes: Any) -> WildfireConfig:
         """Return a copy with some fields changed (and validated again)."""

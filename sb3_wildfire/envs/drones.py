@@ -122,11 +122,14 @@ class Drones:
         doused = (cells.reshape(-1)[index] == BURNING) & inside & hot[:, :, None]
         return np.count_nonzero(doused, axis=-1), index[doused]
 
-    def observe(self, temperature: np.ndarray, forests: np.ndarray | None = None) -> np.ndarray:
+    def observe(
+        self, temperature: np.ndarray, forests: np.ndarray | None = None, ignition: np.ndarray | None = None
+    ) -> np.ndarray:
         """Return the 15 features of every drone, shape ``(n_forests, n_drones, 15)``, float32.
 
         With ``forests``, only those forests' rows, ``(len(forests), n_drones, 15)``.
 
+        ``ignition`` is each forest's ignition point ``(n_forests, 2)``; ``None`` is the centre of the grid.
         Also stores each drone's help flag and nearest drone for the next step's help reward.
         """
         cfg = self.config
@@ -135,7 +138,10 @@ class Drones:
         positions = self.positions[sel]
         n_forests = len(positions)
         obs = np.zeros((n_forests, n_drones, N_FEATURES), dtype=np.float32)
-        obs[:, :, 0:2] = np.asarray(cfg.ignition_point) - positions
+        if ignition is None:
+            obs[:, :, 0:2] = np.asarray(cfg.ignition_point) - positions
+        else:
+            obs[:, :, 0:2] = ignition[sel][:, None, :] - positions
 
         index, inside = self.window[sel], self.window_inside[sel]
         window = np.where(inside, temperature.reshape(-1)[index], 0.0)

@@ -11,6 +11,17 @@ from collections.abc import Iterable
 import numpy as np
 
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.weather import (
+    NEIGHBOUR_OFFSETS,
+    SPREAD_STEPS,
+    kernel_radius,
+    moisture_damping,
+    shifted_kernel,
+    slope_factor,
+    smooth_field,
+    wind_factor,
+    wind_vector,
+)
 
 __all__ = ["BURNED", "BURNING", "HEALTHY", "Forest", "filter_matrix", "temperature_kernel"]
 
@@ -69,6 +80,32 @@ class Forest:
         box = (slice(max(row - 3, 0), row + 4), slice(max(col - 3, 0), col + 4))
         self._ignition_box = box
         self._start_fire = (slice(row - 1, row + 2), slice(col - 1, col + 2))
+        #: Centre of each forest's start fire, ``(n_forests, 2)`` (row, col).
+        self.ignition = np.tile(np.array(config.ignition_point, dtype=np.int64), (n_forests, 1))
+        # weather and terrain: allocated only for the parts that are on (all off: the paper's model)
+        self.wind_direction = np.full(n_forests, config.wind_direction or 0.0, dtype=np.float64)
+        self.moisture_base = np.full((n_forests, size, size), config.moisture) if config.moisture_on else None
+        self.elevation = np.zeros((n_forests, size, size)) if config.terrain_on else None
+        self._moisture_kernel = filter_matrix(size, config.moisture_sigma, "reflect") if config.moisture_variation else None
+        self._terrain_kernel = filter_matrix(size, config.terrain_sigma, "reflect") if config.terrain_on else None
+        # each direction's slope factor of each cell, fixed for a fire: (4, n_forests, N, N)
+        self._slope = np.ones((4, n_forests, size, size)) if config.terrain_on else None
+        self._advects = config.wind_on and config.heat_advection > 0.0
+        if self._advects:
+            # one radius for every direction: the largest shift is heat_advection * wind_speed cells
+            self._radius = kernel_radius(config.temperature_sigma, config.heat_advection * config.wind_speed)
+            self._left_b = np.empty((n_forests, size, size), dtype=np.float32)
+            self._right_b = np.empty((n_forests, size, size), dtype=np.float32)
+            self._set_heat_kernels(np.arange(n_forests))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, giving a forest pickled by an earlier version the attributes it lacks (weather off)."""
+        self.__dict__.update(state)
+        missing = set(vars(Forest(self.n_forests, self.config))) - set(state)
+        if missing:
+            fresh = Forest(self.n_forests, self.config)
+            for name in missing:
+                setattr(self, name, getattr(fresh, name))
 
     # ------------------------------------------------------------------ reset
     def draw_density(self, rng: np.random.Generator) -> np.ndarray:
@@ -91,29 +128,136 @@ class Forest:
             f"`min_ignition_density`={cfg.min_ignition_density} around the ignition point; lower it"
         )
 
-    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None) -> None:
-        """Start a new fire in each forest of ``indices`` (all when ``None``), in index order."""
+    def draw_start(self, rng: np.random.Generator) -> tuple[np.ndarray, tuple[int, int]]:
+        """Draw a vegetation map and a random ignition point (``ignition="random"``).
+
+        The point is uniform over the centres whose 3x3 start fire fits in the grid and whose 7x7 box (cut
+        at the border) has mean density >= ``min_ignition_density``; a map with no such centre is redrawn.
+        """
         cfg = self.config
+        size = cfg.grid_size
+        for _ in range(MAX_DENSITY_DRAWS):
+            field = self._density_kernel @ rng.random((size, size)) @ self._density_kernel.T
+            low, high = field.min(), field.max()
+            density = (field - low) / (high - low) if high > low else np.ones_like(field)
+            box_means = _box_means(density, 3)[1:-1, 1:-1]
+            rows, cols = np.nonzero(box_means >= cfg.min_ignition_density)
+            if rows.size:
+                pick = int(rng.integers(rows.size))
+                return density, (int(rows[pick]) + 1, int(cols[pick]) + 1)
+        raise RuntimeError(
+            f"no vegetation map in {MAX_DENSITY_DRAWS} draws had a 7x7 box of mean density >= "
+            f"`min_ignition_density`={cfg.min_ignition_density}; lower it"
+        )
+
+    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None) -> None:
+        """Start a new fire in each forest of ``indices`` (all when ``None``), in index order.
+
+        Random numbers, per forest: the vegetation map (and the ignition point when random), then the
+        moisture map, the terrain and the wind direction, each only when that part is on.
+        """
+        cfg = self.config
+        size = cfg.grid_size
         for b in range(self.n_forests) if indices is None else indices:
-            self.density[b] = self.draw_density(rng)
+            if cfg.ignition == "centre":
+                self.density[b] = self.draw_density(rng)
+                start = self._start_fire
+            else:
+                self.density[b], (row, col) = self.draw_start(rng)
+                self.ignition[b] = row, col
+                start = (slice(row - 1, row + 2), slice(col - 1, col + 2))
             self.cells[b] = HEALTHY
-            self.cells[b][self._start_fire] = BURNING
+            self.cells[b][start] = BURNING
+            if self.moisture_base is not None and self._moisture_kernel is not None:
+                variation = 2.0 * smooth_field(rng, size, self._moisture_kernel) - 1.0
+                self.moisture_base[b] = np.clip(cfg.moisture + cfg.moisture_variation * variation, 0.0, 1.0)
+            if self.elevation is not None and self._terrain_kernel is not None and self._slope is not None:
+                self.elevation[b] = cfg.terrain_relief * smooth_field(rng, size, self._terrain_kernel)
+                padded = np.pad(self.elevation[b], 1, mode="edge")  # off the grid: no rise
+                for k, (dr, dc) in enumerate(NEIGHBOUR_OFFSETS):
+                    neighbour = padded[1 + dr : 1 + dr + size, 1 + dc : 1 + dc + size]
+                    self._slope[k, b] = slope_factor(self.elevation[b] - neighbour, cfg.cell_size)
+            if cfg.wind_on and cfg.wind_direction is None:
+                self.wind_direction[b] = rng.uniform(0.0, 360.0)
+            elif cfg.wind_on:
+                self.wind_direction[b] = cfg.wind_direction
             heat = np.where(self.cells[b] == BURNING, np.float32(cfg.max_temperature), np.float32(0.0))
-            self.temperature[b] = self._left @ heat @ self._right
+            if self._advects:
+                self._set_heat_kernels(np.array([b]))
+                self.temperature[b] = self._left_b[b] @ heat @ self._right_b[b]
+            else:
+                self.temperature[b] = self._left @ heat @ self._right
+
+    # ------------------------------------------------------------ weather
+    def wind(self) -> tuple[float, np.ndarray]:
+        """Return the wind in force for the coming step: its speed (m/s) and each forest's direction (degrees)."""
+        return self.config.wind_speed, self.wind_direction
+
+    def moisture_at(self, flat: np.ndarray, steps: np.ndarray) -> np.ndarray:
+        """Return the fuel moisture at the flat cells ``flat`` (into the ``(n_forests, N, N)`` arrays) at ``steps``."""
+        cfg = self.config
+        if self.moisture_base is None:
+            return np.zeros(flat.shape)
+        moisture = self.moisture_base.reshape(-1)[flat]
+        if cfg.moisture_cycle == 0.0:
+            return moisture
+        step = np.asarray(steps, dtype=np.float64)[flat // (cfg.grid_size * cfg.grid_size)]
+        return np.clip(moisture + cfg.moisture_cycle * np.sin(2.0 * np.pi * step / cfg.moisture_period), 0.0, 1.0)
+
+    def moisture(self, steps: np.ndarray) -> np.ndarray | None:
+        """Return each forest's fuel moisture in force at step ``steps[b]``, ``(n_forests, N, N)`` (``None`` when off).
+
+        The map of the fire plus the daily cycle ``moisture_cycle * sin(2 pi t / moisture_period)``, clipped
+        to [0, 1].
+        """
+        if self.moisture_base is None:
+            return None
+        cfg = self.config
+        if cfg.moisture_cycle == 0.0:
+            return self.moisture_base
+        phase = np.sin(2.0 * np.pi * np.asarray(steps, dtype=np.float64) / cfg.moisture_period)
+        return np.clip(self.moisture_base + cfg.moisture_cycle * phase[:, None, None], 0.0, 1.0)
+
+    def drift_wind(self, rng: np.random.Generator) -> None:
+        """Turn each forest's wind by a normal step of ``wind_drift`` degrees (a random walk of the direction)."""
+        cfg = self.config
+        if cfg.wind_on and cfg.wind_drift > 0.0:
+            self.wind_direction = np.mod(self.wind_direction + rng.normal(0.0, cfg.wind_drift, self.n_forests), 360.0)
+            if self._advects:
+                self._set_heat_kernels(np.arange(self.n_forests))
+
+    def _set_heat_kernels(self, forests: np.ndarray) -> None:
+        """Rebuild the temperature filter of ``forests``, centred ``heat_advection * V * w`` cells downwind."""
+        cfg = self.config
+        shift = cfg.heat_advection * cfg.wind_speed * wind_vector(self.wind_direction[forests])  # (F, 2) rows, cols
+        rows = shifted_kernel(cfg.grid_size, cfg.temperature_sigma, shift[:, 0], self._radius)
+        cols = shifted_kernel(cfg.grid_size, cfg.temperature_sigma, shift[:, 1], self._radius)
+        if len(forests) == self.n_forests:  # every forest (a drifting wind): write in place
+            np.multiply(rows, cfg.cooling, out=self._left_b, casting="same_kind")
+            np.copyto(self._right_b, np.transpose(cols, (0, 2, 1)), casting="same_kind")
+        else:
+            self._left_b[forests] = cfg.cooling * rows
+            self._right_b[forests] = np.transpose(cols, (0, 2, 1))
 
     # ------------------------------------------------------------------- step
     def douse(self, flat_indices: np.ndarray) -> None:
         """Turn the cells at ``flat_indices`` (into ``cells.reshape(-1)``) to burned."""
         self.cells.reshape(-1)[flat_indices] = BURNED
 
-    def spread(self, rng: np.random.Generator) -> None:
-        """One synchronous fire step: ignition from burning 4-neighbours, then burn-out.
+    def spread(self, rng: np.random.Generator, steps: np.ndarray | None = None) -> None:
+        """Advance the fire one synchronous step: ignition from burning 4-neighbours, then burn-out.
 
         A healthy cell with ``n`` burning neighbours ignites with ``1 - (1 - ignition_rate * d) ** n``,
         ``d`` its density; a burning cell burns out with ``burnout_rate``. Both read the burning set
         before this step, so a cell ignited now cannot burn out now, and burned cells never reignite.
-        Random numbers are drawn only for the cells that can change, in C order (ignition first).
+        Random numbers are drawn only for the cells that can change, in C order (ignition first). With
+        wind, moisture or terrain on, each burning neighbour j ignites cell i independently with
+        ``min(1, ignition_rate * d_i * f_wind * f_moist * f_slope)`` (:mod:`sb3_wildfire.envs.weather`);
+        ``steps`` (each forest's step count) sets the moisture cycle.
         """
+        if self.config.weather_on:
+            self._spread_with_weather(rng, steps)
+            return
         cells = self.cells
         size = self.config.grid_size
         burning = cells == BURNING
@@ -138,6 +282,41 @@ class Forest:
         flat_cells[ignited] = BURNING
         flat_cells[burned_out] = BURNED
 
+    def _spread_with_weather(self, rng: np.random.Generator, steps: np.ndarray | None) -> None:
+        """:meth:`spread` with the per-neighbour probabilities of wind, moisture and slope."""
+        cfg = self.config
+        cells, size = self.cells, cfg.grid_size
+        burning = cells == BURNING
+        # lit[k] says whether neighbour k (up, down, left, right of each cell) burns; off the grid none does
+        lit = np.zeros((4, *cells.shape), dtype=bool)
+        lit[0, :, 1:, :] = burning[:, :-1, :]
+        lit[1, :, :-1, :] = burning[:, 1:, :]
+        lit[2, :, :, 1:] = burning[:, :, :-1]
+        lit[3, :, :, :-1] = burning[:, :, 1:]
+        candidates = np.flatnonzero((cells == HEALTHY) & lit.any(axis=0))
+        burning_now = np.flatnonzero(burning)
+        draws = rng.random(candidates.size + burning_now.size)
+        base = cfg.ignition_rate * self.density.reshape(-1)[candidates]
+        if self.moisture_base is not None:
+            base = base * moisture_damping(self.moisture_at(candidates, np.zeros(self.n_forests) if steps is None else steps))
+        if cfg.wind_on:
+            speed, direction = self.wind()
+            wind = wind_factor(speed, direction, SPREAD_STEPS)[candidates // (size * size)]  # (candidates, 4)
+        keep = np.ones(candidates.size)
+        for k in range(len(NEIGHBOUR_OFFSETS)):
+            on = lit[k].reshape(-1)[candidates]
+            p = base.copy()
+            if cfg.wind_on:
+                p *= wind[:, k]
+            if self._slope is not None:
+                p *= self._slope[k].reshape(-1)[candidates]
+            keep *= np.where(on, 1.0 - np.minimum(p, 1.0), 1.0)
+        flat_cells = cells.reshape(-1)
+        ignited = candidates[draws[: candidates.size] < 1.0 - keep]
+        burned_out = burning_now[draws[candidates.size :] < cfg.burnout_rate]
+        flat_cells[ignited] = BURNING
+        flat_cells[burned_out] = BURNED
+
     def update_temperature(self) -> None:
         """Update the temperature field: ``T <- cooling * G(max_temperature * 1[burning] + 1[not burning] * T)``.
 
@@ -149,7 +328,10 @@ class Forest:
         """
         # 0 <= T <= max_temperature, so the max is where(burning, max_temperature, T), but cheaper
         heat = np.maximum(self.temperature, (self.cells == BURNING) * self._max_temperature)
-        temperature = np.matmul(self._left, heat @ self._right)
+        if self._advects:  # each forest's own kernels, centred downwind
+            temperature = np.matmul(self._left_b, np.matmul(heat, self._right_b))
+        else:
+            temperature = np.matmul(self._left, heat @ self._right)
         temperature[temperature < FLUSH_BELOW] = 0.0
         self.temperature = temperature
 
@@ -166,3 +348,15 @@ class Forest:
         if len(indices):
             scores[indices] = np.count_nonzero(self.cells[indices] == HEALTHY, axis=(1, 2)) / (size * size)
         return scores
+
+
+def _box_means(field: np.ndarray, half: int) -> np.ndarray:
+    """Return the mean of ``field`` over the ``(2 half + 1)``-square box centred on each cell, cut at the border."""
+    size = field.shape[0]
+    summed = np.zeros((size + 1, size + 1))
+    summed[1:, 1:] = field.cumsum(0).cumsum(1)
+    low = np.clip(np.arange(size) - half, 0, size)
+    high = np.clip(np.arange(size) + half + 1, 0, size)
+    total = summed[high][:, high] - summed[low][:, high] - summed[high][:, low] + summed[low][:, low]
+    count = (high - low)[:, None] * (high - low)[None, :]
+    return total / count

@@ -16,6 +16,7 @@ import numpy as np
 
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.spaces import joint_action_space, joint_observation_space
 
@@ -29,13 +30,15 @@ class WildfireJointEnv(gym.Env):
     the last step's also ``score``, ``burned_fraction`` and ``episode_length``.
 
     :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
+    :param scenario: a named set of keywords that ``env_kwargs`` override
     :param env_kwargs: the model's parameters (:class:`~sb3_wildfire.envs.config.WildfireConfig`)
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)
 
-    def __init__(self, render_mode: str | None = None, **env_kwargs: Any) -> None:
+    def __init__(self, render_mode: str | None = None, scenario: str | None = None, **env_kwargs: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
+        env_kwargs = scenario_kwargs(scenario, env_kwargs)
         self.config = WildfireConfig(**env_kwargs).require_drones()
         self.env_kwargs = dict(env_kwargs)
         self.observation_space = joint_observation_space(self.config)

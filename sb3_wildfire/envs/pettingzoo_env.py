@@ -40,6 +40,41 @@ neighbourhood into burned. Drones do not change the temperature.
 The episode terminates for every drone when no cell burns, and is truncated after `max_cycles` steps; on
 truncation cells still burning count as burned. The score is 1 - (burned cells) / N^2.
 
+### Wind, fuel moisture and terrain (off by default)
+
+Beyond the paper, three physical factors can change how the fire spreads; with all of them off (the
+defaults) the model above holds exactly, and no random number is drawn for a part that is off.
+Directions are degrees clockwise from up: 0 is up (row - 1), 90 right, 180 down, 270 left, and
+`wind_direction` is where the wind blows *towards*, with unit vector w = (-cos phi, sin phi) in (row, col).
+With any part on, each burning 4-neighbour j ignites the healthy cell i independently with
+
+    p_ij = min(1, ignition_rate * d_i * f_wind * f_moist * f_slope),   p_i = 1 - prod_j (1 - p_ij)
+
+which is the paper's 1 - (1 - ignition_rate * d_i)^n when every factor is 1:
+
+* wind (Alexandridis, Vakalis, Siettos and Bafas 2008, *A cellular automata model for forest fire spread
+  prediction: The case of the wildfire that swept through Spetses Island in 1990*):
+  f_wind = exp(0.045 V) * exp(0.131 V (cos theta - 1)), V = `wind_speed` in m/s, cos theta = w . s_ij with
+  s_ij the unit step from j to i;
+* fuel moisture (Rothermel 1972, *A mathematical model for predicting fire spread in wildland fuels*):
+  f_moist = max(0, 1 - 2.59 r + 5.11 r^2 - 3.52 r^3), r the cell's moisture as a fraction of the moisture
+  of extinction (1 = no fire);
+* slope (Alexandridis et al. 2008): f_slope = exp(0.078 theta_s), theta_s = atan((E_i - E_j) / L) in
+  degrees, E the elevation in metres, L = `cell_size`: uphill spread is faster.
+
+The wind also carries heat: the temperature update's Gaussian is centred `heat_advection` * V * w cells
+downwind of each cell (one shifted kernel along rows, one along columns, zero outside the grid, each
+normalised to 1 over its taps; its radius is scipy's 4 sigma widened by the shift). The wind's direction is
+fixed (`wind_direction`), drawn uniformly per fire (`wind_direction=None`), and can turn by a normal random
+walk of `wind_drift` degrees per step. The moisture map is `moisture` plus `moisture_variation` times a
+smooth random field in [-1, 1] (drawn per fire like the vegetation, width `moisture_sigma`), plus a daily
+cycle `moisture_cycle` * sin(2 pi t / `moisture_period`) in steps t, clipped to [0, 1]. The terrain is
+`terrain_relief` times a smooth random field in [0, 1] (width `terrain_sigma`); off the grid counts as flat.
+`ignition="random"` lights the start fire at a uniform centre among those whose 3x3 fits in the grid and
+whose 7x7 box meets `min_ignition_density` (the map is redrawn when none does). Named sets of these
+keywords are `scenario`s (`sb3_wildfire.envs.scenarios.SCENARIOS`: paper, windy, humid, hills,
+dry-windy-hills).
+
 ### Observations
 
 15 float32 features per drone, in this order:
@@ -55,6 +90,11 @@ truncation cells still burning count as burned. The score is 1 - (burned cells) 
 
 The observation space's bounds are the tightest simple bounds these features satisfy: |u|, |u_c| <= N - 1,
 0 <= v <= sqrt(2) (N - 1), h in {0, 1}, |t| <= ln(`max_temperature` + 1) (or `max_temperature`).
+
+With weather on, the drones also sense it, after the 15: the wind vector V * w in m/s (2, when the wind
+blows), the moisture of their cell (1, with moisture) and the local slope, (E_down - E_up) / 2L and
+(E_right - E_left) / 2L (2, with relief). `weather_features=False` keeps the paper's 15 (to test a
+calm-trained model under weather).
 
 ### Actions
 
@@ -84,7 +124,10 @@ from sb3_wildfire import parallel_env
 parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, density_sigma=10.0,
              min_ignition_density=0.5, temperature_sigma=1.0, cooling=0.965, max_temperature=100.0,
              retardant_threshold=1.0, help_feature=True, log_temperature=True, max_cycles=500,
-             render_mode=None)
+             wind_speed=0.0, wind_direction=0.0, wind_drift=0.0, heat_advection=0.1, moisture=0.0,
+             moisture_variation=0.0, moisture_sigma=5.0, moisture_cycle=0.0, moisture_period=240,
+             terrain_relief=0.0, terrain_sigma=8.0, cell_size=30.0, ignition="centre",
+             weather_features=True, scenario=None, render_mode=None)
 ```
 
 `grid_size`: N, the side of the square grid (5 to 1024).
@@ -114,6 +157,36 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 
 `max_cycles`: the step cap; after `max_cycles` steps every drone is truncated.
 
+`wind_speed`: V in m/s (0 to 40; 0 = no wind).
+
+`wind_direction`: where the wind blows towards, degrees clockwise from up, or None (drawn per fire).
+
+`wind_drift`: standard deviation, in degrees, of the per-step random walk of the direction (0 to 180).
+
+`heat_advection`: cells per step per m/s that the wind shifts the heat (0 to 1).
+
+`moisture`: the mean fuel moisture r in [0, 1], as a fraction of the moisture of extinction.
+
+`moisture_variation`: the amplitude of the per-fire moisture map around the mean (0 to 1).
+
+`moisture_sigma`: width of the Gaussian filter that smooths the moisture map.
+
+`moisture_cycle`: the amplitude of the daily moisture cycle (0 to 1).
+
+`moisture_period`: the length of that cycle, in steps (at least 2).
+
+`terrain_relief`: the height range of the terrain in metres (0 = flat, at most 5,000).
+
+`terrain_sigma`: width of the Gaussian filter that smooths the terrain.
+
+`cell_size`: L, the distance between cell centres in metres (for the slope).
+
+`ignition`: "centre" (the paper's) or "random" (see above).
+
+`weather_features`: whether the drones sense the weather (the features after the 15).
+
+`scenario`: a named set of the keywords above, which the keywords given override.
+
 `render_mode`: None, "rgb_array" (two panels: the forest and the log-temperature field, drones in blue),
 "ansi" (the grid as text) or "human" (the text printed to stdout).
 
@@ -128,6 +201,8 @@ unusual values (`max_cycles` below 50, a `retardant_threshold` no cell can excee
 
 from __future__ import annotations
 
+import dataclasses
+import inspect
 from typing import Any
 
 import gymnasium
@@ -138,6 +213,7 @@ from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
 
@@ -151,7 +227,10 @@ class WildfireParallelEnv(ParallelEnv):
     their defaults are those of :class:`~sb3_wildfire.envs.config.WildfireConfig`.
 
     :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
-    :param grid_size: and the other keywords: the model's parameters, validated by ``WildfireConfig``
+    :param scenario: a named set of keywords (:data:`~sb3_wildfire.envs.scenarios.SCENARIOS`) that the
+        keywords given override
+    :param env_kwargs: the model's parameters (``grid_size=32``, ...), validated by ``WildfireConfig``; the
+        signature lists them all with their defaults
     """
 
     metadata = {  # noqa: RUF012 (PettingZoo's convention)
@@ -161,39 +240,9 @@ class WildfireParallelEnv(ParallelEnv):
         "render_fps": 10,
     }
 
-    def __init__(
-        self,
-        grid_size: int = 32,
-        n_drones: int = 5,
-        ignition_rate: float = 0.25,
-        burnout_rate: float = 0.1,
-        density_sigma: float = 10.0,
-        min_ignition_density: float = 0.5,
-        temperature_sigma: float = 1.0,
-        cooling: float = 0.965,
-        max_temperature: float = 100.0,
-        retardant_threshold: float = 1.0,
-        help_feature: bool = True,
-        log_temperature: bool = True,
-        max_cycles: int = 500,
-        render_mode: str | None = None,
-    ) -> None:
+    def __init__(self, render_mode: str | None = None, scenario: str | None = None, **env_kwargs: Any) -> None:
         self.render_mode = check_render_mode(render_mode)
-        config = WildfireConfig(
-            grid_size=grid_size,
-            n_drones=n_drones,
-            ignition_rate=ignition_rate,
-            burnout_rate=burnout_rate,
-            density_sigma=density_sigma,
-            min_ignition_density=min_ignition_density,
-            temperature_sigma=temperature_sigma,
-            cooling=cooling,
-            max_temperature=max_temperature,
-            retardant_threshold=retardant_threshold,
-            help_feature=help_feature,
-            log_temperature=log_temperature,
-            max_cycles=max_cycles,
-        )
+        config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs))
         config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
         self.agents: list[str] = []
@@ -315,6 +364,47 @@ class WildfireParallelEnv(ParallelEnv):
     def drone_positions(self) -> np.ndarray:
         """Drone cells, ``(n_drones, 2)`` as (row, col) (read-only)."""
         return self._read_only(self._sim.drones.positions[0])
+
+    @property
+    def wind(self) -> tuple[float, float]:
+        """The wind in force for the coming step: speed in m/s and the direction it blows towards, degrees."""
+        speed, direction = self._sim.forest.wind()
+        return float(speed), float(direction[0])
+
+    @property
+    def moisture(self) -> np.ndarray:
+        """Fuel moisture in force for the coming step, ``(N, N)`` in [0, 1] (zeros when off; read-only)."""
+        moisture = self._sim.forest.moisture(self._sim.lengths)
+        return self._read_only(np.zeros_like(self.density) if moisture is None else moisture[0])
+
+    @property
+    def elevation(self) -> np.ndarray:
+        """Ground elevation in metres, ``(N, N)`` (zeros on flat ground; read-only)."""
+        elevation = self._sim.forest.elevation
+        return self._read_only(np.zeros_like(self.density) if elevation is None else elevation[0])
+
+    @property
+    def ignition_point(self) -> tuple[int, int]:
+        """Row and column of the centre of this fire's 3x3 start fire."""
+        row, col = self._sim.forest.ignition[0].tolist()
+        return row, col
+
+
+def _signature() -> inspect.Signature:
+    """Return the constructor's signature: every field of :class:`WildfireConfig` with its default, then the rest."""
+    keyword = inspect.Parameter.KEYWORD_ONLY
+    parameters = [inspect.Parameter("self", inspect.Parameter.POSITIONAL_OR_KEYWORD)]
+    parameters += [
+        inspect.Parameter(f.name, keyword, default=f.default, annotation=f.type) for f in dataclasses.fields(WildfireConfig)
+    ]
+    parameters += [
+        inspect.Parameter("scenario", keyword, default=None, annotation="str | None"),
+        inspect.Parameter("render_mode", keyword, default=None, annotation="str | None"),
+    ]
+    return inspect.Signature(parameters, return_annotation="None")
+
+
+WildfireParallelEnv.__init__.__signature__ = _signature()  # type: ignore[attr-defined]
 
 
 def parallel_env(**kwargs: Any) -> WildfireParallelEnv:

@@ -11,6 +11,7 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
 from sb3_wildfire.envs.render import ansi_frame, rgb_frame
+from sb3_wildfire.envs.weather import wind_vector
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
 
@@ -115,11 +116,39 @@ class WildfireSimulator:
             self.drones.reset(self.rng, [b])
             self.lengths[b] = 0
         if indices is None or self.observations is None:
-            self.observations = self.drones.observe(self.forest.temperature)
+            self.observations = self._observe()
         else:
             self.observations = self.observations.copy()
-            self.observations[forests] = self.drones.observe(self.forest.temperature, forests)
+            self.observations[forests] = self._observe(forests)
         return self.observations.copy()
+
+    def _observe(self, forests: np.ndarray | None = None) -> np.ndarray:
+        """Return the drones' observations (of ``forests``, all when ``None``), weather features appended."""
+        cfg = self.config
+        ignition = None if cfg.ignition == "centre" else self.forest.ignition
+        observations = self.drones.observe(self.forest.temperature, forests, ignition)
+        if cfg.n_weather_features == 0:
+            return observations
+        return np.concatenate([observations, self._weather_features(forests)], axis=-1)
+
+    def _weather_features(self, forests: np.ndarray | None) -> np.ndarray:
+        """Return what each drone senses of the weather: the wind vector, the moisture and the slope at its cell."""
+        cfg, forest, drones = self.config, self.forest, self.drones
+        sel = slice(None) if forests is None else forests
+        cell = drones.window[sel]  # flat indices of each drone's 3x3, own cell at 4
+        features = []
+        if cfg.wind_on:
+            speed, direction = forest.wind()
+            wind = (speed * wind_vector(direction[sel])).astype(np.float32)  # (F, 2) m/s along rows, cols
+            features.append(np.broadcast_to(wind[:, None, :], (*cell.shape[:2], 2)))
+        if cfg.moisture_on:
+            features.append(forest.moisture_at(cell[:, :, 4], self.lengths)[..., None].astype(np.float32))
+        if forest.elevation is not None:
+            height = forest.elevation.reshape(-1)
+            slope_rows = (height[cell[:, :, 7]] - height[cell[:, :, 1]]) / (2.0 * cfg.cell_size)
+            slope_cols = (height[cell[:, :, 5]] - height[cell[:, :, 3]]) / (2.0 * cfg.cell_size)
+            features.append(np.stack([slope_rows, slope_cols], axis=-1).astype(np.float32))
+        return np.concatenate(features, axis=-1)
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""
@@ -129,11 +158,12 @@ class WildfireSimulator:
         drones.move(actions)
         doused, doused_cells = drones.douse(forest.cells, old_temperature)
         forest.douse(doused_cells)
-        forest.spread(self.rng)
+        forest.spread(self.rng, self.lengths)
         forest.update_temperature()
+        forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
-        observations = drones.observe(forest.temperature)
+        observations = self._observe()
         self.observations = observations
         terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
         truncated = ~terminated & (self.lengths >= self.max_cycles)

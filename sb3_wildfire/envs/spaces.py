@@ -47,14 +47,27 @@ def drone_observation_space(config: WildfireConfig) -> spaces.Box:
 
     The bounds are the tightest simple bounds the features satisfy: offsets within ``grid_size - 1`` cells,
     distances up to the grid's diagonal, the help flag in {0, 1} and the 3x3 map within
-    ``ln(max_temperature + 1)`` (or ``max_temperature`` without the log).
+    ``ln(max_temperature + 1)`` (or ``max_temperature`` without the log). With weather on (and
+    ``weather_features``), the wind vector within ``wind_speed``, the moisture in [0, 1] and the slope
+    within ``terrain_relief / (2 cell_size)`` follow.
     """
     span = float(config.grid_size - 1)
     t_bound = math.log1p(config.max_temperature) if config.log_temperature else config.max_temperature
     n_map = N_FEATURES - 6
-    low = np.array([-span, -span, 0.0, -span, -span, 0.0] + [-t_bound] * n_map, dtype=np.float32)
-    high = np.array([span, span, math.sqrt(2.0) * span, span, span, 1.0] + [t_bound] * n_map, dtype=np.float32)
-    return spaces.Box(low=low, high=high, dtype=np.float32)
+    low = [-span, -span, 0.0, -span, -span, 0.0] + [-t_bound] * n_map
+    high = [span, span, math.sqrt(2.0) * span, span, span, 1.0] + [t_bound] * n_map
+    if config.weather_features:  # what the drones sense of the weather, after the paper's 15
+        if config.wind_on:
+            low += [-config.wind_speed] * 2
+            high += [config.wind_speed] * 2
+        if config.moisture_on:
+            low.append(0.0)
+            high.append(1.0)
+        if config.terrain_on:
+            slope = config.terrain_relief / (2.0 * config.cell_size)
+            low += [-slope] * 2
+            high += [slope] * 2
+    return spaces.Box(low=np.array(low, dtype=np.float32), high=np.array(high, dtype=np.float32), dtype=np.float32)
 
 
 def drone_action_space() -> spaces.Discrete:

@@ -19,6 +19,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS, WildfireSimulator
 from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
 
@@ -48,6 +49,8 @@ class WildfireVecEnv(VecEnv):
     :param n_envs: number of forests stepped together
     :param seed: seed for the first ``reset()`` (``None``: fresh entropy)
     :param render_mode: ``None`` or ``"rgb_array"`` (one frame per slot, of its forest)
+    :param scenario: a named set of keywords (:data:`~sb3_wildfire.envs.scenarios.SCENARIOS`) that
+        ``env_kwargs`` override
     :param env_kwargs: the environment's keyword arguments (``grid_size``, ``n_drones``, ...)
     """
 
@@ -58,11 +61,18 @@ class WildfireVecEnv(VecEnv):
     _component_sums: np.ndarray
     _t_start: float
 
-    def __init__(self, n_envs: int = 1, seed: int | None = None, render_mode: str | None = None, **env_kwargs: Any) -> None:
+    def __init__(
+        self,
+        n_envs: int = 1,
+        seed: int | None = None,
+        render_mode: str | None = None,
+        scenario: str | None = None,
+        **env_kwargs: Any,
+    ) -> None:
         self.n_forests = check_int("n_envs", n_envs, 1)
         seed = check_seed("seed", seed)
         self.render_mode = check_render_mode(render_mode, ("rgb_array",))
-        config = WildfireConfig(**env_kwargs).require_drones()
+        config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).require_drones()
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
         super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
@@ -217,6 +227,6 @@ def make_vec_env(n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) ->
 
     :param n_envs: number of forests
     :param seed: seed of the first ``reset()``
-    :param env_kwargs: keyword arguments of the environment (and ``render_mode``)
+    :param env_kwargs: keyword arguments of the environment (and ``render_mode``, ``scenario``)
     """
     return WildfireVecEnv(n_envs=n_envs, seed=seed, **env_kwargs)
