@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ALGOS",
     "ALGO_NAMES",
+    "MODEL_DATA_KEYS",
     "MODEL_RECORD",
     "PRESETS",
     "ModelFileError",
@@ -93,6 +94,26 @@ ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
 ALGO_NAMES = tuple(_ALGO_CLASSES)
 
 
+#: The entries of a model zip's ``data`` that SB3 writes for the algorithms of :data:`ALGOS` (plus our
+#: record). SB3's ``load`` copies every entry onto the model and gives an ``env`` entry to ``gym.make``,
+#: which imports the module it names, so a file with any other entry is refused.
+MODEL_DATA_KEYS = frozenset(
+    {
+        "_current_progress_remaining", "_episode_num", "_last_episode_starts", "_last_obs", "_last_original_obs",
+        "_n_calls", "_n_updates", "_num_timesteps_at_start", "_stats_window_size", "_total_timesteps",
+        "action_noise", "action_space", "batch_norm_stats", "batch_norm_stats_target", "batch_size",
+        "buffer_size", "clip_range", "clip_range_vf", "ent_coef", "ep_info_buffer", "ep_success_buffer",
+        "exploration_final_eps", "exploration_fraction", "exploration_initial_eps", "exploration_rate",
+        "exploration_schedule", "gae_lambda", "gamma", "gradient_steps", "learning_rate", "learning_starts",
+        "lr_schedule", "max_grad_norm", "n_envs", "n_epochs", "n_quantiles", "n_steps", "normalize_advantage",
+        "num_timesteps", "observation_space", "optimize_memory_usage", "policy_class", "policy_kwargs",
+        "replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs",
+        "sde_sample_freq", "seed", "start_time", "target_kl", "target_update_interval", "tau",
+        "tensorboard_log", "train_freq", "use_sde", "use_sde_at_warmup", "verbose", "vf_coef", MODEL_RECORD,
+    }
+)  # fmt: skip
+
+
 class ModelFileError(ValueError):
     """A model file that is missing, truncated or not a model of an algorithm in :data:`ALGOS`."""
 
@@ -143,6 +164,11 @@ def _read_model_data(path: Path) -> dict[str, Any]:
         raise ModelFileError(f"{str(path)!r} is damaged: entry {bad!r} fails its CRC check")
     if not isinstance(data, dict):
         raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (its data is not a JSON object)")
+    unexpected = sorted(set(data) - MODEL_DATA_KEYS)
+    if unexpected:
+        raise ModelFileError(
+            f"refusing to load {str(path)!r}: its data has entries SB3 does not write for our algorithms: {unexpected[:5]}"
+        )
     return data
 
 
@@ -237,7 +263,7 @@ def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = N
         ALGOS[algo]  # validates the name and the extra
         _read_model_data(path)
     try:
-        custom_objects = {**model_custom_objects(path), **kwargs.pop("custom_objects", {})}
+        custom_objects = {**model_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
     except UnsafePickleError as error:
         raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
     try:

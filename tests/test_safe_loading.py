@@ -160,3 +160,76 @@ def test_a_tampered_run_config_imports_nothing_outside_the_learning_libraries():
         from_json({"activation_fn": {"class": "os.system"}})
     with pytest.raises(RunFileError, match="is not a class"):
         from_json({"activation_fn": {"class": "torch.nn.functional.relu"}})
+
+
+# ------------------------------------------------------------ what a crafted file cannot do any more
+def test_an_env_entry_in_the_data_is_refused_and_imports_nothing(tmp_path):
+    """SB3 gives a ``data["env"]`` string to gym.make, which imports the module it names."""
+    marker = tmp_path / "imported"
+    (tmp_path / "evil_module.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
+    crafted = tmp_path / "crafted.zip"
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                content = json.dumps({**json.loads(content), "env": "evil_module:Anything-v0"}).encode()
+            target.writestr(item, content)
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(crafted), "--episodes", "2"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2 and "entries SB3 does not write for our algorithms: ['env']" in result.stderr
+    assert not marker.exists()
+
+
+class _Reduce:
+    """Pickles as ``function(*arguments)``: how a crafted file calls an allowed name with its own arguments."""
+
+    def __init__(self, function, *arguments):
+        self.function, self.arguments = function, arguments
+
+    def __reduce__(self):
+        return self.function, self.arguments
+
+
+def test_object_dtypes_are_refused():
+    """An object dtype over raw bytes would read memory at addresses the file chooses."""
+    with pytest.raises(UnsafePickleError, match="dtype"):
+        safe_loads(pickle.dumps(_Reduce(np.dtype, "O")))
+    from numpy._core.numeric import _frombuffer
+
+    with pytest.raises(UnsafePickleError, match="dtype"):
+        safe_loads(pickle.dumps(_Reduce(_frombuffer, b"A" * 8, np.dtype("O"), (1,), "C")))
+    with pytest.raises(UnsafePickleError, match="do not match its shape"):
+        safe_loads(pickle.dumps(_Reduce(_frombuffer, b"A" * 7, np.dtype("f8"), (1,), "C")))
+    array = np.arange(6, dtype=np.float32).reshape(2, 3)
+    assert np.array_equal(safe_loads(pickle.dumps(array)), array)  # plain arrays still load
+
+
+def test_a_pickle_cannot_rewrite_an_allowed_class():
+    # protocol 0 by hand: push the class, push the state (None, {"sample": 1}), BUILD
+    payload = b"cstable_baselines3.common.buffers\nReplayBuffer\nN}S'sample'\nI1\ns\x86b."
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    sample = ReplayBuffer.sample
+    with pytest.raises(UnsafePickleError, match="sets attributes of the class ReplayBuffer"):
+        safe_loads(payload)
+    assert ReplayBuffer.sample is sample
+
+
+def test_a_dtype_with_a_state_of_its_own_is_refused():
+    # numpy.dtype('f8', False, True), then a BUILD with another byte order than the one it has
+    payload = b"cnumpy\ndtype\n(S'f8'\nI00\nI01\ntR(I3\nS'>'\nNNNI-1\nI-1\nI0\ntb."
+    with pytest.raises(UnsafePickleError, match="a state of its own"):
+        safe_loads(payload)
+
+
+def test_arrays_of_the_older_protocols_load_and_ndarray_cannot_be_called():
+    array = np.arange(6, dtype=np.int16).reshape(3, 2)
+    for protocol in (2, 3, 4):
+        assert np.array_equal(safe_loads(pickle.dumps(array, protocol=protocol)), array)
+    with pytest.raises(UnsafePickleError, match=r"calls numpy\.ndarray directly"):
+        safe_loads(pickle.dumps(_Reduce(np.ndarray, (1,), "O", b"A" * 8)))

@@ -2,11 +2,21 @@
 
 An SB3 model zip stores some attributes (spaces, schedules, the policy class and its keyword arguments,
 the last observations) as cloudpickle bytes, which ``pickle`` would turn back into objects by calling
-whatever the bytes name: a crafted file can make that ``os.system``. :func:`safe_loads` unpickles with a
-``find_class`` that resolves only the names in :data:`ALLOWED` (array, space, schedule and buffer types,
-the policy classes of the algorithms we train, torch activations and optimizers) and refuses any other
-name before anything is called. :func:`model_custom_objects` does this for every pickled entry of a model
-zip, so that SB3's ``load(..., custom_objects=...)`` takes the results and unpickles nothing itself.
+whatever the bytes name: a crafted file can make that ``os.system``. :func:`safe_loads` unpickles with the
+pure-Python unpickler of the standard library, restricted in two ways:
+
+- ``find_class`` resolves only the names in :data:`ALLOWED`: the data types of the files SB3 writes for
+  the algorithms we train (spaces, schedules, buffers, NumPy arrays and generators, the policy classes,
+  torch activations and optimizers), and nothing callable from ``builtins``, ``os`` or the like. NumPy's
+  array and dtype constructors are wrapped so that only plain numeric and string dtypes are built (an
+  object dtype over raw bytes would read memory at addresses the file chooses).
+- ``BUILD`` (setting an object's state) is allowed only on instances of the classes in :data:`BUILDABLE`,
+  never on a class itself (which would rewrite the class for the whole process), and a dtype's state only
+  when it is the state NumPy itself gives that dtype.
+
+:func:`model_custom_objects` does this for every pickled entry of a model zip, so that SB3's
+``load(..., custom_objects=...)`` takes the results and unpickles nothing itself. It does not bound
+resources: a file can still ask for a huge network or buffer.
 """
 
 from __future__ import annotations
@@ -17,39 +27,101 @@ import json
 import pickle
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
-__all__ = ["ALLOWED", "UnsafePickleError", "model_custom_objects", "safe_loads"]
+import numpy as np
+
+__all__ = ["ALLOWED", "BUILDABLE", "UnsafePickleError", "model_custom_objects", "safe_loads"]
 
 
 class UnsafePickleError(ValueError):
-    """A pickle names something outside :data:`ALLOWED`: loading it could run code."""
+    """A pickle names or builds something outside what :func:`safe_loads` allows: loading it could run code."""
 
 
-_NUMPY = {
+#: NumPy dtype kinds an array in a file may have: booleans, integers, floats, complex numbers, strings.
+_PLAIN_KINDS = frozenset("biufcSU")
+
+
+def _plain_dtype(dtype: np.dtype) -> np.dtype:
+    if not isinstance(dtype, np.dtype) or dtype.hasobject or dtype.kind not in _PLAIN_KINDS or dtype.fields:
+        raise UnsafePickleError(f"it builds an array of dtype {dtype!r}; only plain numeric and string dtypes are loaded")
+    return dtype
+
+
+def _dtype(spec: Any, align: bool = False, copy: bool = False) -> np.dtype:
+    """``numpy.dtype`` for the plain kinds only."""
+    if not isinstance(spec, str):
+        raise UnsafePickleError(f"it builds a dtype from {type(spec).__name__} {spec!r}; only a type code is loaded")
+    return _plain_dtype(np.dtype(spec, align=bool(align), copy=bool(copy)))
+
+
+def _frombuffer(buffer: Any, dtype: np.dtype, shape: tuple[int, ...], order: str) -> np.ndarray:
+    """NumPy's array unpickling helper, for plain dtypes and a buffer of exactly the array's size."""
+    _plain_dtype(dtype)
+    data = bytes(buffer)
+    if not isinstance(shape, tuple) or not all(isinstance(n, int) and n >= 0 for n in shape):
+        raise UnsafePickleError(f"it builds an array of shape {shape!r}")
+    if len(data) != int(np.prod(shape, dtype=np.int64)) * dtype.itemsize or order not in ("C", "F"):
+        raise UnsafePickleError("it builds an array whose bytes do not match its shape")
+    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if order == "F" else "C").copy()
+
+
+def _scalar(dtype: np.dtype, data: Any = None) -> Any:
+    """NumPy's scalar unpickling helper, for plain dtypes and bytes of exactly the item size."""
+    _plain_dtype(dtype)
+    if not isinstance(data, bytes) or len(data) != dtype.itemsize:
+        raise UnsafePickleError("it builds a NumPy scalar whose bytes do not match its dtype")
+    return np.frombuffer(data, dtype=dtype)[0]
+
+
+def _latin1(text: Any, encoding: Any = "latin1") -> bytes:
+    """``_codecs.encode`` as protocol 2 pickles bytes: a str in latin-1, nothing else."""
+    if not isinstance(text, str) or encoding != "latin1":
+        raise UnsafePickleError("it calls _codecs.encode with other than a str in latin-1")
+    return text.encode("latin1")
+
+
+class _ArrayClass:
+    """What ``numpy.ndarray`` resolves to: a name for :func:`_reconstruct` only, never a constructor."""
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> Any:
+        raise UnsafePickleError("it calls numpy.ndarray directly (an array over raw memory)")
+
+
+def _reconstruct(subtype: Any, shape: Any, dtype: Any) -> np.ndarray:
+    """NumPy's older array unpickling helper (protocols below 5): an empty array whose state BUILD sets."""
+    if subtype is not _ArrayClass:
+        raise UnsafePickleError(f"it builds an array of the subclass {getattr(subtype, '__name__', subtype)!r}")
+    return np.ndarray((0,), dtype=np.uint8)
+
+
+def _build_array(array: np.ndarray, state: Any) -> np.ndarray:
+    """Set an array's pickled state ``(version, shape, dtype, fortran, data)`` after checking every part."""
+    if not (isinstance(state, tuple) and len(state) == 5):
+        raise UnsafePickleError("it gives an array a state that is not (version, shape, dtype, fortran, data)")
+    _, shape, dtype, fortran, data = state
+    _plain_dtype(dtype)
+    if not isinstance(data, bytes):
+        raise UnsafePickleError("it gives an array data that are not bytes")
+    return _frombuffer(data, dtype, tuple(shape), "F" if fortran else "C")
+
+
+#: Every ``(module, name)`` a model or buffer pickle may name (NumPy's array and dtype constructors are
+#: replaced by the checking wrappers above).
+ALLOWED: dict[str, set[str]] = {
     "numpy": {"dtype", "ndarray"},
-    "numpy.core.multiarray": {"_reconstruct", "scalar"},
-    "numpy._core.multiarray": {"_reconstruct", "scalar"},
+    "numpy.core.multiarray": {"scalar", "_reconstruct"},
+    "numpy._core.multiarray": {"scalar", "_reconstruct"},
     "numpy.core.numeric": {"_frombuffer"},
     "numpy._core.numeric": {"_frombuffer"},
-    "numpy.random._pickle": {"__generator_ctor", "__bit_generator_ctor", "__randomstate_ctor"},
+    "numpy.random._pickle": {"__generator_ctor", "__bit_generator_ctor"},
     "numpy.random.bit_generator": {"__pyx_unpickle_SeedSequence", "SeedSequence"},
     "numpy.random._pcg64": {"PCG64", "PCG64DXSM"},
     "numpy.random._mt19937": {"MT19937"},
-    "numpy.random._generator": {"Generator"},
-}
-_TORCH_ACTIVATIONS = {"ReLU", "Tanh", "LeakyReLU", "ELU", "GELU", "SiLU", "Sigmoid", "Softplus", "Identity"}
-
-#: Every ``(module, name)`` a model or buffer pickle may name: plain data types, and classes of the
-#: libraries we train with that are constructed from data only.
-ALLOWED: dict[str, set[str]] = {
-    **_NUMPY,
-    "builtins": {"object", "set", "frozenset", "slice", "complex", "float", "int", "bool", "tuple", "list", "dict"},
-    "copyreg": {"_reconstructor"},
-    "collections": {"deque", "OrderedDict"},
-    "torch": {"device", "float32", "float64", "int64"},
-    "torch.nn.modules.activation": _TORCH_ACTIVATIONS,
-    "torch.nn.modules.linear": {"Identity"},
+    "collections": {"deque"},
+    "_codecs": {"encode"},
+    "torch": {"device"},
+    "torch.nn.modules.activation": {"ReLU", "Tanh", "LeakyReLU", "ELU", "GELU", "SiLU", "Sigmoid", "Softplus"},
     "torch.optim.adam": {"Adam"},
     "torch.optim.rmsprop": {"RMSprop"},
     "gymnasium.spaces.box": {"Box"},
@@ -65,26 +137,98 @@ ALLOWED: dict[str, set[str]] = {
     "sb3_wildfire.torch_layers": {"ScaledObservation"},
     "sb3_wildfire.policies": {"ScaledObservation"},  # the path models of version 0.1 name
 }
+_WRAPPERS: dict[str, Any] = {
+    "dtype": _dtype,
+    "ndarray": _ArrayClass,
+    "_frombuffer": _frombuffer,
+    "scalar": _scalar,
+    "_reconstruct": _reconstruct,
+}
+_CODECS: dict[str, Any] = {"encode": _latin1}
 
 
-class _RestrictedUnpickler(pickle.Unpickler):
+def _buildable() -> tuple[type, ...]:
+    from gymnasium import spaces
+    from stable_baselines3.common import buffers, utils
+
+    return (
+        spaces.Box,
+        spaces.Discrete,
+        spaces.MultiDiscrete,
+        utils.FloatSchedule,
+        utils.ConstantSchedule,
+        utils.LinearSchedule,
+        buffers.ReplayBuffer,
+        buffers.RolloutBuffer,
+        np.random.Generator,
+        np.random.BitGenerator,
+        np.random.SeedSequence,
+    )
+
+
+#: The classes whose instances a pickle may give a state to (``BUILD``); computed on first use.
+BUILDABLE: tuple[type, ...] = ()
+
+
+#: The pure-Python unpickler of the standard library: unlike the C one, its BUILD can be restricted.
+_PurePythonUnpickler: Any = getattr(pickle, "_Unpickler")  # noqa: B009 (private, and not in typeshed)
+
+
+class _RestrictedUnpickler(_PurePythonUnpickler):
+    dispatch: ClassVar[dict[int, Any]] = dict(_PurePythonUnpickler.dispatch)
+
     def find_class(self, module: str, name: str) -> Any:
-        if name in ALLOWED.get(module, ()):
-            return super().find_class(module, name)
-        raise UnsafePickleError(f"it names {module}.{name}, which sb3-wildfire does not load from files")
+        if name not in ALLOWED.get(module, ()):
+            raise UnsafePickleError(f"it names {module}.{name}, which sb3-wildfire does not load from files")
+        if name in _WRAPPERS and module.startswith("numpy"):
+            return _WRAPPERS[name]
+        if module == "_codecs":
+            return _CODECS[name]
+        return super().find_class(module, name)
+
+    def load_build(self) -> None:
+        global BUILDABLE
+        if not BUILDABLE:
+            BUILDABLE = _buildable()
+        state = self.stack[-1]
+        target = self.stack[-2]
+        if isinstance(target, type):
+            raise UnsafePickleError(f"it sets attributes of the class {target.__name__}, which would change it for every user")
+        if isinstance(target, np.ndarray):  # an array of the older protocols: rebuilt from checked parts
+            self.stack.pop()
+            self.stack[-1] = _build_array(target, state)
+            return
+        if isinstance(target, np.dtype):
+            canonical = target.__reduce__()[2]
+            if state != canonical:
+                raise UnsafePickleError(f"it gives the dtype {target!r} a state of its own")
+            self.stack.pop()  # the dtype is already exactly what the state says
+            return
+        if not isinstance(target, BUILDABLE):
+            raise UnsafePickleError(f"it sets the state of a {type(target).__name__}, which sb3-wildfire does not load")
+        if isinstance(state, tuple) and not hasattr(target, "__setstate__"):
+            raise UnsafePickleError(f"it sets slot attributes of a {type(target).__name__}")
+        super().load_build()
+
+    dispatch[pickle.BUILD[0]] = load_build
 
 
 def safe_loads(data: bytes) -> Any:
-    """Unpickle ``data``, resolving only the names in :data:`ALLOWED`; anything else raises :class:`UnsafePickleError`."""
-    return _RestrictedUnpickler(io.BytesIO(data)).load()
+    """Unpickle ``data`` within :data:`ALLOWED` and :data:`BUILDABLE`; anything else raises :class:`UnsafePickleError`."""
+    try:
+        return _RestrictedUnpickler(io.BytesIO(data)).load()
+    except UnsafePickleError:
+        raise
+    except RecursionError:
+        raise UnsafePickleError("it nests objects too deeply") from None
 
 
 def model_custom_objects(path: str | Path) -> dict[str, Any]:
     """Return every pickled entry of the SB3 model zip at ``path``, unpickled by :func:`safe_loads`.
 
     Passed as ``custom_objects`` to SB3's ``load``, these replace the pickled entries, so SB3 unpickles
-    nothing. An entry naming anything outside :data:`ALLOWED` raises :class:`UnsafePickleError` naming the
-    entry and the name.
+    nothing. An entry naming or building anything outside what :func:`safe_loads` allows raises
+    :class:`UnsafePickleError` naming the entry.
     """
     with zipfile.ZipFile(path) as archive:
         data = json.loads(archive.read("data"))
@@ -95,6 +239,6 @@ def model_custom_objects(path: str | Path) -> dict[str, Any]:
                 objects[key] = safe_loads(base64.b64decode(value[":serialized:"].encode()))
             except UnsafePickleError as error:
                 raise UnsafePickleError(f"its {key!r} entry cannot be loaded safely: {error}") from None
-            except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError) as error:
+            except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError) as error:
                 raise UnsafePickleError(f"its {key!r} entry is damaged: {type(error).__name__}: {error}") from None
     return objects
