@@ -17,10 +17,12 @@ __all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
 class RunCheckpointCallback(BaseCallback):
     """Save a checkpoint of the run (model, replay buffer, fires) every ``save_freq`` timesteps.
 
-    A checkpoint is written at the end of the rollout in which ``num_timesteps`` passed a multiple of
-    ``save_freq``: SB3 stores a step's transitions after the step's callbacks, so only then does the replay
-    buffer hold exactly the transitions of the step count. Counting multiples of the timestep, not calls,
-    keeps a resumed run on the cadence of the original one.
+    A checkpoint is written at the start of the rollout that follows the one in which ``num_timesteps``
+    passed a multiple of ``save_freq``: SB3 stores a step's transitions after the step's callbacks and
+    trains after the rollout, so only then do the replay buffer and the weights hold exactly the
+    transitions and the gradient steps of the step count (and an on-policy rollout is never half
+    collected). Counting multiples of the timestep, not calls, keeps a resumed run on the cadence of the
+    original one.
 
     :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
     :param save_freq: timesteps between checkpoints
@@ -51,7 +53,7 @@ class RunCheckpointCallback(BaseCallback):
     def _on_step(self) -> bool:
         return True
 
-    def _on_rollout_end(self) -> None:
+    def _on_rollout_start(self) -> None:
         if self.num_timesteps // self.save_freq > self._saved:
             self._saved = self.num_timesteps // self.save_freq
             path = save_checkpoint(self.model, self.run_dir, fires=self.fires(), keep=self.keep)

@@ -206,8 +206,8 @@ def _zoo_args(path: Path) -> dict[str, Any]:
 
     _Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
     try:
-        value = yaml.load(path.read_text(), Loader=_Loader)
-    except (OSError, yaml.YAMLError):
+        value = yaml.load(path.read_text(), Loader=_Loader)  # a SafeLoader with one data-only constructor
+    except Exception:
         return {}
     return value if isinstance(value, dict) else {}
 

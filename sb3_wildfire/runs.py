@@ -34,6 +34,7 @@ __all__ = [
     "RunFileError",
     "check_folder_name",
     "check_run_config",
+    "check_run_subfolders",
     "from_json",
     "json_ready",
     "latest_checkpoint",
@@ -91,6 +92,13 @@ def check_folder_name(name: str, value: Any) -> str:
     if value in ("", ".", "..") or any(separator in value for separator in separators):
         raise ValueError(f"`{name}` must be the name of one folder (no path separator, not '.' or '..'), got {value!r}")
     return value
+
+
+def check_run_subfolders(run_dir: Path) -> None:
+    """Refuse a run folder whose ``checkpoints``, ``eval`` or ``tb`` is a symbolic link (files would go elsewhere)."""
+    for name in ("checkpoints", "eval", "tb"):
+        if (run_dir / name).is_symlink():
+            raise RunFileError(f"{str(run_dir / name)!r} is a symbolic link: a run writes and deletes only inside its folder")
 
 
 def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
@@ -266,7 +274,13 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
     checkpoints = _checkpoints(run_dir)
     for steps, file in reversed(checkpoints):
         if not _intact(file):
-            warnings.warn(f"checkpoint {str(file)!r} is damaged: resuming from the one before it", UserWarning, stacklevel=2)
+            aside = file.with_name(f"{file.name}.damaged")
+            os.replace(file, aside)  # kept, but no longer counted as a checkpoint (nor pruned in its place)
+            warnings.warn(
+                f"checkpoint {str(file)!r} is damaged (kept as {aside.name}): resuming from the one before it",
+                UserWarning,
+                stacklevel=2,
+            )
             continue
         buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
         return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
@@ -278,8 +292,9 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
 
     ``model_N_steps.json`` records the number of fires finished so far. Every file is written atomically,
     and the model last, so a checkpoint whose zip exists is complete. Older replay buffers (large) are
-    deleted once the new checkpoint is complete; of the models, the newest ``keep`` are kept (all when
-    ``None``).
+    deleted once the new checkpoint is complete, but for the one of the previous checkpoint (so a resume
+    that has to fall back to it is exact); of the models, the newest ``keep`` are kept (all when ``None``),
+    and never the one just written is deleted.
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
@@ -292,13 +307,16 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
         save_replay_buffer(model, buffer)
     write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
     atomic_write(path, model.save)
+    checkpoints = _checkpoints(run_dir)
+    keep_buffers = {f"replay_buffer_{steps}_steps" for steps, _ in checkpoints[-2:]} | {buffer.stem}
     for old in [*folder.glob("replay_buffer_*_steps.npz"), *folder.glob("replay_buffer_*_steps.pkl")]:
-        if old != buffer:
+        if old.stem not in keep_buffers:
             old.unlink()
     if keep is not None:
-        for _, old_model in _checkpoints(run_dir)[: -check_int("keep", keep, 1)]:
-            old_model.unlink(missing_ok=True)
-            old_model.with_suffix(".json").unlink(missing_ok=True)
+        for _, old_model in checkpoints[: -check_int("keep", keep, 1)]:
+            if old_model != path:
+                old_model.unlink(missing_ok=True)
+                old_model.with_suffix(".json").unlink(missing_ok=True)
     return path
 
 
@@ -359,8 +377,14 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         try:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
-                arrays = {name: data[name] for name in data.files if name != "meta"}
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
+                arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
+            if not isinstance(meta, dict):
+                raise ValueError("its meta is not a JSON object")
+            for name, low in (("pos", 0), ("buffer_size", 1), ("n_envs", 1)):
+                check_int(name, meta.get(name), low)
+            if not isinstance(meta.get("full"), bool) or meta["pos"] > meta["buffer_size"]:
+                raise ValueError(f"its meta is inconsistent: {meta}")
+        except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
     if (meta["buffer_size"], meta["n_envs"]) != (buffer.buffer_size, buffer.n_envs):
         raise RunFileError(

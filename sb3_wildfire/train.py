@@ -30,6 +30,7 @@ from sb3_wildfire.runs import (
     LOCK,
     Checkpoint,
     check_folder_name,
+    check_run_subfolders,
     from_json,
     json_ready,
     latest_checkpoint,
@@ -84,6 +85,24 @@ def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None
     clashing = sorted(set(params) & reserved)
     if clashing:
         raise ValueError(f"`hyperparams` must not set {clashing}: train() sets them (use its own arguments)")
+    for name, value in params.items():  # the values SB3 would reject deep inside, or not at all
+        if name in _POSITIVE_INTS:
+            check_int(f"hyperparams['{name}']", value, 1)
+        elif name == "learning_starts":
+            check_int(f"hyperparams['{name}']", value, 0)
+        elif name == "gradient_steps":
+            check_int(f"hyperparams['{name}']", value, -1)
+        elif name in _UNIT_FLOATS:
+            check_float(f"hyperparams['{name}']", value, 0.0, 1.0)
+        elif name in ("learning_rate", "max_grad_norm", "exploration_fraction") and not callable(value):
+            check_float(f"hyperparams['{name}']", value, 0.0, low_open=True)
+        elif name == "train_freq" and not isinstance(value, (list, tuple)):
+            check_int(f"hyperparams['{name}']", value, 1)
+
+
+#: Hyperparameters that must be integers >= 1, and floats in [0, 1].
+_POSITIVE_INTS = ("batch_size", "buffer_size", "target_update_interval", "n_steps", "n_epochs")
+_UNIT_FLOATS = ("gamma", "tau", "exploration_initial_eps", "exploration_final_eps", "gae_lambda")
 
 
 def train(
@@ -110,9 +129,9 @@ def train(
     """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
 
     Return the model and the folder. Every argument is checked before any file is written, and
-    ``config.json`` is written only once the model is built; a run that fails before its first checkpoint
-    leaves no folder behind. The folder is locked while the run goes on (``.lock``), so a ``resume`` of it
-    from another process is refused.
+    ``config.json`` is written only once the model is built; a run that cannot start leaves no folder
+    behind (one that fails while training keeps what it wrote). The folder is locked while the run goes
+    on (``.lock``), so a ``resume`` of it from another process is refused.
 
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
     (``n_envs * n_drones`` per vector step); 0 disables. Only the newest ``keep_checkpoints`` checkpoints are
@@ -156,26 +175,22 @@ def train(
         "stop_score": stop_score,
     }
     run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
-    try:
-        with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+    with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+        try:
             model = _build(run_dir, record, None, verbose)
             write_run_config(run_dir, record)
-            if verbose:
-                print(f"Run folder: {run_dir}")
-            return _learn(model, run_dir, record, None, progress_bar, threads, verbose, callbacks)
-    except TrainingInterrupted:
-        raise
-    except BaseException as error:
-        if any((run_dir / "checkpoints").glob("model_*_steps.zip")) or (run_dir / "final_model.zip").exists():
-            raise  # the run has something to resume from: keep it
-        shutil.rmtree(run_dir, ignore_errors=True)  # nothing to resume from: leave nothing misleading behind
-        if isinstance(error, (ValueError, TypeError, RuntimeError, AssertionError, IndexError)):
-            # SB3 and torch reject bad values deep inside (some with assert): say which argument to look at
-            raise ValueError(
-                f"the run could not train with these settings ({type(error).__name__}: {error}); check `hyperparams` "
-                f"{json.dumps(record['hyperparams'], default=str)}"
-            ) from error
-        raise
+        except BaseException as error:
+            shutil.rmtree(run_dir, ignore_errors=True)  # the run never started: no folder is left behind
+            if isinstance(error, (ValueError, TypeError, RuntimeError, AssertionError, IndexError)):
+                # SB3 rejects some values deep inside (with assert): say which argument to look at
+                raise ValueError(
+                    f"the run could not start with these settings ({type(error).__name__}: {error}); check "
+                    f"`hyperparams` {json.dumps(record['hyperparams'], default=str)}"
+                ) from error
+            raise
+        if verbose:
+            print(f"Run folder: {run_dir}")
+        return _learn(model, run_dir, record, None, progress_bar, threads, verbose, callbacks)
 
 
 def resume(
@@ -201,18 +216,24 @@ def resume(
     """
     check_int("threads", threads, 1)
     run_dir = Path(run_dir)
-    config = read_run_config(run_dir)
     if total_timesteps is not None:
         check_int("total_timesteps", total_timesteps, 1)
+    read_run_config(run_dir)  # a clear error for a folder that is not a run, before taking its lock
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+        config = read_run_config(run_dir)  # read under the lock: another process may have just written it
+        check_run_subfolders(run_dir)
         for leftover in (run_dir / "checkpoints").glob(".*.tmp*"):  # a writer killed mid-file left these
             leftover.unlink(missing_ok=True)
         checkpoint = latest_checkpoint(run_dir)
         model = _build(run_dir, config, checkpoint, verbose)
         previous_total = config["total_timesteps"]
-        if total_timesteps is not None and total_timesteps != previous_total:
-            _keep_exploration_schedule(model, previous_total, total_timesteps)
+        if total_timesteps is not None:
             config["total_timesteps"] = total_timesteps
+        # the schedule in the checkpoint was set for the total the model was learning towards then (a
+        # resume that died before its first checkpoint left config.json ahead of it)
+        schedule_total = int(getattr(model, "_total_timesteps", 0) or previous_total)
+        if config["total_timesteps"] != schedule_total:
+            _keep_exploration_schedule(model, schedule_total, config["total_timesteps"])
         config.setdefault("resumes", []).append(
             {
                 "from_timesteps": checkpoint.timesteps,
@@ -235,7 +256,7 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
     fraction = getattr(model, "exploration_fraction", None)
     if fraction is None:
         return
-    new_fraction = min(1.0, fraction * previous_total / total)
+    new_fraction = fraction * previous_total / total  # above 1 when shortened: SB3's schedule allows it
     model.exploration_fraction = new_fraction  # type: ignore[attr-defined]
     model.exploration_schedule = LinearSchedule(  # type: ignore[attr-defined]
         model.exploration_initial_eps,  # type: ignore[attr-defined]

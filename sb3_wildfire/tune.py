@@ -11,9 +11,11 @@ from __future__ import annotations
 import inspect
 import json
 import os
+import re
 import socket
 import time
 from typing import TYPE_CHECKING, Any
+from urllib.parse import unquote
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.drones import N_ACTIONS
@@ -51,22 +53,37 @@ def import_optuna() -> Any:
     return optuna
 
 
+def _password(url: str) -> str:
+    """Return the password of ``url`` as written (``user:PASSWORD@host``), or ``""``."""
+    main = url.partition("?")[0]
+    if "@" not in main:
+        return ""
+    head = main.rpartition("@")[0]
+    credentials = head.rpartition("//")[2] if "//" in head else head.rpartition("/")[2]
+    return credentials.partition(":")[2] if ":" in credentials else ""
+
+
 def mask_url(url: str) -> str:
-    """Return ``url`` with its password replaced by ``***`` (``postgresql://user:***@host/db``), for printing."""
-    scheme, separator, rest = url.partition("://")
-    if not separator or "@" not in rest:
-        return url
-    credentials, _, host = rest.rpartition("@")
-    user, colon, _ = credentials.partition(":")
-    return f"{scheme}://{user}{':***' if colon else ''}@{host}"
+    """Return ``url`` with every password replaced by ``***``, for printing.
+
+    Both ``user:PASSWORD@host`` (whatever the slashes before it) and a ``password=`` query parameter.
+    """
+    password = _password(url)
+    main, question, query = url.partition("?")
+    if password:
+        head, _, host = main.rpartition("@")
+        main = f"{head[: len(head) - len(password) - 1]}:***@{host}"
+    query = re.sub(r"(?i)\b((?:password|passwd|pwd)=)[^&]*", r"\1***", query)
+    return main + question + query
 
 
 def _without_secret(text: str, url: str) -> str:
-    """Return ``text`` with the password of ``url`` masked wherever it appears (drivers may echo it)."""
-    _, separator, rest = url.partition("://")
-    credentials = rest.rpartition("@")[0] if separator else ""
-    password = credentials.partition(":")[2]
-    return text.replace(url, mask_url(url)).replace(password, "***") if password else text
+    """Return ``text`` with the passwords of ``url`` masked wherever they appear (drivers may echo them)."""
+    secrets = {_password(url), *re.findall(r"(?i)\b(?:password|passwd|pwd)=([^&]*)", url.partition("?")[2])}
+    text = text.replace(url, mask_url(url))
+    for secret in sorted(filter(None, secrets), key=len, reverse=True):
+        text = text.replace(secret, "***").replace(unquote(secret), "***")
+    return text
 
 
 def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:

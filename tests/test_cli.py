@@ -232,13 +232,14 @@ def test_a_seed_beyond_32_bits_is_a_usage_error(tmp_path):
 @pytest.mark.parametrize(
     "hyperparams, message",
     [
-        ('{"batch_size": -5}', '"batch_size": -5'),
-        ('{"learning_rate": "fast"}', '"learning_rate": "fast"'),
-        ('{"gamma": [1]}', '"gamma": [1]'),
+        ('{"batch_size": -5}', "`hyperparams['batch_size']` must be >= 1, got -5"),
+        ('{"learning_rate": "fast"}', "`hyperparams['learning_rate']` must be a float, got 'fast'"),
+        ('{"gamma": [1]}', "`hyperparams['gamma']` must be a float, got [1]"),
+        ('{"policy_kwargs": {"net_arch": "wide"}}', "could not start with these settings"),
     ],
 )
 def test_bad_hyperparameter_values_are_one_line(tmp_path, hyperparams, message):
     args = ["--n-envs", "1", "--grid-size", "8", "--timesteps", "300", "--checkpoint-freq", "0", "--eval-freq", "0"]
     result = cli("train", *args, "--hyperparams", hyperparams, "--output", tmp_path / "runs", cwd=tmp_path, check=False)
-    _one_line_error(result, "could not train with these settings", "check `hyperparams`", message)
+    _one_line_error(result, message)
     assert not list((tmp_path / "runs").glob("*"))  # the failed run left no folder

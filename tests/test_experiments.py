@@ -139,11 +139,12 @@ def test_a_job_held_by_another_live_worker_is_skipped(tmp_path):
     job = tiny(jobs_for("ablation", seeds=[0])[0])
     folder = tmp_path / "ablation"
     folder.mkdir()
-    (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:{os.getppid()}")  # a live process
-    assert run_job(job, tmp_path) is None and not (folder / f"{job.name}.json").exists()
-    (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:999999999")  # a dead one: taken over
+    from sb3_wildfire.common.files import held_lock
+
+    with held_lock(folder / f"{job.name}.lock", "the job"):  # another worker holds it
+        assert run_job(job, tmp_path) is None and not (folder / f"{job.name}.json").exists()
+    (folder / f"{job.name}.lock").write_text(f"{socket.gethostname()}:{os.getppid()}")  # a file alone locks nothing
     assert run_job(job, tmp_path)["episodes"] == 6
-    assert not (folder / f"{job.name}.lock").exists()
 
 
 def test_results_of_version_0_1_read_with_the_policy_in_its_own_field(tmp_path):

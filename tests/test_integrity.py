@@ -48,7 +48,7 @@ def _buffer_rows(path: Path) -> int:
 
 
 class _Record(BaseCallback):
-    """Record the exploration rate at the first step, then stop."""
+    """Record the exploration rate at the first two steps (the second after DQN updated it), then stop."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -56,14 +56,14 @@ class _Record(BaseCallback):
 
     def _on_step(self) -> bool:
         self.rates.append(float(self.model.exploration_rate))
-        return False
+        return len(self.rates) < 2
 
 
 def test_extending_a_finished_run_keeps_its_final_epsilon(tmp_path):
     _, run = tiny_run(tmp_path, hyperparams={**SMALL_NET, "exploration_fraction": 0.5}, total_timesteps=1_000)
     record = _Record()
     model, _ = resume(run, total_timesteps=10_000, callbacks=[record], verbose=0)
-    assert record.rates == [pytest.approx(model.exploration_final_eps)]  # 0.1 would have gone back to about 0.9
+    assert record.rates[-1] == pytest.approx(model.exploration_final_eps)  # 0.1 went back to about 0.9
     assert model.exploration_schedule(1 - 1_000 / 10_000) == pytest.approx(model.exploration_final_eps)
     config = json.loads((run / "config.json").read_text())
     assert config["total_timesteps"] == 10_000
@@ -75,8 +75,10 @@ def test_a_checkpoint_holds_exactly_the_transitions_of_its_step_count(tmp_path):
     checkpoints = run / "checkpoints"
     steps = sorted(int(p.name.split("_")[1]) for p in checkpoints.glob("model_*_steps.zip"))
     assert steps == [100, 200, 300, 330]
-    (buffer,) = checkpoints.glob("replay_buffer_*_steps.npz")  # only the newest buffer is kept
-    assert buffer.name == "replay_buffer_330_steps.npz" and _buffer_rows(buffer) == 330 // 5
+    buffers = sorted(p.name for p in checkpoints.glob("replay_buffer_*_steps.npz"))  # the two newest are kept
+    assert buffers == ["replay_buffer_300_steps.npz", "replay_buffer_330_steps.npz"]
+    assert _buffer_rows(checkpoints / buffers[0]) == 300 // 5  # a periodic checkpoint, taken mid-run
+    assert _buffer_rows(checkpoints / buffers[1]) == 330 // 5
     # resumed from a periodic checkpoint: the buffer and the step count agree as well
     _, run2 = tiny_run(tmp_path / "second", total_timesteps=300, checkpoint_freq=100)
     assert _buffer_rows(run2 / "checkpoints" / "replay_buffer_300_steps.npz") == 300 // 5
@@ -90,6 +92,7 @@ def test_old_checkpoints_are_pruned_to_the_count_kept(tmp_path):
         "model_500_steps.zip",
         "model_600_steps.json",
         "model_600_steps.zip",
+        "replay_buffer_500_steps.npz",
         "replay_buffer_600_steps.npz",
     ]
 
@@ -100,11 +103,11 @@ def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
     data = bytearray(newest.read_bytes())
     data[len(data) // 2 : len(data) // 2 + 64] = b"\0" * 64  # damage inside an entry: the CRC check fails
     newest.write_bytes(bytes(data))
-    with pytest.warns(UserWarning, match="model_300_steps.zip' is damaged: resuming from the one before it"):
+    with pytest.warns(UserWarning, match=r"model_300_steps.zip' is damaged \(kept as model_300_steps.zip.damaged\)"):
         checkpoint = latest_checkpoint(run)
-    assert checkpoint.timesteps == 200
-    with pytest.warns(UserWarning, match="no replay buffer beside it"):
-        model, _ = resume(run, total_timesteps=400, verbose=0)
+    assert checkpoint.timesteps == 200 and (run / "checkpoints" / "model_300_steps.zip.damaged").exists()
+    assert checkpoint.buffer_file is not None and _buffer_rows(checkpoint.buffer_file) == 200 // 5  # an exact fallback
+    model, _ = resume(run, total_timesteps=400, verbose=0)
     assert model.num_timesteps == 400
 
 
@@ -139,19 +142,20 @@ def test_evaluations_and_models_are_written_atomically(tmp_path, monkeypatch):
 
 def test_a_run_folder_in_use_is_not_resumed_twice(tmp_path):
     _, run = tiny_run(tmp_path, total_timesteps=100)
-    (run / ".lock").write_text(f"{os.uname().nodename}:{os.getppid()}")  # a live process holds it
+    from sb3_wildfire.common.files import held_lock
+
     before = (run / "config.json").read_bytes()
-    with pytest.raises(FolderInUseError, match="is in use by"):
+    with held_lock(run / ".lock", "the run"), pytest.raises(FolderInUseError, match="is in use by"):
         resume(run, total_timesteps=200, verbose=0)
     assert (run / "config.json").read_bytes() == before
-    (run / ".lock").write_text(f"{os.uname().nodename}:999999999")  # a dead one: taken over
+    (run / ".lock").write_text(f"{os.uname().nodename}:{os.getppid()}")  # what a killed holder leaves: no lock
     model, _ = resume(run, total_timesteps=200, verbose=0)
-    assert model.num_timesteps == 200 and not (run / ".lock").exists()
+    assert model.num_timesteps == 200 and (run / ".lock").read_text() == ""
 
 
 def test_a_failed_resume_leaves_the_config_as_it_was(tmp_path):
     _, run = tiny_run(tmp_path, total_timesteps=100)
-    (buffer,) = (run / "checkpoints").glob("replay_buffer_*.npz")
+    buffer = max((run / "checkpoints").glob("replay_buffer_*.npz"), key=lambda p: int(p.name.split("_")[2]))
     buffer.write_bytes(b"garbage")
     before = (run / "config.json").read_bytes()
     from sb3_wildfire.runs import RunFileError
@@ -165,9 +169,61 @@ def test_a_run_that_cannot_start_leaves_no_folder(tmp_path):
     with pytest.raises((ValueError, TypeError)):
         tiny_run(tmp_path, hyperparams={**SMALL_NET, "policy_kwargs": {"net_arch": "wide"}})
     assert list(tmp_path.iterdir()) == []
-    with pytest.raises(ValueError):  # fails at the first gradient step, before any checkpoint
+    with pytest.raises(ValueError, match=r"`hyperparams\['batch_size'\]` must be >= 1"):  # checked before anything
         tiny_run(tmp_path, hyperparams={**SMALL_NET, "batch_size": -5})
     assert list(tmp_path.iterdir()) == []
+
+
+class _Fail(BaseCallback):
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise RuntimeError("the machine fell over")
+        return True
+
+
+def test_a_run_that_fails_while_training_keeps_what_it_wrote(tmp_path):
+    with pytest.raises(RuntimeError, match="fell over"):  # the error itself, not relabelled
+        tiny_run(tmp_path, total_timesteps=1_000, checkpoint_freq=0, eval_freq=100, eval_episodes=2, callbacks=[_Fail(300)])
+    (run,) = tmp_path.iterdir()
+    assert (run / "config.json").is_file() and (run / "eval" / "best_model.zip").is_file()
+
+
+def test_a_checkpoint_holds_the_gradient_steps_of_its_step_count(tmp_path):
+    """Taken after the rollout's training: a resume never skips the gradient steps of the rollout before it."""
+    from sb3_wildfire.algos import load_model
+
+    hyperparams = {**SMALL_NET, "learning_starts": 20, "train_freq": 1, "gradient_steps": 1}
+    _, run = tiny_run(tmp_path, total_timesteps=150, checkpoint_freq=100, hyperparams=hyperparams)
+    model = load_model(run / "checkpoints" / "model_100_steps.zip")
+    # SB3 trains after each rollout (5 slot-steps) once past learning_starts: after 25, 30, ..., 100
+    assert model.num_timesteps == 100 and model._n_updates == (100 - 25) // 5 + 1
+
+
+def test_a_resume_that_died_before_its_checkpoint_does_not_inflate_epsilon(tmp_path):
+    _, run = tiny_run(tmp_path, hyperparams={**SMALL_NET, "exploration_fraction": 0.5}, total_timesteps=1_000)
+    with pytest.raises(RuntimeError, match="fell over"):
+        resume(run, total_timesteps=10_000, callbacks=[_Fail(1_010)], verbose=0)  # no checkpoint written
+    assert json.loads((run / "config.json").read_text())["total_timesteps"] == 10_000
+    record = _Record()
+    model, _ = resume(run, callbacks=[record], verbose=0)
+    assert record.rates[-1] == pytest.approx(model.exploration_final_eps)
+
+
+def test_a_run_folder_with_a_symlinked_subfolder_is_refused(tmp_path):
+    from sb3_wildfire.runs import RunFileError
+
+    _, run = tiny_run(tmp_path, total_timesteps=100)
+    elsewhere = tmp_path / "elsewhere"
+    (run / "checkpoints").rename(elsewhere)
+    (run / "checkpoints").symlink_to(elsewhere)
+    (elsewhere / ".keep.tmp.zip").write_text("not ours to delete")
+    with pytest.raises(RunFileError, match="is a symbolic link"):
+        resume(run, total_timesteps=200, verbose=0)
+    assert (elsewhere / ".keep.tmp.zip").exists()
 
 
 def _cli(*args: str, cwd: Path) -> subprocess.Popen:
@@ -203,7 +259,7 @@ def test_sigkill_during_training_and_checkpoints_then_resume_is_exact(tmp_path):
     assert checkpoint.timesteps == 3000 and (run / "final_model.zip").is_file()
     assert _buffer_rows(checkpoint.buffer_file) == 3000 // 5
     assert json.loads((run / "config.json").read_text())["total_timesteps"] == 3000
-    assert not list((run / "checkpoints").glob(".*tmp*")) and not (run / ".lock").exists()
+    assert not list((run / "checkpoints").glob(".*tmp*")) and (run / ".lock").read_text() == ""
 
 
 def _mount_tmpfs(path: Path, size: str) -> bool:
@@ -281,7 +337,7 @@ def test_two_concurrent_resumes_of_one_run_do_not_both_run(tmp_path):
     first = _cli("train", "--resume", str(run), "--timesteps", "200000", "--quiet", cwd=tmp_path)
     try:
         deadline = time.time() + 60
-        while not (run / ".lock").exists() and time.time() < deadline:
+        while not ((run / ".lock").exists() and (run / ".lock").read_text()) and time.time() < deadline:
             time.sleep(0.05)
         with pytest.raises(FolderInUseError, match=f"is in use by .*:{first.pid}"):
             resume(run, total_timesteps=300, verbose=0)
@@ -291,8 +347,8 @@ def test_two_concurrent_resumes_of_one_run_do_not_both_run(tmp_path):
     finally:
         first.send_signal(signal.SIGTERM)  # stops it; a lock it could not remove is stale and taken over
         first.wait(timeout=120)
-    resume(run, total_timesteps=model_steps(run) + 5, verbose=0)
-    assert not (run / ".lock").exists()
+    resume(run, total_timesteps=model_steps(run) + 5, verbose=0)  # the lock died with its process
+    assert (run / ".lock").read_text() == ""
 
 
 def model_steps(run: Path) -> int:

@@ -117,7 +117,7 @@ def test_a_crafted_replay_buffer_is_refused_on_resume(tmp_path):
         verbose=0,
     )
     checkpoints = run / "checkpoints"
-    (npz,) = checkpoints.glob("replay_buffer_*_steps.npz")
+    npz = max(checkpoints.glob("replay_buffer_*_steps.npz"), key=lambda p: int(p.name.split("_")[2]))
     marker = tmp_path / "pwned"
     npz.with_suffix(".pkl").write_bytes(pickle.dumps(_Payload(marker)))
     npz.unlink()

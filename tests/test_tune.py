@@ -178,3 +178,22 @@ def test_a_storage_password_is_never_printed(url, tmp_path):
         assert "s3cret-pw" not in result.stderr + result.stdout and "alice:***@" in result.stderr
     assert mask_url("postgresql://bob@host/db") == "postgresql://bob@host/db"  # no password, nothing to mask
     assert mask_url("postgresql://bob:p@ss@host/db") == "postgresql://bob:***@host/db"
+
+
+@pytest.mark.parametrize(
+    "url, masked, secret",
+    [
+        ("postgresql://bob:p@ss@host/db", "postgresql://bob:***@host/db", "p@ss"),
+        ("postgresql:/bob:pw@db/x", "postgresql:/bob:***@db/x", "pw"),
+        ("bob:pw@db", "bob:***@db", "pw"),
+        ("postgresql://h/db?user=a&password=s3c&x=1", "postgresql://h/db?user=a&password=***&x=1", "s3c"),
+        ("sqlite:///path/with@sign.db", "sqlite:///path/with@sign.db", None),
+    ],
+)
+def test_every_form_of_password_is_masked(url, masked, secret):
+    from sb3_wildfire.tune import _without_secret, mask_url
+
+    assert mask_url(url) == masked
+    if secret is not None:
+        assert secret not in _without_secret(f"driver said: password {secret} rejected", url)
+    assert _without_secret("auth failed for p@ss", "postgresql://bob:p%40ss@host/db") == "auth failed for ***"

@@ -10,7 +10,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FolderInUseError", "atomic_write", "claim_lock", "held_lock", "temporary_path", "write_json"]
+__all__ = ["FolderInUseError", "atomic_write", "held_lock", "temporary_path", "write_json"]
 
 
 def temporary_path(path: Path) -> Path:
@@ -32,6 +32,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
     tmp = temporary_path(path)
     try:
         write(tmp)
+        with open(tmp, "rb") as handle:  # on disk before the rename, so a power cut leaves the old file or the new
+            os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -49,53 +51,36 @@ class FolderInUseError(RuntimeError):
     """A folder whose lock file another live process holds."""
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # it exists, under another user
-        return True
-    return True
-
-
-def claim_lock(lock: str | os.PathLike) -> bool:
-    """Take the lock file ``lock`` for this process (an exclusive create of ``host:pid``).
-
-    Return ``False`` when another live process holds it; a lock left by a dead process on this host is
-    taken over.
-    """
-    lock = Path(lock)
-    me = f"{socket.gethostname()}:{os.getpid()}"
-    for _ in range(2):
-        try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            try:
-                host, _, pid = lock.read_text().partition(":")
-            except FileNotFoundError:  # released meanwhile
-                continue
-            if host != socket.gethostname() or not pid.isdigit() or _alive(int(pid)):
-                return False
-            lock.unlink(missing_ok=True)  # stale: its process is gone
-            continue
-        with os.fdopen(fd, "w") as handle:
-            handle.write(me)
-        return True
-    return False
-
-
 @contextmanager
 def held_lock(lock: str | os.PathLike, what: str) -> Iterator[Path]:
-    """Hold the lock file ``lock`` while the block runs; raise :class:`FolderInUseError` naming ``what`` if it is held."""
+    """Hold the lock file ``lock`` while the block runs; raise :class:`FolderInUseError` naming ``what`` if held.
+
+    The lock is an exclusive ``flock`` on the open file, so the operating system releases it when the
+    process ends, however it ends (SIGKILL included): there is no stale lock to take over, and no race
+    between two processes taking one over. The file says ``host:pid`` of its holder, for the message; it
+    is left in place (empty) afterwards.
+    """
+    import fcntl
+
     lock = Path(lock)
-    if not claim_lock(lock):
-        try:
-            holder = lock.read_text() or "another process"
-        except OSError:
-            holder = "another process"
-        raise FolderInUseError(f"{what} is in use by {holder} (host:pid, lock file {str(lock)!r})")
+    handle = open(lock, "a+")
     try:
-        yield lock
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise FolderInUseError(f"{what} is in use by {holder} (host:pid, lock file {str(lock)!r})") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"{socket.gethostname()}:{os.getpid()}")
+        handle.flush()
+        try:
+            yield lock
+        finally:
+            handle.seek(0)
+            handle.truncate()
+            handle.flush()
+            fcntl.flock(handle.fileno(), fcntl.LOCK_UN)
     finally:
-        lock.unlink(missing_ok=True)
+        handle.close()

@@ -18,7 +18,7 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.common.files import claim_lock, write_json
+from sb3_wildfire.common.files import FolderInUseError, held_lock, write_json
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
 
@@ -39,12 +39,6 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     so nothing already written is deleted.
     """
     threads = check_int("threads", threads, 1)
-    import torch
-
-    from sb3_wildfire.algos import load_model
-    from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.train import train
-
     folder = Path(output) / job.experiment
     result_file = folder / f"{job.name}.json"
     if result_file.exists():
@@ -52,34 +46,43 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
         _check_same_job(job, result.get("job", {}), result_file)
         return result
     folder.mkdir(parents=True, exist_ok=True)
-    lock = folder / f"{job.name}.lock"
-    if not claim_lock(lock):
-        return None
     try:
-        torch.set_num_threads(threads)
-        started = time.perf_counter()
-        if job.algo == "baseline":
-            return _write_result(job, result_file, _run_baseline(job), started, model=None)
-        _, run_dir = train(
-            job.algo,
-            n_envs=job.n_envs,
-            total_timesteps=job.timesteps,
-            seed=job.seed,
-            preset=job.preset,
-            env_kwargs=job.env_kwargs,
-            output=folder / "runs" / job.name,
-            checkpoint_freq=0,
-            eval_freq=job.eval_freq,
-            verbose=0,
-            threads=threads,
-        )
-        train_seconds = time.perf_counter() - started
-        best = run_dir / "eval" / "best_model.zip"
-        model_file = best if best.exists() else run_dir / "final_model.zip"
-        final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
-        return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds)
-    finally:
-        lock.unlink(missing_ok=True)
+        with held_lock(folder / f"{job.name}.lock", f"job {job.name!r}"):
+            return _run_held_job(job, folder, result_file, threads)
+    except FolderInUseError:  # another worker runs it right now
+        return None
+
+
+def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int) -> dict[str, Any]:
+    """Train and score ``job``, whose lock this process holds; write and return its result."""
+    import torch
+
+    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.train import train
+
+    torch.set_num_threads(threads)
+    started = time.perf_counter()
+    if job.algo == "baseline":
+        return _write_result(job, result_file, _run_baseline(job), started, model=None)
+    _, run_dir = train(
+        job.algo,
+        n_envs=job.n_envs,
+        total_timesteps=job.timesteps,
+        seed=job.seed,
+        preset=job.preset,
+        env_kwargs=job.env_kwargs,
+        output=folder / "runs" / job.name,
+        checkpoint_freq=0,
+        eval_freq=job.eval_freq,
+        verbose=0,
+        threads=threads,
+    )
+    train_seconds = time.perf_counter() - started
+    best = run_dir / "eval" / "best_model.zip"
+    model_file = best if best.exists() else run_dir / "final_model.zip"
+    final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+    return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds)
 
 
 def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> None:
