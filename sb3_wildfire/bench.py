@@ -82,13 +82,21 @@ def bench_simulator(
 
 
 def bench_vec_env(
-    n_forests: int, grid_size: int = _GRID, n_drones: int = _DRONES, seconds: float = 3.0, seed: int = 0
+    n_forests: int,
+    grid_size: int = _GRID,
+    n_drones: int = _DRONES,
+    seconds: float = 3.0,
+    seed: int = 0,
+    scenario: str | None = None,
 ) -> dict[str, float]:
-    """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions."""
+    """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions.
+
+    ``scenario`` measures the env under one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS`.
+    """
     _check(seconds, seed, n_forests)
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
-    env = WildfireVecEnv(n_envs=n_forests, seed=seed, grid_size=grid_size, n_drones=n_drones)
+    env = WildfireVecEnv(n_envs=n_forests, seed=seed, scenario=scenario, grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed + 1)
     env.reset()
     steps = 0
