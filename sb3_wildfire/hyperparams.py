@@ -25,6 +25,7 @@ from torch import nn
 
 from sb3_wildfire.algos import ALGOS, PRESETS
 from sb3_wildfire.common.validation import check_choice, check_int
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.torch_layers import ScaledObservation
 
 __all__ = [
@@ -53,16 +54,21 @@ PAPER_DQN_KWARGS: dict[str, Any] = {
 }
 
 
-def observation_scale(grid_size: int = 32) -> list[float]:
+def observation_scale(grid_size: int = 32, weather: WildfireConfig | None = None) -> list[float]:
     """Return one factor per feature: offsets and distances (features 0-4) in units of half the grid.
 
-    The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1.
+    The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1. With
+    ``weather`` (an env's config whose drones sense the weather), its features follow: the wind in units
+    of 10 m/s, the moisture and the slope as they are.
     """
     grid_size = check_int("grid_size", grid_size, 1)
-    return [2.0 / grid_size] * 5 + [1.0] * 10
+    scale = [2.0 / grid_size] * 5 + [1.0] * 10
+    if weather is not None and weather.weather_features:
+        scale += [0.1] * (2 * weather.wind_on) + [1.0] * weather.moisture_on + [1.0] * (2 * weather.terrain_on)
+    return scale
 
 
-def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
+def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None) -> dict[str, Any]:
     """Return our DQN settings for the shared MADQN, which reach the paper's 0.90 far sooner (docs/results.md).
 
     Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), discount
@@ -87,7 +93,7 @@ def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32) -> dict[str, Any
         "policy_kwargs": {
             **MADQN_POLICY_KWARGS,
             "features_extractor_class": ScaledObservation,
-            "features_extractor_kwargs": {"scale": observation_scale(grid_size)},
+            "features_extractor_kwargs": {"scale": observation_scale(grid_size, weather)},
         },
     }
 
@@ -109,7 +115,9 @@ DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
 }
 
 
-def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size: int = 32) -> dict[str, Any]:
+def default_hyperparams(
+    algo: str, preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
     """Return the keyword arguments of ``algo`` for ``preset`` (a new dict, free to change).
 
     ``"tuned"`` is our settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned
@@ -118,7 +126,7 @@ def default_hyperparams(algo: str, preset: str, total_timesteps: int, grid_size:
     check_choice("algo", algo, ALGOS)
     check_choice("preset", preset, PRESETS)
     if preset == "tuned" and algo in ("dqn", "qrdqn"):
-        kwargs = tuned_dqn_kwargs(total_timesteps, grid_size)
+        kwargs = tuned_dqn_kwargs(total_timesteps, grid_size, weather)
         if algo == "qrdqn":
             kwargs["policy_kwargs"]["n_quantiles"] = QRDQN_N_QUANTILES
         return kwargs

@@ -157,7 +157,7 @@ def train(
         check_float("stop_score", stop_score)
     if run_name is not None:
         check_folder_name("run_name", run_name)
-    params = default_hyperparams(algo, preset, total_timesteps, config.grid_size)
+    params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
     params.update(hyperparams or {})
     _check_hyperparams(cls, params)
     record = {

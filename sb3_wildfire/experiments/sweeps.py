@@ -1,8 +1,9 @@
 """The paper's experiments as sweeps of independent jobs: what each sweep trains and scores.
 
 Experiments: ``ablation`` (Table I: help feature x log temperature), ``drones`` (Fig. 5b: 1 to 8 drones,
-help on and off, with the local greedy and full-map oracle at every team size) and ``algorithms`` (MADQN
-against PPO, A2C and QR-DQN at an equal budget, and the four baselines). :mod:`.runner` runs the jobs,
+help on and off, with the local greedy and full-map oracle at every team size), ``algorithms`` (MADQN
+against PPO, A2C and QR-DQN at an equal budget, and the four baselines) and ``weather`` (the tuned MADQN
+under each weather scenario beyond the paper, beside the four baselines under the same weather). :mod:`.runner` runs the jobs,
 :mod:`.results` tabulates them and :mod:`.plots` draws Fig. 5b and Fig. 3.
 """
 
@@ -21,9 +22,11 @@ from sb3_wildfire.train import train
 #: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
 _TRAIN = inspect.signature(train).parameters
 
-__all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "Job", "jobs_for"]
+__all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "WEATHER_SCENARIOS", "Job", "jobs_for"]
 
-EXPERIMENTS = ("ablation", "drones", "algorithms")
+EXPERIMENTS = ("ablation", "drones", "algorithms", "weather")
+#: The scenarios of the ``weather`` sweep (the calm "paper" one is Table I's ``helpOn_logOn``).
+WEATHER_SCENARIOS = ("windy", "humid", "dry-windy-hills")
 
 #: The paper's Table I, keyed by (help_feature, log_temperature).
 PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (False, False): 0.65}
@@ -143,6 +146,15 @@ def jobs_for(
             configs += [
                 {"config": f"drones{n}_{name}", "algo": "baseline", "policy": name, "env_kwargs": {"n_drones": n}}
                 for n in range(1, 9)
+            ]
+    elif experiment == "weather":
+        from sb3_wildfire.envs.scenarios import SCENARIOS
+
+        for scenario in WEATHER_SCENARIOS:  # the tuned MADQN, then the baselines under the same weather
+            env = dict(SCENARIOS[scenario])
+            configs.append({"config": f"{scenario}_dqn", "env_kwargs": env})
+            configs += [
+                {"config": f"{scenario}_{name}", "algo": "baseline", "policy": name, "env_kwargs": env} for name in BASELINES
             ]
     else:  # algorithms
         variants = [
