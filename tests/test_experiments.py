@@ -160,3 +160,37 @@ def test_results_of_version_0_1_read_with_the_policy_in_its_own_field(tmp_path):
     assert result["job"]["policy"] == "oracle" and result["job"]["preset"] == "tuned"
     with pytest.raises(ValueError, match="a job has a `policy` exactly when `algo` is 'baseline'"):
         dataclasses.replace(job, policy=None)
+
+
+def test_the_weather_sweep_trains_per_scenario_beside_the_baselines():
+    from sb3_wildfire.envs.scenarios import SCENARIOS
+    from sb3_wildfire.experiments.sweeps import WEATHER_SCENARIOS
+
+    jobs = jobs_for("weather", seeds=range(2))
+    assert len(jobs) == 2 * len(WEATHER_SCENARIOS) * 5
+    for scenario in WEATHER_SCENARIOS:
+        mine = [job for job in jobs if job.config.startswith(f"{scenario}_")]
+        assert {job.env_kwargs == SCENARIOS[scenario] for job in mine} == {True}
+        assert sorted(job.policy for job in mine if job.algo == "baseline") == sorted(
+            ["none", "random", "greedy", "oracle"] * 2
+        )
+
+
+def test_the_tuned_preset_trains_under_weather():
+    """The weather features get their own scale factors, so the tuned extractor fits the longer observation."""
+    import tempfile
+
+    from sb3_wildfire.train import train
+
+    with tempfile.TemporaryDirectory() as folder:
+        model, _ = train(
+            total_timesteps=200,
+            n_envs=1,
+            env_kwargs={"grid_size": 8, "wind_speed": 5.0, "moisture": 0.2, "terrain_relief": 50.0},
+            output=folder,
+            checkpoint_freq=0,
+            eval_freq=0,
+            verbose=0,
+        )
+    scale = model.policy.q_net.features_extractor.scale
+    assert model.observation_space.shape == (20,) and scale.shape == (20,) and scale[15].item() == pytest.approx(0.1)
