@@ -28,3 +28,22 @@ def _one_torch_thread():
     if torch is not None:
         torch.set_num_threads(1)
     yield
+
+
+def tiny_run(output, **kwargs):
+    """Train a tiny DQN run (grid 8, one forest, an 8-unit network) under ``output``: for tests of run folders."""
+    from sb3_wildfire.train import train
+
+    settings = {
+        "n_envs": 1,
+        "total_timesteps": 200,
+        "seed": 0,
+        "env_kwargs": {"grid_size": 8, "max_cycles": 40},
+        "hyperparams": {"learning_starts": 50, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}},
+        "output": output,
+        "checkpoint_freq": 100,
+        "eval_freq": 0,
+        "verbose": 0,
+        **kwargs,
+    }
+    return train(**settings)

@@ -203,18 +203,9 @@ def test_a_damaged_config_beside_a_model_is_not_ignored(tmp_path):
 
 
 def test_a_tampered_run_config_on_resume_is_one_line(tmp_path):
-    from sb3_wildfire.train import train
+    from conftest import tiny_run
 
-    _, run = train(
-        n_envs=1,
-        total_timesteps=100,
-        env_kwargs={"grid_size": 8, "max_cycles": 40},
-        hyperparams={"learning_starts": 50, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}},
-        output=tmp_path,
-        checkpoint_freq=50,
-        eval_freq=0,
-        verbose=0,
-    )
+    _, run = tiny_run(tmp_path, total_timesteps=100, checkpoint_freq=50)
     config = json.loads((run / "config.json").read_text())
     for field, value, message in (("n_envs", "eight", "`n_envs` must be an int"), ("algo", "sac", "`algo` must be one of")):
         (run / "config.json").write_text(json.dumps({**config, field: value}))

@@ -102,20 +102,11 @@ def _run_v01(tmp_path: Path) -> Path:
 
 def test_a_crafted_replay_buffer_is_refused_on_resume(tmp_path):
     """A run folder of 0.1 stores its replay buffer as a pickle; a crafted one must not run on --resume."""
-    from sb3_wildfire.cli import main
-    from sb3_wildfire.train import train
+    from conftest import tiny_run
 
-    _, run = train(
-        n_envs=1,
-        total_timesteps=200,
-        seed=0,
-        env_kwargs={"grid_size": 8, "max_cycles": 40},
-        hyperparams={"learning_starts": 50, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}},
-        output=tmp_path,
-        checkpoint_freq=100,
-        eval_freq=0,
-        verbose=0,
-    )
+    from sb3_wildfire.cli import main
+
+    _, run = tiny_run(tmp_path)
     checkpoints = run / "checkpoints"
     npz = max(checkpoints.glob("replay_buffer_*_steps.npz"), key=lambda p: int(p.name.split("_")[2]))
     marker = tmp_path / "pwned"

@@ -108,6 +108,13 @@ class Forest:
                 setattr(self, name, getattr(fresh, name))
 
     # ------------------------------------------------------------------ reset
+    def _vegetation(self, rng: np.random.Generator) -> np.ndarray:
+        """Draw a uniform field, filter it (``D @ U @ D.T``, the "reflect" Gaussian) and rescale it to [0, 1]."""
+        size = self.config.grid_size
+        field = self._density_kernel @ rng.random((size, size)) @ self._density_kernel.T
+        low, high = field.min(), field.max()
+        return (field - low) / (high - low) if high > low else np.ones_like(field)
+
     def draw_density(self, rng: np.random.Generator) -> np.ndarray:
         """Draw one vegetation map.
 
@@ -116,11 +123,8 @@ class Forest:
         7x7 box around the ignition point has mean density >= ``min_ignition_density``.
         """
         cfg = self.config
-        size = cfg.grid_size
         for _ in range(MAX_DENSITY_DRAWS):
-            field = self._density_kernel @ rng.random((size, size)) @ self._density_kernel.T
-            low, high = field.min(), field.max()
-            density = (field - low) / (high - low) if high > low else np.ones_like(field)
+            density = self._vegetation(rng)
             if density[self._ignition_box].mean() >= cfg.min_ignition_density:
                 return density
         raise RuntimeError(
@@ -135,11 +139,8 @@ class Forest:
         at the border) has mean density >= ``min_ignition_density``; a map with no such centre is redrawn.
         """
         cfg = self.config
-        size = cfg.grid_size
         for _ in range(MAX_DENSITY_DRAWS):
-            field = self._density_kernel @ rng.random((size, size)) @ self._density_kernel.T
-            low, high = field.min(), field.max()
-            density = (field - low) / (high - low) if high > low else np.ones_like(field)
+            density = self._vegetation(rng)
             box_means = _box_means(density, 3)[1:-1, 1:-1]
             rows, cols = np.nonzero(box_means >= cfg.min_ignition_density)
             if rows.size:
