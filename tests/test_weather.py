@@ -283,3 +283,21 @@ def test_the_vector_env_on_every_scenario_is_the_pettingzoo_env(scenario):
         par_obs, *_ = par.step(dict(zip(par.agents, actions.tolist(), strict=True)))
         if dones[0]:
             break
+
+
+def test_frames_show_the_weather_and_calm_frames_are_unchanged():
+    calm = sb3_wildfire.parallel_env(render_mode="rgb_array", grid_size=16)
+    calm.reset(seed=0)
+    base = calm.unwrapped
+    from sb3_wildfire.envs.render import rgb_frame
+
+    plain = rgb_frame(base.cells, base.density, base.temperature, base.drone_positions, 100.0)
+    assert np.array_equal(calm.render(), plain)  # no weather, nothing drawn for it
+    windy = sb3_wildfire.parallel_env(render_mode="rgb_array", grid_size=16, scenario="dry-windy-hills")
+    windy.reset(seed=0)
+    w = windy.unwrapped
+    frame = windy.render()
+    still = rgb_frame(w.cells, w.density, w.temperature, w.drone_positions, 100.0)
+    assert frame.shape == still.shape and not np.array_equal(frame, still)
+    arrow = frame[: frame.shape[0] // 4, : frame.shape[0] // 4]
+    assert (arrow == 255).all(axis=-1).any()  # the white arrow in the top-left corner

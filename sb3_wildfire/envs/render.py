@@ -19,6 +19,7 @@ _ASH = np.array([60, 52, 48], dtype=np.uint8)
 _DRONE = np.array([30, 144, 255], dtype=np.uint8)
 _DRONE_EDGE = np.array([255, 255, 255], dtype=np.uint8)
 _SEPARATOR = np.array([255, 255, 255], dtype=np.uint8)
+_WATER = np.array([70, 130, 200], dtype=np.float64)
 
 
 def _heat_colours(level: np.ndarray) -> np.ndarray:
@@ -58,17 +59,29 @@ def rgb_frame(
     positions: np.ndarray,
     max_temperature: float,
     scale: int | None = None,
+    *,
+    wind: tuple[float, float] | None = None,
+    moisture: np.ndarray | None = None,
+    elevation: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Two panels side by side, ``(H, 2W + gap, 3)`` uint8.
+    """Return two panels side by side, ``(H, 2W + gap, 3)`` uint8.
 
     Left, the forest: healthy cells shaded from light (sparse) to dark green (dense) vegetation, burning
     cells orange, burned cells dark grey. Right, the temperature field (black cold, through red and
-    yellow, to white at ``max_temperature``). Drones are blue diamonds on both.
+    yellow, to white at ``max_temperature``). Drones are blue diamonds on both. With weather on, damp
+    healthy cells are tinted blue (``moisture``), higher ground is lighter and the relief shaded
+    (``elevation``), and a white arrow in the forest panel's top-left corner points where the wind blows
+    (``wind``: speed in m/s and direction in degrees; its length grows with the speed).
     """
     size = cells.shape[0]
     scale = scale if scale is not None else max(4, 384 // size)
     shade = density[..., None]
-    forest = (_LIGHT_GREEN * (1 - shade) + _DARK_GREEN * shade).astype(np.uint8)
+    forest = _LIGHT_GREEN * (1 - shade) + _DARK_GREEN * shade
+    if elevation is not None:
+        forest = _shade_relief(forest, elevation)
+    if moisture is not None:
+        forest = forest * (1 - 0.5 * moisture[..., None]) + _WATER * 0.5 * moisture[..., None]
+    forest = forest.astype(np.uint8)
     forest[cells == BURNING] = _FIRE
     forest[cells == BURNED] = _ASH
     heat = _heat_colours(temperature / max_temperature)
@@ -77,9 +90,39 @@ def rgb_frame(
         panel = np.repeat(np.repeat(image, scale, axis=0), scale, axis=1)
         _draw_drones(panel, positions, scale)
         panels.append(panel)
+    if wind is not None and wind[0] > 0:
+        _draw_wind(panels[0], *wind)
     gap = np.empty((size * scale, max(scale // 2, 2), 3), dtype=np.uint8)
     gap[:] = _SEPARATOR
     return np.concatenate([panels[0], gap, panels[1]], axis=1)
+
+
+def _shade_relief(colours: np.ndarray, elevation: np.ndarray) -> np.ndarray:
+    """Lighten higher ground and shade slopes facing away from a light in the top left (a hillshade)."""
+    span = float(elevation.max() - elevation.min())
+    if span == 0:
+        return colours
+    height = (elevation - elevation.min()) / span
+    slope_rows, slope_cols = np.gradient(height)
+    light = np.clip(1.0 + 2.0 * (-slope_rows - slope_cols), 0.6, 1.3)
+    return np.clip(colours * (0.85 + 0.3 * height)[..., None] * light[..., None], 0, 255)
+
+
+def _draw_wind(panel: np.ndarray, speed: float, direction: float) -> None:
+    """Draw a white arrow with a dark rim in the top-left corner, pointing where the wind blows."""
+    radius = max(6, panel.shape[0] // 12)
+    centre = np.array([1.3 * radius + 3, 1.3 * radius + 3])
+    angle = np.deg2rad(direction)
+    unit = np.array([-np.cos(angle), np.sin(angle)])  # (row, col)
+    length = radius * min(1.0, 0.3 + speed / 15.0)
+    tip, tail = centre + unit * length, centre - unit * length
+    normal = np.array([unit[1], -unit[0]])
+    points = [tail + (tip - tail) * t for t in np.linspace(0, 1, 4 * radius)]
+    head = [tip - unit * radius * 0.5 * a + normal * radius * 0.4 * b for a in np.linspace(0, 1, radius) for b in (-a, a)]
+    for colour, width in ((_ASH, 2), (_DRONE_EDGE, 1)):
+        for row, col in [*points, *head]:
+            r, c = int(np.rint(row)), int(np.rint(col))
+            panel[max(r - width + 1, 0) : r + width, max(c - width + 1, 0) : c + width] = colour
 
 
 def ansi_frame(cells: np.ndarray, positions: np.ndarray, step: int) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -181,8 +182,22 @@ class WildfireSimulator:
     def frame(self, forest: int) -> np.ndarray:
         """Return the ``rgb_array`` picture of one forest (see :func:`sb3_wildfire.envs.render.rgb_frame`)."""
         cells, density, temperature = self.forest.cells, self.forest.density, self.forest.temperature
+        weather: dict[str, Any] = {}
+        if self.config.wind_on:
+            speed, direction = self.forest.wind()
+            weather["wind"] = (speed, float(direction[forest]))
+        moisture = self.forest.moisture(self.lengths)
+        if moisture is not None:
+            weather["moisture"] = moisture[forest]
+        if self.forest.elevation is not None:
+            weather["elevation"] = self.forest.elevation[forest]
         return rgb_frame(
-            cells[forest], density[forest], temperature[forest], self.drones.positions[forest], self.config.max_temperature
+            cells[forest],
+            density[forest],
+            temperature[forest],
+            self.drones.positions[forest],
+            self.config.max_temperature,
+            **weather,
         )
 
     def text(self, forest: int) -> str:
