@@ -72,14 +72,19 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
 
 
+def _argument(check: Callable[[], Any]) -> Any:
+    """Return ``check()``; its ``ValueError`` (from :mod:`sb3_wildfire.common.validation`) as argparse's error."""
+    try:
+        return check()
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+
+
 def _int_at_least(low: int) -> Callable[[str], int]:
     """Return an argparse type: an integer >= ``low``, checked by :func:`check_int`."""
 
     def parse(text: str) -> int:
-        try:
-            return check_int("value", _int(text), low)
-        except ValueError as error:
-            raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+        return int(_argument(lambda: check_int("value", _int(text), low)))
 
     parse.__name__ = f"int >= {low}"
     return parse
@@ -87,10 +92,7 @@ def _int_at_least(low: int) -> Callable[[str], int]:
 
 def _positive_float(text: str) -> float:
     """Parse a finite number > 0, checked by :func:`check_float`."""
-    try:
-        return check_float("value", _float(text), 0.0, low_open=True)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+    return float(_argument(lambda: check_float("value", _float(text), 0.0, low_open=True)))
 
 
 def _hyperparams(text: str) -> dict[str, Any]:
@@ -106,10 +108,7 @@ def _hyperparams(text: str) -> dict[str, Any]:
 
 def _seed(text: str) -> int:
     """Parse a seed: an integer in [0, 2**32 - 1], checked by :func:`check_seed`."""
-    try:
-        return int(check_seed("value", _int(text), optional=False) or 0)
-    except ValueError as error:
-        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+    return int(_argument(lambda: check_seed("value", _int(text), optional=False)))
 
 
 # ------------------------------------------------------------------ environment flags

@@ -10,7 +10,7 @@ pure-Python unpickler of the standard library, restricted in two ways:
   torch activations and optimizers), and nothing callable from ``builtins``, ``os`` or the like. NumPy's
   array and dtype constructors are wrapped so that only plain numeric and string dtypes are built (an
   object dtype over raw bytes would read memory at addresses the file chooses).
-- ``BUILD`` (setting an object's state) is allowed only on instances of the classes in :data:`BUILDABLE`,
+- ``BUILD`` (setting an object's state) is allowed only on instances of the classes of :func:`buildable`,
   never on a class itself (which would rewrite the class for the whole process), and a dtype's state only
   when it is the state NumPy itself gives that dtype.
 
@@ -22,6 +22,7 @@ resources: a file can still ask for a huge network or buffer.
 from __future__ import annotations
 
 import base64
+import functools
 import io
 import json
 import pickle
@@ -31,7 +32,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-__all__ = ["ALLOWED", "BUILDABLE", "UnsafePickleError", "model_custom_objects", "safe_loads"]
+__all__ = ["ALLOWED", "UnsafePickleError", "buildable", "model_custom_objects", "safe_loads"]
 
 
 class UnsafePickleError(ValueError):
@@ -147,7 +148,9 @@ _WRAPPERS: dict[str, Any] = {
 _CODECS: dict[str, Any] = {"encode": _latin1}
 
 
-def _buildable() -> tuple[type, ...]:
+@functools.cache
+def buildable() -> tuple[type, ...]:
+    """Return the classes whose instances a pickle may give a state to (``BUILD``), imported on first use."""
     from gymnasium import spaces
     from stable_baselines3.common import buffers, utils
 
@@ -164,10 +167,6 @@ def _buildable() -> tuple[type, ...]:
         np.random.BitGenerator,
         np.random.SeedSequence,
     )
-
-
-#: The classes whose instances a pickle may give a state to (``BUILD``); computed on first use.
-BUILDABLE: tuple[type, ...] = ()
 
 
 #: The pure-Python unpickler of the standard library: unlike the C one, its BUILD can be restricted.
@@ -187,9 +186,6 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
         return super().find_class(module, name)
 
     def load_build(self) -> None:
-        global BUILDABLE
-        if not BUILDABLE:
-            BUILDABLE = _buildable()
         state = self.stack[-1]
         target = self.stack[-2]
         if isinstance(target, type):
@@ -204,7 +200,7 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
                 raise UnsafePickleError(f"it gives the dtype {target!r} a state of its own")
             self.stack.pop()  # the dtype is already exactly what the state says
             return
-        if not isinstance(target, BUILDABLE):
+        if not isinstance(target, buildable()):
             raise UnsafePickleError(f"it sets the state of a {type(target).__name__}, which sb3-wildfire does not load")
         if isinstance(state, tuple) and not hasattr(target, "__setstate__"):
             raise UnsafePickleError(f"it sets slot attributes of a {type(target).__name__}")
@@ -214,7 +210,7 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
 
 
 def safe_loads(data: bytes) -> Any:
-    """Unpickle ``data`` within :data:`ALLOWED` and :data:`BUILDABLE`; anything else raises :class:`UnsafePickleError`."""
+    """Unpickle ``data`` within :data:`ALLOWED` and :func:`buildable`; anything else raises :class:`UnsafePickleError`."""
     try:
         return _RestrictedUnpickler(io.BytesIO(data)).load()
     except UnsafePickleError:

@@ -101,11 +101,11 @@ class Forest:
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving a forest pickled by an earlier version the attributes it lacks (weather off)."""
         self.__dict__.update(state)
-        missing = set(vars(Forest(self.n_forests, self.config))) - set(state)
-        if missing:
-            fresh = Forest(self.n_forests, self.config)
-            for name in missing:
-                setattr(self, name, getattr(fresh, name))
+        if "_advects" in state:  # pickled by this version: complete
+            return
+        fresh = Forest(self.n_forests, self.config)
+        for name in set(vars(fresh)) - set(state):
+            setattr(self, name, getattr(fresh, name))
 
     # ------------------------------------------------------------------ reset
     def _vegetation(self, rng: np.random.Generator) -> np.ndarray:

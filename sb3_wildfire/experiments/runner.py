@@ -143,7 +143,8 @@ def run_jobs_on_storage(
     """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
     from sb3_wildfire.tune import import_optuna, make_storage, open_study
 
-    samplers, pruned = import_optuna().samplers, import_optuna().TrialPruned
+    optuna_module = import_optuna()
+    samplers, pruned = optuna_module.samplers, optuna_module.TrialPruned
     storage = make_storage(storage_url)
     if storage is None:
         raise ValueError("a storage URL is needed to spread jobs over machines")
