@@ -99,13 +99,18 @@ def bench_vec_env(
     env = WildfireVecEnv(n_envs=n_forests, seed=seed, scenario=scenario, grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed + 1)
     env.reset()
-    steps = 0
+    steps = finished = 0
     start = time.perf_counter()
     while time.perf_counter() - start < seconds:
-        env.step(rng.integers(N_ACTIONS, size=env.num_envs))
+        finished += int(np.count_nonzero(env.step(rng.integers(N_ACTIONS, size=env.num_envs))[2]))
         steps += 1
     elapsed = time.perf_counter() - start
-    return {"steps_per_s": steps / elapsed, "drone_steps_per_s": steps * env.num_envs / elapsed}
+    return {
+        "steps_per_s": steps / elapsed,
+        "drone_steps_per_s": steps * env.num_envs / elapsed,
+        # how often a forest starts a new fire (each one a reset and n_drones final infos)
+        "mean_fire_length": steps * n_forests / max(finished / n_drones, 1),
+    }
 
 
 def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int = 0, preset: str = "paper") -> dict[str, float]:

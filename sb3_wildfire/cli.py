@@ -607,15 +607,14 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             print(f"{n_forests:>8} {n_forests * n_drones:>6} {figures['drone_steps_per_s']:>14,.0f}")
     print()
     print(f"Vector env under each scenario, grid {grid}, 64 forests (the calm figure measured again beside them)")
-    calm = bench_vec_env(64, n_drones=n_drones, seconds=args.seconds)["drone_steps_per_s"]
-    print(f"{'scenario':>16} {'drone-steps/s':>14} {'of calm':>8}")
+    calm = bench_vec_env(64, n_drones=n_drones, seconds=args.seconds)
+    print(f"{'scenario':>16} {'drone-steps/s':>14} {'of calm':>8} {'steps per fire':>15}")
     for scenario in SCENARIOS:
-        figure = (
-            calm
-            if scenario == "paper"
-            else bench_vec_env(64, n_drones=n_drones, seconds=args.seconds, scenario=scenario)["drone_steps_per_s"]
+        figures = calm if scenario == "paper" else bench_vec_env(64, n_drones=n_drones, seconds=args.seconds, scenario=scenario)
+        print(
+            f"{scenario:>16} {figures['drone_steps_per_s']:>14,.0f} "
+            f"{100 * figures['drone_steps_per_s'] / calm['drone_steps_per_s']:>7.0f}% {figures['mean_fire_length']:>15.1f}"
         )
-        print(f"{scenario:>16} {figure:>14,.0f} {100 * figure / calm:>7.0f}%")
     forests = _default(bench_dqn, "n_envs")
     for preset in reversed(PRESETS):
         figures = bench_dqn(args.dqn_timesteps, preset=preset)

@@ -24,6 +24,7 @@ from sb3_wildfire.envs.weather import (
     shifted_kernel,
     slope_factor,
     wind_factor,
+    wind_vector,
 )
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -79,6 +80,34 @@ def test_the_shifted_kernel_against_an_independent_float64_computation():
     moved = shifted_kernel(20, 1.0, np.array([2.0]))[0]
     plain = gaussian_filter1d(np.eye(20), 1.0, axis=0, mode="constant")
     assert np.allclose(moved[8:12, 6:10], plain[6:10, 6:10], atol=1e-15)
+
+
+def test_the_forests_heat_kernels_are_the_shifted_kernels_in_float32():
+    """The kernels a forest gathers from their taps are ``cooling * K_rows`` and ``K_cols.T``, per forest."""
+    config = WildfireConfig(grid_size=12, wind_speed=9.0, wind_direction=None, wind_drift=7.0, heat_advection=0.3)
+    forest = Forest(5, config)
+    rng = np.random.default_rng(0)
+    forest.reset(rng)
+    for _ in range(2):  # after the reset (one forest at a time) and after a drift (all at once)
+        shift = 0.3 * 9.0 * wind_vector(forest.wind_direction)
+        rows = shifted_kernel(12, config.temperature_sigma, shift[:, 0], forest._radius)
+        cols = shifted_kernel(12, config.temperature_sigma, shift[:, 1], forest._radius)
+        assert np.array_equal(forest._left_b, (config.cooling * rows).astype(np.float32))
+        assert np.array_equal(forest._right_b, np.transpose(cols, (0, 2, 1)).astype(np.float32))
+        assert forest._left_b.flags.c_contiguous and forest._right_b.flags.c_contiguous
+        forest.drift_wind(rng)
+
+
+def test_forests_reset_one_at_a_time_and_settled_together_are_the_same_fires():
+    config = WildfireConfig(grid_size=16, wind_speed=8.0, wind_direction=None, heat_advection=0.2, ignition="random")
+    alone, batched = Forest(4, config), Forest(4, config)
+    for b in range(4):
+        alone.reset(np.random.default_rng(b), [b])
+        batched.reset(np.random.default_rng(b), [b], settle=False)
+    assert not np.array_equal(alone.temperature, batched.temperature)  # not settled yet
+    batched.settle()
+    for name in ("temperature", "cells", "wind_direction", "_left_b", "_right_b"):
+        assert np.array_equal(getattr(alone, name), getattr(batched, name)), name
 
 
 # ---------------------------------------------------------------- the laws in the simulator

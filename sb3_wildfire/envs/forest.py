@@ -14,9 +14,10 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.weather import (
     NEIGHBOUR_OFFSETS,
     SPREAD_STEPS,
+    band_table,
     kernel_radius,
     moisture_damping,
-    shifted_kernel,
+    shifted_taps,
     slope_factor,
     smooth_field,
     wind_factor,
@@ -91,6 +92,7 @@ class Forest:
         # each direction's slope factor of each cell, fixed for a fire: (4, n_forests, N, N)
         self._slope = np.ones((4, n_forests, size, size)) if config.terrain_on else None
         self._advects = config.wind_on and config.heat_advection > 0.0
+        self._unsettled: list[int] = []  # forests reset whose first temperature field is still to come
         if self._advects:
             # one radius for every direction: the largest shift is heat_advection * wind_speed cells
             self._radius = kernel_radius(config.temperature_sigma, config.heat_advection * config.wind_speed)
@@ -101,7 +103,8 @@ class Forest:
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving a forest pickled by an earlier version the attributes it lacks (weather off)."""
         self.__dict__.update(state)
-        if "_advects" in state:  # pickled by this version: complete
+        self.__dict__.setdefault("_unsettled", [])
+        if "_advects" in state:  # pickled with the weather: complete
             return
         fresh = Forest(self.n_forests, self.config)
         for name in set(vars(fresh)) - set(state):
@@ -151,11 +154,14 @@ class Forest:
             f"`min_ignition_density`={cfg.min_ignition_density}; lower it"
         )
 
-    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None) -> None:
+    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None, *, settle: bool = True) -> None:
         """Start a new fire in each forest of ``indices`` (all when ``None``), in index order.
 
         Random numbers, per forest: the vegetation map (and the ignition point when random), then the
         moisture map, the terrain and the wind direction, each only when that part is on.
+        ``settle=False`` leaves the first temperature field of a downwind-advecting forest to
+        :meth:`settle` (no random numbers), so that a caller resetting forests one at a time builds their
+        shifted kernels in one batch.
         """
         cfg = self.config
         size = cfg.grid_size
@@ -175,19 +181,32 @@ class Forest:
             if self.elevation is not None and self._terrain_kernel is not None and self._slope is not None:
                 self.elevation[b] = cfg.terrain_relief * smooth_field(rng, size, self._terrain_kernel)
                 padded = np.pad(self.elevation[b], 1, mode="edge")  # off the grid: no rise
+                rises = np.empty((len(NEIGHBOUR_OFFSETS), size, size))
                 for k, (dr, dc) in enumerate(NEIGHBOUR_OFFSETS):
-                    neighbour = padded[1 + dr : 1 + dr + size, 1 + dc : 1 + dc + size]
-                    self._slope[k, b] = slope_factor(self.elevation[b] - neighbour, cfg.cell_size)
+                    np.subtract(self.elevation[b], padded[1 + dr : 1 + dr + size, 1 + dc : 1 + dc + size], out=rises[k])
+                self._slope[:, b] = slope_factor(rises, cfg.cell_size)  # the four directions in one call
             if cfg.wind_on and cfg.wind_direction is None:
                 self.wind_direction[b] = rng.uniform(0.0, 360.0)
             elif cfg.wind_on:
                 self.wind_direction[b] = cfg.wind_direction
-            heat = np.where(self.cells[b] == BURNING, np.float32(cfg.max_temperature), np.float32(0.0))
             if self._advects:
-                self._set_heat_kernels(np.array([b]))
-                self.temperature[b] = self._left_b[b] @ heat @ self._right_b[b]
+                self._unsettled.append(b)
             else:
+                heat = np.where(self.cells[b] == BURNING, np.float32(cfg.max_temperature), np.float32(0.0))
                 self.temperature[b] = self._left @ heat @ self._right
+        if settle:
+            self.settle()
+
+    def settle(self) -> None:
+        """Build the shifted kernels and the first temperature field of the forests reset with ``settle=False``."""
+        if not self._unsettled:
+            return
+        forests = np.array(self._unsettled, dtype=np.int64)
+        self._unsettled = []
+        self._set_heat_kernels(forests)
+        heat = np.where(self.cells[forests] == BURNING, self._max_temperature, np.float32(0.0))
+        for k, b in enumerate(forests.tolist()):  # one forest at a time: the same products as a lone reset
+            self.temperature[b] = self._left_b[b] @ heat[k] @ self._right_b[b]
 
     # ------------------------------------------------------------ weather
     def wind(self) -> tuple[float, np.ndarray]:
@@ -228,17 +247,24 @@ class Forest:
                 self._set_heat_kernels(np.arange(self.n_forests))
 
     def _set_heat_kernels(self, forests: np.ndarray) -> None:
-        """Rebuild the temperature filter of ``forests``, centred ``heat_advection * V * w`` cells downwind."""
+        """Rebuild the temperature filter of ``forests``, centred ``heat_advection * V * w`` cells downwind.
+
+        The left factor is ``cooling * K_rows`` and the right one ``K_cols.T``
+        (:func:`~sb3_wildfire.envs.weather.shifted_kernel`), gathered from their taps straight into float32.
+        """
         cfg = self.config
         shift = cfg.heat_advection * cfg.wind_speed * wind_vector(self.wind_direction[forests])  # (F, 2) rows, cols
-        rows = shifted_kernel(cfg.grid_size, cfg.temperature_sigma, shift[:, 0], self._radius)
-        cols = shifted_kernel(cfg.grid_size, cfg.temperature_sigma, shift[:, 1], self._radius)
-        if len(forests) == self.n_forests:  # every forest (a drifting wind): write in place
-            np.multiply(rows, cfg.cooling, out=self._left_b, casting="same_kind")
-            np.copyto(self._right_b, np.transpose(cols, (0, 2, 1)), casting="same_kind")
+        # one call for both axes: the first F filters run along rows, the last F along columns
+        taps = shifted_taps(cfg.temperature_sigma, shift.T.reshape(-1), self._radius)
+        taps[: len(forests)] *= cfg.cooling
+        taps = taps.astype(np.float32)
+        band, band_t = band_table(cfg.grid_size, self._radius), band_table(cfg.grid_size, self._radius, transposed=True)
+        if len(forests) == self.n_forests:  # every forest (a drifting wind): gathered in place, C-contiguous
+            np.take(taps[: len(forests)], band, axis=1, out=self._left_b)
+            np.take(taps[len(forests) :], band_t, axis=1, out=self._right_b)
         else:
-            self._left_b[forests] = cfg.cooling * rows
-            self._right_b[forests] = np.transpose(cols, (0, 2, 1))
+            self._left_b[forests] = taps[: len(forests)][:, band]
+            self._right_b[forests] = taps[len(forests) :][:, band_t]
 
     # ------------------------------------------------------------------- step
     def douse(self, flat_indices: np.ndarray) -> None:

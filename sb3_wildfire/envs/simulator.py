@@ -113,9 +113,10 @@ class WildfireSimulator:
         forests = np.arange(self.n_forests) if indices is None else np.asarray(list(indices), dtype=np.int64)
         for b in forests.tolist():
             # one forest at a time, so a batch of one draws exactly what a lone env draws
-            self.forest.reset(self.rng, [b])
+            self.forest.reset(self.rng, [b], settle=False)
             self.drones.reset(self.rng, [b])
             self.lengths[b] = 0
+        self.forest.settle()  # the reset forests' shifted heat kernels, built in one batch
         if indices is None or self.observations is None:
             self.observations = self._observe()
         else:

@@ -20,15 +20,19 @@ unit vector in (row, col) is ``w = (-cos(direction), sin(direction))``.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 __all__ = [
     "SLOPE_A",
     "WIND_C1",
     "WIND_C2",
+    "band_table",
     "kernel_radius",
     "moisture_damping",
     "shifted_kernel",
+    "shifted_taps",
     "slope_factor",
     "smooth_field",
     "wind_factor",
@@ -97,27 +101,50 @@ def kernel_radius(sigma: float, max_shift: float) -> int:
     return int(4.0 * sigma + 0.5) + int(np.ceil(max_shift))
 
 
-def shifted_kernel(grid_size: int, sigma: float, shift: np.ndarray, radius: int | None = None) -> np.ndarray:
-    """Return Gaussian filter matrices along one axis, centred ``shift`` cells from each cell, ``(B, N, N)``.
+def shifted_taps(sigma: float, shift: np.ndarray, radius: int | None = None) -> np.ndarray:
+    """Return the taps of Gaussian filters centred ``shift`` cells away, ``(B, 2R + 2)``.
 
-    ``K[b, i, j] = g(i - j - shift[b]) / Z`` for ``|i - j| <= R``, 0 elsewhere, with ``g(x) = exp(-x^2 /
-    (2 sigma^2))``, ``R`` = :func:`kernel_radius` of the largest ``|shift|`` (or ``radius``) and
-    ``Z`` the sum of ``g`` over the ``2R + 1`` taps, so each kernel sums to 1 over its support and cells
-    outside the grid count as 0 (mode "constant"). Heat at cell j lands around ``j + shift``. The
-    exponents are taken relative to their largest value, so a very narrow kernel is the nearest whole
+    ``taps[b, R + d] = g(d - shift[b]) / Z`` for ``|d| <= R``, with ``g(x) = exp(-x^2 / (2 sigma^2))``,
+    ``R`` = :func:`kernel_radius` of the largest ``|shift|`` (or ``radius``) and ``Z`` the sum of ``g``
+    over the ``2R + 1`` taps; the last column is 0, the tap :func:`band_table` points at off the band.
+    The exponents are taken relative to their largest value, so a very narrow filter is the nearest whole
     shift rather than a division by zero.
     """
     shift = np.asarray(shift, dtype=np.float64).reshape(-1)
     if radius is None:
         radius = kernel_radius(sigma, float(np.abs(shift).max(initial=0.0)))
-    taps = np.arange(-radius, radius + 1, dtype=np.float64)  # i - j
+    offsets = np.arange(-radius, radius + 1, dtype=np.float64)  # i - j
     width = max(sigma, 1e-6)  # a zero width is the narrowest kernel: the nearest whole shift
-    exponent = -0.5 * ((taps[None, :] - shift[:, None]) / width) ** 2
+    exponent = -0.5 * ((offsets[None, :] - shift[:, None]) / width) ** 2
     exponent -= exponent.max(axis=1, keepdims=True)
-    weights = np.exp(exponent)
-    weights /= weights.sum(axis=1, keepdims=True)  # (B, 2R + 1), weights[b, R + d] = g(d - shift[b]) / Z
-    # Toeplitz: K[b, i, j] = weights[b, R + i - j]; row i is the reversed weights, zero-padded, from R - i
-    padded = np.zeros((len(shift), 2 * radius + 2 * grid_size - 1))
-    padded[:, grid_size - 1 : grid_size + 2 * radius] = weights[:, ::-1]
-    windows = np.lib.stride_tricks.sliding_window_view(padded, grid_size, axis=1)
-    return windows[:, radius : radius + grid_size][:, ::-1]
+    weights = np.zeros((len(shift), 2 * radius + 2))
+    weights[:, :-1] = np.exp(exponent)
+    weights /= weights[:, :-1].sum(axis=1, keepdims=True)
+    return weights
+
+
+def shifted_kernel(grid_size: int, sigma: float, shift: np.ndarray, radius: int | None = None) -> np.ndarray:
+    """Return Gaussian filter matrices along one axis, centred ``shift`` cells from each cell, ``(B, N, N)``.
+
+    ``K[b, i, j] = g(i - j - shift[b]) / Z`` for ``|i - j| <= R``, 0 elsewhere (:func:`shifted_taps`), so
+    each kernel sums to 1 over its support and cells outside the grid count as 0 (mode "constant"). Heat
+    at cell j lands around ``j + shift``.
+    """
+    shift = np.asarray(shift, dtype=np.float64).reshape(-1)
+    if radius is None:
+        radius = kernel_radius(sigma, float(np.abs(shift).max(initial=0.0)))
+    return shifted_taps(sigma, shift, radius)[:, band_table(grid_size, radius)]
+
+
+@functools.lru_cache(maxsize=16)
+def band_table(grid_size: int, radius: int, transposed: bool = False) -> np.ndarray:
+    """Return the ``(N, N)`` Toeplitz index table ``R + i - j`` for ``|i - j| <= R``, ``2R + 1`` (the zero tap) elsewhere.
+
+    ``transposed=True`` gives its transpose ``R + j - i``, C-contiguous (so the gathered kernels are too).
+    """
+    offset = np.subtract.outer(np.arange(grid_size), np.arange(grid_size))
+    if transposed:
+        offset = -offset
+    table = np.where(np.abs(offset) <= radius, radius + offset, 2 * radius + 1)
+    table.flags.writeable = False
+    return table

@@ -26,7 +26,7 @@ __all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "WEATHER
 
 EXPERIMENTS = ("ablation", "drones", "algorithms", "weather")
 #: The scenarios of the ``weather`` sweep (the calm "paper" one is Table I's ``helpOn_logOn``).
-WEATHER_SCENARIOS = ("windy", "humid", "dry-windy-hills")
+WEATHER_SCENARIOS = ("windy", "humid", "dry-windy-hills", "spetses")
 
 #: The paper's Table I, keyed by (help_feature, log_temperature).
 PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (False, False): 0.65}
