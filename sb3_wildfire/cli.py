@@ -271,7 +271,11 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 # ------------------------------------------------------------- evaluate and render
 def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
-    parser.add_argument("--pretrained", action="store_true", help="the MADQN shipped with the package, instead of MODEL")
+    parser.add_argument(
+        "--pretrained",
+        action="store_true",
+        help="the MADQN shipped with the package for --scenario (the calm one without it), instead of MODEL",
+    )
     parser.add_argument(
         "--algo",
         choices=ALGO_NAMES,
@@ -285,9 +289,17 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     if args.pretrained == (args.model is not None):
         parser.error("give either MODEL or --pretrained")
     if args.pretrained:
-        from sb3_wildfire.pretrained import pretrained_model_path
+        from sb3_wildfire.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
 
-        return str(pretrained_model_path())
+        scenario = getattr(args, "scenario", None)
+        if scenario is not None and scenario not in PRETRAINED_SCENARIOS:
+            if getattr(args, "weather_features", True):
+                parser.error(
+                    f"no pretrained model for --scenario {scenario}; models are shipped for "
+                    f"{', '.join(PRETRAINED_SCENARIOS)} (add --no-weather-features to score the calm model under it)"
+                )
+            scenario = None  # the calm model, blind to the weather
+        return str(pretrained_model_path(scenario))
     return str(args.model)
 
 
@@ -420,9 +432,14 @@ def _add_experiment(commands: Any) -> None:
     from sb3_wildfire.experiments.runner import run_jobs
 
     parser = commands.add_parser(
-        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)"
+        "experiment",
+        help="the paper's experiments and ours beyond it, as resumable sweeps",
     )
-    parser.add_argument("name", choices=EXPERIMENTS, help="the experiment")
+    parser.add_argument(
+        "name",
+        choices=(*EXPERIMENTS, "robustness"),
+        help="the experiment (robustness scores the shipped model and the weather sweep's models: run weather first)",
+    )
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(_default(jobs_for, "seeds"))
     timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
@@ -448,6 +465,8 @@ def _add_experiment(commands: Any) -> None:
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.experiments import load_results, plot_drones, run_jobs, run_jobs_on_storage, summarize
 
+    if args.name == "robustness":
+        return _robustness(args)
     jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
     if not args.summary_only:
         if args.storage is not None:
@@ -463,6 +482,34 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
             print(plot_drones(args.output, Path(args.output) / "drones.png"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
+    return 0
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    """Score the robustness sweep (evaluations only), print its table and draw its figure."""
+    from sb3_wildfire.experiments.robustness import AXES, POLICIES, plot_robustness, run_robustness
+
+    try:
+        results = (
+            json.loads((Path(args.output) / "robustness" / "results.json").read_text())
+            if args.summary_only
+            else run_robustness(args.output, args.final_episodes, verbose=0)
+        )
+    except FileNotFoundError as error:
+        return _error(str(error).strip("'\""))
+    for axis in AXES:
+        print(f"| {axis} | " + " | ".join(POLICIES) + " |")
+        print("|---:|" + "---:|" * len(POLICIES))
+        scored = {(p["value"], p["policy"]): p for p in results["points"] if p["axis"] == axis}
+        for value in AXES[axis][0]:
+            cells = [scored.get((value, policy)) for policy in POLICIES]
+            row = [f"{c['score_mean']:.3f} ± {c['score_ci95']:.3f}" if c else "" for c in cells]
+            print(f"| {value:g} | " + " | ".join(row) + " |")
+        print()
+    try:
+        print(plot_robustness(results, Path(args.output) / "robustness" / "robustness.png"))
+    except ImportError as error:  # the table is the result; the figure needs an extra
+        print(f"no figure: {error}", file=sys.stderr)
     return 0
 
 
@@ -610,7 +657,9 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     calm = bench_vec_env(64, n_drones=n_drones, seconds=args.seconds)
     print(f"{'scenario':>16} {'drone-steps/s':>14} {'of calm':>8} {'steps per fire':>15}")
     for scenario in SCENARIOS:
-        figures = calm if scenario == "paper" else bench_vec_env(64, n_drones=n_drones, seconds=args.seconds, scenario=scenario)
+        figures = (
+            calm if scenario == "paper" else bench_vec_env(64, n_drones=n_drones, seconds=args.seconds, scenario=scenario)
+        )
         print(
             f"{scenario:>16} {figures['drone_steps_per_s']:>14,.0f} "
             f"{100 * figures['drone_steps_per_s'] / calm['drone_steps_per_s']:>7.0f}% {figures['mean_fire_length']:>15.1f}"

@@ -1,4 +1,9 @@
-"""The MADQN shipped with the package, for the default environment (grid 32, 5 drones)."""
+"""The MADQN models shipped with the package: one for the paper's calm forest, one for the hardest scenario.
+
+Both are for grid 32 and 5 drones. ``pretrained_model_path()`` is the calm model (``parallel_env()``'s
+defaults); ``pretrained_model_path("spetses")`` the model trained under the ``spetses`` scenario
+(:data:`~sb3_wildfire.envs.scenarios.HARDEST_SCENARIO`), which senses the weather (20 features).
+"""
 
 from __future__ import annotations
 
@@ -7,23 +12,36 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-__all__ = ["pretrained_info", "pretrained_model_path"]
+from sb3_wildfire.common.validation import check_choice
 
-_MODEL = "madqn_grid32_drones5.zip"
+__all__ = ["PRETRAINED_SCENARIOS", "pretrained_info", "pretrained_model_path"]
+
+#: The file stem of each shipped model, by scenario ("paper": the calm forest).
+_MODELS = {"paper": "madqn_grid32_drones5", "spetses": "madqn_spetses_grid32_drones5"}
+#: The scenarios a model is shipped for.
+PRETRAINED_SCENARIOS = tuple(_MODELS)
 
 
-def pretrained_model_path() -> Path:
-    """Path of the shipped MADQN model (an SB3 ``DQN`` zip) for ``parallel_env()``'s defaults.
-
-    Load it with ``stable_baselines3.DQN.load(pretrained_model_path())``; ``pretrained_info()`` says how it
-    was trained and what it scores.
-    """
-    path = Path(str(resources.files("sb3_wildfire") / "data" / _MODEL))
+def _data_file(scenario: str | None, suffix: str) -> Path:
+    stem = _MODELS[check_choice("scenario", "paper" if scenario is None else scenario, PRETRAINED_SCENARIOS)]
+    path = Path(str(resources.files("sb3_wildfire") / "data" / f"{stem}{suffix}"))
     if not path.is_file():
         raise FileNotFoundError(f"the pretrained model is missing from the installed package ({path})")
     return path
 
 
-def pretrained_info() -> dict[str, Any]:
-    """How the shipped model was trained and its measured score (``madqn_grid32_drones5.json``)."""
-    return json.loads((resources.files("sb3_wildfire") / "data" / "madqn_grid32_drones5.json").read_text())
+def pretrained_model_path(scenario: str | None = None) -> Path:
+    """Path of the shipped MADQN model (an SB3 ``DQN`` zip) for ``scenario`` (``None``: the calm forest).
+
+    Load it with ``sb3_wildfire.load_model(pretrained_model_path())`` and evaluate it on the env it was
+    trained on (``make_vec_env(scenario=scenario)``); :func:`pretrained_info` says how it was trained and
+    what it scores.
+
+    :param scenario: one of :data:`PRETRAINED_SCENARIOS`, or ``None`` for ``"paper"``
+    """
+    return _data_file(scenario, ".zip")
+
+
+def pretrained_info(scenario: str | None = None) -> dict[str, Any]:
+    """How the shipped model of ``scenario`` was trained and its measured scores (the JSON file beside it)."""
+    return json.loads(_data_file(scenario, ".json").read_text())
