@@ -80,7 +80,7 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     from sb3_wildfire.pretrained import pretrained_model_path
 
     episodes = check_episodes(episodes)
-    seed = check_seed("seed", seed, optional=False)
+    seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     output = Path(output)
     models = {axis: _trained_model(output, axis) for axis in AXES}  # every input checked before any scoring
     results_file = output / "robustness" / "results.json"
