@@ -162,6 +162,7 @@ def evaluate(
     deterministic: bool = True,
     max_parallel: int = MAX_PARALLEL,
     env: WildfireVecEnv | None = None,
+    scenario: str | None = None,
     **env_kwargs: Any,
 ) -> EvaluationResult:
     """Run ``n_episodes`` fires with ``model.predict`` acting for every drone.
@@ -173,8 +174,13 @@ def evaluate(
     :param max_parallel: most forests stepped at once (fewer on large grids: :func:`batch_forests`)
     :param env: an existing :class:`WildfireVecEnv` to evaluate on (reset with ``seed``); otherwise one is
         built from ``env_kwargs``
+    :param scenario: start the env from one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS` (``env_kwargs``
+        override its keywords)
     """
+    from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    env_kwargs = scenario_kwargs(scenario, env_kwargs)
 
     n_episodes = check_episodes(n_episodes)
     seed = check_seed("seed", seed)

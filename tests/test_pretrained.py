@@ -52,3 +52,40 @@ def test_cli_evaluate_and_render_pretrained(tmp_path):
         timeout=300,
     )
     assert both.returncode == 2 and "either MODEL or --pretrained" in both.stderr
+
+
+def test_the_model_shipped_for_the_hardest_scenario_senses_the_weather_and_puts_out_fires():
+    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
+
+    path = pretrained_model_path(HARDEST_SCENARIO)
+    assert path.is_file() and path != pretrained_model_path() and path.stat().st_size < 5_000_000
+    model = load_model(path)
+    assert model.observation_space.shape == (20,)  # the paper's 15, wind 2, moisture 1, slope 2
+    info = pretrained_info(HARDEST_SCENARIO)
+    assert info["scenario"] == HARDEST_SCENARIO and info["env_kwargs"] == SCENARIOS[HARDEST_SCENARIO]
+    assert all(entry["episodes"] >= 500 and entry["score_mean"] >= 0.90 for entry in info["scores"])
+    result = evaluate(model, 40, seed=123, scenario=HARDEST_SCENARIO)
+    assert result.mean_score > 0.8  # with no drones the same fires score about 0.56
+
+
+def test_no_model_is_shipped_for_other_scenarios():
+    import pytest
+
+    with pytest.raises(ValueError, match=r"scenario.*paper.*spetses.*'windy'"):
+        pretrained_model_path("windy")
+
+
+def test_cli_pretrained_follows_the_scenario(tmp_path):
+    def run(*args):
+        command = [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--pretrained", "--episodes", "4", "--json", *args]
+        return subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+
+    hardest = run("--scenario", "spetses")
+    assert hardest.returncode == 0, hardest.stderr
+    assert json.loads(hardest.stdout)["model"].endswith("madqn_spetses_grid32_drones5.zip")
+    refused = run("--scenario", "windy")
+    assert refused.returncode == 2 and "no pretrained model for --scenario windy" in refused.stderr
+    blind = run("--scenario", "windy", "--no-weather-features")  # the calm model, zero-shot under the wind
+    assert blind.returncode == 0, blind.stderr
+    assert json.loads(blind.stdout)["model"].endswith("madqn_grid32_drones5.zip")
