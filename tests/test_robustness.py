@@ -27,7 +27,7 @@ def test_a_point_turns_on_one_factor_and_a_sensing_model_gets_its_feature():
 
 
 def _weather_sweep_stub(output):
-    """The two result files of the weather sweep the robustness sweep reads, with tiny untrained models."""
+    """Write the two result files of the weather sweep the robustness sweep reads, with tiny untrained models."""
     folder = output / "weather"
     for scenario in ("windy", "humid"):
         env = WildfireVecEnv(n_envs=1, seed=0, scenario=scenario)
@@ -54,6 +54,7 @@ def test_the_sweep_scores_every_point_resumes_and_draws(tmp_path, monkeypatch):
     # the shipped calm model at 0 m/s is scored on the paper's forest itself
     calm = next(p for p in saved["points"] if (p["value"], p["policy"]) == (0.0, "shipped calm model"))
     assert calm["env_kwargs"] == {"wind_speed": 0.0, "weather_features": False, "wind_direction": None}
+
     # a second run scores nothing again
     def refuse(*args, **kwargs):
         raise AssertionError("a point already scored was scored again")

@@ -235,6 +235,13 @@ def test_views_and_weather_features():
         12.0 * np.array([-math.cos(math.radians(direction)), math.sin(math.radians(direction))])
     )
     assert obs[17] == pytest.approx(base.moisture[position[0], position[1]], abs=1e-6)
+    # the slope: central differences of the elevation across the drone's 3x3, clipped at the border
+    heights = base.elevation
+    for name, drone in zip(env.agents, base.drone_positions, strict=True):
+        r, c = drone
+        up, down, left, right = max(r - 1, 0), min(r + 1, 23), max(c - 1, 0), min(c + 1, 23)
+        expected = [(heights[down, c] - heights[up, c]) / 60.0, (heights[r, right] - heights[r, left]) / 60.0]
+        assert observations[name][18:20] == pytest.approx(expected, abs=1e-5)
     with pytest.raises(ValueError, match="read-only"):
         base.elevation[0, 0] = 1.0
     calm_features = sb3_wildfire.parallel_env(scenario="dry-windy-hills", weather_features=False)

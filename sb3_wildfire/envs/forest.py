@@ -6,6 +6,7 @@ there is no Python loop over cells. Drones are not known here: they act through 
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable
 
 import numpy as np
@@ -20,7 +21,7 @@ from sb3_wildfire.envs.weather import (
     shifted_taps,
     slope_factor,
     smooth_field,
-    wind_factor,
+    wind_factor_of_vector,
     wind_vector,
 )
 
@@ -85,12 +86,15 @@ class Forest:
         self.ignition = np.tile(np.array(config.ignition_point, dtype=np.int64), (n_forests, 1))
         # weather and terrain: allocated only for the parts that are on (all off: the paper's model)
         self.wind_direction = np.full(n_forests, config.wind_direction or 0.0, dtype=np.float64)
+        self._wind_vectors = wind_vector(self.wind_direction)  # (n_forests, 2), kept with wind_direction
         self.moisture_base = np.full((n_forests, size, size), config.moisture) if config.moisture_on else None
         self.elevation = np.zeros((n_forests, size, size)) if config.terrain_on else None
         self._moisture_kernel = filter_matrix(size, config.moisture_sigma, "reflect") if config.moisture_variation else None
         self._terrain_kernel = filter_matrix(size, config.terrain_sigma, "reflect") if config.terrain_on else None
         # each direction's slope factor of each cell, fixed for a fire: (4, n_forests, N, N)
         self._slope = np.ones((4, n_forests, size, size)) if config.terrain_on else None
+        # the slope a drone senses on each cell (rows, cols), float32, fixed for a fire: (n_forests, N * N, 2)
+        self.slope_features = np.zeros((n_forests, size * size, 2), dtype=np.float32) if config.terrain_on else None
         self._advects = config.wind_on and config.heat_advection > 0.0
         self._unsettled: list[int] = []  # forests reset whose first temperature field is still to come
         if self._advects:
@@ -180,11 +184,15 @@ class Forest:
                 self.moisture_base[b] = np.clip(cfg.moisture + cfg.moisture_variation * variation, 0.0, 1.0)
             if self.elevation is not None and self._terrain_kernel is not None and self._slope is not None:
                 self.elevation[b] = cfg.terrain_relief * smooth_field(rng, size, self._terrain_kernel)
-                padded = np.pad(self.elevation[b], 1, mode="edge")  # off the grid: no rise
+                padded = _edge_padded(self.elevation[b])  # off the grid: no rise
                 rises = np.empty((len(NEIGHBOUR_OFFSETS), size, size))
                 for k, (dr, dc) in enumerate(NEIGHBOUR_OFFSETS):
                     np.subtract(self.elevation[b], padded[1 + dr : 1 + dr + size, 1 + dc : 1 + dc + size], out=rises[k])
                 self._slope[:, b] = slope_factor(rises, cfg.cell_size)  # the four directions in one call
+                if self.slope_features is not None:  # central differences, the window clipped at the border
+                    rows = (padded[2:, 1:-1] - padded[:-2, 1:-1]) / (2.0 * cfg.cell_size)
+                    cols = (padded[1:-1, 2:] - padded[1:-1, :-2]) / (2.0 * cfg.cell_size)
+                    self.slope_features[b] = np.stack([rows.reshape(-1), cols.reshape(-1)], axis=-1)
             if cfg.wind_on and cfg.wind_direction is None:
                 self.wind_direction[b] = rng.uniform(0.0, 360.0)
             elif cfg.wind_on:
@@ -194,6 +202,8 @@ class Forest:
             else:
                 heat = np.where(self.cells[b] == BURNING, np.float32(cfg.max_temperature), np.float32(0.0))
                 self.temperature[b] = self._left @ heat @ self._right
+        if cfg.wind_on:
+            self._wind_vectors = wind_vector(self.wind_direction)
         if settle:
             self.settle()
 
@@ -212,6 +222,10 @@ class Forest:
     def wind(self) -> tuple[float, np.ndarray]:
         """Return the wind in force for the coming step: its speed (m/s) and each forest's direction (degrees)."""
         return self.config.wind_speed, self.wind_direction
+
+    def wind_vectors(self) -> np.ndarray:
+        """Return each forest's wind unit vector ``(-cos(direction), sin(direction))`` (row, col), ``(n_forests, 2)``."""
+        return self._wind_vectors
 
     def moisture_at(self, flat: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """Return the fuel moisture at the flat cells ``flat`` (into the ``(n_forests, N, N)`` arrays) at ``steps``."""
@@ -243,6 +257,7 @@ class Forest:
         cfg = self.config
         if cfg.wind_on and cfg.wind_drift > 0.0:
             self.wind_direction = np.mod(self.wind_direction + rng.normal(0.0, cfg.wind_drift, self.n_forests), 360.0)
+            self._wind_vectors = wind_vector(self.wind_direction)
             if self._advects:
                 self._set_heat_kernels(np.arange(self.n_forests))
 
@@ -326,18 +341,16 @@ class Forest:
         base = cfg.ignition_rate * self.density.reshape(-1)[candidates]
         if self.moisture_base is not None:
             base = base * moisture_damping(self.moisture_at(candidates, np.zeros(self.n_forests) if steps is None else steps))
+        # p[c, k] = min(1, base * f_wind * f_slope) for neighbour k of candidate c, the four at once
+        p = np.repeat(base[:, None], len(NEIGHBOUR_OFFSETS), axis=1)
         if cfg.wind_on:
-            speed, direction = self.wind()
-            wind = wind_factor(speed, direction, SPREAD_STEPS)[candidates // (size * size)]  # (candidates, 4)
-        keep = np.ones(candidates.size)
-        for k in range(len(NEIGHBOUR_OFFSETS)):
-            on = lit[k].reshape(-1)[candidates]
-            p = base.copy()
-            if cfg.wind_on:
-                p *= wind[:, k]
-            if self._slope is not None:
-                p *= self._slope[k].reshape(-1)[candidates]
-            keep *= np.where(on, 1.0 - np.minimum(p, 1.0), 1.0)
+            factors = wind_factor_of_vector(cfg.wind_speed, self._wind_vectors, SPREAD_STEPS)  # (n_forests, 4)
+            p *= factors[candidates // (size * size)]
+        if self._slope is not None:
+            p *= self._slope.reshape(len(NEIGHBOUR_OFFSETS), -1)[:, candidates].T
+        on = lit.reshape(len(NEIGHBOUR_OFFSETS), -1)[:, candidates].T
+        spare = np.where(on, 1.0 - np.minimum(p, 1.0), 1.0)  # the chance each neighbour leaves the cell unlit
+        keep = spare[:, 0] * spare[:, 1] * spare[:, 2] * spare[:, 3]
         flat_cells = cells.reshape(-1)
         ignited = candidates[draws[: candidates.size] < 1.0 - keep]
         burned_out = burning_now[draws[candidates.size :] < cfg.burnout_rate]
@@ -382,8 +395,26 @@ def _box_means(field: np.ndarray, half: int) -> np.ndarray:
     size = field.shape[0]
     summed = np.zeros((size + 1, size + 1))
     summed[1:, 1:] = field.cumsum(0).cumsum(1)
+    low, high, count = _box_bounds(size, half)
+    total = summed[high][:, high] - summed[low][:, high] - summed[high][:, low] + summed[low][:, low]
+    return total / count
+
+
+@functools.lru_cache(maxsize=8)
+def _box_bounds(size: int, half: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the first and one-past-last index of each cell's box along an axis, and each box's cell count."""
     low = np.clip(np.arange(size) - half, 0, size)
     high = np.clip(np.arange(size) + half + 1, 0, size)
-    total = summed[high][:, high] - summed[low][:, high] - summed[high][:, low] + summed[low][:, low]
     count = (high - low)[:, None] * (high - low)[None, :]
-    return total / count
+    for array in (low, high, count):
+        array.flags.writeable = False
+    return low, high, count
+
+
+def _edge_padded(field: np.ndarray) -> np.ndarray:
+    """Return ``np.pad(field, 1, mode="edge")``, without its overhead."""
+    padded = np.empty((field.shape[0] + 2, field.shape[1] + 2), dtype=field.dtype)
+    padded[1:-1, 1:-1] = field
+    padded[0, 1:-1], padded[-1, 1:-1] = field[0], field[-1]
+    padded[:, 0], padded[:, -1] = padded[:, 1], padded[:, -2]
+    return padded

@@ -141,15 +141,13 @@ class WildfireSimulator:
         features = []
         if cfg.wind_on:
             speed, direction = forest.wind()
-            wind = (speed * wind_vector(direction[sel])).astype(np.float32)  # (F, 2) m/s along rows, cols
+            vectors = forest.wind_vectors() if forests is None else wind_vector(direction[sel])
+            wind = (speed * vectors).astype(np.float32)  # (F, 2) m/s along rows, cols
             features.append(np.broadcast_to(wind[:, None, :], (*cell.shape[:2], 2)))
         if cfg.moisture_on:
             features.append(forest.moisture_at(cell[:, :, 4], self.lengths)[..., None].astype(np.float32))
-        if forest.elevation is not None:
-            height = forest.elevation.reshape(-1)
-            slope_rows = (height[cell[:, :, 7]] - height[cell[:, :, 1]]) / (2.0 * cfg.cell_size)
-            slope_cols = (height[cell[:, :, 5]] - height[cell[:, :, 3]]) / (2.0 * cfg.cell_size)
-            features.append(np.stack([slope_rows, slope_cols], axis=-1).astype(np.float32))
+        if forest.slope_features is not None:  # central differences of the elevation across the drone's 3x3
+            features.append(forest.slope_features.reshape(-1, 2)[cell[:, :, 4]])
         return np.concatenate(features, axis=-1)
 
     def step(self, actions: np.ndarray) -> StepResult:

@@ -36,6 +36,7 @@ __all__ = [
     "slope_factor",
     "smooth_field",
     "wind_factor",
+    "wind_factor_of_vector",
     "wind_vector",
 ]
 
@@ -66,7 +67,12 @@ def wind_factor(speed: float, direction: np.ndarray | float, step: np.ndarray) -
     :param direction: where the wind blows towards, degrees clockwise from up; any shape
     :param step: unit steps of spread (row, col), shape ``(..., 2)``; ``cos(theta)`` is ``w . step``
     """
-    cos_theta = np.sum(wind_vector(direction)[..., None, :] * np.asarray(step, dtype=np.float64), axis=-1)
+    return wind_factor_of_vector(speed, wind_vector(direction), step)
+
+
+def wind_factor_of_vector(speed: float, vector: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """:func:`wind_factor` from the wind's unit vector ``w`` (``(..., 2)``, :func:`wind_vector`) instead of its direction."""
+    cos_theta = np.sum(vector[..., None, :] * np.asarray(step, dtype=np.float64), axis=-1)
     return np.exp(WIND_C1 * speed) * np.exp(WIND_C2 * speed * (cos_theta - 1.0))
 
 
