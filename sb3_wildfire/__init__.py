@@ -22,6 +22,7 @@ __all__ = [
     "WildfireVecEnv",
     "__version__",
     "env",
+    "load_model",
     "make_vec_env",
     "parallel_env",
     "pretrained_info",
@@ -30,6 +31,7 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
+    from sb3_wildfire.algos import load_model
     from sb3_wildfire.envs.config import WildfireConfig
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
@@ -45,6 +47,7 @@ __getattr__ = lazy_getattr(
         "raw_env": "sb3_wildfire.envs.pettingzoo_env",
         "make_vec_env": "sb3_wildfire.envs.vec_env",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
+        "load_model": "sb3_wildfire.algos",
         "pretrained_model_path": "sb3_wildfire.pretrained",
         "pretrained_info": "sb3_wildfire.pretrained",
     },

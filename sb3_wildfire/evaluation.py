@@ -86,8 +86,8 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any) -> N
         np.array_equal(model_obs.low, observation_space.low) and np.array_equal(model_obs.high, observation_space.high)
     ):
         warnings.warn(
-            "the model was trained on observations of other bounds (another grid size or max_temperature): "
-            "its scores here measure transfer",
+            "the model was trained on observations of other bounds (another grid size, max_temperature or "
+            "wind speed): its scores here measure transfer",
             UserWarning,
             stacklevel=3,
         )

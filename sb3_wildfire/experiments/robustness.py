@@ -11,7 +11,8 @@
 at wind speeds 0, 2, 5, 10 and 15 m/s (a direction drawn per fire, no drift) and at fuel moistures 0 to
 0.8 (uniform, no variation or cycle). A model that senses a factor has no feature for it where the factor
 is exactly 0 (the paper's observation), so a weather-trained model is scored there under a faint
-:data:`FAINT` (its features read about 0, and the spread law differs from calm by under 0.01%).
+:data:`FAINT` (its features read about 0; the wind factor is within 0.03% of 1 and the moisture damping
+0.997).
 
 Each point is written to ``OUTPUT/robustness/results.json`` as soon as it is scored, so a stopped run goes
 on where it stopped; :func:`plot_robustness` draws the figure.
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -104,7 +106,9 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
                     scored = evaluate_baseline(name, episodes, seed=seed, **env_kwargs)
                 else:
                     model = trained[axis] if senses else shipped
-                    scored = evaluate(model, episodes, seed=seed, **env_kwargs)
+                    with warnings.catch_warnings():  # other wind bounds than in training: the transfer measured here
+                        warnings.filterwarnings("ignore", "the model was trained on observations of other bounds")
+                        scored = evaluate(model, episodes, seed=seed, **env_kwargs)
                 point = {"axis": axis, "value": value, "policy": policy, "env_kwargs": env_kwargs}
                 point.update(score_mean=scored.mean_score, score_ci95=scored.score_ci95)
                 results["points"].append(point)
