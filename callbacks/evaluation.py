@@ -25,9 +25,13 @@ class WildfireEvalCallback(BaseCallback):
     """Every ``eval_freq`` calls, evaluate the model on ``n_eval_episodes`` fires of a separate env.
 
     Logs ``eval/score_mean``, ``eval/score_ci95``, ``eval/episode_length`` and ``eval/fires_trained``
-    (fires finished in training so far), saves ``best_model.zip`` in ``best_model_save_path`` whenever the
-    mean score improves, and appends every evaluation to ``evaluations.npz`` there. The evaluation fires
-    are the same at every evaluation (``seed``), so scores are comparable across evaluations.
+    (fires finished in training so far), and SB3's ``eval/mean_reward`` and ``eval/mean_ep_length`` (the
+    reward of a fire is its team return, the sum of its drones' returns); saves ``best_model.zip`` in
+    ``best_model_save_path`` whenever the mean score improves, and appends every evaluation to
+    ``evaluations.npz`` there, in SB3's layout (``timesteps``, ``results`` and ``ep_lengths``, one row
+    per evaluation, one column per fire) with our keys beside it (``score_mean``, ``score_ci95``,
+    ``fires_trained``, ...). The evaluation fires are the same at every evaluation (``seed``), so scores
+    are comparable across evaluations.
 
     ``eval_freq`` counts calls of the callback, that is vector-env steps: with ``n_envs`` forests of
     ``n_drones`` drones one call is ``n_envs * n_drones`` timesteps.
@@ -86,7 +90,7 @@ class WildfireEvalCallback(BaseCallback):
         self.stop_score = stop_score
         self.best_mean_score = -np.inf
         self.last_result: EvaluationResult | None = None
-        self.history: list[dict[str, float]] = []
+        self.history: list[dict[str, Any]] = []
         self._fires_trained = start_fires
         self._n_drones = 1
         self._start = time.perf_counter()
@@ -102,7 +106,7 @@ class WildfireEvalCallback(BaseCallback):
                     self.best_mean_score = max(record["score_mean"] for record in self.history)
         self._start = time.perf_counter()
 
-    def _read_history(self, saved: str) -> list[dict[str, float]]:
+    def _read_history(self, saved: str) -> list[dict[str, Any]]:
         """Return the evaluations of an earlier part of the run; a damaged file is set aside with a warning."""
         try:
             return load_evaluations(saved)
@@ -138,8 +142,12 @@ class WildfireEvalCallback(BaseCallback):
             "score_mean": mean,
             "score_ci95": half,
             "episode_length": float(result.lengths.mean()),
+            "results": result.team_returns.tolist(),  # SB3's name: each fire's reward (here the team's)
+            "ep_lengths": result.lengths.tolist(),
         }
         self.history.append(record)
+        self.logger.record("eval/mean_reward", float(result.team_returns.mean()))
+        self.logger.record("eval/mean_ep_length", record["episode_length"])
         self.logger.record("eval/score_mean", mean)
         self.logger.record("eval/score_ci95", half)
         self.logger.record("eval/episode_length", record["episode_length"])

@@ -17,8 +17,10 @@ from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS
 
 __all__ = ["METRIC_TAGS", "WildfireMetricsCallback"]
 
-#: The TensorBoard tags written once per finished fire (x axis: the number of fires finished so far).
+#: The TensorBoard tags written once per finished fire, stepped by the timestep like SB3's own tags;
+#: ``wildfire/fires`` is the number of fires finished so far, so each point also has its fire.
 METRIC_TAGS = (
+    "wildfire/fires",
     "wildfire/score",
     "wildfire/burned_fraction",
     "wildfire/episode_length",
@@ -30,12 +32,14 @@ METRIC_TAGS = (
 class WildfireMetricsCallback(BaseCallback):
     """Write one TensorBoard point per finished fire for each tag of :data:`METRIC_TAGS`.
 
-    The x axis of these points is the fire count, not the timestep, so the paper's Fig. 3 (reward and
-    score against episodes) can be redrawn straight from the event files, and no point is merged or
-    dropped when several fires end between two logger dumps. Reward components are summed over the
-    fire's steps and its drones; the team return is the sum of the drones' returns. The mean score over the
-    last ``stats_window`` fires and the fire count also go to SB3's logger (``wildfire/score_mean``,
-    ``wildfire/fires``) for the console.
+    Every point is stepped by the timestep (``model.num_timesteps``), the one x axis of SB3's own tags, so
+    TensorBoard draws ``wildfire/*`` beside ``rollout/*`` and ``train/*``; ``wildfire/fires`` holds the fire
+    count at each point, which is what the paper's Fig. 3 (reward and score against episodes) is drawn
+    against (``sb3-wildfire plot curves``). No point is merged or dropped when several fires end in one
+    step or between two logger dumps. Reward components are summed over the fire's steps and its drones;
+    the team return is the sum of the drones' returns. The mean score over the last ``stats_window`` fires
+    and the fire count also go to SB3's logger for the console only (``wildfire/score_mean`` and
+    ``wildfire/fires``; TensorBoard has every fire already).
 
     Works with :class:`sb3_wildfire.WildfireVecEnv` (it reads the ``score`` and ``episode_components``
     infos of a forest's last step), with any algorithm.
@@ -99,6 +103,7 @@ class WildfireMetricsCallback(BaseCallback):
         first = slots[0]
         self.n_fires += 1
         values = {
+            "wildfire/fires": self.n_fires,
             "wildfire/score": first["score"],
             "wildfire/burned_fraction": first["burned_fraction"],
             "wildfire/episode_length": first["episode_length"],
@@ -108,10 +113,10 @@ class WildfireMetricsCallback(BaseCallback):
             values[f"wildfire/{key}"] = sum(info["episode_components"][name] for info in slots)
         if self._writer is not None:
             for tag, value in values.items():
-                self._writer.add_scalar(tag, value, self.n_fires)
+                self._writer.add_scalar(tag, value, self.num_timesteps)
         self.recent_scores = [*self.recent_scores[-(self.stats_window - 1) :], first["score"]]
-        self.logger.record("wildfire/score_mean", float(np.mean(self.recent_scores)))
-        self.logger.record("wildfire/fires", self.n_fires)
+        self.logger.record("wildfire/score_mean", float(np.mean(self.recent_scores)), exclude="tensorboard")
+        self.logger.record("wildfire/fires", self.n_fires, exclude="tensorboard")
         if self.verbose >= 2 or (self.verbose >= 1 and self.n_fires % 100 == 0):
             print(
                 f"fire {self.n_fires}: score {first['score']:.3f}, mean of last {len(self.recent_scores)} "

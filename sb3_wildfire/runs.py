@@ -400,13 +400,38 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
 
 
 # ------------------------------------------------------------------------------ evaluations
-def load_evaluations(path: str | os.PathLike) -> list[dict[str, float]]:
-    """Return the records of an ``evaluations.npz`` that :class:`~sb3_wildfire.callbacks.WildfireEvalCallback` wrote."""
-    with np.load(path) as data:
-        return [{key: data[key][i].item() for key in data.files} for i in range(len(data["score_mean"]))]
+#: The per-fire arrays of ``evaluations.npz``, ``(n_evaluations, n_fires)``, named as SB3's ``EvalCallback`` names them.
+PER_FIRE_KEYS = ("results", "ep_lengths")
 
 
-def save_evaluations(path: str | os.PathLike, history: list[dict[str, float]]) -> None:
-    """Write evaluation records to ``evaluations.npz`` (one array per key), atomically."""
-    arrays: dict[str, Any] = {key: np.array([record[key] for record in history]) for key in history[0]}
+def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
+    """Return the records of an ``evaluations.npz`` that :class:`~sb3_wildfire.callbacks.WildfireEvalCallback` wrote.
+
+    Scalars are floats (or ints); the per-fire arrays (:data:`PER_FIRE_KEYS`) are lists. Files written
+    before those arrays existed give records without them.
+    """
+    with np.load(path, allow_pickle=False) as data:
+        n = len(data["timesteps"])
+        return [
+            {key: data[key][i].tolist() if data[key].ndim > 1 else data[key][i].item() for key in data.files} for i in range(n)
+        ]
+
+
+def save_evaluations(path: str | os.PathLike, history: list[dict[str, Any]]) -> None:
+    """Write evaluation records to ``evaluations.npz`` (one array per key), atomically.
+
+    The layout is SB3's ``EvalCallback`` one (``timesteps``, ``results`` and ``ep_lengths``, the last two
+    ``(n_evaluations, n_fires)``) with our keys beside it, so tools reading SB3's file read ours. Records of
+    an older file without the per-fire arrays get rows of NaN (``results``) and 0 (``ep_lengths``).
+    """
+    keys = list(dict.fromkeys(key for record in history for key in record))
+    arrays: dict[str, Any] = {}
+    for key in keys:
+        if key in PER_FIRE_KEYS:
+            width = max(len(record[key]) for record in history if key in record)
+            fill = np.nan if key == "results" else 0
+            rows = [record[key] if key in record and len(record[key]) == width else [fill] * width for record in history]
+            arrays[key] = np.array(rows, dtype=np.float64 if key == "results" else np.int64)
+        else:
+            arrays[key] = np.array([record.get(key, np.nan) for record in history])
     atomic_write(path, lambda tmp: np.savez(tmp, **arrays))

@@ -58,9 +58,14 @@ def test_metrics_one_point_per_fire(tmp_path):
     assert counter.crowded_steps > 0  # several fires ended between two logger dumps
     acc = accumulator(tmp_path)
     assert set(METRIC_TAGS) <= set(acc.Tags()["scalars"])
+    # one x axis, the timestep, for every tag; the fire count is a tag of its own, one point per fire
+    steps = [e.step for e in acc.Scalars("wildfire/fires")]
+    assert [e.value for e in acc.Scalars("wildfire/fires")] == list(range(1, len(counter.scores) + 1))
+    assert steps == sorted(steps) and steps[-1] <= 6_000 and len(set(steps)) < len(steps)  # fires ending together
     for tag in METRIC_TAGS:
-        events = acc.Scalars(tag)
-        assert [e.step for e in events] == list(range(1, len(counter.scores) + 1)), tag
+        assert [e.step for e in acc.Scalars(tag)] == steps, tag
+    assert max(e.step for e in acc.Scalars("rollout/exploration_rate")) >= steps[-1] - 60  # SB3's tags, same axis
+    assert "wildfire/score_mean" not in acc.Tags()["scalars"]  # console only
     np.testing.assert_allclose([e.value for e in acc.Scalars("wildfire/score")], counter.scores, rtol=1e-6)
     burned = [e.value for e in acc.Scalars("wildfire/burned_fraction")]
     np.testing.assert_allclose(burned, 1 - np.array(counter.scores), rtol=1e-5, atol=1e-6)
@@ -91,8 +96,31 @@ def test_eval_callback_logs_and_keeps_the_best(tmp_path):
     saved = np.load(tmp_path / "best" / "evaluations.npz")
     assert saved["score_mean"].shape == (4,) and np.all((0 <= saved["score_mean"]) & (saved["score_mean"] <= 1))
     assert callback.best_mean_score == saved["score_mean"].max()
+    # SB3's EvalCallback layout: timesteps, and one row per evaluation, one column per fire
+    assert saved["timesteps"].tolist() == [500, 1000, 1500, 2000]
+    assert saved["results"].shape == (4, 6) and saved["ep_lengths"].shape == (4, 6)
+    assert saved["ep_lengths"].dtype.kind == "i" and np.all((1 <= saved["ep_lengths"]) & (saved["ep_lengths"] <= 60))
+    np.testing.assert_allclose(saved["ep_lengths"].mean(axis=1), saved["episode_length"])
     acc = accumulator(tmp_path)
     assert len(acc.Scalars("eval/score_mean")) == 4
+    mean_rewards = [e.value for e in acc.Scalars("eval/mean_reward")]
+    np.testing.assert_allclose(mean_rewards, saved["results"].mean(axis=1), rtol=1e-5)
+    assert len(acc.Scalars("eval/mean_ep_length")) == 4
+
+
+def test_evaluations_of_an_older_file_go_on_in_the_new_layout(tmp_path):
+    """A resumed run's evaluations.npz from before the per-fire arrays: its rows are kept, padded."""
+    (tmp_path / "best").mkdir()
+    old = {"timesteps": np.array([500]), "fires_trained": np.array([9]), "score_mean": np.array([0.5])}
+    np.savez(tmp_path / "best" / "evaluations.npz", **old)
+    model = model_on(tmp_path, n_envs=2)
+    callback = WildfireEvalCallback(
+        env_kwargs=TINY, n_eval_episodes=3, eval_freq=50, best_model_save_path=str(tmp_path / "best")
+    )
+    model.learn(500, callback=callback)
+    saved = np.load(tmp_path / "best" / "evaluations.npz")
+    assert saved["timesteps"].tolist() == [500, 500] and saved["score_mean"][0] == 0.5
+    assert saved["results"].shape == (2, 3) and np.isnan(saved["results"][0]).all() and not np.isnan(saved["results"][1]).any()
 
 
 def test_eval_callback_can_stop_training(tmp_path):

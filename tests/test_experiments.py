@@ -5,10 +5,12 @@ from __future__ import annotations
 import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 from sb3_wildfire import experiments
 from sb3_wildfire.experiments import Job, jobs_for, run_job, run_jobs, run_jobs_on_storage, summarize
+from sb3_wildfire.experiments.plots import fire_series
 
 TINY = {"grid_size": 8, "max_cycles": 60}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -96,11 +98,34 @@ def test_curves_from_a_training_run(tmp_path):
         verbose=0,
         hyperparams={"buffer_size": 5_000},
     )
+    series = fire_series(run_dir)
+    n_fires = len(series["wildfire/score"])
+    assert n_fires > 50 and series["wildfire/fires"].tolist() == list(range(1, n_fires + 1))
+    assert all(len(values) == n_fires for values in series.values())
+    np.testing.assert_allclose(series["wildfire/burned_fraction"], 1 - series["wildfire/score"], atol=1e-6)
     written = experiments.plot_curves(run_dir, tmp_path / "figures")
     assert [p.name for p in written] == ["curves_1000.png", "curves_10000.png"]
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
     with pytest.raises(FileNotFoundError):
         experiments.plot_curves(tmp_path / "nothing", tmp_path / "figures")
+
+
+def test_fire_series_reads_event_files_stepped_by_fire(tmp_path):
+    """Version 0.2 stepped the per-fire points by fire, beside SB3's logger's wildfire/fires (one per dump)."""
+    from torch.utils.tensorboard import SummaryWriter
+
+    writer = SummaryWriter(log_dir=str(tmp_path / "tb" / "dqn_1"))
+    scores = [0.5, 0.6, 0.7, 0.8, 0.9]
+    for fire, score in enumerate(scores, start=1):
+        writer.add_scalar("wildfire/score", score, fire)
+        writer.add_scalar("wildfire/burned_fraction", 1 - score, fire)
+    for timesteps, fires in ((400, 2), (1000, 5)):  # the logger's dumps, stepped by timestep
+        writer.add_scalar("wildfire/fires", fires, timesteps)
+        writer.add_scalar("wildfire/score_mean", 0.6, timesteps)
+    writer.close()
+    series = fire_series(tmp_path)
+    np.testing.assert_allclose(series["wildfire/score"], scores, rtol=1e-6)
+    np.testing.assert_allclose(series["wildfire/burned_fraction"], 1 - np.array(scores), rtol=1e-6)
 
 
 def test_drones_figure_and_table_from_finished_jobs(tmp_path, capsys):

@@ -13,7 +13,7 @@ from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.results import load_results
 
-__all__ = ["PLOTS", "plot_curves", "plot_drones"]
+__all__ = ["PLOTS", "fire_series", "plot_curves", "plot_drones"]
 
 #: The figures ``sb3-wildfire plot`` draws.
 PLOTS = ("curves", "drones")
@@ -105,22 +105,7 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
     Needs matplotlib (the ``experiments`` extra).
     """
     plt = _pyplot()
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
-    if not events:
-        raise FileNotFoundError(f"no TensorBoard event file under {str(run_dir)!r}")
-    series: dict[str, list[tuple[int, float]]] = {}
-    for file in events:
-        accumulator = EventAccumulator(str(file), size_guidance={"scalars": 0})
-        accumulator.Reload()
-        for tag in accumulator.Tags()["scalars"]:
-            if tag.startswith("wildfire/"):
-                series.setdefault(tag, []).extend((e.step, e.value) for e in accumulator.Scalars(tag))
-    if "wildfire/score" not in series:
-        raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
-    # one value per fire: a resumed run may have logged a fire index twice, keep the later point
-    values = {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
+    values = fire_series(run_dir)
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
     from sb3_wildfire.callbacks.metrics import METRIC_TAGS
@@ -150,3 +135,35 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
         figure.tight_layout()
         written.append(_save(figure, output / name))
     return written
+
+
+def fire_series(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Return each ``wildfire/*`` tag of a run's event files as one value per fire, in fire order.
+
+    Each point's fire is the ``wildfire/fires`` point written with it (points are stepped by the
+    timestep); event files of version 0.2 and earlier, whose per-fire points were stepped by the fire,
+    are read too. Where a resumed run logged a fire twice, the later point is kept.
+    """
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
+    if not events:
+        raise FileNotFoundError(f"no TensorBoard event file under {str(run_dir)!r}")
+    series: dict[str, list[tuple[int, float]]] = {}
+    for file in events:
+        accumulator = EventAccumulator(str(file), size_guidance={"scalars": 0})
+        accumulator.Reload()
+        tags = [tag for tag in accumulator.Tags()["scalars"] if tag.startswith("wildfire/")]
+        # 0.2 and earlier: the per-fire points stepped by fire, wildfire/fires from SB3's logger (one per dump)
+        fires = [int(e.value) for e in accumulator.Scalars("wildfire/fires")] if "wildfire/fires" in tags else []
+        if "wildfire/score" in tags and len(fires) != len(accumulator.Scalars("wildfire/score")):
+            fires = []
+        for tag in tags:
+            points = accumulator.Scalars(tag)
+            if fires and len(points) != len(fires):
+                continue  # not one point per fire
+            numbers = fires if fires else [e.step for e in points]
+            series.setdefault(tag, []).extend(zip(numbers, (e.value for e in points), strict=True))
+    if "wildfire/score" not in series:
+        raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
+    return {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
