@@ -411,10 +411,9 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     before those arrays existed give records without them.
     """
     with np.load(path, allow_pickle=False) as data:
-        n = len(data["timesteps"])
-        return [
-            {key: data[key][i].tolist() if data[key].ndim > 1 else data[key][i].item() for key in data.files} for i in range(n)
-        ]
+        arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
+    n = len(arrays["timesteps"])
+    return [{key: a[i].tolist() if a.ndim > 1 else a[i].item() for key, a in arrays.items()} for i in range(n)]
 
 
 def save_evaluations(path: str | os.PathLike, history: list[dict[str, Any]]) -> None:
