@@ -113,8 +113,10 @@ Each drone's reward is the sum of three components, each reported in its info ev
 * help: only when the drone's `h` was 1 in its previous observation: +1/M if its distance to the nearest
   drone's pre-move position shrank, else -1/M. Always 0 when `help_feature=False`.
 
-On the last step of an episode each drone's info also holds `score`, `burned_fraction` (= 1 - score) and
-`episode_length`.
+Every info, from `reset()` on, has the same keys, so tools that build their specs from the first info
+(TorchRL's `PettingZooWrapper`, BenchMARL) carry them all: the three reward components (0 at reset),
+`score` and `burned_fraction` (= 1 - score) so far, cells still burning counted as burned, and
+`episode_length` (steps so far). On the last step of an episode `score` is the fire's final score.
 
 ### Arguments
 
@@ -214,7 +216,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.scenarios import scenario_kwargs
-from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, REWARD_INFO_KEYS, WildfireSimulator
 from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
 
 __all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
@@ -283,10 +285,16 @@ class WildfireParallelEnv(ParallelEnv):
         observations = self._sim.reset()[0]
         if self.render_mode == "human":
             self.render()
+        info = {**dict.fromkeys(REWARD_INFO_KEYS, 0.0), **self._running_info()}
         return (
             {agent: observations[i] for i, agent in enumerate(self.agents)},
-            {agent: {} for agent in self.agents},
+            {agent: dict(info) for agent in self.agents},
         )
+
+    def _running_info(self) -> dict[str, float | int]:
+        """Return ``score``, ``burned_fraction`` and ``episode_length`` of the fire so far."""
+        score = float(self._sim.forest.scores()[0])
+        return dict(zip(FINAL_INFO_KEYS, (score, 1.0 - score, int(self._sim.lengths[0])), strict=True))
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
@@ -303,7 +311,8 @@ class WildfireParallelEnv(ParallelEnv):
         terminated = bool(result.terminated[0])
         truncated = bool(result.truncated[0])
         agents = self.agents
-        infos = {agent: result.step_info(0, i) for i, agent in enumerate(agents)}
+        running = {} if terminated or truncated else self._running_info()  # the last step has the final ones
+        infos = {agent: {**result.step_info(0, i), **running} for i, agent in enumerate(agents)}
         obs = {agent: observations[i] for i, agent in enumerate(agents)}
         rewards = {agent: float(result.rewards[0, i]) for i, agent in enumerate(agents)}
         terminations = dict.fromkeys(agents, terminated)
