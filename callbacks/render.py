@@ -10,7 +10,7 @@ from stable_baselines3.common.logger import Image, Video
 
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.envs.render import montage
+from sb3_wildfire.envs.render import legend, montage
 from sb3_wildfire.episodes import record_episode
 
 __all__ = ["RenderEpisodeCallback"]
@@ -19,9 +19,10 @@ __all__ = ["RenderEpisodeCallback"]
 class RenderEpisodeCallback(BaseCallback):
     """Every ``render_freq`` calls, play one fire greedily and log it to TensorBoard.
 
-    ``mode="image"`` logs ``render/episode``, a montage of ``n_frames`` evenly spaced frames (with
-    Pillow, a dependency); ``mode="video"`` logs the whole fire as a video (needs moviepy: the
-    ``video`` extra). The fire is the same at every call (``seed``), so progress is easy to compare.
+    ``mode="image"`` logs ``render/episode``, a montage of ``n_frames`` evenly spaced frames, each under its
+    step and score so far, with a key to the colours (with Pillow, a dependency); ``mode="video"`` logs the
+    whole fire as a video (needs moviepy: the ``video`` extra). The fire is the same at every call
+    (``seed``), so progress is easy to compare.
 
     ``render_freq`` counts calls of the callback, that is vector-env steps (``n_envs * n_drones``
     timesteps each).
@@ -67,10 +68,13 @@ class RenderEpisodeCallback(BaseCallback):
             self.model,
             seed=self.seed,
             max_frames=self.n_frames if self.mode == "image" else None,
+            annotate=True,
             **self.env_kwargs,
         )
         if self.mode == "image":
-            self.logger.record("render/episode", Image(montage(frames), "HWC"), exclude=("stdout", "log", "json", "csv"))
+            tiles = montage(frames)
+            picture = np.concatenate([tiles, legend(tiles.shape[1])], axis=0)
+            self.logger.record("render/episode", Image(picture, "HWC"), exclude=("stdout", "log", "json", "csv"))
         else:
             import torch
 

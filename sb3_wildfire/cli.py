@@ -357,34 +357,46 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def _add_render(commands: Any) -> None:
-    from sb3_wildfire.envs.render import save_gif
+    from sb3_wildfire.envs.render import save_video
 
-    parser = commands.add_parser("render", help="one fire played by a model, as a GIF")
+    parser = commands.add_parser("render", help="one fire played by a model, as a GIF or an MP4")
     _add_model_arguments(parser)
-    parser.add_argument("--output", required=True, help="the GIF to write (must not exist)")
+    parser.add_argument(
+        "--output", required=True, help="the .gif (Pillow) or .mp4 (the `video` extra) to write; it must not exist"
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace --output if it exists (never through a link)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the fire (default: 0)")
-    fps = _default(save_gif, "fps")
+    fps = _default(save_video, "fps")
     parser.add_argument("--fps", type=_positive_float, default=fps, help=f"frames per second (default: {fps:g})")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_render, parser))
 
 
 def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.envs.render import save_gif
+    import numpy as np
+
+    from sb3_wildfire.envs.render import check_video_path, legend, save_video
     from sb3_wildfire.episodes import record_episode
 
     output = Path(args.output)
-    if output.exists() or output.is_symlink():
-        what = "is a symbolic link" if output.is_symlink() else "already exists"
-        parser.error(f"argument --output: {str(output)!r} {what}; it is not overwritten or written through")
+    try:  # the name first: a wrong suffix or a missing extra fails before the fire is played
+        check_video_path(output)
+    except (ValueError, ImportError) as error:
+        parser.error(f"argument --output: {error}")
+    if output.is_symlink():
+        parser.error(f"argument --output: {str(output)!r} is a symbolic link; it is not written through")
+    if output.is_dir() or (output.exists() and not args.overwrite):
+        what = "is a folder" if output.is_dir() else "already exists (add --overwrite to replace it)"
+        parser.error(f"argument --output: {str(output)!r} {what}")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
     path = _model_path(parser, args)
     model, run_env = _load(path, args.algo)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
-    frames, info = record_episode(model, seed=args.seed, **env_kwargs)
-    save_gif(frames, str(output), fps=args.fps)
+    frames, info = record_episode(model, seed=args.seed, annotate=True, **env_kwargs)
+    key = legend(frames[0].shape[1])
+    save_video([np.concatenate([frame, key], axis=0) for frame in frames], output, fps=args.fps)
     print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
     return 0
 

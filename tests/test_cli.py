@@ -83,7 +83,33 @@ def test_render_gif(trained_run):
     assert output.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     assert "frames" in result.stdout
     again = cli("render", run_dir / "final_model.zip", "--output", output, cwd=folder, check=False)
-    assert again.returncode == 2 and "already exists" in again.stderr
+    assert again.returncode == 2 and "already exists" in again.stderr and "--overwrite" in again.stderr
+    from PIL import Image
+
+    with Image.open(output) as gif:
+        n_frames, height = gif.n_frames, gif.size[1]
+    assert f"{n_frames} frames" in result.stdout
+    assert height == 8 * 48 + 16 + 34  # the forest, under the step and score strip, over the colour key
+    replaced = cli("render", run_dir / "final_model.zip", "--output", output, "--overwrite", "--seed", "5", cwd=folder)
+    assert "frames" in replaced.stdout
+
+
+def test_render_mp4(trained_run):
+    import imageio_ffmpeg
+
+    folder, run_dir = trained_run
+    output = folder / "fire.mp4"
+    result = cli("render", run_dir / "final_model.zip", "--output", output, cwd=folder)
+    assert output.read_bytes()[4:8] == b"ftyp"  # an MP4 container
+    n_frames, _ = imageio_ffmpeg.count_frames_and_secs(str(output))
+    assert f"{n_frames} frames" in result.stdout
+
+
+def test_render_checks_the_file_name_before_playing_the_fire(tmp_path):
+    # the model does not exist: an error about it would mean the fire was about to be played first
+    result = cli("render", tmp_path / "missing.zip", "--output", tmp_path / "fire.avi", cwd=tmp_path, check=False)
+    assert result.returncode == 2 and "must end in .gif" in result.stderr and ".mp4" in result.stderr
+    assert "missing.zip" not in result.stderr and not (tmp_path / "fire.avi").exists()
 
 
 def test_resume_a_finished_run_to_more_timesteps(trained_run):

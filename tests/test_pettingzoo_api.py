@@ -171,3 +171,17 @@ def test_actions_for_unknown_agents_are_refused():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"names agents that are not live: \['drone_7'\]"):
         env.step({"drone_0": 0, "drone_1": 0, "drone_7": 0})
+
+
+def test_montage_leaves_gaps_and_the_key_and_overlay_fit_any_width():
+    from sb3_wildfire.envs.render import legend, montage, overlay
+
+    frames = [np.full((10, 20, 3), value, dtype=np.uint8) for value in (0, 50, 100)]
+    tiles = montage(frames, columns=2, gap=4)
+    assert tiles.shape == (2 * 10 + 4, 2 * 20 + 4, 3)
+    assert (tiles[:10, 20:24] == 255).all() and (tiles[10:14] == 255).all()  # white gaps between tiles
+    assert (tiles[14:, 24:] == 255).all()  # the missing fourth tile is blank
+    assert (tiles[14:24, :20] == 100).all()
+    for width in (30, 200, 800):
+        assert legend(width).shape[1:] == (width, 3)
+        assert overlay(frames[0], "step 3").shape == (10 + 16, 20, 3)

@@ -10,7 +10,17 @@ from sb3_wildfire.common.files import atomic_write
 from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
 
-__all__ = ["ansi_frame", "montage", "rgb_frame", "save_gif"]
+__all__ = [
+    "VIDEO_FORMATS",
+    "ansi_frame",
+    "check_video_path",
+    "legend",
+    "montage",
+    "overlay",
+    "rgb_frame",
+    "save_gif",
+    "save_video",
+]
 
 _LIGHT_GREEN = np.array([214, 232, 160], dtype=np.float64)
 _DARK_GREEN = np.array([24, 94, 32], dtype=np.float64)
@@ -151,6 +161,76 @@ def _pillow():
     return Image
 
 
+#: The file formats :func:`save_video` writes, by suffix, and what each needs.
+VIDEO_FORMATS = {".gif": "Pillow, a dependency", ".mp4": "imageio-ffmpeg, the `video` extra"}
+_TEXT = (255, 255, 255)
+_STRIP = (32, 32, 32)
+
+
+def check_video_path(path: str | os.PathLike) -> str:
+    """Return the suffix of ``path`` if :func:`save_video` can write it; raise ``ValueError`` or ``ImportError`` otherwise.
+
+    Call it before playing a fire, so a wrong name fails at once, not after the fire.
+    """
+    suffix = os.path.splitext(os.fspath(path))[1].lower()
+    if suffix not in VIDEO_FORMATS:
+        allowed = " or ".join(f"{s} ({needs})" for s, needs in VIDEO_FORMATS.items())
+        raise ValueError(f"the file must end in {allowed}, got {os.fspath(path)!r}")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError as error:
+            raise ImportError(
+                f"writing {os.fspath(path)!r} as MP4 needs imageio-ffmpeg: pip install 'sb3-wildfire[video]' (or write a .gif)"
+            ) from error
+    return suffix
+
+
+def _text_strip(width: int, text: str, height: int = 16) -> np.ndarray:
+    """Return a dark ``(height, width, 3)`` strip with ``text`` in white (Pillow's built-in font)."""
+    from PIL import ImageDraw
+
+    strip = _pillow().new("RGB", (width, height), _STRIP)
+    ImageDraw.Draw(strip).text((4, 2), text, fill=_TEXT)
+    return np.asarray(strip)
+
+
+def overlay(frame: np.ndarray, text: str) -> np.ndarray:
+    """Return ``frame`` under a header strip holding ``text`` (the step and score of a rendered fire, say)."""
+    return np.concatenate([_text_strip(frame.shape[1], text), frame], axis=0)
+
+
+def legend(width: int) -> np.ndarray:
+    """Return a key to :func:`rgb_frame`'s colours, ``(H, width, 3)``, to put under a frame or a montage.
+
+    Left panel: healthy vegetation from sparse (light) to dense (dark green), burning, burned, a drone.
+    Right panel: temperature from 0 (black) through red and yellow to ``max_temperature`` (white).
+    """
+    from PIL import ImageDraw
+
+    image = _pillow().new("RGB", (width, 34), (255, 255, 255))
+    draw = ImageDraw.Draw(image)
+    x = 4
+    swatches = [
+        ("sparse", _LIGHT_GREEN),
+        ("dense", _DARK_GREEN),
+        ("burning", _FIRE),
+        ("burned", _ASH),
+        ("drone", _DRONE),
+    ]
+    for label, colour in swatches:
+        draw.rectangle([x, 4, x + 10, 14], fill=tuple(int(c) for c in colour), outline=(0, 0, 0))
+        draw.text((x + 14, 3), label, fill=(0, 0, 0))
+        x += 14 + int(draw.textlength(label)) + 10
+    ramp_width = max(min(width - 8, 160), 16)
+    ramp = _heat_colours(np.linspace(0.0, 1.0, ramp_width))
+    strip = np.asarray(image).copy()
+    strip[20:30, 4 : 4 + ramp_width] = ramp[None, :, :]
+    image = _pillow().fromarray(strip)
+    ImageDraw.Draw(image).text((8 + ramp_width, 19), "temperature (right panel): 0 to max_temperature", fill=(0, 0, 0))
+    return np.asarray(image)
+
+
 def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
     """Write RGB ``frames`` to ``path`` as an animated GIF (with Pillow), atomically."""
     if not frames:
@@ -163,15 +243,45 @@ def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.
     )
 
 
-def montage(frames: list[np.ndarray], columns: int = 2) -> np.ndarray:
-    """Frames tiled row by row into one image (blank cells padded white)."""
+def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path``, a GIF (Pillow) or an MP4 (H.264 through imageio-ffmpeg), by its suffix; atomically."""
+    suffix = check_video_path(path)
+    if suffix == ".gif":
+        save_gif(frames, path, fps)
+        return
+    if not frames:
+        raise ValueError("`frames` is empty: nothing to write")
+    fps = check_float("fps", fps, 0.0, low_open=True)
+    import imageio_ffmpeg
+
+    height, width = frames[0].shape[:2]
+    even = (height + height % 2, width + width % 2)  # H.264 in yuv420p needs even sides
+
+    def write(tmp: object) -> None:
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp), (even[1], even[0]), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1
+        )
+        writer.send(None)
+        for frame in frames:
+            padded = np.full((*even, 3), 255, dtype=np.uint8)
+            padded[:height, :width] = frame
+            writer.send(np.ascontiguousarray(padded))
+        writer.close()
+
+    atomic_write(path, write)
+
+
+def montage(frames: list[np.ndarray], columns: int = 2, gap: int = 6) -> np.ndarray:
+    """Frames tiled row by row into one image, ``gap`` white pixels between tiles (blank tiles padded white)."""
     if not frames:
         raise ValueError("`frames` is empty")
     columns = check_int("columns", columns, 1)
+    gap = check_int("gap", gap, 0)
     height, width, _ = frames[0].shape
     rows = -(-len(frames) // columns)
-    canvas = np.full((rows * height, columns * width, 3), 255, dtype=np.uint8)
+    canvas = np.full((rows * height + (rows - 1) * gap, columns * width + (columns - 1) * gap, 3), 255, dtype=np.uint8)
     for index, frame in enumerate(frames):
         row, col = divmod(index, columns)
-        canvas[row * height : (row + 1) * height, col * width : (col + 1) * width] = frame
+        top, left = row * (height + gap), col * (width + gap)
+        canvas[top : top + height, left : left + width] = frame
     return canvas
