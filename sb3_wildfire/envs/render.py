@@ -211,7 +211,7 @@ def legend(width: int) -> np.ndarray:
     image = _pillow().new("RGB", (width, 34), (255, 255, 255))
     draw = ImageDraw.Draw(image)
     x = 4
-    swatches = [
+    swatches: list[tuple[str, np.ndarray]] = [
         ("sparse", _LIGHT_GREEN),
         ("dense", _DARK_GREEN),
         ("burning", _FIRE),
@@ -219,7 +219,7 @@ def legend(width: int) -> np.ndarray:
         ("drone", _DRONE),
     ]
     for label, colour in swatches:
-        draw.rectangle([x, 4, x + 10, 14], fill=tuple(int(c) for c in colour), outline=(0, 0, 0))
+        draw.rectangle([x, 4, x + 10, 14], fill=tuple(int(c) for c in colour.tolist()), outline=(0, 0, 0))
         draw.text((x + 14, 3), label, fill=(0, 0, 0))
         x += 14 + int(draw.textlength(label)) + 10
     ramp_width = max(min(width - 8, 160), 16)
