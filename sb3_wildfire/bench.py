@@ -33,7 +33,16 @@ def _check(seconds: float, seed: int, n_forests: int = 1) -> None:
     check_int("n_forests", n_forests, 1)
 
 
-__all__ = ["bench_dqn", "bench_parallel_env", "bench_simulator", "bench_train", "bench_vec_env", "main"]
+__all__ = [
+    "GRIDS",
+    "bench_dqn",
+    "bench_grid",
+    "bench_parallel_env",
+    "bench_simulator",
+    "bench_train",
+    "bench_vec_env",
+    "main",
+]
 
 
 def bench_parallel_env(
@@ -110,6 +119,53 @@ def bench_vec_env(
         "drone_steps_per_s": steps * env.num_envs / elapsed,
         # how often a forest starts a new fire (each one a reset and n_drones final infos)
         "mean_fire_length": steps * n_forests / max(finished / n_drones, 1),
+    }
+
+
+#: The grids of :func:`bench_grid`'s table.
+GRIDS = (32, 64, 128, 256, 512, 1024)
+
+
+def bench_grid(grid_size: int, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:
+    """Measure the cost per cell-step at ``grid_size``, over as many forests as fit in 2**20 cells (at most 64).
+
+    Returns nanoseconds per cell and step of the simulator's step (random actions, finished forests
+    reset; its matrix products on one BLAS thread, as always) and of the temperature update alone with
+    BLAS pinned to one thread and with the process's own BLAS thread count (``OMP_NUM_THREADS`` and the
+    like; all cores by default), each measured for about ``seconds / 3``.
+    """
+    _check(seconds, seed)
+    check_int("grid_size", grid_size, 5, 1024)
+    from sb3_wildfire.common.threads import one_blas_thread
+
+    n_forests = max(1, min(64, 2**20 // (grid_size * grid_size)))
+    sim = WildfireSimulator(n_forests, WildfireConfig(grid_size=grid_size), np.random.default_rng(seed))
+    rng = np.random.default_rng(seed + 1)
+    sim.reset()
+    cells = n_forests * grid_size * grid_size
+
+    def rate(step: Any) -> float:
+        steps, start = 0, time.perf_counter()
+        while steps < 2 or time.perf_counter() - start < seconds / 3:
+            step()
+            steps += 1
+        return (time.perf_counter() - start) / steps / cells * 1e9
+
+    def sim_step() -> None:
+        result = sim.step(rng.integers(N_ACTIONS, size=(n_forests, sim.config.n_drones)))
+        done = np.flatnonzero(result.terminated | result.truncated)
+        if done.size:
+            sim.reset(done)
+
+    def pinned() -> None:
+        with one_blas_thread():
+            sim.forest.update_temperature()
+
+    return {
+        "forests": n_forests,
+        "step_ns_per_cell": rate(sim_step),
+        "temperature_pinned_ns_per_cell": rate(pinned),
+        "temperature_default_ns_per_cell": rate(sim.forest.update_temperature),
     }
 
 

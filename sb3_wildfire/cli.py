@@ -646,7 +646,15 @@ def _add_bench(commands: Any) -> None:
 
 
 def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.bench import bench_dqn, bench_parallel_env, bench_simulator, bench_train, bench_vec_env
+    from sb3_wildfire.bench import (
+        GRIDS,
+        bench_dqn,
+        bench_grid,
+        bench_parallel_env,
+        bench_simulator,
+        bench_train,
+        bench_vec_env,
+    )
 
     if args.what == "train":
         print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
@@ -675,6 +683,16 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(
             f"{scenario:>16} {figures['drone_steps_per_s']:>14,.0f} "
             f"{100 * figures['drone_steps_per_s'] / calm['drone_steps_per_s']:>7.0f}% {figures['mean_fire_length']:>15.1f}"
+        )
+    print()
+    print("Cost per cell-step by grid (nanoseconds): the simulator's step, and its temperature update alone with")
+    print("BLAS on one thread (what the simulator does) and on the process's default thread count")
+    print(f"{'grid':>8} {'forests':>8} {'step':>10} {'temp, 1 thread':>15} {'temp, default':>14}")
+    for grid_size in GRIDS:
+        figures = bench_grid(grid_size, seconds=args.seconds)
+        print(
+            f"{grid_size:>8} {figures['forests']:>8} {figures['step_ns_per_cell']:>10.1f} "
+            f"{figures['temperature_pinned_ns_per_cell']:>15.1f} {figures['temperature_default_ns_per_cell']:>14.1f}"
         )
     forests = _default(bench_dqn, "n_envs")
     for preset in reversed(PRESETS):

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.threads import one_blas_thread
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
@@ -111,12 +112,13 @@ class WildfireSimulator:
         The returned array is new; only the reset forests are observed again.
         """
         forests = np.arange(self.n_forests) if indices is None else np.asarray(list(indices), dtype=np.int64)
-        for b in forests.tolist():
-            # one forest at a time, so a batch of one draws exactly what a lone env draws
-            self.forest.reset(self.rng, [b], settle=False)
-            self.drones.reset(self.rng, [b])
-            self.lengths[b] = 0
-        self.forest.settle()  # the reset forests' shifted heat kernels, built in one batch
+        with one_blas_thread():  # the vegetation filters and first temperature fields are matrix products
+            for b in forests.tolist():
+                # one forest at a time, so a batch of one draws exactly what a lone env draws
+                self.forest.reset(self.rng, [b], settle=False)
+                self.drones.reset(self.rng, [b])
+                self.lengths[b] = 0
+            self.forest.settle()  # the reset forests' shifted heat kernels, built in one batch
         if indices is None or self.observations is None:
             self.observations = self._observe()
         else:
@@ -159,7 +161,8 @@ class WildfireSimulator:
         doused, doused_cells = drones.douse(forest.cells, old_temperature)
         forest.douse(doused_cells)
         forest.spread(self.rng, self.lengths)
-        forest.update_temperature()
+        with one_blas_thread():  # a batch of small matrix products: fastest, and the same, on one thread
+            forest.update_temperature()
         forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
