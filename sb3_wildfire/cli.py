@@ -325,7 +325,8 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
     from sb3_wildfire.evaluation import check_model_fits
 
     try:
-        check_model_fits(model, drone_observation_space(WildfireConfig(**env_kwargs)), drone_action_space())
+        config = WildfireConfig(**env_kwargs)
+        check_model_fits(model, drone_observation_space(config), drone_action_space(), config)
     except ValueError as error:
         raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
 

@@ -62,12 +62,22 @@ def _brief(space: Any) -> str:
     return f"{type(space).__name__}{tuple(shape)}" if type(space).__name__ == "Box" and shape is not None else str(space)
 
 
-def check_model_fits(model: Any, observation_space: Any, action_space: Any) -> None:
-    """Raise ``ValueError`` if ``model`` (anything with SB3's spaces) was built for other spaces than the env's.
+#: Keywords whose difference changes what a feature means: a model is refused on an env that differs in one.
+REFUSED_DIFFERENCES = ("log_temperature",)
+#: Keywords whose difference a model may be scored across (transfer), with a warning naming both values.
+WARNED_DIFFERENCES = ("grid_size", "n_drones", "max_temperature", "help_feature")
+
+
+def check_model_fits(model: Any, observation_space: Any, action_space: Any, config: WildfireConfig | None = None) -> None:
+    """Raise ``ValueError`` if ``model`` (anything with SB3's spaces) was built for another env than this one.
 
     Observations of another shape or actions of another space are refused with both named (a model of
-    another env, CartPole say); the same shapes with other bounds (another grid size) warn, since scaled
-    features may still transfer.
+    another env, CartPole say). With ``config`` and a model that records the env it was trained on (every
+    model this package saves), the env keywords are compared too: a difference in
+    :data:`REFUSED_DIFFERENCES` (the temperature features on another scale) is refused, one in
+    :data:`WARNED_DIFFERENCES` (another grid, team size, ...) warns with both values, since the policy may
+    still transfer; the other keywords (the fire's dynamics, the weather) are the evaluation's to change.
+    The same shapes with other bounds (another grid size) warn too.
     """
     import warnings
 
@@ -82,6 +92,26 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any) -> N
             f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
             f"env gives observations {_brief(observation_space)} and actions {_brief(action_space)}"
         )
+    trained = _trained_env(model)
+    if config is not None and trained is not None:
+        here = dataclasses.asdict(config)
+        refused = [key for key in REFUSED_DIFFERENCES if key in trained and trained[key] != here[key]]
+        if refused:
+            raise ValueError(
+                "the model was trained on another env: "
+                + ", ".join(f"`{key}`={trained[key]!r} there, {here[key]!r} here" for key in refused)
+                + " (its features would mean something else)"
+            )
+        warned = [key for key in WARNED_DIFFERENCES if key in trained and trained[key] != here[key]]
+        if warned:
+            warnings.warn(
+                "the model was trained on another env: "
+                + ", ".join(f"`{key}`={trained[key]!r} there, {here[key]!r} here" for key in warned)
+                + "; its scores here measure transfer",
+                UserWarning,
+                stacklevel=3,
+            )
+            return
     if isinstance(model_obs, spaces.Box) and not (
         np.array_equal(model_obs.low, observation_space.low) and np.array_equal(model_obs.high, observation_space.high)
     ):
@@ -91,6 +121,13 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any) -> N
             UserWarning,
             stacklevel=3,
         )
+
+
+def _trained_env(model: Any) -> dict[str, Any] | None:
+    """Return the env keywords recorded in ``model`` (:func:`~sb3_wildfire.algos.stamp_model`), or ``None``."""
+    record = getattr(model, "wildfire", None)
+    env_kwargs = record.get("env_kwargs") if isinstance(record, dict) else None
+    return env_kwargs if isinstance(env_kwargs, dict) else None
 
 
 def check_episodes(n_episodes: Any) -> int:
@@ -190,7 +227,7 @@ def evaluate(
         env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     elif env_kwargs:
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
-    check_model_fits(model, env.observation_space, env.action_space)
+    check_model_fits(model, env.observation_space, env.action_space, env.config)
     n_forests, n_drones = env.n_forests, env.n_drones
     quota = np.full(n_forests, n_episodes // n_forests)
     quota[: n_episodes % n_forests] += 1

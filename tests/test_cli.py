@@ -204,6 +204,47 @@ def test_a_model_of_another_env_is_refused_in_one_line(tmp_path, algo):
     _one_line_error(result, "does not fit this env", "observations Box(4,)", "observations Box(15,) and actions Discrete(8)")
 
 
+def test_a_model_of_another_env_of_the_same_shapes_is_refused_or_warned_naming_both(trained_run, tmp_path):
+    folder, run_dir = trained_run  # trained on grid 8, 5 drones, log temperature
+    model = run_dir / "final_model.zip"
+    refused = cli("evaluate", model, "--episodes", "2", "--no-log-temperature", cwd=folder, check=False)
+    _one_line_error(refused, "does not fit this env", "`log_temperature`=True there, False here")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}  # the warnings shown, unlike cli()
+    warned = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sb3_wildfire.cli",
+            "evaluate",
+            str(model),
+            "--episodes",
+            "2",
+            "--grid-size",
+            "12",
+            "--n-drones",
+            "3",
+            "--json",
+        ],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert warned.returncode == 0, warned.stderr
+    assert "`grid_size`=8 there, 12 here" in warned.stderr and "`n_drones`=5 there, 3 here" in warned.stderr
+    assert "measure transfer" in warned.stderr
+    same = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(model), "--episodes", "2", "--ignition-rate", "0.4"],
+        cwd=folder,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert same.returncode == 0 and "trained on another env" not in same.stderr  # the fire's dynamics are the evaluation's
+
+
 def test_a_bad_policy_file_inside_the_zip_is_one_line(tmp_path):
     import zipfile
 
