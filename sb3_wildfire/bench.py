@@ -97,15 +97,17 @@ def bench_vec_env(
     seconds: float = 3.0,
     seed: int = 0,
     scenario: str | None = None,
+    wrappers: list[Any] | None = None,
 ) -> dict[str, float]:
-    """Step :class:`~sb3_wildfire.WildfireVecEnv` (infos and auto-reset included) with random actions.
+    """Step :func:`~sb3_wildfire.make_vec_env`'s env (infos and auto-reset included) with random actions.
 
-    ``scenario`` measures the env under one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS`.
+    ``scenario`` measures the env under one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS`;
+    ``wrappers`` (a list, ``[]`` for none) measures the SuperSuit backend instead of the batched one.
     """
     _check(seconds, seed, n_forests)
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+    from sb3_wildfire.envs.vec_env import make_vec_env
 
-    env = WildfireVecEnv(n_envs=n_forests, seed=seed, scenario=scenario, grid_size=grid_size, n_drones=n_drones)
+    env = make_vec_env(n_forests, seed, wrappers, scenario=scenario, grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed + 1)
     env.reset()
     steps = finished = 0

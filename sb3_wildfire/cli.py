@@ -666,7 +666,12 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     for grid_size in (grid, 2 * grid):
         figures = bench_parallel_env(grid_size, n_drones, seconds=args.seconds)
         print(f"{grid_size:>8} {figures['steps_per_s']:>14,.0f} {figures['drone_steps_per_s']:>14,.0f}")
-    for label, bench in (("Batched simulator", bench_simulator), ("Vector env (infos and auto-reset)", bench_vec_env)):
+    backends = (
+        ("Batched simulator", bench_simulator),
+        ("Vector env (infos and auto-reset)", bench_vec_env),
+        ("Vector env, SuperSuit backend (make_vec_env(wrappers=[]))", functools.partial(bench_vec_env, wrappers=[])),
+    )
+    for label, bench in backends:
         print()
         print(f"{label}, grid {grid}, {n_drones} drones per forest, random actions, finished forests reset")
         print(f"{'forests':>8} {'slots':>6} {'drone-steps/s':>14}")

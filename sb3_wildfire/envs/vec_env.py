@@ -222,11 +222,23 @@ class WildfireVecEnv(VecEnv):
         return self.sim.max_cycles
 
 
-def make_vec_env(n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> WildfireVecEnv:
-    """Return a :class:`WildfireVecEnv` of ``n_envs`` forests: ``n_envs * n_drones`` slots, one per drone.
+def make_vec_env(n_envs: int = 1, seed: int | None = None, wrappers: Sequence[Any] | None = None, **env_kwargs: Any) -> VecEnv:
+    """Return an SB3 ``VecEnv`` of ``n_envs`` forests: ``n_envs * n_drones`` slots, one per drone.
+
+    By default the batched :class:`WildfireVecEnv` (every forest stepped as one array). With ``wrappers``
+    (a sequence of PettingZoo wrappers, e.g. ``[lambda env: supersuit.frame_stack_v1(env, 4)]``; ``[]`` for
+    none), SuperSuit's pipeline instead: the wrappers composed on the PettingZoo env, flattened by SuperSuit
+    (:class:`~sb3_wildfire.envs.supersuit_vec_env.SuperSuitVecEnv`), with the same slots and infos.
 
     :param n_envs: number of forests
     :param seed: seed of the first ``reset()``
+    :param wrappers: PettingZoo wrappers for SuperSuit's backend (``None``: the batched backend)
     :param env_kwargs: keyword arguments of the environment (and ``render_mode``, ``scenario``)
     """
+    if wrappers is not None:
+        if isinstance(wrappers, (str, bytes)) or not isinstance(wrappers, Sequence):
+            raise TypeError(f"`wrappers` must be a list of PettingZoo wrappers or None, got {wrappers!r}")
+        from sb3_wildfire.envs.supersuit_vec_env import SuperSuitVecEnv
+
+        return SuperSuitVecEnv(n_envs=n_envs, wrappers=wrappers, seed=seed, **env_kwargs)
     return WildfireVecEnv(n_envs=n_envs, seed=seed, **env_kwargs)
