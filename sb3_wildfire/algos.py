@@ -25,6 +25,7 @@ if TYPE_CHECKING:
 __all__ = [
     "ALGOS",
     "ALGO_NAMES",
+    "GUIDED_ALGOS",
     "MODEL_DATA_KEYS",
     "MODEL_RECORD",
     "PRESETS",
@@ -49,7 +50,11 @@ _ALGO_CLASSES = {
     "ppo": ("stable_baselines3", "PPO", None),
     "a2c": ("stable_baselines3", "A2C", None),
     "qrdqn": ("sb3_contrib", "QRDQN", "contrib"),
+    "guided-dqn": ("sb3_wildfire.guidance", "GuidedDQN", None),
+    "guided-qrdqn": ("sb3_wildfire.guidance", "GuidedQRDQN", "contrib"),
 }
+#: The guided algorithms (:mod:`sb3_wildfire.guidance`), by the algorithm each guides.
+GUIDED_ALGOS = {"dqn": "guided-dqn", "qrdqn": "guided-qrdqn"}
 
 
 class UnknownAlgorithmError(KeyError, ValueError):
@@ -74,7 +79,7 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
             if extra is None:
                 raise
             raise ImportError(
-                f"{attribute} needs {module.replace('_', '-')}: install the `{extra}` extra, "
+                f"{attribute} needs {'sb3-contrib' if extra == 'contrib' else module.replace('_', '-')}: install the `{extra}` extra, "
                 f"pip install 'sb3-wildfire[{extra}]'"
             ) from error
 
@@ -88,7 +93,8 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
         return name in _ALGO_CLASSES
 
 
-#: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``).
+#: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``, and the guided
+#: ``guided-dqn`` and ``guided-qrdqn`` of :mod:`sb3_wildfire.guidance`).
 ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
 #: The names of :data:`ALGOS`, as a tuple.
 ALGO_NAMES = tuple(_ALGO_CLASSES)
@@ -110,6 +116,9 @@ MODEL_DATA_KEYS = frozenset(
         "replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs",
         "sde_sample_freq", "seed", "start_time", "target_kl", "target_update_interval", "tau",
         "tensorboard_log", "train_freq", "use_sde", "use_sde_at_warmup", "verbose", "vf_coef", MODEL_RECORD,
+        # the guided algorithms' own (sb3_wildfire.guidance)
+        "guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight", "margin",
+        "demo_lengths", "_guide_rng_state",
     }
 )  # fmt: skip
 
@@ -129,7 +138,7 @@ def algo_name(model: BaseAlgorithm) -> str | None:
     """Return the name in :data:`ALGOS` of ``model``'s class (``None`` for an algorithm not in the registry)."""
     for name, (module, attribute, _) in _ALGO_CLASSES.items():
         cls = type(model)
-        if cls.__name__ == attribute and cls.__module__.split(".")[0] == module:
+        if cls.__name__ == attribute and (cls.__module__ == module or cls.__module__.startswith(module + ".")):
             return name
     return None
 
@@ -217,7 +226,8 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
 
     In order: the model's own ``wildfire`` record (every model trained by this package since 0.2), the
     ``algo`` of the run folder's ``config.json`` (runs of 0.1), the package of the saved policy class
-    (``stable_baselines3.dqn`` or ``sb3_contrib.qrdqn``: one algorithm each). PPO and A2C share their policy
+    (``stable_baselines3.dqn`` or ``sb3_contrib.qrdqn``: one algorithm each, guided where the data hold
+    ``guide``). PPO and A2C share their policy
     class, so a PPO or A2C file with neither record is refused with a message saying so.
     """
     path = Path(path)
@@ -232,7 +242,7 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     module = policy.get("__module__", "") if isinstance(policy, dict) else ""
     for name, package in (("qrdqn", "sb3_contrib.qrdqn."), ("dqn", "stable_baselines3.dqn.")):
         if module.startswith(package):
-            return name
+            return GUIDED_ALGOS[name] if "guide" in data else name  # only the guided classes save `guide`
     raise ModelFileError(
         f"{str(path)!r} does not say which algorithm saved it (policy {module or 'unknown'!r}, no run folder "
         f"config.json beside it): name it (`algo=` or --algo, one of {list(ALGOS)})"

@@ -23,7 +23,7 @@ from typing import Any
 
 from torch import nn
 
-from sb3_wildfire.algos import ALGOS, PRESETS
+from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, PRESETS
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.torch_layers import ScaledObservation
@@ -121,10 +121,12 @@ def default_hyperparams(
     """Return the keyword arguments of ``algo`` for ``preset`` (a new dict, free to change).
 
     ``"tuned"`` is our settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned
-    preset and get the paper's network on SB3's defaults), ``"paper"`` the paper's.
+    preset and get the paper's network on SB3's defaults), ``"paper"`` the paper's. A guided algorithm
+    (``guided-dqn``, ``guided-qrdqn``) gets those of the algorithm it guides, guidance off.
     """
     check_choice("algo", algo, ALGOS)
     check_choice("preset", preset, PRESETS)
+    algo = {guided: base for base, guided in GUIDED_ALGOS.items()}.get(algo, algo)
     if preset == "tuned" and algo in ("dqn", "qrdqn"):
         kwargs = tuned_dqn_kwargs(total_timesteps, grid_size, weather)
         if algo == "qrdqn":

@@ -324,6 +324,8 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
 #: The arrays of SB3's ``ReplayBuffer`` a checkpoint keeps (``next_observations`` is absent when the
 #: buffer optimises memory).
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+#: The demonstrations of a guided model's :class:`~sb3_wildfire.guidance.DemoReplayBuffer` (kept whole).
+_DEMO_ARRAYS = ("demo_observations", "demo_next_observations", "demo_actions", "demo_rewards", "demo_dones")
 
 
 def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
@@ -335,6 +337,7 @@ def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     buffer = model.replay_buffer
     rows = buffer.buffer_size if buffer.full else buffer.pos
     arrays = {name: getattr(buffer, name)[:rows] for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None}
+    arrays.update({name: getattr(buffer, name) for name in _DEMO_ARRAYS if getattr(buffer, name, None) is not None})
     meta = {
         "pos": int(buffer.pos),
         "full": bool(buffer.full),
@@ -373,11 +376,13 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         meta = {"pos": loaded.pos, "full": loaded.full, "buffer_size": loaded.buffer_size, "n_envs": loaded.n_envs}
         rows = loaded.buffer_size if loaded.full else loaded.pos
         arrays = {name: getattr(loaded, name)[:rows] for name in _BUFFER_ARRAYS if getattr(loaded, name, None) is not None}
+        demos = {}
     else:
         try:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
+                demos = {name: data[name] for name in _DEMO_ARRAYS if name in data.files}
             if not isinstance(meta, dict):
                 raise ValueError("its meta is not a JSON object")
             for name, low in (("pos", 0), ("buffer_size", 1), ("n_envs", 1)):
@@ -396,6 +401,20 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         if target is None or target.shape[1:] != array.shape[1:] or len(array) > len(target):
             raise RunFileError(f"{str(path)!r}: its {name} do not fit the model's replay buffer")
         target[: len(array)] = array
+    if demos:
+        target_demos = {name: getattr(buffer, name, None) for name in _DEMO_ARRAYS}
+        lengths = {len(array) for array in demos.values()}
+        if (
+            set(demos) != set(_DEMO_ARRAYS)
+            or len(lengths) != 1
+            or any(
+                target is None or target.shape[1:] != demos[name].shape[1:] or target.dtype != demos[name].dtype
+                for name, target in target_demos.items()
+            )
+        ):
+            raise RunFileError(f"{str(path)!r}: its demonstrations do not fit the model's replay buffer")
+        for name, array in demos.items():
+            setattr(buffer, name, array)
     buffer.pos, buffer.full = int(meta["pos"]), bool(meta["full"])
 
 

@@ -136,6 +136,7 @@ ALLOWED: dict[str, set[str]] = {
     "stable_baselines3.dqn.policies": {"DQNPolicy"},
     "sb3_contrib.qrdqn.policies": {"QRDQNPolicy"},
     "sb3_wildfire.torch_layers": {"ScaledObservation"},
+    "sb3_wildfire.guidance": {"DemoReplayBuffer"},
     "sb3_wildfire.policies": {"ScaledObservation"},  # the path models of version 0.1 name
 }
 _WRAPPERS: dict[str, Any] = {
