@@ -78,9 +78,9 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
         except ImportError as error:
             if extra is None:
                 raise
+            package = "sb3-contrib" if extra == "contrib" else module.replace("_", "-")
             raise ImportError(
-                f"{attribute} needs {'sb3-contrib' if extra == 'contrib' else module.replace('_', '-')}: install the `{extra}` extra, "
-                f"pip install 'sb3-wildfire[{extra}]'"
+                f"{attribute} needs {package}: install the `{extra}` extra, pip install 'sb3-wildfire[{extra}]'"
             ) from error
 
     def __iter__(self) -> Iterator[str]:

@@ -20,6 +20,7 @@ from typing import Any
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.common.guidance import GUIDES
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
@@ -49,6 +50,12 @@ _NEW_RUN_ONLY = (
     "run_name",
     "stop_score",
     "hyperparams",
+    "guide",
+    "guide_fraction",
+    "guide_decay",
+    "demo_fires",
+    "protect_demos",
+    "margin_weight",
 )
 
 
@@ -202,6 +209,7 @@ def _add_train(commands: Any) -> None:
     new_run("--eval-episodes", type=_int_at_least(1), help="fires per evaluation")
     new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
     new_run("--hyperparams", type=_hyperparams, help="JSON object (or file) updating the preset's keyword arguments")
+    _add_guide_arguments(new_run)
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     threads = default(train, "threads")
     parser.add_argument("--threads", type=_int_at_least(1), default=threads, help=f"torch threads (default: {threads})")
@@ -214,6 +222,28 @@ def _add_train(commands: Any) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the run folder")
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_train, parser))
+
+
+def _add_guide_arguments(add: Callable[..., None]) -> None:
+    """Add the heuristic-guidance flags (:mod:`sb3_wildfire.guidance`; with any of them, DQN and QR-DQN are guided)."""
+    add("--guide", choices=GUIDES, help="heuristic that takes a share of the exploratory actions")
+    add("--guide-fraction", type=_unit_float, help="share of the exploratory actions the heuristic takes")
+    add("--guide-decay", type=_non_negative_float, help="share of training over which that share falls to 0 (0: constant)")
+    add("--demo-fires", type=_int_at_least(0), help="fires the heuristic plays into the replay buffer before learning")
+    add(
+        "--protect-demos",
+        action=argparse.BooleanOptionalAction,
+        help="keep the demonstrations in the buffer for good",
+    )
+    add("--margin-weight", type=_non_negative_float, help="weight of DQfD's large-margin loss on demonstrations (DQN)")
+
+
+def _unit_float(text: str) -> float:
+    return _argument(lambda: check_float("value", _float(text), 0.0, 1.0))
+
+
+def _non_negative_float(text: str) -> float:
+    return _argument(lambda: check_float("value", _float(text), 0.0))
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:

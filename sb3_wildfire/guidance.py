@@ -47,7 +47,8 @@ from stable_baselines3.common.type_aliases import ReplayBufferSamples
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 from torch.nn import functional as F
 
-from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int
+from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDE_STREAM, GUIDES, check_guidance
+from sb3_wildfire.common.validation import check_bool
 
 if TYPE_CHECKING:
     from stable_baselines3.common.vec_env import VecNormalize
@@ -62,47 +63,11 @@ __all__ = [
     "DemoReplayBuffer",
     "GuidanceMixin",
     "GuidedDQN",
-    "GuidedQRDQN",
     "check_guidance",
 ]
 
-#: The heuristics a model can be guided by (``"none"``: no guided exploration).
-GUIDES = ("none", "greedy", "oracle")
-#: The constructor keywords of guidance, with their defaults.
-GUIDE_KWARGS: dict[str, Any] = {
-    "guide": "none",
-    "guide_fraction": 1.0,
-    "guide_decay": 0.0,
-    "demo_fires": 0,
-    "protect_demos": False,
-    "margin_weight": 0.0,
-    "margin": 0.8,
-}
-#: Second word of the guidance generator's seed, ``[seed, GUIDE_STREAM]``: a stream apart from SB3's.
-GUIDE_STREAM = 0x6775696465  # "guide"
 #: Most forests the demonstrations are played on at once.
 DEMO_FORESTS = 16
-
-
-def check_guidance(
-    guide: Any = "none",
-    guide_fraction: Any = 1.0,
-    guide_decay: Any = 0.0,
-    demo_fires: Any = 0,
-    protect_demos: Any = False,
-    margin_weight: Any = 0.0,
-    margin: Any = 0.8,
-) -> dict[str, Any]:
-    """Return the guidance keywords checked (a clear error names the argument, its value and what is allowed)."""
-    return {
-        "guide": check_choice("guide", guide, GUIDES),
-        "guide_fraction": check_float("guide_fraction", guide_fraction, 0.0, 1.0),
-        "guide_decay": check_float("guide_decay", guide_decay, 0.0),
-        "demo_fires": check_int("demo_fires", demo_fires, 0),
-        "protect_demos": check_bool("protect_demos", protect_demos),
-        "margin_weight": check_float("margin_weight", margin_weight, 0.0),
-        "margin": check_float("margin", margin, 0.0),
-    }
 
 
 def wildfire_vec_env(env: VecEnv | None) -> WildfireVecEnv:
@@ -164,7 +129,7 @@ class DemoReplayBuffer(ReplayBuffer):
         return len(self.demo_rewards)
 
     def live_demos(self) -> int:
-        """Number of demonstrations still sampled (the newest ones, when unprotected)."""
+        """Return how many demonstrations are still sampled (the newest ones, when unprotected)."""
         if self.protect_demos:
             return self.n_demos
         filled = (self.buffer_size if self.full else self.pos) * self.n_envs
@@ -226,7 +191,7 @@ class DemoReplayBuffer(ReplayBuffer):
             dones,
             self._normalize_reward(rewards, env),
         )
-        return ReplayBufferSamples(*tuple(map(self.to_torch, data)))
+        return ReplayBufferSamples(*(self.to_torch(np.asarray(array)) for array in data))
 
 
 class GuidanceMixin:
@@ -297,12 +262,12 @@ class GuidanceMixin:
 
     def save(self, *args: Any, **kwargs: Any) -> None:
         """Save as SB3 does, with the guidance generator's state."""
-        self._guide_rng_state = self._guide_rng.bit_generator.state
+        self._guide_rng_state = dict(self._guide_rng.bit_generator.state)
         super().save(*args, **kwargs)  # type: ignore[misc]
 
     # ------------------------------------------------------------------ exploration
     def current_guide_fraction(self) -> float:
-        """The share of exploratory actions the heuristic takes now (after ``guide_decay`` of training, 0)."""
+        """Return the share of exploratory actions the heuristic takes now (0 after ``guide_decay`` of training)."""
         if self.guide == "none":
             return 0.0
         if self.guide_decay <= 0:
@@ -346,9 +311,7 @@ class GuidanceMixin:
             action, state = self.policy.predict(observation, state, episode_start, deterministic)
         return action, state
 
-    def _sample_action(
-        self, learning_starts: int, action_noise: Any = None, n_envs: int = 1
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _sample_action(self, learning_starts: int, action_noise: Any = None, n_envs: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """SB3's action, where it explores replaced slot by slot by the heuristic's (prob. the guide fraction)."""
         self._explored = False
         action, buffer_action = super()._sample_action(learning_starts, action_noise, n_envs)  # type: ignore[misc]
@@ -385,17 +348,16 @@ class GuidanceMixin:
         assert isinstance(buffer, DemoReplayBuffer)
         config = wildfire_vec_env(self.env).config
         n_forests = min(self.demo_fires, DEMO_FORESTS)
-        env = WildfireVecEnv(
-            n_envs=n_forests, seed=int(self._guide_rng.integers(2**32)), **dataclasses.asdict(config)
-        )
+        env = WildfireVecEnv(n_envs=n_forests, seed=int(self._guide_rng.integers(2**32)), **dataclasses.asdict(config))
         heuristic = self._make_heuristic("greedy" if self.guide == "none" else self.guide, env)
         n_drones = env.n_drones
         recording = np.ones(n_forests, dtype=bool)
         started, written = n_forests, 0
-        observations = env.reset()
+        observations = np.asarray(env.reset())
         while recording.any():
             actions = np.asarray(heuristic.predict(observations)[0])
-            new_observations, rewards, dones, infos = env.step(actions)
+            stepped, rewards, dones, infos = env.step(actions)
+            new_observations = np.asarray(stepped)
             next_observations = new_observations.copy()
             for slot in np.flatnonzero(dones):
                 next_observations[slot] = infos[slot]["terminal_observation"]
@@ -534,7 +496,9 @@ def _guided_qrdqn() -> type:
             **kwargs: Any,
         ) -> None:
             if margin_weight:
-                raise ValueError(f"`margin_weight` must be 0 for QR-DQN (the margin loss is built for DQN), got {margin_weight}")
+                raise ValueError(
+                    f"`margin_weight` must be 0 for QR-DQN (the margin loss is built for DQN), got {margin_weight}"
+                )
             self._init_guidance(
                 guide=guide,
                 guide_fraction=guide_fraction,

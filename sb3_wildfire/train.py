@@ -20,9 +20,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGOS, stamp_model
+from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
+from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
@@ -125,6 +126,12 @@ def train(
     threads: int = 1,
     verbose: int = 1,
     callbacks: list[BaseCallback] | None = None,
+    guide: str = "none",
+    guide_fraction: float = 1.0,
+    guide_decay: float = 0.0,
+    demo_fires: int = 0,
+    protect_demos: bool = False,
+    margin_weight: float = 0.0,
 ) -> tuple[BaseAlgorithm, Path]:
     """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
 
@@ -139,9 +146,24 @@ def train(
     (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
     SIGINT or SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues
     from the last checkpoint.
+
+    Heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN only): ``guide`` (``"none"``,
+    ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
+    linearly to 0 over ``guide_decay`` of training (0: constant); ``demo_fires`` fires played by the
+    heuristic (the greedy one when ``guide="none"``) fill the replay buffer before learning, for good with
+    ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). Any of them
+    trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder and
+    model record that name; with none of them the model is SB3's own class, as before.
     """
     from sb3_wildfire.hyperparams import default_hyperparams
 
+    guidance = check_guidance(guide, guide_fraction, guide_decay, demo_fires, protect_demos, margin_weight)
+    if guidance["guide"] != "none" or guidance["demo_fires"] or guidance["margin_weight"]:
+        if algo not in GUIDED_ALGOS:
+            raise ValueError(
+                f"guidance (`guide`, `demo_fires`, `margin_weight`) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}"
+            )
+        algo = GUIDED_ALGOS[algo]
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
     config = WildfireConfig(**env_kwargs).require_drones()  # validates the env
@@ -158,6 +180,8 @@ def train(
     if run_name is not None:
         check_folder_name("run_name", run_name)
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
+    if algo in GUIDED_ALGOS.values():
+        params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
     params.update(hyperparams or {})
     _check_hyperparams(cls, params)
     record = {
@@ -256,6 +280,8 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
     fraction = getattr(model, "exploration_fraction", None)
     if fraction is None:
         return
+    if getattr(model, "guide_decay", 0):  # a guided model's guide share decays over the same timesteps too
+        model.guide_decay = model.guide_decay * previous_total / total  # type: ignore[attr-defined]
     new_fraction = fraction * previous_total / total  # above 1 when shortened: SB3's schedule allows it
     model.exploration_fraction = new_fraction  # type: ignore[attr-defined]
     model.exploration_schedule = LinearSchedule(  # type: ignore[attr-defined]

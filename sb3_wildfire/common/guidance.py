@@ -1,0 +1,45 @@
+"""The guidance keywords of :mod:`sb3_wildfire.guidance`, their defaults and their checks (cheap to import)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int
+
+__all__ = ["GUIDES", "GUIDE_KWARGS", "GUIDE_STREAM", "check_guidance"]
+
+#: The heuristics a model can be guided by (``"none"``: no guided exploration).
+GUIDES = ("none", "greedy", "oracle")
+#: The constructor keywords of guidance, with their defaults.
+GUIDE_KWARGS: dict[str, Any] = {
+    "guide": "none",
+    "guide_fraction": 1.0,
+    "guide_decay": 0.0,
+    "demo_fires": 0,
+    "protect_demos": False,
+    "margin_weight": 0.0,
+    "margin": 0.8,
+}
+#: Second word of the guidance generator's seed, ``[seed, GUIDE_STREAM]``: a stream apart from SB3's.
+GUIDE_STREAM = 0x6775696465  # "guide"
+
+
+def check_guidance(
+    guide: Any = "none",
+    guide_fraction: Any = 1.0,
+    guide_decay: Any = 0.0,
+    demo_fires: Any = 0,
+    protect_demos: Any = False,
+    margin_weight: Any = 0.0,
+    margin: Any = 0.8,
+) -> dict[str, Any]:
+    """Return the guidance keywords checked (a clear error names the argument, its value and what is allowed)."""
+    return {
+        "guide": check_choice("guide", guide, GUIDES),
+        "guide_fraction": check_float("guide_fraction", guide_fraction, 0.0, 1.0),
+        "guide_decay": check_float("guide_decay", guide_decay, 0.0),
+        "demo_fires": check_int("demo_fires", demo_fires, 0),
+        "protect_demos": check_bool("protect_demos", protect_demos),
+        "margin_weight": check_float("margin_weight", margin_weight, 0.0),
+        "margin": check_float("margin", margin, 0.0),
+    }
