@@ -450,7 +450,7 @@ def _add_experiment(commands: Any) -> None:
     from sb3_wildfire.experiments.runner import run_jobs
 
     parser = commands.add_parser(
-        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms)"
+        "experiment", help="the paper's experiments as resumable sweeps (ablation, drones, algorithms, weather, guidance)"
     )
     parser.add_argument("name", choices=EXPERIMENTS, help="the experiment")
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
@@ -470,13 +470,20 @@ def _add_experiment(commands: Any) -> None:
     parser.add_argument(
         "--summary-only",
         action="store_true",
-        help="print the table of the finished jobs and exit (drones also writes OUTPUT/drones.png, with or without it)",
+        help="print the table of the finished jobs and exit (drones, guidance also write OUTPUT/NAME.png, with or without it)",
     )
     parser.set_defaults(handler=functools.partial(_experiment, parser))
 
 
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments import load_results, plot_drones, run_jobs, run_jobs_on_storage, summarize
+    from sb3_wildfire.experiments import (
+        load_results,
+        plot_drones,
+        plot_guidance,
+        run_jobs,
+        run_jobs_on_storage,
+        summarize,
+    )
 
     jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
     if not args.summary_only:
@@ -488,35 +495,40 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         else:
             run_jobs(jobs, args.output, workers=args.workers)
     print(summarize(args.name, args.output))
-    if args.name == "drones" and load_results("drones", args.output):
+    plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
+    if plot is not None and load_results(args.name, args.output):
         try:
-            print(plot_drones(args.output, Path(args.output) / "drones.png"))
+            print(plot(args.output, Path(args.output) / f"{args.name}.png"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
     return 0
 
 
 def _add_plot(commands: Any) -> None:
-    parser = commands.add_parser("plot", help="the paper's figures: curves (Fig. 3, from a run) or drones (Fig. 5b)")
+    parser = commands.add_parser(
+        "plot", help="figures: curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)"
+    )
     parser.add_argument("name", choices=PLOTS, help="the figure")
     parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
-        help=f"drones: the experiment folder holding drones/ (default: {EXPERIMENTS_FOLDER})",
+        help=f"drones, guidance: the experiment folder holding drones/ or guidance/ (default: {EXPERIMENTS_FOLDER})",
     )
-    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones: the PNG to write")
+    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones, guidance: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
 
 
 def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments.plots import plot_curves, plot_drones
+    from sb3_wildfire.experiments.plots import plot_curves, plot_drones, plot_guidance
 
     try:
         if args.name == "curves":
             if args.run is None:
                 parser.error("argument --run: the curves figure needs a training run folder")
             paths = plot_curves(args.run, args.output)
+        elif args.name == "guidance":
+            paths = [plot_guidance(args.results, args.output)]
         else:
             paths = [plot_drones(args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:

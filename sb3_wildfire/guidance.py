@@ -14,7 +14,8 @@ of guidance, each off by default and each a constructor keyword (so it is saved 
   training :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: training-time information only; the
   trained Q-network acts on the 15 features, and evaluation never calls the heuristic).
 - **Demonstrations** (``demo_fires``, ``protect_demos``): before the first timestep, ``demo_fires`` whole
-  fires played by the heuristic (``"greedy"`` when ``guide="none"``) on a separate vector env of the same
+  fires played by the ``guide`` heuristic (``guide_fraction=0`` for demonstrations without guided
+  exploration; ``guide="none"`` cannot play them) on a separate vector env of the same
   environment are written to a :class:`DemoReplayBuffer`, one transition per drone per step, with the
   terminal observation as ``next_obs`` on the last step and SB3's timeout handling. They do not count
   towards ``num_timesteps``. Unprotected (default), they are the oldest entries of the buffer and leave it
@@ -349,7 +350,7 @@ class GuidanceMixin:
         config = wildfire_vec_env(self.env).config
         n_forests = min(self.demo_fires, DEMO_FORESTS)
         env = WildfireVecEnv(n_envs=n_forests, seed=int(self._guide_rng.integers(2**32)), **dataclasses.asdict(config))
-        heuristic = self._make_heuristic("greedy" if self.guide == "none" else self.guide, env)
+        heuristic = self._make_heuristic(self.guide, env)
         n_drones = env.n_drones
         recording = np.ones(n_forests, dtype=bool)
         started, written = n_forests, 0

@@ -150,19 +150,17 @@ def train(
     Heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN only): ``guide`` (``"none"``,
     ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
     linearly to 0 over ``guide_decay`` of training (0: constant); ``demo_fires`` fires played by the
-    heuristic (the greedy one when ``guide="none"``) fill the replay buffer before learning, for good with
-    ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). Any of them
-    trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder and
-    model record that name; with none of them the model is SB3's own class, as before.
+    same heuristic fill the replay buffer before learning (``guide_fraction=0``: demonstrations only), for
+    good with ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). A
+    ``guide`` trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder
+    and model record that name; with ``guide="none"`` the model is SB3's own class, as before.
     """
     from sb3_wildfire.hyperparams import default_hyperparams
 
     guidance = check_guidance(guide, guide_fraction, guide_decay, demo_fires, protect_demos, margin_weight)
-    if guidance["guide"] != "none" or guidance["demo_fires"] or guidance["margin_weight"]:
+    if guidance["guide"] != "none":
         if algo not in GUIDED_ALGOS:
-            raise ValueError(
-                f"guidance (`guide`, `demo_fires`, `margin_weight`) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}"
-            )
+            raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}")
         algo = GUIDED_ALGOS[algo]
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})

@@ -33,8 +33,13 @@ def check_guidance(
     margin_weight: Any = 0.0,
     margin: Any = 0.8,
 ) -> dict[str, Any]:
-    """Return the guidance keywords checked (a clear error names the argument, its value and what is allowed)."""
-    return {
+    """Return the guidance keywords checked (a clear error names the argument, its value and what is allowed).
+
+    ``guide`` names the heuristic of both guided exploration (``guide_fraction > 0``) and the
+    demonstrations, so ``demo_fires > 0`` needs a ``guide`` other than ``"none"`` (``guide_fraction=0``
+    gives demonstrations without guided exploration), and the margin loss needs demonstrations.
+    """
+    checked = {
         "guide": check_choice("guide", guide, GUIDES),
         "guide_fraction": check_float("guide_fraction", guide_fraction, 0.0, 1.0),
         "guide_decay": check_float("guide_decay", guide_decay, 0.0),
@@ -43,3 +48,11 @@ def check_guidance(
         "margin_weight": check_float("margin_weight", margin_weight, 0.0),
         "margin": check_float("margin", margin, 0.0),
     }
+    if checked["demo_fires"] and checked["guide"] == "none":
+        raise ValueError(
+            f"`demo_fires` ({checked['demo_fires']}) needs a heuristic to play them: `guide` must be one of "
+            f"{list(GUIDES[1:])} (with `guide_fraction=0` for demonstrations without guided exploration), got 'none'"
+        )
+    if checked["margin_weight"] and not checked["demo_fires"]:
+        raise ValueError(f"`margin_weight` ({checked['margin_weight']}) needs demonstrations: give `demo_fires` > 0")
+    return checked

@@ -1,4 +1,4 @@
-"""The paper's figures from finished runs: Fig. 5b from the ``drones`` sweep, Fig. 3 from one training run."""
+"""Figures from finished runs: Fig. 5b (``drones`` sweep), Fig. 3 (one run), the ``guidance`` curves."""
 
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.results import load_results
 
-__all__ = ["PLOTS", "plot_curves", "plot_drones"]
+__all__ = ["PLOTS", "plot_curves", "plot_drones", "plot_guidance"]
 
 #: The figures ``sb3-wildfire plot`` draws.
-PLOTS = ("curves", "drones")
+PLOTS = ("curves", "drones", "guidance")
 
 
 def _pyplot() -> Any:
@@ -74,6 +74,49 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path
     axes.set_xticks(range(1, 9))
     axes.legend()
     axes.grid(alpha=0.3)
+    figure.tight_layout()
+    return _save(figure, Path(path))
+
+
+def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60) -> Path:
+    """Draw the ``guidance`` sweep's learning curves: evaluation score against fires trained, per variant.
+
+    One panel per preset (tuned, paper), one line per variant: the mean over seeds of each seed's
+    200-fire evaluation scores, interpolated linearly on a common grid of ``points`` fire counts (up to the
+    fewest fires any of its seeds trained), with a 95% band over seeds (Student t; none with one seed).
+    Fires are training fires (a variant's demonstration fires are not counted). Written as PNG, atomically.
+    Needs matplotlib (the ``experiments`` extra).
+    """
+    from sb3_wildfire.algos import PRESETS
+    from sb3_wildfire.experiments.sweeps import GUIDANCE_TARGET, GUIDANCE_VARIANTS
+
+    results = [r for r in load_results("guidance", results_dir) if r.get("evaluations")]
+    if not results:
+        raise FileNotFoundError(f"no finished guidance job under {str(Path(results_dir) / 'guidance')!r}")
+    plt = _pyplot()
+    figure, panels = plt.subplots(1, len(PRESETS), figsize=(11, 4), sharey=True)
+    for axes, preset in zip(panels, PRESETS, strict=True):
+        for variant in GUIDANCE_VARIANTS:
+            runs = [r["evaluations"] for r in results if r["job"]["config"] == f"{variant}_{preset}"]
+            if not runs:
+                continue
+            curves = [(np.array([e["fires_trained"] for e in run]), np.array([e["score_mean"] for e in run])) for run in runs]
+            top = min(fires[-1] for fires, _ in curves)
+            low = max(fires[0] for fires, _ in curves)
+            grid = np.linspace(low, top, points) if top > low else np.array([top])
+            values = np.array([np.interp(grid, fires, scores) for fires, scores in curves])
+            mean = values.mean(axis=0)
+            line = axes.plot(grid, mean, label=f"{variant} ({len(runs)} seeds)")[0]
+            if len(runs) > 1:
+                half = np.array([mean_ci(column)[1] for column in values.T])
+                axes.fill_between(grid, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+        axes.axhline(GUIDANCE_TARGET, color="gray", linestyle=":", linewidth=1)
+        axes.set_title(f"{preset} preset")
+        axes.set_xlabel("fires trained")
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=8)
+    panels[0].set_ylabel("evaluation score (200 fires)")
+    figure.suptitle("Heuristic guidance: evaluation score against fires trained, mean and 95% band over seeds")
     figure.tight_layout()
     return _save(figure, Path(path))
 

@@ -22,19 +22,58 @@ def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, A
     return [{**result, "job": Job.normalize_record(result["job"])} for result in results]
 
 
+def _by_config(experiment: str, results: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    """Group results by configuration, in the sweep's order, each group by seed."""
+    order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
+    by_config: dict[str, list[dict[str, Any]]] = {}
+    for result in sorted(results, key=lambda r: (order.get(r["job"]["config"], len(order)), r["job"]["seed"])):
+        by_config.setdefault(result["job"]["config"], []).append(result)
+    return by_config
+
+
+def _mean_ci_text(values: list[float], digits: int) -> str:
+    if not values:
+        return "none"
+    mean, half = mean_ci(np.array(values, dtype=float))
+    return f"{mean:,.{digits}f}" + (f" ± {half:,.{digits}f}" if len(values) > 1 else "")
+
+
+def _summarize_guidance(by_config: dict[str, list[dict[str, Any]]]) -> str:
+    """Return the ``guidance`` table: scores over the final fires, and the first evaluation at the target score.
+
+    Fires, timesteps and seconds to the target are means (± 95% CI) over the seeds that reached it;
+    ``reached`` says how many did. Fires are training fires; the demonstration fires come on top.
+    """
+    lines = [
+        "| configuration | seeds | best model (mean ± 95% CI) | final model | reached | fires to target | "
+        "timesteps to target | seconds to target | demo fires |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for config, rows in by_config.items():
+        hits = [row["to_target"] for row in rows if row.get("to_target", {}).get("reached")]
+        target = rows[0].get("to_target", {}).get("target", "target")
+        lines.append(
+            f"| {config} | {len(rows)} | {_mean_ci_text([row['score_mean'] for row in rows], 3)} | "
+            f"{_mean_ci_text([row['final_model']['score_mean'] for row in rows if 'final_model' in row], 3)} | "
+            f"{len(hits)}/{len(rows)} at {target} | {_mean_ci_text([hit['fires'] for hit in hits], 0)} | "
+            f"{_mean_ci_text([hit['timesteps'] for hit in hits], 0)} | {_mean_ci_text([hit['seconds'] for hit in hits], 0)} | "
+            f"{rows[0].get('demo_fires', 0)} |"
+        )
+    return "\n".join(lines)
+
+
 def summarize(experiment: str, output: str | os.PathLike) -> str:
     """Return a Markdown table of ``experiment``'s finished jobs under ``output``.
 
     Per configuration (in the sweep's order), the mean over seeds of each model's final
     score (over its ``final_episodes`` fires), its 95% CI over seeds (Student t; none with one seed), the
     seeds done, and (ablation) the paper's number. A baseline's interval is over its policy's seeds (the
-    ``none`` baseline draws no random numbers, so its interval is 0).
+    ``none`` baseline draws no random numbers, so its interval is 0). ``guidance`` has its own table
+    (:func:`_summarize_guidance`).
     """
-    results = load_results(experiment, output)
-    order = {job.config: index for index, job in enumerate(jobs_for(experiment, seeds=[0]))}
-    by_config: dict[str, list[dict[str, Any]]] = {}
-    for result in sorted(results, key=lambda r: (order.get(r["job"]["config"], len(order)), r["job"]["seed"])):
-        by_config.setdefault(result["job"]["config"], []).append(result)
+    by_config = _by_config(experiment, load_results(experiment, output))
+    if experiment == "guidance":
+        return _summarize_guidance(by_config)
     lines = [
         "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires scored per model | train s (mean) |"
         + (" paper |" if experiment == "ablation" else ""),

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.files import FolderInUseError, held_lock, write_json
 from sb3_wildfire.common.validation import check_int
-from sb3_wildfire.experiments.sweeps import FINAL_SEED, Job
+from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
 
 if TYPE_CHECKING:
     import optuna
@@ -77,12 +77,45 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int) -> di
         eval_freq=job.eval_freq,
         verbose=0,
         threads=threads,
+        **job.guidance,
     )
     train_seconds = time.perf_counter() - started
     best = run_dir / "eval" / "best_model.zip"
     model_file = best if best.exists() else run_dir / "final_model.zip"
     final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
-    return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds)
+    extra: dict[str, Any] = {}
+    if job.experiment == "guidance":
+        extra = _learning_record(job, run_dir, started)
+        last = evaluate(load_model(run_dir / "final_model.zip"), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+        extra["final_model"] = last.summary()
+    return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds, extra)
+
+
+def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
+    """Return a guidance job's evaluation history and its first evaluation at :data:`GUIDANCE_TARGET`.
+
+    ``seconds`` count from the job's start (model, env and demonstrations included); ``fires`` are training
+    fires, demonstration fires not included (``demo_fires`` says how many came before).
+    """
+    from sb3_wildfire.runs import load_evaluations
+
+    evaluations = run_dir / "eval" / "evaluations.npz"
+    history = load_evaluations(evaluations) if evaluations.exists() else []
+    hit = next((record for record in history if record["score_mean"] >= GUIDANCE_TARGET), None)
+    return {
+        "evaluations": [
+            {key: record[key] for key in ("timesteps", "fires_trained", "score_mean", "score_ci95")} for record in history
+        ],
+        "to_target": {
+            "target": GUIDANCE_TARGET,
+            "reached": hit is not None,
+            "fires": hit["fires_trained"] if hit else None,
+            "timesteps": hit["timesteps"] if hit else None,
+            "seconds": round(hit["perf_counter"] - started, 1) if hit else None,
+        },
+        "best_evaluation": max((record["score_mean"] for record in history), default=None),
+        "demo_fires": job.guidance.get("demo_fires", 0),
+    }
 
 
 def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> None:
@@ -105,7 +138,13 @@ def _run_baseline(job: Job) -> EvaluationResult:
 
 
 def _write_result(
-    job: Job, result_file: Path, final: EvaluationResult, started: float, model: Path | None, train_seconds: float = 0.0
+    job: Job,
+    result_file: Path,
+    final: EvaluationResult,
+    started: float,
+    model: Path | None,
+    train_seconds: float = 0.0,
+    extra: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Write ``result_file`` atomically and return its content."""
     result = {
@@ -114,6 +153,7 @@ def _write_result(
         "train_seconds": round(train_seconds, 1),
         "total_seconds": round(time.perf_counter() - started, 1),
         "model": None if model is None else str(model),
+        **(extra or {}),
     }
     write_json(result_file, result)
     return result

@@ -3,8 +3,11 @@
 Experiments: ``ablation`` (Table I: help feature x log temperature), ``drones`` (Fig. 5b: 1 to 8 drones,
 help on and off, with the local greedy and full-map oracle at every team size), ``algorithms`` (MADQN
 against PPO, A2C and QR-DQN at an equal budget, and the four baselines) and ``weather`` (the tuned MADQN
-under each weather scenario beyond the paper, beside the four baselines under the same weather). :mod:`.runner` runs the jobs,
-:mod:`.results` tabulates them and :mod:`.plots` draws Fig. 5b and Fig. 3.
+under each weather scenario beyond the paper, beside the four baselines under the same weather) and
+``guidance`` (heuristic-guided MADQN, :mod:`sb3_wildfire.guidance`: no guidance, guided exploration,
+demonstrations, both, and both with DQfD's margin loss, for the tuned and the paper's presets).
+:mod:`.runner` runs the jobs, :mod:`.results` tabulates them and :mod:`.plots` draws Fig. 5b, Fig. 3 and
+the guidance learning curves.
 """
 
 from __future__ import annotations
@@ -22,9 +25,19 @@ from sb3_wildfire.train import train
 #: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
 _TRAIN = inspect.signature(train).parameters
 
-__all__ = ["DRONE_SLOTS", "EXPERIMENTS", "FINAL_SEED", "PAPER_TABLE_I", "WEATHER_SCENARIOS", "Job", "jobs_for"]
+__all__ = [
+    "DRONE_SLOTS",
+    "EXPERIMENTS",
+    "FINAL_SEED",
+    "GUIDANCE_TARGET",
+    "GUIDANCE_VARIANTS",
+    "PAPER_TABLE_I",
+    "WEATHER_SCENARIOS",
+    "Job",
+    "jobs_for",
+]
 
-EXPERIMENTS = ("ablation", "drones", "algorithms", "weather")
+EXPERIMENTS = ("ablation", "drones", "algorithms", "weather", "guidance")
 #: The scenarios of the ``weather`` sweep (the calm "paper" one is Table I's ``helpOn_logOn``).
 WEATHER_SCENARIOS = ("windy", "humid", "dry-windy-hills")
 
@@ -34,6 +47,18 @@ PAPER_TABLE_I = {(True, True): 0.90, (True, False): 0.77, (False, True): 0.88, (
 DRONE_SLOTS = 40
 #: Seed of the fires each job's final model is scored on (selection used the evaluation seed).
 FINAL_SEED = 2_000_003
+#: The ``guidance`` sweep's variants: ``train``'s guidance keywords of each (the full-map oracle guides:
+#: the strongest heuristic, 0.932 over 500 fires; half of the exploratory actions; 50 demonstration fires,
+#: about 5% of the fires the tuned preset needs to reach 0.90).
+GUIDANCE_VARIANTS: dict[str, dict[str, Any]] = {
+    "none": {},
+    "exploration": {"guide": "oracle", "guide_fraction": 0.5},
+    "demonstrations": {"guide": "oracle", "guide_fraction": 0.0, "demo_fires": 50},
+    "both": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50},
+    "margin": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50, "margin_weight": 1.0},
+}
+#: The evaluation score whose first reach the ``guidance`` sweep times (fires, timesteps, seconds).
+GUIDANCE_TARGET = 0.90
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +78,7 @@ class Job:
     :param n_envs: forests stepped together in training (unused by a baseline)
     :param final_episodes: fires the final model (or baseline) is scored on, seed :data:`FINAL_SEED`
     :param eval_freq: timesteps between the 200-fire evaluations that pick the best model
+    :param guidance: ``train``'s heuristic-guidance keywords (:mod:`sb3_wildfire.guidance`; empty: none)
     """
 
     experiment: str
@@ -66,8 +92,17 @@ class Job:
     n_envs: int = _TRAIN["n_envs"].default
     final_episodes: int = 500
     eval_freq: int = _TRAIN["eval_freq"].default
+    guidance: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
+
+        unknown = sorted(set(self.guidance) - set(GUIDE_KWARGS))
+        if unknown:
+            raise ValueError(f"`guidance` has keys train() does not take: {unknown}; it takes {sorted(GUIDE_KWARGS)}")
+        check_guidance(**self.guidance)
+        if self.guidance and self.algo not in ("dqn", "qrdqn"):
+            raise ValueError(f"a job with `guidance` trains 'dqn' or 'qrdqn', got algo={self.algo!r}")
         check_choice("algo", self.algo, (*ALGO_NAMES, "baseline"))
         check_choice("preset", self.preset, PRESETS)
         if self.policy is not None:
@@ -93,12 +128,14 @@ class Job:
     def normalize_record(record: dict[str, Any]) -> dict[str, Any]:
         """Return a result file's job record in today's fields.
 
-        Results of version 0.1 named a baseline's policy in ``preset``; they read as ``policy`` now.
+        Results of version 0.1 named a baseline's policy in ``preset``; they read as ``policy`` now. Results
+        written before guidance existed read with no guidance.
         """
         record = dict(record)
         if record.get("algo") == "baseline" and "policy" not in record:
             record["policy"], record["preset"] = record.get("preset"), "tuned"
         record.setdefault("policy", None)
+        record.setdefault("guidance", {})
         return record
 
 
@@ -119,7 +156,10 @@ def jobs_for(
     5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
     (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
     per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
-    ``algorithms`` ends with the four baselines (``algo="baseline"``).
+    ``algorithms`` ends with the four baselines (``algo="baseline"``). ``guidance`` trains each of
+    :data:`GUIDANCE_VARIANTS` with the tuned preset (``VARIANT_tuned``), then with the paper's
+    (``VARIANT_paper``): 10 configurations; its jobs also score their final model and time the first
+    evaluation at :data:`GUIDANCE_TARGET`.
     """
     check_choice("experiment", experiment, EXPERIMENTS)
     check_int("timesteps", timesteps, 1)
@@ -156,6 +196,12 @@ def jobs_for(
             configs += [
                 {"config": f"{scenario}_{name}", "algo": "baseline", "policy": name, "env_kwargs": env} for name in BASELINES
             ]
+    elif experiment == "guidance":
+        configs = [
+            {"config": f"{variant}_{preset}", "preset": preset, "guidance": dict(guidance)}
+            for preset in PRESETS
+            for variant, guidance in GUIDANCE_VARIANTS.items()
+        ]
     else:  # algorithms
         variants = [
             ("dqn_tuned", "dqn", "tuned"),
