@@ -152,13 +152,19 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
 
 
 def bench_train(
-    target: float = 0.90, seed: int = 0, eval_episodes: int = _EVAL_FIRES, preset: str = "tuned"
+    target: float = 0.90,
+    seed: int = 0,
+    eval_episodes: int = _EVAL_FIRES,
+    preset: str = "tuned",
+    guidance: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.
 
     Training stops at the first ``eval_episodes``-fire evaluation whose mean score reaches ``target``.
-    Return the wall-clock from the start (model and env construction and every evaluation included) and
-    the fires trained until then. The folder is deleted afterwards.
+    Return the wall-clock from the start (model and env construction, demonstrations and every evaluation
+    included) and the fires trained until then (demonstration fires not counted: ``demo_fires`` says how
+    many came before). ``guidance`` holds :func:`~sb3_wildfire.train.train`'s heuristic-guidance keywords
+    (``guide``, ``guide_fraction``, ``demo_fires``, ...). The folder is deleted afterwards.
     """
     import tempfile
 
@@ -174,12 +180,15 @@ def bench_train(
             eval_episodes=eval_episodes,
             checkpoint_freq=0,
             verbose=0,
+            **(guidance or {}),
         )
         history = load_evaluations(run_dir / "eval" / "evaluations.npz")
     hit = next((record for record in history if record["score_mean"] >= target), None)
     best = max(history, key=lambda record: record["score_mean"]) if history else None
     return {
         "preset": preset,
+        "guidance": dict(guidance or {}),
+        "demo_fires": (guidance or {}).get("demo_fires", 0),
         "target": target,
         "reached": hit is not None,
         "wall_clock_s": round(hit["perf_counter"] - start, 1) if hit else None,

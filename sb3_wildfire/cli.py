@@ -20,7 +20,7 @@ from typing import Any
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
-from sb3_wildfire.common.guidance import GUIDES
+from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
@@ -222,6 +222,10 @@ def _add_train(commands: Any) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the run folder")
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_train, parser))
+
+
+#: The heuristic-guidance flags of ``train`` and ``bench train``, as train()'s argument names.
+_GUIDE_FLAGS = ("guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight")
 
 
 def _add_guide_arguments(add: Callable[..., None]) -> None:
@@ -625,6 +629,14 @@ def _add_bench(commands: Any) -> None:
     parser.add_argument(
         "--n-drones", type=_int_at_least(1), default=n_drones, help=f"env: drones per forest (default: {n_drones})"
     )
+
+    def guide_flag(flag: str, **kwargs: Any) -> None:
+        name = flag.removeprefix("--").replace("-", "_")
+        more = "; with any guidance flag, the unguided and the guided run side by side" if name == "guide" else ""
+        kwargs["help"] = f"train: {kwargs['help']} (default: {GUIDE_KWARGS[name]}){more}"
+        parser.add_argument(flag, default=None, **kwargs)
+
+    _add_guide_arguments(guide_flag)
     parser.set_defaults(handler=functools.partial(_bench, parser))
 
 
@@ -632,7 +644,19 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.bench import bench_dqn, bench_parallel_env, bench_simulator, bench_train, bench_vec_env
 
     if args.what == "train":
-        print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+        guidance = {name: getattr(args, name) for name in _GUIDE_FLAGS if getattr(args, name) is not None}
+        if not guidance:
+            print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+            return 0
+        try:
+            check_guidance(**guidance)
+        except ValueError as error:
+            parser.error(str(error))
+        side_by_side = {
+            "unguided": bench_train(target=args.target, seed=args.seed, preset=args.preset),
+            "guided": bench_train(target=args.target, seed=args.seed, preset=args.preset, guidance=guidance),
+        }
+        print(json.dumps(side_by_side, indent=2))
         return 0
     n_drones, grid = args.n_drones, WildfireConfig().grid_size
     print(f"PettingZoo ParallelEnv, {n_drones} drones, uniform random actions, one process")
