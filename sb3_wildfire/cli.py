@@ -565,6 +565,11 @@ def _add_tune(commands: Any) -> None:
     parser.add_argument("--seed", type=_seed, default=None, help="seed of this worker's sampler (default: fresh)")
     parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
     parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
+    parser.add_argument(
+        "--guided",
+        action="store_true",
+        help="search heuristic guidance too (guide, guide_fraction, demo_fires, margin_weight) with guided-dqn",
+    )
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_tune, parser))
 
@@ -597,6 +602,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         env_kwargs=env_kwargs,
         seed=args.seed,
         threads=args.threads,
+        guided=args.guided,
     )
     print(describe(study))
     return 0

@@ -35,6 +35,7 @@ __all__ = [
     "QRDQN_N_QUANTILES",
     "default_hyperparams",
     "observation_scale",
+    "sample_guided_madqn_params",
     "sample_madqn_params",
     "tuned_dqn_kwargs",
 ]
@@ -151,3 +152,33 @@ def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args
         "batch_size": trial.suggest_categorical("batch_size", [16, 32, 64, 128, 256]),
         "policy_kwargs": dict(MADQN_POLICY_KWARGS),
     }
+
+
+#: The guidance part of the search space (:func:`sample_guided_madqn_params`).
+GUIDED_SEARCH_SPACE: dict[str, Any] = {
+    "guide": ["none", "greedy", "oracle"],
+    "guide_fraction": (0.0, 1.0),
+    "demo_fires": [0, 10, 50, 200],
+    "margin_weight": [0.0, 1.0],
+}
+
+
+def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample :func:`sample_madqn_params`'s space and heuristic guidance for ``guided-dqn``.
+
+    On top of the paper's four: ``guide`` in {none, greedy, oracle}; with a guide, ``guide_fraction``
+    uniform in [0, 1], ``demo_fires`` in {0, 10, 50, 200} and, with demonstrations, ``margin_weight`` in
+    {0, 1} (:data:`GUIDED_SEARCH_SPACE`; the conditional parameters are not sampled where they mean
+    nothing). The same signature as rl-zoo3's samplers, so it serves ``sb3-wildfire tune --guided`` and
+    rl-zoo3's ``--optimize`` with ``--algo guided-dqn``.
+    """
+    params = sample_madqn_params(trial, n_actions, n_envs, additional_args)
+    space = GUIDED_SEARCH_SPACE
+    guide = trial.suggest_categorical("guide", space["guide"])
+    params["guide"] = guide
+    if guide != "none":
+        params["guide_fraction"] = trial.suggest_float("guide_fraction", *space["guide_fraction"])
+        params["demo_fires"] = trial.suggest_categorical("demo_fires", space["demo_fires"])
+        if params["demo_fires"]:
+            params["margin_weight"] = trial.suggest_categorical("margin_weight", space["margin_weight"])
+    return params

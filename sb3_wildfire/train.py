@@ -76,7 +76,7 @@ def _signals_stop() -> Iterator[dict[str, int | None]]:
 
 def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None:
     """Refuse unknown keyword arguments, or ones ``train`` sets itself, before any file is written."""
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    accepted = _init_parameters(cls) - {"self", "policy", "env"}
     reserved = {"seed", "tensorboard_log", "verbose", "device", "_init_setup_model"}
     unknown = sorted(set(params) - accepted)
     if unknown:
@@ -99,6 +99,19 @@ def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None
             check_float(f"hyperparams['{name}']", value, 0.0, low_open=True)
         elif name == "train_freq" and not isinstance(value, (list, tuple)):
             check_int(f"hyperparams['{name}']", value, 1)
+
+
+def _init_parameters(cls: type) -> set[str]:
+    """Return the keyword arguments ``cls(...)`` takes, following ``**kwargs`` up to the base classes."""
+    accepted: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(vars(klass)["__init__"]).parameters.values()
+        accepted |= {p.name for p in parameters if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
+            break
+    return accepted
 
 
 #: Hyperparameters that must be integers >= 1, and floats in [0, 1].

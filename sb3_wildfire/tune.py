@@ -154,17 +154,22 @@ def objective(
     n_envs: int,
     eval_episodes: int,
     env_kwargs: dict[str, Any],
+    guided: bool = False,
 ) -> float:
-    """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires."""
-    from stable_baselines3 import DQN
+    """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires.
 
+    With ``guided``, the trial also samples heuristic guidance
+    (:func:`~sb3_wildfire.hyperparams.sample_guided_madqn_params`) and trains ``guided-dqn``.
+    """
+    from sb3_wildfire.algos import ALGOS
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS, sample_madqn_params
+    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS, sample_guided_madqn_params, sample_madqn_params
 
-    params = {**PAPER_DQN_KWARGS, **sample_madqn_params(trial, N_ACTIONS, n_envs, {})}
+    sampler = sample_guided_madqn_params if guided else sample_madqn_params
+    params = {**PAPER_DQN_KWARGS, **sampler(trial, N_ACTIONS, n_envs, {})}
     started = time.perf_counter()
     env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
-    model = DQN("MlpPolicy", env, seed=trial.number, device="cpu", **params)
+    model = ALGOS["guided-dqn" if guided else "dqn"]("MlpPolicy", env, seed=trial.number, device="cpu", **params)
     model.learn(timesteps)
     result = evaluate(model, eval_episodes, seed=EVAL_SEED, **env_kwargs)
     trial.set_user_attr("score_ci95", result.score_ci95)
@@ -185,8 +190,13 @@ def run_worker(
     env_kwargs: dict[str, Any] | None = None,
     seed: int | None = None,
     threads: int = 1,
+    guided: bool = False,
 ) -> optuna.Study:
-    """Run ``n_trials`` trials of the study as one worker; other workers may run beside it."""
+    """Run ``n_trials`` trials of the study as one worker; other workers may run beside it.
+
+    With ``guided``, the search space includes heuristic guidance (see :func:`objective`); give such a
+    study its own name.
+    """
     check_int("n_trials", n_trials, 0)
     check_int("timesteps", timesteps, 1)
     check_int("n_envs", n_envs, 1)
@@ -199,14 +209,19 @@ def run_worker(
     study = open_study(storage, study_name, seed=seed)
     kwargs = dict(env_kwargs or {})
     study.optimize(
-        lambda trial: objective(trial, timesteps=timesteps, n_envs=n_envs, eval_episodes=eval_episodes, env_kwargs=kwargs),
+        lambda trial: objective(
+            trial, timesteps=timesteps, n_envs=n_envs, eval_episodes=eval_episodes, env_kwargs=kwargs, guided=guided
+        ),
         n_trials=n_trials,
     )
     return study
 
 
 def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
-    """Return the best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``."""
+    """Return the best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``.
+
+    A guided study's carry guidance keys: train them with ``--algo guided-dqn``.
+    """
     params = dict(study.best_trial.params)
     epsilon = params.pop("exploration_final_eps")
     return {**params, "exploration_initial_eps": epsilon, "exploration_final_eps": epsilon}

@@ -19,6 +19,15 @@ What rl-zoo3's numbers then mean:
 Importing this module also makes rl-zoo3's ``--optimize`` sample DQN hyperparameters with
 :func:`sb3_wildfire.hyperparams.sample_madqn_params` (the paper's four, network kept at 512-256) instead
 of rl-zoo3's DQN sampler, which replaces ``net_arch``; this applies to the whole process that imported it.
+
+Heuristic guidance (:mod:`sb3_wildfire.guidance`): importing this module also registers ``guided-dqn``
+(:class:`~sb3_wildfire.guidance.GuidedDQN`, whose guidance keywords the YAML carries as any algorithm
+keyword) in rl-zoo3's ``ALGOS``, and :func:`~sb3_wildfire.hyperparams.sample_guided_madqn_params` as its
+``--optimize`` sampler. rl-zoo3's command reads its ``--algo`` choices before it imports
+``--gym-packages``, so run it through this module, which registers first::
+
+    python -m sb3_wildfire.zoo --algo guided-dqn --env sb3_wildfire/Wildfire-v0 \
+        --gym-packages sb3_wildfire.zoo --conf-file zoo_configs/guided-dqn.yml
 """
 
 from __future__ import annotations
@@ -26,7 +35,7 @@ from __future__ import annotations
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.hyperparams import sample_madqn_params
+from sb3_wildfire.hyperparams import sample_guided_madqn_params, sample_madqn_params
 
 __all__ = ["parameter_sharing", "sample_madqn_params"]
 
@@ -57,10 +66,20 @@ def parameter_sharing(venv: VecEnv, seed: int | None = None) -> WildfireVecEnv:
 
 def _register_sampler() -> None:
     try:
-        from rl_zoo3 import hyperparams_opt
+        from rl_zoo3 import hyperparams_opt, utils
     except ImportError:  # rl-zoo3 is optional
         return
+    from sb3_wildfire.guidance import GuidedDQN
+
     hyperparams_opt.HYPERPARAMS_SAMPLER["dqn"] = sample_madqn_params
+    hyperparams_opt.HYPERPARAMS_SAMPLER["guided-dqn"] = sample_guided_madqn_params
+    utils.ALGOS["guided-dqn"] = GuidedDQN  # the dict rl_zoo3.train reads its --algo choices from
 
 
 _register_sampler()
+
+
+if __name__ == "__main__":  # rl-zoo3's train, with guided-dqn among its algorithms
+    from rl_zoo3.train import train as zoo_train
+
+    zoo_train()
