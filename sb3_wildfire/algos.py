@@ -96,8 +96,9 @@ class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
 #: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``, and the guided
 #: ``guided-dqn`` and ``guided-qrdqn`` of :mod:`sb3_wildfire.guidance`).
 ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
-#: The names of :data:`ALGOS`, as a tuple.
-ALGO_NAMES = tuple(_ALGO_CLASSES)
+#: The names of the plain algorithms of :data:`ALGOS`, as a tuple (``--algo``'s choices; the guided ones
+#: are :data:`GUIDED_ALGOS`' values, which ``train(guide=...)`` picks).
+ALGO_NAMES = tuple(name for name in _ALGO_CLASSES if name not in GUIDED_ALGOS.values())
 
 
 #: The entries of a model zip's ``data`` that SB3 writes for the algorithms of :data:`ALGOS` (plus our

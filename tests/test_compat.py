@@ -131,6 +131,9 @@ def test_old_train_names_keep_their_types():
     with pytest.warns(DeprecationWarning):
         assert train_module.ALGORITHMS == ("dqn", "ppo", "a2c", "qrdqn")  # a tuple, as in 0.1
     assert ALGOS.get("sac") is None and "sac" not in ALGOS
-    with pytest.raises(UnknownAlgorithmError, match=r"`algo` must be one of \['dqn', 'ppo', 'a2c', 'qrdqn'\], got 'sac'"):
+    with pytest.raises(
+        UnknownAlgorithmError,
+        match=r"`algo` must be one of \['dqn', 'ppo', 'a2c', 'qrdqn', 'guided-dqn', 'guided-qrdqn'\], got 'sac'",
+    ):
         ALGOS["sac"]
     assert issubclass(UnknownAlgorithmError, KeyError) and issubclass(UnknownAlgorithmError, ValueError)

@@ -43,7 +43,7 @@ def zoo(*args, cwd, timeout=600):
 
 
 def test_configs_parse_and_their_paths_import():
-    assert [c.stem for c in CONFIGS] == ["a2c", "dqn", "ppo", "qrdqn"]
+    assert [c.stem for c in CONFIGS] == ["a2c", "dqn", "guided-dqn", "ppo", "qrdqn"]
     for config in CONFIGS:
         text = config.read_text()
         assert "How this block was tuned" in text

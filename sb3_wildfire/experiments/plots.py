@@ -114,7 +114,8 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
         axes.set_title(f"{preset} preset")
         axes.set_xlabel("fires trained")
         axes.grid(alpha=0.3)
-        axes.legend(fontsize=8)
+        if axes.get_lines()[:-1]:  # a variant's line besides the target's
+            axes.legend(fontsize=8)
     panels[0].set_ylabel("evaluation score (200 fires)")
     figure.suptitle("Heuristic guidance: evaluation score against fires trained, mean and 95% band over seeds")
     figure.tight_layout()
