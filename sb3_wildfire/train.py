@@ -166,11 +166,23 @@ def train(
     same heuristic fill the replay buffer before learning (``guide_fraction=0``: demonstrations only), for
     good with ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). A
     ``guide`` trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder
-    and model record that name; with ``guide="none"`` the model is SB3's own class, as before.
+    and model record that name; with ``guide="none"`` the model is SB3's own class, as before. The same
+    keys in ``hyperparams`` (and ``margin``) take precedence over these arguments.
     """
     from sb3_wildfire.hyperparams import default_hyperparams
 
-    guidance = check_guidance(guide, guide_fraction, guide_decay, demo_fires, protect_demos, margin_weight)
+    hyperparams = dict(hyperparams or {})
+    given = {
+        "guide": guide,
+        "guide_fraction": guide_fraction,
+        "guide_decay": guide_decay,
+        "demo_fires": demo_fires,
+        "protect_demos": protect_demos,
+        "margin_weight": margin_weight,
+    }
+    # guidance keys in `hyperparams` (a guided search's best trial) count as the arguments
+    given.update({name: hyperparams.pop(name) for name in list(hyperparams) if name in GUIDE_KWARGS})
+    guidance = check_guidance(**given)
     if guidance["guide"] != "none":
         if algo not in GUIDED_ALGOS:
             raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}")
@@ -193,7 +205,7 @@ def train(
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
     if algo in GUIDED_ALGOS.values():
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
-    params.update(hyperparams or {})
+    params.update(hyperparams)
     _check_hyperparams(cls, params)
     record = {
         "algo": algo,

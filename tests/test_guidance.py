@@ -426,3 +426,21 @@ def test_rl_zoo3_trains_guided_dqn_from_its_yaml(tmp_path):
     model = tmp_path / "logs" / "guided-dqn" / "sb3_wildfire-Wildfire-v0_1" / "sb3_wildfire-Wildfire-v0.zip"
     loaded = load_model(model)
     assert type(loaded) is GuidedDQN and loaded.guide == "oracle" and len(loaded.demo_lengths) == 2
+
+
+def test_guidance_keys_in_hyperparams_turn_guidance_on(tmp_path):
+    """A guided search's best trial (`tune --guided --show-best`) trains through --hyperparams as the flags do."""
+    params = {k: v for k, v in SMALL.items() if k != "device"}
+    model, run_dir = train(
+        "dqn",
+        n_envs=1,
+        total_timesteps=60,
+        env_kwargs=ENV,
+        hyperparams={**params, "guide": "greedy", "guide_fraction": 0.25},
+        output=tmp_path,
+        checkpoint_freq=0,
+        eval_freq=0,
+        verbose=0,
+    )
+    assert type(model) is GuidedDQN and (model.guide, model.guide_fraction) == ("greedy", 0.25)
+    assert run_dir.name == "guided-dqn_1"
