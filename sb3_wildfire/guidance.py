@@ -12,7 +12,8 @@ of guidance, each off by default and each a constructor keyword (so it is saved 
   from the drone's own raw observation: the tuned preset scales features inside the policy network, not
   in the env) or ``"oracle"`` (:class:`~sb3_wildfire.baselines.OraclePolicy`, the full map read through the
   training :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: training-time information only; the
-  trained Q-network acts on the 15 features, and evaluation never calls the heuristic).
+  trained Q-network acts on the 15 features, and evaluation never calls the heuristic). SB3's DQN
+  draws epsilon once per vector step (every slot explores, or none); the guide decides slot by slot.
 - **Demonstrations** (``demo_fires``, ``protect_demos``): before the first timestep, ``demo_fires`` whole
   fires played by the ``guide`` heuristic (``guide_fraction=0`` for demonstrations without guided
   exploration; ``guide="none"`` cannot play them) on a separate vector env of the same
