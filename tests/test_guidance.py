@@ -221,7 +221,7 @@ def test_train_checkpoint_resume(tmp_path):
         "eval_episodes": 2,
         "verbose": 0,
     }
-    model, run_dir = train("dqn", guide="oracle", guide_fraction=0.5, demo_fires=2, **kwargs)
+    model, run_dir = train("dqn", guide="oracle", guide_fraction=0.5, guide_decay=0.5, demo_fires=2, **kwargs)
     assert run_dir.name == "guided-dqn_1" and type(model) is GuidedDQN
     config = json.loads((run_dir / "config.json").read_text())
     assert config["algo"] == "guided-dqn" and config["hyperparams"]["demo_fires"] == 2
@@ -229,6 +229,7 @@ def test_train_checkpoint_resume(tmp_path):
     resumed, _ = resume(run_dir, total_timesteps=450, verbose=0)
     assert type(resumed) is GuidedDQN and resumed.num_timesteps == 450
     assert resumed.guide == "oracle" and resumed.demo_lengths == model.demo_lengths  # not played again
+    assert resumed.guide_decay == pytest.approx(0.5 * 300 / 450)  # decays over the same timesteps as before
     np.testing.assert_array_equal(resumed.replay_buffer.demo_observations, demos)
     assert load_model(run_dir / "final_model.zip").wildfire["algo"] == "guided-dqn"
     unguided, plain_dir = train("dqn", **kwargs)
