@@ -503,6 +503,8 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
     if plot is not None and load_results(args.name, args.output):
         try:
             print(plot(args.output, Path(args.output) / f"{args.name}.png"))
+            if args.name == "guidance":
+                print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
     return 0

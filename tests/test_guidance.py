@@ -323,6 +323,9 @@ def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):
     from sb3_wildfire.experiments import plot_guidance
 
     assert plot_guidance(tmp_path, tmp_path / "guidance.png").read_bytes()[:4] == b"\x89PNG"
+    assert plot_guidance(tmp_path, tmp_path / "steps.png", x="timesteps").read_bytes()[:4] == b"\x89PNG"
+    with pytest.raises(ValueError, match="`x` must be one of"):
+        plot_guidance(tmp_path, tmp_path / "bad.png", x="seconds")
     with pytest.raises(ValueError, match="`guidance` has keys"):
         Job(experiment="guidance", config="x", seed=0, guidance={"guide_rate": 1})
 

@@ -78,15 +78,19 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path
     return _save(figure, Path(path))
 
 
-def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60) -> Path:
+def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60, x: str = "fires_trained") -> Path:
     """Draw the ``guidance`` sweep's learning curves: evaluation score against fires trained, per variant.
 
     One panel per preset (tuned, paper), one line per variant: the mean over seeds of each seed's
     200-fire evaluation scores, interpolated linearly on a common grid of ``points`` fire counts (up to the
     fewest fires any of its seeds trained), with a 95% band over seeds (Student t; none with one seed).
-    Fires are training fires (a variant's demonstration fires are not counted). Written as PNG, atomically.
-    Needs matplotlib (the ``experiments`` extra).
+    Fires are training fires (a variant's demonstration fires are not counted); guided fires are shorter,
+    so ``x="timesteps"`` draws the same curves against timesteps. Written as PNG, atomically. Needs
+    matplotlib (the ``experiments`` extra).
     """
+    from sb3_wildfire.common.validation import check_choice
+
+    check_choice("x", x, ("fires_trained", "timesteps"))
     from sb3_wildfire.algos import PRESETS
     from sb3_wildfire.experiments.sweeps import GUIDANCE_TARGET, GUIDANCE_VARIANTS
 
@@ -100,24 +104,25 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
             runs = [r["evaluations"] for r in results if r["job"]["config"] == f"{variant}_{preset}"]
             if not runs:
                 continue
-            curves = [(np.array([e["fires_trained"] for e in run]), np.array([e["score_mean"] for e in run])) for run in runs]
+            curves = [(np.array([e[x] for e in run]), np.array([e["score_mean"] for e in run])) for run in runs]
             top = min(fires[-1] for fires, _ in curves)
             low = max(fires[0] for fires, _ in curves)
             grid = np.linspace(low, top, points) if top > low else np.array([top])
             values = np.array([np.interp(grid, fires, scores) for fires, scores in curves])
             mean = values.mean(axis=0)
-            line = axes.plot(grid, mean, label=f"{variant} ({len(runs)} seeds)")[0]
+            line = axes.plot(grid, mean, label=f"{variant} ({len(runs)} seed{'s' * (len(runs) > 1)})")[0]
             if len(runs) > 1:
                 half = np.array([mean_ci(column)[1] for column in values.T])
                 axes.fill_between(grid, mean - half, mean + half, color=line.get_color(), alpha=0.2)
         axes.axhline(GUIDANCE_TARGET, color="gray", linestyle=":", linewidth=1)
         axes.set_title(f"{preset} preset")
-        axes.set_xlabel("fires trained")
+        axes.set_xlabel("fires trained" if x == "fires_trained" else "timesteps")
         axes.grid(alpha=0.3)
         if axes.get_lines()[:-1]:  # a variant's line besides the target's
             axes.legend(fontsize=8)
     panels[0].set_ylabel("evaluation score (200 fires)")
-    figure.suptitle("Heuristic guidance: evaluation score against fires trained, mean and 95% band over seeds")
+    against = "fires trained" if x == "fires_trained" else "timesteps"
+    figure.suptitle(f"Heuristic guidance: evaluation score against {against}, mean and 95% band over seeds")
     figure.tight_layout()
     return _save(figure, Path(path))
 
