@@ -20,6 +20,7 @@ from typing import Any
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
@@ -49,6 +50,12 @@ _NEW_RUN_ONLY = (
     "run_name",
     "stop_score",
     "hyperparams",
+    "guide",
+    "guide_fraction",
+    "guide_decay",
+    "demo_fires",
+    "protect_demos",
+    "margin_weight",
 )
 
 
@@ -202,6 +209,7 @@ def _add_train(commands: Any) -> None:
     new_run("--eval-episodes", type=_int_at_least(1), help="fires per evaluation")
     new_run("--stop-score", type=_float, help="stop once an evaluation reaches this mean score")
     new_run("--hyperparams", type=_hyperparams, help="JSON object (or file) updating the preset's keyword arguments")
+    _add_guide_arguments(new_run)
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     threads = default(train, "threads")
     parser.add_argument("--threads", type=_int_at_least(1), default=threads, help=f"torch threads (default: {threads})")
@@ -214,6 +222,32 @@ def _add_train(commands: Any) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the run folder")
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_train, parser))
+
+
+#: The heuristic-guidance flags of ``train`` and ``bench train``, as train()'s argument names.
+_GUIDE_FLAGS = ("guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight")
+
+
+def _add_guide_arguments(add: Callable[..., None]) -> None:
+    """Add the heuristic-guidance flags (:mod:`sb3_wildfire.guidance`; with any of them, DQN and QR-DQN are guided)."""
+    add("--guide", choices=GUIDES, help="heuristic that takes a share of the exploratory actions")
+    add("--guide-fraction", type=_unit_float, help="share of the exploratory actions the heuristic takes")
+    add("--guide-decay", type=_non_negative_float, help="share of training over which that share falls to 0 (0: constant)")
+    add("--demo-fires", type=_int_at_least(0), help="fires the heuristic plays into the replay buffer before learning")
+    add(
+        "--protect-demos",
+        action=argparse.BooleanOptionalAction,
+        help="keep the demonstrations in the buffer for good",
+    )
+    add("--margin-weight", type=_non_negative_float, help="weight of DQfD's large-margin loss on demonstrations (DQN)")
+
+
+def _unit_float(text: str) -> float:
+    return _argument(lambda: check_float("value", _float(text), 0.0, 1.0))
+
+
+def _non_negative_float(text: str) -> float:
+    return _argument(lambda: check_float("value", _float(text), 0.0))
 
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -470,13 +504,20 @@ def _add_experiment(commands: Any) -> None:
     parser.add_argument(
         "--summary-only",
         action="store_true",
-        help="print the table of the finished jobs and exit (drones also writes OUTPUT/drones.png, with or without it)",
+        help="print the table of the finished jobs and exit (drones, guidance also write OUTPUT/NAME.png, with or without it)",
     )
     parser.set_defaults(handler=functools.partial(_experiment, parser))
 
 
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments import load_results, plot_drones, run_jobs, run_jobs_on_storage, summarize
+    from sb3_wildfire.experiments import (
+        load_results,
+        plot_drones,
+        plot_guidance,
+        run_jobs,
+        run_jobs_on_storage,
+        summarize,
+    )
 
     if args.name == "robustness":
         return _robustness(args)
@@ -490,9 +531,12 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         else:
             run_jobs(jobs, args.output, workers=args.workers)
     print(summarize(args.name, args.output))
-    if args.name == "drones" and load_results("drones", args.output):
+    plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
+    if plot is not None and load_results(args.name, args.output):
         try:
-            print(plot_drones(args.output, Path(args.output) / "drones.png"))
+            print(plot(args.output, Path(args.output) / f"{args.name}.png"))
+            if args.name == "guidance":
+                print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
     return 0
@@ -527,26 +571,30 @@ def _robustness(args: argparse.Namespace) -> int:
 
 
 def _add_plot(commands: Any) -> None:
-    parser = commands.add_parser("plot", help="the paper's figures: curves (Fig. 3, from a run) or drones (Fig. 5b)")
+    parser = commands.add_parser(
+        "plot", help="figures: curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)"
+    )
     parser.add_argument("name", choices=PLOTS, help="the figure")
     parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
-        help=f"drones: the experiment folder holding drones/ (default: {EXPERIMENTS_FOLDER})",
+        help=f"drones, guidance: the experiment folder holding drones/ or guidance/ (default: {EXPERIMENTS_FOLDER})",
     )
-    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones: the PNG to write")
+    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones, guidance: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
 
 
 def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments.plots import plot_curves, plot_drones
+    from sb3_wildfire.experiments.plots import plot_curves, plot_drones, plot_guidance
 
     try:
         if args.name == "curves":
             if args.run is None:
                 parser.error("argument --run: the curves figure needs a training run folder")
             paths = plot_curves(args.run, args.output)
+        elif args.name == "guidance":
+            paths = [plot_guidance(args.results, args.output)]
         else:
             paths = [plot_drones(args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:
@@ -579,6 +627,11 @@ def _add_tune(commands: Any) -> None:
     parser.add_argument("--seed", type=_seed, default=None, help="seed of this worker's sampler (default: fresh)")
     parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
     parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
+    parser.add_argument(
+        "--guided",
+        action="store_true",
+        help="search heuristic guidance too (guide, guide_fraction, demo_fires, margin_weight) with guided-dqn",
+    )
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_tune, parser))
 
@@ -611,6 +664,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         env_kwargs=env_kwargs,
         seed=args.seed,
         threads=args.threads,
+        guided=args.guided,
     )
     print(describe(study))
     return 0
@@ -643,6 +697,14 @@ def _add_bench(commands: Any) -> None:
     parser.add_argument(
         "--n-drones", type=_int_at_least(1), default=n_drones, help=f"env: drones per forest (default: {n_drones})"
     )
+
+    def guide_flag(flag: str, **kwargs: Any) -> None:
+        name = flag.removeprefix("--").replace("-", "_")
+        more = "; with any guidance flag, the unguided and the guided run side by side" if name == "guide" else ""
+        kwargs["help"] = f"train: {kwargs['help']} (default: {GUIDE_KWARGS[name]}){more}"
+        parser.add_argument(flag, default=None, **kwargs)
+
+    _add_guide_arguments(guide_flag)
     parser.set_defaults(handler=functools.partial(_bench, parser))
 
 
@@ -658,7 +720,19 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     )
 
     if args.what == "train":
-        print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+        guidance = {name: getattr(args, name) for name in _GUIDE_FLAGS if getattr(args, name) is not None}
+        if not guidance:
+            print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+            return 0
+        try:
+            check_guidance(**guidance)
+        except ValueError as error:
+            parser.error(str(error))
+        side_by_side = {
+            "unguided": bench_train(target=args.target, seed=args.seed, preset=args.preset),
+            "guided": bench_train(target=args.target, seed=args.seed, preset=args.preset, guidance=guidance),
+        }
+        print(json.dumps(side_by_side, indent=2))
         return 0
     n_drones, grid = args.n_drones, WildfireConfig().grid_size
     print(f"PettingZoo ParallelEnv, {n_drones} drones, uniform random actions, one process")

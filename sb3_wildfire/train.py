@@ -20,9 +20,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGOS, stamp_model
+from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
+from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
@@ -75,7 +76,7 @@ def _signals_stop() -> Iterator[dict[str, int | None]]:
 
 def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None:
     """Refuse unknown keyword arguments, or ones ``train`` sets itself, before any file is written."""
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self", "policy", "env"}
+    accepted = _init_parameters(cls) - {"self", "policy", "env"}
     reserved = {"seed", "tensorboard_log", "verbose", "device", "_init_setup_model"}
     unknown = sorted(set(params) - accepted)
     if unknown:
@@ -98,6 +99,19 @@ def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None
             check_float(f"hyperparams['{name}']", value, 0.0, low_open=True)
         elif name == "train_freq" and not isinstance(value, (list, tuple)):
             check_int(f"hyperparams['{name}']", value, 1)
+
+
+def _init_parameters(cls: type) -> set[str]:
+    """Return the keyword arguments ``cls(...)`` takes, following ``**kwargs`` up to the base classes."""
+    accepted: set[str] = set()
+    for klass in cls.__mro__:
+        if "__init__" not in vars(klass):
+            continue
+        parameters = inspect.signature(vars(klass)["__init__"]).parameters.values()
+        accepted |= {p.name for p in parameters if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
+        if not any(p.kind == p.VAR_KEYWORD for p in parameters):
+            break
+    return accepted
 
 
 #: Hyperparameters that must be integers >= 1, and floats in [0, 1].
@@ -125,6 +139,12 @@ def train(
     threads: int = 1,
     verbose: int = 1,
     callbacks: list[BaseCallback] | None = None,
+    guide: str = "none",
+    guide_fraction: float = 1.0,
+    guide_decay: float = 0.0,
+    demo_fires: int = 0,
+    protect_demos: bool = False,
+    margin_weight: float = 0.0,
 ) -> tuple[BaseAlgorithm, Path]:
     """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
 
@@ -139,9 +159,34 @@ def train(
     (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
     SIGINT or SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues
     from the last checkpoint.
+
+    Heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN only): ``guide`` (``"none"``,
+    ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
+    linearly to 0 over ``guide_decay`` of training (0: constant); ``demo_fires`` fires played by the
+    same heuristic fill the replay buffer before learning (``guide_fraction=0``: demonstrations only), for
+    good with ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). A
+    ``guide`` trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder
+    and model record that name; with ``guide="none"`` the model is SB3's own class, as before. The same
+    keys in ``hyperparams`` (and ``margin``) take precedence over these arguments.
     """
     from sb3_wildfire.hyperparams import default_hyperparams
 
+    hyperparams = dict(hyperparams or {})
+    given = {
+        "guide": guide,
+        "guide_fraction": guide_fraction,
+        "guide_decay": guide_decay,
+        "demo_fires": demo_fires,
+        "protect_demos": protect_demos,
+        "margin_weight": margin_weight,
+    }
+    # guidance keys in `hyperparams` (a guided search's best trial) count as the arguments
+    given.update({name: hyperparams.pop(name) for name in list(hyperparams) if name in GUIDE_KWARGS})
+    guidance = check_guidance(**given)
+    if guidance["guide"] != "none":
+        if algo not in GUIDED_ALGOS:
+            raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}")
+        algo = GUIDED_ALGOS[algo]
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
     config = WildfireConfig(**env_kwargs).require_drones()  # validates the env
@@ -158,7 +203,9 @@ def train(
     if run_name is not None:
         check_folder_name("run_name", run_name)
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
-    params.update(hyperparams or {})
+    if algo in GUIDED_ALGOS.values():
+        params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
+    params.update(hyperparams)
     _check_hyperparams(cls, params)
     record = {
         "algo": algo,
@@ -256,6 +303,8 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
     fraction = getattr(model, "exploration_fraction", None)
     if fraction is None:
         return
+    if getattr(model, "guide_decay", 0):  # a guided model's guide share decays over the same timesteps too
+        model.guide_decay = model.guide_decay * previous_total / total  # type: ignore[attr-defined]
     new_fraction = fraction * previous_total / total  # above 1 when shortened: SB3's schedule allows it
     model.exploration_fraction = new_fraction  # type: ignore[attr-defined]
     model.exploration_schedule = LinearSchedule(  # type: ignore[attr-defined]
