@@ -119,7 +119,7 @@ MODEL_DATA_KEYS = frozenset(
         "tensorboard_log", "train_freq", "use_sde", "use_sde_at_warmup", "verbose", "vf_coef", MODEL_RECORD,
         # the guided algorithms' own (sb3_wildfire.guidance)
         "guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight", "margin",
-        "demo_lengths", "_guide_rng_state",
+        "pretrain_steps", "demo_lengths", "_guide_rng_state",
     }
 )  # fmt: skip
 

@@ -56,6 +56,7 @@ _NEW_RUN_ONLY = (
     "demo_fires",
     "protect_demos",
     "margin_weight",
+    "pretrain_steps",
 )
 
 
@@ -225,7 +226,15 @@ def _add_train(commands: Any) -> None:
 
 
 #: The heuristic-guidance flags of ``train`` and ``bench train``, as train()'s argument names.
-_GUIDE_FLAGS = ("guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight")
+_GUIDE_FLAGS = (
+    "guide",
+    "guide_fraction",
+    "guide_decay",
+    "demo_fires",
+    "protect_demos",
+    "margin_weight",
+    "pretrain_steps",
+)
 
 
 def _add_guide_arguments(add: Callable[..., None]) -> None:
@@ -240,6 +249,7 @@ def _add_guide_arguments(add: Callable[..., None]) -> None:
         help="keep the demonstrations in the buffer for good",
     )
     add("--margin-weight", type=_non_negative_float, help="weight of DQfD's large-margin loss on demonstrations (DQN)")
+    add("--pretrain-steps", type=_int_at_least(0), help="gradient steps on the demonstrations alone before training")
 
 
 def _unit_float(text: str) -> float:

@@ -26,6 +26,11 @@ of guidance, each off by default and each a constructor keyword (so it is saved 
   (Hester et al. 2018), ``J_E = max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)`` with ``l = margin`` for
   ``a != a_E`` and 0 otherwise, averaged over the demonstration rows of each batch and added to the TD
   loss with weight ``margin_weight``.
+- **Pre-training** (``pretrain_steps``): DQfD's pre-training phase (Hester et al. 2018): after the
+  demonstrations are played and before the first environment step, ``pretrain_steps`` gradient steps of
+  the algorithm's own loss (with the margin loss where ``margin_weight > 0``) on batches of
+  demonstrations only, the target network copied every :data:`PRETRAIN_TARGET_INTERVAL` steps and at the
+  end. They count in ``_n_updates``, not in ``num_timesteps``.
 
 Randomness: SB3's own draws (the global NumPy generator for epsilon and uniform actions, the env's
 generator) are left exactly as DQN makes them; every guidance decision (which slots follow the heuristic,
@@ -70,6 +75,8 @@ __all__ = [
 
 #: Most forests the demonstrations are played on at once.
 DEMO_FORESTS = 16
+#: Gradient steps between target-network copies during pre-training.
+PRETRAIN_TARGET_INTERVAL = 250
 
 
 def wildfire_vec_env(env: VecEnv | None) -> WildfireVecEnv:
@@ -124,6 +131,8 @@ class DemoReplayBuffer(ReplayBuffer):
         self.demo_rewards = np.zeros((0,), dtype=np.float32)
         self.demo_dones = np.zeros((0,), dtype=np.float32)
         self.last_demo_mask = np.zeros(0, dtype=bool)
+        #: Sample demonstrations only (pre-training), whatever the ring holds.
+        self.demos_only = False
 
     @property
     def n_demos(self) -> int:
@@ -162,12 +171,14 @@ class DemoReplayBuffer(ReplayBuffer):
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> ReplayBufferSamples:
         """Sample uniformly over the live demonstrations and the ring (SB3's own sampling when none is live)."""
-        live = self.live_demos()
+        live = self.n_demos if self.demos_only else self.live_demos()
+        if self.demos_only and live == 0:
+            raise ValueError("pre-training needs demonstrations in the buffer, and there are none")
         if live == 0:
             samples = super().sample(batch_size, env=env)
             self.last_demo_mask = np.zeros(batch_size, dtype=bool)
             return samples
-        ring = (self.buffer_size if self.full else self.pos) * self.n_envs
+        ring = 0 if self.demos_only else (self.buffer_size if self.full else self.pos) * self.n_envs
         index = np.random.randint(0, live + ring, size=batch_size)
         demo = index < live
         demo_rows = index[demo] + self.n_demos - live
@@ -210,6 +221,7 @@ class GuidanceMixin:
     protect_demos: bool
     margin_weight: float
     margin: float
+    pretrain_steps: int
     demo_lengths: list[int]
     _guide_rng: np.random.Generator
     _guide_rng_state: dict[str, Any] | None
@@ -224,6 +236,8 @@ class GuidanceMixin:
     replay_buffer_class: type[ReplayBuffer] | None
     replay_buffer_kwargs: dict[str, Any]
     exploration_rate: float
+    batch_size: int
+    _n_updates: int
     policy: Any
     action_space: spaces.Space
     _vec_normalize_env: Any
@@ -334,7 +348,34 @@ class GuidanceMixin:
         buffer = self.replay_buffer
         if self.demo_fires and self.num_timesteps == 0 and isinstance(buffer, DemoReplayBuffer) and buffer.n_demos == 0:
             self.play_demonstrations()
+            if self.pretrain_steps:
+                self.pretrain()
         return result
+
+    def pretrain(self, steps: int | None = None) -> None:
+        """Take ``steps`` (default ``pretrain_steps``) gradient steps on demonstrations only (DQfD's pre-training).
+
+        The algorithm's own ``train`` runs on batches the :class:`DemoReplayBuffer` draws from its
+        demonstrations alone; the target network is copied from the online one every
+        :data:`PRETRAIN_TARGET_INTERVAL` steps and at the end.
+        """
+        from stable_baselines3.common.utils import polyak_update
+
+        buffer = self.replay_buffer
+        assert isinstance(buffer, DemoReplayBuffer)
+        steps = self.pretrain_steps if steps is None else steps
+        name = "q_net" if hasattr(self, "q_net") else "quantile_net"  # DQN's networks, or QR-DQN's
+        online, target = getattr(self, name), getattr(self, f"{name}_target")
+        buffer.demos_only = True
+        try:
+            done = 0
+            while done < steps:
+                chunk = min(PRETRAIN_TARGET_INTERVAL, steps - done)
+                self.train(gradient_steps=chunk, batch_size=self.batch_size)  # type: ignore[attr-defined]
+                polyak_update(online.parameters(), target.parameters(), 1.0)
+                done += chunk
+        finally:
+            buffer.demos_only = False
 
     def play_demonstrations(self) -> int:
         """Write ``demo_fires`` fires played by the heuristic to the replay buffer; return the transitions written.
@@ -405,6 +446,7 @@ class GuidedDQN(GuidanceMixin, DQN):
     :param protect_demos: keep the demonstrations in the buffer for good
     :param margin_weight: weight of DQfD's large-margin loss on demonstration rows (0: off)
     :param margin: the margin ``l`` of that loss
+    :param pretrain_steps: gradient steps on the demonstrations alone before the first environment step
     :param kwargs: ``DQN``'s other keyword arguments
     """
 
@@ -419,6 +461,7 @@ class GuidedDQN(GuidanceMixin, DQN):
         protect_demos: bool = False,
         margin_weight: float = 0.0,
         margin: float = 0.8,
+        pretrain_steps: int = 0,
         **kwargs: Any,
     ) -> None:
         self._init_guidance(
@@ -429,6 +472,7 @@ class GuidedDQN(GuidanceMixin, DQN):
             protect_demos=protect_demos,
             margin_weight=margin_weight,
             margin=margin,
+            pretrain_steps=pretrain_steps,
         )
         super().__init__(policy, env, **kwargs)
 
@@ -495,6 +539,7 @@ def _guided_qrdqn() -> type:
             protect_demos: bool = False,
             margin_weight: float = 0.0,
             margin: float = 0.8,
+            pretrain_steps: int = 0,
             **kwargs: Any,
         ) -> None:
             if margin_weight:
@@ -509,6 +554,7 @@ def _guided_qrdqn() -> type:
                 protect_demos=protect_demos,
                 margin_weight=margin_weight,
                 margin=margin,
+                pretrain_steps=pretrain_steps,
             )
             super().__init__(policy, env, **kwargs)
 

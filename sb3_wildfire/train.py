@@ -145,6 +145,7 @@ def train(
     demo_fires: int = 0,
     protect_demos: bool = False,
     margin_weight: float = 0.0,
+    pretrain_steps: int = 0,
 ) -> tuple[BaseAlgorithm, Path]:
     """Train ``algo`` on the parameter-sharing vector env in a new folder under ``output``.
 
@@ -164,7 +165,8 @@ def train(
     ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
     linearly to 0 over ``guide_decay`` of training (0: constant); ``demo_fires`` fires played by the
     same heuristic fill the replay buffer before learning (``guide_fraction=0``: demonstrations only), for
-    good with ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only). A
+    good with ``protect_demos``; ``margin_weight`` adds DQfD's large-margin loss on them (DQN only), and
+    ``pretrain_steps`` gradient steps on them alone come before the first environment step. A
     ``guide`` trains ``guided-dqn`` (``guided-qrdqn``) in place of ``dqn`` (``qrdqn``), and the run folder
     and model record that name; with ``guide="none"`` the model is SB3's own class, as before. The same
     keys in ``hyperparams`` (and ``margin``) take precedence over these arguments.
@@ -179,6 +181,7 @@ def train(
         "demo_fires": demo_fires,
         "protect_demos": protect_demos,
         "margin_weight": margin_weight,
+        "pretrain_steps": pretrain_steps,
     }
     # guidance keys in `hyperparams` (a guided search's best trial) count as the arguments
     given.update({name: hyperparams.pop(name) for name in list(hyperparams) if name in GUIDE_KWARGS})

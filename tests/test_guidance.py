@@ -300,8 +300,9 @@ def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):
     from sb3_wildfire.experiments.sweeps import GUIDANCE_VARIANTS
 
     jobs = jobs_for("guidance", seeds=range(5))
-    assert len(jobs) == 50
-    assert [job.config for job in jobs[:10]] == [f"{v}_{p}" for p in ("tuned", "paper") for v in GUIDANCE_VARIANTS]
+    per_seed = 2 * len(GUIDANCE_VARIANTS)
+    assert len(GUIDANCE_VARIANTS) == 6 and len(jobs) == 5 * per_seed
+    assert [job.config for job in jobs[:per_seed]] == [f"{v}_{p}" for p in ("tuned", "paper") for v in GUIDANCE_VARIANTS]
     assert Job.normalize_record({"algo": "dqn", "preset": "tuned"})["guidance"] == {}
     job = Job(
         experiment="guidance",

@@ -19,6 +19,7 @@ GUIDE_KWARGS: dict[str, Any] = {
     "protect_demos": False,
     "margin_weight": 0.0,
     "margin": 0.8,
+    "pretrain_steps": 0,
 }
 #: Second word of the guidance generator's seed, ``[seed, GUIDE_STREAM]``: a stream apart from SB3's.
 GUIDE_STREAM = 0x6775696465  # "guide"
@@ -32,12 +33,14 @@ def check_guidance(
     protect_demos: Any = False,
     margin_weight: Any = 0.0,
     margin: Any = 0.8,
+    pretrain_steps: Any = 0,
 ) -> dict[str, Any]:
     """Return the guidance keywords checked (a clear error names the argument, its value and what is allowed).
 
     ``guide`` names the heuristic of both guided exploration (``guide_fraction > 0``) and the
     demonstrations, so ``demo_fires > 0`` needs a ``guide`` other than ``"none"`` (``guide_fraction=0``
-    gives demonstrations without guided exploration), and the margin loss needs demonstrations.
+    gives demonstrations without guided exploration), and the margin loss and pre-training need
+    demonstrations.
     """
     checked = {
         "guide": check_choice("guide", guide, GUIDES),
@@ -47,6 +50,7 @@ def check_guidance(
         "protect_demos": check_bool("protect_demos", protect_demos),
         "margin_weight": check_float("margin_weight", margin_weight, 0.0),
         "margin": check_float("margin", margin, 0.0),
+        "pretrain_steps": check_int("pretrain_steps", pretrain_steps, 0),
     }
     if checked["demo_fires"] and checked["guide"] == "none":
         raise ValueError(
@@ -55,4 +59,6 @@ def check_guidance(
         )
     if checked["margin_weight"] and not checked["demo_fires"]:
         raise ValueError(f"`margin_weight` ({checked['margin_weight']}) needs demonstrations: give `demo_fires` > 0")
+    if checked["pretrain_steps"] and not checked["demo_fires"]:
+        raise ValueError(f"`pretrain_steps` ({checked['pretrain_steps']}) trains on demonstrations: give `demo_fires` > 0")
     return checked

@@ -56,6 +56,8 @@ GUIDANCE_VARIANTS: dict[str, dict[str, Any]] = {
     "demonstrations": {"guide": "oracle", "guide_fraction": 0.0, "demo_fires": 50},
     "both": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50},
     "margin": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50, "margin_weight": 1.0},
+    # DQfD's pre-training phase too: 3,000 gradient steps on the demonstrations alone before the first step
+    "pretrained": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50, "margin_weight": 1.0, "pretrain_steps": 3000},
 }
 #: The evaluation score whose first reach the ``guidance`` sweep times (fires, timesteps, seconds).
 GUIDANCE_TARGET = 0.90
