@@ -236,6 +236,56 @@ def test_train_checkpoint_resume(tmp_path):
     assert type(unguided) is DQN and plain_dir.name == "dqn_1"
 
 
+def test_pretraining_takes_its_gradient_steps_on_demonstrations_alone_before_the_first_step():
+    env = make_vec_env(n_envs=2, seed=1, **ENV)
+    model = guided(
+        env, guide="oracle", guide_fraction=0.0, demo_fires=4, margin_weight=1.0, pretrain_steps=600, learning_starts=10_000
+    )
+    plain = guided(
+        make_vec_env(n_envs=2, seed=1, **ENV),
+        guide="oracle",
+        guide_fraction=0.0,
+        demo_fires=4,
+        margin_weight=1.0,
+        learning_starts=10_000,
+    )
+    drawn = []
+    sample = DemoReplayBuffer.sample
+
+    def spy(buffer, batch_size, env=None):
+        samples = sample(buffer, batch_size, env)
+        drawn.append(bool(buffer.last_demo_mask.all()) and buffer.demos_only)
+        return samples
+
+    DemoReplayBuffer.sample = spy
+    try:
+        model.learn(6)
+    finally:
+        DemoReplayBuffer.sample = sample
+    plain.learn(6)
+    assert model._n_updates == 600 and len(drawn) == 600 and all(drawn)  # every batch: demonstrations only
+    assert not model.replay_buffer.demos_only and model.num_timesteps == 6  # pre-training is not timesteps
+    assert not np.array_equal(weights(model), weights(plain))
+    for online, target in zip(model.q_net.parameters(), model.q_net_target.parameters(), strict=True):
+        assert torch.equal(online, target)  # copied at the end of pre-training
+    # imitation of the heuristic's demonstrations: the margin loss makes the demonstrated action the greedy one
+    buffer = model.replay_buffer
+    with torch.no_grad():
+        chosen = model.q_net(torch.as_tensor(buffer.demo_observations)).argmax(dim=1).numpy()
+    assert np.mean(chosen == buffer.demo_actions[:, 0]) > 2 / 8  # twice chance, with an 8-unit network
+    again = guided(
+        make_vec_env(n_envs=2, seed=1, **ENV),
+        guide="oracle",
+        guide_fraction=0.0,
+        demo_fires=4,
+        margin_weight=1.0,
+        pretrain_steps=600,
+        learning_starts=10_000,
+    )
+    again.learn(6)
+    assert np.array_equal(weights(again), weights(model))  # seeded: bit for bit
+
+
 def test_guided_qrdqn_trains_saves_and_loads(tmp_path):
     pytest.importorskip("sb3_contrib")
     params = {**SMALL, "policy_kwargs": {"net_arch": [8], "n_quantiles": 5}}
@@ -244,6 +294,8 @@ def test_guided_qrdqn_trains_saves_and_loads(tmp_path):
     )
     model.learn(60)
     assert model.replay_buffer.n_demos == sum(model.demo_lengths) * ENV["n_drones"]
+    model.pretrain(20)  # QR-DQN's own loss on the demonstrations
+    assert model._n_updates >= 20
     model.save(tmp_path / "q.zip")
     assert type(load_model(tmp_path / "q.zip")).__name__ == "GuidedQRDQN"
     with pytest.raises(ValueError, match="margin_weight"):
@@ -260,6 +312,8 @@ def test_guided_qrdqn_trains_saves_and_loads(tmp_path):
         ({"demo_fires": 3}, ValueError, "`demo_fires` .* needs a heuristic"),
         ({"guide": "greedy", "margin_weight": 1.0}, ValueError, "`margin_weight` .* needs demonstrations"),
         ({"guide": "greedy", "protect_demos": 1}, TypeError, "`protect_demos` must be a bool"),
+        ({"guide": "greedy", "pretrain_steps": 10}, ValueError, "`pretrain_steps` .* give `demo_fires` > 0"),
+        ({"guide": "greedy", "demo_fires": 1, "pretrain_steps": -1}, ValueError, "`pretrain_steps` must be >= 0, got -1"),
     ],
 )
 def test_bad_guidance_gets_a_clear_error_and_no_folder(tmp_path, kwargs, error, message):
