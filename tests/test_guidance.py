@@ -422,6 +422,8 @@ def test_cli_trains_a_guided_model_that_evaluate_and_render_take(tmp_path):
         "--demo-fires",
         "2",
         "--protect-demos",
+        "--pretrain-steps",
+        "30",
         *flags,
         cwd=tmp_path,
     )
@@ -429,6 +431,7 @@ def test_cli_trains_a_guided_model_that_evaluate_and_render_take(tmp_path):
     assert run_dir.name == "guided-dqn_1"
     hyperparams = json.loads((run_dir / "config.json").read_text())["hyperparams"]
     assert (hyperparams["guide"], hyperparams["guide_fraction"], hyperparams["demo_fires"]) == ("oracle", 0.5, 2)
+    assert hyperparams["pretrain_steps"] == 30
     assert hyperparams["protect_demos"] is True
     scored = json.loads(_cli("evaluate", run_dir / "final_model.zip", "--episodes", "3", "--json", cwd=tmp_path).stdout)
     assert scored["episodes"] == 3
