@@ -160,6 +160,7 @@ GUIDED_SEARCH_SPACE: dict[str, Any] = {
     "guide_fraction": (0.0, 1.0),
     "demo_fires": [0, 10, 50, 200],
     "margin_weight": [0.0, 1.0],
+    "pretrain_steps": [0, 1000, 3000],
 }
 
 
@@ -168,9 +169,9 @@ def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, addition
 
     On top of the paper's four: ``guide`` in {none, greedy, oracle}; with a guide, ``guide_fraction``
     uniform in [0, 1], ``demo_fires`` in {0, 10, 50, 200} and, with demonstrations, ``margin_weight`` in
-    {0, 1} (:data:`GUIDED_SEARCH_SPACE`; the conditional parameters are not sampled where they mean
-    nothing). The same signature as rl-zoo3's samplers, so it serves ``sb3-wildfire tune --guided`` and
-    rl-zoo3's ``--optimize`` with ``--algo guided-dqn``.
+    {0, 1} and ``pretrain_steps`` in {0, 1000, 3000} (:data:`GUIDED_SEARCH_SPACE`; the conditional
+    parameters are not sampled where they mean nothing). The same signature as rl-zoo3's samplers, so it
+    serves ``sb3-wildfire tune --guided`` and rl-zoo3's ``--optimize`` with ``--algo guided-dqn``.
     """
     params = sample_madqn_params(trial, n_actions, n_envs, additional_args)
     space = GUIDED_SEARCH_SPACE
@@ -181,4 +182,5 @@ def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, addition
         params["demo_fires"] = trial.suggest_categorical("demo_fires", space["demo_fires"])
         if params["demo_fires"]:
             params["margin_weight"] = trial.suggest_categorical("margin_weight", space["margin_weight"])
+            params["pretrain_steps"] = trial.suggest_categorical("pretrain_steps", space["pretrain_steps"])
     return params

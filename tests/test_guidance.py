@@ -339,14 +339,16 @@ def test_the_search_space_samples_guidance():
     from sb3_wildfire.guidance import check_guidance
     from sb3_wildfire.hyperparams import sample_guided_madqn_params
 
-    seen = set()
-    for seed in range(30):
+    seen, pretrained = set(), set()
+    for seed in range(60):
         trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed)).ask()
         params = sample_guided_madqn_params(trial, 8, 8, {})
         assert params["policy_kwargs"]["net_arch"] == [512, 256]
-        check_guidance(**{k: params[k] for k in ("guide", "guide_fraction", "demo_fires", "margin_weight") if k in params})
+        keys = ("guide", "guide_fraction", "demo_fires", "margin_weight", "pretrain_steps")
+        check_guidance(**{k: params[k] for k in keys if k in params})
         seen.add(params["guide"])
-    assert seen == {"none", "greedy", "oracle"}
+        pretrained.add(params.get("pretrain_steps"))
+    assert seen == {"none", "greedy", "oracle"} and {0, 1000, 3000} <= pretrained
 
 
 def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):
