@@ -220,7 +220,19 @@ def _add_train(commands: Any) -> None:
         default=sys.stderr.isatty(),
         help="show a progress bar (default: on a terminal)",
     )
-    parser.add_argument("--quiet", action="store_true", help="print only the run folder")
+    log_interval = default(train, "log_interval")
+    parser.add_argument(
+        "--log-interval",
+        type=_int_at_least(0),
+        default=log_interval,
+        metavar="FIRES",
+        help=f"fires between SB3's console tables (0: none; default: {log_interval})",
+    )
+    loudness = parser.add_mutually_exclusive_group()
+    loudness.add_argument("--quiet", action="store_true", help="print only the run folder")
+    loudness.add_argument(
+        "--verbose", action="store_true", help="also a line per 100 fires and each evaluation's spread of scores"
+    )
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_train, parser))
 
@@ -264,7 +276,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.common.files import FolderInUseError
     from sb3_wildfire.train import TrainingInterrupted, resume
 
-    verbose = 0 if args.quiet else 1
+    verbose = 0 if args.quiet else 2 if args.verbose else 1
     given = [name for name in _NEW_RUN_ONLY if getattr(args, name) is not None]
     given += [field.name for field in _ENV_FIELDS if hasattr(args, field.name)]
     given += ["scenario"] if args.scenario is not None else []
@@ -279,6 +291,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 progress_bar=args.progress_bar,
                 threads=args.threads,
                 verbose=verbose,
+                log_interval=args.log_interval,
             )
         else:
             chosen = {name: getattr(args, name) for name in _NEW_RUN_ONLY if getattr(args, name) is not None}
@@ -291,6 +304,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 progress_bar=args.progress_bar,
                 threads=args.threads,
                 verbose=verbose,
+                log_interval=args.log_interval,
             )
     except TrainingInterrupted as stop:
         print(

@@ -49,6 +49,10 @@ if TYPE_CHECKING:
 __all__ = ["TrainingInterrupted", "resume", "train"]
 
 
+#: Fires between two of SB3's console tables (``train(log_interval=...)``, ``--log-interval``).
+LOG_INTERVAL = 500
+
+
 class TrainingInterrupted(RuntimeError):
     """Training stopped by SIGINT or SIGTERM, after a checkpoint was written."""
 
@@ -138,6 +142,7 @@ def train(
     progress_bar: bool = False,
     threads: int = 1,
     verbose: int = 1,
+    log_interval: int = LOG_INTERVAL,
     callbacks: list[BaseCallback] | None = None,
     guide: str = "none",
     guide_fraction: float = 1.0,
@@ -160,6 +165,11 @@ def train(
     (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
     SIGINT or SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues
     from the last checkpoint.
+
+    The console: ``verbose=0`` prints nothing; 1 (the default) SB3's table every ``log_interval`` fires
+    (0: never; on-policy algorithms once per rollout, SB3's unit) and one line per evaluation; 2 also a
+    line per 100 fires and each evaluation's spread of scores. ``progress_bar`` adds SB3's bar (tqdm and
+    rich, dependencies for this).
 
     Heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN only): ``guide`` (``"none"``,
     ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
@@ -201,6 +211,7 @@ def train(
     check_int("eval_freq", eval_freq, 0)
     check_int("eval_episodes", eval_episodes, 1)
     check_int("threads", threads, 1)
+    check_int("log_interval", log_interval, 0)
     if stop_score is not None:
         check_float("stop_score", stop_score)
     if run_name is not None:
@@ -240,7 +251,7 @@ def train(
             raise
         if verbose:
             print(f"Run folder: {run_dir}")
-        return _learn(model, run_dir, record, None, progress_bar, threads, verbose, callbacks)
+        return _learn(model, run_dir, record, None, progress_bar, threads, (verbose, log_interval), callbacks)
 
 
 def resume(
@@ -250,6 +261,7 @@ def resume(
     progress_bar: bool = False,
     threads: int = 1,
     verbose: int = 1,
+    log_interval: int = LOG_INTERVAL,
     callbacks: list[BaseCallback] | None = None,
 ) -> tuple[BaseAlgorithm, Path]:
     """Continue the run in ``run_dir`` from its last checkpoint, with its step count and replay buffer.
@@ -265,6 +277,7 @@ def resume(
     another process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
     """
     check_int("threads", threads, 1)
+    check_int("log_interval", log_interval, 0)
     run_dir = Path(run_dir)
     if total_timesteps is not None:
         check_int("total_timesteps", total_timesteps, 1)
@@ -292,7 +305,7 @@ def resume(
             }
         )
         write_run_config(run_dir, config)
-        return _learn(model, run_dir, config, checkpoint, progress_bar, threads, verbose, callbacks)
+        return _learn(model, run_dir, config, checkpoint, progress_bar, threads, (verbose, log_interval), callbacks)
 
 
 def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total: int) -> None:
@@ -358,10 +371,16 @@ def _learn(
     checkpoint: Checkpoint | None,
     progress_bar: bool,
     threads: int,
-    verbose: int,
+    display: tuple[int, int],
     callbacks: list[BaseCallback] | None,
 ) -> tuple[BaseAlgorithm, Path]:
-    """Train ``model`` to the run's total with its checkpoints and evaluations; write the final model."""
+    """Train ``model`` to the run's total with its checkpoints and evaluations; write the final model.
+
+    ``display`` is ``(verbose, log_interval)``: SB3's console table every ``log_interval`` fires (an
+    off-policy algorithm counts one episode per drone, so ``log_interval * n_drones`` of them; an on-policy
+    one dumps once per rollout, SB3's own unit); 0 never.
+    """
+
     import torch
     from stable_baselines3.common.callbacks import CallbackList
 
@@ -369,10 +388,11 @@ def _learn(
     from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
     from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
 
+    verbose, log_interval = display
     torch.set_num_threads(threads)
     keep = config.get("keep_checkpoints", KEEP_CHECKPOINTS)
     fires_before = checkpoint.fires if checkpoint else 0
-    metrics = WildfireMetricsCallback(start_fire=fires_before)
+    metrics = WildfireMetricsCallback(start_fire=fires_before, verbose=1 if verbose >= 2 else 0)
     callback_list: list[BaseCallback] = [metrics]
     if config["checkpoint_freq"]:
         callback_list.append(
@@ -403,6 +423,7 @@ def _learn(
                 reset_num_timesteps=checkpoint is None,
                 tb_log_name=config["algo"],
                 progress_bar=progress_bar,
+                log_interval=_sb3_log_interval(model, log_interval),  # type: ignore[arg-type]  # SB3: None is never
             )
         if flag["signum"] is not None:
             saved = save_checkpoint(model, run_dir, fires=metrics.n_fires, keep=keep)
@@ -415,6 +436,18 @@ def _learn(
             f"{time.perf_counter() - started:.0f} s; final model: {run_dir / 'final_model.zip'}"
         )
     return model, run_dir
+
+
+def _sb3_log_interval(model: BaseAlgorithm, fires: int) -> int | None:
+    """Return SB3's ``log_interval`` for a table every ``fires`` fires (``None``: never)."""
+    from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+    if fires == 0:
+        return None
+    if isinstance(model, OffPolicyAlgorithm):
+        n_drones = int(model.get_env().get_attr("n_drones", [0])[0])  # type: ignore[union-attr]
+        return fires * n_drones  # SB3 counts one episode per drone
+    return 1  # on-policy: once per rollout
 
 
 __getattr__ = moved_module(

@@ -301,3 +301,25 @@ def test_bad_hyperparameter_values_are_one_line(tmp_path, hyperparams, message):
     result = cli("train", *args, "--hyperparams", hyperparams, "--output", tmp_path / "runs", cwd=tmp_path, check=False)
     _one_line_error(result, message)
     assert not list((tmp_path / "runs").glob("*"))  # the failed run left no folder
+
+
+def test_train_prints_a_table_every_log_interval_fires_and_quiet_prints_the_folder_only(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    common = ["train", "--timesteps", "3000", "--n-envs", "2", "--eval-freq", "1500", "--eval-episodes", "2"]
+    common += ["--checkpoint-freq", "0", "--hyperparams", '{"learning_starts": 100, "buffer_size": 5000}', *TINY_FLAGS]
+    result = cli(*common, "--log-interval", "20", "--no-progress-bar", cwd=tmp_path)
+    run_dir = tmp_path / result.stdout.strip().splitlines()[-1]
+    (events,) = list((run_dir / "tb").rglob("events.out.tfevents.*"))
+    accumulator = EventAccumulator(str(events), size_guidance={"scalars": 0})
+    accumulator.Reload()
+    fires = int(accumulator.Scalars("wildfire/fires")[-1].value)
+    tables = result.stdout.count("| time/")
+    assert fires >= 40 and abs(tables - fires // 20) <= 1, (fires, tables)
+    assert result.stdout.count("Eval at") == 2
+    quiet = cli(*common, "--quiet", cwd=tmp_path)
+    assert len(quiet.stdout.strip().splitlines()) == 1 and quiet.stdout.strip().endswith("_2")
+    never = cli(*common, "--log-interval", "0", "--no-progress-bar", cwd=tmp_path)
+    assert "| time/" not in never.stdout and never.stdout.count("Eval at") == 2
+    both = cli(*common, "--quiet", "--verbose", cwd=tmp_path, check=False)
+    assert both.returncode == 2 and "not allowed with argument" in both.stderr
