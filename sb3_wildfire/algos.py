@@ -250,8 +250,10 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     )
 
 
-def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = None, **kwargs: Any) -> BaseAlgorithm:
-    """Load a model saved by any algorithm of :data:`ALGOS`, on the CPU; a bad file raises :class:`ModelFileError`.
+def load_model(
+    path: str | os.PathLike, env: Any = None, *, algo: str | None = None, device: str = "cpu", **kwargs: Any
+) -> BaseAlgorithm:
+    """Load a model saved by any algorithm of :data:`ALGOS` (on ``device``); a bad file raises :class:`ModelFileError`.
 
     Nothing in the file is unpickled by ``pickle`` itself: every pickled entry goes through
     :func:`sb3_wildfire.common.safe_pickle.model_custom_objects`, which resolves only plain data types and
@@ -263,9 +265,14 @@ def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = N
     :param env: the env to attach (as SB3's ``load``)
     :param algo: the algorithm, for a file that does not record it (see :func:`algo_of_model_file`); by
         default it is read from the file
+    :param device: ``"cpu"`` (default), ``"auto"`` or ``"cuda"`` (:func:`~sb3_wildfire.common.validation.check_device`);
+        a model saved on any device loads on any other
     :param kwargs: more keyword arguments of SB3's ``load``
     """
     from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
+    from sb3_wildfire.common.validation import check_device
+
+    check_device("device", device)
 
     path = Path(path)
     if algo is None:
@@ -278,7 +285,7 @@ def load_model(path: str | os.PathLike, env: Any = None, *, algo: str | None = N
     except UnsafePickleError as error:
         raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
     try:
-        return ALGOS[algo].load(path, env=env, device="cpu", custom_objects=custom_objects, **kwargs)
+        return ALGOS[algo].load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
     except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError) as error:
         reason = str(error).splitlines()[0] if str(error) else type(error).__name__
         raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {reason}") from None

@@ -220,6 +220,7 @@ def bench_train(
     eval_episodes: int = _EVAL_FIRES,
     preset: str = "tuned",
     guidance: dict[str, Any] | None = None,
+    device: str = "cpu",
 ) -> dict[str, Any]:
     """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.
 
@@ -227,7 +228,8 @@ def bench_train(
     Return the wall-clock from the start (model and env construction, demonstrations and every evaluation
     included) and the fires trained until then (demonstration fires not counted: ``demo_fires`` says how
     many came before). ``guidance`` holds :func:`~sb3_wildfire.train.train`'s heuristic-guidance keywords
-    (``guide``, ``guide_fraction``, ``demo_fires``, ...). The folder is deleted afterwards.
+    (``guide``, ``guide_fraction``, ``demo_fires``, ...); ``device`` the learner's torch device. The folder
+    is deleted afterwards.
     """
     import tempfile
 
@@ -243,6 +245,7 @@ def bench_train(
             eval_episodes=eval_episodes,
             checkpoint_freq=0,
             verbose=0,
+            device=device,
             **(guidance or {}),
         )
         history = load_evaluations(run_dir / "eval" / "evaluations.npz")
@@ -250,6 +253,7 @@ def bench_train(
     best = max(history, key=lambda record: record["score_mean"]) if history else None
     return {
         "preset": preset,
+        "device": device,
         "guidance": dict(guidance or {}),
         "demo_fires": (guidance or {}).get("demo_fires", 0),
         "target": target,

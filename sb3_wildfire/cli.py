@@ -21,7 +21,7 @@ from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
 from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
-from sb3_wildfire.common.validation import check_float, check_int, check_seed
+from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
@@ -220,6 +220,7 @@ def _add_train(commands: Any) -> None:
         default=sys.stderr.isatty(),
         help="show a progress bar (default: on a terminal)",
     )
+    _add_device_argument(parser, "the learner (also with --resume)")
     log_interval = default(train, "log_interval")
     parser.add_argument(
         "--log-interval",
@@ -264,6 +265,19 @@ def _add_guide_arguments(add: Callable[..., None]) -> None:
     add("--pretrain-steps", type=_int_at_least(0), help="gradient steps on the demonstrations alone before training")
 
 
+def _add_device_argument(parser: Any, what: str) -> None:
+    parser.add_argument(
+        "--device",
+        type=_device,
+        default="cpu",
+        help=f"torch device of {what}: auto (a GPU when torch sees one), cpu or cuda[:N] (default: cpu)",
+    )
+
+
+def _device(text: str) -> str:
+    return str(_argument(lambda: check_device("value", text)))
+
+
 def _unit_float(text: str) -> float:
     return _argument(lambda: check_float("value", _float(text), 0.0, 1.0))
 
@@ -292,6 +306,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 threads=args.threads,
                 verbose=verbose,
                 log_interval=args.log_interval,
+                device=args.device,
             )
         else:
             chosen = {name: getattr(args, name) for name in _NEW_RUN_ONLY if getattr(args, name) is not None}
@@ -305,6 +320,7 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 threads=args.threads,
                 verbose=verbose,
                 log_interval=args.log_interval,
+                device=args.device,
             )
     except TrainingInterrupted as stop:
         print(
@@ -361,7 +377,7 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     return str(args.model)
 
 
-def _load(path: str, algo: str | None) -> tuple[Any, dict[str, Any]]:
+def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
     """Return the model at ``path`` and the environment keywords it was trained on.
 
     The keywords are the run folder's (``config.json``), else the model's own record, else none (the
@@ -370,7 +386,7 @@ def _load(path: str, algo: str | None) -> tuple[Any, dict[str, Any]]:
     from sb3_wildfire.algos import MODEL_RECORD, load_model
     from sb3_wildfire.runs import run_config_for
 
-    model = load_model(path, algo=algo)
+    model = load_model(path, algo=algo, device=device)
     record = getattr(model, MODEL_RECORD, None)
     recorded = record.get("env_kwargs", {}) if isinstance(record, dict) else {}
     from_run = run_config_for(Path(path)).get("env_kwargs")
@@ -398,6 +414,7 @@ def _add_evaluate(commands: Any) -> None:
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_evaluate, parser))
 
@@ -407,7 +424,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     torch.set_num_threads(args.threads)
     path = _model_path(parser, args)
-    model, run_env = _load(path, args.algo)
+    model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
     result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
@@ -427,6 +444,7 @@ def _add_render(commands: Any) -> None:
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the fire (default: 0)")
     fps = _default(save_video, "fps")
     parser.add_argument("--fps", type=_positive_float, default=fps, help=f"frames per second (default: {fps:g})")
+    _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_render, parser))
 
@@ -450,7 +468,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
     path = _model_path(parser, args)
-    model, run_env = _load(path, args.algo)
+    model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
     frames, info = record_episode(model, seed=args.seed, annotate=True, **env_kwargs)
@@ -702,6 +720,7 @@ def _add_bench(commands: Any) -> None:
         "bench", help="throughput of the envs and of DQN (env, the default), or time to a 0.90 MADQN (train)"
     )
     parser.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
+    _add_device_argument(parser, "the learner (train)")
     target, preset, seed = _default(bench_train, "target"), _default(bench_train, "preset"), _default(bench_train, "seed")
     fires = _default(bench_train, "eval_episodes")
     parser.add_argument(
@@ -746,15 +765,19 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.what == "train":
         guidance = {name: getattr(args, name) for name in _GUIDE_FLAGS if getattr(args, name) is not None}
         if not guidance:
-            print(json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset), indent=2))
+            print(
+                json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset, device=args.device), indent=2)
+            )
             return 0
         try:
             check_guidance(**guidance)
         except ValueError as error:
             parser.error(str(error))
         side_by_side = {
-            "unguided": bench_train(target=args.target, seed=args.seed, preset=args.preset),
-            "guided": bench_train(target=args.target, seed=args.seed, preset=args.preset, guidance=guidance),
+            "unguided": bench_train(target=args.target, seed=args.seed, preset=args.preset, device=args.device),
+            "guided": bench_train(
+                target=args.target, seed=args.seed, preset=args.preset, guidance=guidance, device=args.device
+            ),
         }
         print(json.dumps(side_by_side, indent=2))
         return 0

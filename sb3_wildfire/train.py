@@ -24,7 +24,7 @@ from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
-from sb3_wildfire.common.validation import check_float, check_int, check_seed
+from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
     KEEP_CHECKPOINTS,
@@ -143,6 +143,7 @@ def train(
     threads: int = 1,
     verbose: int = 1,
     log_interval: int = LOG_INTERVAL,
+    device: str = "cpu",
     callbacks: list[BaseCallback] | None = None,
     guide: str = "none",
     guide_fraction: float = 1.0,
@@ -170,6 +171,10 @@ def train(
     (0: never; on-policy algorithms once per rollout, SB3's unit) and one line per evaluation; 2 also a
     line per 100 fires and each evaluation's spread of scores. ``progress_bar`` adds SB3's bar (tqdm and
     rich, dependencies for this).
+
+    ``device`` is the torch device of the learner: ``"cpu"`` (the default: the network is small, and seeded
+    CPU runs repeat bit for bit), ``"auto"`` (SB3's convention: a GPU when torch sees one) or ``"cuda"``;
+    a run resumed on another device goes on from the same checkpoint.
 
     Heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN only): ``guide`` (``"none"``,
     ``"greedy"`` or ``"oracle"``) takes ``guide_fraction`` of the exploratory actions, that share falling
@@ -212,6 +217,7 @@ def train(
     check_int("eval_episodes", eval_episodes, 1)
     check_int("threads", threads, 1)
     check_int("log_interval", log_interval, 0)
+    check_device("device", device)
     if stop_score is not None:
         check_float("stop_score", stop_score)
     if run_name is not None:
@@ -238,7 +244,7 @@ def train(
     run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
         try:
-            model = _build(run_dir, record, None, verbose)
+            model = _build(run_dir, record, None, verbose, device)
             write_run_config(run_dir, record)
         except BaseException as error:
             shutil.rmtree(run_dir, ignore_errors=True)  # the run never started: no folder is left behind
@@ -262,6 +268,7 @@ def resume(
     threads: int = 1,
     verbose: int = 1,
     log_interval: int = LOG_INTERVAL,
+    device: str = "cpu",
     callbacks: list[BaseCallback] | None = None,
 ) -> tuple[BaseAlgorithm, Path]:
     """Continue the run in ``run_dir`` from its last checkpoint, with its step count and replay buffer.
@@ -278,6 +285,7 @@ def resume(
     """
     check_int("threads", threads, 1)
     check_int("log_interval", log_interval, 0)
+    check_device("device", device)
     run_dir = Path(run_dir)
     if total_timesteps is not None:
         check_int("total_timesteps", total_timesteps, 1)
@@ -288,7 +296,7 @@ def resume(
         for leftover in (run_dir / "checkpoints").glob(".*.tmp*"):  # a writer killed mid-file left these
             leftover.unlink(missing_ok=True)
         checkpoint = latest_checkpoint(run_dir)
-        model = _build(run_dir, config, checkpoint, verbose)
+        model = _build(run_dir, config, checkpoint, verbose, device)
         previous_total = config["total_timesteps"]
         if total_timesteps is not None:
             config["total_timesteps"] = total_timesteps
@@ -330,7 +338,9 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
     )
 
 
-def _build(run_dir: Path, config: dict[str, Any], checkpoint: Checkpoint | None, verbose: int) -> BaseAlgorithm:
+def _build(
+    run_dir: Path, config: dict[str, Any], checkpoint: Checkpoint | None, verbose: int, device: str = "cpu"
+) -> BaseAlgorithm:
     """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
@@ -344,10 +354,10 @@ def _build(run_dir: Path, config: dict[str, Any], checkpoint: Checkpoint | None,
     if checkpoint is None:
         params = from_json(config["hyperparams"])
         model = ALGOS[algo](
-            "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device="cpu", **params
+            "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device, **params
         )
     else:
-        model = load_model(checkpoint.model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
+        model = load_model(checkpoint.model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device)
         model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
         if isinstance(model, OffPolicyAlgorithm):
             if checkpoint.buffer_file is not None:

@@ -323,3 +323,21 @@ def test_train_prints_a_table_every_log_interval_fires_and_quiet_prints_the_fold
     assert "| time/" not in never.stdout and never.stdout.count("Eval at") == 2
     both = cli(*common, "--quiet", "--verbose", cwd=tmp_path, check=False)
     assert both.returncode == 2 and "not allowed with argument" in both.stderr
+
+
+def test_device_on_every_command_and_a_cuda_device_torch_does_not_see_is_refused(trained_run, tmp_path):
+    import torch
+
+    folder, run_dir = trained_run
+    model = run_dir / "final_model.zip"
+    scores = [
+        json.loads(cli("evaluate", model, "--episodes", "4", "--json", "--device", device, cwd=folder).stdout)["score_mean"]
+        for device in ("cpu", "auto")
+    ]
+    if not torch.cuda.is_available():  # auto is the CPU here: the same model, the same fires, the same score
+        assert scores[0] == scores[1]
+        for command in (["evaluate", model], ["render", model, "--output", tmp_path / "f.gif"], ["train"], ["bench", "train"]):
+            refused = cli(*command, "--device", "cuda", cwd=tmp_path, check=False)
+            assert refused.returncode == 2 and "must name a CUDA device torch sees (0 here)" in refused.stderr
+    bad = cli("evaluate", model, "--device", "gpu", cwd=folder, check=False)
+    assert bad.returncode == 2 and "must be one of ['auto', 'cpu', 'cuda'] or 'cuda:N', got 'gpu'" in bad.stderr

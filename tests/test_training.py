@@ -240,3 +240,23 @@ def test_evaluate_names_the_algorithm_of_a_plain_sb3_file(tmp_path):
     stamp_model(model, TINY)
     model.save(tmp_path / "stamped.zip")
     assert main(["evaluate", str(tmp_path / "stamped.zip"), "--episodes", "2", "--json"]) == 0  # env from the record
+
+
+def test_the_device_is_the_learners_and_auto_is_the_cpu_here_bit_for_bit(tmp_path):
+    import torch
+
+    from sb3_wildfire.algos import load_model
+    from tests.conftest import tiny_run
+
+    cpu, cpu_dir = tiny_run(tmp_path, run_name="cpu")
+    auto, _ = tiny_run(tmp_path, run_name="auto", device="auto")
+    if not torch.cuda.is_available():
+        for a, b in zip(cpu.policy.parameters(), auto.policy.parameters(), strict=True):
+            assert torch.equal(a, b)
+    loaded = load_model(cpu_dir / "final_model.zip", device="auto")
+    assert all(torch.equal(a.cpu(), b) for a, b in zip(loaded.policy.parameters(), cpu.policy.parameters(), strict=True))
+    with pytest.raises(ValueError, match="`device` must be one of"):
+        tiny_run(tmp_path, run_name="bad", device="tpu")
+    with pytest.raises(ValueError, match="`device` must be one of"):
+        load_model(cpu_dir / "final_model.zip", device="tpu")
+    assert not (tmp_path / "bad").exists()

@@ -14,7 +14,17 @@ from typing import Any, TypeVar
 
 T = TypeVar("T")
 
-__all__ = ["MAX_SEED", "check_bool", "check_choice", "check_float", "check_int", "check_seed", "user_stacklevel"]
+__all__ = [
+    "DEVICES",
+    "MAX_SEED",
+    "check_bool",
+    "check_choice",
+    "check_device",
+    "check_float",
+    "check_int",
+    "check_seed",
+    "user_stacklevel",
+]
 
 #: Seeds are stored as unsigned 32-bit integers by SB3 and NumPy's legacy seeding: 0 to 2**32 - 1.
 MAX_SEED = 2**32 - 1
@@ -105,4 +115,31 @@ def check_choice(name: str, value: T, choices: Iterable[T]) -> T:
     allowed = list(choices)
     if value not in allowed:
         raise ValueError(f"`{name}` must be one of {allowed}, got {value!r}")
+    return value
+
+
+#: The torch devices a model can train and run on, as SB3 names them (``"cuda:N"`` picks one GPU).
+DEVICES = ("auto", "cpu", "cuda")
+
+
+def check_device(name: str, value: Any) -> str:
+    """Return ``value`` if it is ``"auto"``, ``"cpu"``, ``"cuda"`` or ``"cuda:N"`` torch can use, else raise.
+
+    ``"auto"`` is SB3's convention (a GPU when torch sees one, else the CPU). A CUDA device torch does not
+    see is refused here, where SB3 would fall back to the CPU without a word.
+    """
+    if not isinstance(value, str):
+        raise TypeError(f"`{name}` must be a str, one of {list(DEVICES)} or 'cuda:N', got {value!r}")
+    kind, _, index = value.partition(":")
+    if kind not in DEVICES or (index and (kind != "cuda" or not index.isdigit())):
+        raise ValueError(f"`{name}` must be one of {list(DEVICES)} or 'cuda:N', got {value!r}")
+    if kind == "cuda":
+        import torch
+
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if int(index or 0) >= count:
+            raise ValueError(
+                f"`{name}` must name a CUDA device torch sees ({count} here), got {value!r}: "
+                "use 'auto' (a GPU when there is one) or 'cpu'"
+            )
     return value
