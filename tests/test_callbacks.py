@@ -156,3 +156,26 @@ def test_render_callback_names_the_missing_extra(monkeypatch):
         RenderEpisodeCallback(mode="video")
     with pytest.raises(ValueError, match="mode"):
         RenderEpisodeCallback(mode="gif")
+
+
+def test_rl_zoo3_plots_read_our_evaluations(tmp_path):
+    """rl-zoo3's own all_plots script reads an evaluations.npz of a run, in rl-zoo3's folder layout."""
+    import os
+    import shutil
+    import subprocess
+
+    pytest.importorskip("seaborn")
+    pytest.importorskip("pytablewriter")
+    from tests.conftest import tiny_run
+
+    _, run_dir = tiny_run(tmp_path / "runs", total_timesteps=400, eval_freq=100, eval_episodes=3)
+    logs = tmp_path / "logs" / "dqn" / "Wildfire-v0_1"
+    logs.mkdir(parents=True)
+    shutil.copy(run_dir / "eval" / "evaluations.npz", logs / "evaluations.npz")
+    result = subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.plots.all_plots", "-a", "dqn", "-e", "Wildfire-v0", "-f", "logs", "--no-display",
+         "-o", "table"],
+        cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    assert "Wildfire-v0" in result.stdout and (tmp_path / "table.pkl").is_file()
