@@ -356,9 +356,12 @@ def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):
     from sb3_wildfire.experiments.sweeps import GUIDANCE_VARIANTS
 
     jobs = jobs_for("guidance", seeds=range(5))
-    per_seed = 2 * len(GUIDANCE_VARIANTS)
+    per_seed = 2 * len(GUIDANCE_VARIANTS) + 3
     assert len(GUIDANCE_VARIANTS) == 6 and len(jobs) == 5 * per_seed
-    assert [job.config for job in jobs[:per_seed]] == [f"{v}_{p}" for p in ("tuned", "paper") for v in GUIDANCE_VARIANTS]
+    names = [f"{v}_{p}" for p in ("tuned", "paper") for v in GUIDANCE_VARIANTS]
+    names += ["spetses-none_tuned", "spetses-both_tuned", "spetses-pretrained_tuned"]
+    assert [job.config for job in jobs[:per_seed]] == names
+    assert jobs[per_seed - 1].env_kwargs["ignition_rate"] == 0.58 and jobs[0].env_kwargs == {}
     assert Job.normalize_record({"algo": "dqn", "preset": "tuned"})["guidance"] == {}
     job = Job(
         experiment="guidance",

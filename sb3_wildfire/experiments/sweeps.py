@@ -29,6 +29,7 @@ __all__ = [
     "DRONE_SLOTS",
     "EXPERIMENTS",
     "FINAL_SEED",
+    "GUIDANCE_SCENARIO_VARIANTS",
     "GUIDANCE_TARGET",
     "GUIDANCE_VARIANTS",
     "PAPER_TABLE_I",
@@ -59,6 +60,8 @@ GUIDANCE_VARIANTS: dict[str, dict[str, Any]] = {
     # DQfD's pre-training phase too: 3,000 gradient steps on the demonstrations alone before the first step
     "pretrained": {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 50, "margin_weight": 1.0, "pretrain_steps": 3000},
 }
+#: The variants the ``guidance`` sweep also trains under the hardest scenario (tuned preset).
+GUIDANCE_SCENARIO_VARIANTS = ("none", "both", "pretrained")
 #: The evaluation score whose first reach the ``guidance`` sweep times (fires, timesteps, seconds).
 GUIDANCE_TARGET = 0.90
 
@@ -160,8 +163,9 @@ def jobs_for(
     per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
     ``algorithms`` ends with the four baselines (``algo="baseline"``). ``guidance`` trains each of
     :data:`GUIDANCE_VARIANTS` with the tuned preset (``VARIANT_tuned``), then with the paper's
-    (``VARIANT_paper``): 10 configurations; its jobs also score their final model and time the first
-    evaluation at :data:`GUIDANCE_TARGET`.
+    (``VARIANT_paper``), then :data:`GUIDANCE_SCENARIO_VARIANTS` under the hardest weather scenario
+    (``spetses-VARIANT_tuned``): 15 configurations; its jobs also score their final model and time the
+    first evaluation at :data:`GUIDANCE_TARGET`.
     """
     check_choice("experiment", experiment, EXPERIMENTS)
     check_int("timesteps", timesteps, 1)
@@ -199,10 +203,20 @@ def jobs_for(
                 {"config": f"{scenario}_{name}", "algo": "baseline", "policy": name, "env_kwargs": env} for name in BASELINES
             ]
     elif experiment == "guidance":
+        from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
+
         configs = [
             {"config": f"{variant}_{preset}", "preset": preset, "guidance": dict(guidance)}
             for preset in PRESETS
             for variant, guidance in GUIDANCE_VARIANTS.items()
+        ]
+        configs += [  # and under the hardest weather, with the tuned preset
+            {
+                "config": f"{HARDEST_SCENARIO}-{variant}_tuned",
+                "guidance": dict(GUIDANCE_VARIANTS[variant]),
+                "env_kwargs": dict(SCENARIOS[HARDEST_SCENARIO]),
+            }
+            for variant in GUIDANCE_SCENARIO_VARIANTS
         ]
     else:  # algorithms
         variants = [
