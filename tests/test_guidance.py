@@ -518,7 +518,7 @@ def test_a_guided_search_trial_trains_guided_dqn():
     from sb3_wildfire.tune import objective
 
     params = {"exploration_final_eps": 0.2, "learning_rate": 1e-4, "gamma": 0.9, "batch_size": 16}
-    guidance = {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 10, "margin_weight": 1.0}
+    guidance = {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 10, "margin_weight": 1.0, "pretrain_steps": 0}
     trial = optuna.trial.FixedTrial({**params, **guidance})
     # DQN would refuse the guidance keywords: the trial trains guided-dqn
     score = objective(trial, timesteps=120, n_envs=1, eval_episodes=2, env_kwargs=ENV, guided=True)
