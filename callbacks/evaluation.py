@@ -168,5 +168,21 @@ class WildfireEvalCallback(BaseCallback):
                 atomic_write(os.path.join(self.best_model_save_path, "best_model.zip"), self.model.save)
                 if self.verbose >= 1:
                     print("New best mean score!")
-        self.logger.dump(self.num_timesteps)
+        self._dump()
         return self.stop_score is None or mean < self.stop_score
+
+    def _dump(self) -> None:
+        """Write the evaluation to every output at this timestep, as SB3's ``EvalCallback`` does.
+
+        Below ``verbose=2`` the console is left out of this dump: it has the one line above, and SB3's
+        table comes at its own interval.
+        """
+        from stable_baselines3.common.logger import HumanOutputFormat
+
+        formats = self.logger.output_formats
+        if self.verbose < 2:
+            self.logger.output_formats = [f for f in formats if not isinstance(f, HumanOutputFormat)]
+        try:
+            self.logger.dump(self.num_timesteps)
+        finally:
+            self.logger.output_formats = formats
