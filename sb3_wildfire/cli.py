@@ -37,6 +37,9 @@ _ENV_FIELDS = dataclasses.fields(WildfireConfig)
 DEFAULT_TIMESTEPS = inspect.signature(train).parameters["total_timesteps"].default
 #: Where ``experiment`` writes its results and ``plot drones`` reads them.
 EXPERIMENTS_FOLDER = "runs/experiments"
+#: The heuristic-guidance flags of ``train`` and ``bench train``, as train()'s argument names (``margin``
+#: only through ``--hyperparams``).
+_GUIDE_FLAGS = tuple(name for name in GUIDE_KWARGS if name != "margin")
 #: ``train`` flags that describe a new run, so they cannot go with ``--resume`` (each is an argument of train()).
 _NEW_RUN_ONLY = (
     "algo",
@@ -50,13 +53,7 @@ _NEW_RUN_ONLY = (
     "run_name",
     "stop_score",
     "hyperparams",
-    "guide",
-    "guide_fraction",
-    "guide_decay",
-    "demo_fires",
-    "protect_demos",
-    "margin_weight",
-    "pretrain_steps",
+    *_GUIDE_FLAGS,
 )
 
 
@@ -236,18 +233,6 @@ def _add_train(commands: Any) -> None:
     )
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_train, parser))
-
-
-#: The heuristic-guidance flags of ``train`` and ``bench train``, as train()'s argument names.
-_GUIDE_FLAGS = (
-    "guide",
-    "guide_fraction",
-    "guide_decay",
-    "demo_fires",
-    "protect_demos",
-    "margin_weight",
-    "pretrain_steps",
-)
 
 
 def _add_guide_arguments(add: Callable[..., None]) -> None:

@@ -263,6 +263,12 @@ class GuidanceMixin:
             )
         self.replay_buffer_kwargs = {**(self.replay_buffer_kwargs or {}), "protect_demos": self.protect_demos}
 
+    def _setup_model(self) -> None:
+        """Build the algorithm's model (with a :class:`DemoReplayBuffer` where needed), then restore the guide's generator."""
+        self._setup_guided_buffer()
+        super()._setup_model()  # type: ignore[misc]
+        self._restore_guide_rng()
+
     def _restore_guide_rng(self) -> None:
         if self._guide_rng_state is not None:  # a loaded model continues its own generator
             self._guide_rng.bit_generator.state = self._guide_rng_state
@@ -476,11 +482,6 @@ class GuidedDQN(GuidanceMixin, DQN):
         )
         super().__init__(policy, env, **kwargs)
 
-    def _setup_model(self) -> None:
-        self._setup_guided_buffer()
-        super()._setup_model()
-        self._restore_guide_rng()
-
     def train(self, gradient_steps: int, batch_size: int = 100) -> None:
         """DQN's training step; with ``margin_weight > 0``, plus the margin loss on demonstration rows."""
         if self.margin_weight == 0:
@@ -557,11 +558,6 @@ def _guided_qrdqn() -> type:
                 pretrain_steps=pretrain_steps,
             )
             super().__init__(policy, env, **kwargs)
-
-        def _setup_model(self) -> None:
-            self._setup_guided_buffer()
-            super()._setup_model()
-            self._restore_guide_rng()
 
     GuidedQRDQN.__module__ = __name__
     _CONTRIB_CLASSES["GuidedQRDQN"] = GuidedQRDQN
