@@ -34,20 +34,10 @@ SCENARIOS: dict[str, dict[str, Any]] = {
         "terrain_relief": 150.0,
         "ignition": "random",
     },
-    # the Spetses fire model as calibrated (Alexandridis et al. 2008: base rate p_h = 0.58) over the same dry
-    # patchy fuel and hills with an 8 m/s shifting wind: the one scenario harder than the calm forest
-    "spetses": {
-        "ignition_rate": 0.58,
-        "wind_speed": 8.0,
-        "wind_direction": None,
-        "wind_drift": 5.0,
-        "moisture": 0.1,
-        "moisture_variation": 0.1,
-        "moisture_cycle": 0.05,
-        "terrain_relief": 150.0,
-        "ignition": "random",
-    },
 }
+# the Spetses fire model as calibrated (Alexandridis et al. 2008: base rate p_h = 0.58) over the same dry
+# patchy fuel and hills with an 8 m/s shifting wind: the one scenario harder than the calm forest
+SCENARIOS["spetses"] = {**SCENARIOS["dry-windy-hills"], "ignition_rate": 0.58, "wind_speed": 8.0}
 
 #: The hardest scenario: the one a second pretrained model is shipped for.
 HARDEST_SCENARIO = "spetses"
