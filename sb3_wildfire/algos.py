@@ -36,6 +36,7 @@ __all__ = [
     "algorithm_class",
     "load_model",
     "model_record",
+    "recorded_env_kwargs",
     "stamp_model",
 ]
 
@@ -126,6 +127,13 @@ MODEL_DATA_KEYS = frozenset(
 
 class ModelFileError(ValueError):
     """A model file that is missing, truncated or not a model of an algorithm in :data:`ALGOS`."""
+
+
+def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
+    """Return the env keywords recorded in ``model``'s :data:`MODEL_RECORD` (:func:`stamp_model`), or ``None``."""
+    record = getattr(model, MODEL_RECORD, None)
+    env_kwargs = record.get("env_kwargs") if isinstance(record, dict) else None
+    return env_kwargs if isinstance(env_kwargs, dict) else None
 
 
 def model_record(algo: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -368,14 +368,12 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     The keywords are the run folder's (``config.json``), else the model's own record, else none (the
     defaults). A bad file raises :class:`ModelFileError`, which :func:`main` prints in one line.
     """
-    from sb3_wildfire.algos import MODEL_RECORD, load_model
+    from sb3_wildfire.algos import load_model, recorded_env_kwargs
     from sb3_wildfire.runs import run_config_for
 
     model = load_model(path, algo=algo, device=device)
-    record = getattr(model, MODEL_RECORD, None)
-    recorded = record.get("env_kwargs", {}) if isinstance(record, dict) else {}
     from_run = run_config_for(Path(path)).get("env_kwargs")
-    return model, dict(from_run if isinstance(from_run, dict) else recorded)
+    return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
 
 
 def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:

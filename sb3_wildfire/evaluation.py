@@ -92,7 +92,9 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
             f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
             f"env gives observations {_brief(observation_space)} and actions {_brief(action_space)}"
         )
-    trained = _trained_env(model)
+    from sb3_wildfire.algos import recorded_env_kwargs
+
+    trained = recorded_env_kwargs(model)
     if config is not None and trained is not None:
         here = dataclasses.asdict(config)
         refused = [key for key in REFUSED_DIFFERENCES if key in trained and trained[key] != here[key]]
@@ -121,13 +123,6 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
             UserWarning,
             stacklevel=3,
         )
-
-
-def _trained_env(model: Any) -> dict[str, Any] | None:
-    """Return the env keywords recorded in ``model`` (:func:`~sb3_wildfire.algos.stamp_model`), or ``None``."""
-    record = getattr(model, "wildfire", None)
-    env_kwargs = record.get("env_kwargs") if isinstance(record, dict) else None
-    return env_kwargs if isinstance(env_kwargs, dict) else None
 
 
 def check_episodes(n_episodes: Any) -> int:
