@@ -31,14 +31,14 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS
 from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
+from sb3_wildfire.envs.vec_env import DroneSlotsVecEnv
 
 __all__ = ["SuperSuitVecEnv"]
 
@@ -69,7 +69,7 @@ def _markov_vector_env(par_env: ParallelEnv) -> Any:
     return _KeepLastInfo(par_env, black_death=False)
 
 
-class SuperSuitVecEnv(VecEnv):
+class SuperSuitVecEnv(DroneSlotsVecEnv):
     """``n_envs`` PettingZoo envs, each passed through ``wrappers``, flattened by SuperSuit into SB3 slots.
 
     :param n_envs: number of forests (each its own PettingZoo env)
@@ -106,23 +106,7 @@ class SuperSuitVecEnv(VecEnv):
         # concat_vec_envs_v1 copies its env n_envs times: one build is enough
         self.render_mode = None
         super().__init__(self._venv.num_envs, self._venv.observation_space, self._venv.action_space)
-        self._returns = np.zeros(self.num_envs, dtype=np.float64)
-        self._component_sums = np.zeros((self.num_envs, len(REWARD_COMPONENTS)), dtype=np.float64)
-        self._t_start = time.perf_counter()
-        self._actions: np.ndarray | None = None
-        self._needs_reset = True
-        if seed is not None:
-            self.seed(seed)
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Store ``seed`` for the next ``reset()`` (forest ``k`` is reset with ``seed + k``).
-
-        ``None`` keeps the envs' own generators.
-        """
-        if check_seed("seed", seed) is None:
-            self._seeds = [None] * self.num_envs
-            return self._seeds
-        return super().seed(seed)
+        self._start_slots(seed)  # seed(): forest k is reset with seed + k at the next reset()
 
     def reset(self) -> VecEnvObs:
         self._needs_reset = False
@@ -169,22 +153,5 @@ class SuperSuitVecEnv(VecEnv):
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None] * self.num_envs
 
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self, attr_name)
-        return [value for _ in self._get_indices(indices)]
-
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise AttributeError(f"set_attr({attr_name!r}): the SuperSuit backend's envs are fixed when it is built")
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        method = getattr(self, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """``Monitor`` counts as present (every fire's last info carries its ``episode``), nothing else."""
-        from stable_baselines3.common.monitor import Monitor
-
-        wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)
-        return [wrapped for _ in self._get_indices(indices)]
