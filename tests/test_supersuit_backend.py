@@ -70,25 +70,14 @@ def test_dqn_trains_on_stacked_frames_with_the_metrics_and_sb3_evaluates_it(tmp_
     assert all(0.0 <= score <= 1.0 for score in metrics.recent_scores)
     rewards, lengths = evaluate_policy(model, venv, n_eval_episodes=10, return_episode_rewards=True)
     assert len(rewards) == 10 and all(1 <= length <= 40 for length in lengths)
+
     # seeded: the same run again is the same
-    again = DQN(
-        "MlpPolicy",
-        make_vec_env(n_envs=2, seed=0, wrappers=wrappers, **SMALL),
-        seed=0,
-        learning_starts=100,
-        buffer_size=2_000,
-        device="cpu",
-    )
-    again.learn(2_000)
-    first = DQN(
-        "MlpPolicy",
-        make_vec_env(n_envs=2, seed=0, wrappers=wrappers, **SMALL),
-        seed=0,
-        learning_starts=100,
-        buffer_size=2_000,
-        device="cpu",
-    )
-    first.learn(2_000)
+    def seeded_run():
+        env = make_vec_env(n_envs=2, seed=0, wrappers=wrappers, **SMALL)
+        run = DQN("MlpPolicy", env, seed=0, learning_starts=100, buffer_size=2_000, device="cpu")
+        return run.learn(2_000)
+
+    again, first = seeded_run(), seeded_run()
     for a, b in zip(again.policy.parameters(), first.policy.parameters(), strict=True):
         assert np.array_equal(a.detach().numpy(), b.detach().numpy())
 
