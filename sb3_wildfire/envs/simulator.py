@@ -143,6 +143,7 @@ class WildfireSimulator:
         features = []
         if cfg.wind_on:
             speed, direction = forest.wind()
+            # every forest: the vectors the forest keeps; a few (a reset): computed for those, as they always were
             vectors = forest.wind_vectors() if forests is None else wind_vector(direction[sel])
             wind = (speed * vectors).astype(np.float32)  # (F, 2) m/s along rows, cols
             features.append(np.broadcast_to(wind[:, None, :], (*cell.shape[:2], 2)))
