@@ -531,6 +531,7 @@ def _add_experiment(commands: Any) -> None:
         action="store_true",
         help="print the table of the finished jobs and exit (drones, guidance also write OUTPUT/NAME.png, with or without it)",
     )
+    _add_device_argument(parser, "each job's learner")
     parser.set_defaults(handler=functools.partial(_experiment, parser))
 
 
@@ -550,11 +551,11 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
     if not args.summary_only:
         if args.storage is not None:
             try:
-                run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name)
+                run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name, device=args.device)
             except ValueError as error:
                 parser.error(f"argument --storage: {error}")
         else:
-            run_jobs(jobs, args.output, workers=args.workers)
+            run_jobs(jobs, args.output, workers=args.workers, device=args.device)
     print(summarize(args.name, args.output))
     plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
     if plot is not None and load_results(args.name, args.output):
@@ -633,7 +634,9 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 def _add_tune(commands: Any) -> None:
     from sb3_wildfire.tune import run_worker
 
-    parser = commands.add_parser("tune", help="the paper's random hyperparameter search (Optuna), shared by many workers")
+    parser = commands.add_parser(
+        "tune", help="random hyperparameter search (Optuna), around our preset or the paper's, shared by many workers"
+    )
     parser.add_argument(
         "--storage",
         default=None,
@@ -657,12 +660,20 @@ def _add_tune(commands: Any) -> None:
         action="store_true",
         help="search heuristic guidance too (guide, guide_fraction, demo_fires, margin_weight) with guided-dqn",
     )
+    preset = _default(run_worker, "preset")
+    parser.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default=preset,
+        help=f"the search space: around our tuned settings, or the paper's random search (default: {preset})",
+    )
+    _add_device_argument(parser, "each trial's learner")
     _add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_tune, parser))
 
 
 def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.tune import best_hyperparams, describe, make_storage, open_study, run_worker
+    from sb3_wildfire.tune import best_hyperparams, check_study_space, describe, make_storage, open_study, run_worker
 
     try:
         storage = make_storage(args.storage)
@@ -675,22 +686,28 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return _error(f"study {args.study_name!r} has no finished trial yet")
         print(json.dumps(best_hyperparams(study)))
         return 0
-    if args.create_only:
-        study = open_study(storage, args.study_name)
-        print(f"study {study.study_name!r} ready ({len(study.trials)} trials so far)")
-        return 0
-    study = run_worker(
-        storage,
-        args.study_name,
-        args.n_trials,
-        timesteps=args.timesteps,
-        n_envs=args.n_envs,
-        eval_episodes=args.eval_episodes,
-        env_kwargs=env_kwargs,
-        seed=args.seed,
-        threads=args.threads,
-        guided=args.guided,
-    )
+    try:
+        if args.create_only:
+            study = open_study(storage, args.study_name)
+            check_study_space(study, args.preset, args.guided)
+            print(f"study {study.study_name!r} ready ({len(study.trials)} trials so far)")
+            return 0
+        study = run_worker(
+            storage,
+            args.study_name,
+            args.n_trials,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            eval_episodes=args.eval_episodes,
+            env_kwargs=env_kwargs,
+            seed=args.seed,
+            threads=args.threads,
+            guided=args.guided,
+            preset=args.preset,
+            device=args.device,
+        )
+    except ValueError as error:  # a study of another search space
+        return _error(str(error))
     print(describe(study))
     return 0
 

@@ -12,8 +12,8 @@ hidden layers of 512 and 256 ReLU units), trained from one replay buffer that ev
 
 :func:`tuned_dqn_kwargs` gives our settings, which keep the paper's network and reach its score far sooner;
 :func:`default_hyperparams` gives each algorithm's keyword arguments for a preset, and
-:func:`sample_madqn_params` is the paper's random-search space (for ``sb3-wildfire tune`` and rl-zoo3's
-``--optimize``).
+:func:`sample_tuned_madqn_params` samples around our preset and :func:`sample_madqn_params` is the paper's
+random-search space (``sb3-wildfire tune``, ``--preset tuned`` or ``paper``, and rl-zoo3's ``--optimize``).
 """
 
 from __future__ import annotations
@@ -35,8 +35,10 @@ __all__ = [
     "QRDQN_N_QUANTILES",
     "default_hyperparams",
     "observation_scale",
+    "sample_guidance_params",
     "sample_guided_madqn_params",
     "sample_madqn_params",
+    "sample_tuned_madqn_params",
     "tuned_dqn_kwargs",
 ]
 
@@ -140,8 +142,8 @@ def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args
     """Sample DQN keyword arguments from the paper's random-search space, the 512-256 ReLU network kept.
 
     Learning rate log-uniform in [1e-5, 1e-3], discount in [0.9, 0.999], a fixed exploration rate in
-    [0.01, 0.3], batch size in {16, 32, 64, 128, 256}. The signature is rl-zoo3's sampler signature, so
-    the same function serves ``sb3-wildfire tune`` and rl-zoo3's ``--optimize``.
+    [0.01, 0.3], batch size in {16, 32, 64, 128, 256}, over :data:`PAPER_DQN_KWARGS`. The signature is
+    rl-zoo3's sampler signature; ``sb3-wildfire tune --preset paper`` samples it.
     """
     epsilon = trial.suggest_float("exploration_final_eps", 0.01, 0.3)
     return {
@@ -154,7 +156,40 @@ def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args
     }
 
 
-#: The guidance part of the search space (:func:`sample_guided_madqn_params`).
+#: The search space around our tuned preset (:func:`sample_tuned_madqn_params`); the preset is inside it.
+TUNED_SEARCH_SPACE: dict[str, Any] = {
+    "learning_rate": (1e-5, 1e-3),
+    "gamma": (0.8, 0.99),
+    "exploration_final_eps": (0.01, 0.2),
+    "batch_size": [32, 64, 128, 256],
+    "gradient_steps": [1, 2, 4, 8],
+    "target_update_interval": [5_000, 10_000, 20_000, 40_000],
+}
+
+
+def sample_tuned_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample DQN keyword arguments around our tuned preset (:func:`tuned_dqn_kwargs`), to be merged over it.
+
+    Learning rate log-uniform in [1e-5, 1e-3], discount uniform in [0.8, 0.99], the final exploration rate
+    (epsilon still decays from 1.0) uniform in [0.01, 0.2], batch size in {32, 64, 128, 256}, gradient
+    steps per vector step in {1, 2, 4, 8} and the target network's copy interval in {5k, 10k, 20k, 40k}
+    timesteps (:data:`TUNED_SEARCH_SPACE`). The network, the observation scaling, ``train_freq`` and the
+    exploration schedule's length are the preset's, so no ``policy_kwargs`` is returned: rl-zoo3's
+    ``--optimize`` merges these over ``zoo_configs/dqn.yml``, and ``sb3-wildfire tune`` (its default
+    ``--preset tuned``) over :func:`tuned_dqn_kwargs`. The signature is rl-zoo3's sampler signature.
+    """
+    space = TUNED_SEARCH_SPACE
+    return {
+        "learning_rate": trial.suggest_float("learning_rate", *space["learning_rate"], log=True),
+        "gamma": trial.suggest_float("gamma", *space["gamma"]),
+        "exploration_final_eps": trial.suggest_float("exploration_final_eps", *space["exploration_final_eps"]),
+        "batch_size": trial.suggest_categorical("batch_size", space["batch_size"]),
+        "gradient_steps": trial.suggest_categorical("gradient_steps", space["gradient_steps"]),
+        "target_update_interval": trial.suggest_categorical("target_update_interval", space["target_update_interval"]),
+    }
+
+
+#: The guidance part of the search space (:func:`sample_guidance_params`).
 GUIDED_SEARCH_SPACE: dict[str, Any] = {
     "guide": ["none", "greedy", "oracle"],
     "guide_fraction": (0.0, 1.0),
@@ -164,19 +199,17 @@ GUIDED_SEARCH_SPACE: dict[str, Any] = {
 }
 
 
-def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Sample :func:`sample_madqn_params`'s space and heuristic guidance for ``guided-dqn``.
+def sample_guidance_params(trial: Any) -> dict[str, Any]:
+    """Sample heuristic guidance for ``guided-dqn``: the keywords :class:`~sb3_wildfire.guidance.GuidedDQN` adds.
 
-    On top of the paper's four: ``guide`` in {none, greedy, oracle}; with a guide, ``guide_fraction``
-    uniform in [0, 1], ``demo_fires`` in {0, 10, 50, 200} and, with demonstrations, ``margin_weight`` in
-    {0, 1} and ``pretrain_steps`` in {0, 1000, 3000} (:data:`GUIDED_SEARCH_SPACE`; the conditional
-    parameters are not sampled where they mean nothing). The same signature as rl-zoo3's samplers, so it
-    serves ``sb3-wildfire tune --guided`` and rl-zoo3's ``--optimize`` with ``--algo guided-dqn``.
+    ``guide`` in {none, greedy, oracle}; with a guide, ``guide_fraction`` uniform in [0, 1], ``demo_fires``
+    in {0, 10, 50, 200} and, with demonstrations, ``margin_weight`` in {0, 1} and ``pretrain_steps`` in
+    {0, 1000, 3000} (:data:`GUIDED_SEARCH_SPACE`; the conditional parameters are not sampled where they
+    mean nothing).
     """
-    params = sample_madqn_params(trial, n_actions, n_envs, additional_args)
     space = GUIDED_SEARCH_SPACE
     guide = trial.suggest_categorical("guide", space["guide"])
-    params["guide"] = guide
+    params: dict[str, Any] = {"guide": guide}
     if guide != "none":
         params["guide_fraction"] = trial.suggest_float("guide_fraction", *space["guide_fraction"])
         params["demo_fires"] = trial.suggest_categorical("demo_fires", space["demo_fires"])
@@ -184,3 +217,16 @@ def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, addition
             params["margin_weight"] = trial.suggest_categorical("margin_weight", space["margin_weight"])
             params["pretrain_steps"] = trial.suggest_categorical("pretrain_steps", space["pretrain_steps"])
     return params
+
+
+def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample :func:`sample_tuned_madqn_params`'s space and :func:`sample_guidance_params` for ``guided-dqn``.
+
+    The same signature as rl-zoo3's samplers, so it serves rl-zoo3's ``--optimize`` with ``--algo
+    guided-dqn`` (over ``zoo_configs/guided-dqn.yml``) and ``sb3-wildfire tune --guided``.
+    """
+    return {**sample_tuned_madqn_params(trial, n_actions, n_envs, additional_args), **sample_guidance_params(trial)}
+
+
+#: The hyperparameter sampler of each preset (``sb3-wildfire tune --preset``).
+PRESET_SAMPLERS = {"tuned": sample_tuned_madqn_params, "paper": sample_madqn_params}

@@ -7,19 +7,48 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import FlattenExtractor
 
-__all__ = ["ScaledObservation"]
+__all__ = ["ScaledObservation", "grid_scale"]
+
+
+#: The number of features a drone observes without weather features (the paper's observation).
+_PAPER_FEATURES = 15
+
+
+def grid_scale(observation_space: spaces.Space) -> list[float]:
+    """Return the tuned preset's scale for a drone's 15 features, reading the grid size from the space.
+
+    The five offsets and distances are in units of half the grid (factor ``2 / grid_size``, where the
+    first offset's upper bound is ``grid_size - 1``); the help flag and the temperature map keep factor 1.
+    This is :func:`sb3_wildfire.hyperparams.observation_scale` for the paper's observation; weather
+    features have no factor that their bounds would tell, so a space with them raises ``ValueError``.
+    """
+    if not isinstance(observation_space, spaces.Box) or observation_space.shape != (_PAPER_FEATURES,):
+        shape = getattr(observation_space, "shape", None)
+        raise ValueError(
+            f"`scale='grid'` reads the grid size from a drone's {_PAPER_FEATURES} features, got an observation space "
+            f"of shape {shape}; with weather features pass the factors: "
+            "sb3_wildfire.hyperparams.observation_scale(grid_size, config)"
+        )
+    grid_size = round(float(observation_space.high[0])) + 1
+    return [2.0 / grid_size] * 5 + [1.0] * (_PAPER_FEATURES - 5)
 
 
 class ScaledObservation(FlattenExtractor):
     """Flatten, then multiply each feature by a fixed scale (saved with the model, so ``DQN.load`` restores it).
 
     :param observation_space: the observation space
-    :param scale: one factor per feature (default: all 1)
+    :param scale: one factor per feature (default: all 1), or ``"grid"`` for the tuned preset's factors of
+        the paper's 15 features at the space's grid size (:func:`grid_scale`; what ``zoo_configs/dqn.yml``
+        uses, so that ``--env-kwargs grid_size:N`` scales right)
     """
 
-    def __init__(self, observation_space: spaces.Space, scale: list[float] | None = None) -> None:
+    def __init__(self, observation_space: spaces.Space, scale: list[float] | str | None = None) -> None:
         super().__init__(observation_space)
         size = int(np.prod(observation_space.shape or (1,)))
+        if isinstance(scale, str):
+            if scale != "grid":
+                raise ValueError(f"`scale` must be a list of factors, 'grid' or None, got {scale!r}")
+            scale = grid_scale(observation_space)
         scale = [1.0] * size if scale is None else list(scale)
         if len(scale) != size:
             raise ValueError(f"`scale` must have {size} factors, one per feature, got {len(scale)}")

@@ -2,8 +2,17 @@
 
 Every worker started with the same ``storage`` and ``study_name`` joins one study: a journal file works on
 one machine or a shared disk, an RDB URL (PostgreSQL, MySQL) across machines. The objective is the mean
-score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomSampler`` over the paper's
-four hyperparameters (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
+score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomSampler`` (the paper's
+random search) over a preset's space:
+
+- ``"tuned"`` (the default): around our tuned preset, merged over it
+  (:func:`sb3_wildfire.hyperparams.sample_tuned_madqn_params`: learning rate, discount, final
+  exploration rate, batch size, gradient steps and target interval; observation scaling kept);
+- ``"paper"``: the paper's four hyperparameters over its settings
+  (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
+
+A study records its preset (and whether it searches guidance) when it is created; a worker with another
+preset is refused, so one study never mixes two spaces.
 """
 
 from __future__ import annotations
@@ -17,7 +26,8 @@ import time
 from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
-from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.train import train
@@ -30,6 +40,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "best_hyperparams",
+    "check_study_space",
     "describe",
     "import_optuna",
     "make_storage",
@@ -155,21 +166,30 @@ def objective(
     eval_episodes: int,
     env_kwargs: dict[str, Any],
     guided: bool = False,
+    preset: str = "tuned",
+    device: str = "cpu",
 ) -> float:
     """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires.
 
-    With ``guided``, the trial also samples heuristic guidance
-    (:func:`~sb3_wildfire.hyperparams.sample_guided_madqn_params`) and trains ``guided-dqn``.
+    The trial's values are merged over ``preset``'s keyword arguments
+    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`, at the env's grid and weather) and sampled from
+    that preset's space (:data:`~sb3_wildfire.hyperparams.PRESET_SAMPLERS`). With ``guided``, the trial
+    also samples heuristic guidance (:func:`~sb3_wildfire.hyperparams.sample_guidance_params`) and
+    trains ``guided-dqn``. ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
     """
     from sb3_wildfire.algos import ALGOS
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS, sample_guided_madqn_params, sample_madqn_params
+    from sb3_wildfire.hyperparams import PRESET_SAMPLERS, default_hyperparams, sample_guidance_params
 
-    sampler = sample_guided_madqn_params if guided else sample_madqn_params
-    params = {**PAPER_DQN_KWARGS, **sampler(trial, N_ACTIONS, n_envs, {})}
-    started = time.perf_counter()
+    algo = "guided-dqn" if guided else "dqn"
     env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
-    model = ALGOS["guided-dqn" if guided else "dqn"]("MlpPolicy", env, seed=trial.number, device="cpu", **params)
+    config = env.config
+    params = default_hyperparams(algo, preset, timesteps, config.grid_size, config)
+    params.update(PRESET_SAMPLERS[preset](trial, N_ACTIONS, n_envs, {}))
+    if guided:
+        params.update(sample_guidance_params(trial))
+    started = time.perf_counter()
+    model = ALGOS[algo]("MlpPolicy", env, seed=trial.number, device=device, **params)
     model.learn(timesteps)
     result = evaluate(model, eval_episodes, seed=EVAL_SEED, **env_kwargs)
     trial.set_user_attr("score_ci95", result.score_ci95)
@@ -177,6 +197,31 @@ def objective(
     trial.set_user_attr("worker", f"{socket.gethostname()}:{os.getpid()}")
     trial.set_user_attr("timesteps", model.num_timesteps)
     return result.mean_score
+
+
+def check_study_space(study: optuna.Study, preset: str, guided: bool) -> None:
+    """Record the study's search space (``preset``, ``guided``) on a new study, or check it on a joined one.
+
+    A study created before spaces were recorded searched the paper's space; it is guided when its trials
+    sampled ``guide``. A different space raises ``ValueError`` naming both, since one study must not
+    compare trials drawn from two spaces.
+    """
+    check_choice("preset", preset, PRESETS)
+    attrs = study.user_attrs
+    if "preset" not in attrs and not study.trials:
+        study.set_user_attr("preset", preset)
+        study.set_user_attr("guided", bool(guided))
+        return
+    recorded = (attrs.get("preset", "paper"), bool(attrs.get("guided", any("guide" in t.params for t in study.trials))))
+    if recorded != (preset, bool(guided)):
+        raise ValueError(
+            f"study {study.study_name!r} searches {_space_name(*recorded)}, this worker {_space_name(preset, guided)}: "
+            "pass the study's --preset/--guided, or give a new study its own --study-name"
+        )
+
+
+def _space_name(preset: str, guided: bool) -> str:
+    return f"preset {preset!r}" + (" with guidance" if guided else "")
 
 
 def run_worker(
@@ -191,11 +236,14 @@ def run_worker(
     seed: int | None = None,
     threads: int = 1,
     guided: bool = False,
+    preset: str = "tuned",
+    device: str = "cpu",
 ) -> optuna.Study:
     """Run ``n_trials`` trials of the study as one worker; other workers may run beside it.
 
-    With ``guided``, the search space includes heuristic guidance (see :func:`objective`); give such a
-    study its own name.
+    ``preset`` picks the search space (``"tuned"`` or ``"paper"``); with ``guided``, it includes heuristic
+    guidance (see :func:`objective`). The study keeps the space it was created with
+    (:func:`check_study_space`). ``device`` is each trial's learner device.
     """
     check_int("n_trials", n_trials, 0)
     check_int("timesteps", timesteps, 1)
@@ -203,14 +251,26 @@ def run_worker(
     check_int("eval_episodes", eval_episodes, 1)
     check_int("threads", threads, 1)
     check_seed("seed", seed)
+    check_choice("preset", preset, PRESETS)
+    from sb3_wildfire.common.validation import check_device
+
+    device = check_device("device", device)
     import torch
 
     torch.set_num_threads(threads)
     study = open_study(storage, study_name, seed=seed)
+    check_study_space(study, preset, guided)
     kwargs = dict(env_kwargs or {})
     study.optimize(
         lambda trial: objective(
-            trial, timesteps=timesteps, n_envs=n_envs, eval_episodes=eval_episodes, env_kwargs=kwargs, guided=guided
+            trial,
+            timesteps=timesteps,
+            n_envs=n_envs,
+            eval_episodes=eval_episodes,
+            env_kwargs=kwargs,
+            guided=guided,
+            preset=preset,
+            device=device,
         ),
         n_trials=n_trials,
     )
@@ -220,11 +280,15 @@ def run_worker(
 def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
     """Return the best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``.
 
-    A guided study's carry guidance keys: train them with ``--algo guided-dqn``.
+    They override the study's preset (``train --preset paper`` for a paper study; the tuned preset is
+    ``train``'s default). In the paper's space epsilon is fixed, so its one value is both the initial and the
+    final rate; in the tuned space it is the final rate of the preset's decay. A guided study's carry
+    guidance keys: train them with ``--algo guided-dqn``.
     """
     params = dict(study.best_trial.params)
-    epsilon = params.pop("exploration_final_eps")
-    return {**params, "exploration_initial_eps": epsilon, "exploration_final_eps": epsilon}
+    if study.user_attrs.get("preset", "paper") == "paper":
+        params["exploration_initial_eps"] = params["exploration_final_eps"]
+    return params
 
 
 def describe(study: optuna.Study) -> str:

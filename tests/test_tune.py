@@ -58,7 +58,16 @@ def two_workers_one_study(storage_url, study_name, cwd):
     assert len({t.user_attrs["worker"] for t in finished}) == 2  # one trial from each process
     assert all(0.0 <= t.value <= 1.0 for t in finished)  # the objective is the mean score
     best = json.loads(tune("--storage", storage_url, "--study-name", study_name, "--show-best", cwd=cwd))
-    assert set(best) == {"learning_rate", "gamma", "batch_size", "exploration_initial_eps", "exploration_final_eps"}
+    # the default space is the tuned preset's (epsilon's final rate, not a fixed one)
+    assert set(best) == {
+        "learning_rate",
+        "gamma",
+        "batch_size",
+        "exploration_final_eps",
+        "gradient_steps",
+        "target_update_interval",
+    }
+    assert study.user_attrs == {"preset": "tuned", "guided": False}
     return best
 
 
@@ -91,7 +100,10 @@ def test_two_workers_share_a_journal_study(tmp_path):
         timeout=300,
     )
     config = json.loads((tmp_path / "runs" / "dqn_1" / "config.json").read_text())
-    assert config["hyperparams"]["learning_rate"] == best["learning_rate"]
+    assert config["preset"] == "tuned"
+    for key in ("learning_rate", "gradient_steps", "target_update_interval", "exploration_final_eps"):
+        assert config["hyperparams"][key] == best[key]
+    assert config["hyperparams"]["exploration_initial_eps"] == 1.0  # the tuned preset's decay, kept
 
 
 @pytest.mark.skipif(POSTGRES_URL is None and not os.environ.get("CI"), reason="set SB3_WILDFIRE_POSTGRES_URL (.ci/run does)")
@@ -133,6 +145,60 @@ def test_bad_storage_on_the_command_line(tmp_path):
     assert result.returncode == 2 and "argument --storage" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_a_study_keeps_the_search_space_it_was_created_with(tmp_path):
+    from sb3_wildfire.tune import check_study_space
+
+    storage = make_storage(f"journal:{tmp_path / 'j.log'}")
+    study = open_study(storage, "s")
+    check_study_space(study, "paper", guided=False)
+    check_study_space(open_study(storage, "s"), "paper", guided=False)  # a worker of the same space joins
+    with pytest.raises(ValueError, match=r"searches preset 'paper', this worker preset 'tuned'"):
+        check_study_space(open_study(storage, "s"), "tuned", guided=False)
+    with pytest.raises(ValueError, match=r"this worker preset 'paper' with guidance"):
+        check_study_space(open_study(storage, "s"), "paper", guided=True)
+    with pytest.raises(ValueError, match="`preset` must be one of"):
+        check_study_space(study, "fast", guided=False)
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "tune", "--storage", f"journal:{tmp_path / 'j.log'}"]
+        + ["--study-name", "s", "--create-only"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and "searches preset 'paper'" in result.stderr and "Traceback" not in result.stderr
+    # a study written before spaces were recorded searched the paper's space
+    old = optuna.create_study(direction="maximize")
+    old.add_trial(
+        optuna.trial.create_trial(
+            params={"gamma": 0.95}, distributions={"gamma": optuna.distributions.FloatDistribution(0.9, 0.999)}, value=0.5
+        )
+    )
+    check_study_space(old, "paper", guided=False)
+    with pytest.raises(ValueError, match="searches preset 'paper'"):
+        check_study_space(old, "tuned", guided=False)
+
+
+def test_a_paper_trial_is_the_papers_settings_with_the_sampled_values():
+    from sb3_wildfire.tune import run_worker
+
+    study = run_worker(
+        None,
+        "paper",
+        1,
+        timesteps=200,
+        n_envs=1,
+        eval_episodes=2,
+        env_kwargs={"grid_size": 8, "max_cycles": 60},
+        seed=0,
+        preset="paper",
+    )
+    (trial,) = study.trials
+    assert set(trial.params) == {"learning_rate", "gamma", "exploration_final_eps", "batch_size"}
+    assert study.user_attrs["preset"] == "paper" and 0.0 <= trial.value <= 1.0
+    best = best_hyperparams(study)
+    assert best["exploration_initial_eps"] == best["exploration_final_eps"] == trial.params["exploration_final_eps"]
+
+
 def test_best_hyperparams_turns_epsilon_into_a_fixed_schedule():
     study = optuna.create_study(direction="maximize")
     study.add_trial(
@@ -154,6 +220,8 @@ def test_best_hyperparams_turns_epsilon_into_a_fixed_schedule():
         "exploration_initial_eps": 0.15,
         "exploration_final_eps": 0.15,
     }
+    study.set_user_attr("preset", "tuned")  # in the tuned space epsilon is the final rate of the decay
+    assert "exploration_initial_eps" not in best_hyperparams(study)
 
 
 @pytest.mark.parametrize(

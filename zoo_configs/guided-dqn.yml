@@ -1,27 +1,43 @@
-# rl-zoo3 hyperparameters for the heuristic-guided MADQN (sb3_wildfire.guidance.GuidedDQN) on the wildfire env.
-#   python -m sb3_wildfire.zoo --algo guided-dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for the heuristic-guided MADQN (sb3_wildfire.guidance.GuidedDQN), our tuned preset.
+#   python -m sb3_wildfire.zoo train --algo guided-dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/guided-dqn.yml
 # (rl-zoo3's own `python -m rl_zoo3.train` reads its --algo choices before importing --gym-packages, so it
-# does not know guided-dqn; `python -m sb3_wildfire.zoo` registers it first, then runs rl-zoo3's train.)
-# n_envs counts forests, n_timesteps SB3 timesteps (one per drone per step): see sb3_wildfire.zoo.
+# does not know guided-dqn; `python -m sb3_wildfire.zoo train` registers it first, then runs rl-zoo3's train.)
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
+# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
+# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: it was not. It is dqn.yml (the paper's random-search optimum: lr 1e-4, gamma
-# 0.98, epsilon fixed at 0.15, batch 32, the 512-256 ReLU network) plus the guidance of the `both`
-# variant of `sb3-wildfire experiment guidance`: the full-map oracle takes half of the exploratory actions
-# and plays 50 demonstration fires into the replay buffer before learning.
+# How this block was tuned: dqn.yml, which is `sb3-wildfire train`'s defaults (the tuned preset,
+# sb3_wildfire.hyperparams.tuned_dqn_kwargs(400_000)), plus the guidance of the
+# `both` variant of `sb3-wildfire experiment guidance` (the full-map oracle takes half of the exploratory
+# actions and plays 50 demonstration fires into the replay buffer before learning), which scores
+# 0.944 +/- 0.002 over 5 seeds at 300k timesteps (docs/results.md): the paper's 512-256 ReLU
+# network and learning rate 1e-4; discount 0.90; batch 128; four gradient steps per vector step; the target
+# network copied every 20,000 timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps
+# (exploration_fraction is 150,000 / n_timesteps: change both together); observations scaled to order 1
+# (ScaledObservation with scale='grid': offsets and distances in units of half the grid, at the env's grid
+# size). Each forest's monitor file gets the fire's score and burned fraction. The paper's own settings are
+# zoo_configs/paper/guided-dqn.yml.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
-  n_timesteps: !!float 2e6
+  n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-4
-  gamma: 0.98
-  batch_size: 32
-  exploration_initial_eps: 0.15
-  exploration_final_eps: 0.15
-  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU)"
+  gamma: 0.9
+  batch_size: 128
+  buffer_size: 1000000
+  learning_starts: 100
+  train_freq: 1
+  gradient_steps: 4
+  target_update_interval: 20000
+  exploration_initial_eps: 1.0
+  exploration_final_eps: 0.05
+  exploration_fraction: 0.375
+  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
   guide: 'oracle'
   guide_fraction: 0.5
   demo_fires: 50
+  monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:
     grid_size: 32
     n_drones: 5

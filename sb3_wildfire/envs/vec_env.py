@@ -14,7 +14,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, tile_images
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
@@ -216,6 +216,16 @@ class WildfireVecEnv(DroneSlotsVecEnv):
             return [None] * self.num_envs
         frames = [self.sim.frame(b) for b in range(self.n_forests)]
         return [frames[slot // self.n_drones] for slot in range(self.num_envs)]
+
+    def render(self, mode: str | None = None) -> np.ndarray | None:
+        """Return every forest's frame tiled, each forest once (``get_images`` has one frame per slot).
+
+        SB3's base class would tile ``get_images()``, showing each forest ``n_drones`` times; this is what
+        ``VecVideoRecorder`` records. Other modes are the base class's.
+        """
+        if self.render_mode == "rgb_array" and mode in (None, "rgb_array"):
+            return tile_images([self.sim.frame(b) for b in range(self.n_forests)])
+        return super().render(mode)
 
     # ------------------------------------------------------ attributes and methods
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:

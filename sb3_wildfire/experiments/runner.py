@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.files import FolderInUseError, held_lock, write_json
-from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.common.validation import check_device, check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
 
 if TYPE_CHECKING:
@@ -30,8 +30,11 @@ if TYPE_CHECKING:
 __all__ = ["run_job", "run_jobs", "run_jobs_on_storage"]
 
 
-def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, Any] | None:
+def run_job(job: Job, output: str | os.PathLike, threads: int = 1, device: str = "cpu") -> dict[str, Any] | None:
     """Train and score one job (a baseline job: only score); returns (and writes) its result.
+
+    ``device`` is the learner's torch device (``"auto"``, ``"cpu"``, ``"cuda[:N]"``), written in the result;
+    scoring runs on the CPU.
 
     A job whose result exists is not run again (its result is returned), unless that result was written for
     different settings under the same name, which raises ``ValueError``; a job another live worker holds
@@ -39,6 +42,7 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     so nothing already written is deleted.
     """
     threads = check_int("threads", threads, 1)
+    device = check_device("device", device)
     folder = Path(output) / job.experiment
     result_file = folder / f"{job.name}.json"
     if result_file.exists():
@@ -48,12 +52,12 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1) -> dict[str, 
     folder.mkdir(parents=True, exist_ok=True)
     try:
         with held_lock(folder / f"{job.name}.lock", f"job {job.name!r}"):
-            return _run_held_job(job, folder, result_file, threads)
+            return _run_held_job(job, folder, result_file, threads, device)
     except FolderInUseError:  # another worker runs it right now
         return None
 
 
-def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int) -> dict[str, Any]:
+def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, device: str) -> dict[str, Any]:
     """Train and score ``job``, whose lock this process holds; write and return its result."""
     import torch
 
@@ -77,6 +81,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int) -> di
         eval_freq=job.eval_freq,
         verbose=0,
         threads=threads,
+        device=device,
         **job.guidance,
     )
     train_seconds = time.perf_counter() - started
@@ -88,6 +93,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int) -> di
         extra = _learning_record(job, run_dir, started)
         last = evaluate(load_model(run_dir / "final_model.zip"), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
         extra["final_model"] = last.summary()
+    extra["device"] = device
     return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds, extra)
 
 
@@ -159,26 +165,31 @@ def _write_result(
     return result
 
 
-def _run_job_args(args: tuple[Job, str, int]) -> dict[str, Any] | None:
+def _run_job_args(args: tuple[Job, str, int, str]) -> dict[str, Any] | None:
     return run_job(*args)
 
 
-def run_jobs(jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1) -> list[dict[str, Any]]:
+def run_jobs(
+    jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1, device: str = "cpu"
+) -> list[dict[str, Any]]:
     """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default).
+
+    ``device`` is every job's learner device (:func:`run_job`).
 
     Return the results of the jobs finished (now or before), leaving out those another worker holds.
     """
     workers, threads = check_int("workers", workers, 1), check_int("threads", threads, 1)
+    device = check_device("device", device)
     if workers <= 1:
-        results = [run_job(job, output, threads) for job in jobs]
+        results = [run_job(job, output, threads, device) for job in jobs]
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            results = list(pool.map(_run_job_args, [(job, str(output), threads) for job in jobs]))
+            results = list(pool.map(_run_job_args, [(job, str(output), threads, device) for job in jobs]))
     return [result for result in results if result is not None]
 
 
 def run_jobs_on_storage(
-    jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1
+    jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1, device: str = "cpu"
 ) -> None:
     """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
     from sb3_wildfire.tune import import_optuna, make_storage, open_study
@@ -194,7 +205,7 @@ def run_jobs_on_storage(
 
     def objective(trial: optuna.Trial) -> float:
         job = by_name[str(trial.suggest_categorical("job", list(by_name)))]
-        result = run_job(job, output, threads)
+        result = run_job(job, output, threads, device)
         if result is None:  # another worker runs this job right now
             raise pruned(f"{job.name} is being run by another worker")
         return float(result["score_mean"])
