@@ -80,6 +80,10 @@ class TeamDones(np.ndarray):
             return bool(self.flat[0])
         return bool(self.view(np.ndarray))  # NumPy's own error for an ambiguous array
 
+    def __reduce_ex__(self, protocol: Any) -> Any:
+        """Pickle as a plain array: a model that kept its last dones (PPO, A2C) names no class of ours."""
+        return self.view(np.ndarray).__reduce_ex__(protocol)
+
 
 class ParameterSharingVecEnv(WildfireVecEnv):
     """The :class:`WildfireVecEnv` rl-zoo3 gets from :func:`parameter_sharing`, with what its scripts read.

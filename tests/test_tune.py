@@ -158,9 +158,9 @@ def test_a_study_keeps_the_search_space_it_was_created_with(tmp_path):
         check_study_space(open_study(storage, "s"), "paper", guided=True)
     with pytest.raises(ValueError, match="`preset` must be one of"):
         check_study_space(study, "fast", guided=False)
+    journal = f"journal:{tmp_path / 'j.log'}"
     result = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", "tune", "--storage", f"journal:{tmp_path / 'j.log'}"]
-        + ["--study-name", "s", "--create-only"],
+        [sys.executable, "-m", "sb3_wildfire.cli", "tune", "--storage", journal, "--study-name", "s", "--create-only"],
         capture_output=True,
         text=True,
         timeout=120,

@@ -1,4 +1,4 @@
-"""rl-zoo3: the configs, its own CLI on the parameter-sharing env, and --optimize with our sampler."""
+"""rl-zoo3: the configs, its own scripts (train, enjoy, record_video, push_to_hub) and --optimize with our sampler."""
 
 from __future__ import annotations
 
@@ -19,11 +19,13 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import sb3_wildfire
 from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.hyperparams import sample_madqn_params
-from sb3_wildfire.zoo import parameter_sharing
+from sb3_wildfire.hyperparams import sample_madqn_params, sample_tuned_madqn_params, tuned_dqn_kwargs
+from sb3_wildfire.torch_layers import ScaledObservation
+from sb3_wildfire.zoo import ParameterSharingVecEnv, TeamDones, parameter_sharing
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "zoo_configs").glob("*.yml"))
+PAPER_CONFIGS = sorted((ROOT / "zoo_configs" / "paper").glob("*.yml"))
 ENV_ID = "sb3_wildfire/Wildfire-v0"
 SMALL = ["--env-kwargs", "grid_size:8", "max_cycles:60"]
 
@@ -42,20 +44,63 @@ def zoo(*args, cwd, timeout=600):
     return result
 
 
+def _block(config):
+    return yaml.safe_load(config.read_text())[ENV_ID]
+
+
+def _policy_kwargs(block):
+    import torch.nn as nn
+
+    return eval(block["policy_kwargs"], {"nn": nn, "importlib": importlib})  # as rl-zoo3 reads it
+
+
 def test_configs_parse_and_their_paths_import():
     assert [c.stem for c in CONFIGS] == ["a2c", "dqn", "guided-dqn", "ppo", "qrdqn"]
-    for config in CONFIGS:
+    assert [c.stem for c in PAPER_CONFIGS] == ["dqn", "guided-dqn", "qrdqn"]
+    import torch.nn as nn
+
+    for config in CONFIGS + PAPER_CONFIGS:
         text = config.read_text()
         assert "How this block was tuned" in text
-        block = yaml.safe_load(text)[ENV_ID]
+        block = _block(config)
         for key in ("vec_env_wrapper", "callback"):
             module, _, name = block[key].rpartition(".")
             assert callable(getattr(importlib.import_module(module), name)), block[key]
-        import torch.nn as nn
-
-        policy_kwargs = eval(block["policy_kwargs"], {"nn": nn})  # as rl-zoo3 reads it
+        policy_kwargs = _policy_kwargs(block)
         assert policy_kwargs["net_arch"] == [512, 256] and policy_kwargs["activation_fn"] is nn.ReLU
         assert block["env_kwargs"] == {"grid_size": 32, "n_drones": 5}
+
+
+@pytest.mark.parametrize("name", ["dqn", "qrdqn", "guided-dqn"])
+def test_the_default_configs_are_the_tuned_preset_and_paper_holds_the_papers(name):
+    """zoo_configs/NAME.yml is what `sb3-wildfire train` uses by default; zoo_configs/paper/ the paper's settings."""
+    block = _block(ROOT / "zoo_configs" / f"{name}.yml")
+    tuned = tuned_dqn_kwargs(int(block["n_timesteps"]))
+    policy_kwargs = _policy_kwargs(block)
+    assert {key: block[key] for key in tuned if key != "policy_kwargs"} == {
+        k: v for k, v in tuned.items() if k != "policy_kwargs"
+    }
+    assert policy_kwargs["features_extractor_class"] is ScaledObservation
+    assert policy_kwargs["features_extractor_kwargs"] == {"scale": "grid"}
+    env = WildfireVecEnv(n_envs=1, **block["env_kwargs"])
+    extractor = ScaledObservation(env.observation_space, **policy_kwargs["features_extractor_kwargs"])
+    assert extractor.scale.tolist() == pytest.approx(tuned["policy_kwargs"]["features_extractor_kwargs"]["scale"])
+    assert eval(block["monitor_kwargs"]) == {"info_keywords": ("score", "burned_fraction")}
+    paper = _block(ROOT / "zoo_configs" / "paper" / f"{name}.yml")
+    assert (paper["gamma"], paper["batch_size"], paper["exploration_initial_eps"]) == (0.98, 32, 0.15)
+    assert "features_extractor_class" not in _policy_kwargs(paper)
+
+
+def test_grid_scale_follows_the_env_and_refuses_weather_features():
+    from sb3_wildfire.hyperparams import observation_scale
+
+    for grid in (8, 32, 50):
+        space = WildfireVecEnv(grid_size=grid).observation_space
+        assert ScaledObservation(space, scale="grid").scale.tolist() == pytest.approx(observation_scale(grid))
+    with pytest.raises(ValueError, match="weather features pass the factors"):
+        ScaledObservation(WildfireVecEnv(scenario="windy").observation_space, scale="grid")
+    with pytest.raises(ValueError, match="`scale` must be a list of factors, 'grid' or None, got 'auto'"):
+        ScaledObservation(WildfireVecEnv().observation_space, scale="auto")
 
 
 def test_gymnasium_id_is_the_joint_env():
@@ -89,13 +134,80 @@ def test_joint_env_matches_the_parallel_env():
 def test_parameter_sharing_wrapper():
     venv = DummyVecEnv([lambda: WildfireJointEnv(grid_size=9, n_drones=4)] * 3)
     shared = parameter_sharing(venv)
-    assert isinstance(shared, WildfireVecEnv)
+    assert isinstance(shared, ParameterSharingVecEnv) and isinstance(shared, WildfireVecEnv)
     assert shared.n_forests == 3 and shared.num_envs == 12 and shared.config.grid_size == 9
+    assert shared.render_mode is None
     with pytest.raises(TypeError, match="Wildfire-v0"):
         parameter_sharing(DummyVecEnv([lambda: gym.make("CartPole-v1")]))
 
 
-def test_sampler_keeps_the_network():
+def test_team_dones_are_true_when_the_team_is_done_and_ambiguous_otherwise():
+    assert bool(np.ones(5, dtype=bool).view(TeamDones)) and not bool(np.zeros(5, dtype=bool).view(TeamDones))
+    with pytest.raises(ValueError, match="ambiguous"):
+        bool(np.array([True, False]).view(TeamDones))
+    import pickle
+
+    saved = pickle.dumps(np.ones(5, dtype=bool).view(TeamDones))  # PPO saves its last dones in the model
+    assert b"TeamDones" not in saved and type(pickle.loads(saved)) is np.ndarray
+    env = parameter_sharing(DummyVecEnv([lambda: WildfireJointEnv(grid_size=8, max_cycles=60)]), seed=0)
+    env.reset()
+    ended = 0
+    for _ in range(200):
+        _, _, dones, _ = env.step(np.zeros(env.num_envs, dtype=np.int64))
+        assert isinstance(dones, TeamDones) and dones.dtype == bool
+        assert bool(dones) == bool(dones[0])  # `if done:` as rl-zoo3's enjoy asks it of one forest
+        ended += bool(dones)
+    assert ended >= 1
+
+
+def test_parameter_sharing_keeps_the_render_mode_and_tiles_each_forest_once(capsys):
+    from stable_baselines3.common.vec_env import VecVideoRecorder
+
+    rgb = parameter_sharing(DummyVecEnv([lambda: WildfireJointEnv(grid_size=8, render_mode="rgb_array")] * 2), seed=0)
+    rgb.reset()
+    from stable_baselines3.common.vec_env.base_vec_env import tile_images
+
+    assert rgb.render_mode == "rgb_array" and len(rgb.get_images()) == 10  # one per slot (SB3's contract)
+    np.testing.assert_array_equal(rgb.render(), tile_images([rgb.sim.frame(0), rgb.sim.frame(1)]))
+    VecVideoRecorder(rgb, "unused", record_video_trigger=lambda step: False)  # accepts the env (render_mode checked)
+    human = parameter_sharing(DummyVecEnv([lambda: WildfireJointEnv(grid_size=8, render_mode="human")]), seed=0)
+    human.reset()
+    assert human.render() is None and "step 0" in capsys.readouterr().out
+
+
+def test_parameter_sharing_writes_each_forests_fires_to_its_monitor_file(tmp_path):
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.monitor import load_results
+
+    venv = make_vec_env(
+        WildfireJointEnv,
+        n_envs=2,
+        seed=0,
+        monitor_dir=str(tmp_path),
+        env_kwargs={"grid_size": 8, "max_cycles": 60},
+        monitor_kwargs={"info_keywords": ("score",)},
+    )
+    env = parameter_sharing(venv)
+    env.reset()
+    finals = []
+    for _ in range(150):
+        _, _, dones, infos = env.step(np.random.default_rng(0).integers(8, size=env.num_envs))
+        finals += [(slot // 5, infos[slot]) for slot in np.flatnonzero(dones[::5]) * 5]
+    env.close()
+    results = load_results(str(tmp_path))  # SB3's own reader of monitor files
+    assert len(results) == len(finals) > 2
+    assert set(results.columns) >= {"r", "l", "t", "score"}
+    for forest in (0, 1):
+        rows = [line.split(",") for line in (tmp_path / f"{forest}.monitor.csv").read_text().splitlines()[2:]]
+        mine = [info for f, info in finals if f == forest]
+        assert [float(r[3]) for r in rows] == pytest.approx([info["score"] for info in mine])
+        # r is the team's return: the sum of the drones' returns, which the joint env would have given
+        assert [int(r[1]) for r in rows] == [info["episode"]["l"] for info in mine]
+    with pytest.raises(ValueError, match="`info_keywords` must be keys of a fire's last info"):
+        ParameterSharingVecEnv(info_keywords=("is_success",), grid_size=8)
+
+
+def test_samplers_keep_the_network():
     import optuna
 
     trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0)).ask()
@@ -104,6 +216,9 @@ def test_sampler_keeps_the_network():
     assert params["exploration_initial_eps"] == params["exploration_final_eps"]
     assert 1e-5 <= params["learning_rate"] <= 1e-3 and 0.9 <= params["gamma"] <= 0.999
     assert params["batch_size"] in (16, 32, 64, 128, 256)
+    tuned = sample_tuned_madqn_params(optuna.create_study().ask(), 8, 8, {})
+    assert "policy_kwargs" not in tuned and "exploration_initial_eps" not in tuned  # merged over the preset
+    assert set(tuned) <= set(tuned_dqn_kwargs(400_000))
 
 
 @pytest.mark.parametrize("algo", ["dqn", "ppo", "a2c", "qrdqn"])
@@ -143,6 +258,12 @@ def test_rl_zoo3_trains_each_config_and_evaluate_accepts_the_model(algo, tmp_pat
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))
     evaluations = np.load(run / "evaluations.npz")
     assert evaluations["results"].shape[1] == 5  # 5 drones' episodes = one fire of the evaluation forest
+    from stable_baselines3.common.monitor import load_results
+
+    monitor = load_results(str(run))  # one row per fire of the training forests
+    assert len(monitor) > 0 and (monitor["l"] >= 1).all()
+    if algo in ("dqn", "qrdqn"):  # the tuned configs log each fire's score
+        assert monitor["score"].between(0, 1).all()
     result = subprocess.run(
         [
             sys.executable,
@@ -200,6 +321,87 @@ def test_rl_zoo3_optimize_uses_our_sampler(tmp_path):
     (report,) = (tmp_path / "logs" / "dqn").glob("report_*.csv")
     rows = list(csv.DictReader(report.open()))
     assert len(rows) == 2 and all(row["state"] == "COMPLETE" for row in rows)
-    assert {"params_learning_rate", "params_gamma", "params_exploration_final_eps", "params_batch_size"} <= set(rows[0])
+    assert {
+        "params_learning_rate",
+        "params_gamma",
+        "params_exploration_final_eps",
+        "params_batch_size",
+        "params_gradient_steps",
+        "params_target_update_interval",
+    } <= set(rows[0])
     assert not any(key.startswith("params_net_arch") for key in rows[0])
     assert all(float(row["value"]) > float("-inf") for row in rows)  # each trial was evaluated
+
+
+#: Stands in for the Hugging Face Hub's API in push_to_hub's process (a ``sitecustomize`` module): every
+#: line of rl-zoo3's script runs, and the upload lands in a local folder instead of the network.
+LOCAL_HUB = """
+import os
+import shutil
+
+import huggingface_hub
+
+
+class LocalHub:
+    def __init__(self, *args, **kwargs):
+        self.root = os.environ["LOCAL_HUB"]
+
+    def create_repo(self, repo_id, **kwargs):
+        return "file://" + os.path.join(self.root, repo_id)
+
+    def snapshot_download(self, repo_id, local_dir, **kwargs):
+        os.makedirs(local_dir, exist_ok=True)
+        return str(local_dir)
+
+    def upload_folder(self, repo_id, folder_path, **kwargs):
+        shutil.copytree(folder_path, os.path.join(self.root, repo_id), dirs_exist_ok=True)
+
+
+huggingface_hub.HfApi = LocalHub
+"""
+
+
+def _script(*args, cwd, env=None, timeout=300):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore", **(env or {})}
+    result = subprocess.run(
+        [sys.executable, "-m", *map(str, args)], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    return result.stdout
+
+
+def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
+    """rl-zoo3's own scripts on a run of its train: enjoy (and its `if done`), the video and the model card."""
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    pytest.importorskip("moviepy")
+    config = ROOT / "zoo_configs" / "dqn.yml"
+    zoo(
+        "--algo", "dqn", "--env", ENV_ID, "--gym-packages", "sb3_wildfire.zoo", "--conf-file", config,
+        "-n", "2000", "--eval-freq", "-1", "-f", "logs", "--seed", "0", *SMALL, cwd=tmp_path,
+    )  # fmt: skip
+    found = ["--algo", "dqn", "--env", ENV_ID, "-f", "logs"]
+    played = _script("rl_zoo3.enjoy", *found, "--gym-packages", "sb3_wildfire.zoo", "--no-render", "-n", "200", cwd=tmp_path)
+    assert "Episode Reward" in played and "Episodes" in played and "Mean episode length" in played
+    shown = _script("rl_zoo3.enjoy", *found, "--gym-packages", "sb3_wildfire.zoo", "-n", "2", cwd=tmp_path)
+    assert "step 1:" in shown  # render_mode="human" reached the parameter-sharing env: each step as text
+
+    _script("sb3_wildfire.zoo", "record_video", *found, "-n", "30", cwd=tmp_path)
+    (video,) = (tmp_path / "logs" / "dqn" / "sb3_wildfire-Wildfire-v0_1" / "videos").glob("*.mp4")
+    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 31  # the reset's frame and 30 steps
+
+    stub, binaries = tmp_path / "stub", tmp_path / "bin"
+    stub.mkdir()
+    binaries.mkdir()
+    (stub / "sitecustomize.py").write_text(LOCAL_HUB)
+    (binaries / "ffmpeg").symlink_to(imageio_ffmpeg.get_ffmpeg_exe())  # huggingface_sb3 calls `ffmpeg` by name
+    hub = {
+        "LOCAL_HUB": str(tmp_path / "remote"),
+        "PYTHONPATH": str(stub),
+        "PATH": f"{binaries}{os.pathsep}{os.environ['PATH']}",
+    }
+    _script("sb3_wildfire.zoo", "push_to_hub", *found, "-orga", "someone", "-n", "30", "-m", "test", cwd=tmp_path, env=hub)
+    pushed = tmp_path / "remote" / "someone" / "dqn-sb3_wildfire-Wildfire-v0"
+    card = (pushed / "README.md").read_text()
+    assert "**DQN** Agent playing **sb3_wildfire/Wildfire-v0**" in card and "'gradient_steps', 4" in card
+    assert "mean_reward" in json.loads((pushed / "results.json").read_text())
+    assert (pushed / "dqn-sb3_wildfire-Wildfire-v0.zip").is_file() and (pushed / "replay.mp4").stat().st_size > 0
