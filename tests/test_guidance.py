@@ -343,7 +343,7 @@ def test_the_search_space_samples_guidance():
     for seed in range(60):
         trial = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=seed)).ask()
         params = sample_guided_madqn_params(trial, 8, 8, {})
-        assert params["policy_kwargs"]["net_arch"] == [512, 256]
+        assert "policy_kwargs" not in params and "gradient_steps" in params  # around the tuned preset, merged over it
         keys = ("guide", "guide_fraction", "demo_fires", "margin_weight", "pretrain_steps")
         check_guidance(**{k: params[k] for k in keys if k in params})
         seen.add(params["guide"])
@@ -513,13 +513,29 @@ def test_guidance_keys_in_hyperparams_turn_guidance_on(tmp_path):
     assert run_dir.name == "guided-dqn_1"
 
 
-def test_a_guided_search_trial_trains_guided_dqn():
+@pytest.mark.parametrize(
+    "preset, params",
+    [
+        (
+            "tuned",
+            {
+                "exploration_final_eps": 0.1,
+                "learning_rate": 1e-4,
+                "gamma": 0.9,
+                "batch_size": 32,
+                "gradient_steps": 2,
+                "target_update_interval": 5000,
+            },
+        ),
+        ("paper", {"exploration_final_eps": 0.2, "learning_rate": 1e-4, "gamma": 0.9, "batch_size": 16}),
+    ],
+)
+def test_a_guided_search_trial_trains_guided_dqn(preset, params):
     optuna = pytest.importorskip("optuna")
     from sb3_wildfire.tune import objective
 
-    params = {"exploration_final_eps": 0.2, "learning_rate": 1e-4, "gamma": 0.9, "batch_size": 16}
     guidance = {"guide": "oracle", "guide_fraction": 0.5, "demo_fires": 10, "margin_weight": 1.0, "pretrain_steps": 0}
     trial = optuna.trial.FixedTrial({**params, **guidance})
     # DQN would refuse the guidance keywords: the trial trains guided-dqn
-    score = objective(trial, timesteps=120, n_envs=1, eval_episodes=2, env_kwargs=ENV, guided=True)
+    score = objective(trial, timesteps=120, n_envs=1, eval_episodes=2, env_kwargs=ENV, guided=True, preset=preset)
     assert 0.0 <= score <= 1.0 and trial.user_attrs["timesteps"] == 120
