@@ -116,6 +116,27 @@ def test_gymnasium_id_is_the_joint_env():
     assert 0 <= info["score"] <= 1 and info["episode_length"] >= 1
 
 
+def test_gymnasiums_record_video_films_a_fire_of_the_joint_env(tmp_path):
+    imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    env = RecordVideo(
+        gym.make(ENV_ID, render_mode="rgb_array", grid_size=8, max_cycles=60),
+        video_folder=str(tmp_path / "videos"),
+        episode_trigger=lambda episode: episode == 0,
+        disable_logger=True,
+    )
+    env.reset(seed=0)
+    steps, done = 0, False
+    while not done:
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        steps, done = steps + 1, terminated or truncated
+    env.close()
+    (video,) = (tmp_path / "videos").glob("*.mp4")
+    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == steps + 1  # the reset's frame and every step's
+
+
 def test_joint_env_matches_the_parallel_env():
     joint = WildfireJointEnv(grid_size=10)
     par = sb3_wildfire.parallel_env(grid_size=10)
