@@ -426,3 +426,11 @@ def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
     assert "**DQN** Agent playing **sb3_wildfire/Wildfire-v0**" in card and "'gradient_steps', 4" in card
     assert "mean_reward" in json.loads((pushed / "results.json").read_text())
     assert (pushed / "dqn-sb3_wildfire-Wildfire-v0.zip").is_file() and (pushed / "replay.mp4").stat().st_size > 0
+
+
+def test_an_unknown_script_is_refused_with_the_choices():
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.zoo", "enjoi", "--algo", "dqn"], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode != 0 and "unknown script 'enjoi'" in result.stderr and "record_video" in result.stderr
+    assert "Traceback" not in result.stderr
