@@ -539,3 +539,19 @@ def test_a_guided_search_trial_trains_guided_dqn(preset, params):
     # DQN would refuse the guidance keywords: the trial trains guided-dqn
     score = objective(trial, timesteps=120, n_envs=1, eval_episodes=2, env_kwargs=ENV, guided=True, preset=preset)
     assert 0.0 <= score <= 1.0 and trial.user_attrs["timesteps"] == 120
+
+
+def test_every_signature_with_guidance_keywords_has_the_same_defaults():
+    """The keywords are spelled out in each signature (SB3's style); GUIDE_KWARGS is the one list they follow."""
+    import inspect
+
+    pytest.importorskip("sb3_contrib")
+    from sb3_wildfire import guidance
+    from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
+    from sb3_wildfire.train import train
+
+    for function in (check_guidance, GuidedDQN.__init__, guidance.GuidedQRDQN.__init__, train):
+        parameters = inspect.signature(function).parameters
+        defaults = {name: parameters[name].default for name in GUIDE_KWARGS if name in parameters}
+        assert defaults == {name: GUIDE_KWARGS[name] for name in defaults}, function.__qualname__
+        assert set(GUIDE_KWARGS) - set(defaults) <= {"margin"}, function.__qualname__  # train keeps margin's default
