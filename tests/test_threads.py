@@ -29,9 +29,9 @@ def test_the_simulator_steps_on_one_thread_and_its_fires_do_not_depend_on_the_th
     seen = []
     original = Forest.update_temperature
 
-    def spy(self):
+    def spy(self, *args):
         seen.append(set(_blas_threads()))
-        original(self)
+        original(self, *args)
 
     monkeypatch.setattr(Forest, "update_temperature", spy)
     traces = []

@@ -286,7 +286,7 @@ class Forest:
         """Turn the cells at ``flat_indices`` (into ``cells.reshape(-1)``) to burned."""
         self.cells.reshape(-1)[flat_indices] = BURNED
 
-    def spread(self, rng: np.random.Generator, steps: np.ndarray | None = None) -> None:
+    def spread(self, rng: np.random.Generator, steps: np.ndarray | None = None) -> np.ndarray:
         """Advance the fire one synchronous step: ignition from burning 4-neighbours, then burn-out.
 
         A healthy cell with ``n`` burning neighbours ignites with ``1 - (1 - ignition_rate * d) ** n``,
@@ -296,35 +296,58 @@ class Forest:
         wind, moisture or terrain on, each burning neighbour j ignites cell i independently with
         ``min(1, ignition_rate * d_i * f_wind * f_moist * f_slope)`` (:mod:`sb3_wildfire.envs.weather`);
         ``steps`` (each forest's step count) sets the moisture cycle.
+
+        Returns the flat indices (into ``cells.reshape(-1)``) of the cells burning after the step, in no
+        particular order, for :meth:`update_temperature`.
         """
         if self.config.weather_on:
-            self._spread_with_weather(rng, steps)
-            return
-        cells = self.cells
-        size = self.config.grid_size
-        burning = cells == BURNING
-        lit = burning.view(np.int8)
-        neighbours = np.zeros_like(cells)
-        neighbours[:, 1:, :] += lit[:, :-1, :]
-        neighbours[:, :-1, :] += lit[:, 1:, :]
-        # left and right neighbours as shifts of the flat array, then undo the wrap across row ends
-        flat_lit, flat_neighbours = lit.reshape(-1), neighbours.reshape(-1)
-        flat_neighbours[1:] += flat_lit[:-1]
-        flat_neighbours[size::size] -= flat_lit[size - 1 : -1 : size]
-        flat_neighbours[:-1] += flat_lit[1:]
-        flat_neighbours[size - 1 : -1 : size] -= flat_lit[size::size]
-        flat_cells = cells.reshape(-1)
-        candidates = np.flatnonzero((cells == HEALTHY) & (neighbours > 0))
-        burning_now = np.flatnonzero(burning)
+            return self._spread_with_weather(rng, steps)
+        flat_cells = self.cells.reshape(-1)
+        burning = flat_cells == BURNING
+        neighbours = self._burning_neighbours(burning)
+        # the cells that may change (healthy with a burning neighbour, or burning), found in one pass
+        changing = np.flatnonzero(((flat_cells == HEALTHY) & (neighbours > 0)) | burning)
+        is_burning = burning[changing]
+        candidates, burning_now = np.compress(~is_burning, changing), np.compress(is_burning, changing)
         draws = rng.random(candidates.size + burning_now.size)
         keep = 1.0 - self.config.ignition_rate * self.density.reshape(-1)[candidates]
-        p_ignite = 1.0 - keep ** neighbours.reshape(-1)[candidates]
-        ignited = candidates[draws[: candidates.size] < p_ignite]
-        burned_out = burning_now[draws[candidates.size :] < self.config.burnout_rate]
-        flat_cells[ignited] = BURNING
-        flat_cells[burned_out] = BURNED
+        p_ignite = 1.0 - keep ** neighbours[candidates]
+        return self._change(candidates, draws[: candidates.size] < p_ignite, burning_now, draws[candidates.size :])
 
-    def _spread_with_weather(self, rng: np.random.Generator, steps: np.ndarray | None) -> None:
+    def _burning_neighbours(self, burning: np.ndarray) -> np.ndarray:
+        """Count the burning 4-neighbours of every cell, from the flat burning mask ``burning``; flat int8.
+
+        Every neighbour is a shift of the flat array (by a row or by one cell), then the shifts that
+        wrapped across a forest's edge (the rows) or across a row's end (the cells) are taken back.
+        """
+        size = self.config.grid_size
+        per_forest = size * size
+        lit = burning.view(np.int8)
+        neighbours = np.zeros_like(lit)
+        neighbours[size:] += lit[:-size]  # the cell above
+        neighbours[:-size] += lit[size:]  # the cell below
+        by_forest, lit_by_forest = neighbours.reshape(-1, per_forest), lit.reshape(-1, per_forest)
+        by_forest[1:, :size] -= lit_by_forest[:-1, -size:]  # a forest's first row has nothing above it
+        by_forest[:-1, -size:] -= lit_by_forest[1:, :size]  # nor its last row below it
+        neighbours[1:] += lit[:-1]  # the cell to the left
+        neighbours[size::size] -= lit[size - 1 : -1 : size]
+        neighbours[:-1] += lit[1:]  # the cell to the right
+        neighbours[size - 1 : -1 : size] -= lit[size::size]
+        return neighbours
+
+    def _change(self, candidates: np.ndarray, ignites: np.ndarray, burning_now: np.ndarray, draws: np.ndarray) -> np.ndarray:
+        """Ignite the ``candidates`` where ``ignites``, burn out the ``burning_now`` whose ``draws`` < ``burnout_rate``.
+
+        Returns the flat indices of the cells burning afterwards (see :meth:`spread`).
+        """
+        flat_cells = self.cells.reshape(-1)
+        burns_out = draws < self.config.burnout_rate
+        ignited = np.compress(ignites, candidates)  # np.compress: boolean indexing, but faster
+        flat_cells[ignited] = BURNING
+        flat_cells[np.compress(burns_out, burning_now)] = BURNED
+        return np.concatenate((np.compress(~burns_out, burning_now), ignited))
+
+    def _spread_with_weather(self, rng: np.random.Generator, steps: np.ndarray | None) -> np.ndarray:
         """:meth:`spread` with the per-neighbour probabilities of wind, moisture and slope."""
         cfg = self.config
         cells, size = self.cells, cfg.grid_size
@@ -351,23 +374,24 @@ class Forest:
         on = lit.reshape(len(NEIGHBOUR_OFFSETS), -1)[:, candidates].T
         spare = np.where(on, 1.0 - np.minimum(p, 1.0), 1.0)  # the chance each neighbour leaves the cell unlit
         keep = spare[:, 0] * spare[:, 1] * spare[:, 2] * spare[:, 3]
-        flat_cells = cells.reshape(-1)
-        ignited = candidates[draws[: candidates.size] < 1.0 - keep]
-        burned_out = burning_now[draws[candidates.size :] < cfg.burnout_rate]
-        flat_cells[ignited] = BURNING
-        flat_cells[burned_out] = BURNED
+        return self._change(candidates, draws[: candidates.size] < 1.0 - keep, burning_now, draws[candidates.size :])
 
-    def update_temperature(self) -> None:
+    def update_temperature(self, burning: np.ndarray | None = None) -> None:
         """Update the temperature field: ``T <- cooling * G(max_temperature * 1[burning] + 1[not burning] * T)``.
 
         G is the Gaussian filter with ``mode="constant"``, computed as ``(cooling * K) @ X @ K.T`` over the
-        whole batch in float32.
+        whole batch in float32. ``burning`` holds the flat indices of the burning cells, as :meth:`spread`
+        returns them (``None``: found from :attr:`cells`).
 
         Values below :data:`FLUSH_BELOW` are set to 0 (they carry no information and would otherwise
         decay into float32 subnormals, which are slow).
         """
-        # 0 <= T <= max_temperature, so the max is where(burning, max_temperature, T), but cheaper
-        heat = np.maximum(self.temperature, (self.cells == BURNING) * self._max_temperature)
+        if burning is None:
+            burning = np.flatnonzero(self.cells == BURNING)
+        # 0 <= T, so max(T, max_temperature * 1[burning]) is T with the burning cells raised to max_temperature
+        heat = self.temperature.copy()
+        flat_heat = heat.reshape(-1)
+        flat_heat[burning] = np.maximum(flat_heat[burning], self._max_temperature)
         if self._advects:  # each forest's own kernels, centred downwind
             temperature = np.matmul(self._left_b, np.matmul(heat, self._right_b))
         else:

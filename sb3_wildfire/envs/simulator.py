@@ -161,9 +161,9 @@ class WildfireSimulator:
         drones.move(actions)
         doused, doused_cells = drones.douse(forest.cells, old_temperature)
         forest.douse(doused_cells)
-        forest.spread(self.rng, self.lengths)
+        burning = forest.spread(self.rng, self.lengths)
         with one_blas_thread():  # a batch of small matrix products: fastest, and the same, on one thread
-            forest.update_temperature()
+            forest.update_temperature(burning)
         forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
