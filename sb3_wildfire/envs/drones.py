@@ -77,13 +77,42 @@ class Drones:
         self._forest_offset = (np.arange(n_forests, dtype=np.int64) * config.grid_size**2)[:, None, None]
         self._batch = np.arange(n_forests)[:, None]
         self._drone = np.arange(n_drones)[None, :]
+        self._set_tables()
         self._set_cells(self.cell)
 
-    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None) -> None:
-        """Place the drones of each forest in ``indices`` on independent uniform border cells."""
+    def _set_tables(self) -> None:
+        """Build the lookup tables of the step that depend only on the sizes and the config."""
+        n_drones = self.n_drones
+        # flat indices of [b, 0] into (n_forests, n_drones) arrays and of [b, m, 0] into (n_forests, n_drones,
+        # n_drones) ones: [b, k] and [b, m, k] are these plus k, one np.take instead of indexing with three arrays
+        self._first_drone = self._batch * n_drones
+        self._first_pair = (self._first_drone + self._drone) * n_drones
+        # added to the squared distances between drones: a drone is not its own nearest neighbour
+        self._not_self = np.where(np.eye(n_drones, dtype=bool), np.inf, 0.0)
+        # the clean reward of a drone that doused k burning cells of its 3x3, for k = 0 ... 9
+        doused = np.arange(len(WINDOW) + 1)
+        self._clean_reward = np.where(doused > 0, doused / 5.0, -1.0 / (10 * max(n_drones, 1)))
+
+    def __setstate__(self, state: dict) -> None:
+        """Unpickle, giving drones pickled by an earlier version the lookup tables they lack."""
+        self.__dict__.update(state)
+        if "_clean_reward" not in state:
+            self._set_tables()
+
+    def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None, *, settle: bool = True) -> None:
+        """Place the drones of each forest in ``indices`` on independent uniform border cells.
+
+        ``settle=False`` leaves the positions and windows to :meth:`settle`, so that a caller resetting
+        forests one at a time updates them once.
+        """
         for b in range(self.n_forests) if indices is None else indices:
             cells = self._border[rng.integers(len(self._border), size=self.n_drones)]
             self.cell[b] = cells[:, 0] * self.config.grid_size + cells[:, 1]
+        if settle:
+            self.settle()
+
+    def settle(self) -> None:
+        """Update the positions and windows of the drones after :meth:`reset` with ``settle=False``."""
         self._set_cells(self.cell)
 
     def place(self, positions: np.ndarray) -> None:
@@ -98,7 +127,7 @@ class Drones:
 
     def move(self, actions: np.ndarray) -> None:
         """Apply ``actions`` of shape ``(n_forests, n_drones)``; a move off the grid is clipped per axis."""
-        self._set_cells(self._move_table[self.cell, actions])
+        self._set_cells(np.take(self._move_table, self.cell * N_ACTIONS + actions))
 
     def _set_cells(self, cell: np.ndarray) -> None:
         """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3 windows.
@@ -107,9 +136,10 @@ class Drones:
         which are inside.
         """
         self.cell = cell
-        self.positions = self._position_table[cell]
-        self.window = self._forest_offset + self._window_table[cell]
-        self.window_inside = self._window_inside_table[cell]
+        # np.take: the rows of a table, faster than indexing with an array
+        self.positions = np.take(self._position_table, cell, axis=0)
+        self.window = self._forest_offset + np.take(self._window_table, cell, axis=0)
+        self.window_inside = np.take(self._window_inside_table, cell, axis=0)
 
     def douse(self, cells: np.ndarray, temperature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Retardant: a drone whose own cell is hotter than ``retardant_threshold`` clears its 3x3.
@@ -120,7 +150,7 @@ class Drones:
         index, inside = self.window, self.window_inside
         hot = temperature.reshape(-1)[index[:, :, 4]] > self.config.retardant_threshold
         doused = (cells.reshape(-1)[index] == BURNING) & inside & hot[:, :, None]
-        return np.count_nonzero(doused, axis=-1), index[doused]
+        return np.count_nonzero(doused, axis=-1), np.compress(doused.reshape(-1), index)  # index[doused], faster
 
     def observe(
         self, temperature: np.ndarray, forests: np.ndarray | None = None, ignition: np.ndarray | None = None
@@ -152,18 +182,20 @@ class Drones:
             obs[:, :, 6:15] = window - own
 
         if n_drones > 1:
-            offsets = positions[:, None, :, :] - positions[:, :, None, :]  # [b, m, k] = X_k - X_m
-            dist2 = (offsets[..., 0] ** 2 + offsets[..., 1] ** 2).astype(np.float64)
-            dist2[:, self._drone[0], self._drone[0]] = np.inf
+            # [b, m, k] = X_k - X_m, rows and columns apart (faster than broadcasting the (row, col) pairs)
+            rows, cols = positions[..., 0], positions[..., 1]
+            row_offsets, col_offsets = rows[:, None, :] - rows[:, :, None], cols[:, None, :] - cols[:, :, None]
+            dist2 = (row_offsets**2 + col_offsets**2) + self._not_self  # float64, inf for k = m
             nearest = np.argmin(dist2, axis=-1)
-            batch = self._batch if forests is None else np.arange(n_forests)[:, None]
-            drone = self._drone
-            obs[:, :, 2] = np.sqrt(dist2[batch, drone, nearest])
-            obs[:, :, 3:5] = offsets[batch, drone, nearest]
+            pair = self._first_pair[:n_forests] + nearest  # flat index of [b, m, nearest[b, m]]
+            obs[:, :, 2] = np.sqrt(np.take(dist2, pair))
+            obs[:, :, 3] = np.take(row_offsets, pair)
+            obs[:, :, 4] = np.take(col_offsets, pair)
             self.nearest[sel] = nearest
             if cfg.help_feature:
-                hottest = window.max(axis=-1)
-                neighbour_hottest = hottest[batch, nearest]
+                # the max over a leading axis: several times faster than over the short last one
+                hottest = window.transpose(2, 0, 1).copy().max(axis=0)
+                neighbour_hottest = np.take(hottest, self._first_drone[:n_forests] + nearest)
                 help_flag = (neighbour_hottest > cfg.max_temperature / 2) & (hottest < cfg.max_temperature / 5)
                 self.help[sel] = help_flag
                 obs[:, :, 5] = help_flag
@@ -179,21 +211,22 @@ class Drones:
         """Return the three reward components of every drone after a move, shape ``(n_forests, n_drones, 3)``.
 
         The components are clean, temperature and help, in that order. The help reward uses the help flags
-        of the previous observation, so call this before :meth:`observe`.
+        of the previous observation, so call this before :meth:`observe`. ``doused`` is what :meth:`douse`
+        returned (0 to 9 cells per drone).
         """
         n_drones = self.n_drones
         rewards = np.zeros((self.n_forests, n_drones, len(REWARD_COMPONENTS)), dtype=np.float64)
         if n_drones == 0:
             return rewards
-        rewards[:, :, 0] = np.where(doused > 0, doused / 5.0, -1.0 / (10 * n_drones))
+        rewards[:, :, 0] = np.take(self._clean_reward, doused)
         flat_t = old_temperature.reshape(-1)
         new_t = flat_t[self.window[:, :, 4]]
         old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
         rewards[:, :, 1] = np.where(new_t > old_t, 1.0 / (10 * n_drones), 0.0)
         if n_drones > 1 and self.config.help_feature:
-            target = old_positions[self._batch, self.nearest]
-            before = np.sum((target - old_positions) ** 2, axis=-1)
-            after = np.sum((target - self.positions) ** 2, axis=-1)
+            target = np.take(old_positions.reshape(-1, 2), self._first_drone + self.nearest, axis=0)
+            before = _squared_length(target - old_positions)
+            after = _squared_length(target - self.positions)
             rewards[:, :, 2] = np.where(self.help, np.where(after < before, 1.0 / n_drones, -1.0 / n_drones), 0.0)
         return rewards
 
@@ -204,3 +237,9 @@ class Drones:
         flat = self._forest_offset[:, :, 0] + self.cell
         np.add.at(counts, flat.reshape(-1), 1)
         return counts.reshape(self.n_forests, size, size)
+
+
+def _squared_length(offsets: np.ndarray) -> np.ndarray:
+    """Return ``np.sum(offsets ** 2, axis=-1)`` of integer (row, col) offsets, without a slow reduction over two values."""
+    squares = offsets**2
+    return squares[..., 0] + squares[..., 1]

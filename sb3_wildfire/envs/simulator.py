@@ -116,9 +116,10 @@ class WildfireSimulator:
             for b in forests.tolist():
                 # one forest at a time, so a batch of one draws exactly what a lone env draws
                 self.forest.reset(self.rng, [b], settle=False)
-                self.drones.reset(self.rng, [b])
+                self.drones.reset(self.rng, [b], settle=False)
                 self.lengths[b] = 0
             self.forest.settle()  # the reset forests' shifted heat kernels, built in one batch
+            self.drones.settle()  # and the drones' positions and windows
         if indices is None or self.observations is None:
             self.observations = self._observe()
         else:
