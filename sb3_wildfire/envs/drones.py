@@ -84,7 +84,7 @@ class Drones:
         """Build the lookup tables of the step that depend only on the sizes and the config."""
         n_drones = self.n_drones
         # flat indices of [b, 0] into (n_forests, n_drones) arrays and of [b, m, 0] into (n_forests, n_drones,
-        # n_drones) ones: [b, k] and [b, m, k] are these plus k, one np.take instead of indexing with three arrays
+        # n_drones) ones: [b, k] and [b, m, k] are these plus k, one take instead of indexing with three arrays
         self._first_drone = self._batch * n_drones
         self._first_pair = (self._first_drone + self._drone) * n_drones
         # added to the squared distances between drones: a drone is not its own nearest neighbour
@@ -127,7 +127,7 @@ class Drones:
 
     def move(self, actions: np.ndarray) -> None:
         """Apply ``actions`` of shape ``(n_forests, n_drones)``; a move off the grid is clipped per axis."""
-        self._set_cells(np.take(self._move_table, self.cell * N_ACTIONS + actions))
+        self._set_cells(self._move_table.take(self.cell * N_ACTIONS + actions))
 
     def _set_cells(self, cell: np.ndarray) -> None:
         """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3 windows.
@@ -136,10 +136,11 @@ class Drones:
         which are inside.
         """
         self.cell = cell
-        # np.take: the rows of a table, faster than indexing with an array
-        self.positions = np.take(self._position_table, cell, axis=0)
-        self.window = self._forest_offset + np.take(self._window_table, cell, axis=0)
-        self.window_inside = np.take(self._window_inside_table, cell, axis=0)
+        # the step's gathers use the array methods take and compress: faster than indexing with an array, and
+        # than the np.take and np.compress functions
+        self.positions = self._position_table.take(cell, axis=0)
+        self.window = self._forest_offset + self._window_table.take(cell, axis=0)
+        self.window_inside = self._window_inside_table.take(cell, axis=0)
 
     def douse(self, cells: np.ndarray, temperature: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Retardant: a drone whose own cell is hotter than ``retardant_threshold`` clears its 3x3.
@@ -150,7 +151,7 @@ class Drones:
         index, inside = self.window, self.window_inside
         hot = temperature.reshape(-1)[index[:, :, 4]] > self.config.retardant_threshold
         doused = (cells.reshape(-1)[index] == BURNING) & inside & hot[:, :, None]
-        return np.count_nonzero(doused, axis=-1), np.compress(doused.reshape(-1), index)  # index[doused], faster
+        return np.count_nonzero(doused, axis=-1), index.compress(doused.reshape(-1))  # index[doused]
 
     def observe(
         self, temperature: np.ndarray, forests: np.ndarray | None = None, ignition: np.ndarray | None = None
@@ -186,16 +187,16 @@ class Drones:
             rows, cols = positions[..., 0], positions[..., 1]
             row_offsets, col_offsets = rows[:, None, :] - rows[:, :, None], cols[:, None, :] - cols[:, :, None]
             dist2 = (row_offsets**2 + col_offsets**2) + self._not_self  # float64, inf for k = m
-            nearest = np.argmin(dist2, axis=-1)
+            nearest = dist2.argmin(axis=-1)
             pair = self._first_pair[:n_forests] + nearest  # flat index of [b, m, nearest[b, m]]
-            obs[:, :, 2] = np.sqrt(np.take(dist2, pair))
-            obs[:, :, 3] = np.take(row_offsets, pair)
-            obs[:, :, 4] = np.take(col_offsets, pair)
+            obs[:, :, 2] = np.sqrt(dist2.take(pair))
+            obs[:, :, 3] = row_offsets.take(pair)
+            obs[:, :, 4] = col_offsets.take(pair)
             self.nearest[sel] = nearest
             if cfg.help_feature:
                 # the max over a leading axis: several times faster than over the short last one
                 hottest = window.transpose(2, 0, 1).copy().max(axis=0)
-                neighbour_hottest = np.take(hottest, self._first_drone[:n_forests] + nearest)
+                neighbour_hottest = hottest.take(self._first_drone[:n_forests] + nearest)
                 help_flag = (neighbour_hottest > cfg.max_temperature / 2) & (hottest < cfg.max_temperature / 5)
                 self.help[sel] = help_flag
                 obs[:, :, 5] = help_flag
@@ -218,13 +219,13 @@ class Drones:
         rewards = np.zeros((self.n_forests, n_drones, len(REWARD_COMPONENTS)), dtype=np.float64)
         if n_drones == 0:
             return rewards
-        rewards[:, :, 0] = np.take(self._clean_reward, doused)
+        rewards[:, :, 0] = self._clean_reward.take(doused)
         flat_t = old_temperature.reshape(-1)
         new_t = flat_t[self.window[:, :, 4]]
         old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
         rewards[:, :, 1] = np.where(new_t > old_t, 1.0 / (10 * n_drones), 0.0)
         if n_drones > 1 and self.config.help_feature:
-            target = np.take(old_positions.reshape(-1, 2), self._first_drone + self.nearest, axis=0)
+            target = old_positions.reshape(-1, 2).take(self._first_drone + self.nearest, axis=0)
             before = _squared_length(target - old_positions)
             after = _squared_length(target - self.positions)
             rewards[:, :, 2] = np.where(self.help, np.where(after < before, 1.0 / n_drones, -1.0 / n_drones), 0.0)

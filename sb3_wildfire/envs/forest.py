@@ -132,7 +132,8 @@ class Forest:
         cfg = self.config
         for _ in range(MAX_DENSITY_DRAWS):
             density = self._vegetation(rng)
-            if density[self._ignition_box].mean() >= cfg.min_ignition_density:
+            box = density[self._ignition_box]
+            if box.sum() / box.size >= cfg.min_ignition_density:  # box.mean(), without its overhead
                 return density
         raise RuntimeError(
             f"no vegetation map in {MAX_DENSITY_DRAWS} draws had mean density >= "
@@ -306,9 +307,9 @@ class Forest:
         burning = flat_cells == BURNING
         neighbours = self._burning_neighbours(burning)
         # the cells that may change (healthy with a burning neighbour, or burning), found in one pass
-        changing = np.flatnonzero(((flat_cells == HEALTHY) & (neighbours > 0)) | burning)
+        changing = (((flat_cells == HEALTHY) & (neighbours > 0)) | burning).nonzero()[0]
         is_burning = burning[changing]
-        candidates, burning_now = np.compress(~is_burning, changing), np.compress(is_burning, changing)
+        candidates, burning_now = changing.compress(~is_burning), changing.compress(is_burning)
         draws = rng.random(candidates.size + burning_now.size)
         keep = 1.0 - self.config.ignition_rate * self.density.reshape(-1)[candidates]
         p_ignite = 1.0 - keep ** neighbours[candidates]
@@ -323,7 +324,7 @@ class Forest:
         size = self.config.grid_size
         per_forest = size * size
         lit = burning.view(np.int8)
-        neighbours = np.zeros_like(lit)
+        neighbours = np.zeros(lit.shape, dtype=np.int8)
         neighbours[size:] += lit[:-size]  # the cell above
         neighbours[:-size] += lit[size:]  # the cell below
         by_forest, lit_by_forest = neighbours.reshape(-1, per_forest), lit.reshape(-1, per_forest)
@@ -342,10 +343,10 @@ class Forest:
         """
         flat_cells = self.cells.reshape(-1)
         burns_out = draws < self.config.burnout_rate
-        ignited = np.compress(ignites, candidates)  # np.compress: boolean indexing, but faster
+        ignited = candidates.compress(ignites)  # candidates[ignites], faster (as the methods take and nonzero)
         flat_cells[ignited] = BURNING
-        flat_cells[np.compress(burns_out, burning_now)] = BURNED
-        return np.concatenate((np.compress(~burns_out, burning_now), ignited))
+        flat_cells[burning_now.compress(burns_out)] = BURNED
+        return np.concatenate((burning_now.compress(~burns_out), ignited))
 
     def _spread_with_weather(self, rng: np.random.Generator, steps: np.ndarray | None) -> np.ndarray:
         """:meth:`spread` with the per-neighbour probabilities of wind, moisture and slope."""

@@ -170,7 +170,7 @@ class WildfireSimulator:
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
         observations = self._observe()
         self.observations = observations
-        terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
+        terminated = ~(forest.cells == BURNING).reshape(self.n_forests, -1).any(axis=1)
         truncated = ~terminated & (self.lengths >= self.max_cycles)
         rewards = components[..., 0] + components[..., 1] + components[..., 2]
         return StepResult(
@@ -179,7 +179,7 @@ class WildfireSimulator:
             rewards=rewards,
             terminated=terminated,
             truncated=truncated,
-            scores=forest.scores(np.flatnonzero(terminated | truncated)),
+            scores=forest.scores((terminated | truncated).nonzero()[0]),
             lengths=self.lengths.copy(),
         )
 

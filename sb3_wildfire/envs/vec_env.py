@@ -161,7 +161,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         actions = np.asarray(actions)
         if actions.shape not in ((self.num_envs,), (self.num_envs, 1)):
             raise ValueError(f"`actions` must have shape ({self.num_envs},), got {actions.shape}")
-        if not np.issubdtype(actions.dtype, np.integer) or np.any((actions < 0) | (actions >= N_ACTIONS)):
+        if actions.dtype.kind not in "iu" or actions.min() < 0 or actions.max() >= N_ACTIONS:  # integers in range
             raise ValueError(
                 f"`actions` must be integers in [0, {N_ACTIONS - 1}], got {actions.dtype} values {np.unique(actions)[:10]}"
             )
@@ -178,14 +178,15 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         components = result.reward_components.reshape(-1, len(REWARD_COMPONENTS))
         self._component_sums += components
         finished = result.terminated | result.truncated
-        dones = np.repeat(finished, n_drones)
+        dones = finished.repeat(n_drones)
         observations = result.observations.reshape(self.num_envs, -1)
         clean_key, temperature_key, help_key = REWARD_INFO_KEYS
+        # one list per component (fewer, longer lists than a list per slot: faster), zipped back per slot
         infos: list[dict[str, Any]] = [
             {clean_key: clean, temperature_key: temperature, help_key: help_, "TimeLimit.truncated": False}
-            for clean, temperature, help_ in components.tolist()
+            for clean, temperature, help_ in zip(*components.T.tolist(), strict=True)
         ]
-        done_forests = np.flatnonzero(finished)
+        done_forests = finished.nonzero()[0]
         if done_forests.size:
             now = time.perf_counter()
             terminal = observations.copy()
