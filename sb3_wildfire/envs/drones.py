@@ -151,7 +151,7 @@ class Drones:
         index, inside = self.window, self.window_inside
         hot = temperature.reshape(-1)[index[:, :, 4]] > self.config.retardant_threshold
         doused = (cells.reshape(-1)[index] == BURNING) & inside & hot[:, :, None]
-        return np.count_nonzero(doused, axis=-1), index.compress(doused.reshape(-1))  # index[doused]
+        return doused.sum(axis=-1), index.compress(doused.reshape(-1))  # the counts, index[doused]
 
     def observe(
         self, temperature: np.ndarray, forests: np.ndarray | None = None, ignition: np.ndarray | None = None

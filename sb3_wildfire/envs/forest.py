@@ -410,8 +410,8 @@ class Forest:
         if indices is None:
             return np.count_nonzero(self.cells == HEALTHY, axis=(1, 2)) / (size * size)
         scores = np.full(self.n_forests, np.nan)
-        if len(indices):
-            scores[indices] = np.count_nonzero(self.cells[indices] == HEALTHY, axis=(1, 2)) / (size * size)
+        if len(indices):  # the healthy cells counted as a sum of booleans, as np.count_nonzero does (faster)
+            scores[indices] = (self.cells[indices] == HEALTHY).reshape(len(indices), -1).sum(axis=1) / (size * size)
         return scores
 
 
