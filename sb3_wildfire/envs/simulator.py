@@ -116,9 +116,10 @@ class WildfireSimulator:
             for b in forests.tolist():
                 # one forest at a time, so a batch of one draws exactly what a lone env draws
                 self.forest.reset(self.rng, [b], settle=False)
-                self.drones.reset(self.rng, [b])
+                self.drones.reset(self.rng, [b], settle=False)
                 self.lengths[b] = 0
             self.forest.settle()  # the reset forests' shifted heat kernels, built in one batch
+            self.drones.settle()  # and the drones' positions and windows
         if indices is None or self.observations is None:
             self.observations = self._observe()
         else:
@@ -161,15 +162,15 @@ class WildfireSimulator:
         drones.move(actions)
         doused, doused_cells = drones.douse(forest.cells, old_temperature)
         forest.douse(doused_cells)
-        forest.spread(self.rng, self.lengths)
+        burning = forest.spread(self.rng, self.lengths)
         with one_blas_thread():  # a batch of small matrix products: fastest, and the same, on one thread
-            forest.update_temperature()
+            forest.update_temperature(burning)
         forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
         components = drones.rewards(old_positions, old_cells, old_temperature, doused)
         observations = self._observe()
         self.observations = observations
-        terminated = ~np.any(forest.cells == BURNING, axis=(1, 2))
+        terminated = ~(forest.cells == BURNING).reshape(self.n_forests, -1).any(axis=1)
         truncated = ~terminated & (self.lengths >= self.max_cycles)
         rewards = components[..., 0] + components[..., 1] + components[..., 2]
         return StepResult(
@@ -178,7 +179,7 @@ class WildfireSimulator:
             rewards=rewards,
             terminated=terminated,
             truncated=truncated,
-            scores=forest.scores(np.flatnonzero(terminated | truncated)),
+            scores=forest.scores((terminated | truncated).nonzero()[0]),
             lengths=self.lengths.copy(),
         )
 
