@@ -336,7 +336,15 @@ def test_device_on_every_command_and_a_cuda_device_torch_does_not_see_is_refused
     ]
     if not torch.cuda.is_available():  # auto is the CPU here: the same model, the same fires, the same score
         assert scores[0] == scores[1]
-        for command in (["evaluate", model], ["render", model, "--output", tmp_path / "f.gif"], ["train"], ["bench", "train"]):
+        every = (
+            ["evaluate", model],
+            ["render", model, "--output", tmp_path / "f.gif"],
+            ["train"],
+            ["bench", "train"],
+            ["tune"],
+            ["experiment", "ablation"],
+        )
+        for command in every:
             refused = cli(*command, "--device", "cuda", cwd=tmp_path, check=False)
             assert refused.returncode == 2 and "must name a CUDA device torch sees (0 here)" in refused.stderr
     bad = cli("evaluate", model, "--device", "gpu", cwd=folder, check=False)

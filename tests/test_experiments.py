@@ -54,6 +54,9 @@ def test_parallel_runs_resume_and_summary(tmp_path):
     assert [r["job"]["config"] for r in results] == [jobs[0].config, jobs[1].config]
     for result in results:
         assert result["episodes"] == 6 and 0 <= result["score_mean"] <= 1
+        assert result["device"] == "cpu"  # the learner's device, written with the result
+    with pytest.raises(ValueError, match="`device` must be one of"):
+        run_jobs(jobs, tmp_path, device="gpu")
     first = tmp_path / "ablation" / f"{jobs[0].name}.json"
     before = first.read_text()
     again = run_job(jobs[0], tmp_path)  # finished jobs are skipped, their results kept
