@@ -281,3 +281,21 @@ def test_seed_none_draws_nothing_from_the_global_generator():
     assert env.seed(None) == [None] * env.num_envs
     env.reset()
     assert np.array_equal(np.random.get_state()[1], state)
+
+
+def test_step_infos_are_fresh_dicts_of_the_reward_components():
+    """Each slot's info is its own dict (built from the reward code's row): changing one changes no other."""
+    env = make_vec_env(n_envs=3, seed=0, grid_size=10)
+    env.reset()
+    rng = np.random.default_rng(0)
+    table = env.sim.drones.reward_table
+    assert table.shape == (60, 3) and len({tuple(row) for row in table.tolist()}) == 60
+    for _ in range(40):
+        _, rewards, _, infos = env.step(rng.integers(8, size=env.num_envs))
+        assert len({id(info) for info in infos}) == env.num_envs
+        components = np.array([[info[key] for key in ("reward_clean", "reward_temperature", "reward_help")] for info in infos])
+        np.testing.assert_array_equal(components.sum(axis=1).astype(np.float32), rewards)
+        for info in infos:
+            info["reward_clean"] = 123.0  # a user's change stays in that dict
+    _, _, _, infos = env.step(rng.integers(8, size=env.num_envs))
+    assert all(info["reward_clean"] != 123.0 for info in infos)

@@ -50,6 +50,9 @@ def border_cells(grid_size: int) -> np.ndarray:
 class Drones:
     """``n_drones`` drones in each of ``n_forests`` forests.
 
+    ``reward_table`` holds every combination of the three reward components (clean, temperature, help) a
+    drone can get in one step, one row per reward code (:meth:`reward_codes`): 60 rows.
+
     :param n_forests: number of forests in the batch
     :param config: the model's parameters
     """
@@ -92,11 +95,16 @@ class Drones:
         # the clean reward of a drone that doused k burning cells of its 3x3, for k = 0 ... 9
         doused = np.arange(len(WINDOW) + 1)
         self._clean_reward = np.where(doused > 0, doused / 5.0, -1.0 / (10 * max(n_drones, 1)))
+        # every combination of the three components a drone can get in a step (see reward_codes)
+        temperature = np.array([0.0, 1.0 / (10 * max(n_drones, 1))])
+        help_ = np.array([0.0, 1.0 / max(n_drones, 1), -1.0 / max(n_drones, 1)])
+        grid = np.broadcast_arrays(self._clean_reward[:, None, None], temperature[None, :, None], help_[None, None, :])
+        self.reward_table = np.stack(grid, axis=-1).reshape(-1, len(REWARD_COMPONENTS))
 
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving drones pickled by an earlier version the lookup tables they lack."""
         self.__dict__.update(state)
-        if "_clean_reward" not in state:
+        if "reward_table" not in state:
             self._set_tables()
 
     def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None, *, settle: bool = True) -> None:
@@ -202,6 +210,32 @@ class Drones:
                 obs[:, :, 5] = help_flag
         return obs
 
+    def reward_codes(
+        self,
+        old_positions: np.ndarray,
+        old_cells: np.ndarray,
+        old_temperature: np.ndarray,
+        doused: np.ndarray,
+    ) -> np.ndarray:
+        """Return each drone's reward code after a move, shape ``(n_forests, n_drones)``.
+
+        Each component takes one of a few values, so a drone's three are a row of :attr:`reward_table`:
+        code ``= 6 * cells doused (0 to 9, what :meth:`douse` returned) + 3 * moved to a hotter cell + help``,
+        help being 0 without a help flag, 1 for a step towards the nearest drone and 2 for one away from it.
+        The help reward uses the help flags of the previous observation, so call this before :meth:`observe`.
+        """
+        n_drones = self.n_drones
+        flat_t = old_temperature.reshape(-1)
+        new_t = flat_t[self.window[:, :, 4]]
+        old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
+        codes = doused * 6 + (new_t > old_t) * 3
+        if n_drones > 1 and self.config.help_feature:
+            target = old_positions.reshape(-1, 2).take(self._first_drone + self.nearest, axis=0)
+            before = _squared_length(target - old_positions)
+            after = _squared_length(target - self.positions)
+            codes += np.where(self.help, np.where(after < before, 1, 2), 0)
+        return codes
+
     def rewards(
         self,
         old_positions: np.ndarray,
@@ -211,25 +245,10 @@ class Drones:
     ) -> np.ndarray:
         """Return the three reward components of every drone after a move, shape ``(n_forests, n_drones, 3)``.
 
-        The components are clean, temperature and help, in that order. The help reward uses the help flags
-        of the previous observation, so call this before :meth:`observe`. ``doused`` is what :meth:`douse`
-        returned (0 to 9 cells per drone).
+        The components are clean, temperature and help, in that order: the rows of :attr:`reward_table` at
+        :meth:`reward_codes` (whose arguments these are).
         """
-        n_drones = self.n_drones
-        rewards = np.zeros((self.n_forests, n_drones, len(REWARD_COMPONENTS)), dtype=np.float64)
-        if n_drones == 0:
-            return rewards
-        rewards[:, :, 0] = self._clean_reward.take(doused)
-        flat_t = old_temperature.reshape(-1)
-        new_t = flat_t[self.window[:, :, 4]]
-        old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
-        rewards[:, :, 1] = np.where(new_t > old_t, 1.0 / (10 * n_drones), 0.0)
-        if n_drones > 1 and self.config.help_feature:
-            target = old_positions.reshape(-1, 2).take(self._first_drone + self.nearest, axis=0)
-            before = _squared_length(target - old_positions)
-            after = _squared_length(target - self.positions)
-            rewards[:, :, 2] = np.where(self.help, np.where(after < before, 1.0 / n_drones, -1.0 / n_drones), 0.0)
-        return rewards
+        return self.reward_table.take(self.reward_codes(old_positions, old_cells, old_temperature, doused), axis=0)
 
     def occupancy(self) -> np.ndarray:
         """Return the number of drones on each cell, shape ``(n_forests, N, N)``."""

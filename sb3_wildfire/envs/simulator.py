@@ -29,6 +29,7 @@ class StepResult:
 
     :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
     :param reward_components: ``(n_forests, n_drones, 3)`` clean, temperature and help
+    :param reward_codes: ``(n_forests, n_drones)`` the row of ``Drones.reward_table`` each drone's components are
     :param rewards: ``(n_forests, n_drones)``, the sum of the three components
     :param terminated: ``(n_forests,)`` no cell burns any more
     :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
@@ -39,6 +40,7 @@ class StepResult:
 
     observations: np.ndarray
     reward_components: np.ndarray
+    reward_codes: np.ndarray
     rewards: np.ndarray
     terminated: np.ndarray
     truncated: np.ndarray
@@ -167,7 +169,8 @@ class WildfireSimulator:
             forest.update_temperature(burning)
         forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
-        components = drones.rewards(old_positions, old_cells, old_temperature, doused)
+        codes = drones.reward_codes(old_positions, old_cells, old_temperature, doused)
+        components = drones.reward_table.take(codes, axis=0)
         observations = self._observe()
         self.observations = observations
         terminated = ~(forest.cells == BURNING).reshape(self.n_forests, -1).any(axis=1)
@@ -176,6 +179,7 @@ class WildfireSimulator:
         return StepResult(
             observations=observations,
             reward_components=components,
+            reward_codes=codes,
             rewards=rewards,
             terminated=terminated,
             truncated=truncated,

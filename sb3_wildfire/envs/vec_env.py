@@ -135,6 +135,12 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         self.sim = WildfireSimulator(self.n_forests, config)
         super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
         self.metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
+        # a step's info per reward code (the few combinations of the components), copied for each slot
+        clean_key, temperature_key, help_key = REWARD_INFO_KEYS
+        self._step_infos = [
+            {clean_key: clean, temperature_key: temperature, help_key: help_, "TimeLimit.truncated": False}
+            for clean, temperature, help_ in self.sim.drones.reward_table.tolist()
+        ]
         self._start_slots(seed)
 
     @property
@@ -180,12 +186,8 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         finished = result.terminated | result.truncated
         dones = finished.repeat(n_drones)
         observations = result.observations.reshape(self.num_envs, -1)
-        clean_key, temperature_key, help_key = REWARD_INFO_KEYS
-        # one list per component (fewer, longer lists than a list per slot: faster), zipped back per slot
-        infos: list[dict[str, Any]] = [
-            {clean_key: clean, temperature_key: temperature, help_key: help_, "TimeLimit.truncated": False}
-            for clean, temperature, help_ in zip(*components.T.tolist(), strict=True)
-        ]
+        step_infos = self._step_infos
+        infos: list[dict[str, Any]] = [step_infos[code].copy() for code in result.reward_codes.reshape(-1).tolist()]
         done_forests = finished.nonzero()[0]
         if done_forests.size:
             now = time.perf_counter()
