@@ -86,6 +86,7 @@ class Drones:
     def _set_tables(self) -> None:
         """Build the lookup tables of the step that depend only on the sizes and the config."""
         n_drones = self.n_drones
+        self._centre = np.asarray(self.config.ignition_point)  # the ignition point of ignition="centre"
         # flat indices of [b, 0] into (n_forests, n_drones) arrays and of [b, m, 0] into (n_forests, n_drones,
         # n_drones) ones: [b, k] and [b, m, k] are these plus k, one take instead of indexing with three arrays
         self._first_drone = self._batch * n_drones
@@ -104,8 +105,7 @@ class Drones:
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving drones pickled by an earlier version the lookup tables they lack."""
         self.__dict__.update(state)
-        if "reward_table" not in state:
-            self._set_tables()
+        self._set_tables()  # built from the sizes and the config alone: the same whatever version pickled them
 
     def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None, *, settle: bool = True) -> None:
         """Place the drones of each forest in ``indices`` on independent uniform border cells.
@@ -178,17 +178,14 @@ class Drones:
         n_forests = len(positions)
         obs = np.zeros((n_forests, n_drones, N_FEATURES), dtype=np.float32)
         if ignition is None:
-            obs[:, :, 0:2] = np.asarray(cfg.ignition_point) - positions
+            obs[:, :, 0:2] = self._centre - positions
         else:
             obs[:, :, 0:2] = ignition[sel][:, None, :] - positions
 
         index, inside = self.window[sel], self.window_inside[sel]
         window = np.where(inside, temperature.reshape(-1)[index], 0.0)
-        own = window[:, :, 4:5]
-        if cfg.log_temperature:
-            obs[:, :, 6:15] = np.log1p(window) - np.log1p(own)
-        else:
-            obs[:, :, 6:15] = window - own
+        seen = np.log1p(window) if cfg.log_temperature else window
+        obs[:, :, 6:15] = seen - seen[:, :, 4:5]  # each cell against the drone's own
 
         if n_drones > 1:
             # [b, m, k] = X_k - X_m, rows and columns apart (faster than broadcasting the (row, col) pairs)

@@ -97,6 +97,7 @@ class Forest:
         self.slope_features = np.zeros((n_forests, size * size, 2), dtype=np.float32) if config.terrain_on else None
         self._advects = config.wind_on and config.heat_advection > 0.0
         self._unsettled: list[int] = []  # forests reset whose first temperature field is still to come
+        self._centre_temperature: np.ndarray | None = None  # the first field of the centre start fire, once made
         if self._advects:
             # one radius for every direction: the largest shift is heat_advection * wind_speed cells
             self._radius = kernel_radius(config.temperature_sigma, config.heat_advection * config.wind_speed)
@@ -108,6 +109,7 @@ class Forest:
         """Unpickle, giving a forest pickled by an earlier version the attributes it lacks (weather off)."""
         self.__dict__.update(state)
         self.__dict__.setdefault("_unsettled", [])
+        self.__dict__.setdefault("_centre_temperature", None)
         if "_advects" in state:  # pickled with the weather: complete
             return
         fresh = Forest(self.n_forests, self.config)
@@ -200,13 +202,21 @@ class Forest:
                 self.wind_direction[b] = cfg.wind_direction
             if self._advects:
                 self._unsettled.append(b)
+            elif cfg.ignition == "centre":  # the same start fire every time: its first field is made once
+                if self._centre_temperature is None:
+                    self._centre_temperature = self._start_temperature(b)
+                self.temperature[b] = self._centre_temperature
             else:
-                heat = np.where(self.cells[b] == BURNING, np.float32(cfg.max_temperature), np.float32(0.0))
-                self.temperature[b] = self._left @ heat @ self._right
+                self.temperature[b] = self._start_temperature(b)
         if cfg.wind_on:
             self._wind_vectors = wind_vector(self.wind_direction)
         if settle:
             self.settle()
+
+    def _start_temperature(self, b: int) -> np.ndarray:
+        """Return the first temperature field of forest ``b``'s start fire, without advection."""
+        heat = np.where(self.cells[b] == BURNING, np.float32(self.config.max_temperature), np.float32(0.0))
+        return self._left @ heat @ self._right
 
     def settle(self) -> None:
         """Build the shifted kernels and the first temperature field of the forests reset with ``settle=False``."""
