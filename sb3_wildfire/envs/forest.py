@@ -54,6 +54,32 @@ def temperature_kernel(grid_size: int, sigma: float) -> np.ndarray:
     return filter_matrix(grid_size, sigma, "constant")
 
 
+#: From this grid size on, the calm temperature filter runs as its band of taps (:func:`band_filter`), whose
+#: cost per cell does not grow with the grid, instead of dense matrix products, whose cost per cell does.
+BANDED_FROM_GRID = 512
+#: ... as long as the band is this narrow (scipy's radius ``int(4 sigma + 0.5)``; 4 at the default sigma 1).
+BANDED_MAX_RADIUS = 16
+
+
+def band_filter(x: np.ndarray, row_taps: np.ndarray, col_taps: np.ndarray) -> np.ndarray:
+    """Return ``R @ x @ C.T`` over the last two axes of ``x``, ``R`` and ``C`` banded Toeplitz with these taps.
+
+    ``taps[r + d]`` is the weight of the cell ``d`` away (``d`` from ``-r`` to ``r``); cells off the grid
+    count as 0 (``mode="constant"``). This is the dense product of :func:`temperature_kernel`'s matrices,
+    summed in another order: equal up to float32 rounding, at a cost per cell independent of the grid.
+    """
+    radius = len(row_taps) // 2
+    rows = x * row_taps[radius]
+    for d in range(1, radius + 1):  # the cells d above and d below
+        rows[..., d:, :] += row_taps[radius - d] * x[..., :-d, :]
+        rows[..., :-d, :] += row_taps[radius + d] * x[..., d:, :]
+    out = rows * col_taps[radius]
+    for d in range(1, radius + 1):  # the cells d to the left and d to the right
+        out[..., :, d:] += col_taps[radius - d] * rows[..., :, :-d]
+        out[..., :, :-d] += col_taps[radius + d] * rows[..., :, d:]
+    return out
+
+
 class Forest:
     """``n_forests`` independent N x N forests stepped together.
 
@@ -78,6 +104,7 @@ class Forest:
         self._max_temperature = np.float32(config.max_temperature)
         self._left = np.ascontiguousarray(config.cooling * kernel, dtype=np.float32)
         self._right = np.ascontiguousarray(kernel.T, dtype=np.float32)
+        self._band = self._band_taps()
         row, col = config.ignition_point
         box = (slice(max(row - 3, 0), row + 4), slice(max(col - 3, 0), col + 4))
         self._ignition_box = box
@@ -110,6 +137,8 @@ class Forest:
         self.__dict__.update(state)
         self.__dict__.setdefault("_unsettled", [])
         self.__dict__.setdefault("_centre_temperature", None)
+        if "_band" not in self.__dict__ and "_left" in state:
+            self._band = self._band_taps()
         if "_advects" in state:  # pickled with the weather: complete
             return
         fresh = Forest(self.n_forests, self.config)
@@ -213,10 +242,28 @@ class Forest:
         if settle:
             self.settle()
 
+    def _band_taps(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Return the row and column taps of the calm filter where it runs banded (see :data:`BANDED_FROM_GRID`)."""
+        size, radius = self.config.grid_size, int(4.0 * self.config.temperature_sigma + 0.5)
+        if size < BANDED_FROM_GRID or radius > BANDED_MAX_RADIUS:
+            return None
+        centre = size // 2  # an interior row of each matrix holds the taps, -radius to radius
+        return self._left[centre, centre - radius : centre + radius + 1], self._right[
+            centre - radius : centre + radius + 1, centre
+        ]
+
+    def _filter(self, heat: np.ndarray) -> np.ndarray:
+        """Return ``(cooling * K) @ heat @ K.T`` over the last two axes: the calm temperature filter."""
+        if self._band is not None:
+            return band_filter(heat, *self._band)
+        return np.matmul(self._left, heat @ self._right)
+
     def _start_temperature(self, b: int) -> np.ndarray:
         """Return the first temperature field of forest ``b``'s start fire, without advection."""
         heat = np.where(self.cells[b] == BURNING, np.float32(self.config.max_temperature), np.float32(0.0))
-        return self._left @ heat @ self._right
+        if self._band is not None:
+            return band_filter(heat, *self._band)
+        return self._left @ heat @ self._right  # (L @ X) @ R: the products' order of earlier versions, kept
 
     def settle(self) -> None:
         """Build the shifted kernels and the first temperature field of the forests reset with ``settle=False``."""
@@ -391,8 +438,9 @@ class Forest:
         """Update the temperature field: ``T <- cooling * G(max_temperature * 1[burning] + 1[not burning] * T)``.
 
         G is the Gaussian filter with ``mode="constant"``, computed as ``(cooling * K) @ X @ K.T`` over the
-        whole batch in float32. ``burning`` holds the flat indices of the burning cells, as :meth:`spread`
-        returns them (``None``: found from :attr:`cells`).
+        whole batch in float32 (from grid :data:`BANDED_FROM_GRID` on, without wind advection, as the same
+        product over the kernel's band: :func:`band_filter`). ``burning`` holds the flat indices of the
+        burning cells, as :meth:`spread` returns them (``None``: found from :attr:`cells`).
 
         Values below :data:`FLUSH_BELOW` are set to 0 (they carry no information and would otherwise
         decay into float32 subnormals, which are slow).
@@ -406,7 +454,7 @@ class Forest:
         if self._advects:  # each forest's own kernels, centred downwind
             temperature = np.matmul(self._left_b, np.matmul(heat, self._right_b))
         else:
-            temperature = np.matmul(self._left, heat @ self._right)
+            temperature = self._filter(heat)
         temperature[temperature < FLUSH_BELOW] = 0.0
         self.temperature = temperature
 
