@@ -128,13 +128,15 @@ def test_gymnasiums_record_video_films_a_fire_of_the_joint_env(tmp_path):
         disable_logger=True,
     )
     env.reset(seed=0)
+    env.action_space.seed(0)
     steps, done = 0, False
     while not done:
         _, _, terminated, truncated, _ = env.step(env.action_space.sample())
         steps, done = steps + 1, terminated or truncated
     env.close()
     (video,) = (tmp_path / "videos").glob("*.mp4")
-    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == steps + 1  # the reset's frame and every step's
+    # the reset's frame and every step's; moviepy may drop the last frame where frames / fps rounds down
+    assert steps <= imageio_ffmpeg.count_frames_and_secs(str(video))[0] <= steps + 1
 
 
 def test_joint_env_matches_the_parallel_env():
@@ -408,7 +410,8 @@ def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
 
     _script("sb3_wildfire.zoo", "record_video", *found, "-n", "30", cwd=tmp_path)
     (video,) = (tmp_path / "logs" / "dqn" / "sb3_wildfire-Wildfire-v0_1" / "videos").glob("*.mp4")
-    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] == 31  # the reset's frame and 30 steps
+    # the reset's frame and 30 steps; moviepy may drop the last
+    assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] in (30, 31)
 
     stub, binaries = tmp_path / "stub", tmp_path / "bin"
     stub.mkdir()
