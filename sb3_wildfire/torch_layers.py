@@ -10,10 +10,6 @@ from stable_baselines3.common.torch_layers import FlattenExtractor
 __all__ = ["ScaledObservation", "grid_scale"]
 
 
-#: The number of features a drone observes without weather features (the paper's observation).
-_PAPER_FEATURES = 15
-
-
 def grid_scale(observation_space: spaces.Space) -> list[float]:
     """Return the tuned preset's scale for a drone's 15 features, reading the grid size from the space.
 
@@ -22,15 +18,17 @@ def grid_scale(observation_space: spaces.Space) -> list[float]:
     This is :func:`sb3_wildfire.hyperparams.observation_scale` for the paper's observation; weather
     features have no factor that their bounds would tell, so a space with them raises ``ValueError``.
     """
-    if not isinstance(observation_space, spaces.Box) or observation_space.shape != (_PAPER_FEATURES,):
+    from sb3_wildfire.envs.drones import N_FEATURES
+    from sb3_wildfire.hyperparams import observation_scale  # imported here: it imports this module
+
+    if not isinstance(observation_space, spaces.Box) or observation_space.shape != (N_FEATURES,):
         shape = getattr(observation_space, "shape", None)
         raise ValueError(
-            f"`scale='grid'` reads the grid size from a drone's {_PAPER_FEATURES} features, got an observation space "
+            f"`scale='grid'` reads the grid size from a drone's {N_FEATURES} features, got an observation space "
             f"of shape {shape}; with weather features pass the factors: "
             "sb3_wildfire.hyperparams.observation_scale(grid_size, config)"
         )
-    grid_size = round(float(observation_space.high[0])) + 1
-    return [2.0 / grid_size] * 5 + [1.0] * (_PAPER_FEATURES - 5)
+    return observation_scale(round(float(observation_space.high[0])) + 1)
 
 
 class ScaledObservation(FlattenExtractor):

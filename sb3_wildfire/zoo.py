@@ -55,14 +55,14 @@ from stable_baselines3.common.monitor import Monitor, ResultsWriter
 from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
-from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
+from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, REWARD_INFO_KEYS
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.hyperparams import sample_guided_madqn_params, sample_tuned_madqn_params
 
 __all__ = ["SCRIPTS", "ParameterSharingVecEnv", "TeamDones", "main", "parameter_sharing"]
 
 #: The keys of a fire's last info that a monitor file may add as columns (``Monitor``'s ``info_keywords``).
-FINAL_INFO_KEYS = ("score", "burned_fraction", "episode_length", *REWARD_INFO_KEYS)
+LAST_INFO_KEYS = (*FINAL_INFO_KEYS, *REWARD_INFO_KEYS)
 
 
 class TeamDones(np.ndarray):
@@ -95,7 +95,7 @@ class ParameterSharingVecEnv(WildfireVecEnv):
     - ``monitor_files`` (one path or ``None`` per forest) get one row per fire, appended in SB3's
       ``Monitor`` format: the team's return ``r`` (the sum of its drones' returns, which is the joint env's
       reward), the fire's length ``l``, the seconds ``t`` since ``monitor_start``, then each of
-      ``info_keywords`` read from the fire's last info (e.g. ``("score",)``; see :data:`FINAL_INFO_KEYS`).
+      ``info_keywords`` read from the fire's last info (e.g. ``("score",)``; see :data:`LAST_INFO_KEYS`).
       These are the rows rl-zoo3's ``Monitor`` wrappers of the joint envs write to the same files.
 
     :param monitor_files: a monitor file per forest (``None`` for none), whose header is already written
@@ -120,9 +120,9 @@ class ParameterSharingVecEnv(WildfireVecEnv):
         files = [None] * self.n_forests if monitor_files is None else list(monitor_files)
         if len(files) != self.n_forests:
             raise ValueError(f"`monitor_files` must have one entry per forest ({self.n_forests}), got {len(files)}")
-        unknown = [key for key in info_keywords if key not in FINAL_INFO_KEYS]
+        unknown = [key for key in info_keywords if key not in LAST_INFO_KEYS]
         if unknown:
-            raise ValueError(f"`info_keywords` must be keys of a fire's last info {list(FINAL_INFO_KEYS)}, got {unknown}")
+            raise ValueError(f"`info_keywords` must be keys of a fire's last info {list(LAST_INFO_KEYS)}, got {unknown}")
         self._info_keywords = tuple(info_keywords)
         self._monitor_start = time.time() if monitor_start is None else float(monitor_start)
         self._writers = [

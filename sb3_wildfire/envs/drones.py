@@ -33,7 +33,7 @@ N_ACTIONS = len(MOVES)
 #: The 3x3 neighbourhood I1 in row-major order; index 4 is the drone's own cell.
 WINDOW = np.array([[dr, dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 N_FEATURES = 15
-#: The reward components, in the order of the last axis of :meth:`Drones.rewards`.
+#: The reward components, in the order of the columns of :attr:`Drones.reward_table`.
 REWARD_COMPONENTS = ("clean", "temperature", "help")
 
 
@@ -216,6 +216,9 @@ class Drones:
     ) -> np.ndarray:
         """Return each drone's reward code after a move, shape ``(n_forests, n_drones)``.
 
+        The three reward components of every drone (clean, temperature and help, in that order) are
+        ``reward_table.take(codes, axis=0)``, shape ``(n_forests, n_drones, 3)``.
+
         Each component takes one of a few values, so a drone's three are a row of :attr:`reward_table`:
         code ``= 6 * cells doused (0 to 9, what :meth:`douse` returned) + 3 * moved to a hotter cell + help``,
         help being 0 without a help flag, 1 for a step towards the nearest drone and 2 for one away from it.
@@ -232,20 +235,6 @@ class Drones:
             after = _squared_length(target - self.positions)
             codes += np.where(self.help, np.where(after < before, 1, 2), 0)
         return codes
-
-    def rewards(
-        self,
-        old_positions: np.ndarray,
-        old_cells: np.ndarray,
-        old_temperature: np.ndarray,
-        doused: np.ndarray,
-    ) -> np.ndarray:
-        """Return the three reward components of every drone after a move, shape ``(n_forests, n_drones, 3)``.
-
-        The components are clean, temperature and help, in that order: the rows of :attr:`reward_table` at
-        :meth:`reward_codes` (whose arguments these are).
-        """
-        return self.reward_table.take(self.reward_codes(old_positions, old_cells, old_temperature, doused), axis=0)
 
     def occupancy(self) -> np.ndarray:
         """Return the number of drones on each cell, shape ``(n_forests, N, N)``."""
