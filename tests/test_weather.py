@@ -2,7 +2,7 @@
 
 The laws are those of the env docstring: the Spetses fire model's wind and slope factors (Alexandridis et
 al. 2008) and Rothermel's (1972) moisture damping; with every part off the model is the paper's, bit for
-bit (tests/test_golden.py).
+bit in one process and against the golden arrays of tests/test_golden.py.
 """
 
 from __future__ import annotations
@@ -43,9 +43,9 @@ def test_wind_factor_is_the_spetses_law_at_every_angle(direction, speed):
         assert factor == pytest.approx(expected, rel=1e-12)
     if speed > 0:  # the fastest spread is downwind
         best = SPREAD_STEPS[int(np.argmax(factors))]
-        assert np.dot(best, [-math.cos(math.radians(direction)), math.sin(math.radians(direction))]) >= math.cos(
-            math.radians(45)
-        )
+        # at a diagonal wind two steps tie at 45 degrees, and which one argmax picks follows the last bits
+        downwind = [-math.cos(math.radians(direction)), math.sin(math.radians(direction))]
+        assert np.dot(best, downwind) >= math.cos(math.radians(45)) - 1e-12
 
 
 @pytest.mark.parametrize("r", [0.0, 0.1, 0.3, 0.5, 0.8, 1.0])
@@ -211,10 +211,12 @@ def test_heat_moves_downwind():
 # ---------------------------------------------------------------- keywords, views, observations
 def test_parts_that_are_off_draw_no_random_numbers():
     """Changing only the keywords of parts that are off gives exactly the paper's fires."""
-    from tests.test_golden import PARALLEL_ENV_GOLDEN, _parallel_env_trace
+    from tests.test_golden import assert_matches_golden, parallel_env_trace
 
     off = {"wind_direction": 45.0, "wind_drift": 10.0, "heat_advection": 0.5, "moisture_sigma": 3.0, "terrain_sigma": 2.0}
-    assert _parallel_env_trace(0, **off) == PARALLEL_ENV_GOLDEN[((), 0)]
+    paper, with_off_parts = parallel_env_trace(0), parallel_env_trace(0, **off)
+    assert all(paper[key].tobytes() == with_off_parts[key].tobytes() for key in paper)  # same process: bit for bit
+    assert_matches_golden("parallel_seed0", with_off_parts)
 
 
 def test_views_and_weather_features():
