@@ -136,6 +136,16 @@ def _add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tr
             group.add_argument(
                 flag, dest=field.name, choices=IGNITIONS, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}"
             )
+        elif field.name == "reward_weights":
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=_float,
+                nargs=3,
+                metavar=("CLEAN", "TEMPERATURE", "HELP"),
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}: the weight of each reward component in a drone's reward",
+            )
         elif field.name == "wind_direction":
             group.add_argument(
                 flag,

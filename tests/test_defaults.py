@@ -64,7 +64,8 @@ def test_every_env_keyword_is_a_flag_with_its_default():
         flag = "--" + name.replace("_", "-")
         assert flag in text, flag
         if not isinstance(default, bool):
-            assert re.search(rf"{flag} \S+\s+`{name}` \(default: {re.escape(str(default))}\)", text), flag
+            values = r"(?: [A-Z_]+)+" if isinstance(default, tuple) else r" \S+"  # nargs flags show one metavar per value
+            assert re.search(rf"{flag}{values}\s+`{name}` \(default: {re.escape(str(default))}\)", text), flag
 
 
 def test_command_line_defaults_are_read_from_the_functions():

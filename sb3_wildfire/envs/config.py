@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from collections.abc import Sequence
 from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
 
-__all__ = ["IGNITIONS", "MAX_RELIEF", "MAX_WIND_SPEED", "RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
+__all__ = [
+    "IGNITIONS",
+    "MAX_RELIEF",
+    "MAX_WIND_SPEED",
+    "RENDER_MODES",
+    "REWARD_COMPONENTS", "WildfireConfig", "check_render_mode", "env_defaults"]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
 #: Largest ``max_temperature``: the temperature field is float32 (largest value about 3.4e38), and
@@ -19,6 +25,8 @@ MAX_TEMPERATURE_BOUND = 1e30
 MAX_WIND_SPEED = 40.0
 #: Largest terrain relief, metres.
 MAX_RELIEF = 5_000.0
+#: The reward components of a drone, in the order of ``reward_weights`` and of every table of them.
+REWARD_COMPONENTS = ("clean", "temperature", "help")
 #: Where the start fire is lit: the centre of the grid (the paper's) or anywhere it and the density rule fit.
 IGNITIONS = ("centre", "random")
 #: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
@@ -51,6 +59,9 @@ class WildfireConfig:
     :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
     :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
     :param max_cycles: the step cap of an episode
+    :param reward_weights: the weights of the reward components (clean, temperature, help) in a drone's reward,
+        each a finite float in [-100, 100]; the paper's reward is their plain sum, ``(1.0, 1.0, 1.0)``. The infos
+        report the components unweighted, so summaries and TensorBoard stay comparable across weights
     """
 
     grid_size: int = 32
@@ -80,6 +91,7 @@ class WildfireConfig:
     cell_size: float = 30.0
     ignition: str = "centre"
     weather_features: bool = True
+    reward_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
         grid = check_int("grid_size", self.grid_size, 5, 1024)
@@ -111,6 +123,7 @@ class WildfireConfig:
             "cell_size": check_float("cell_size", self.cell_size, 0.0, 10_000.0, low_open=True),
             "ignition": check_choice("ignition", self.ignition, IGNITIONS),
             "weather_features": check_bool("weather_features", self.weather_features),
+            "reward_weights": _check_reward_weights(self.reward_weights),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)
@@ -218,3 +231,14 @@ def env_defaults() -> dict[str, Any]:
 def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = RENDER_MODES) -> str | None:
     """Return ``render_mode`` if it is ``None`` or one of ``allowed``, else raise ``ValueError``."""
     return check_choice("render_mode", render_mode, (None, *allowed))
+
+
+def _check_reward_weights(value: Any) -> tuple[float, float, float]:
+    """Return ``value`` as a tuple of one finite float in [-100, 100] per reward component (clean, temperature, help)."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != len(REWARD_COMPONENTS):
+        raise ValueError(
+            f"`reward_weights` must be a sequence of {len(REWARD_COMPONENTS)} floats, one per reward component "
+            f"{REWARD_COMPONENTS}, got {value!r}"
+        )
+    weights = tuple(check_float(f"reward_weights[{i}]", weight, -100.0, 100.0) for i, weight in enumerate(value))
+    return weights  # type: ignore[return-value]

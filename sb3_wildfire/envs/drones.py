@@ -9,7 +9,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.config import REWARD_COMPONENTS, WildfireConfig
 from sb3_wildfire.envs.forest import BURNING
 
 __all__ = ["MOVES", "N_ACTIONS", "N_FEATURES", "REWARD_COMPONENTS", "WINDOW", "Drones", "border_cells"]
@@ -33,8 +33,6 @@ N_ACTIONS = len(MOVES)
 #: The 3x3 neighbourhood I1 in row-major order; index 4 is the drone's own cell.
 WINDOW = np.array([[dr, dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
 N_FEATURES = 15
-#: The reward components, in the order of the columns of :attr:`Drones.reward_table`.
-REWARD_COMPONENTS = ("clean", "temperature", "help")
 
 
 def border_cells(grid_size: int) -> np.ndarray:
@@ -51,7 +49,8 @@ class Drones:
     """``n_drones`` drones in each of ``n_forests`` forests.
 
     ``reward_table`` holds every combination of the three reward components (clean, temperature, help) a
-    drone can get in one step, one row per reward code (:meth:`reward_codes`): 60 rows.
+    drone can get in one step, one row per reward code (:meth:`reward_codes`): 60 rows; ``reward_values`` the
+    reward of each code, the components weighted by the config's ``reward_weights``.
 
     :param n_forests: number of forests in the batch
     :param config: the model's parameters
@@ -101,6 +100,10 @@ class Drones:
         help_ = np.array([0.0, 1.0 / max(n_drones, 1), -1.0 / max(n_drones, 1)])
         grid = np.broadcast_arrays(self._clean_reward[:, None, None], temperature[None, :, None], help_[None, None, :])
         self.reward_table = np.stack(grid, axis=-1).reshape(-1, len(REWARD_COMPONENTS))
+        # the reward of each code: the components weighted by reward_weights, summed left to right (with the
+        # paper's weights of 1, exactly the plain sum of the components)
+        weighted = self.reward_table * np.asarray(getattr(self.config, "reward_weights", (1.0, 1.0, 1.0)))
+        self.reward_values = weighted[:, 0] + weighted[:, 1] + weighted[:, 2]
 
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving drones pickled by an earlier version the lookup tables they lack."""

@@ -103,8 +103,9 @@ the grid is clipped on that axis (a drone in a corner moving diagonally outwards
 
 ### Rewards
 
-Each drone's reward is the sum of three components, each reported in its info every step as
-`reward_clean`, `reward_temperature` and `reward_help` (M is `n_drones`):
+Each drone's reward is the sum of three components (weighted by `reward_weights`, all 1 by default: the
+paper's reward), each reported unweighted in its info every step as `reward_clean`, `reward_temperature` and
+`reward_help` (M is `n_drones`):
 
 * clean: +1/5 per burning cell the drone doused this step (a cell in two drones' windows counts for
   both), -1/(10M) if it doused none.
@@ -129,7 +130,7 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
              wind_speed=0.0, wind_direction=0.0, wind_drift=0.0, heat_advection=0.1, moisture=0.0,
              moisture_variation=0.0, moisture_sigma=5.0, moisture_cycle=0.0, moisture_period=240,
              terrain_relief=0.0, terrain_sigma=8.0, cell_size=30.0, ignition="centre",
-             weather_features=True, scenario=None, render_mode=None)
+             weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None)
 ```
 
 `grid_size`: N, the side of the square grid (5 to 1024).
@@ -186,6 +187,9 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 `ignition`: "centre" (the paper's) or "random" (see above).
 
 `weather_features`: whether the drones sense the weather (the features after the 15).
+
+`reward_weights`: the weights of the clean, temperature and help components in each drone's reward (each in
+[-100, 100]); `(1.0, 1.0, 1.0)` is the paper's reward. `reward_weights=(1.0, 0.0, 0.0)` trains on dousing alone.
 
 `scenario`: a named set of the keywords above, which the keywords given override.
 

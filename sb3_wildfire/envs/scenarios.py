@@ -1,17 +1,20 @@
 """Named sets of the model's keywords: the paper's calm forest and weather to study beyond it.
 
 ``parallel_env(scenario="windy")``, ``make_vec_env(scenario="windy")`` and ``--scenario windy`` on every
-command start from a scenario's keywords; keywords given beside it override them.
+command start from a scenario's keywords; keywords given beside it override them. :data:`SCENARIOS` is the one
+registry of them: :func:`register_scenario` adds one, and every road (the envs, the CLI's ``--scenario``
+choices, the sweeps) reads it from there.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
 from sb3_wildfire.common.validation import check_choice
 
-__all__ = ["HARDEST_SCENARIO", "SCENARIOS", "scenario_kwargs"]
+__all__ = ["HARDEST_SCENARIO", "SCENARIOS", "register_scenario", "scenario_kwargs"]
 
 #: Every scenario, by name: the keywords it sets (the others keep their defaults).
 SCENARIOS: dict[str, dict[str, Any]] = {
@@ -41,6 +44,32 @@ SCENARIOS["spetses"] = {**SCENARIOS["dry-windy-hills"], "ignition_rate": 0.58, "
 
 #: The hardest scenario: the one a second pretrained model is shipped for.
 HARDEST_SCENARIO = "spetses"
+
+
+def register_scenario(name: str, env_kwargs: Mapping[str, Any], *, overwrite: bool = False) -> None:
+    """Add the scenario ``name``: a named set of the model's keywords, seen by every env and by ``--scenario``.
+
+    The keywords are checked as the env checks them (a :class:`~sb3_wildfire.envs.config.WildfireConfig` is built
+    from them), so a scenario that registers is one the env accepts. A command-line session sees a scenario
+    registered before it builds its parser, e.g. by a module of the user's imported first.
+
+    :param name: the scenario's name, lower-case letters, digits and ``-``
+    :param env_kwargs: the model keywords it sets (those it leaves out keep their defaults)
+    :param overwrite: replace a scenario of the same name (the built-in ones included) instead of refusing
+    """
+    from sb3_wildfire.envs.config import WildfireConfig
+
+    if not isinstance(name, str) or not name or not all(char.isalnum() or char == "-" for char in name) or name != name.lower():
+        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    if name in SCENARIOS and not overwrite:
+        raise ValueError(f"scenario {name!r} is already registered; pass overwrite=True to replace it")
+    if not isinstance(env_kwargs, Mapping):
+        raise TypeError(f"`env_kwargs` must be a mapping of model keywords, got {type(env_kwargs).__name__}")
+    fields = [field.name for field in dataclasses.fields(WildfireConfig)]
+    for key in env_kwargs:
+        check_choice("env_kwargs key", key, fields)
+    WildfireConfig(**env_kwargs)  # raises ValueError naming a bad value
+    SCENARIOS[name] = dict(env_kwargs)
 
 
 def scenario_kwargs(scenario: str | None, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -30,7 +30,7 @@ class StepResult:
     :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
     :param reward_components: ``(n_forests, n_drones, 3)`` clean, temperature and help
     :param reward_codes: ``(n_forests, n_drones)`` the row of ``Drones.reward_table`` each drone's components are
-    :param rewards: ``(n_forests, n_drones)``, the sum of the three components
+    :param rewards: ``(n_forests, n_drones)``, the sum of the three components weighted by ``reward_weights``
     :param terminated: ``(n_forests,)`` no cell burns any more
     :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
     :param scores: ``(n_forests,)`` ``1 - burned / N^2`` of the forests whose episode ended this step (cells
@@ -175,7 +175,7 @@ class WildfireSimulator:
         self.observations = observations
         terminated = ~(forest.cells == BURNING).reshape(self.n_forests, -1).any(axis=1)
         truncated = ~terminated & (self.lengths >= self.max_cycles)
-        rewards = components[..., 0] + components[..., 1] + components[..., 2]
+        rewards = drones.reward_values.take(codes)
         return StepResult(
             observations=observations,
             reward_components=components,

@@ -1,0 +1,109 @@
+"""The extension points: a scenario registered once is seen on every road; reward weights reach every face."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import sb3_wildfire
+from sb3_wildfire.envs import scenarios
+from sb3_wildfire.envs.config import REWARD_COMPONENTS, WildfireConfig
+from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
+from tests.conftest import tiny_run
+
+
+# ---------------------------------------------------------------- scenarios
+@pytest.fixture
+def toy_scenario(monkeypatch):
+    monkeypatch.setattr(scenarios, "SCENARIOS", dict(scenarios.SCENARIOS))
+    scenarios.register_scenario("toy-breeze", {"wind_speed": 3.0, "grid_size": 12})
+    return "toy-breeze"
+
+
+def test_a_registered_scenario_is_seen_by_every_face(toy_scenario):
+    assert sb3_wildfire.parallel_env(scenario=toy_scenario).unwrapped.config.wind_speed == 3.0
+    vec = sb3_wildfire.make_vec_env(n_envs=2, seed=0, scenario=toy_scenario)
+    assert vec.config.wind_speed == 3.0 and vec.config.grid_size == 12
+    assert scenarios.scenario_kwargs(toy_scenario, {"grid_size": 16}) == {"wind_speed": 3.0, "grid_size": 16}
+
+
+def test_a_registered_scenario_is_a_choice_of_the_command_line(toy_scenario, tmp_path, capsys):
+    from sb3_wildfire.cli import _parser, main
+
+    subparsers = _parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    for command in ("train", "evaluate", "baseline"):
+        assert toy_scenario in subparsers[command].format_help(), command
+    assert main(["baseline", "--policy", "greedy", "--episodes", "2", "--scenario", toy_scenario, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["episodes"] == 2 and summary["env_kwargs"] == {"wind_speed": 3.0, "grid_size": 12}
+
+
+def test_register_scenario_refuses_bad_entries(toy_scenario):
+    with pytest.raises(ValueError, match="already registered"):
+        scenarios.register_scenario(toy_scenario, {})
+    with pytest.raises(ValueError, match="env_kwargs key"):
+        scenarios.register_scenario("toy-2", {"grid": 3})
+    with pytest.raises(ValueError, match="grid_size"):
+        scenarios.register_scenario("toy-2", {"grid_size": 3})
+    with pytest.raises(ValueError, match="lower-case"):
+        scenarios.register_scenario("Toy 2", {})
+    assert "toy-2" not in scenarios.SCENARIOS
+    scenarios.register_scenario(toy_scenario, {"moisture": 0.2}, overwrite=True)
+    assert scenarios.SCENARIOS[toy_scenario] == {"moisture": 0.2}
+
+
+# ---------------------------------------------------------------- reward weights
+def _play(env_kwargs: dict, steps: int = 30) -> tuple[np.ndarray, np.ndarray]:
+    env = sb3_wildfire.make_vec_env(n_envs=3, seed=4, **env_kwargs)
+    rng = np.random.default_rng(0)
+    env.reset()
+    rewards, components = [], []
+    for _ in range(steps):
+        _, reward, _, infos = env.step(rng.integers(8, size=env.num_envs))
+        rewards.append(reward)
+        components.append([[info[key] for key in REWARD_INFO_KEYS] for info in infos])
+    return np.asarray(rewards), np.asarray(components)
+
+
+def test_the_default_reward_is_the_plain_sum_of_the_components():
+    assert WildfireConfig().reward_weights == (1.0, 1.0, 1.0)
+    rewards, components = _play({})
+    np.testing.assert_array_equal(rewards, (components[..., 0] + components[..., 1] + components[..., 2]).astype(np.float32))
+
+
+def test_reward_weights_weigh_the_reward_and_leave_the_infos_unweighted():
+    weights = (2.0, 0.0, -1.5)
+    rewards, components = _play({"reward_weights": weights})
+    plain_rewards, plain_components = _play({})
+    np.testing.assert_array_equal(components, plain_components)  # the same fires, the same components
+    np.testing.assert_allclose(rewards, components @ np.array(weights), rtol=1e-6, atol=1e-7)
+    assert not np.allclose(rewards, plain_rewards)
+
+    env = sb3_wildfire.parallel_env(reward_weights=[0.0, 1.0, 0.0])  # a list is accepted and kept as a tuple
+    assert env.unwrapped.config.reward_weights == (0.0, 1.0, 0.0)
+    env.reset(seed=1)
+    _, reward, _, _, infos = env.step({agent: 3 for agent in env.agents})
+    assert all(reward[agent] == infos[agent]["reward_temperature"] for agent in env.agents)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [((1.0, 1.0), "sequence of 3"), ("abc", "sequence of 3"), ((1.0, float("nan"), 1.0), r"reward_weights\[1\]"), ((1, 1, 1e3), r"\[2\]")],
+)
+def test_bad_reward_weights_are_refused(value, match):
+    with pytest.raises((TypeError, ValueError), match=match):
+        sb3_wildfire.parallel_env(reward_weights=value)
+
+
+def test_reward_weights_from_the_command_line_and_in_a_run(tmp_path):
+    from sb3_wildfire.cli import _parser
+
+    args = _parser().parse_args(["train", "--reward-weights", "1", "0", "0.5"])
+    assert args.reward_weights == [1.0, 0.0, 0.5]
+    model, run_dir = tiny_run(tmp_path, env_kwargs={"grid_size": 8, "max_cycles": 40, "reward_weights": (1.0, 0.0, 0.5)})
+    config = json.loads((run_dir / "config.json").read_text())
+    assert tuple(config["env_kwargs"]["reward_weights"]) == (1.0, 0.0, 0.5)
+    assert model.get_env().config.reward_weights == (1.0, 0.0, 0.5)
+    assert len(REWARD_COMPONENTS) == 3
