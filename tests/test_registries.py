@@ -90,7 +90,12 @@ def test_reward_weights_weigh_the_reward_and_leave_the_infos_unweighted():
 
 @pytest.mark.parametrize(
     ("value", "match"),
-    [((1.0, 1.0), "sequence of 3"), ("abc", "sequence of 3"), ((1.0, float("nan"), 1.0), r"reward_weights\[1\]"), ((1, 1, 1e3), r"\[2\]")],
+    [
+        ((1.0, 1.0), "sequence of 3"),
+        ("abc", "sequence of 3"),
+        ((1.0, float("nan"), 1.0), r"reward_weights\[1\]"),
+        ((1, 1, 1e3), r"\[2\]"),
+    ],
 )
 def test_bad_reward_weights_are_refused(value, match):
     with pytest.raises((TypeError, ValueError), match=match):

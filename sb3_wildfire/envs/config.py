@@ -14,7 +14,11 @@ __all__ = [
     "MAX_RELIEF",
     "MAX_WIND_SPEED",
     "RENDER_MODES",
-    "REWARD_COMPONENTS", "WildfireConfig", "check_render_mode", "env_defaults"]
+    "REWARD_COMPONENTS",
+    "WildfireConfig",
+    "check_render_mode",
+    "env_defaults",
+]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
 #: Largest ``max_temperature``: the temperature field is float32 (largest value about 3.4e38), and

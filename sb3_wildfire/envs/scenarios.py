@@ -59,7 +59,7 @@ def register_scenario(name: str, env_kwargs: Mapping[str, Any], *, overwrite: bo
     """
     from sb3_wildfire.envs.config import WildfireConfig
 
-    if not isinstance(name, str) or not name or not all(char.isalnum() or char == "-" for char in name) or name != name.lower():
+    if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
         raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
     if name in SCENARIOS and not overwrite:
         raise ValueError(f"scenario {name!r} is already registered; pass overwrite=True to replace it")
