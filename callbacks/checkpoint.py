@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import copy
+import random
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
+import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.runs import save_checkpoint
 
-__all__ = ["RunCheckpointCallback", "StopOnSignalCallback"]
+__all__ = ["RunCheckpointCallback", "StopOnSignalCallback", "UpdateInterrupted"]
 
 
 class RunCheckpointCallback(BaseCallback):
@@ -61,28 +66,139 @@ class RunCheckpointCallback(BaseCallback):
                 print(f"Checkpoint at {self.num_timesteps} timesteps: {path}")
 
 
-class StopOnSignalCallback(BaseCallback):
-    """End ``learn`` cleanly at the next step once ``flag["signum"]`` is set (by a signal handler).
+class UpdateInterrupted(BaseException):
+    """Raised by the signal handler of a training run to cut an on-policy gradient update short.
 
-    :param flag: a dict whose ``"signum"`` a signal handler sets
+    A ``BaseException``, like ``KeyboardInterrupt``, so that nothing on the way catches it; the run rolls
+    back to :class:`StopOnSignalCallback`'s snapshot and checkpoints that.
+    """
+
+
+class StopOnSignalCallback(BaseCallback):
+    """Stop ``learn`` within seconds of ``flag["signum"]`` being set and checkpoint a state that resumes exactly.
+
+    "Exactly": ``--resume`` from that checkpoint repeats the uninterrupted run of the same seed bit for bit.
+
+    Only at the start of a rollout do the weights, the optimizer, the env and the random generators (and
+    the replay buffer) hold exactly what the step count says, so that is the state checkpointed:
+
+    - an off-policy algorithm (DQN, QR-DQN) finishes its short rollout (``train_freq`` steps) and its
+      gradient steps, and checkpoints at the start of the next rollout;
+    - an on-policy algorithm (PPO, A2C, sb3-contrib's) stops at once, mid-rollout or mid-update (a signal
+      in the update raises :class:`UpdateInterrupted` from the handler while ``flag["phase"]`` is
+      ``"update"``), discards the partial rollout or update, and checkpoints the snapshot taken at the start
+      of the rollout: the model as of the end of the last completed update, with its step count, env and
+      generators. Timesteps collected after it are collected again on resume.
+
+    :param flag: a dict whose ``"signum"`` a signal handler sets; the callback keeps ``"phase"`` in it
+        (``"collect"`` or ``"update"``)
+    :param run_dir: the run folder (checkpoints go to ``run_dir/checkpoints``)
+    :param fires: a callable returning the fires finished so far (recorded beside the checkpoint)
+    :param keep: the newest checkpoints kept (all when ``None``)
     :param verbose: 0 silent, 1 a line when the signal stops training
     """
 
-    def __init__(self, *, flag: dict[str, int | None], verbose: int = 0) -> None:
+    def __init__(
+        self,
+        *,
+        flag: dict[str, Any],
+        run_dir: Path,
+        fires: Callable[[], int] = lambda: 0,
+        keep: int | None = None,
+        verbose: int = 0,
+    ) -> None:
         super().__init__(verbose=verbose)
         self.flag = flag
+        self.run_dir = run_dir
+        self.fires = fires
+        self.keep = None if keep is None else check_int("keep", keep, 1)
+        #: the checkpoint written on the signal, once written
+        self.saved: Path | None = None
+        self.stopped = False
+        self._snapshot: dict[str, Any] | None = None
+
+    def _on_policy(self) -> bool:
+        return not isinstance(self.model, OffPolicyAlgorithm)
+
+    def _on_rollout_start(self) -> None:
+        if self.flag["signum"] is not None:
+            self.checkpoint(rollback=False)  # the state is exact here; the next step stops
+            return
+        if self._on_policy():
+            self._snapshot = self._take_snapshot()  # one assignment: a signal before it keeps the one before
+        self.flag["phase"] = "collect"
+
+    def _on_rollout_end(self) -> None:
+        if not self._on_policy():
+            return
+        if self.flag["signum"] is not None:  # came after the rollout's last step: skip the update
+            self.flag["phase"] = None
+            raise UpdateInterrupted
+        self.flag["phase"] = "update"
 
     def _on_step(self) -> bool:
         if self.flag["signum"] is None:
             return True
-        if isinstance(self.model, OffPolicyAlgorithm) and "replay_buffer" in self.locals:
-            # SB3 stops before storing this step's transition, though it already counted the step: store it,
-            # as collect_rollouts would have, so the checkpoint's buffer matches its step count
-            loc = self.locals
-            self.model._update_info_buffer(loc["infos"], loc["dones"])
-            self.model._store_transition(
-                loc["replay_buffer"], loc["buffer_actions"], loc["new_obs"], loc["rewards"], loc["dones"], loc["infos"]
-            )
+        if self.saved is None and not self._on_policy():
+            return True  # an off-policy rollout is short: it ends, trains, and the next one checkpoints
+        self.stopped = True
         if self.verbose >= 1:
             print(f"Stopping at {self.num_timesteps} timesteps on signal {self.flag['signum']}")
         return False
+
+    def checkpoint(self, rollback: bool) -> Path:
+        """Write the checkpoint of the signal (once) and return it.
+
+        :param rollback: whether training stopped mid-rollout or mid-update; an on-policy model is then
+            restored to the snapshot of the rollout's start first
+        """
+        if self.saved is None:
+            fires = self.fires()
+            if rollback and self._on_policy() and self._snapshot is not None:
+                fires = self._restore_snapshot(self._snapshot)
+            self.saved = save_checkpoint(self.model, self.run_dir, fires=fires, keep=self.keep)
+            if self.verbose >= 1:
+                print(f"Checkpoint at {self.model.num_timesteps} timesteps: {self.saved}")
+        return self.saved
+
+    def _take_snapshot(self) -> dict[str, Any]:
+        """Copy what a rollout and an update change: the model's attributes, weights, optimizer, env and generators."""
+        model = self.model
+        excluded = {*model._excluded_save_params(), "policy"}
+        env = model.get_env()
+        space_rng = getattr(model.action_space, "_np_random", None)
+        return {
+            "attributes": {
+                name: copy.deepcopy(value)
+                for name, value in vars(model).items()
+                if name not in excluded and not callable(value)
+            },
+            "policy": copy.deepcopy(model.policy.state_dict()),
+            "optimizer": copy.deepcopy(model.policy.optimizer.state_dict()),
+            "env": copy.deepcopy({name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}),
+            "torch": torch.get_rng_state(),
+            "numpy": np.random.get_state(),
+            "python": random.getstate(),
+            "action_space": None if space_rng is None else copy.deepcopy(space_rng.bit_generator.state),
+            "fires": self.fires(),
+        }
+
+    def _restore_snapshot(self, snapshot: dict[str, Any]) -> int:
+        """Put the model, env and generators back as :meth:`_take_snapshot` found them; return its fires."""
+        model = self.model
+        vars(model).update(snapshot["attributes"])
+        model.policy.load_state_dict(snapshot["policy"])
+        model.policy.optimizer.load_state_dict(snapshot["optimizer"])
+        env = model.get_env()
+        for name, value in snapshot["env"].items():
+            setattr(env, name, value)
+        torch.set_rng_state(snapshot["torch"])
+        np.random.set_state(snapshot["numpy"])
+        random.setstate(snapshot["python"])
+        if snapshot["action_space"] is not None:
+            model.action_space.np_random.bit_generator.state = snapshot["action_space"]
+        return int(snapshot["fires"])
+
+
+#: The attributes of a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` that its steps change.
+_ENV_STATE = ("sim", "_returns", "_component_sums", "reset_infos")

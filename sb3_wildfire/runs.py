@@ -40,12 +40,14 @@ __all__ = [
     "latest_checkpoint",
     "load_evaluations",
     "load_replay_buffer",
+    "load_train_state",
     "new_run_dir",
     "read_run_config",
     "run_config_for",
     "save_checkpoint",
     "save_evaluations",
     "save_replay_buffer",
+    "save_train_state",
     "write_run_config",
 ]
 
@@ -226,11 +228,14 @@ class Checkpoint:
     :param model_file: ``checkpoints/model_N_steps.zip``
     :param buffer_file: ``checkpoints/replay_buffer_N_steps.npz`` (``.pkl`` in runs of version 0.1), or ``None``
     :param timesteps: N
+    :param state_file: ``checkpoints/state_N_steps.npz`` (the env's fires and the random generators, for an
+        exact resume; :func:`save_train_state`), or ``None`` for a checkpoint written before it existed
     """
 
     model_file: Path
     buffer_file: Path | None
     timesteps: int
+    state_file: Path | None = None
 
     @property
     def fires(self) -> int:
@@ -283,14 +288,18 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
             )
             continue
         buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
-        return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
+        state = run_dir / "checkpoints" / f"state_{steps}_steps.npz"
+        buffer = next((buffer for buffer in buffers if buffer.exists()), None)
+        return Checkpoint(file, buffer, steps, state if state.exists() else None)
     raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
 
 
 def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: int | None = None) -> Path:
     """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``.
 
-    ``model_N_steps.json`` records the number of fires finished so far. Every file is written atomically,
+    ``state_N_steps.npz`` keeps the training env's fires and the random generators
+    (:func:`save_train_state`), so that a resume from the checkpoint repeats the uninterrupted run bit for
+    bit. ``model_N_steps.json`` records the number of fires finished so far. Every file is written atomically,
     and the model last, so a checkpoint whose zip exists is complete. Older replay buffers (large) are
     deleted once the new checkpoint is complete, but for the one of the previous checkpoint (so a resume
     that has to fall back to it is exact); of the models, the newest ``keep`` are kept (all when ``None``),
@@ -305,6 +314,7 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
     buffer = folder / f"replay_buffer_{steps}_steps.npz"
     if isinstance(model, OffPolicyAlgorithm):
         save_replay_buffer(model, buffer)
+    save_train_state(model, folder / f"state_{steps}_steps.npz")
     write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
     atomic_write(path, model.save)
     checkpoints = _checkpoints(run_dir)
@@ -317,7 +327,143 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
             if old_model != path:
                 old_model.unlink(missing_ok=True)
                 old_model.with_suffix(".json").unlink(missing_ok=True)
+                old_model.with_name(old_model.name.replace("model_", "state_", 1)).with_suffix(".npz").unlink(missing_ok=True)
     return path
+
+
+# ------------------------------------------------------------------------------ training state
+def _encode(value: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
+    """Return ``value`` as JSON, its arrays moved to ``arrays`` under names from ``key``."""
+    from sb3_wildfire.envs.config import WildfireConfig
+
+    if isinstance(value, np.ndarray):
+        arrays[key] = value
+        return {"array": key}
+    if isinstance(value, np.random.Generator):
+        return {"generator": value.bit_generator.state}
+    if isinstance(value, np.generic):
+        return {"scalar": value.item(), "dtype": value.dtype.str}
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if isinstance(value, slice):
+        return {"slice": [value.start, value.stop, value.step]}
+    if isinstance(value, (list, tuple)):
+        items = [_encode(item, f"{key}.{i}", arrays) for i, item in enumerate(value)]
+        return {"tuple" if isinstance(value, tuple) else "list": items}
+    if isinstance(value, WildfireConfig):
+        return {"config": True}  # rebuilt from the run's env keywords
+    if type(value).__module__.startswith("sb3_wildfire.envs."):
+        return {"object": {name: _encode(item, f"{key}.{name}", arrays) for name, item in vars(value).items()}}
+    raise TypeError(f"cannot save {key} of type {type(value).__name__} in a training state")
+
+
+def _decode(value: Any, target: Any, arrays: dict[str, np.ndarray]) -> Any:
+    """Return the value :func:`_encode` described; objects and generators are restored into ``target``."""
+    if not isinstance(value, dict):
+        return value
+    if "array" in value:
+        return arrays[value["array"]]
+    if "generator" in value:
+        if not isinstance(target, np.random.Generator):
+            raise ValueError("a generator where the env has none")
+        target.bit_generator.state = value["generator"]
+        return target
+    if "scalar" in value:
+        return np.dtype(value["dtype"]).type(value["scalar"])
+    if "slice" in value:
+        return slice(*value["slice"])
+    if "tuple" in value or "list" in value:
+        items: list[Any] = value["tuple"] if "tuple" in value else value["list"]
+        old = list(target) if isinstance(target, (list, tuple)) and len(target) == len(items) else [None] * len(items)
+        decoded = [_decode(item, old_item, arrays) for item, old_item in zip(items, old, strict=True)]
+        return tuple(decoded) if "tuple" in value else decoded
+    if "config" in value:
+        return target
+    if "object" in value:
+        if target is None or not type(target).__module__.startswith("sb3_wildfire.envs."):
+            raise ValueError(f"an env object where the env has {type(target).__name__}")
+        for name, item in value["object"].items():
+            setattr(target, name, _decode(item, getattr(target, name, None), arrays))
+        return target
+    raise ValueError(f"an unknown entry {sorted(value)}")
+
+
+def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
+    """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
+
+    That is the state of the training env (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: its fires,
+    drones, generator and episode sums; the model zip holds the last observations) and of the random
+    generators training draws from (torch's, NumPy's global one, Python's and the action space's). Nothing
+    is written for another kind of env.
+    """
+    import random
+
+    import torch
+
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    env = model.get_env()
+    if not isinstance(env, WildfireVecEnv):
+        return
+    arrays: dict[str, Any] = {}
+    np_state: tuple[Any, ...] = np.random.get_state()  # type: ignore[assignment]
+    arrays["numpy_keys"] = np.asarray(np_state[1])
+    arrays["torch_rng"] = torch.get_rng_state().numpy()
+    space_rng = getattr(model.action_space, "_np_random", None)
+    meta = {
+        "n_envs": env.num_envs,
+        "sim": _encode(env.sim, "sim", arrays),
+        "returns": _encode(env._returns, "returns", arrays),
+        "component_sums": _encode(env._component_sums, "component_sums", arrays),
+        "numpy": [np_state[0], *(value.item() if isinstance(value, np.generic) else value for value in np_state[2:])],
+        "python": random.getstate(),
+        "action_space": None if space_rng is None else space_rng.bit_generator.state,
+    }
+    atomic_write(path, lambda tmp: np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays))
+
+
+def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
+    """Restore what :func:`save_train_state` wrote into ``model``'s env and the random generators.
+
+    The env must be a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` of the run's settings; it needs no
+    ``reset()`` afterwards (its fires go on). A damaged file, or one of another env, raises
+    :class:`RunFileError` naming it.
+    """
+    import random
+
+    import torch
+
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    path = Path(path)
+    env = model.get_env()
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {name: data[name] for name in data.files if name != "meta"}
+        if not isinstance(env, WildfireVecEnv) or meta["n_envs"] != env.num_envs:
+            raise ValueError(f"it holds {meta['n_envs']} slots, the model's env is {env!r}")
+        _decode(meta["sim"], env.sim, arrays)
+        env._returns = _decode(meta["returns"], None, arrays)
+        env._component_sums = _decode(meta["component_sums"], None, arrays)
+        numpy_name, *numpy_rest = meta["numpy"]
+        numpy_state = (numpy_name, arrays["numpy_keys"], *numpy_rest)
+        python_state = meta["python"]
+        python_state = (python_state[0], tuple(python_state[1]), python_state[2])
+        torch_state = torch.from_numpy(arrays["torch_rng"].copy())
+    except (OSError, ValueError, TypeError, KeyError, AttributeError, EOFError, zipfile.BadZipFile) as error:
+        raise RunFileError(
+            f"the training state {str(path)!r} is damaged or not this run's: {type(error).__name__}: {error}"
+        ) from None
+    env._seeds = [None] * env.num_envs  # the generator goes on from its state, not from a seed
+    env.reset_infos = [{} for _ in range(env.num_envs)]
+    env._actions, env._needs_reset = None, False
+    np.random.set_state(numpy_state)
+    random.setstate(python_state)
+    torch.set_rng_state(torch_state)
+    if meta["action_space"] is not None:
+        model.action_space.seed(0)  # creates its generator, whose state is then replaced
+        model.action_space.np_random.bit_generator.state = meta["action_space"]
 
 
 # ------------------------------------------------------------------------------ replay buffers

@@ -36,6 +36,7 @@ from sb3_wildfire.runs import (
     json_ready,
     latest_checkpoint,
     load_replay_buffer,
+    load_train_state,
     new_run_dir,
     read_run_config,
     save_checkpoint,
@@ -63,12 +64,21 @@ class TrainingInterrupted(RuntimeError):
 
 
 @contextmanager
-def _signals_stop() -> Iterator[dict[str, int | None]]:
-    """While active, SIGINT and SIGTERM only set ``flag["signum"]``; the stop callback then ends ``learn``."""
-    flag: dict[str, int | None] = {"signum": None}
+def _signals_stop() -> Iterator[dict[str, Any]]:
+    """While active, SIGINT and SIGTERM set ``flag["signum"]``; the stop callback then ends ``learn``.
+
+    During an on-policy gradient update (``flag["phase"] == "update"``, set by the stop callback) the
+    handler also raises :class:`~sb3_wildfire.callbacks.checkpoint.UpdateInterrupted`, which cuts it short.
+    """
+    from sb3_wildfire.callbacks.checkpoint import UpdateInterrupted
+
+    flag: dict[str, Any] = {"signum": None, "phase": None}
 
     def handler(signum: int, frame: Any) -> None:
         flag["signum"] = signum
+        if flag["phase"] == "update":
+            flag["phase"] = None  # raised once: a second signal only sets the flag
+            raise UpdateInterrupted
 
     previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -357,8 +367,19 @@ def _build(
             "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device, **params
         )
     else:
-        model = load_model(checkpoint.model_file, env=env, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device)
-        model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
+        exact = checkpoint.state_file is not None  # the env's fires and the generators go on where they were
+        model = load_model(
+            checkpoint.model_file,
+            env=env,
+            tensorboard_log=str(run_dir / "tb"),
+            verbose=verbose,
+            device=device,
+            force_reset=not exact,
+        )
+        if exact:
+            load_train_state(model, checkpoint.state_file)  # type: ignore[arg-type]
+        else:  # a checkpoint of an older version: fresh fires
+            model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
         if isinstance(model, OffPolicyAlgorithm):
             if checkpoint.buffer_file is not None:
                 load_replay_buffer(model, checkpoint.buffer_file)
@@ -394,7 +415,7 @@ def _learn(
     import torch
     from stable_baselines3.common.callbacks import CallbackList
 
-    from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback
+    from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback, UpdateInterrupted
     from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
     from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
 
@@ -426,17 +447,24 @@ def _learn(
     remaining = config["total_timesteps"] - model.num_timesteps
     started, first_step = time.perf_counter(), model.num_timesteps
     with _signals_stop() as flag:
+        stop = StopOnSignalCallback(flag=flag, run_dir=run_dir, fires=lambda: metrics.n_fires, keep=keep)
+        interrupted = False
         if remaining > 0:
-            model.learn(
-                remaining,
-                callback=CallbackList([StopOnSignalCallback(flag=flag), *callback_list]),
-                reset_num_timesteps=checkpoint is None,
-                tb_log_name=config["algo"],
-                progress_bar=progress_bar,
-                log_interval=_sb3_log_interval(model, log_interval),  # type: ignore[arg-type]  # SB3: None is never
-            )
+            try:
+                model.learn(
+                    remaining,
+                    callback=CallbackList([stop, *callback_list]),
+                    reset_num_timesteps=checkpoint is None,
+                    tb_log_name=config["algo"],
+                    progress_bar=progress_bar,
+                    log_interval=_sb3_log_interval(model, log_interval),  # type: ignore[arg-type]  # SB3: None is never
+                )
+            except UpdateInterrupted:
+                interrupted = True
+            finally:
+                flag["phase"] = None
         if flag["signum"] is not None:
-            saved = save_checkpoint(model, run_dir, fires=metrics.n_fires, keep=keep)
+            saved = stop.checkpoint(rollback=interrupted or stop.stopped)
             raise TrainingInterrupted(saved, flag["signum"])
     save_checkpoint(model, run_dir, fires=metrics.n_fires, keep=keep)
     atomic_write(run_dir / "final_model.zip", model.save)
