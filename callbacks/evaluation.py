@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import time
 import warnings
@@ -11,7 +12,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.common.files import atomic_write, write_json
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -34,7 +35,9 @@ class WildfireEvalCallback(BaseCallback):
     are comparable across evaluations.
 
     ``eval_freq`` counts calls of the callback, that is vector-env steps: with ``n_envs`` forests of
-    ``n_drones`` drones one call is ``n_envs * n_drones`` timesteps.
+    ``n_drones`` drones one call is ``n_envs * n_drones`` timesteps. Evaluations fall on the run's
+    timesteps that are multiples of ``eval_freq`` calls (counted from the run's first step, not from this
+    ``learn``), so a resumed run stays on the grid of the uninterrupted one.
 
     :param eval_env: a :class:`sb3_wildfire.WildfireVecEnv` to evaluate on, or ``None`` to build one from
         ``env_kwargs``
@@ -50,6 +53,11 @@ class WildfireEvalCallback(BaseCallback):
 
     When ``best_model_save_path`` already holds an ``evaluations.npz`` (a resumed run), its history and best
     score are kept: evaluations are appended and ``best_model.zip`` is replaced only by a better model.
+    Records of timesteps past the model's step count (a run killed after its last checkpoint evaluated on
+    in a timeline the resume discards) are set aside, appended to ``set_aside/evaluations.npz`` with the
+    step they were set aside at (``set_aside_at``); when ``best_model.zip`` came from one of them it goes
+    to ``set_aside/best_model_N_steps.zip`` with a warning, and as the weights of the best record that
+    remains were not kept, the resumed run's evaluations choose the best model anew.
     """
 
     def __init__(
@@ -93,6 +101,7 @@ class WildfireEvalCallback(BaseCallback):
         self.history: list[dict[str, Any]] = []
         self._fires_trained = start_fires
         self._n_drones = 1
+        self._evaluated = 0  # grid points (multiples of eval_freq calls) passed so far
         self._start = time.perf_counter()
 
     def _init_callback(self) -> None:
@@ -102,9 +111,65 @@ class WildfireEvalCallback(BaseCallback):
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
             if os.path.isfile(saved):
                 self.history = self._read_history(saved)
-                if self.history:
-                    self.best_mean_score = max(record["score_mean"] for record in self.history)
+                best = self._set_aside_later_records(saved)
+                if best is not None:
+                    self.best_mean_score = best
+        self._evaluated = self.model.num_timesteps // self._period()
         self._start = time.perf_counter()
+
+    def _period(self) -> int:
+        """Timesteps between evaluations: ``eval_freq`` calls of ``n_envs`` timesteps each."""
+        return self.eval_freq * self.training_env.num_envs
+
+    def _set_aside_later_records(self, saved: str) -> float | None:
+        """Move the records past the model's step count (and a best model from them) to ``set_aside/``.
+
+        Return the mean score ``best_model.zip`` holds (``None``: none, the best model is chosen anew).
+        """
+        assert self.best_model_save_path is not None
+        now = self.model.num_timesteps
+        later = [record for record in self.history if record["timesteps"] > now]
+        if later:
+            folder = os.path.join(self.best_model_save_path, "set_aside")
+            os.makedirs(folder, exist_ok=True)
+            aside = os.path.join(folder, "evaluations.npz")
+            earlier = self._read_history(aside) if os.path.isfile(aside) else []
+            save_evaluations(aside, earlier + [{**record, "set_aside_at": now} for record in later])  # first: none is lost
+            if self.verbose >= 1:
+                print(f"Set aside {len(later)} evaluations past timestep {now} in {aside}")
+        best = self._best_record()
+        if later:
+            self.history = [record for record in self.history if record["timesteps"] <= now]
+            save_evaluations(saved, self.history)
+        best_file = os.path.join(self.best_model_save_path, "best_model.zip")
+        if best is None or not os.path.isfile(best_file):
+            return None
+        if best["timesteps"] > now:
+            kept = os.path.join(self.best_model_save_path, "set_aside", f"best_model_{best['timesteps']}_steps.zip")
+            os.replace(best_file, kept)
+            if os.path.isfile(best_file[: -len(".zip")] + ".json"):
+                os.replace(best_file[: -len(".zip")] + ".json", kept[: -len(".zip")] + ".json")
+            warnings.warn(
+                f"best_model.zip came from timestep {best['timesteps']}, past the checkpoint the run resumes from "
+                f"({now}); it is kept as {kept!r} and the resumed run's evaluations choose the best model anew",
+                UserWarning,
+                stacklevel=2,
+            )
+            return None
+        return float(best["score_mean"])
+
+    def _best_record(self) -> dict[str, Any] | None:
+        """Return the timestep and mean score of the evaluation ``best_model.zip`` holds, if any.
+
+        ``best_model.json`` says it; for a run written before that file, it is the history's first best.
+        """
+        assert self.best_model_save_path is not None
+        try:
+            with open(os.path.join(self.best_model_save_path, "best_model.json")) as file:
+                record = json.load(file)
+            return {"timesteps": int(record["timesteps"]), "score_mean": float(record["score_mean"])}
+        except (OSError, ValueError, KeyError, TypeError):
+            return max(self.history, key=lambda record: record["score_mean"]) if self.history else None
 
     def _read_history(self, saved: str) -> list[dict[str, Any]]:
         """Return the evaluations of an earlier part of the run; a damaged file is set aside with a warning."""
@@ -123,8 +188,9 @@ class WildfireEvalCallback(BaseCallback):
     def _on_step(self) -> bool:
         dones = np.asarray(self.locals["dones"])
         self._fires_trained += int(np.count_nonzero(dones[:: self._n_drones]))
-        if self.n_calls % self.eval_freq != 0:
+        if self.num_timesteps // self._period() <= self._evaluated:
             return True
+        self._evaluated = self.num_timesteps // self._period()
         return self.evaluate_now()
 
     def evaluate_now(self) -> bool:
@@ -166,6 +232,10 @@ class WildfireEvalCallback(BaseCallback):
             self.best_mean_score = mean
             if self.best_model_save_path is not None:
                 atomic_write(os.path.join(self.best_model_save_path, "best_model.zip"), self.model.save)
+                write_json(
+                    os.path.join(self.best_model_save_path, "best_model.json"),
+                    {"timesteps": self.num_timesteps, "score_mean": mean},
+                )
                 if self.verbose >= 1:
                     print("New best mean score!")
         self._dump()

@@ -85,12 +85,11 @@ def interrupted_run(tmp_path: Path, run: dict, kill_at: int, during_update: bool
     script.write_text(SCRIPT)
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     arguments = json.dumps({**run, "kill_at": kill_at, "during_update": during_update})
-    process = subprocess.run(
-        [sys.executable, str(script), arguments], env=env, capture_output=True, text=True, timeout=300
-    )
+    process = subprocess.run([sys.executable, str(script), arguments], env=env, capture_output=True, text=True, timeout=300)
     assert process.returncode == 128 + signal.SIGTERM, process.stdout + process.stderr
     checkpoint = Path(re.search(r"interrupted (\S+)", process.stdout).group(1))
-    assert checkpoint.is_file() and checkpoint.with_name(checkpoint.name.replace("model_", "state_")).with_suffix(".npz").is_file()
+    state = checkpoint.with_name(checkpoint.name.replace("model_", "state_")).with_suffix(".npz")
+    assert checkpoint.is_file() and state.is_file()
     return checkpoint
 
 
