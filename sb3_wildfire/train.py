@@ -174,8 +174,10 @@ def train(
     (``n_envs * n_drones`` per vector step); 0 disables. Only the newest ``keep_checkpoints`` checkpoints are
     kept. ``hyperparams`` update the ``preset``'s keyword arguments
     (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
-    SIGINT or SIGTERM writes a checkpoint and raises :class:`TrainingInterrupted`; :func:`resume` continues
-    from the last checkpoint.
+    SIGINT or SIGTERM writes a checkpoint within seconds and raises :class:`TrainingInterrupted`; :func:`resume`
+    continues from the last checkpoint exactly, repeating the uninterrupted run bit for bit (an on-policy
+    algorithm checkpoints the model as of the end of its last whole update and discards the partial rollout
+    or update: :class:`~sb3_wildfire.callbacks.checkpoint.StopOnSignalCallback`).
 
     The console: ``verbose=0`` prints nothing; 1 (the default) SB3's table every ``log_interval`` fires
     (0: never; on-policy algorithms once per rollout, SB3's unit) and one line per evaluation; 2 also a
@@ -283,15 +285,19 @@ def resume(
 ) -> tuple[BaseAlgorithm, Path]:
     """Continue the run in ``run_dir`` from its last checkpoint, with its step count and replay buffer.
 
-    The environment restarts with fresh fires (the model, the env and SB3's global generators are seeded
-    with the run's seed plus the step count), so a resumed run is not bit-identical to an uninterrupted one.
+    The checkpoint's ``state_N_steps.npz`` puts the env's fires and the random generators back, so the
+    resumed run repeats the uninterrupted one bit for bit; a checkpoint of an older version without it
+    restarts the environment with fresh fires (the model, the env and SB3's global generators seeded with
+    the run's seed plus the step count).
     A ``total_timesteps`` other than the run's extends (or shortens) it and keeps its exploration schedule:
     epsilon decays over the same timesteps as before, so a finished run goes on at its final epsilon.
     ``config.json`` records each resume (from which step, to which total), and is rewritten only once the
-    checkpoint has loaded. Evaluations go on in ``eval/evaluations.npz`` and ``eval/best_model.zip`` is
-    replaced only by a better one. A damaged newest checkpoint is skipped for the one before, with a
-    warning; a checkpoint without a replay buffer resumes with an empty one, with a warning. A run folder
-    another process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
+    checkpoint has loaded. Evaluations go on in ``eval/evaluations.npz`` on the run's grid of multiples of
+    ``eval_freq``, those past the checkpoint set aside in ``eval/set_aside/``, and ``eval/best_model.zip`` is
+    replaced only by a better one (see :class:`~sb3_wildfire.callbacks.WildfireEvalCallback`). A damaged
+    newest checkpoint is skipped for the one before, with a warning; a checkpoint without a replay buffer
+    resumes with an empty one, with a warning. A run folder another process is training or resuming is
+    refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
     """
     check_int("threads", threads, 1)
     check_int("log_interval", log_interval, 0)

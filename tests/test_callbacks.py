@@ -117,9 +117,10 @@ def test_evaluations_of_an_older_file_go_on_in_the_new_layout(tmp_path):
     callback = WildfireEvalCallback(
         env_kwargs=TINY, n_eval_episodes=3, eval_freq=50, best_model_save_path=str(tmp_path / "best")
     )
-    model.learn(500, callback=callback)
+    model.num_timesteps = 500  # resumed where the old file's record was made (later records would be set aside)
+    model.learn(500, callback=callback, reset_num_timesteps=False)
     saved = np.load(tmp_path / "best" / "evaluations.npz")
-    assert saved["timesteps"].tolist() == [500, 500] and saved["score_mean"][0] == 0.5
+    assert saved["timesteps"].tolist() == [500, 1000] and saved["score_mean"][0] == 0.5
     assert saved["results"].shape == (2, 3) and np.isnan(saved["results"][0]).all() and not np.isnan(saved["results"][1]).any()
 
 

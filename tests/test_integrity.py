@@ -94,6 +94,8 @@ def test_old_checkpoints_are_pruned_to_the_count_kept(tmp_path):
         "model_600_steps.zip",
         "replay_buffer_500_steps.npz",
         "replay_buffer_600_steps.npz",
+        "state_500_steps.npz",
+        "state_600_steps.npz",
     ]
 
 

@@ -130,7 +130,12 @@ def test_sigterm_in_a_long_ppo_update_exits_within_seconds_with_a_checkpoint(tmp
         time.sleep(0.2)
     time.sleep(3.0)  # the first rollout (200 timesteps) is collected well within this: the update goes on
     process.send_signal(signal.SIGTERM)
-    _, stderr = process.communicate(timeout=60)  # without the fix it trains its epochs on and on
+    try:
+        _, stderr = process.communicate(timeout=60)  # without the fix it trains its epochs on and on
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        raise
     assert process.returncode == 128 + signal.SIGTERM, stderr
     assert "checkpoint written" in stderr
     (checkpoint,) = (run_dir / "checkpoints").glob("model_*_steps.zip")
