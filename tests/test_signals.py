@@ -63,11 +63,11 @@ print("finished")
 """
 
 
-def settings(algo: str, output: Path, **hyperparams: object) -> dict:
+def settings(algo: str, output: Path, total: int = TOTAL, **hyperparams: object) -> dict:
     return {
         "algo": algo,
         "n_envs": 1,
-        "total_timesteps": TOTAL,
+        "total_timesteps": total,
         "seed": 3,
         "env_kwargs": ENV,
         "hyperparams": {**HYPERPARAMS[algo], **hyperparams},
@@ -99,10 +99,11 @@ def weights(model) -> list[torch.Tensor]:
 
 @pytest.mark.parametrize(
     ("algo", "kill_at", "during_update"),
-    [("dqn", 1_234, False), ("ppo", 1_234, False), ("ppo", 1_234, True), ("a2c", 1_234, False)],
+    [("dqn", 1_234, False), ("ppo", 1_234, False), ("ppo", 434, True), ("a2c", 1_234, False)],
 )
 def test_a_signal_checkpoints_a_state_that_resumes_to_the_uninterrupted_run(tmp_path, algo, kill_at, during_update):
-    extra = {"n_epochs": 300} if during_update else {}  # an update long enough for the signal to land in it
+    # mid-update: an update long enough for the signal to land in it, over a shorter run
+    extra: dict = {"n_epochs": 150, "total": 1_000} if during_update else {}
     uninterrupted, _ = train(**settings(algo, tmp_path / "straight", **extra))
     checkpoint = interrupted_run(tmp_path, settings(algo, tmp_path / "killed", **extra), kill_at, during_update)
     steps = int(re.search(r"model_(\d+)_steps", checkpoint.name).group(1))
