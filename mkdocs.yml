@@ -1,0 +1,65 @@
+site_name: sb3-wildfire
+site_description: Multi-drone wildfire suppression for Stable-Baselines3 and PettingZoo
+repo_url: https://github.com/sb3-wildfire/sb3-wildfire
+docs_dir: docs
+strict: true
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+exclude_docs: |
+  _hooks/
+  data/
+  results/
+hooks:
+  - docs/_hooks/env_card.py
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      base_path: ["."]
+      check_paths: true
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: ["."]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            heading_level: 3
+validation:
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: info
+    unrecognized_links: warn
+nav:
+  - Home: index.md
+  - Install: install.md
+  - Quickstart: quickstart.md
+  - Environment: environment.md
+  - Guides:
+      - Training and the command line: guides/training.md
+      - Algorithms: guides/algorithms.md
+      - TensorBoard: guides/tensorboard.md
+      - Weather and terrain: guides/weather.md
+      - Heuristic guidance: guides/guidance.md
+      - rl-zoo3: guides/rl-zoo3.md
+      - Tuning and sweeps: guides/tuning.md
+      - Reward and scenario hooks: guides/hooks.md
+      - Transfer across grids and teams: guides/transfer.md
+      - Files from other people: guides/files.md
+  - Results: results.md
+  - Benchmarks: benchmarks.md
+  - API reference: api.md
+  - Upgrading: upgrading.md
+  - Development: development.md
+  - Changelog: changelog.md
