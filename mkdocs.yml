@@ -10,7 +10,6 @@ theme:
     - content.code.copy
 exclude_docs: |
   _hooks/
-  data/
   results/
 hooks:
   - docs/_hooks/env_card.py
