@@ -26,7 +26,7 @@ from torch import nn
 from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, PRESETS
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.torch_layers import ScaledObservation
+from sb3_wildfire.torch_layers import ScaledObservation, observation_scale
 
 __all__ = [
     "DEFAULT_HYPERPARAMS",
@@ -55,20 +55,6 @@ PAPER_DQN_KWARGS: dict[str, Any] = {
     "batch_size": 32,
     "policy_kwargs": MADQN_POLICY_KWARGS,
 }
-
-
-def observation_scale(grid_size: int = 32, weather: WildfireConfig | None = None) -> list[float]:
-    """Return one factor per feature: offsets and distances (features 0-4) in units of half the grid.
-
-    The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1. With
-    ``weather`` (an env's config whose drones sense the weather), its features follow: the wind in units
-    of 10 m/s, the moisture and the slope as they are.
-    """
-    grid_size = check_int("grid_size", grid_size, 1)
-    scale = [2.0 / grid_size] * 5 + [1.0] * 10
-    if weather is not None and weather.weather_features:
-        scale += [0.1] * (2 * weather.wind_on) + [1.0] * weather.moisture_on + [1.0] * (2 * weather.terrain_on)
-    return scale
 
 
 def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None) -> dict[str, Any]:

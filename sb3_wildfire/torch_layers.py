@@ -7,7 +7,25 @@ import torch
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import FlattenExtractor
 
-__all__ = ["ScaledObservation", "grid_scale"]
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.drones import N_FEATURES
+
+__all__ = ["ScaledObservation", "grid_scale", "observation_scale"]
+
+
+def observation_scale(grid_size: int = 32, weather: WildfireConfig | None = None) -> list[float]:
+    """Return one factor per feature: offsets and distances (features 0-4) in units of half the grid.
+
+    The help flag and the temperature map (features 5-14) are already of order 1 and keep factor 1. With
+    ``weather`` (an env's config whose drones sense the weather), its features follow: the wind in units
+    of 10 m/s, the moisture and the slope as they are.
+    """
+    grid_size = check_int("grid_size", grid_size, 1)
+    scale = [2.0 / grid_size] * 5 + [1.0] * 10
+    if weather is not None and weather.weather_features:
+        scale += [0.1] * (2 * weather.wind_on) + [1.0] * weather.moisture_on + [1.0] * (2 * weather.terrain_on)
+    return scale
 
 
 def grid_scale(observation_space: spaces.Space) -> list[float]:
@@ -18,9 +36,6 @@ def grid_scale(observation_space: spaces.Space) -> list[float]:
     This is :func:`sb3_wildfire.hyperparams.observation_scale` for the paper's observation; weather
     features have no factor that their bounds would tell, so a space with them raises ``ValueError``.
     """
-    from sb3_wildfire.envs.drones import N_FEATURES
-    from sb3_wildfire.hyperparams import observation_scale  # imported here: it imports this module
-
     if not isinstance(observation_space, spaces.Box) or observation_space.shape != (N_FEATURES,):
         shape = getattr(observation_space, "shape", None)
         raise ValueError(

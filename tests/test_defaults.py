@@ -1,8 +1,8 @@
 """One source for every default, and the layout's rules.
 
-The env's defaults live in WildfireConfig; the PettingZoo signature, the env docstring's Arguments block,
-the README block and the command line's flags agree with it; the command line reads the defaults of the
-functions it calls; ``--help`` loads no learning library.
+The env's defaults live in WildfireConfig; the PettingZoo signature, the env docstring's Arguments block
+(which is the documentation site's environment page) and the command line's flags agree with it; the
+command line reads the defaults of the functions it calls; ``--help`` loads no learning library.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import sb3_wildfire
 from sb3_wildfire.envs import pettingzoo_env
 from sb3_wildfire.envs.config import WildfireConfig, env_defaults
 
-README = Path(__file__).parent.parent / "README.md"
+DOCS = Path(__file__).parent.parent / "docs"
 
 
 def _call_keywords(text: str, marker: str) -> dict[str, object]:
@@ -48,9 +48,9 @@ def test_the_pettingzoo_signature_has_the_config_defaults():
     assert list(parameters)[:-2] == list(env_defaults())  # same order as the dataclass
 
 
-def test_the_docstring_and_readme_blocks_list_every_default():
+def test_the_docstring_block_lists_every_default_and_is_the_environment_page():
     assert _call_keywords(pettingzoo_env.__doc__ or "", "### Arguments") == EXPECTED
-    assert _call_keywords(README.read_text(), "Arguments, with their defaults") == EXPECTED
+    assert (DOCS / "environment.md").read_text().strip() == "<!-- env-card -->"  # the page is the docstring, once
     for name in env_defaults():  # every argument is described in the docstring
         assert f"`{name}`:" in (pettingzoo_env.__doc__ or ""), name
 

@@ -38,7 +38,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS
 from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
-from sb3_wildfire.envs.vec_env import DroneSlotsVecEnv
+from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 
 __all__ = ["SuperSuitVecEnv"]
 

@@ -12,7 +12,6 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, tile_images
 
@@ -21,70 +20,10 @@ from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS, WildfireSimulator
+from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
 
 __all__ = ["DroneSlotsVecEnv", "WildfireVecEnv", "make_vec_env"]
-
-
-class DroneSlotsVecEnv(VecEnv):
-    """What both backends of :func:`make_vec_env` share: one slot per drone, and SB3's conventions for them.
-
-    Per-slot episode statistics (the return and each reward component's sum, for the ``episode`` and
-    ``episode_components`` infos), seeding at the next ``reset()``, ``Monitor`` counted as present, and
-    ``get_attr`` and ``env_method`` answered by the vector env itself (its slots share one model).
-    """
-
-    _returns: np.ndarray
-    _component_sums: np.ndarray
-    _t_start: float
-
-    def _start_slots(self, seed: int | None) -> None:
-        """Set up the per-slot statistics and the step state (after ``VecEnv.__init__``), and store ``seed``."""
-        self._returns = np.zeros(self.num_envs, dtype=np.float64)
-        self._component_sums = np.zeros((self.num_envs, len(REWARD_COMPONENTS)), dtype=np.float64)
-        self._t_start = time.perf_counter()
-        self._actions: np.ndarray | None = None
-        self._needs_reset = True
-        if seed is not None:
-            self.seed(seed)
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """Store ``seed`` (``seed + i`` for slot ``i``, as SB3 does) for the next ``reset()``, after checking it.
-
-        ``None`` keeps the env's own generators (SB3's base class would draw a seed from NumPy's global one).
-        """
-        if check_seed("seed", seed) is None:
-            self._seeds = [None] * self.num_envs
-            return self._seeds
-        return super().seed(seed)
-
-    def _slots(self, indices: VecEnvIndices) -> list[int]:
-        slots = list(self._get_indices(indices))
-        bad = [i for i in slots if not 0 <= int(i) < self.num_envs]
-        if bad:
-            raise IndexError(f"slot indices must be in [0, {self.num_envs - 1}], got {bad}")
-        return slots
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self, attr_name)
-        return [value for _ in self._slots(indices)]
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        method = getattr(self, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._slots(indices)]
-
-    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
-        """Say which slots are wrapped in ``wrapper_class``: none, but ``Monitor`` counts as present.
-
-        Every slot's last info carries the ``episode`` statistics that ``Monitor`` would write, so
-        ``evaluate_policy`` uses them.
-        """
-        from stable_baselines3.common.monitor import Monitor
-
-        wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)
-        return [wrapped for _ in self._slots(indices)]
 
 
 class WildfireVecEnv(DroneSlotsVecEnv):
