@@ -14,7 +14,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).parent.parent
 TOOLS = ("sb3_wildfire.experiments", "sb3_wildfire.tune", "sb3_wildfire.bench", "sb3_wildfire.zoo")
-CLI = ("sb3_wildfire.cli", "sb3_wildfire.__main__")
+#: the command line, and the ``python -m`` entry points that run it
+CLI = ("sb3_wildfire.cli", "sb3_wildfire.__main__", "sb3_wildfire.bench.__main__")
 
 
 def _modules() -> dict[str, Path]:
@@ -28,6 +29,7 @@ def _modules() -> dict[str, Path]:
 
 def layer(module: str) -> int:
     """Return the layer of ``module``: 0 common, 1 envs, 2 algorithms and training, 3 experiments and tools, 4 CLI."""
+
     def within(prefixes: tuple[str, ...]) -> bool:
         return any(module == prefix or module.startswith(prefix + ".") for prefix in prefixes)
 

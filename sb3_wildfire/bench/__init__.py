@@ -6,9 +6,7 @@ Figures are wall-clock rates on whatever machine runs them; compare variants mea
 from __future__ import annotations
 
 import inspect
-import sys
 import time
-import warnings
 from typing import Any
 
 import numpy as np
@@ -267,15 +265,3 @@ def bench_train(
         "evaluations": len(history),
         "total_wall_clock_s": round(time.perf_counter() - start, 1),
     }
-
-
-def main(argv: list[str] | None = None) -> None:
-    """Run ``sb3-wildfire bench`` (deprecated entry point of version 0.1: ``python -m sb3_wildfire.bench``)."""
-    from sb3_wildfire.cli import main as cli_main
-
-    warnings.warn("python -m sb3_wildfire.bench is deprecated: run sb3-wildfire bench", DeprecationWarning, stacklevel=2)
-    sys.exit(cli_main(["bench", *(sys.argv[1:] if argv is None else argv)]))
-
-
-if __name__ == "__main__":
-    main()
