@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 from gymnasium import register as _register_gymnasium
 from pettingzoo import register as _register_pettingzoo
 
+from sb3_wildfire.common.compat import install_moved_modules
 from sb3_wildfire.common.lazy import lazy_getattr
 
 __version__ = "0.2.0"
@@ -53,6 +54,7 @@ __getattr__ = lazy_getattr(
     },
 )
 
+install_moved_modules()  # the old module paths of earlier versions (sb3_wildfire.common.compat.MOVED_MODULES)
 _register_pettingzoo("parallel", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire_v0:parallel_env")
 _register_pettingzoo("aec", "sb3_wildfire/wildfire-v0", entry_point="sb3_wildfire.wildfire_v0:env")
 # joint control of all drones, for Gymnasium tools such as rl-zoo3 (see sb3_wildfire.zoo for parameter sharing)

@@ -1,17 +1,99 @@
 """Modules that moved: their old paths keep working, with a ``DeprecationWarning`` naming the new one.
 
 Files saved by earlier versions (models, pickled envs) name classes by module path; those names resolve
-through the aliases below, and the ones saved files carry resolve without a warning.
+through the aliases below, and the ones saved files carry resolve without a warning. :data:`MOVED_MODULES` is
+the one table of old module paths; one import hook (:class:`MovedModuleFinder`, installed by ``import
+sb3_wildfire``) serves them all, as PettingZoo serves its deprecated names, with no file per old name.
 """
 
 from __future__ import annotations
 
 import importlib
+import importlib.abc
+import importlib.machinery
+import sys
+import types
 import warnings
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["moved_module"]
+__all__ = ["MOVED_MODULES", "MovedModule", "MovedModuleFinder", "install_moved_modules", "moved_module"]
+
+
+@dataclass(frozen=True)
+class MovedModule:
+    """Where the names of an old module live now.
+
+    :param new: the module that holds its names now
+    :param renamed: names that moved elsewhere or changed meaning: ``{old_name: (module, new_name)}``
+    :param silent: names that saved files refer to, resolved without a warning
+    :param since: the version that moved it
+    """
+
+    new: str
+    renamed: Mapping[str, tuple[str, str]] = field(default_factory=dict)
+    silent: frozenset[str] = frozenset()
+    since: str = "0.2"
+
+
+#: Every module path of an earlier version that moved, by old path (version 0.1 kept the model at the top).
+MOVED_MODULES: dict[str, MovedModule] = {
+    # 0.1's ``raw_env`` here was the ``ParallelEnv`` class; it still is (saved envs name it), while
+    # sb3_wildfire.wildfire_v0.raw_env follows PettingZoo's convention, the unwrapped AEC env
+    "sb3_wildfire.wildfire": MovedModule(
+        "sb3_wildfire.envs.pettingzoo_env",
+        renamed={
+            "raw_env": ("sb3_wildfire.envs.pettingzoo_env", "WildfireParallelEnv"),
+            "drone_observation_space": ("sb3_wildfire.envs.spaces", "drone_observation_space"),
+            "state_space": ("sb3_wildfire.envs.spaces", "state_space"),
+        },
+        silent=frozenset({"raw_env"}),
+    ),
+    # models of 0.1 (the shipped MADQN among them) name sb3_wildfire.policies.ScaledObservation
+    "sb3_wildfire.policies": MovedModule(
+        "sb3_wildfire.hyperparams",
+        renamed={"ScaledObservation": ("sb3_wildfire.torch_layers", "ScaledObservation")},
+        silent=frozenset({"ScaledObservation"}),
+    ),
+    "sb3_wildfire.config": MovedModule("sb3_wildfire.envs.config", silent=frozenset({"WildfireConfig"})),
+    "sb3_wildfire.drones": MovedModule("sb3_wildfire.envs.drones", silent=frozenset({"Drones"})),
+    "sb3_wildfire.forest": MovedModule("sb3_wildfire.envs.forest", silent=frozenset({"Forest"})),
+    "sb3_wildfire.simulator": MovedModule(
+        "sb3_wildfire.envs.simulator", silent=frozenset({"StepResult", "WildfireSimulator"})
+    ),
+    "sb3_wildfire.vec_env": MovedModule("sb3_wildfire.envs.vec_env", silent=frozenset({"WildfireVecEnv"})),
+    "sb3_wildfire.gym_env": MovedModule("sb3_wildfire.envs.gymnasium_env", silent=frozenset({"WildfireJointEnv"})),
+    "sb3_wildfire.render": MovedModule("sb3_wildfire.envs.render"),
+}
+
+
+class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """The import hook of :data:`MOVED_MODULES`: ``import`` of an old path gives an alias module of the new one."""
+
+    def find_spec(
+        self, fullname: str, path: Sequence[str] | None = None, target: types.ModuleType | None = None
+    ) -> importlib.machinery.ModuleSpec | None:
+        if fullname not in MOVED_MODULES:
+            return None
+        return importlib.machinery.ModuleSpec(fullname, self, origin=f"alias of {MOVED_MODULES[fullname].new}")
+
+    def create_module(self, spec: importlib.machinery.ModuleSpec) -> types.ModuleType | None:
+        return None  # the default module object
+
+    def exec_module(self, module: types.ModuleType) -> None:
+        moved = MOVED_MODULES[module.__name__]
+        module.__doc__ = f"Deprecated alias of :mod:`{moved.new}` (moved in version {moved.since})."
+        getattr_, dir_, names = moved_module(module.__name__, moved.new, renamed=moved.renamed, silent=moved.silent)
+        module.__getattr__ = getattr_  # type: ignore[method-assign]
+        module.__dir__ = dir_  # type: ignore[method-assign]
+        module.__all__ = names  # type: ignore[attr-defined]
+
+
+def install_moved_modules() -> None:
+    """Put :class:`MovedModuleFinder` on ``sys.meta_path`` (once)."""
+    if not any(isinstance(finder, MovedModuleFinder) for finder in sys.meta_path):
+        sys.meta_path.append(MovedModuleFinder())
 
 
 def moved_module(
