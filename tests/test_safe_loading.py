@@ -224,3 +224,26 @@ def test_arrays_of_the_older_protocols_load_and_ndarray_cannot_be_called():
         assert np.array_equal(safe_loads(pickle.dumps(array, protocol=protocol)), array)
     with pytest.raises(UnsafePickleError, match=r"calls numpy\.ndarray directly"):
         safe_loads(pickle.dumps(_Reduce(np.ndarray, (1,), "O", b"A" * 8)))
+
+
+# ------------------------------------------------------------------ issue 18: the second attack round
+@pytest.mark.parametrize("protocol", [2, 3, 4, 5])
+def test_an_array_referenced_twice_loads_whole_both_times(protocol):
+    """Protocols 2 to 4 build an array, memoise it, then set its state: the memo must give the finished array."""
+    array = np.arange(6, dtype=np.float32).reshape(2, 3)
+    fortran = np.asfortranarray(np.arange(12, dtype=np.int64).reshape(3, 4))
+    loaded = safe_loads(pickle.dumps({"a": array, "b": array, "pair": [array, fortran, fortran]}, protocol=protocol))
+    for value in (loaded["a"], loaded["b"], loaded["pair"][0]):
+        assert np.array_equal(value, array) and value.dtype == array.dtype
+    assert np.array_equal(loaded["pair"][2], fortran) and loaded["pair"][2].flags.f_contiguous
+    assert loaded["a"] is loaded["b"]
+
+
+def test_an_int_given_as_an_array_buffer_is_refused():
+    """``bytes(n)`` of an int allocates n bytes: a 78-byte pickle would take 1.9 GB."""
+    from numpy._core.numeric import _frombuffer
+
+    payload = pickle.dumps(_Reduce(_frombuffer, 1_900_000_000, np.dtype("u1"), (1_900_000_000,), "C"), protocol=2)
+    assert len(payload) < 200
+    with pytest.raises(UnsafePickleError, match="builds an array from a int, not from bytes"):
+        safe_loads(payload)

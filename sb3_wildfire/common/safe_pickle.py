@@ -25,6 +25,7 @@ import base64
 import functools
 import io
 import json
+import math
 import pickle
 import zipfile
 from pathlib import Path
@@ -56,15 +57,22 @@ def _dtype(spec: Any, align: bool = False, copy: bool = False) -> np.dtype:
     return _plain_dtype(np.dtype(spec, align=bool(align), copy=bool(copy)))
 
 
+def _check_array_parts(data: Any, dtype: Any, shape: Any, order: Any) -> tuple[int, ...]:
+    """Check an array's pickled parts: plain dtype, bytes, a shape of ints whose size is exactly the bytes'."""
+    _plain_dtype(dtype)
+    if not isinstance(data, (bytes, bytearray)):  # bytes(n) of an int n would allocate n bytes
+        raise UnsafePickleError(f"it builds an array from a {type(data).__name__}, not from bytes")
+    if not isinstance(shape, (tuple, list)) or not all(type(n) is int and n >= 0 for n in shape) or len(shape) > 32:
+        raise UnsafePickleError(f"it builds an array of shape {shape!r}")
+    if len(data) != math.prod(shape) * dtype.itemsize or order not in ("C", "F"):
+        raise UnsafePickleError("it builds an array whose bytes do not match its shape")
+    return tuple(shape)
+
+
 def _frombuffer(buffer: Any, dtype: np.dtype, shape: tuple[int, ...], order: str) -> np.ndarray:
     """NumPy's array unpickling helper, for plain dtypes and a buffer of exactly the array's size."""
-    _plain_dtype(dtype)
-    data = bytes(buffer)
-    if not isinstance(shape, tuple) or not all(isinstance(n, int) and n >= 0 for n in shape):
-        raise UnsafePickleError(f"it builds an array of shape {shape!r}")
-    if len(data) != int(np.prod(shape, dtype=np.int64)) * dtype.itemsize or order not in ("C", "F"):
-        raise UnsafePickleError("it builds an array whose bytes do not match its shape")
-    return np.frombuffer(data, dtype=dtype).reshape(shape, order="F" if order == "F" else "C").copy()
+    shape = _check_array_parts(buffer, dtype, shape, order)
+    return np.frombuffer(bytes(buffer), dtype=dtype).reshape(shape, order="F" if order == "F" else "C").copy(order="A")
 
 
 def _scalar(dtype: np.dtype, data: Any = None) -> Any:
@@ -96,15 +104,18 @@ def _reconstruct(subtype: Any, shape: Any, dtype: Any) -> np.ndarray:
     return np.ndarray((0,), dtype=np.uint8)
 
 
-def _build_array(array: np.ndarray, state: Any) -> np.ndarray:
-    """Set an array's pickled state ``(version, shape, dtype, fortran, data)`` after checking every part."""
+def _build_array(array: np.ndarray, state: Any) -> None:
+    """Set an array's pickled state ``(version, shape, dtype, fortran, data)`` in place, after checking every part.
+
+    In place, so that every reference to the array (a memo entry the pickle reads again) is the finished one.
+    """
     if not (isinstance(state, tuple) and len(state) == 5):
         raise UnsafePickleError("it gives an array a state that is not (version, shape, dtype, fortran, data)")
     _, shape, dtype, fortran, data = state
-    _plain_dtype(dtype)
     if not isinstance(data, bytes):
         raise UnsafePickleError("it gives an array data that are not bytes")
-    return _frombuffer(data, dtype, tuple(shape), "F" if fortran else "C")
+    shape = _check_array_parts(data, dtype, shape, "F" if fortran else "C")
+    array.__setstate__((1, shape, dtype, bool(fortran), data))  # type: ignore[arg-type]  # NumPy takes an int flag
 
 
 #: Every ``(module, name)`` a model or buffer pickle may name (NumPy's array and dtype constructors are
@@ -191,9 +202,9 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
         target = self.stack[-2]
         if isinstance(target, type):
             raise UnsafePickleError(f"it sets attributes of the class {target.__name__}, which would change it for every user")
-        if isinstance(target, np.ndarray):  # an array of the older protocols: rebuilt from checked parts
+        if isinstance(target, np.ndarray):  # an array of the older protocols: its state set from checked parts
             self.stack.pop()
-            self.stack[-1] = _build_array(target, state)
+            _build_array(target, state)
             return
         if isinstance(target, np.dtype):
             canonical = target.__reduce__()[2]
