@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import os
 import pickle
@@ -247,3 +248,61 @@ def test_an_int_given_as_an_array_buffer_is_refused():
     assert len(payload) < 200
     with pytest.raises(UnsafePickleError, match="builds an array from a int, not from bytes"):
         safe_loads(payload)
+
+
+def _nested_key_pickle(depth: int = 64) -> bytes:
+    """``{t: 1}`` where ``t`` is ``depth`` tuples each holding the one before twice (by memo): 2**depth items."""
+    return b"\x80\x02})q\x000" + b"h\x00h\x00\x86q\x000" * depth + b"h\x00K\x01s."
+
+
+_NESTED_SCRIPT = """
+import sys
+from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
+try:
+    safe_loads(bytes.fromhex(sys.argv[1]))
+except UnsafePickleError as error:
+    print(error)
+"""
+
+
+def test_a_deeply_nested_pickle_is_refused_quickly():
+    """Hashing the key would visit 2**64 tuples: the loader hung at 100% CPU. Run apart, with a generous timeout."""
+    payload = _nested_key_pickle()
+    assert len(payload) < 600
+    result = subprocess.run([sys.executable, "-c", _NESTED_SCRIPT, payload.hex()], capture_output=True, text=True, timeout=60)
+    assert result.returncode == 0 and "it nests objects more than 32 deep" in result.stdout, result.stderr
+    with pytest.raises(UnsafePickleError, match="it holds more than 1000000 items"):
+        safe_loads(_nested_key_pickle(20))  # 20 deep, 2**20 items
+    with pytest.raises(UnsafePickleError, match="nests objects more than 32 deep"):
+        safe_loads(b"\x80\x02N" + b"\x85" * 40 + b".")  # 40 tuples, one inside the other
+    assert safe_loads(_nested_key_pickle(8)) == {functools.reduce(lambda t, _: (t, t), range(8), ()): 1}
+
+
+def test_a_crafted_model_with_a_nested_pickle_is_one_line(tmp_path):
+    crafted = tmp_path / "crafted.zip"
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data["policy_kwargs"][":serialized:"] = base64.b64encode(_nested_key_pickle()).decode()
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(crafted), "--episodes", "2"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "'policy_kwargs' entry cannot be loaded safely: it nests objects more than 32 deep" in result.stderr
+
+
+def test_a_pickle_cannot_call_a_space_or_buffer_constructor():
+    """``Box(0, 1, shape)`` with the file's shape would allocate what the file asks; SB3 pickles build them by NEWOBJ."""
+    from gymnasium.spaces import Box
+
+    with pytest.raises(UnsafePickleError, match="it calls Box with arguments of its own"):
+        safe_loads(pickle.dumps(_Reduce(Box, 0.0, 1.0, (2, 2))))
+    assert safe_loads(pickle.dumps(Box(0.0, 1.0, (2, 2)))) == Box(0.0, 1.0, (2, 2))

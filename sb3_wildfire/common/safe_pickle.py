@@ -22,8 +22,10 @@ resources: a file can still ask for a huge network or buffer.
 from __future__ import annotations
 
 import base64
+import collections
 import functools
 import io
+import itertools
 import json
 import math
 import pickle
@@ -183,10 +185,48 @@ def buildable() -> tuple[type, ...]:
 
 #: The pure-Python unpickler of the standard library: unlike the C one, its BUILD can be restricted.
 _PurePythonUnpickler: Any = getattr(pickle, "_Unpickler")  # noqa: B009 (private, and not in typeshed)
+_BASE = _PurePythonUnpickler.dispatch
+
+#: The deepest nesting of containers (tuples, lists, dicts, sets, objects) a pickle may build: SB3's
+#: files nest three or four levels.
+MAX_DEPTH = 32
+#: The most items a pickled object may hold, an item reached twice counted twice: what hashing, comparing
+#: or printing it visits (64 tuples each holding the one before twice are 2**64 items in 460 bytes).
+MAX_ITEMS = 1_000_000
+#: The most objects the checks of one pickle visit in all (a bound on the work of unpickling it).
+MAX_WORK = 10_000_000
+#: The names a pickle may call (``REDUCE``, ``INST``, ``OBJ``) rather than only name or ``NEWOBJ``: the
+#: helpers NumPy, the standard library and torch pickle their objects with. Calling a space's or a
+#: buffer's constructor with the file's arguments would allocate what the file asks.
+_CALLABLE = frozenset(
+    {
+        "dtype", "ndarray", "scalar", "_reconstruct", "_frombuffer", "__generator_ctor", "__bit_generator_ctor",
+        "__pyx_unpickle_SeedSequence", "PCG64", "PCG64DXSM", "MT19937", "deque", "encode", "device", "TrainFrequencyUnit",
+    }
+)  # fmt: skip
+
+
+def _children(value: Any) -> Any:
+    """Return what ``value`` holds for the nesting checks (``None`` for a leaf: a number, str, array, class, ...)."""
+    if isinstance(value, (tuple, list, set, frozenset, collections.deque)):
+        return value
+    if isinstance(value, dict):
+        return itertools.chain(value.keys(), value.values())
+    if isinstance(value, type) or isinstance(value, np.ndarray):
+        return None
+    state = getattr(value, "__dict__", None)
+    return state.values() if isinstance(state, dict) else None
 
 
 class _RestrictedUnpickler(_PurePythonUnpickler):
-    dispatch: ClassVar[dict[int, Any]] = dict(_PurePythonUnpickler.dispatch)
+    dispatch: ClassVar[dict[int, Any]] = dict(_BASE)
+
+    def __init__(self, file: Any) -> None:
+        super().__init__(file)
+        self._work = 0
+        # (height, items) of the tuples and frozensets checked so far, which cannot change, kept alive
+        # so that their ids stay theirs
+        self._extents: dict[int, tuple[int, int, Any]] = {}
 
     def find_class(self, module: str, name: str) -> Any:
         if name not in ALLOWED.get(module, ()):
@@ -197,9 +237,105 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
             return _CODECS[name]
         return super().find_class(module, name)
 
+    def check_extent(self, value: Any) -> None:
+        """Refuse ``value`` if it nests deeper than :data:`MAX_DEPTH` or holds more than :data:`MAX_ITEMS` items.
+
+        Checked before anything hashes, compares or calls with a value of the pickle, and on the result.
+        """
+        seen: dict[int, tuple[int, int]] = {}
+        in_progress: set[int] = set()
+
+        def extent(item: Any, depth: int) -> tuple[int, int, bool]:
+            """Return (height, items, whether it can never change) of ``item``."""
+            children = _children(item)
+            if children is None:
+                return 0, 1, True
+            key = id(item)
+            known = self._extents.get(key)
+            if known is not None and known[2] is item:
+                height, items = known[0], known[1]
+            elif key in seen:
+                (height, items), fixed = seen[key], False
+                if key in in_progress:
+                    return 0, 1, False  # an object holding itself (only mutable ones can): counted once
+            else:
+                self._work += 1
+                if self._work > MAX_WORK:
+                    raise UnsafePickleError(f"it takes more than {MAX_WORK} steps to check: too much work to unpickle")
+                if depth >= MAX_DEPTH:
+                    raise UnsafePickleError(f"it nests objects more than {MAX_DEPTH} deep")
+                in_progress.add(key)
+                seen[key] = (0, 1)
+                height, items, fixed = 0, 1, isinstance(item, (tuple, frozenset))
+                for child in children:
+                    child_height, child_items, child_fixed = extent(child, depth + 1)
+                    height, items, fixed = max(height, child_height + 1), items + child_items, fixed and child_fixed
+                    if items > MAX_ITEMS:
+                        raise UnsafePickleError(f"it holds more than {MAX_ITEMS} items (counting repeated references)")
+                in_progress.discard(key)
+                seen[key] = (height, items)
+                if fixed:
+                    self._extents[key] = (height, items, item)
+                return height, items, fixed
+            if depth + height > MAX_DEPTH:
+                raise UnsafePickleError(f"it nests objects more than {MAX_DEPTH} deep")
+            return height, items, known is not None and known[2] is item
+
+        extent(value, 0)
+
+    def _checked(self, *values: Any) -> None:
+        for value in values:
+            self.check_extent(value)
+
+    def _check_callable(self, function: Any) -> None:
+        wrapper = any(function is helper for helper in (*_WRAPPERS.values(), *_CODECS.values()))
+        if not wrapper and getattr(function, "__name__", None) not in _CALLABLE:
+            name = getattr(function, "__qualname__", type(function).__name__)
+            raise UnsafePickleError(f"it calls {name} with arguments of its own, which sb3-wildfire does not allow")
+
+    def load_reduce(self) -> None:
+        self._check_callable(self.stack[-2])
+        self._checked(self.stack[-1])
+        _BASE[pickle.REDUCE[0]](self)
+
+    def load_newobj(self) -> None:
+        self._checked(self.stack[-1])
+        _BASE[pickle.NEWOBJ[0]](self)
+
+    def load_newobj_ex(self) -> None:
+        self._checked(self.stack[-1], self.stack[-2])
+        _BASE[pickle.NEWOBJ_EX[0]](self)
+
+    def load_inst(self) -> None:
+        raise UnsafePickleError("it uses the INST opcode, which the files SB3 writes never do")
+
+    def load_obj(self) -> None:
+        raise UnsafePickleError("it uses the OBJ opcode, which the files SB3 writes never do")
+
+    def load_setitem(self) -> None:  # the key is hashed
+        self._checked(self.stack[-2])
+        _BASE[pickle.SETITEM[0]](self)
+
+    def load_setitems(self) -> None:  # the items since the mark, every other one a key
+        self._checked(*self.stack[::2])
+        _BASE[pickle.SETITEMS[0]](self)
+
+    def load_dict(self) -> None:
+        self._checked(*self.stack[::2])
+        _BASE[pickle.DICT[0]](self)
+
+    def load_additems(self) -> None:
+        self._checked(*self.stack)
+        _BASE[pickle.ADDITEMS[0]](self)
+
+    def load_frozenset(self) -> None:
+        self._checked(*self.stack)
+        _BASE[pickle.FROZENSET[0]](self)
+
     def load_build(self) -> None:
         state = self.stack[-1]
         target = self.stack[-2]
+        self._checked(state)
         if isinstance(target, type):
             raise UnsafePickleError(f"it sets attributes of the class {target.__name__}, which would change it for every user")
         if isinstance(target, np.ndarray):  # an array of the older protocols: its state set from checked parts
@@ -216,15 +352,37 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
             raise UnsafePickleError(f"it sets the state of a {type(target).__name__}, which sb3-wildfire does not load")
         if isinstance(state, tuple) and not hasattr(target, "__setstate__"):
             raise UnsafePickleError(f"it sets slot attributes of a {type(target).__name__}")
-        super().load_build()
+        _BASE[pickle.BUILD[0]](self)
 
-    dispatch[pickle.BUILD[0]] = load_build
+    for _opcode, _method in (
+        (pickle.REDUCE, load_reduce),
+        (pickle.NEWOBJ, load_newobj),
+        (pickle.NEWOBJ_EX, load_newobj_ex),
+        (pickle.INST, load_inst),
+        (pickle.OBJ, load_obj),
+        (pickle.SETITEM, load_setitem),
+        (pickle.SETITEMS, load_setitems),
+        (pickle.DICT, load_dict),
+        (pickle.ADDITEMS, load_additems),
+        (pickle.FROZENSET, load_frozenset),
+        (pickle.BUILD, load_build),
+    ):
+        dispatch[_opcode[0]] = _method
+    del _opcode, _method
 
 
 def safe_loads(data: bytes) -> Any:
-    """Unpickle ``data`` within :data:`ALLOWED` and :func:`buildable`; anything else raises :class:`UnsafePickleError`."""
+    """Unpickle ``data`` within :data:`ALLOWED` and :func:`buildable`; anything else raises :class:`UnsafePickleError`.
+
+    Nesting deeper than :data:`MAX_DEPTH`, more than :data:`MAX_ITEMS` items in one object (counting
+    repeated references) or more than :data:`MAX_WORK` steps of checking are refused too, before
+    anything hashes or calls with such a value.
+    """
+    unpickler = _RestrictedUnpickler(io.BytesIO(data))
     try:
-        return _RestrictedUnpickler(io.BytesIO(data)).load()
+        result = unpickler.load()
+        unpickler.check_extent(result)
+        return result
     except UnsafePickleError:
         raise
     except RecursionError:
