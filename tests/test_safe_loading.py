@@ -7,6 +7,7 @@ import functools
 import json
 import os
 import pickle
+import re
 import shutil
 import subprocess
 import sys
@@ -306,3 +307,154 @@ def test_a_pickle_cannot_call_a_space_or_buffer_constructor():
     with pytest.raises(UnsafePickleError, match="it calls Box with arguments of its own"):
         safe_loads(pickle.dumps(_Reduce(Box, 0.0, 1.0, (2, 2))))
     assert safe_loads(pickle.dumps(Box(0.0, 1.0, (2, 2)))) == Box(0.0, 1.0, (2, 2))
+
+
+def _rewritten(tmp_path: Path, name: str, change_data=None, entries=None, compression=zipfile.ZIP_STORED) -> Path:
+    """Return the shipped model with its ``data`` changed by ``change_data`` and entries replaced or added by ``entries``."""
+    path = tmp_path / f"{name}.zip"
+    entries = dict(entries or {})
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(path, "w", compression) as target:
+        for item in source.infolist():
+            content = entries.pop(item.filename, source.read(item.filename))
+            if item.filename == "data" and change_data is not None:
+                data = json.loads(content)
+                change_data(data)
+                content = json.dumps(data).encode()
+            target.writestr(item.filename, content)
+        for filename, content in entries.items():
+            target.writestr(filename, content)
+    return path
+
+
+def _torch_bytes(value) -> bytes:
+    import io
+
+    import torch
+
+    buffer = io.BytesIO()
+    torch.save(value, buffer)
+    return buffer.getvalue()
+
+
+_PARAMETER_SCRIPT = """
+import sys, torch
+from sb3_wildfire.algos import ModelFileError, load_model
+before = torch.nn.Parameter.__dict__.get("data")
+try:
+    load_model(sys.argv[1])
+except ModelFileError as error:
+    print("refused:", error)
+print("untouched" if torch.nn.Parameter.__dict__.get("data") is before else "REWRITTEN")
+"""
+
+
+def test_a_weight_file_key_cannot_rewrite_a_class(tmp_path):
+    """SB3 sets ``model.<key>.data`` for each key of pytorch_variables.pth: this one would be ``nn.Parameter.data``."""
+    import torch
+
+    crafted = _rewritten(
+        tmp_path,
+        "variables",
+        entries={"pytorch_variables.pth": _torch_bytes({"policy.q_net.q_net.0.weight.__class__": torch.zeros(1)})},
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", _PARAMETER_SCRIPT, str(crafted)], capture_output=True, text=True, timeout=120
+    )
+    assert "untouched" in result.stdout and "REWRITTEN" not in result.stdout, result.stdout + result.stderr
+    assert "its pytorch_variables.pth holds ['policy.q_net.q_net.0.weight.__class__']" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("entries", "message"),
+    [
+        ({"policy.pth": _torch_bytes({"q_net.__class__": 1})}, "its policy.pth is not a state dict"),
+        ({"policy.optimizer.pth": _torch_bytes({"state": [], "x": 1})}, "its policy.optimizer.pth is not an optimizer"),
+        ({"policy.q_net.pth": b"anything"}, "it holds the entry 'policy.q_net.pth', which SB3 does not write"),
+    ],
+)
+def test_weight_files_sb3_does_not_write_are_refused(tmp_path, entries, message):
+    with pytest.raises(ModelFileError, match=re.escape(message)):
+        load_model(_rewritten(tmp_path, "weights", entries=entries))
+
+
+def _serialized(value) -> dict:
+    return {":type:": "<class 'object'>", ":serialized:": base64.b64encode(pickle.dumps(value)).decode()}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(n_envs=0), "its data field `n_envs` must be >= 1, got 0"),
+        (lambda d: d.update(n_envs="two"), "its data field `n_envs` must be an int, got 'two'"),
+        (lambda d: d.update(learning_rate="fast"), "its data field `learning_rate` must be a float"),
+        (lambda d: d.update(gamma=float("nan")), "its data field `gamma` must be a finite float, got nan"),
+        (lambda d: d.update(observation_space=5), "its data field `observation_space` must be a pickled entry"),
+        (lambda d: d["policy_kwargs"].update({":serialized:": 7}), "`policy_kwargs` is a pickled entry whose bytes"),
+        (lambda d: d.update(use_sde="no"), "its data field `use_sde` must be a bool"),
+        (  # a torch device no torch has
+            lambda d: d.update(policy_kwargs=_serialized({"net_arch": [8], "device": _Reduce(torch_device(), "bogus")})),
+            "its 'policy_kwargs' entry is damaged: RuntimeError",
+        ),
+        (  # an observation space whose shape overflows
+            lambda d: d.update(observation_space=_serialized(_box_of_shape((2**40, 2**40)))),
+            "its data field `observation_space` has the shape (1099511627776, 1099511627776)",
+        ),
+        (lambda d: d.update(wildfire={"algo": "dqn", "version": "0.2.0", "env_kwargs": {"grid_size": -3}}), "`grid_size`"),
+        (lambda d: d.update(wildfire=[1]), "its 'wildfire' record must be a JSON object"),
+    ],
+)
+def test_a_damaged_or_foreign_model_is_one_error_naming_the_field(tmp_path, change, message):
+    path = _rewritten(tmp_path, "foreign", change)
+    with pytest.raises(ModelFileError, match=re.escape(message)) as error:
+        load_model(path)
+    assert str(path) in str(error.value) and "\n" not in str(error.value)
+
+
+def torch_device():
+    import torch
+
+    return torch.device
+
+
+def _box_of_shape(shape):
+    from gymnasium.spaces import Box
+
+    box = Box(0.0, 1.0, (2,))
+    box._shape = shape
+    return box
+
+
+def test_a_model_of_a_newer_version_is_one_line_naming_the_keyword(tmp_path):
+    record = {"algo": "dqn", "version": "9.0.0", "env_kwargs": {"grid_size": 32, "wind_gusts": True}}
+    path = _rewritten(tmp_path, "newer", lambda d: d.update(wildfire=record))
+    result = subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(path), "--episodes", "2"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "was written by a newer or other version (sb3-wildfire '9.0.0'" in result.stderr
+    assert "its env keywords ['wind_gusts'] are unknown to this version" in result.stderr
+
+
+def test_a_zip_bomb_is_refused_by_its_declared_sizes_before_inflating(tmp_path, monkeypatch):
+    bomb = _rewritten(tmp_path, "bomb", entries={"policy.pth": bytes(40 << 20)}, compression=zipfile.ZIP_DEFLATED)
+    assert bomb.stat().st_size < 2 << 20  # 40 MiB of weights in the 1 MiB of the optimizer state
+    inflated = []
+    real_read = zipfile.ZipFile.read
+    monkeypatch.setattr(
+        zipfile.ZipFile, "read", lambda self, name, pwd=None: inflated.append(name) or real_read(self, name, pwd)
+    )
+    with pytest.raises(
+        ModelFileError, match=r"its entry 'policy.pth' would inflate \d+ bytes to 41943040 \(more than 50 times"
+    ):
+        load_model(bomb)
+    assert "policy.pth" not in inflated
+    monkeypatch.undo()
+    big = _rewritten(tmp_path, "big", entries={"_stable_baselines3_version": b"2" * 2000})
+    with pytest.raises(
+        ModelFileError, match=r"its entry '_stable_baselines3_version' declares 2000 bytes, more than the 1024"
+    ):
+        load_model(big)

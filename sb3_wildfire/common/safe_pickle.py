@@ -405,6 +405,10 @@ def model_custom_objects(path: str | Path) -> dict[str, Any]:
                 objects[key] = safe_loads(base64.b64decode(value[":serialized:"].encode()))
             except UnsafePickleError as error:
                 raise UnsafePickleError(f"its {key!r} entry cannot be loaded safely: {error}") from None
-            except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError) as error:
-                raise UnsafePickleError(f"its {key!r} entry is damaged: {type(error).__name__}: {error}") from None
+            except (
+                pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, ImportError, IndexError, KeyError,
+                RuntimeError, OverflowError, MemoryError, UnicodeDecodeError,
+            ) as error:  # fmt: skip
+                reason = str(error).splitlines()[0] if str(error) else ""
+                raise UnsafePickleError(f"its {key!r} entry is damaged: {type(error).__name__}: {reason}") from None
     return objects
