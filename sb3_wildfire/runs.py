@@ -32,6 +32,8 @@ __all__ = [
     "LOCK",
     "Checkpoint",
     "RunFileError",
+    "check_buffer_content",
+    "check_evaluations_content",
     "check_folder_name",
     "check_run_config",
     "check_run_subfolders",
@@ -46,6 +48,7 @@ __all__ = [
     "save_checkpoint",
     "save_evaluations",
     "save_replay_buffer",
+    "set_aside",
     "write_run_config",
 ]
 
@@ -263,6 +266,31 @@ def _intact(file: Path) -> bool:
     return True
 
 
+def set_aside(path: Path) -> Path:
+    """Rename a damaged ``path`` to ``PATH.damaged-N`` (the first free N) and return the new path."""
+    kept = next(
+        path.with_name(f"{path.name}.damaged-{n}")
+        for n in range(1, 10_000)
+        if not path.with_name(f"{path.name}.damaged-{n}").exists()
+    )
+    os.replace(path, kept)
+    return kept
+
+
+def _damaged_buffer(path: Path) -> str | None:
+    """Say what is wrong with the replay buffer ``.npz`` at ``path`` (``None`` when its content is sound)."""
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {name: data[name] for name in (*_BUFFER_ARRAYS, *_DEMO_ARRAYS) if name in data.files}
+        check_buffer_content(meta, arrays)
+    except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
+        return f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
+    return None
+
+
 def latest_checkpoint(run_dir: Path) -> Checkpoint:
     """Return the newest intact checkpoint of ``run_dir`` with its replay buffer, if any.
 
@@ -283,7 +311,18 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
             )
             continue
         buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
-        return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
+        buffer = next((buffer for buffer in buffers if buffer.exists()), None)
+        problem = _damaged_buffer(buffer) if buffer is not None and buffer.suffix == ".npz" else None
+        if buffer is not None and problem is not None:
+            kept = [set_aside(buffer), set_aside(file)]  # the model without its buffer would not resume exactly
+            warnings.warn(
+                f"the replay buffer {str(buffer)!r} is damaged ({problem}); it and its model are kept as "
+                f"{kept[0].name} and {kept[1].name}: resuming from the checkpoint before",
+                UserWarning,
+                stacklevel=2,
+            )
+            continue
+        return Checkpoint(file, buffer, steps)
     raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
 
 
@@ -326,6 +365,40 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 #: The demonstrations of a guided model's :class:`~sb3_wildfire.guidance.DemoReplayBuffer` (kept whole).
 _DEMO_ARRAYS = ("demo_observations", "demo_next_observations", "demo_actions", "demo_rewards", "demo_dones")
+
+
+def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: int | None = None) -> None:
+    """Check a saved replay buffer's content; raise ``ValueError`` naming the array and what is wrong.
+
+    The meta (``pos``, ``full``, ``buffer_size``, ``n_envs``) must agree with itself and with the arrays'
+    lengths (the filled rows, the same for every array; the demonstrations one length of their own);
+    actions must be whole numbers in ``[0, n_actions)`` (the env's, by default); observations, rewards
+    and flags finite, flags 0 or 1.
+    """
+    from sb3_wildfire.envs.spaces import drone_action_space
+
+    if not isinstance(meta, dict):
+        raise ValueError("its meta is not a JSON object")
+    for name, low in (("pos", 0), ("buffer_size", 1), ("n_envs", 1)):
+        check_int(name, meta.get(name), low)
+    if not isinstance(meta.get("full"), bool) or meta["pos"] > meta["buffer_size"]:
+        raise ValueError(f"its meta is inconsistent: {meta}")
+    actions = int(drone_action_space().n) if n_actions is None else n_actions
+    rows = meta["buffer_size"] if meta["full"] else meta["pos"]
+    demo_lengths = {len(array) for name, array in arrays.items() if name in _DEMO_ARRAYS}
+    if len(demo_lengths) > 1:
+        raise ValueError(f"its demonstrations have different lengths {sorted(demo_lengths)}")
+    for name, array in arrays.items():
+        if array.dtype.kind not in "biuf" or array.ndim == 0:
+            raise ValueError(f"its {name} are of dtype {array.dtype} and shape {array.shape}, not numbers per row")
+        if name in _BUFFER_ARRAYS and (len(array) != rows or (array.ndim > 1 and array.shape[1] != meta["n_envs"])):
+            raise ValueError(f"its {name} have {array.shape[:2]} rows x envs, its meta says {rows} x {meta['n_envs']}")
+        if not np.all(np.isfinite(array)):
+            raise ValueError(f"its {name} hold values that are not finite (NaN or infinite)")
+        if name.endswith("actions") and not np.all((array >= 0) & (array < actions) & (array == np.floor(array))):
+            raise ValueError(f"its {name} hold values outside the actions 0 to {actions - 1}")
+        if name.endswith(("dones", "timeouts")) and not np.all((array == 0) | (array == 1)):
+            raise ValueError(f"its {name} hold values other than 0 and 1")
 
 
 def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
@@ -383,14 +456,13 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
                 meta = json.loads(str(data["meta"]))
                 arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
                 demos = {name: data[name] for name in _DEMO_ARRAYS if name in data.files}
-            if not isinstance(meta, dict):
-                raise ValueError("its meta is not a JSON object")
-            for name, low in (("pos", 0), ("buffer_size", 1), ("n_envs", 1)):
-                check_int(name, meta.get(name), low)
-            if not isinstance(meta.get("full"), bool) or meta["pos"] > meta["buffer_size"]:
-                raise ValueError(f"its meta is inconsistent: {meta}")
         except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
+    n_actions = getattr(getattr(model, "action_space", None), "n", None)
+    try:
+        check_buffer_content(meta, {**arrays, **demos}, int(n_actions) if n_actions is not None else None)
+    except (ValueError, TypeError) as error:
+        raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {error}") from None
     if (meta["buffer_size"], meta["n_envs"]) != (buffer.buffer_size, buffer.n_envs):
         raise RunFileError(
             f"{str(path)!r} holds a buffer of {meta['buffer_size']} rows x {meta['n_envs']} envs, "
@@ -431,8 +503,33 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     """
     with np.load(path, allow_pickle=False) as data:
         arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
+    check_evaluations_content(arrays)
     n = len(arrays["timesteps"])
     return [{key: a[i].tolist() if a.ndim > 1 else a[i].item() for key, a in arrays.items()} for i in range(n)]
+
+
+#: The keys of ``evaluations.npz`` that must be finite in every record (a NaN score would stop
+#: ``best_model.zip`` from ever being replaced).
+FINITE_EVALUATION_KEYS = ("timesteps", "score_mean", "fires_trained")
+
+
+def check_evaluations_content(arrays: dict[str, np.ndarray]) -> None:
+    """Check the arrays of an ``evaluations.npz``; raise ``ValueError`` naming the key and what is wrong.
+
+    ``timesteps`` is there; every array has one row per evaluation, of numbers; the per-fire arrays
+    are two-dimensional; :data:`FINITE_EVALUATION_KEYS` are finite (``results`` may hold the NaN rows
+    :func:`save_evaluations` writes for records without them).
+    """
+    if "timesteps" not in arrays:
+        raise ValueError("it has no `timesteps`")
+    n = len(arrays["timesteps"]) if arrays["timesteps"].ndim == 1 else -1
+    for key, array in arrays.items():
+        if array.dtype.kind not in "biuf":
+            raise ValueError(f"its `{key}` are of dtype {array.dtype}, not numbers")
+        if array.ndim != (2 if key in PER_FIRE_KEYS else 1) or len(array) != n:
+            raise ValueError(f"its `{key}` has the shape {array.shape}; `timesteps` has {n if n >= 0 else 'no'} rows")
+        if key in FINITE_EVALUATION_KEYS and not np.all(np.isfinite(array)):
+            raise ValueError(f"its `{key}` hold values that are not finite (NaN or infinite)")
 
 
 def save_evaluations(path: str | os.PathLike, history: list[dict[str, Any]]) -> None:

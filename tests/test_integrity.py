@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -373,3 +374,65 @@ def test_a_crash_while_a_checkpoint_is_written_leaves_the_previous_checkpoint(tm
     assert latest_checkpoint(run).timesteps == 200
     model, _ = resume(run, total_timesteps=400, verbose=0)
     assert model.num_timesteps == 400
+
+
+def _rewrite_npz(path: Path, change) -> None:
+    with np.load(path, allow_pickle=False) as data:
+        arrays = {key: data[key] for key in data.files}
+    change(arrays)
+    np.savez(path, **arrays)
+
+
+def _set(key: str, index: tuple, value: float):
+    def change(arrays: dict) -> None:
+        arrays[key] = arrays[key].astype(np.float64) if np.isnan(value) else arrays[key].copy()
+        arrays[key][index] = value
+
+    return change
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        (_set("actions", (0, 0, 0), 9), "its actions hold values outside the actions 0 to 7"),
+        (_set("observations", (3, 0, 2), np.nan), "its observations hold values that are not finite"),
+        (_set("rewards", (1, 0), np.nan), "its rewards hold values that are not finite"),
+        (lambda arrays: arrays.update(dones=arrays["dones"][:-1]), "its dones have (59, 5) rows x envs, its meta says 60 x 5"),
+    ],
+)
+def test_a_damaged_replay_buffer_is_set_aside_and_the_resume_falls_back(tmp_path, change, problem):
+    """Out-of-range actions crashed training mid-run; NaN observations trained NaN weights silently."""
+    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.runs import RunFileError, load_replay_buffer
+
+    _, run = tiny_run(tmp_path, total_timesteps=300, checkpoint_freq=100)
+    checkpoints = run / "checkpoints"
+    buffer = checkpoints / "replay_buffer_300_steps.npz"
+    _rewrite_npz(buffer, change)
+    model = load_model(checkpoints / "model_300_steps.zip")
+    with pytest.raises(RunFileError, match=re.escape(problem)):
+        load_replay_buffer(model, buffer)
+    with pytest.warns(UserWarning, match=re.escape(problem)):
+        checkpoint = latest_checkpoint(run)
+    assert checkpoint.timesteps == 200 and _buffer_rows(checkpoint.buffer_file) == 200 // 5
+    assert (checkpoints / "replay_buffer_300_steps.npz.damaged-1").exists()
+    assert (checkpoints / "model_300_steps.zip.damaged-1").exists() and not buffer.exists()
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        (_set("score_mean", (0,), np.nan), "its `score_mean` hold values that are not finite"),
+        (lambda arrays: arrays.update(results=arrays["results"][:0]), "its `results` has the shape (0, 2)"),
+    ],
+)
+def test_a_damaged_evaluation_history_is_set_aside(tmp_path, change, problem):
+    """A NaN score would keep best_model.zip frozen: the history is set aside, and a new one starts."""
+    _, run = tiny_run(tmp_path, total_timesteps=200, checkpoint_freq=100, eval_freq=100, eval_episodes=2)
+    history = run / "eval" / "evaluations.npz"
+    _rewrite_npz(history, change)
+    with pytest.raises(ValueError, match=re.escape(problem)):
+        load_evaluations(history)
+    with pytest.warns(UserWarning, match=re.escape(problem)):
+        resume(run, total_timesteps=300, verbose=0)
+    assert (run / "eval" / "evaluations.npz.damaged-1").exists() and len(load_evaluations(history)) == 1
