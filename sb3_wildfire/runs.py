@@ -313,7 +313,7 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
         buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
         buffer = next((buffer for buffer in buffers if buffer.exists()), None)
         problem = _damaged_buffer(buffer) if buffer is not None and buffer.suffix == ".npz" else None
-        if buffer is not None and problem is not None:
+        if buffer is not None and problem is not None and steps > checkpoints[0][0]:  # the oldest: its load says why
             kept = [set_aside(buffer), set_aside(file)]  # the model without its buffer would not resume exactly
             warnings.warn(
                 f"the replay buffer {str(buffer)!r} is damaged ({problem}); it and its model are kept as "
