@@ -100,7 +100,7 @@ class WildfireEvalCallback(BaseCallback):
         if self.best_model_save_path is not None:
             os.makedirs(self.best_model_save_path, exist_ok=True)
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
-            if os.path.isfile(saved):
+            if os.path.lexists(saved):  # whatever it is: read if a regular file, else set aside
                 self.history = self._read_history(saved)
                 if self.history:
                     self.best_mean_score = max(record["score_mean"] for record in self.history)

@@ -20,6 +20,7 @@ from typing import Any
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
@@ -848,7 +849,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         return int(args.handler(args))
-    except (ModelFileError, RunFileError) as error:  # a missing, damaged, foreign or unsafe file
+    except (ModelFileError, RunFileError, UnsafeFileError) as error:  # a missing, damaged, foreign or unsafe file
         return _error(str(error))
     except OSError as error:  # an unwritable folder, a full disk: the OS names the file
         return _error(f"could not read or write a file: {error}")

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.files import atomic_write, write_json
+from sb3_wildfire.common.files import atomic_write, is_regular_file, open_regular, remove_temporaries, write_json
 from sb3_wildfire.common.validation import check_int
 
 if TYPE_CHECKING:
@@ -42,6 +42,7 @@ __all__ = [
     "load_replay_buffer",
     "new_run_dir",
     "read_run_config",
+    "remove_run_temporaries",
     "run_config_for",
     "save_checkpoint",
     "save_evaluations",
@@ -95,10 +96,28 @@ def check_folder_name(name: str, value: Any) -> str:
 
 
 def check_run_subfolders(run_dir: Path) -> None:
-    """Refuse a run folder whose ``checkpoints``, ``eval`` or ``tb`` is a symbolic link (files would go elsewhere)."""
-    for name in ("checkpoints", "eval", "tb"):
-        if (run_dir / name).is_symlink():
-            raise RunFileError(f"{str(run_dir / name)!r} is a symbolic link: a run writes and deletes only inside its folder")
+    """Refuse a run folder whose ``checkpoints``, ``eval`` or ``tb`` is a symbolic link (files would go elsewhere).
+
+    So is one with a link inside ``tb``: a resumed run goes on writing TensorBoard events in the newest
+    ``tb/ALGO_N`` (SB3's convention), which would be written through.
+    """
+    links = [run_dir / name for name in ("checkpoints", "eval", "tb") if (run_dir / name).is_symlink()]
+    if not links and (run_dir / "tb").is_dir():
+        links = sorted(path for path in (run_dir / "tb").iterdir() if path.is_symlink())
+    if links:
+        raise RunFileError(f"{str(links[0])!r} is a symbolic link: a run writes and deletes only inside its folder")
+
+
+def remove_run_temporaries(run_dir: Path) -> list[Path]:
+    """Remove the temporaries a writer killed mid-file left in ``run_dir``, ``checkpoints/`` and ``eval/``; return them.
+
+    Call it holding the folder's lock. A subfolder that is a symbolic link is not looked into.
+    """
+    removed = remove_temporaries(run_dir)
+    for name in ("checkpoints", "eval"):
+        if not (run_dir / name).is_symlink():
+            removed += remove_temporaries(run_dir / name)
+    return removed
 
 
 def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
@@ -108,8 +127,9 @@ def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
 
 def _load_json(path: Path) -> Any:
     try:
-        return json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        with open_regular(path, "r") as handle:
+            return json.loads(handle.read())
+    except (OSError, ValueError) as error:  # UnicodeDecodeError, JSONDecodeError, not a regular file
         raise RunFileError(f"{str(path)!r} is damaged: {error}") from None
 
 
@@ -236,7 +256,8 @@ class Checkpoint:
     def fires(self) -> int:
         """Fires finished in training up to this checkpoint (0 when its record is missing)."""
         try:
-            return int(json.loads(self.model_file.with_suffix(".json").read_text())["fires"])
+            with open_regular(self.model_file.with_suffix(".json"), "r") as handle:
+                return int(json.loads(handle.read())["fires"])
         except (OSError, ValueError, KeyError, TypeError):
             return 0
 
@@ -252,9 +273,9 @@ def _checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
 
 
 def _intact(file: Path) -> bool:
-    """Say whether a checkpoint zip is complete: a zip whose entries pass their CRC check and whose data is JSON."""
+    """Say whether a checkpoint zip is complete: a regular file, a zip passing its CRC checks, whose data is JSON."""
     try:
-        with zipfile.ZipFile(file) as archive:
+        with open_regular(file) as handle, zipfile.ZipFile(handle) as archive:
             if archive.testzip() is not None:
                 return False
             json.loads(archive.read("data"))
@@ -267,24 +288,45 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
     """Return the newest intact checkpoint of ``run_dir`` with its replay buffer, if any.
 
     A damaged newer checkpoint (truncated, or failing its CRC check) is skipped with a ``UserWarning``, so
-    a resume falls back to the one before it.
+    a resume falls back to the one before it. A checkpoint or replay buffer that is not a regular file (a
+    FIFO, a device, a link named like one) is never opened: it is set aside (``NAME.damaged``), with a
+    warning, as a damaged one is.
     """
     import warnings
 
     checkpoints = _checkpoints(run_dir)
     for steps, file in reversed(checkpoints):
         if not _intact(file):
-            aside = file.with_name(f"{file.name}.damaged")
-            os.replace(file, aside)  # kept, but no longer counted as a checkpoint (nor pruned in its place)
+            what = "damaged" if is_regular_file(file) else "not a regular file"
+            aside = _set_aside(file)  # kept, but no longer counted as a checkpoint (nor pruned in its place)
             warnings.warn(
-                f"checkpoint {str(file)!r} is damaged (kept as {aside.name}): resuming from the one before it",
+                f"checkpoint {str(file)!r} is {what} (kept as {aside.name}): resuming from the one before it",
                 UserWarning,
                 stacklevel=2,
             )
             continue
-        buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
-        return Checkpoint(file, next((buffer for buffer in buffers if buffer.exists()), None), steps)
+        buffer_file = None
+        for suffix in (".npz", ".pkl"):
+            buffer = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}"
+            if is_regular_file(buffer):
+                buffer_file = buffer
+                break
+            if os.path.lexists(buffer):
+                aside = _set_aside(buffer)
+                warnings.warn(
+                    f"replay buffer {str(buffer)!r} is not a regular file (kept as {aside.name}): it is not read",
+                    UserWarning,
+                    stacklevel=2,
+                )
+        return Checkpoint(file, buffer_file, steps)
     raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
+
+
+def _set_aside(file: Path) -> Path:
+    """Rename ``file`` to ``NAME.damaged`` (a link itself, never what it points to) and return the new path."""
+    aside = file.with_name(f"{file.name}.damaged")
+    os.replace(file, aside)
+    return aside
 
 
 def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: int | None = None) -> Path:
@@ -366,7 +408,8 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     buffer = model.replay_buffer
     if path.suffix == ".pkl":
         try:
-            loaded = safe_loads(path.read_bytes())
+            with open_regular(path) as handle:
+                loaded = safe_loads(handle.read())
         except UnsafePickleError as error:
             raise RunFileError(f"refusing to load the replay buffer {str(path)!r}: {error}") from None
         except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError) as error:
@@ -379,7 +422,7 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         demos = {}
     else:
         try:
-            with np.load(path, allow_pickle=False) as data:
+            with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
                 demos = {name: data[name] for name in _DEMO_ARRAYS if name in data.files}
@@ -427,9 +470,10 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     """Return the records of an ``evaluations.npz`` that :class:`~sb3_wildfire.callbacks.WildfireEvalCallback` wrote.
 
     Scalars are floats (or ints); the per-fire arrays (:data:`PER_FIRE_KEYS`) are lists. Files written
-    before those arrays existed give records without them.
+    before those arrays existed give records without them. A path that is not a regular file (a FIFO, a
+    device) raises :class:`~sb3_wildfire.common.files.UnsafeFileError` (a ``ValueError``) without blocking.
     """
-    with np.load(path, allow_pickle=False) as data:
+    with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
         arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
     n = len(arrays["timesteps"])
     return [{key: a[i].tolist() if a.ndim > 1 else a[i].item() for key, a in arrays.items()} for i in range(n)]

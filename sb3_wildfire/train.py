@@ -38,6 +38,7 @@ from sb3_wildfire.runs import (
     load_replay_buffer,
     new_run_dir,
     read_run_config,
+    remove_run_temporaries,
     save_checkpoint,
     write_run_config,
 )
@@ -293,8 +294,7 @@ def resume(
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
         config = read_run_config(run_dir)  # read under the lock: another process may have just written it
         check_run_subfolders(run_dir)
-        for leftover in (run_dir / "checkpoints").glob(".*.tmp*"):  # a writer killed mid-file left these
-            leftover.unlink(missing_ok=True)
+        remove_run_temporaries(run_dir)  # a writer killed mid-file left these
         checkpoint = latest_checkpoint(run_dir)
         model = _build(run_dir, config, checkpoint, verbose, device)
         previous_total = config["total_timesteps"]

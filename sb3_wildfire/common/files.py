@@ -1,38 +1,86 @@
-"""Atomic file writes (a file that exists is complete, whatever stopped the writer) and lock files."""
+"""Atomic file writes (a file that exists is complete, whatever stopped the writer) and lock files.
+
+Nothing here writes through a symbolic link: temporaries are created exclusively under unpredictable
+names (:func:`tempfile.mkstemp`), locks are opened with ``O_NOFOLLOW``, and files a run reads back are
+opened only if they are regular files (a FIFO or a device named like one is never opened so as to block).
+"""
 
 from __future__ import annotations
 
 import json
 import os
+import re
 import socket
+import stat
+import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
-__all__ = ["FolderInUseError", "atomic_write", "held_lock", "temporary_path", "write_json"]
+__all__ = [
+    "FolderInUseError",
+    "UnsafeFileError",
+    "atomic_write",
+    "held_lock",
+    "is_regular_file",
+    "open_regular",
+    "remove_temporaries",
+    "temporary_path",
+    "write_json",
+]
+
+
+class UnsafeFileError(ValueError):
+    """A path that is a symbolic link, or not a regular file, where a lock is taken or a file is read back."""
+
+
+#: The names of :func:`temporary_path` (and of the ``.NAME.PID.tmp.SUFFIX`` of earlier versions).
+_TEMPORARY = re.compile(r"\..+\.[A-Za-z0-9_]+\.tmp(\.[^.]*)?")
+
+
+def _umask() -> int:
+    """Return the process's umask (read from ``/proc`` where it can be, so that it is never changed)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def temporary_path(path: Path) -> Path:
-    """Return a hidden sibling of ``path`` with the same suffix, unique to this process.
+    """Create and return a new empty hidden sibling of ``path`` with the same suffix and an unpredictable name.
 
-    Keeping the suffix matters: ``np.savez`` appends ``.npz`` and ``model.save`` ``.zip`` to a name
-    without them, and matplotlib picks the image format from it.
+    The file is created exclusively (``O_EXCL``, so never through a link planted under its name) by
+    :func:`tempfile.mkstemp`. Keeping the suffix matters: ``np.savez`` appends ``.npz`` and ``model.save``
+    ``.zip`` to a name without them, and matplotlib picks the image format from it.
     """
-    return path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")
+    handle, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+    os.close(handle)
+    return Path(name)
 
 
 def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
     """Call ``write(tmp)`` on a temporary sibling of ``path``, then rename it onto ``path``.
 
     The rename is atomic on POSIX file systems, so readers see the old file or the new one, never half of
-    one. If ``write`` fails, the temporary file is removed and ``path`` is left as it was.
+    one. If ``write`` fails, the temporary file is removed and ``path`` is left as it was. The temporary is
+    created exclusively under an unpredictable name (:func:`temporary_path`); one left by a kill is removed
+    by :func:`remove_temporaries` when the run or sweep starts again.
     """
     path = Path(path)
     tmp = temporary_path(path)
     try:
         write(tmp)
-        with open(tmp, "rb") as handle:  # on disk before the rename, so a power cut leaves the old file or the new
+        # on disk before the rename, so a power cut leaves the old file or the new; the file gets the
+        # permissions of any other new file (mkstemp made it private)
+        with open_regular(tmp) as handle:
+            os.fchmod(handle.fileno(), 0o666 & ~_umask())
             os.fsync(handle.fileno())
         os.replace(tmp, path)
     except BaseException:
@@ -47,8 +95,81 @@ def write_json(path: str | os.PathLike, value: Any) -> Path:
     return atomic_write(path, lambda tmp: tmp.write_text(text))
 
 
+def remove_temporaries(folder: str | os.PathLike, stem: str | None = None) -> list[Path]:
+    """Remove the temporaries :func:`atomic_write` left in ``folder`` (a writer killed mid-file); return them.
+
+    With ``stem``, only those of the files named ``stem.*`` (a sweep's folder, where each worker cleans the
+    temporaries of its own job). Only the entries themselves go: a link is removed, never what it points to.
+    """
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(os.fspath(folder)))
+    except FileNotFoundError:
+        return removed
+    for entry in entries:
+        match = _TEMPORARY.fullmatch(entry.name)
+        if match is None or entry.is_dir(follow_symlinks=False):
+            continue
+        if stem is not None and not re.fullmatch(rf"\.{re.escape(stem)}\.[A-Za-z0-9_]+\.tmp(\.[^.]*)?", entry.name):
+            continue
+        Path(entry.path).unlink(missing_ok=True)
+        removed.append(Path(entry.path))
+    return removed
+
+
+def is_regular_file(path: str | os.PathLike) -> bool:
+    """Say whether ``path`` is a regular file, and not a link (``lstat``: nothing is opened)."""
+    try:
+        return stat.S_ISREG(os.lstat(path).st_mode)
+    except OSError:
+        return False
+
+
+def open_regular(path: str | os.PathLike, mode: str = "rb") -> IO[Any]:
+    """Open the regular file ``path`` for reading (``"rb"`` or ``"r"``); anything else raises :class:`UnsafeFileError`.
+
+    The file is opened without blocking and checked on the open descriptor, so a FIFO or a device under
+    the name (even one swapped in after a check) is refused rather than waited on.
+    """
+    if mode not in ("rb", "r"):
+        raise ValueError(f"`mode` must be 'rb' or 'r', got {mode!r}")
+    descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    try:
+        if not stat.S_ISREG(os.fstat(descriptor).st_mode):
+            raise UnsafeFileError(f"{str(path)!r} is not a regular file (a FIFO, a device or a folder): it is not read")
+        os.set_blocking(descriptor, True)
+        return open(descriptor, mode, closefd=True)
+    except BaseException:
+        os.close(descriptor)
+        raise
+
+
 class FolderInUseError(RuntimeError):
     """A folder whose lock file another live process holds."""
+
+
+def _open_lock(lock: Path) -> int:
+    """Open (or create) the lock file ``lock`` without following a link; refuse anything but a plain file."""
+    try:
+        descriptor = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC, 0o644)
+    except OSError as error:
+        if os.path.islink(lock):
+            raise UnsafeFileError(
+                f"the lock file {str(lock)!r} is a symbolic link: it is not followed (remove it to go on)"
+            ) from None
+        raise error
+    try:
+        status = os.fstat(descriptor)
+        if not stat.S_ISREG(status.st_mode) or status.st_nlink != 1:
+            raise UnsafeFileError(
+                f"the lock file {str(lock)!r} is not a plain file of its own (a FIFO, a device or a hard link): "
+                "it is not used (remove it to go on)"
+            )
+        os.set_blocking(descriptor, True)
+    except BaseException:
+        os.close(descriptor)
+        raise
+    return descriptor
 
 
 @contextmanager
@@ -58,12 +179,13 @@ def held_lock(lock: str | os.PathLike, what: str) -> Iterator[Path]:
     The lock is an exclusive ``flock`` on the open file, so the operating system releases it when the
     process ends, however it ends (SIGKILL included): there is no stale lock to take over, and no race
     between two processes taking one over. The file says ``host:pid`` of its holder, for the message; it
-    is left in place (empty) afterwards.
+    is left in place (empty) afterwards. A lock that is a symbolic link, a hard link or not a regular file
+    raises :class:`UnsafeFileError` (nothing is created, truncated or written through it).
     """
     import fcntl
 
     lock = Path(lock)
-    handle = open(lock, "a+")
+    handle = open(_open_lock(lock), "r+", closefd=True)
     try:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)

@@ -18,7 +18,14 @@ from multiprocessing import get_context
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.common.files import FolderInUseError, held_lock, write_json
+from sb3_wildfire.common.files import (
+    FolderInUseError,
+    held_lock,
+    is_regular_file,
+    open_regular,
+    remove_temporaries,
+    write_json,
+)
 from sb3_wildfire.common.validation import check_device, check_int
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
 
@@ -45,16 +52,33 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1, device: str =
     device = check_device("device", device)
     folder = Path(output) / job.experiment
     result_file = folder / f"{job.name}.json"
-    if result_file.exists():
-        result = json.loads(result_file.read_text())
+    if os.path.lexists(result_file):
+        with open_regular(result_file, "r") as handle:  # a FIFO named like a result is refused, not waited on
+            result = json.loads(handle.read())
         _check_same_job(job, result.get("job", {}), result_file)
         return result
     folder.mkdir(parents=True, exist_ok=True)
     try:
         with held_lock(folder / f"{job.name}.lock", f"job {job.name!r}"):
+            _remove_job_temporaries(job, folder)
             return _run_held_job(job, folder, result_file, threads, device)
     except FolderInUseError:  # another worker runs it right now
         return None
+
+
+def _remove_job_temporaries(job: Job, folder: Path) -> None:
+    """Remove what a worker killed while writing left of ``job``: its result's temporary, its run folders' ones.
+
+    Called holding the job's lock: no live worker writes these files.
+    """
+    from sb3_wildfire.runs import remove_run_temporaries
+
+    remove_temporaries(folder, stem=job.name)
+    runs = folder / "runs" / job.name
+    if runs.is_dir() and not runs.is_symlink():
+        for run_dir in runs.iterdir():
+            if run_dir.is_dir() and not run_dir.is_symlink():
+                remove_run_temporaries(run_dir)
 
 
 def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, device: str) -> dict[str, Any]:
@@ -86,7 +110,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     )
     train_seconds = time.perf_counter() - started
     best = run_dir / "eval" / "best_model.zip"
-    model_file = best if best.exists() else run_dir / "final_model.zip"
+    model_file = best if is_regular_file(best) else run_dir / "final_model.zip"
     final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
     extra: dict[str, Any] = {}
     if job.experiment == "guidance":
@@ -106,7 +130,7 @@ def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
     from sb3_wildfire.runs import load_evaluations
 
     evaluations = run_dir / "eval" / "evaluations.npz"
-    history = load_evaluations(evaluations) if evaluations.exists() else []
+    history = load_evaluations(evaluations) if is_regular_file(evaluations) else []
     hit = next((record for record in history if record["score_mean"] >= GUIDANCE_TARGET), None)
     return {
         "evaluations": [
