@@ -20,7 +20,14 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.files import atomic_write, is_regular_file, open_regular, remove_temporaries, write_json
+from sb3_wildfire.common.files import (
+    atomic_write,
+    is_regular_file,
+    is_temporary,
+    open_regular,
+    remove_temporaries,
+    write_json,
+)
 from sb3_wildfire.common.validation import check_int
 
 if TYPE_CHECKING:
@@ -36,10 +43,12 @@ __all__ = [
     "check_run_config",
     "check_run_subfolders",
     "from_json",
+    "holds_nothing_saved",
     "json_ready",
     "latest_checkpoint",
     "load_evaluations",
     "load_replay_buffer",
+    "never_checkpointed",
     "new_run_dir",
     "read_run_config",
     "remove_run_temporaries",
@@ -64,14 +73,17 @@ class RunFileError(ValueError):
 def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
     """Create and return a new run folder under ``output``: ``run_name``, or ``ALGO_N`` with the first free N.
 
-    An existing folder is never reused.
+    An existing folder is never reused, but for one that holds nothing saved (:func:`holds_nothing_saved`:
+    a run killed while it started left it); the caller checks that again holding its lock.
     """
     if run_name is not None:
         check_folder_name("run_name", run_name)
     output.mkdir(parents=True, exist_ok=True)
     if run_name is not None:
         run_dir = output / run_name
-        if run_dir.exists():
+        if run_dir.is_dir() and not run_dir.is_symlink() and holds_nothing_saved(run_dir):
+            return run_dir
+        if os.path.lexists(run_dir):
             raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
         run_dir.mkdir()
         return run_dir
@@ -83,6 +95,11 @@ def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
             continue
         return run_dir
     raise RuntimeError(f"no free run folder name under {str(output)!r}")
+
+
+def holds_nothing_saved(run_dir: Path) -> bool:
+    """Say whether ``run_dir`` holds nothing but its :data:`LOCK` and temporaries (a run killed while it started)."""
+    return all(name == LOCK or is_temporary(name) for name in os.listdir(run_dir))
 
 
 def check_folder_name(name: str, value: Any) -> str:
@@ -173,6 +190,12 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     """Return ``config.json`` of ``run_dir``, checked; a folder without one raises ``FileNotFoundError``."""
     config_file = run_dir / CONFIG
     if not config_file.is_file():
+        if run_dir.is_dir() and not os.path.lexists(config_file) and holds_nothing_saved(run_dir):
+            raise FileNotFoundError(
+                f"{str(run_dir)!r} holds no {CONFIG}: its run was stopped while it started, before anything was saved; "
+                f"start it again with `sb3-wildfire train --output {run_dir.parent} --run-name {run_dir.name}` "
+                "(train(output=..., run_name=...)), which reuses the folder"
+            )
         raise FileNotFoundError(f"{str(run_dir)!r} is not a run folder (no {CONFIG})")
     return check_run_config(_load_json(config_file), config_file)
 
@@ -282,6 +305,16 @@ def _intact(file: Path) -> bool:
     except (zipfile.BadZipFile, KeyError, OSError, EOFError, ValueError):
         return False
     return True
+
+
+def never_checkpointed(run_dir: Path) -> bool:
+    """Say whether ``run_dir`` holds no model at all: no checkpoint (damaged ones included), no final model.
+
+    That is a run killed before its first checkpoint (or one with ``checkpoint_freq=0``, before its end).
+    """
+    folder = run_dir / "checkpoints"
+    models = list(folder.glob("model_*_steps.zip*")) if folder.is_dir() else []
+    return not models and not os.path.lexists(run_dir / "final_model.zip")
 
 
 def latest_checkpoint(run_dir: Path) -> Checkpoint:

@@ -27,15 +27,18 @@ from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
+    CONFIG,
     KEEP_CHECKPOINTS,
     LOCK,
     Checkpoint,
     check_folder_name,
     check_run_subfolders,
     from_json,
+    holds_nothing_saved,
     json_ready,
     latest_checkpoint,
     load_replay_buffer,
+    never_checkpointed,
     new_run_dir,
     read_run_config,
     remove_run_temporaries,
@@ -244,6 +247,9 @@ def train(
     }
     run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
+        if not holds_nothing_saved(run_dir):  # a reused folder (killed while starting) that a run took meanwhile
+            raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
+        remove_run_temporaries(run_dir)
         try:
             model = _build(run_dir, record, None, verbose, device)
             write_run_config(run_dir, record)
@@ -283,6 +289,11 @@ def resume(
     replaced only by a better one. A damaged newest checkpoint is skipped for the one before, with a
     warning; a checkpoint without a replay buffer resumes with an empty one, with a warning. A run folder
     another process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
+
+    A run stopped before its first checkpoint (killed; or with ``checkpoint_freq=0``, before its end) has
+    no model to go on from: it starts again from step 0 with its ``config.json``, with a warning, and the
+    evaluations of its first attempt are kept aside in ``eval.partial-N`` (its TensorBoard events stay, in
+    their own ``tb/ALGO_N``).
     """
     check_int("threads", threads, 1)
     check_int("log_interval", log_interval, 0)
@@ -295,25 +306,45 @@ def resume(
         config = read_run_config(run_dir)  # read under the lock: another process may have just written it
         check_run_subfolders(run_dir)
         remove_run_temporaries(run_dir)  # a writer killed mid-file left these
-        checkpoint = latest_checkpoint(run_dir)
+        checkpoint = None if never_checkpointed(run_dir) else latest_checkpoint(run_dir)
         model = _build(run_dir, config, checkpoint, verbose, device)
+        if checkpoint is None:
+            _restart_from_scratch(run_dir)
         previous_total = config["total_timesteps"]
         if total_timesteps is not None:
             config["total_timesteps"] = total_timesteps
         # the schedule in the checkpoint was set for the total the model was learning towards then (a
         # resume that died before its first checkpoint left config.json ahead of it)
         schedule_total = int(getattr(model, "_total_timesteps", 0) or previous_total)
-        if config["total_timesteps"] != schedule_total:
+        if checkpoint is not None and config["total_timesteps"] != schedule_total:  # a new model learns to the total
             _keep_exploration_schedule(model, schedule_total, config["total_timesteps"])
         config.setdefault("resumes", []).append(
             {
-                "from_timesteps": checkpoint.timesteps,
+                "from_timesteps": checkpoint.timesteps if checkpoint else 0,
                 "total_timesteps": config["total_timesteps"],
                 "previous_total": previous_total,
             }
         )
         write_run_config(run_dir, config)
         return _learn(model, run_dir, config, checkpoint, progress_bar, threads, (verbose, log_interval), callbacks)
+
+
+def _restart_from_scratch(run_dir: Path) -> None:
+    """Set aside the evaluations of a run stopped before its first checkpoint, which starts again from step 0."""
+    evaluations = run_dir / "eval"
+    kept = ""
+    if os.path.lexists(evaluations):
+        aside = next(
+            run_dir / f"eval.partial-{n}" for n in range(1, 100_000) if not os.path.lexists(run_dir / f"eval.partial-{n}")
+        )
+        os.replace(evaluations, aside)
+        kept = f"; the evaluations of its first attempt are kept in {aside.name}"
+    warnings.warn(
+        f"{str(run_dir)!r} has no checkpoint (stopped before its first): training it again from step 0 with its "
+        f"{CONFIG}{kept}",
+        UserWarning,
+        stacklevel=3,
+    )
 
 
 def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total: int) -> None:

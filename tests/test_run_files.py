@@ -226,3 +226,63 @@ def test_a_fifo_evaluation_history_of_a_run_is_set_aside_with_a_warning(tmp_path
     with pytest.warns(UserWarning, match=r"evaluations.npz' is damaged \(UnsafeFileError: .* is not a regular file"):
         resume(run, total_timesteps=300, verbose=0)
     assert stat.S_ISFIFO(os.lstat(run / "eval" / "evaluations.npz.damaged-1").st_mode)
+
+
+# --------------------------------------------------------------- killed before a checkpoint
+def test_a_run_sigkilled_before_its_first_checkpoint_resumes_from_step_0_and_its_name_says_what_to_do(tmp_path, capsys):
+    import signal
+    import time
+
+    hyperparams = json.dumps(SMALL_NET)
+    args = ["--n-envs", "1", "--grid-size", "8", "--max-cycles", "40", "--checkpoint-freq", "1000000"]
+    args += ["--eval-freq", "50", "--eval-episodes", "2", "--hyperparams", hyperparams, "--timesteps", "1000000"]
+    args += ["--output", str(tmp_path), "--run-name", "run", "--quiet"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    process = subprocess.Popen([sys.executable, "-m", "sb3_wildfire.cli", "train", *args], env=env, stderr=subprocess.PIPE)
+    run = tmp_path / "run"
+    try:
+        deadline = time.monotonic() + 120  # a generous bound, not a timing assertion
+        while not (run / "eval" / "evaluations.npz").exists() and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert (run / "eval" / "evaluations.npz").exists(), "the run never evaluated"
+    finally:
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=60)
+    assert not list((run / "checkpoints").glob("model_*")) and (run / "config.json").is_file()
+    # a new run of the same name is refused, saying what to do; nothing is touched
+    assert main(["train", "--output", str(tmp_path), "--run-name", "run", "--timesteps", "300", "--quiet"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "already exists" in error and "--resume" in error
+    evaluations = (run / "eval" / "evaluations.npz").read_bytes()
+    # the resume starts it again from step 0 with its config, the first attempt's evaluations kept aside
+    assert main(["train", "--resume", str(run), "--timesteps", "300", "--quiet"]) == 0
+    assert (run / "final_model.zip").is_file() and (run / "checkpoints" / "model_300_steps.zip").is_file()
+    assert (run / "eval.partial-1" / "evaluations.npz").read_bytes() == evaluations
+    config = json.loads((run / "config.json").read_text())
+    assert config["resumes"] == [{"from_timesteps": 0, "total_timesteps": 300, "previous_total": 1_000_000}]
+    assert config["hyperparams"]["learning_starts"] == 20 and config["env_kwargs"]["grid_size"] == 8
+
+
+def test_a_run_killed_while_it_started_says_what_to_do_and_its_name_can_be_trained_again(tmp_path, capsys):
+    run = tmp_path / "run"  # what a kill while the model was built leaves: the folder, its lock, a temporary
+    run.mkdir()
+    (run / ".lock").write_text("host:4242")
+    (run / ".config.ab12cd34.tmp.json").write_text('{"algo": ')
+    assert main(["train", "--resume", str(run), "--quiet"]) == 2
+    error = capsys.readouterr().err.strip()
+    assert len(error.splitlines()) == 1 and "stopped while it started" in error
+    assert f"--output {tmp_path} --run-name run" in error
+    model, run_dir = tiny_run(tmp_path)
+    assert run_dir == run and model.num_timesteps == 200 and (run / "final_model.zip").is_file()
+    assert not (run / ".config.ab12cd34.tmp.json").exists() and (run / ".lock").read_text() == ""
+    with pytest.raises(FileExistsError, match="already exists"):  # a folder that holds a run is never reused
+        tiny_run(tmp_path)
+
+
+def test_a_run_with_damaged_checkpoints_only_is_not_restarted_from_step_0(tmp_path):
+    _, run = tiny_run(tmp_path, checkpoint_freq=0)
+    (run / "final_model.zip").unlink()
+    (run / "checkpoints" / "model_200_steps.zip").write_bytes(b"not a zip")
+    with pytest.raises(FileNotFoundError, match="no complete checkpoint"):
+        resume(run, total_timesteps=300, verbose=0)
+    assert (run / "checkpoints" / "model_200_steps.zip.damaged").is_file()

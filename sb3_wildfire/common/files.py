@@ -24,6 +24,7 @@ __all__ = [
     "atomic_write",
     "held_lock",
     "is_regular_file",
+    "is_temporary",
     "open_regular",
     "remove_temporaries",
     "temporary_path",
@@ -115,6 +116,11 @@ def remove_temporaries(folder: str | os.PathLike, stem: str | None = None) -> li
         Path(entry.path).unlink(missing_ok=True)
         removed.append(Path(entry.path))
     return removed
+
+
+def is_temporary(name: str) -> bool:
+    """Say whether ``name`` is the name of a temporary of :func:`atomic_write`."""
+    return _TEMPORARY.fullmatch(name) is not None
 
 
 def is_regular_file(path: str | os.PathLike) -> bool:
