@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from sb3_wildfire.common.files import atomic_write, write_json
+from sb3_wildfire.common.files import atomic_write, set_aside, write_json
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -109,7 +109,7 @@ class WildfireEvalCallback(BaseCallback):
         if self.best_model_save_path is not None:
             os.makedirs(self.best_model_save_path, exist_ok=True)
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
-            if os.path.isfile(saved):
+            if os.path.lexists(saved):  # whatever it is: read if a regular file, else set aside
                 self.history = self._read_history(saved)
                 best = self._set_aside_later_records(saved)
                 if best is not None:
@@ -176,8 +176,7 @@ class WildfireEvalCallback(BaseCallback):
         try:
             return load_evaluations(saved)
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as error:
-            kept = next(f"{saved}.damaged-{n}" for n in range(1, 10_000) if not os.path.exists(f"{saved}.damaged-{n}"))
-            os.replace(saved, kept)
+            kept = str(set_aside(saved))
             warnings.warn(
                 f"{saved!r} is damaged ({type(error).__name__}: {error}); it is kept as {kept!r} and a new history starts",
                 UserWarning,

@@ -20,7 +20,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.files import atomic_write, write_json
+from sb3_wildfire.common.files import (
+    atomic_write,
+    is_regular_file,
+    is_temporary,
+    open_regular,
+    remove_temporaries,
+    set_aside,
+    write_json,
+)
 from sb3_wildfire.common.validation import check_int
 
 if TYPE_CHECKING:
@@ -38,13 +46,16 @@ __all__ = [
     "check_run_config",
     "check_run_subfolders",
     "from_json",
+    "holds_nothing_saved",
     "json_ready",
     "latest_checkpoint",
     "load_evaluations",
     "load_replay_buffer",
     "load_train_state",
+    "never_checkpointed",
     "new_run_dir",
     "read_run_config",
+    "remove_run_temporaries",
     "run_config_for",
     "save_checkpoint",
     "save_evaluations",
@@ -68,14 +79,17 @@ class RunFileError(ValueError):
 def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
     """Create and return a new run folder under ``output``: ``run_name``, or ``ALGO_N`` with the first free N.
 
-    An existing folder is never reused.
+    An existing folder is never reused, but for one that holds nothing saved (:func:`holds_nothing_saved`:
+    a run killed while it started left it); the caller checks that again holding its lock.
     """
     if run_name is not None:
         check_folder_name("run_name", run_name)
     output.mkdir(parents=True, exist_ok=True)
     if run_name is not None:
         run_dir = output / run_name
-        if run_dir.exists():
+        if run_dir.is_dir() and not run_dir.is_symlink() and holds_nothing_saved(run_dir):
+            return run_dir
+        if os.path.lexists(run_dir):
             raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
         run_dir.mkdir()
         return run_dir
@@ -89,6 +103,11 @@ def new_run_dir(output: Path, algo: str, run_name: str | None) -> Path:
     raise RuntimeError(f"no free run folder name under {str(output)!r}")
 
 
+def holds_nothing_saved(run_dir: Path) -> bool:
+    """Say whether ``run_dir`` holds nothing but its :data:`LOCK` and temporaries (a run killed while it started)."""
+    return all(name == LOCK or is_temporary(name) for name in os.listdir(run_dir))
+
+
 def check_folder_name(name: str, value: Any) -> str:
     """Return ``value`` if it names one folder inside its parent (no separator, not ``.`` or ``..``)."""
     if not isinstance(value, str):
@@ -100,10 +119,28 @@ def check_folder_name(name: str, value: Any) -> str:
 
 
 def check_run_subfolders(run_dir: Path) -> None:
-    """Refuse a run folder whose ``checkpoints``, ``eval`` or ``tb`` is a symbolic link (files would go elsewhere)."""
-    for name in ("checkpoints", "eval", "tb"):
-        if (run_dir / name).is_symlink():
-            raise RunFileError(f"{str(run_dir / name)!r} is a symbolic link: a run writes and deletes only inside its folder")
+    """Refuse a run folder whose ``checkpoints``, ``eval`` or ``tb`` is a symbolic link (files would go elsewhere).
+
+    So is one with a link inside ``tb``: a resumed run goes on writing TensorBoard events in the newest
+    ``tb/ALGO_N`` (SB3's convention), which would be written through.
+    """
+    links = [run_dir / name for name in ("checkpoints", "eval", "tb") if (run_dir / name).is_symlink()]
+    if not links and (run_dir / "tb").is_dir():
+        links = sorted(path for path in (run_dir / "tb").iterdir() if path.is_symlink())
+    if links:
+        raise RunFileError(f"{str(links[0])!r} is a symbolic link: a run writes and deletes only inside its folder")
+
+
+def remove_run_temporaries(run_dir: Path) -> list[Path]:
+    """Remove the temporaries a writer killed mid-file left in ``run_dir``, ``checkpoints/`` and ``eval/``; return them.
+
+    Call it holding the folder's lock. A subfolder that is a symbolic link is not looked into.
+    """
+    removed = remove_temporaries(run_dir)
+    for name in ("checkpoints", "eval"):
+        if not (run_dir / name).is_symlink():
+            removed += remove_temporaries(run_dir / name)
+    return removed
 
 
 def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
@@ -113,8 +150,9 @@ def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
 
 def _load_json(path: Path) -> Any:
     try:
-        return json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        with open_regular(path, "r") as handle:
+            return json.loads(handle.read())
+    except (OSError, ValueError) as error:  # UnicodeDecodeError, JSONDecodeError, not a regular file
         raise RunFileError(f"{str(path)!r} is damaged: {error}") from None
 
 
@@ -158,6 +196,12 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     """Return ``config.json`` of ``run_dir``, checked; a folder without one raises ``FileNotFoundError``."""
     config_file = run_dir / CONFIG
     if not config_file.is_file():
+        if run_dir.is_dir() and not os.path.lexists(config_file) and holds_nothing_saved(run_dir):
+            raise FileNotFoundError(
+                f"{str(run_dir)!r} holds no {CONFIG}: its run was stopped while it started, before anything was saved; "
+                f"start it again with `sb3-wildfire train --output {run_dir.parent} --run-name {run_dir.name}` "
+                "(train(output=..., run_name=...)), which reuses the folder"
+            )
         raise FileNotFoundError(f"{str(run_dir)!r} is not a run folder (no {CONFIG})")
     return check_run_config(_load_json(config_file), config_file)
 
@@ -244,7 +288,8 @@ class Checkpoint:
     def fires(self) -> int:
         """Fires finished in training up to this checkpoint (0 when its record is missing)."""
         try:
-            return int(json.loads(self.model_file.with_suffix(".json").read_text())["fires"])
+            with open_regular(self.model_file.with_suffix(".json"), "r") as handle:
+                return int(json.loads(handle.read())["fires"])
         except (OSError, ValueError, KeyError, TypeError):
             return 0
 
@@ -260,26 +305,15 @@ def _checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
 
 
 def _intact(file: Path) -> bool:
-    """Say whether a checkpoint zip is complete: a zip whose entries pass their CRC check and whose data is JSON."""
+    """Say whether a checkpoint zip is complete: a regular file, a zip passing its CRC checks, whose data is JSON."""
     try:
-        with zipfile.ZipFile(file) as archive:
+        with open_regular(file) as handle, zipfile.ZipFile(handle) as archive:
             if archive.testzip() is not None:
                 return False
             json.loads(archive.read("data"))
     except (zipfile.BadZipFile, KeyError, OSError, EOFError, ValueError):
         return False
     return True
-
-
-def set_aside(path: Path) -> Path:
-    """Rename a damaged ``path`` to ``PATH.damaged-N`` (the first free N) and return the new path."""
-    kept = next(
-        path.with_name(f"{path.name}.damaged-{n}")
-        for n in range(1, 10_000)
-        if not path.with_name(f"{path.name}.damaged-{n}").exists()
-    )
-    os.replace(path, kept)
-    return kept
 
 
 def _damaged_buffer(path: Path) -> str | None:
@@ -296,32 +330,55 @@ def _damaged_buffer(path: Path) -> str | None:
     return None
 
 
+def never_checkpointed(run_dir: Path) -> bool:
+    """Say whether ``run_dir`` holds no model at all: no checkpoint (damaged ones included), no final model.
+
+    That is a run killed before its first checkpoint (or one with ``checkpoint_freq=0``, before its end).
+    """
+    folder = run_dir / "checkpoints"
+    models = list(folder.glob("model_*_steps.zip*")) if folder.is_dir() else []
+    return not models and not os.path.lexists(run_dir / "final_model.zip")
+
+
 def latest_checkpoint(run_dir: Path) -> Checkpoint:
     """Return the newest intact checkpoint of ``run_dir`` with its replay buffer, if any.
 
     A damaged newer checkpoint (truncated, or failing its CRC check) is skipped with a ``UserWarning``, so
-    a resume falls back to the one before it.
+    a resume falls back to the one before it. A checkpoint or replay buffer that is not a regular file (a
+    FIFO, a device, a link named like one) is never opened: it is set aside (``NAME.damaged-N``), with a
+    warning, as a damaged one is.
     """
     import warnings
 
     checkpoints = _checkpoints(run_dir)
     for steps, file in reversed(checkpoints):
         if not _intact(file):
-            aside = file.with_name(f"{file.name}.damaged")
-            os.replace(file, aside)  # kept, but no longer counted as a checkpoint (nor pruned in its place)
+            what = "damaged" if is_regular_file(file) else "not a regular file"
+            aside = set_aside(file)  # kept, but no longer counted as a checkpoint (nor pruned in its place)
             warnings.warn(
-                f"checkpoint {str(file)!r} is damaged (kept as {aside.name}): resuming from the one before it",
+                f"checkpoint {str(file)!r} is {what} (kept as {aside.name}): resuming from the one before it",
                 UserWarning,
                 stacklevel=2,
             )
             continue
-        buffers = [run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}" for suffix in (".npz", ".pkl")]
         state = run_dir / "checkpoints" / f"state_{steps}_steps.npz"
-        buffer = next((buffer for buffer in buffers if buffer.exists()), None)
+        buffer = None
+        for suffix in (".npz", ".pkl"):
+            candidate = run_dir / "checkpoints" / f"replay_buffer_{steps}_steps{suffix}"
+            if is_regular_file(candidate):
+                buffer = candidate
+                break
+            if os.path.lexists(candidate):
+                aside = set_aside(candidate)
+                warnings.warn(
+                    f"replay buffer {str(candidate)!r} is not a regular file (kept as {aside.name}): it is not read",
+                    UserWarning,
+                    stacklevel=2,
+                )
         problem = _damaged_buffer(buffer) if buffer is not None and buffer.suffix == ".npz" else None
         if buffer is not None and problem is not None and steps > checkpoints[0][0]:  # the oldest: its load says why
             kept = [set_aside(buffer), set_aside(file)]  # the model without its buffer would not resume exactly
-            if state.exists():
+            if os.path.lexists(state):
                 set_aside(state)
             warnings.warn(
                 f"the replay buffer {str(buffer)!r} is damaged ({problem}); it and its model are kept as "
@@ -330,7 +387,7 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
                 stacklevel=2,
             )
             continue
-        return Checkpoint(file, buffer, steps, state if state.exists() else None)
+        return Checkpoint(file, buffer, steps, state if is_regular_file(state) else None)
     raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
 
 
@@ -586,7 +643,8 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     buffer = model.replay_buffer
     if path.suffix == ".pkl":
         try:
-            loaded = safe_loads(path.read_bytes())
+            with open_regular(path) as handle:
+                loaded = safe_loads(handle.read())
         except UnsafePickleError as error:
             raise RunFileError(f"refusing to load the replay buffer {str(path)!r}: {error}") from None
         except (pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError) as error:
@@ -599,7 +657,7 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         demos = {}
     else:
         try:
-            with np.load(path, allow_pickle=False) as data:
+            with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
                 arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
                 demos = {name: data[name] for name in _DEMO_ARRAYS if name in data.files}
@@ -646,9 +704,10 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     """Return the records of an ``evaluations.npz`` that :class:`~sb3_wildfire.callbacks.WildfireEvalCallback` wrote.
 
     Scalars are floats (or ints); the per-fire arrays (:data:`PER_FIRE_KEYS`) are lists. Files written
-    before those arrays existed give records without them.
+    before those arrays existed give records without them. A path that is not a regular file (a FIFO, a
+    device) raises :class:`~sb3_wildfire.common.files.UnsafeFileError` (a ``ValueError``) without blocking.
     """
-    with np.load(path, allow_pickle=False) as data:
+    with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
         arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
     check_evaluations_content(arrays)
     n = len(arrays["timesteps"])

@@ -106,9 +106,9 @@ def test_a_damaged_latest_checkpoint_falls_back_to_the_previous_one(tmp_path):
     data = bytearray(newest.read_bytes())
     data[len(data) // 2 : len(data) // 2 + 64] = b"\0" * 64  # damage inside an entry: the CRC check fails
     newest.write_bytes(bytes(data))
-    with pytest.warns(UserWarning, match=r"model_300_steps.zip' is damaged \(kept as model_300_steps.zip.damaged\)"):
+    with pytest.warns(UserWarning, match=r"model_300_steps.zip' is damaged \(kept as model_300_steps.zip.damaged-1\)"):
         checkpoint = latest_checkpoint(run)
-    assert checkpoint.timesteps == 200 and (run / "checkpoints" / "model_300_steps.zip.damaged").exists()
+    assert checkpoint.timesteps == 200 and (run / "checkpoints" / "model_300_steps.zip.damaged-1").exists()
     assert checkpoint.buffer_file is not None and _buffer_rows(checkpoint.buffer_file) == 200 // 5  # an exact fallback
     model, _ = resume(run, total_timesteps=400, verbose=0)
     assert model.num_timesteps == 400
