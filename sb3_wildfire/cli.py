@@ -21,13 +21,13 @@ from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
 from sb3_wildfire.common.files import UnsafeFileError
-from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
+from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance, guide_names
 from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import train
 
@@ -248,7 +248,7 @@ def _add_train(commands: Any) -> None:
 
 def _add_guide_arguments(add: Callable[..., None]) -> None:
     """Add the heuristic-guidance flags (:mod:`sb3_wildfire.guidance`; with any of them, DQN and QR-DQN are guided)."""
-    add("--guide", choices=GUIDES, help="heuristic that takes a share of the exploratory actions")
+    add("--guide", choices=guide_names(), help="heuristic that takes a share of the exploratory actions")
     add("--guide-fraction", type=_unit_float, help="share of the exploratory actions the heuristic takes")
     add("--guide-decay", type=_non_negative_float, help="share of training over which that share falls to 0 (0: constant)")
     add("--demo-fires", type=_int_at_least(0), help="fires the heuristic plays into the replay buffer before learning")

@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Any
 from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
-from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.runs import (
     CONFIG,
     KEEP_CHECKPOINTS,

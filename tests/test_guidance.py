@@ -547,7 +547,7 @@ def test_every_signature_with_guidance_keywords_has_the_same_defaults():
 
     pytest.importorskip("sb3_contrib")
     from sb3_wildfire import guidance
-    from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
+    from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
     from sb3_wildfire.train import train
 
     for function in (check_guidance, GuidedDQN.__init__, guidance.GuidedQRDQN.__init__, train):

@@ -65,6 +65,7 @@ MOVED_MODULES: dict[str, MovedModule] = {
     "sb3_wildfire.vec_env": MovedModule("sb3_wildfire.envs.vec_env", silent=frozenset({"WildfireVecEnv"})),
     "sb3_wildfire.gym_env": MovedModule("sb3_wildfire.envs.gymnasium_env", silent=frozenset({"WildfireJointEnv"})),
     "sb3_wildfire.render": MovedModule("sb3_wildfire.envs.render"),
+    "sb3_wildfire.common.guidance": MovedModule("sb3_wildfire.guidance.config", since="0.3"),
 }
 
 

@@ -1,9 +1,9 @@
 """The heuristic drone policies, one registry of them, with SB3's ``predict`` signature.
 
-Every heuristic is a baseline (``sb3-wildfire baseline --policy NAME``, a column of the experiment tables), a
-guide of the heuristic-guided MADQN (``--guide NAME``: guided exploration and demonstrations) and a choice of
-the guided search space. :data:`HEURISTICS` is the one registry, and all of those read it;
-:func:`register_heuristic` adds one.
+Every heuristic is a baseline (``sb3-wildfire baseline --policy NAME``, a column of the experiment tables) and,
+unless registered with ``guide=False``, a guide of the heuristic-guided MADQN (``--guide NAME``: guided
+exploration and demonstrations) and a choice of the guided search space. :data:`HEURISTICS` is the one
+registry, and all of those read it; :func:`register_heuristic` adds one.
 
 - :class:`RandomPolicy` (``random``): uniform random moves.
 - :class:`GreedyPolicy` (``greedy``): local, from each drone's own observation only: step to the hottest cell of
@@ -151,12 +151,15 @@ class Heuristic:
     :param full_map: whether it reads the simulator's full map (training-time information only) rather than the
         drones' own observations
     :param description: one line for the command line's help and the docs
+    :param guide: whether it can guide the guided MADQN (exploration and demonstrations; uniform random moves
+        are what DQN explores with already, so ``random`` is a baseline only)
     """
 
     name: str
     factory: Callable[[Any, int | None], HeuristicPolicy]
     full_map: bool = False
     description: str = ""
+    guide: bool = True
 
 
 #: Every heuristic drone policy, by name, in the order the tables show them.
@@ -169,6 +172,7 @@ def register_heuristic(
     *,
     full_map: bool = False,
     description: str = "",
+    guide: bool = True,
     overwrite: bool = False,
 ) -> Heuristic:
     """Add the heuristic ``name``: a baseline, a guide and a search-space choice from then on.
@@ -178,6 +182,7 @@ def register_heuristic(
         and an ``rng`` attribute, the generator guidance replaces with its own)
     :param full_map: the policy reads ``env``'s simulator (it is given the vector env it acts on)
     :param description: one line for the help texts
+    :param guide: whether it can guide the guided MADQN (a ``--guide`` choice and a value of the guided search space)
     :param overwrite: replace a heuristic of the same name instead of refusing
     """
     if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
@@ -188,13 +193,19 @@ def register_heuristic(
         raise ValueError(f"heuristic {name!r} is already registered; pass overwrite=True to replace it")
     if not callable(factory):
         raise TypeError(f"`factory` must be callable as factory(env, seed), got {factory!r}")
-    HEURISTICS[name] = heuristic = Heuristic(name, factory, full_map=bool(full_map), description=description)
+    HEURISTICS[name] = heuristic = Heuristic(
+        name, factory, full_map=bool(full_map), description=description, guide=bool(guide)
+    )
     return heuristic
 
 
-def heuristic_names(*, with_none: bool = False) -> tuple[str, ...]:
-    """Return the names of :data:`HEURISTICS` (after ``"none"``, the fire without drones, with ``with_none``)."""
-    return (("none",) if with_none else ()) + tuple(HEURISTICS)
+def heuristic_names(*, with_none: bool = False, guides: bool = False) -> tuple[str, ...]:
+    """Return the names of :data:`HEURISTICS`, only those that can guide with ``guides``, after ``"none"`` with ``with_none``.
+
+    ``"none"`` is the fire without drones among the baselines, and no guidance among the guides.
+    """
+    names = tuple(name for name, heuristic in HEURISTICS.items() if heuristic.guide or not guides)
+    return (("none",) if with_none else ()) + names
 
 
 def make_heuristic(name: str, env: WildfireVecEnv | None = None, seed: int | None = None) -> HeuristicPolicy:
@@ -205,7 +216,7 @@ def make_heuristic(name: str, env: WildfireVecEnv | None = None, seed: int | Non
     return heuristic.factory(env if heuristic.full_map else None, seed)
 
 
-register_heuristic("random", lambda env, seed: RandomPolicy(seed), description="uniform random moves")
+register_heuristic("random", lambda env, seed: RandomPolicy(seed), description="uniform random moves", guide=False)
 register_heuristic(
     "greedy", lambda env, seed: GreedyPolicy(seed), description="local: step to the hottest cell of the 3x3 map"
 )

@@ -100,7 +100,7 @@ class Job:
     guidance: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
+        from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
 
         unknown = sorted(set(self.guidance) - set(GUIDE_KWARGS))
         if unknown:
