@@ -19,7 +19,7 @@ from typing import Any
 
 from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
-from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
@@ -491,7 +491,7 @@ def _add_baseline(commands: Any) -> None:
     from sb3_wildfire.baselines import evaluate_baseline
 
     parser = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
-    parser.add_argument("--policy", choices=BASELINES, required=True, help="the baseline")
+    parser.add_argument("--policy", choices=baseline_names(), required=True, help="the baseline")
     episodes = _default(evaluate_baseline, "n_episodes")
     parser.add_argument("--episodes", type=_int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
     parser.add_argument("--seed", type=_seed, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")

@@ -112,3 +112,81 @@ def test_reward_weights_from_the_command_line_and_in_a_run(tmp_path):
     assert tuple(config["env_kwargs"]["reward_weights"]) == (1.0, 0.0, 0.5)
     assert model.get_env().config.reward_weights == (1.0, 0.0, 0.5)
     assert len(REWARD_COMPONENTS) == 3
+
+
+# ---------------------------------------------------------------- heuristics
+class _EastPolicy:
+    """A toy heuristic: every drone moves right."""
+
+    def __init__(self, seed=None):
+        self.rng = np.random.default_rng(seed)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=False):
+        observation = np.asarray(observation)
+        return np.full(observation.shape[:-1], 3, dtype=np.int64), None
+
+
+@pytest.fixture
+def toy_heuristic(monkeypatch):
+    from sb3_wildfire.envs import heuristics
+
+    monkeypatch.setattr(heuristics, "HEURISTICS", dict(heuristics.HEURISTICS))
+    heuristics.register_heuristic("east", lambda env, seed: _EastPolicy(seed), description="every drone moves right")
+    return "east"
+
+
+def test_a_registered_heuristic_is_a_baseline_a_guide_and_a_search_choice(toy_heuristic, capsys):
+    from sb3_wildfire.baselines import BASELINES, evaluate_baseline
+    from sb3_wildfire.cli import _parser, main
+    from sb3_wildfire.experiments.sweeps import Job, jobs_for
+    from sb3_wildfire.guidance import GUIDES, check_guidance
+    from sb3_wildfire.hyperparams import sample_guidance_params
+
+    assert toy_heuristic in BASELINES and toy_heuristic in GUIDES
+    assert evaluate_baseline(toy_heuristic, 2, grid_size=12).scores.shape == (2,)
+    assert main(["baseline", "--policy", toy_heuristic, "--episodes", "2", "--grid-size", "12", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["policy"] == toy_heuristic
+    subparsers = _parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    assert toy_heuristic in subparsers["train"].format_help()  # a --guide choice
+    assert check_guidance(guide=toy_heuristic, demo_fires=1)["guide"] == toy_heuristic
+    assert Job(experiment="algorithms", config="x", seed=0, algo="baseline", policy=toy_heuristic).policy == toy_heuristic
+    assert any(job.policy == toy_heuristic for job in jobs_for("algorithms", seeds=[0]))
+
+    class Trial:  # the part of an Optuna trial the sampler uses: the guide's choices are the registry's
+        def suggest_categorical(self, name, choices):
+            self.choices = choices
+            return "none"
+
+    trial = Trial()
+    sample_guidance_params(trial)
+    assert toy_heuristic in trial.choices
+
+
+def test_a_registered_heuristic_guides_exploration_and_plays_the_demonstrations(toy_heuristic):
+    from sb3_wildfire.guidance import GuidedDQN
+
+    env = sb3_wildfire.make_vec_env(n_envs=1, seed=0, grid_size=8, max_cycles=30)
+    model = GuidedDQN(
+        "MlpPolicy",
+        env,
+        guide=toy_heuristic,
+        demo_fires=2,
+        seed=0,
+        learning_starts=50,
+        buffer_size=500,
+        policy_kwargs={"net_arch": [8]},
+    )
+    model.learn(60)
+    buffer = model.replay_buffer
+    assert buffer.n_demos > 0 and set(np.unique(buffer.demo_actions[: buffer.n_demos]).tolist()) == {3}
+
+
+def test_register_heuristic_refuses_bad_entries(toy_heuristic):
+    from sb3_wildfire.envs.heuristics import register_heuristic
+
+    with pytest.raises(ValueError, match="already registered"):
+        register_heuristic(toy_heuristic, lambda env, seed: _EastPolicy(seed))
+    with pytest.raises(ValueError, match="'none' is the fire without drones"):
+        register_heuristic("none", lambda env, seed: _EastPolicy(seed))
+    with pytest.raises(TypeError, match="callable"):
+        register_heuristic("west", None)

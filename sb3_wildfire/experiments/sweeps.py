@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from typing import Any
 
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS
-from sb3_wildfire.baselines import BASELINES
+from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.train import train
 
@@ -111,7 +111,7 @@ class Job:
         check_choice("algo", self.algo, (*ALGO_NAMES, "baseline"))
         check_choice("preset", self.preset, PRESETS)
         if self.policy is not None:
-            check_choice("policy", self.policy, BASELINES)
+            check_choice("policy", self.policy, baseline_names())
         check_seed("seed", self.seed, optional=False)
         for name in ("timesteps", "n_envs", "final_episodes", "eval_freq"):
             check_int(name, getattr(self, name), 1)
@@ -200,7 +200,8 @@ def jobs_for(
             env = dict(SCENARIOS[scenario])
             configs.append({"config": f"{scenario}_dqn", "env_kwargs": env})
             configs += [
-                {"config": f"{scenario}_{name}", "algo": "baseline", "policy": name, "env_kwargs": env} for name in BASELINES
+                {"config": f"{scenario}_{name}", "algo": "baseline", "policy": name, "env_kwargs": env}
+                for name in baseline_names()
             ]
     elif experiment == "guidance":
         from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
@@ -227,6 +228,6 @@ def jobs_for(
             ("a2c", "a2c", "paper"),
         ]
         configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
-        configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in BASELINES]
+        configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in baseline_names()]
     # seed-major: a sweep stopped early has every configuration at its first seeds
     return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]
