@@ -524,7 +524,11 @@ def _add_experiment(commands: Any) -> None:
     )
     workers = _default(run_jobs, "workers")
     parser.add_argument("--workers", type=_int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
-    parser.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="spread the jobs over machines through this Optuna storage (as tune's; env:NAME reads it from variable NAME)",
+    )
     parser.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
     parser.add_argument(
         "--summary-only",
@@ -640,7 +644,8 @@ def _add_tune(commands: Any) -> None:
     parser.add_argument(
         "--storage",
         default=None,
-        help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)",
+        help="journal:PATH, a .log file, an RDB URL such as postgresql://..., or env:NAME, the URL in the environment "
+        "variable NAME, which keeps a password off the command line (default: in memory)",
     )
     parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
     parser.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")

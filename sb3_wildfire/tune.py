@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     import optuna
 
 __all__ = [
+    "STORAGE_VARIABLE",
     "best_hyperparams",
     "check_study_space",
     "describe",
@@ -51,6 +52,8 @@ __all__ = [
 ]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
+#: The environment variable the README suggests for ``--storage env:SB3_WILDFIRE_STORAGE`` (any name works).
+STORAGE_VARIABLE = "SB3_WILDFIRE_STORAGE"
 
 
 def import_optuna() -> Any:
@@ -64,33 +67,57 @@ def import_optuna() -> Any:
     return optuna
 
 
+#: What comes before a URL's authority: a scheme and its slashes (``postgresql://``, ``postgresql:/``).
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:/+")
+#: A password in a URL's query (``?password=...``, also ``passwd`` and ``pwd``), as SQLAlchemy passes them on.
+_QUERY_PASSWORD = re.compile(r"(?i)(?<![^?&])((?:password|passwd|pwd)=)([^&]*)")
+
+
+def _password_span(url: str) -> tuple[int, int] | None:
+    """Return where the password of ``url`` (``user:PASSWORD@host``) starts and ends, or ``None``.
+
+    This is SQLAlchemy's parse (:func:`sqlalchemy.engine.make_url`: the user name runs to the first ``:``
+    and holds no ``/``; the password follows), except that the password runs to the *last* ``@`` rather than
+    the first, so a password holding ``@``, ``?``, ``//`` or ``:`` is masked whole, however it is read.
+    """
+    scheme = _SCHEME.match(url)
+    start = scheme.end() if scheme else 0
+    colon = url.find(":", start)
+    if colon < 0 or "/" in url[start:colon]:
+        return None
+    end = url.rfind("@", colon)
+    return (colon + 1, end) if end >= 0 else None
+
+
 def _password(url: str) -> str:
     """Return the password of ``url`` as written (``user:PASSWORD@host``), or ``""``."""
-    main = url.partition("?")[0]
-    if "@" not in main:
-        return ""
-    head = main.rpartition("@")[0]
-    credentials = head.rpartition("//")[2] if "//" in head else head.rpartition("/")[2]
-    return credentials.partition(":")[2] if ":" in credentials else ""
+    span = _password_span(url)
+    return url[span[0] : span[1]] if span else ""
+
+
+def _query(url: str) -> tuple[str, str]:
+    """Split ``url`` before the query (the first ``?`` after the password, if any): ``(main, "?query")``."""
+    span = _password_span(url)
+    question = url.find("?", span[1] if span else 0)
+    return (url, "") if question < 0 else (url[:question], url[question:])
 
 
 def mask_url(url: str) -> str:
     """Return ``url`` with every password replaced by ``***``, for printing.
 
-    Both ``user:PASSWORD@host`` (whatever the slashes before it) and a ``password=`` query parameter.
+    Both ``user:PASSWORD@host`` (whatever the slashes before it, and whatever the password holds: ``@``,
+    ``?``, ``//``) and a ``password=`` query parameter.
     """
-    password = _password(url)
-    main, question, query = url.partition("?")
-    if password:
-        head, _, host = main.rpartition("@")
-        main = f"{head[: len(head) - len(password) - 1]}:***@{host}"
-    query = re.sub(r"(?i)\b((?:password|passwd|pwd)=)[^&]*", r"\1***", query)
-    return main + question + query
+    span = _password_span(url)
+    if span:
+        url = f"{url[: span[0]]}***{url[span[1] :]}"
+    main, query = _query(url)
+    return main + _QUERY_PASSWORD.sub(r"\1***", query)
 
 
 def _without_secret(text: str, url: str) -> str:
     """Return ``text`` with the passwords of ``url`` masked wherever they appear (drivers may echo them)."""
-    secrets = {_password(url), *re.findall(r"(?i)\b(?:password|passwd|pwd)=([^&]*)", url.partition("?")[2])}
+    secrets = {_password(url), *(value for _, value in _QUERY_PASSWORD.findall(_query(url)[1]))}
     text = text.replace(url, mask_url(url))
     for secret in sorted(filter(None, secrets), key=len, reverse=True):
         text = text.replace(secret, "***").replace(unquote(secret), "***")
@@ -101,12 +128,22 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     """Return an Optuna storage for ``url``.
 
     ``None`` is in memory (one process); ``journal:PATH`` or a path ending in ``.log``/``.journal`` a journal
-    file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database. Anything
-    else, or a server that does not answer, raises ``ValueError``; its message shows the URL with the
-    password masked (:func:`mask_url`).
+    file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database;
+    ``env:NAME`` the URL held by the environment variable ``NAME`` (e.g. :data:`STORAGE_VARIABLE`), which
+    keeps a password off the command line and out of the process list. Anything else, or a server that does
+    not answer, raises ``ValueError``; its message shows the URL with the password masked (:func:`mask_url`).
     """
     if url is None:
         return None
+    if url.startswith("env:"):
+        name = url.removeprefix("env:")
+        value = os.environ.get(name, "") if name else ""
+        if not value:
+            raise ValueError(
+                f"`storage` {url!r} names an environment variable that is not set or empty: "
+                f"set it to the storage URL, e.g. export {name or STORAGE_VARIABLE}=postgresql://user:password@host/db"
+            )
+        url = value
     optuna = import_optuna()
     if url.startswith("journal:") or url.endswith((".log", ".journal")):
         path = url.removeprefix("journal:")

@@ -225,25 +225,29 @@ def test_best_hyperparams_turns_epsilon_into_a_fixed_schedule():
 
 
 @pytest.mark.parametrize(
-    "url",
+    "url, secret",
     [
-        "postgresql://alice:s3cret-pw@127.0.0.1:1/none",  # a server that does not answer
-        "bogus://alice:s3cret-pw@db-host/wildfire",  # an unknown scheme
-        "mysql://alice:s3cret-pw@127.0.0.1:1/none",  # a driver that is not installed
+        ("postgresql://alice:s3cret-pw@127.0.0.1:1/none", "s3cret-pw"),  # a server that does not answer
+        ("bogus://alice:s3cret-pw@db-host/wildfire", "s3cret-pw"),  # an unknown scheme
+        ("mysql://alice:s3cret-pw@127.0.0.1:1/none", "s3cret-pw"),  # a driver that is not installed
+        ("postgresql://alice:s3cret?pw@127.0.0.1:1/none", "cret?pw"),  # valid URLs: SQLAlchemy's password is s3cret?pw
+        ("bogus://alice:s3cret?pw@db-host/wildfire", "cret?pw"),
+        ("postgresql://alice:s3cret//pw@127.0.0.1:1/none", "cret//pw"),
+        ("mysql://alice:s3cret//pw@127.0.0.1:1/none", "cret//pw"),
     ],
 )
-def test_a_storage_password_is_never_printed(url, tmp_path):
+def test_a_storage_password_is_never_printed(url, secret, tmp_path):
     from sb3_wildfire.tune import mask_url
 
     with pytest.raises(ValueError) as raised:
         make_storage(url)
-    assert "s3cret-pw" not in str(raised.value) and "alice:***@" in str(raised.value)
+    assert secret not in str(raised.value) and "alice:***@" in str(raised.value)
     for command in (["tune", "--storage", url, "--create-only"], ["experiment", "ablation", "--storage", url, "--seeds", "1"]):
         result = subprocess.run(
             [sys.executable, "-m", "sb3_wildfire.cli", *command], cwd=tmp_path, capture_output=True, text=True, timeout=120
         )
         assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
-        assert "s3cret-pw" not in result.stderr + result.stdout and "alice:***@" in result.stderr
+        assert secret not in result.stderr + result.stdout and "alice:***@" in result.stderr
     assert mask_url("postgresql://bob@host/db") == "postgresql://bob@host/db"  # no password, nothing to mask
     assert mask_url("postgresql://bob:p@ss@host/db") == "postgresql://bob:***@host/db"
 
@@ -256,6 +260,10 @@ def test_a_storage_password_is_never_printed(url, tmp_path):
         ("bob:pw@db", "bob:***@db", "pw"),
         ("postgresql://h/db?user=a&password=s3c&x=1", "postgresql://h/db?user=a&password=***&x=1", "s3c"),
         ("sqlite:///path/with@sign.db", "sqlite:///path/with@sign.db", None),
+        ("postgresql://bob:p?w@host/db", "postgresql://bob:***@host/db", "p?w"),
+        ("postgresql://bob:p//w@host/db?password=q1", "postgresql://bob:***@host/db?password=***", "p//w"),
+        ("mysql://bob:a:b?c//d@host:3306/db", "mysql://bob:***@host:3306/db", "a:b?c//d"),
+        ("postgresql://host:5432/db", "postgresql://host:5432/db", None),
     ],
 )
 def test_every_form_of_password_is_masked(url, masked, secret):
@@ -265,3 +273,20 @@ def test_every_form_of_password_is_masked(url, masked, secret):
     if secret is not None:
         assert secret not in _without_secret(f"driver said: password {secret} rejected", url)
     assert _without_secret("auth failed for p@ss", "postgresql://bob:p%40ss@host/db") == "auth failed for ***"
+
+
+def test_the_storage_url_can_come_from_an_environment_variable(tmp_path):
+    journal = f"journal:{tmp_path / 'from-env.log'}"
+    env = {**os.environ, "SB3_WILDFIRE_STORAGE": journal, "PYTHONWARNINGS": "ignore"}
+    command = [sys.executable, "-m", "sb3_wildfire.cli", "tune", "--storage", "env:SB3_WILDFIRE_STORAGE", "--create-only"]
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "from-env.log").is_file()
+    env["SB3_WILDFIRE_STORAGE"] = "postgresql://alice:s3cret?pw@127.0.0.1:1/none"
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert "cret?pw" not in result.stderr and "alice:***@" in result.stderr
+    del env["SB3_WILDFIRE_STORAGE"]
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and "argument --storage" in result.stderr and "SB3_WILDFIRE_STORAGE" in result.stderr
+    assert len(result.stderr.strip().splitlines()[-1]) > 0 and "Traceback" not in result.stderr
