@@ -37,6 +37,7 @@ __all__ = [
     "load_model",
     "model_record",
     "recorded_env_kwargs",
+    "safe_custom_objects",
     "stamp_model",
 ]
 
@@ -258,6 +259,25 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     )
 
 
+def safe_custom_objects(path: str | os.PathLike) -> dict[str, Any]:
+    """Check the SB3 model zip at ``path`` as :func:`load_model` does; return its pickled entries, safely unpickled.
+
+    Given as ``custom_objects`` to SB3's ``load``, they leave SB3 nothing to unpickle (the weights it reads
+    with ``torch.load(weights_only=True)``). A missing, damaged or foreign file, or an entry that names or
+    builds anything outside :mod:`sb3_wildfire.common.safe_pickle`'s allow-list, raises :class:`ModelFileError`.
+
+    :param path: the model's zip
+    """
+    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
+
+    path = Path(path)
+    _read_model_data(path)
+    try:
+        return model_custom_objects(path)
+    except UnsafePickleError as error:
+        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
+
+
 def load_model(
     path: str | os.PathLike, env: Any = None, *, algo: str | None = None, device: str = "cpu", **kwargs: Any
 ) -> BaseAlgorithm:
@@ -277,7 +297,6 @@ def load_model(
         a model saved on any device loads on any other
     :param kwargs: more keyword arguments of SB3's ``load``
     """
-    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
     from sb3_wildfire.common.validation import check_device
 
     check_device("device", device)
@@ -287,11 +306,7 @@ def load_model(
         algo = algo_of_model_file(path)
     else:
         ALGOS[algo]  # validates the name and the extra
-        _read_model_data(path)
-    try:
-        custom_objects = {**model_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
-    except UnsafePickleError as error:
-        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
+    custom_objects = {**safe_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
     try:
         return ALGOS[algo].load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
     except (zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError) as error:

@@ -25,7 +25,11 @@ rl-zoo3's other scripts, on a run's folder:
   logs`` plays the model on one forest (``--n-envs`` forests), printing each forest as text unless
   ``--no-render``; its "Episode Reward" is drone 0's return (rl-zoo3 reads the first slot).
 - ``record_video`` and ``push_to_hub`` have no ``--gym-packages`` option, so run them through this
-  module, which registers the env (and ``guided-dqn``) and then runs rl-zoo3's own script:
+  module, which registers the env (and ``guided-dqn``) and then runs rl-zoo3's own script (``enjoy`` too:
+  ``python -m sb3_wildfire.zoo enjoy ...``). rl-zoo3 reads a run folder's ``config.yml`` and ``args.yml``
+  with ``yaml.UnsafeLoader`` and its model with ``DQN.load``, which run code a crafted folder holds; this
+  module runs these three scripts with a loader of plain data and with
+  :func:`~sb3_wildfire.algos.load_model`'s checks instead, and refuses a folder that fails them in one line:
   ``python -m sb3_wildfire.zoo record_video --algo dqn --env sb3_wildfire/Wildfire-v0 -f logs -n 500``
   writes ``logs/dqn/<run>/videos/*.mp4`` (the ``zoo`` extra installs moviepy); ``python -m
   sb3_wildfire.zoo push_to_hub ... -orga ORG`` evaluates, records, writes rl-zoo3's model card and uploads.
@@ -248,6 +252,114 @@ def _restore_generate_metadata() -> None:
         module.generate_metadata = module._generate_metadata  # type: ignore[attr-defined]
 
 
+#: The scripts that read a run folder someone else may have written; :func:`main` runs them with :func:`_load_safely`.
+RUN_FOLDER_SCRIPTS = ("enjoy", "record_video", "push_to_hub")
+#: The YAML tags rl-zoo3 writes in a run's ``config.yml`` and ``args.yml`` (``yaml.dump`` of an ``OrderedDict``
+#: holding tuples); every other tag is refused.
+_ZOO_YAML_TAGS = ("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", "tag:yaml.org,2002:python/tuple")
+#: The keys of ``config.yml`` whose values rl-zoo3 imports and calls (wrapper and callback classes).
+_IMPORTED_KEYS = ("env_wrapper", "vec_env_wrapper", "callback")
+
+
+class UnsafeRunFolderError(ValueError):
+    """A run folder file that rl-zoo3 would turn into code: a foreign YAML tag, an import, an ``eval``, a pickle."""
+
+
+def _imported_names(value: Any) -> list[Any]:
+    """Return the names rl-zoo3 imports for a wrapper or callback entry (a name, ``{name: kwargs}`` or a list)."""
+    if value is None:
+        return []
+    if isinstance(value, dict):
+        return list(value)
+    if isinstance(value, list):
+        return [name for item in value for name in (item if isinstance(item, dict) else [item])]
+    return [value]
+
+
+def _zoo_yaml_loader() -> type:
+    """Return a YAML loader that builds plain data and the two tags rl-zoo3 writes, then checks the document.
+
+    It stands in for ``yaml.UnsafeLoader`` in rl-zoo3's scripts. A document that is a mapping may not name
+    wrappers or callbacks outside this package (rl-zoo3 imports and calls them), nor give ``normalize`` as a
+    string (rl-zoo3 passes it to ``eval``).
+    """
+    import yaml
+
+    class ZooLoader(yaml.SafeLoader):
+        def construct_undefined(self, node: yaml.Node) -> Any:
+            raise UnsafeRunFolderError(
+                f"refusing to read {self.name!r}: YAML tag {node.tag!r} builds a Python object "
+                "(rl-zoo3's files hold plain data, OrderedDicts and tuples only)"
+            )
+
+        def get_single_data(self) -> Any:
+            data = super().get_single_data()
+            if isinstance(data, dict):
+                for key in _IMPORTED_KEYS:
+                    for name in _imported_names(data.get(key)):
+                        if not (isinstance(name, str) and name.startswith("sb3_wildfire.")):
+                            raise UnsafeRunFolderError(
+                                f"refusing to read {self.name!r}: its {key} {name!r} would be imported and run "
+                                "(only names in sb3_wildfire are allowed)"
+                            )
+                if isinstance(data.get("normalize"), str):
+                    raise UnsafeRunFolderError(
+                        f"refusing to read {self.name!r}: its normalize {data['normalize']!r} would be run by eval()"
+                    )
+            return data
+
+    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[Any, Any]:
+        if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
+            raise UnsafeRunFolderError(f"refusing to read {loader.name!r}: an OrderedDict that rl-zoo3 does not write")
+        return dict(loader.construct_sequence(node.value[0], deep=True))
+
+    def python_tuple(loader: yaml.SafeLoader, node: yaml.Node) -> tuple[Any, ...]:
+        if not isinstance(node, yaml.SequenceNode):
+            raise UnsafeRunFolderError(f"refusing to read {loader.name!r}: a tuple that is not a sequence")
+        return tuple(loader.construct_sequence(node, deep=True))
+
+    ordered, tuple_tag = _ZOO_YAML_TAGS
+    ZooLoader.add_constructor(ordered, ordered_dict)
+    ZooLoader.add_constructor(tuple_tag, python_tuple)
+    ZooLoader.add_constructor(None, ZooLoader.construct_undefined)  # every other tag
+    return ZooLoader
+
+
+def _load_safely() -> None:
+    """Make this process's rl-zoo3 read run folders without running code from them.
+
+    - ``yaml.UnsafeLoader``, with which rl-zoo3 reads ``config.yml`` and ``args.yml``, becomes
+      :func:`_zoo_yaml_loader`'s loader;
+    - the models of rl-zoo3's ``ALGOS`` load through :func:`sb3_wildfire.algos.safe_custom_objects` (the
+      checks and the restricted unpickler of :func:`~sb3_wildfire.algos.load_model`), so SB3 unpickles nothing;
+    - ``VecNormalize.load``, which unpickles ``vecnormalize.pkl``, is refused (our env needs no normalization).
+
+    A file that fails raises :class:`UnsafeRunFolderError` or :class:`~sb3_wildfire.algos.ModelFileError`.
+    """
+    import yaml
+    from rl_zoo3 import utils
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_wildfire.algos import safe_custom_objects
+
+    yaml.UnsafeLoader = _zoo_yaml_loader()  # type: ignore[misc]
+
+    def refuse_statistics(cls: type, load_path: str, venv: VecEnv) -> VecNormalize:
+        raise UnsafeRunFolderError(
+            f"refusing to read {load_path!r}: VecNormalize statistics are a pickle, which can run code "
+            "(sb3-wildfire's runs do not normalize: drop `normalize` from config.yml)"
+        )
+
+    VecNormalize.load = classmethod(refuse_statistics)  # type: ignore[assignment, method-assign]
+    for name, algo in list(utils.ALGOS.items()):
+
+        def load(cls: type, path: Any, *args: Any, _load: Any = algo.load, **kwargs: Any) -> Any:
+            custom_objects = {**safe_custom_objects(path), **(kwargs.pop("custom_objects", None) or {})}
+            return _load(path, *args, custom_objects=custom_objects, **kwargs)
+
+        utils.ALGOS[name] = type(algo.__name__, (algo,), {"load": classmethod(load), "__module__": algo.__module__})
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run one of rl-zoo3's :data:`SCRIPTS` as ``python -m`` would, with the env and ``guided-dqn`` registered.
 
@@ -265,7 +377,16 @@ def main(argv: list[str] | None = None) -> None:
     if script == "push_to_hub":
         _restore_generate_metadata()
     sys.argv = [module, *args]
-    runpy.run_module(module, run_name="__main__", alter_sys=True)
+    if script not in RUN_FOLDER_SCRIPTS:
+        runpy.run_module(module, run_name="__main__", alter_sys=True)
+        return
+    from sb3_wildfire.algos import ModelFileError
+
+    _load_safely()
+    try:
+        runpy.run_module(module, run_name="__main__", alter_sys=True)
+    except (UnsafeRunFolderError, ModelFileError) as error:
+        raise SystemExit(f"python -m sb3_wildfire.zoo {script}: error: {error}") from None
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import csv
 import importlib
 import json
 import os
+import pickle
 import subprocess
 import sys
 from pathlib import Path
@@ -360,6 +361,7 @@ def test_rl_zoo3_optimize_uses_our_sampler(tmp_path):
 #: line of rl-zoo3's script runs, and the upload lands in a local folder instead of the network.
 LOCAL_HUB = """
 import os
+import pickle
 import shutil
 
 import huggingface_hub
@@ -437,3 +439,105 @@ def test_an_unknown_script_is_refused_with_the_choices():
     )
     assert result.returncode != 0 and "unknown script 'enjoi'" in result.stderr and "record_video" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def _zoo_run_folder(root, config=None, args=None, model=None):
+    """Write an rl-zoo3 run folder of the shipped MADQN under ``root/logs`` as rl-zoo3's train writes one."""
+    from collections import OrderedDict
+
+    run = root / "logs" / "dqn" / "sb3_wildfire-Wildfire-v0_1"
+    (run / "sb3_wildfire-Wildfire-v0").mkdir(parents=True)
+    (run / "sb3_wildfire-Wildfire-v0.zip").write_bytes(Path(model or sb3_wildfire.pretrained_model_path()).read_bytes())
+    hyperparams = OrderedDict(
+        [
+            ("monitor_kwargs", "dict(info_keywords=('score', 'burned_fraction'))"),
+            ("n_envs", 1),
+            ("policy", "MlpPolicy"),
+            ("vec_env_wrapper", "sb3_wildfire.zoo.parameter_sharing"),
+            ("wrapper_notes", ("a", "tuple")),  # rl-zoo3's yaml.dump writes tuples as !!python/tuple
+        ]
+    )
+    arguments = OrderedDict([("algo", "dqn"), ("env", ENV_ID), ("env_kwargs", None), ("seed", 0)])
+    files = run / "sb3_wildfire-Wildfire-v0"
+    (files / "config.yml").write_text(config if config is not None else yaml.dump(hyperparams))
+    (files / "args.yml").write_text(args if args is not None else yaml.dump(arguments))
+    return run
+
+
+def _zoo_script(*args, cwd):
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    return subprocess.run(
+        [sys.executable, "-m", "sb3_wildfire.zoo", *map(str, args)],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def test_zoo_scripts_play_a_genuine_run_folder(tmp_path):
+    run = _zoo_run_folder(tmp_path)
+    assert "!!python/tuple" in (run / "sb3_wildfire-Wildfire-v0" / "config.yml").read_text()  # what rl-zoo3 writes
+    result = _zoo_script("enjoy", "--algo", "dqn", "--env", ENV_ID, "-f", "logs", "--no-render", "-n", "20", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr[-3000:]
+
+
+def _payload(marker):
+    return f"!!python/object/apply:os.system ['touch {marker}']"
+
+
+_PAYLOAD_TAG = "YAML tag 'tag:yaml.org,2002:python/object/apply:os.system'"
+
+
+@pytest.mark.parametrize(
+    "script, where, content, reason",
+    [
+        *((script, "config", "payload", _PAYLOAD_TAG) for script in ("enjoy", "record_video", "push_to_hub")),
+        *(
+            (script, "model", None, "its 'exploration_schedule' entry cannot be loaded safely")
+            for script in ("enjoy", "record_video")
+        ),
+        ("push_to_hub", "args", "payload", _PAYLOAD_TAG),
+        ("enjoy", "config", "normalize: \"__import__('os').system('touch {marker}')\"\n", "would be run by eval()"),
+        ("enjoy", "config", "vec_env_wrapper: {{os.system: {{}}}}\n", "its vec_env_wrapper 'os.system' would be imported"),
+        (
+            "enjoy",
+            "config",
+            "env_wrapper: [sb3_wildfire.zoo.parameter_sharing, subprocess.run]\n",
+            "its env_wrapper 'subprocess.run'",
+        ),
+        ("record_video", "config", "normalize: true\n", "VecNormalize statistics are a pickle"),
+    ],
+)
+def test_zoo_scripts_refuse_a_crafted_run_folder_and_run_nothing(script, where, content, reason, tmp_path):
+    from test_safe_loading import _crafted_model
+
+    marker = tmp_path / "pwned"
+    files = {}
+    model = None
+    if where == "model":
+        model, marker = _crafted_model(tmp_path, "exploration_schedule")
+    else:
+        files[where] = _payload(marker) if content == "payload" else content.format(marker=marker)
+    run = _zoo_run_folder(tmp_path, model=model, **files)
+    if where == "config" and "normalize: true" in content:
+        (run / "sb3_wildfire-Wildfire-v0" / "vecnormalize.pkl").write_bytes(pickle.dumps(_Touch(marker)))
+    found = ["--algo", "dqn", "--env", ENV_ID, "-f", "logs", "-n", "5"]
+    extra = {"enjoy": ["--no-render"], "record_video": [], "push_to_hub": ["-orga", "someone", "-m", "test"]}[script]
+    result = _zoo_script(script, *found, *extra, cwd=tmp_path)
+    assert result.returncode != 0 and "Traceback" not in result.stderr, result.stderr[-3000:]
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith(f"python -m sb3_wildfire.zoo {script}: error: refusing to") and reason in last, result.stderr
+    assert not marker.exists()
+    assert not (run / "videos").exists()
+
+
+class _Touch:
+    """Unpickling this writes ``marker`` (a crafted ``vecnormalize.pkl``)."""
+
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
