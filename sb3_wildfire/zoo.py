@@ -52,6 +52,7 @@ keyword) in rl-zoo3's ``ALGOS``, and :func:`~sb3_wildfire.hyperparams.sample_gui
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from typing import Any
 
 import numpy as np
@@ -308,10 +309,10 @@ def _zoo_yaml_loader() -> type:
                     )
             return data
 
-    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[Any, Any]:
+    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> OrderedDict[Any, Any]:
         if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
             raise UnsafeRunFolderError(f"refusing to read {loader.name!r}: an OrderedDict that rl-zoo3 does not write")
-        return dict(loader.construct_sequence(node.value[0], deep=True))
+        return OrderedDict(loader.construct_sequence(node.value[0], deep=True))  # as rl-zoo3 wrote it (its card prints it)
 
     def python_tuple(loader: yaml.SafeLoader, node: yaml.Node) -> tuple[Any, ...]:
         if not isinstance(node, yaml.SequenceNode):
