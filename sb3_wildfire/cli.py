@@ -13,7 +13,7 @@ import functools
 import inspect
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,7 +21,7 @@ from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import BASELINES
 from sb3_wildfire.common.guidance import GUIDE_KWARGS, GUIDES, check_guidance
-from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
+from sb3_wildfire.common.validation import MAX_THREADS, check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
@@ -109,6 +109,11 @@ def _hyperparams(text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
     return value
+
+
+def _threads(text: str) -> int:
+    """Parse a thread count in [1, MAX_THREADS], checked by :func:`check_threads`."""
+    return int(_argument(lambda: check_threads("value", _int(text))))
 
 
 def _seed(text: str) -> int:
@@ -210,7 +215,9 @@ def _add_train(commands: Any) -> None:
     _add_guide_arguments(new_run)
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     threads = default(train, "threads")
-    parser.add_argument("--threads", type=_int_at_least(1), default=threads, help=f"torch threads (default: {threads})")
+    parser.add_argument(
+        "--threads", type=_threads, default=threads, help=f"torch threads, 1 to {MAX_THREADS} (default: {threads})"
+    )
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -261,6 +268,13 @@ def _add_device_argument(parser: Any, what: str) -> None:
 
 def _device(text: str) -> str:
     return str(_argument(lambda: check_device("value", text)))
+
+
+def _fps(text: str) -> float:
+    """Parse a frame rate :func:`~sb3_wildfire.envs.render.save_video` can write (checked before the fire)."""
+    from sb3_wildfire.envs.render import check_fps
+
+    return float(_argument(lambda: check_fps(_float(text))))
 
 
 def _unit_float(text: str) -> float:
@@ -396,7 +410,7 @@ def _add_evaluate(commands: Any) -> None:
     parser.add_argument("--seed", type=_seed, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    parser.add_argument("--threads", type=_threads, default=1, help=f"torch threads, 1 to {MAX_THREADS} (default: 1)")
     _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_evaluate, parser))
@@ -416,7 +430,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def _add_render(commands: Any) -> None:
-    from sb3_wildfire.envs.render import save_video
+    from sb3_wildfire.envs.render import FPS_RANGE, save_video
 
     parser = commands.add_parser("render", help="one fire played by a model, as a GIF or an MP4")
     _add_model_arguments(parser)
@@ -425,8 +439,8 @@ def _add_render(commands: Any) -> None:
     )
     parser.add_argument("--overwrite", action="store_true", help="replace --output if it exists (never through a link)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the fire (default: 0)")
-    fps = _default(save_video, "fps")
-    parser.add_argument("--fps", type=_positive_float, default=fps, help=f"frames per second (default: {fps:g})")
+    fps, (low, high) = _default(save_video, "fps"), FPS_RANGE
+    parser.add_argument("--fps", type=_fps, default=fps, help=f"frames per second, {low:g} to {high:g} (default: {fps:g})")
     _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_render, parser))
@@ -436,7 +450,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import numpy as np
 
     from sb3_wildfire.envs.render import check_video_path, legend, save_video
-    from sb3_wildfire.episodes import record_episode
+    from sb3_wildfire.episodes import play_episode
 
     output = Path(args.output)
     try:  # the name first: a wrong suffix or a missing extra fails before the fire is played
@@ -454,10 +468,17 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
-    frames, info = record_episode(model, seed=args.seed, annotate=True, **env_kwargs)
-    key = legend(frames[0].shape[1])
-    save_video([np.concatenate([frame, key], axis=0) for frame in frames], output, fps=args.fps)
-    print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
+    played: list[Any] = [0, {}]  # frames so far, the last info
+
+    def keyed_frames() -> Iterator[Any]:  # to the writer as they come: the memory does not grow with the fire
+        key = None
+        for frame, info in play_episode(model, seed=args.seed, annotate=True, **env_kwargs):
+            key = legend(frame.shape[1]) if key is None else key
+            played[:] = [played[0] + 1, info]
+            yield np.concatenate([frame, key], axis=0)
+
+    save_video(keyed_frames(), output, fps=args.fps)
+    print(f"{output}: {played[0]} frames, score {played[1]['score']:.3f}")
     return 0
 
 
@@ -653,10 +674,11 @@ def _add_tune(commands: Any) -> None:
         ("--timesteps", "timesteps", 1, "training timesteps per trial"),
         ("--n-envs", "n_envs", 1, "forests per trial"),
         ("--eval-episodes", "eval_episodes", 1, "fires of each trial's evaluation"),
-        ("--threads", "threads", 1, "torch threads"),
+        ("--threads", "threads", 1, f"torch threads, 1 to {MAX_THREADS}"),
     ):
         value = _default(run_worker, name)
-        parser.add_argument(flag, type=_int_at_least(low), default=value, help=f"{text} (default: {value})")
+        kind = _threads if name == "threads" else _int_at_least(low)
+        parser.add_argument(flag, type=kind, default=value, help=f"{text} (default: {value})")
     parser.add_argument("--seed", type=_seed, default=None, help="seed of this worker's sampler (default: fresh)")
     parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
     parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -10,7 +11,52 @@ from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 from sb3_wildfire.envs.render import overlay
 
-__all__ = ["record_episode"]
+__all__ = ["play_episode", "record_episode"]
+
+
+def play_episode(
+    model: Any,
+    *,
+    seed: int | None = None,
+    deterministic: bool = True,
+    annotate: bool = False,
+    **env_kwargs: Any,
+) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
+    """Play one fire on the PettingZoo env with ``model.predict`` acting for every drone, a frame at a time.
+
+    Yields each ``rgb_array`` frame (the first one before any move) with the info of ``drone_0`` at that
+    step (``score``, ``episode_length``, ...), so a writer can take the frames as they come and the
+    memory does not grow with the fire. ``annotate=True`` puts each frame under a strip with its step and
+    the score so far (:func:`~sb3_wildfire.envs.render.overlay`).
+    """
+    check_seed("seed", seed)
+    env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)  # bad keywords fail here, not at the first frame
+    return _frames(env, model, seed, deterministic, annotate)
+
+
+def _frames(
+    env: WildfireParallelEnv, model: Any, seed: int | None, deterministic: bool, annotate: bool
+) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
+    """Yield the frames of :func:`play_episode`, with ``drone_0``'s info at each."""
+    observations, info = env.reset(seed=seed)
+    info = info["drone_0"]
+
+    def frame() -> np.ndarray:
+        picture = env._frame()
+        if not annotate:
+            return picture
+        text = f"step {info['episode_length']}   score {info['score']:.3f}"
+        if not env.agents and info["episode_length"]:
+            text += " (final)"
+        return overlay(picture, text)
+
+    yield frame(), info
+    while env.agents:
+        batch = np.stack([observations[agent] for agent in env.agents])
+        actions, _ = model.predict(batch, deterministic=deterministic)
+        observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
+        info = infos["drone_0"]
+        yield frame(), info
 
 
 def record_episode(
@@ -27,31 +73,15 @@ def record_episode(
     Returns the ``rgb_array`` frames (the first one before any move) and the last step's info of
     ``drone_0`` (``score``, ``episode_length``, ...). ``max_frames`` keeps evenly spaced frames only.
     ``annotate=True`` puts each frame under a strip with its step and the score so far
-    (:func:`~sb3_wildfire.envs.render.overlay`).
+    (:func:`~sb3_wildfire.envs.render.overlay`). :func:`play_episode` gives the frames one at a time.
     """
     if max_frames is not None:
         check_int("max_frames", max_frames, 1)
-    check_seed("seed", seed)
-    env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)
-    observations, info = env.reset(seed=seed)
-    info = info["drone_0"]
-
-    def frame() -> np.ndarray:
-        picture = env._frame()
-        if not annotate:
-            return picture
-        text = f"step {info['episode_length']}   score {info['score']:.3f}"
-        if not env.agents and info["episode_length"]:
-            text += " (final)"
-        return overlay(picture, text)
-
-    frames: list[np.ndarray] = [frame()]
-    while env.agents:
-        batch = np.stack([observations[agent] for agent in env.agents])
-        actions, _ = model.predict(batch, deterministic=deterministic)
-        observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
-        info = infos["drone_0"]
-        frames.append(frame())
+    frames: list[np.ndarray] = []
+    info: dict[str, Any] = {}
+    for picture, last in play_episode(model, seed=seed, deterministic=deterministic, annotate=annotate, **env_kwargs):
+        frames.append(picture)
+        info = last
     if max_frames is not None and len(frames) > max_frames:
         keep = np.linspace(0, len(frames) - 1, max_frames).round().astype(int)
         frames = [frames[i] for i in keep]

@@ -24,7 +24,7 @@ from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.guidance import GUIDE_KWARGS, check_guidance
-from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
+from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.runs import (
     KEEP_CHECKPOINTS,
@@ -215,7 +215,7 @@ def train(
     check_int("keep_checkpoints", keep_checkpoints, 1)
     check_int("eval_freq", eval_freq, 0)
     check_int("eval_episodes", eval_episodes, 1)
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_int("log_interval", log_interval, 0)
     check_device("device", device)
     if stop_score is not None:
@@ -283,7 +283,7 @@ def resume(
     warning; a checkpoint without a replay buffer resumes with an empty one, with a warning. A run folder
     another process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
     """
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_int("log_interval", log_interval, 0)
     check_device("device", device)
     run_dir = Path(run_dir)

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
 from sb3_wildfire.algos import PRESETS
-from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed
+from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.train import train
@@ -286,7 +286,7 @@ def run_worker(
     check_int("timesteps", timesteps, 1)
     check_int("n_envs", n_envs, 1)
     check_int("eval_episodes", eval_episodes, 1)
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_seed("seed", seed)
     check_choice("preset", preset, PRESETS)
     device = check_device("device", device)

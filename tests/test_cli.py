@@ -349,3 +349,69 @@ def test_device_on_every_command_and_a_cuda_device_torch_does_not_see_is_refused
             assert refused.returncode == 2 and "must name a CUDA device torch sees (0 here)" in refused.stderr
     bad = cli("evaluate", model, "--device", "gpu", cwd=folder, check=False)
     assert bad.returncode == 2 and "must be one of ['auto', 'cpu', 'cuda'] or 'cuda:N', got 'gpu'" in bad.stderr
+
+
+def _model_with_record(tmp_path, env_kwargs):
+    """Write the shipped model with a ``wildfire`` record of ``env_kwargs`` (what a stranger's file may carry)."""
+    import zipfile
+
+    import sb3_wildfire
+
+    crafted = tmp_path / "crafted.zip"
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data["wildfire"] = {"algo": "dqn", "version": "0.3.0", "env_kwargs": env_kwargs}
+                content = json.dumps(data).encode()
+            target.writestr(item, content)
+    return crafted
+
+
+def test_a_model_record_cannot_make_evaluate_or_render_endless(tmp_path):
+    crafted = _model_with_record(tmp_path, {"max_cycles": 10**18, "burnout_rate": 0.0})  # fires that never end
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
+    for command in (
+        ["evaluate", crafted, "--episodes", "1"],
+        ["render", crafted, "--output", tmp_path / "fire.gif"],
+    ):
+        result = subprocess.run(  # a generous timeout: before the bound, these never finished
+            [sys.executable, "-m", "sb3_wildfire.cli", *map(str, command)],
+            cwd=tmp_path,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        assert "`max_cycles` must be in [1, 10000], got 1000000000000000000" in result.stderr
+    assert not (tmp_path / "fire.gif").exists()
+
+
+def test_render_checks_the_frame_rate_before_playing_the_fire(tmp_path):
+    # the model does not exist: an error about it would mean the fire was about to be played first
+    for fps in ("0.001", "1000", "0"):
+        result = cli(
+            "render", tmp_path / "missing.zip", "--output", tmp_path / "f.gif", "--fps", fps, cwd=tmp_path, check=False
+        )
+        assert result.returncode == 2 and "argument --fps: `fps` must be a finite float in [0.01, 100.0]" in result.stderr
+        assert "missing.zip" not in result.stderr and not (tmp_path / "f.gif").exists()
+
+
+def test_render_streams_a_long_fire_of_a_large_grid(tmp_path):
+    from PIL import Image
+
+    output = tmp_path / "fire.gif"
+    cli("render", "--pretrained", "--output", output, "--grid-size", "300", "--max-cycles", "30", cwd=tmp_path)
+    with Image.open(output) as gif:
+        assert gif.size[1] <= 768 + 16 + 34 and gif.n_frames > 1  # the forest downscaled, under the strip, over the key
+
+
+def test_thread_counts_beyond_the_bound_are_usage_errors(tmp_path):
+    for command in (["train", "--timesteps", "1"], ["evaluate", "--pretrained"], ["tune", "--n-trials", "0"]):
+        for threads in ("20000", "100000", "0"):
+            result = cli(*command, "--threads", threads, cwd=tmp_path, check=False)
+            assert result.returncode == 2 and "Traceback" not in result.stderr, (command, result.stderr)
+            assert f"argument --threads: must be in [1, 256], got {threads}" in result.stderr, (command, result.stderr)
+    assert not list(tmp_path.iterdir())  # nothing written

@@ -32,8 +32,11 @@ BAD = [
     ("retardant_threshold", -1.0, ValueError, r"`retardant_threshold` must be a finite float >= 0.0"),
     ("help_feature", 1, TypeError, r"`help_feature` must be a bool, got 1"),
     ("log_temperature", "yes", TypeError, r"`log_temperature` must be a bool, got 'yes'"),
-    ("max_cycles", 0, ValueError, r"`max_cycles` must be >= 1, got 0"),
+    ("max_cycles", 0, ValueError, r"`max_cycles` must be in \[1, 10000\], got 0"),
+    ("max_cycles", 10**18, ValueError, r"`max_cycles` must be in \[1, 10000\], got 1000000000000000000"),
     ("max_cycles", 10.5, TypeError, r"`max_cycles` must be an int, got 10.5"),
+    ("cell_size", 1e-300, ValueError, r"`cell_size` must be a finite float in \[1.0, 10000.0\], got 1e-300"),
+    ("cell_size", 0.5, ValueError, r"`cell_size` must be a finite float in \[1.0, 10000.0\], got 0.5"),
     ("render_mode", "rgb", ValueError, r"`render_mode` must be one of \[None, 'human', 'rgb_array', 'ansi'\], got 'rgb'"),
 ]
 
@@ -150,3 +153,26 @@ def test_the_largest_max_temperature_keeps_observations_finite():
         observations, *_ = env.step({agent: 0 for agent in env.agents})
         assert all(np.isfinite(obs).all() for obs in observations.values())
     assert np.isfinite(env.unwrapped.temperature).all()
+
+
+def test_the_smallest_cell_size_keeps_terrain_observations_and_bounds_finite():
+    from sb3_wildfire.envs.config import CELL_SIZE_RANGE, MAX_RELIEF
+
+    env = parallel_env(grid_size=16, n_drones=2, terrain_relief=MAX_RELIEF, terrain_sigma=1.0, cell_size=CELL_SIZE_RANGE[0])
+    space = env.observation_space("drone_0")
+    assert np.isfinite(space.low).all() and np.isfinite(space.high).all()
+    observations, _ = env.reset(seed=0)
+    for _ in range(5):
+        assert all(np.isfinite(obs).all() and space.contains(obs) for obs in observations.values())
+        observations, *_ = env.step({agent: 0 for agent in env.agents})
+
+
+def test_thread_counts_are_bounded(tmp_path):
+    from sb3_wildfire.common.validation import MAX_THREADS, check_threads
+    from sb3_wildfire.train import train
+
+    assert check_threads("threads", MAX_THREADS) == MAX_THREADS
+    for bad in (0, MAX_THREADS + 1, 20_000, 100_000):
+        with pytest.raises(ValueError, match=rf"`threads` must be in \[1, {MAX_THREADS}\], got {bad}"):
+            train(total_timesteps=1, threads=bad, output=tmp_path / "runs")
+    assert not (tmp_path / "runs").exists()

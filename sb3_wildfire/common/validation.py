@@ -17,17 +17,22 @@ T = TypeVar("T")
 __all__ = [
     "DEVICES",
     "MAX_SEED",
+    "MAX_THREADS",
     "check_bool",
     "check_choice",
     "check_device",
     "check_float",
     "check_int",
     "check_seed",
+    "check_threads",
     "user_stacklevel",
 ]
 
 #: Seeds are stored as unsigned 32-bit integers by SB3 and NumPy's legacy seeding: 0 to 2**32 - 1.
 MAX_SEED = 2**32 - 1
+#: Most torch threads a function or flag accepts: far above any machine's useful count, far below what
+#: OpenMP refuses (tens of thousands abort in libgomp, more crash the process).
+MAX_THREADS = 256
 
 _PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -108,6 +113,11 @@ def check_seed(name: str, value: Any, *, optional: bool = True) -> int | None:
     if value is None:
         raise TypeError(f"`{name}` must be an int, got None")
     return check_int(name, value, 0, MAX_SEED)
+
+
+def check_threads(name: str, value: Any) -> int:
+    """Return ``value`` as a thread count in ``[1, MAX_THREADS]`` (:data:`MAX_THREADS`)."""
+    return check_int(name, value, 1, MAX_THREADS)
 
 
 def check_choice(name: str, value: T, choices: Iterable[T]) -> T:

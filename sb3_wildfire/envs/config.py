@@ -8,7 +8,17 @@ from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
 
-__all__ = ["IGNITIONS", "MAX_RELIEF", "MAX_WIND_SPEED", "RENDER_MODES", "WildfireConfig", "check_render_mode", "env_defaults"]
+__all__ = [
+    "CELL_SIZE_RANGE",
+    "IGNITIONS",
+    "MAX_CYCLES",
+    "MAX_RELIEF",
+    "MAX_WIND_SPEED",
+    "RENDER_MODES",
+    "WildfireConfig",
+    "check_render_mode",
+    "env_defaults",
+]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
 #: Largest ``max_temperature``: the temperature field is float32 (largest value about 3.4e38), and
@@ -19,6 +29,12 @@ MAX_TEMPERATURE_BOUND = 1e30
 MAX_WIND_SPEED = 40.0
 #: Largest terrain relief, metres.
 MAX_RELIEF = 5_000.0
+#: Smallest and largest ``cell_size``, metres: a metre keeps the slopes of the steepest relief (and the
+#: terrain observations and their bounds) finite and meaningful.
+CELL_SIZE_RANGE = (1.0, 10_000.0)
+#: Largest ``max_cycles``, twenty times the paper's 500: a bound on the length of every fire, so that no
+#: setting (a model file's env record among them) makes an evaluation or a rendered video endless.
+MAX_CYCLES = 10_000
 #: Where the start fire is lit: the centre of the grid (the paper's) or anywhere it and the density rule fit.
 IGNITIONS = ("centre", "random")
 #: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
@@ -50,7 +66,7 @@ class WildfireConfig:
     :param retardant_threshold: a drone drops retardant only where its own cell is hotter than this
     :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
     :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
-    :param max_cycles: the step cap of an episode
+    :param max_cycles: the step cap of an episode (1 to :data:`MAX_CYCLES`, 10,000)
     """
 
     grid_size: int = 32
@@ -96,7 +112,7 @@ class WildfireConfig:
             "retardant_threshold": check_float("retardant_threshold", self.retardant_threshold, 0.0),
             "help_feature": check_bool("help_feature", self.help_feature),
             "log_temperature": check_bool("log_temperature", self.log_temperature),
-            "max_cycles": check_int("max_cycles", self.max_cycles, 1),
+            "max_cycles": check_int("max_cycles", self.max_cycles, 1, MAX_CYCLES),
             "wind_speed": check_float("wind_speed", self.wind_speed, 0.0, MAX_WIND_SPEED),
             "wind_direction": None if self.wind_direction is None else check_float("wind_direction", self.wind_direction),
             "wind_drift": check_float("wind_drift", self.wind_drift, 0.0, 180.0),
@@ -108,7 +124,7 @@ class WildfireConfig:
             "moisture_period": check_int("moisture_period", self.moisture_period, 2),
             "terrain_relief": check_float("terrain_relief", self.terrain_relief, 0.0, MAX_RELIEF),
             "terrain_sigma": _check_sigma("terrain_sigma", self.terrain_sigma, grid),
-            "cell_size": check_float("cell_size", self.cell_size, 0.0, 10_000.0, low_open=True),
+            "cell_size": check_float("cell_size", self.cell_size, *CELL_SIZE_RANGE),
             "ignition": check_choice("ignition", self.ignition, IGNITIONS),
             "weather_features": check_bool("weather_features", self.weather_features),
         }

@@ -181,7 +181,7 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 
 `terrain_sigma`: width of the Gaussian filter that smooths the terrain.
 
-`cell_size`: L, the distance between cell centres in metres (for the slope).
+`cell_size`: L, the distance between cell centres in metres (for the slope; 1 to 10,000).
 
 `ignition`: "centre" (the paper's) or "random" (see above).
 

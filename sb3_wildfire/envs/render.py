@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import os
+from collections.abc import Iterable, Iterator
+from typing import Any
 
 import numpy as np
 
@@ -11,8 +14,11 @@ from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
 
 __all__ = [
+    "FPS_RANGE",
+    "MAX_PANEL_PIXELS",
     "VIDEO_FORMATS",
     "ansi_frame",
+    "check_fps",
     "check_video_path",
     "legend",
     "montage",
@@ -30,6 +36,9 @@ _DRONE = np.array([30, 144, 255], dtype=np.uint8)
 _DRONE_EDGE = np.array([255, 255, 255], dtype=np.uint8)
 _SEPARATOR = np.array([255, 255, 255], dtype=np.uint8)
 _WATER = np.array([70, 130, 200], dtype=np.float64)
+#: Widest panel (forest or temperature) of :func:`rgb_frame` at its default scale, in pixels: larger grids
+#: are drawn in blocks of cells, so a frame of grid 1024 is about 1.4 MB rather than 100 MB.
+MAX_PANEL_PIXELS = 768
 
 
 def _heat_colours(level: np.ndarray) -> np.ndarray:
@@ -76,6 +85,11 @@ def rgb_frame(
 ) -> np.ndarray:
     """Return two panels side by side, ``(H, 2W + gap, 3)`` uint8.
 
+    Each cell is ``scale`` pixels wide (default: 384 / ``grid_size``, at least 4). A grid whose panels would
+    be wider than :data:`MAX_PANEL_PIXELS` at 4 pixels a cell is drawn in square blocks of cells instead
+    (with the default ``scale``): a block is burning where any of its cells burns, burned where most of
+    them are, and shows its cells' mean density and hottest temperature.
+
     Left, the forest: healthy cells shaded from light (sparse) to dark green (dense) vegetation, burning
     cells orange, burned cells dark grey. Right, the temperature field (black cold, through red and
     yellow, to white at ``max_temperature``). Drones are blue diamonds on both. With weather on, damp
@@ -83,6 +97,11 @@ def rgb_frame(
     (``elevation``), and a white arrow in the forest panel's top-left corner points where the wind blows
     (``wind``: speed in m/s and direction in degrees; its length grows with the speed).
     """
+    if scale is None and cells.shape[0] * 4 > MAX_PANEL_PIXELS:  # a large grid: blocks of cells, one pixel each
+        block = -(-cells.shape[0] * 4 // MAX_PANEL_PIXELS)
+        cells, density, temperature, positions, moisture, elevation = _block_reduce(
+            block, cells, density, temperature, positions, moisture, elevation
+        )
     size = cells.shape[0]
     scale = scale if scale is not None else max(4, 384 // size)
     shade = density[..., None]
@@ -105,6 +124,42 @@ def rgb_frame(
     gap = np.empty((size * scale, max(scale // 2, 2), 3), dtype=np.uint8)
     gap[:] = _SEPARATOR
     return np.concatenate([panels[0], gap, panels[1]], axis=1)
+
+
+def _block_reduce(
+    block: int,
+    cells: np.ndarray,
+    density: np.ndarray,
+    temperature: np.ndarray,
+    positions: np.ndarray,
+    moisture: np.ndarray | None,
+    elevation: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Return the maps of :func:`rgb_frame` over square blocks of ``block`` cells (edge cells repeated to fill)."""
+    size = cells.shape[0]
+    blocks = -(-size // block)
+    pad = blocks * block - size
+
+    def tiles(grid: np.ndarray) -> np.ndarray:
+        padded = np.pad(grid, ((0, pad), (0, pad)), mode="edge")
+        return padded.reshape(blocks, block, blocks, block).swapaxes(1, 2).reshape(blocks, blocks, block * block)
+
+    states = tiles(cells)
+    reduced = np.full((blocks, blocks), HEALTHY, dtype=cells.dtype)
+    reduced[(states == BURNED).mean(axis=-1) >= 0.5] = BURNED
+    reduced[(states == BURNING).any(axis=-1)] = BURNING
+
+    def mean(grid: np.ndarray | None) -> np.ndarray | None:
+        return None if grid is None else tiles(grid).mean(axis=-1)
+
+    return (
+        reduced,
+        tiles(density).mean(axis=-1),
+        tiles(temperature).max(axis=-1),
+        np.asarray(positions) // block,
+        mean(moisture),
+        mean(elevation),
+    )
 
 
 def _shade_relief(colours: np.ndarray, elevation: np.ndarray) -> np.ndarray:
@@ -231,42 +286,73 @@ def legend(width: int) -> np.ndarray:
     return np.asarray(image)
 
 
-def save_gif(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
-    """Write RGB ``frames`` to ``path`` as an animated GIF (with Pillow), atomically."""
-    if not frames:
-        raise ValueError("`frames` is empty: nothing to write")
-    fps = check_float("fps", fps, 0.0, low_open=True)
+#: The frame rates :func:`save_video` writes, frames per second: a GIF holds each frame's duration in
+#: hundredths of a second, in 16 bits (at most 655 s, at least 0.01 s).
+FPS_RANGE = (0.01, 100.0)
+
+
+def check_fps(fps: Any) -> float:
+    """Return ``fps`` if :func:`save_video` can write it (a number in :data:`FPS_RANGE`), else raise ``ValueError``.
+
+    Call it before playing a fire, so a wrong rate fails at once, not after the fire.
+    """
+    return check_float("fps", fps, *FPS_RANGE)
+
+
+def _first(frames: Iterable[np.ndarray]) -> tuple[np.ndarray, Iterator[np.ndarray]]:
+    """Return the first of ``frames`` and an iterator over the others; raise ``ValueError`` if there is none."""
+    iterator = iter(frames)
+    try:
+        return next(iterator), iterator
+    except StopIteration:
+        raise ValueError("`frames` is empty: nothing to write") from None
+
+
+def save_gif(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path`` as an animated GIF (with Pillow), atomically.
+
+    ``frames`` may be any iterable, a generator among them: each frame is handed to Pillow as it comes
+    (Pillow keeps a palette copy of each, one byte a pixel, until the file is written).
+    """
+    fps = check_fps(fps)
     image = _pillow()
-    pictures = [image.fromarray(frame) for frame in frames]
-    atomic_write(
-        path, lambda tmp: pictures[0].save(tmp, save_all=True, append_images=pictures[1:], duration=int(1000 / fps), loop=0)
-    )
+
+    def write(tmp: object) -> None:
+        first, others = _first(frames)
+        rest = (image.fromarray(frame) for frame in others)
+        image.fromarray(first).save(tmp, format="GIF", save_all=True, append_images=rest, duration=int(1000 / fps), loop=0)
+
+    atomic_write(path, write)
 
 
-def save_video(frames: list[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
-    """Write RGB ``frames`` to ``path``, a GIF (Pillow) or an MP4 (H.264 through imageio-ffmpeg), by its suffix; atomically."""
+def save_video(frames: Iterable[np.ndarray], path: str | os.PathLike, fps: float = 10.0) -> None:
+    """Write RGB ``frames`` to ``path``, a GIF (Pillow) or an MP4 (H.264 through imageio-ffmpeg), by its suffix; atomically.
+
+    ``frames`` may be any iterable, a generator among them; an MP4's frames go to the encoder as they come,
+    so a video of any length needs the memory of one frame. ``fps`` is in :data:`FPS_RANGE`.
+    """
     suffix = check_video_path(path)
     if suffix == ".gif":
         save_gif(frames, path, fps)
         return
-    if not frames:
-        raise ValueError("`frames` is empty: nothing to write")
-    fps = check_float("fps", fps, 0.0, low_open=True)
+    fps = check_fps(fps)
     import imageio_ffmpeg
 
-    height, width = frames[0].shape[:2]
-    even = (height + height % 2, width + width % 2)  # H.264 in yuv420p needs even sides
-
     def write(tmp: object) -> None:
+        first, others = _first(frames)
+        height, width = first.shape[:2]
+        even = (height + height % 2, width + width % 2)  # H.264 in yuv420p needs even sides
         writer = imageio_ffmpeg.write_frames(
             str(tmp), (even[1], even[0]), fps=fps, codec="libx264", pix_fmt_out="yuv420p", macro_block_size=1
         )
         writer.send(None)
-        for frame in frames:
-            padded = np.full((*even, 3), 255, dtype=np.uint8)
-            padded[:height, :width] = frame
-            writer.send(np.ascontiguousarray(padded))
-        writer.close()
+        try:
+            for frame in itertools.chain([first], others):
+                padded = np.full((*even, 3), 255, dtype=np.uint8)
+                padded[:height, :width] = frame
+                writer.send(np.ascontiguousarray(padded))
+        finally:
+            writer.close()
 
     atomic_write(path, write)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.files import FolderInUseError, held_lock, write_json
-from sb3_wildfire.common.validation import check_device, check_int
+from sb3_wildfire.common.validation import check_device, check_int, check_threads
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
 
 if TYPE_CHECKING:
@@ -41,7 +41,7 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1, device: str =
     (``<job>.lock``) is skipped (``None``). Each attempt trains in a new run folder under ``runs/<job>/``,
     so nothing already written is deleted.
     """
-    threads = check_int("threads", threads, 1)
+    threads = check_threads("threads", threads)
     device = check_device("device", device)
     folder = Path(output) / job.experiment
     result_file = folder / f"{job.name}.json"
@@ -178,7 +178,7 @@ def run_jobs(
 
     Return the results of the jobs finished (now or before), leaving out those another worker holds.
     """
-    workers, threads = check_int("workers", workers, 1), check_int("threads", threads, 1)
+    workers, threads = check_int("workers", workers, 1), check_threads("threads", threads)
     device = check_device("device", device)
     if workers <= 1:
         results = [run_job(job, output, threads, device) for job in jobs]
