@@ -12,6 +12,7 @@ import dataclasses
 import functools
 import inspect
 import json
+import re
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -26,7 +27,7 @@ from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
-from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
+from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import train
 
@@ -95,6 +96,16 @@ def _int_at_least(low: int) -> Callable[[str], int]:
     return parse
 
 
+def _int_in(low: int, high: int) -> Callable[[str], int]:
+    """Return an argparse type: an integer in ``[low, high]``, checked by :func:`check_int`."""
+
+    def parse(text: str) -> int:
+        return int(_argument(lambda: check_int("value", _int(text), low, high)))
+
+    parse.__name__ = f"int in [{low}, {high}]"
+    return parse
+
+
 def _positive_float(text: str) -> float:
     """Parse a finite number > 0, checked by :func:`check_float`."""
     return float(_argument(lambda: check_float("value", _float(text), 0.0, low_open=True)))
@@ -159,7 +170,7 @@ def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> di
     kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
     kwargs = scenario_kwargs(getattr(args, "scenario", None), kwargs)
     try:
-        WildfireConfig(**kwargs)
+        WildfireConfig(**kwargs).require_drones()  # every command plays drones
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return kwargs
@@ -536,7 +547,12 @@ def _add_experiment(commands: Any) -> None:
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(_default(jobs_for, "seeds"))
     timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
-    parser.add_argument("--seeds", type=_int_at_least(1), default=seeds, help=f"seeds per configuration (default: {seeds})")
+    parser.add_argument(
+        "--seeds",
+        type=_int_in(1, MAX_SEEDS),
+        default=seeds,
+        help=f"seeds per configuration, 1 to {MAX_SEEDS} (default: {seeds})",
+    )
     parser.add_argument(
         "--timesteps", type=_int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
     )
@@ -751,7 +767,10 @@ def _add_bench(commands: Any) -> None:
     target, preset, seed = _default(bench_train, "target"), _default(bench_train, "preset"), _default(bench_train, "seed")
     fires = _default(bench_train, "eval_episodes")
     parser.add_argument(
-        "--target", type=_float, default=target, help=f"train: the {fires}-fire score to reach (default: {target})"
+        "--target",
+        type=_unit_float,
+        default=target,
+        help=f"train: the {fires}-fire score to reach, 0 to 1 (default: {target})",
     )
     parser.add_argument("--seed", type=_seed, default=seed, help=f"train: the training seed (default: {seed})")
     parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
@@ -859,10 +878,22 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------ main
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, reading every negative number (``-1e3``, ``-inf``, ``-nan``) as a value, not as a flag.
+
+    argparse takes ``-5`` and ``-.5`` for values but ``-1e3`` and ``-inf`` for unknown flags ("expected one
+    argument"). No flag of ours starts with a digit, ``inf`` or ``nan``, so each such word is a value, which
+    the flag's type then accepts or refuses (``-inf`` where a finite number is needed) in one line.
+    Subcommands' parsers are of this class too (``add_subparsers`` makes parsers of the parser's class).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
-    )
+    parser = _Parser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_train, _add_evaluate, _add_render, _add_baseline, _add_experiment, _add_plot, _add_tune, _add_bench):

@@ -415,3 +415,33 @@ def test_thread_counts_beyond_the_bound_are_usage_errors(tmp_path):
             assert result.returncode == 2 and "Traceback" not in result.stderr, (command, result.stderr)
             assert f"argument --threads: must be in [1, 256], got {threads}" in result.stderr, (command, result.stderr)
     assert not list(tmp_path.iterdir())  # nothing written
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["evaluate", "--pretrained", "--n-drones", "0"], "`n_drones` must be >= 1, got 0"),
+        (["baseline", "--policy", "greedy", "--n-drones", "0"], "`n_drones` must be >= 1, got 0"),
+        (["render", "--pretrained", "--output", "f.gif", "--n-drones", "0"], "`n_drones` must be >= 1, got 0"),
+        (["tune", "--n-trials", "0", "--n-drones", "0"], "`n_drones` must be >= 1, got 0"),
+        (["bench", "train", "--target", "nan"], "argument --target: must be a finite float in [0.0, 1.0], got nan"),
+        (["bench", "train", "--target", "-inf"], "argument --target: must be a finite float in [0.0, 1.0], got -inf"),
+        (["experiment", "drones", "--seeds", "1" + "0" * 23, "--summary-only"], "argument --seeds: must be in [1, 1000]"),
+        (["train", "--timesteps", "-1e3"], "argument --timesteps: must be an integer, got '-1e3'"),
+        (["train", "--stop-score", "-inf", "--timesteps", "1"], "`stop_score` must be a finite float, got -inf"),
+    ],
+)
+def test_small_bad_inputs_are_one_line_usage_errors(args, message, tmp_path):
+    result = cli(*args, cwd=tmp_path, check=False)  # a generous timeout: --seeds 1e23 used to hang
+    assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+    assert message in result.stderr and "expected one argument" not in result.stderr, result.stderr
+    assert not list(tmp_path.iterdir())
+
+
+def test_negative_numbers_in_exponent_form_and_minus_infinity_are_values(tmp_path):
+    from sb3_wildfire.cli import _parser
+
+    args = _parser().parse_args(["train", "--stop-score", "-inf", "--wind-direction", "-1e2", "--guide-decay", "0"])
+    assert args.stop_score == float("-inf") and args.wind_direction == -100.0
+    args = _parser().parse_args(["train", "--stop-score", "-1.5E-3"])
+    assert args.stop_score == -1.5e-3

@@ -19,7 +19,7 @@ from typing import Any
 
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS
 from sb3_wildfire.baselines import BASELINES
-from sb3_wildfire.common.validation import check_choice, check_int, check_seed
+from sb3_wildfire.common.validation import MAX_SEED, check_choice, check_int, check_seed
 from sb3_wildfire.train import train
 
 #: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
@@ -32,6 +32,7 @@ __all__ = [
     "GUIDANCE_SCENARIO_VARIANTS",
     "GUIDANCE_TARGET",
     "GUIDANCE_VARIANTS",
+    "MAX_SEEDS",
     "PAPER_TABLE_I",
     "WEATHER_SCENARIOS",
     "Job",
@@ -39,6 +40,8 @@ __all__ = [
 ]
 
 EXPERIMENTS = ("ablation", "drones", "algorithms", "weather", "guidance")
+#: Most seeds per configuration ``sb3-wildfire experiment --seeds`` takes (the paper's sweeps use 5).
+MAX_SEEDS = 1_000
 #: The scenarios of the ``weather`` sweep (the calm "paper" one is Table I's ``helpOn_logOn``).
 WEATHER_SCENARIOS = ("windy", "humid", "dry-windy-hills", "spetses")
 
@@ -170,7 +173,7 @@ def jobs_for(
     check_choice("experiment", experiment, EXPERIMENTS)
     check_int("timesteps", timesteps, 1)
     check_int("final_episodes", final_episodes, 1)
-    seeds = [check_int("seeds", seed, 0) for seed in seeds]
+    seeds = [check_int("seeds", seed, 0, MAX_SEED) for seed in seeds]
     common: dict[str, Any] = {"experiment": experiment, "timesteps": timesteps, "final_episodes": final_episodes}
     configs: list[dict[str, Any]] = []  # the keyword arguments of Job but the seed
     if experiment == "ablation":
