@@ -185,3 +185,41 @@ def test_montage_leaves_gaps_and_the_key_and_overlay_fit_any_width():
     for width in (30, 200, 800):
         assert legend(width).shape[1:] == (width, 3)
         assert overlay(frames[0], "step 3").shape == (10 + 16, 20, 3)
+
+
+@pytest.mark.parametrize("action", [1.5, True, 8, -1, None, "2"])
+def test_the_aec_face_refuses_a_bad_action_when_it_is_given(action):
+    aec = env(grid_size=8, n_drones=3)
+    aec.reset(seed=0)
+    aec.step(1)  # drone_0 acts
+    with pytest.raises((TypeError, ValueError), match=r"`action of 'drone_1'` must be an integer action in \[0, 7\]"):
+        aec.step(action)
+    assert aec.agent_selection == "drone_1"  # nothing was taken: drone_1 may still act, and the cycle ends
+    aec.step(2)
+    aec.step(3)
+    assert aec.agent_selection == "drone_0"
+
+
+@pytest.mark.parametrize("actions", [[1, 2], (1, 2), np.array([1, 2]), 3])
+def test_parallel_step_wants_a_dict_of_actions(actions):
+    parallel = parallel_env(grid_size=8, n_drones=2)
+    parallel.reset(seed=0)
+    with pytest.raises(TypeError, match=r"`actions` must be a dict of one action per live agent \(\['drone_0', 'drone_1'\]\)"):
+        parallel.step(actions)
+
+
+@pytest.mark.parametrize("seed, error", [(2**32, ValueError), (2**64, ValueError), (-1, ValueError), (True, TypeError)])
+def test_every_face_refuses_the_seeds_the_vector_env_refuses(seed, error):
+    from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    with pytest.raises(error, match="`seed` must be"):
+        WildfireVecEnv(n_envs=1, grid_size=8, n_drones=2).seed(seed)
+    for face in (
+        parallel_env(grid_size=8, n_drones=2),
+        WildfireJointEnv(grid_size=8, n_drones=2),
+        env(grid_size=8, n_drones=2),
+    ):
+        with pytest.raises(error, match="`seed` must be"):
+            face.reset(seed=seed)
+    assert parallel_env(grid_size=8, n_drones=2).reset(seed=2**32 - 1)  # the largest seed is fine

@@ -14,6 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
@@ -46,6 +47,7 @@ class WildfireJointEnv(gym.Env):
         self._sim = WildfireSimulator(1, self.config)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        check_seed("seed", seed)  # as the vector env: Gymnasium's own check lets True and seeds >= 2**32 through
         super().reset(seed=seed)
         if seed is not None:
             self._sim.seed(seed)

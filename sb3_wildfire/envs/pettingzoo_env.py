@@ -205,6 +205,7 @@ from __future__ import annotations
 
 import dataclasses
 import inspect
+from collections.abc import Mapping
 from typing import Any
 
 import gymnasium
@@ -214,12 +215,13 @@ from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
+from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, REWARD_INFO_KEYS, WildfireSimulator
 from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
 
-__all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
+__all__ = ["WildfireAECEnv", "WildfireParallelEnv", "env", "parallel_env", "raw_env"]
 
 
 class WildfireParallelEnv(ParallelEnv):
@@ -279,7 +281,7 @@ class WildfireParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        if seed is not None:
+        if check_seed("seed", seed) is not None:  # as the vector env: no bool, nothing beyond 2**32 - 1
             self._sim.seed(seed)
         self.agents = self.possible_agents[:]
         observations = self._sim.reset()[0]
@@ -299,6 +301,9 @@ class WildfireParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if not self.agents:
             raise RuntimeError("step() called on a finished episode: call reset() first")
+        if not isinstance(actions, Mapping):
+            kind = type(actions).__name__
+            raise TypeError(f"`actions` must be a dict of one action per live agent ({self.agents}), got {kind} {actions!r}")
         missing = [agent for agent in self.agents if actions.get(agent) is None]
         if missing:
             raise ValueError(f"`actions` has no action for {missing}; every live drone acts at every step")
@@ -421,9 +426,24 @@ def parallel_env(**kwargs: Any) -> WildfireParallelEnv:
     return WildfireParallelEnv(**kwargs)
 
 
+class WildfireAECEnv(parallel_to_aec_wrapper):
+    """PettingZoo's AEC face of :class:`WildfireParallelEnv`, checking each action when it is given.
+
+    PettingZoo's converter keeps the actions until every drone has acted, so a bad one would fail at the
+    last drone's ``step``, naming no culprit; here ``step`` refuses it at once (``TypeError`` or
+    ``ValueError`` naming the agent and the value), and the env is left as it was.
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        if not (self.terminations.get(agent) or self.truncations.get(agent)):  # a finished agent steps with None
+            check_action(f"action of {agent!r}", action)
+        super().step(action)
+
+
 def raw_env(**kwargs: Any) -> AECEnv:
     """Return the wildfire env under PettingZoo's AEC API, unwrapped (PettingZoo's ``raw_env`` convention)."""
-    return parallel_to_aec_wrapper(parallel_env(**kwargs))
+    return WildfireAECEnv(parallel_env(**kwargs))
 
 
 def env(**kwargs: Any) -> AECEnv:
