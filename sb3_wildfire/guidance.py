@@ -92,6 +92,22 @@ def wildfire_vec_env(env: VecEnv | None) -> WildfireVecEnv:
     return env
 
 
+def _demo_array(name: str, what: str) -> property:
+    """Return the property of the demonstration array ``name``: the filled rows of its storage.
+
+    Setting it (a checkpoint's whole array) makes that array the storage.
+    """
+
+    def get(self: DemoReplayBuffer) -> np.ndarray:
+        return self._demo_store[name][: self._demo_sizes[name]]
+
+    def set(self: DemoReplayBuffer, value: np.ndarray) -> None:
+        self._demo_store[name] = np.asarray(value)
+        self._demo_sizes[name] = len(self._demo_store[name])
+
+    return property(get, set, doc=f"The demonstrations' {what}, one row per drone-step.")
+
+
 class DemoReplayBuffer(ReplayBuffer):
     """SB3's ``ReplayBuffer`` plus a store of demonstration transitions, one row per drone-step.
 
@@ -107,6 +123,11 @@ class DemoReplayBuffer(ReplayBuffer):
 
     #: The demonstration arrays (saved in checkpoints beside SB3's).
     DEMO_ARRAYS = ("demo_observations", "demo_next_observations", "demo_actions", "demo_rewards", "demo_dones")
+    demo_observations = _demo_array("demo_observations", "observations")
+    demo_next_observations = _demo_array("demo_next_observations", "next observations")
+    demo_actions = _demo_array("demo_actions", "actions")
+    demo_rewards = _demo_array("demo_rewards", "rewards")
+    demo_dones = _demo_array("demo_dones", "dones (0 where a time limit cut the fire)")
 
     def __init__(
         self,
@@ -125,6 +146,8 @@ class DemoReplayBuffer(ReplayBuffer):
             buffer_size, observation_space, action_space, device, n_envs, optimize_memory_usage, handle_timeout_termination
         )
         self.protect_demos = check_bool("protect_demos", protect_demos)
+        self._demo_store: dict[str, np.ndarray] = {}
+        self._demo_sizes: dict[str, int] = {}
         self.demo_observations = np.zeros((0, *self.obs_shape), dtype=observation_space.dtype)
         self.demo_next_observations = np.zeros((0, *self.obs_shape), dtype=observation_space.dtype)
         self.demo_actions = np.zeros((0, self.action_dim), dtype=self.actions.dtype)
@@ -159,15 +182,27 @@ class DemoReplayBuffer(ReplayBuffer):
         dones = np.asarray(dones, dtype=np.float32)
         if self.handle_timeout_termination:
             dones = dones * (1.0 - np.asarray(timeouts, dtype=np.float32))
-        self.demo_observations = np.concatenate([self.demo_observations, np.asarray(obs).reshape(-1, *self.obs_shape)])
-        self.demo_next_observations = np.concatenate(
-            [self.demo_next_observations, np.asarray(next_obs).reshape(-1, *self.obs_shape)]
-        )
-        self.demo_actions = np.concatenate(
-            [self.demo_actions, np.asarray(actions).reshape(-1, self.action_dim).astype(self.demo_actions.dtype)]
-        )
-        self.demo_rewards = np.concatenate([self.demo_rewards, np.asarray(rewards, dtype=np.float32).reshape(-1)])
-        self.demo_dones = np.concatenate([self.demo_dones, dones.reshape(-1)])
+        self._append_demos("demo_observations", np.asarray(obs).reshape(-1, *self.obs_shape))
+        self._append_demos("demo_next_observations", np.asarray(next_obs).reshape(-1, *self.obs_shape))
+        self._append_demos("demo_actions", np.asarray(actions).reshape(-1, self.action_dim))
+        self._append_demos("demo_rewards", np.asarray(rewards, dtype=np.float32).reshape(-1))
+        self._append_demos("demo_dones", dones.reshape(-1))
+
+    def _append_demos(self, name: str, rows: np.ndarray) -> None:
+        """Append ``rows`` to the demonstration array ``name``, in place, doubling its storage when full.
+
+        A fire's steps are appended one at a time, so copying the whole store at every step (as
+        ``np.concatenate`` does) would cost time quadratic in the number of demonstrations; doubling
+        costs amortised constant time per row.
+        """
+        store, size = self._demo_store[name], self._demo_sizes[name]
+        end = size + len(rows)
+        if end > len(store):
+            grown = np.empty((max(end, 2 * len(store), 1024), *store.shape[1:]), dtype=store.dtype)
+            grown[:size] = store[:size]
+            store = self._demo_store[name] = grown
+        store[size:end] = rows
+        self._demo_sizes[name] = end
 
     def sample(self, batch_size: int, env: VecNormalize | None = None) -> ReplayBufferSamples:
         """Sample uniformly over the live demonstrations and the ring (SB3's own sampling when none is live)."""

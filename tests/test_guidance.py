@@ -555,3 +555,26 @@ def test_every_signature_with_guidance_keywords_has_the_same_defaults():
         defaults = {name: parameters[name].default for name in GUIDE_KWARGS if name in parameters}
         assert defaults == {name: GUIDE_KWARGS[name] for name in defaults}, function.__qualname__
         assert set(GUIDE_KWARGS) - set(defaults) <= {"margin"}, function.__qualname__  # train keeps margin's default
+
+
+def test_demonstrations_are_appended_in_place_not_copied_at_every_step():
+    from gymnasium import spaces
+
+    from sb3_wildfire.guidance import DemoReplayBuffer
+
+    observation_space = spaces.Box(-1.0, 1.0, (6,), dtype=np.float32)
+    buffer = DemoReplayBuffer(100, observation_space, spaces.Discrete(8), device="cpu", n_envs=5)
+    rng = np.random.default_rng(0)
+    steps, drones, copies = 4000, 5, 0
+    previous = buffer.demo_observations
+    for step in range(steps):  # one vector step of 5 drones at a time, as play_demonstrations appends them
+        obs = rng.random((drones, 6), dtype=np.float32)
+        buffer.add_demonstrations(obs, obs + 1, np.full(drones, step % 8), np.ones(drones), np.zeros(drones), np.zeros(drones))
+        copies += not np.shares_memory(previous, buffer.demo_observations) if len(previous) else 0
+        previous = buffer.demo_observations
+    assert buffer.n_demos == steps * drones and len(buffer.demo_actions) == steps * drones
+    assert copies <= 10  # the storage doubles: log2(20,000 / 1,024) copies, where np.concatenate made one per step
+    assert buffer.demo_observations.dtype == np.float32 and buffer.demo_actions[-1, 0] == (steps - 1) % 8
+    np.testing.assert_array_equal(buffer.demo_next_observations[-drones:], obs + 1)
+    buffer.demo_rewards = np.zeros(3, dtype=np.float32)  # a checkpoint's array replaces the storage
+    assert buffer.n_demos == 3
