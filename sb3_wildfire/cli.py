@@ -723,13 +723,13 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     except ValueError as error:
         parser.error(f"argument --storage: {error}")
     env_kwargs = _env_kwargs(parser, args)
-    if args.show_best:
-        study = open_study(storage, args.study_name)
-        if not any(t.value is not None for t in study.trials):
-            return _error(f"study {args.study_name!r} has no finished trial yet")
-        print(json.dumps(best_hyperparams(study)))
-        return 0
     try:
+        if args.show_best:
+            study = open_study(storage, args.study_name)
+            if not any(t.value is not None for t in study.trials):
+                return _error(f"study {args.study_name!r} has no finished trial yet")
+            print(json.dumps(best_hyperparams(study)))
+            return 0
         if args.create_only:
             study = open_study(storage, args.study_name)
             check_study_space(study, args.preset, args.guided)
@@ -749,7 +749,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             preset=args.preset,
             device=args.device,
         )
-    except ValueError as error:  # a study of another search space
+    except ValueError as error:  # a study of another search space, a journal that does not replay
         return _error(str(error))
     print(describe(study))
     return 0

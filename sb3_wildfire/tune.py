@@ -40,6 +40,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "STORAGE_VARIABLE",
+    "JournalFileError",
     "best_hyperparams",
     "check_study_space",
     "describe",
@@ -124,6 +125,56 @@ def _without_secret(text: str, url: str) -> str:
     return text
 
 
+class JournalFileError(ValueError):
+    """An Optuna journal file that is damaged, or crafted: its log does not replay."""
+
+
+def _journal_storage(path: str) -> optuna.storages.JournalStorage:
+    """Return Optuna's journal storage of the file at ``path``, whose replay of a bad log raises :class:`JournalFileError`.
+
+    Optuna replays the log on opening and at every read (other workers append to it), trusting each line:
+    a damaged or crafted line fails there with an ``AssertionError``, ``KeyError`` or ``TypeError`` deep in
+    Optuna. Here any of them is a ``ValueError`` naming the file.
+    """
+    optuna = import_optuna()
+    from optuna.storages.journal import JournalFileBackend
+
+    class CheckedJournalStorage(optuna.storages.JournalStorage):  # type: ignore[misc, name-defined]
+        def _sync_with_backend(self) -> None:
+            try:
+                super()._sync_with_backend()
+            except (AssertionError, AttributeError, IndexError, KeyError, TypeError, ValueError) as error:
+                raise JournalFileError(
+                    f"`storage` journal file {path!r} is damaged or not an Optuna journal: {type(error).__name__}: {error}"
+                ) from None
+
+    _check_journal_lines(path)
+    return CheckedJournalStorage(JournalFileBackend(path))
+
+
+def _check_journal_lines(path: str) -> None:
+    """Raise :class:`JournalFileError` unless every finished line of the journal at ``path`` is a JSON object.
+
+    Optuna skips a last line that does not decode (it takes it for a write in progress) and appends after
+    it, which breaks the file for good; a write in progress has no line end yet, so a finished line that
+    does not decode is damage, refused before anything is written.
+    """
+    if not os.path.isfile(path):
+        return  # Optuna creates it
+    with open(path, "rb") as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.endswith(b"\n"):
+                break  # a worker is writing it
+            try:
+                entry = json.loads(line)
+            except ValueError as error:
+                entry = error
+            if not isinstance(entry, dict):
+                raise JournalFileError(
+                    f"`storage` journal file {path!r} is damaged or not an Optuna journal: line {number} is not a JSON object"
+                )
+
+
 def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     """Return an Optuna storage for ``url``.
 
@@ -152,9 +203,7 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             raise ValueError(f"`storage` journal file {path!r}: folder {folder!r} does not exist")
-        from optuna.storages.journal import JournalFileBackend
-
-        return optuna.storages.JournalStorage(JournalFileBackend(path))
+        return _journal_storage(path)
     scheme = url.split(":", 1)[0].split("+", 1)[0]
     if "://" not in url or scheme not in _RDB_SCHEMES:
         raise ValueError(

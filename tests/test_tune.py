@@ -290,3 +290,34 @@ def test_the_storage_url_can_come_from_an_environment_variable(tmp_path):
     result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert result.returncode == 2 and "argument --storage" in result.stderr and "SB3_WILDFIRE_STORAGE" in result.stderr
     assert len(result.stderr.strip().splitlines()[-1]) > 0 and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    "log",
+    [
+        "not json\n",
+        '{"op_code": 0, "worker_id": "x", "study_name": "madqn", "directions": [1]}\n{"op_code": 99}\n',  # an unknown op
+        '{"op_code": 0}\n',  # a study without its name
+        "[1, 2]\n",  # a line that is not an object
+        '{"op_code": 0, "worker_id": "x", "study_name": "madqn", "directions": "up"}\n',
+    ],
+)
+def test_a_crafted_journal_is_one_line_and_left_as_it_was(log, tmp_path):
+    journal = tmp_path / "crafted.log"
+    journal.write_text(log)
+    for command in (
+        ["tune", "--storage", f"journal:{journal}", "--create-only"],
+        ["tune", "--storage", f"journal:{journal}", "--show-best"],
+        ["experiment", "ablation", "--seeds", "1", "--storage", f"journal:{journal}", "--output", tmp_path / "out"],
+    ):
+        result = subprocess.run(
+            [sys.executable, "-m", "sb3_wildfire.cli", *map(str, command)],
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
+        last = result.stderr.strip().splitlines()[-1]  # argparse's usage, then the error in one line
+        assert "error: argument --storage: `storage` journal file" in last and "is damaged or not an Optuna journal" in last
+    assert journal.read_text() == log and sorted(p.name for p in tmp_path.iterdir()) == ["crafted.log"]
