@@ -114,8 +114,10 @@ def test_max_cycles_changes_go_through_a_validated_config():
     env = sb3_wildfire.parallel_env(grid_size=8)
     env.max_cycles = 77
     assert env.config.max_cycles == 77 and env.config == WildfireConfig(grid_size=8, max_cycles=77)
-    with pytest.raises(ValueError, match="`max_cycles` must be >= 1, got 0"):
+    with pytest.raises(ValueError, match=r"`max_cycles` must be in \[1, 10000\], got 0"):
         env.max_cycles = 0
+    with pytest.raises(ValueError, match=r"`max_cycles` must be in \[1, 10000\], got 1000000000"):
+        env.max_cycles = 10**9
     with pytest.raises(TypeError, match="`max_cycles` must be an int"):
         env.max_cycles = 1.5
     assert env.max_cycles == 77

@@ -157,7 +157,7 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 
 `log_temperature`: the 3x3 map in log temperature (True) or raw temperature (ablation switch).
 
-`max_cycles`: the step cap; after `max_cycles` steps every drone is truncated.
+`max_cycles`: the step cap (1 to 10,000); after `max_cycles` steps every drone is truncated.
 
 `wind_speed`: V in m/s (0 to 40; 0 = no wind).
 
