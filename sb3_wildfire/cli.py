@@ -407,7 +407,7 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
     from sb3_wildfire.evaluation import check_model_fits
 
     try:
-        config = WildfireConfig(**env_kwargs)
+        config = WildfireConfig(**env_kwargs).require_drones()
         check_model_fits(model, drone_observation_space(config), drone_action_space(), config)
     except ValueError as error:
         raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
