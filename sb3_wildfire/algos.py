@@ -39,6 +39,7 @@ __all__ = [
     "load_model",
     "model_record",
     "recorded_env_kwargs",
+    "safe_custom_objects",
     "stamp_model",
 ]
 
@@ -458,6 +459,25 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     )
 
 
+def safe_custom_objects(path: str | os.PathLike) -> dict[str, Any]:
+    """Check the SB3 model zip at ``path`` as :func:`load_model` does; return its pickled entries, safely unpickled.
+
+    Given as ``custom_objects`` to SB3's ``load``, they leave SB3 nothing to unpickle (the weights it reads
+    with ``torch.load(weights_only=True)``). A missing, damaged or foreign file, or an entry that names or
+    builds anything outside :mod:`sb3_wildfire.common.safe_pickle`'s allow-list, raises :class:`ModelFileError`.
+
+    :param path: the model's zip
+    """
+    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
+
+    path = Path(path)
+    _read_model_data(path)
+    try:
+        return model_custom_objects(path)
+    except UnsafePickleError as error:
+        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
+
+
 def load_model(
     path: str | os.PathLike, env: Any = None, *, algo: str | None = None, device: str = "cpu", **kwargs: Any
 ) -> BaseAlgorithm:
@@ -477,7 +497,6 @@ def load_model(
         a model saved on any device loads on any other
     :param kwargs: more keyword arguments of SB3's ``load``
     """
-    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
     from sb3_wildfire.common.validation import check_device
 
     check_device("device", device)
@@ -487,11 +506,7 @@ def load_model(
         algo = algo_of_model_file(path)
     else:
         ALGOS[algo]  # validates the name and the extra
-        _read_model_data(path)
-    try:
-        custom_objects = {**model_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
-    except UnsafePickleError as error:
-        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
+    custom_objects = {**safe_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
     _check_spaces(path, custom_objects)
     _check_weight_files(path)
     try:

@@ -12,8 +12,9 @@ import dataclasses
 import functools
 import inspect
 import json
+import re
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,12 +22,12 @@ from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
 from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.files import UnsafeFileError
-from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
+from sb3_wildfire.common.validation import MAX_THREADS, check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
-from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
+from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance, guide_names
 from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import train
@@ -96,6 +97,16 @@ def _int_at_least(low: int) -> Callable[[str], int]:
     return parse
 
 
+def _int_in(low: int, high: int) -> Callable[[str], int]:
+    """Return an argparse type: an integer in ``[low, high]``, checked by :func:`check_int`."""
+
+    def parse(text: str) -> int:
+        return int(_argument(lambda: check_int("value", _int(text), low, high)))
+
+    parse.__name__ = f"int in [{low}, {high}]"
+    return parse
+
+
 def _positive_float(text: str) -> float:
     """Parse a finite number > 0, checked by :func:`check_float`."""
     return float(_argument(lambda: check_float("value", _float(text), 0.0, low_open=True)))
@@ -110,6 +121,11 @@ def _hyperparams(text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
     return value
+
+
+def _threads(text: str) -> int:
+    """Parse a thread count in [1, MAX_THREADS], checked by :func:`check_threads`."""
+    return int(_argument(lambda: check_threads("value", _int(text))))
 
 
 def _seed(text: str) -> int:
@@ -165,7 +181,7 @@ def _env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> di
     kwargs = {field.name: getattr(args, field.name) for field in _ENV_FIELDS if hasattr(args, field.name)}
     kwargs = scenario_kwargs(getattr(args, "scenario", None), kwargs)
     try:
-        WildfireConfig(**kwargs)
+        WildfireConfig(**kwargs).require_drones()  # every command plays drones
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return kwargs
@@ -221,7 +237,9 @@ def _add_train(commands: Any) -> None:
     _add_guide_arguments(new_run)
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     threads = default(train, "threads")
-    parser.add_argument("--threads", type=_int_at_least(1), default=threads, help=f"torch threads (default: {threads})")
+    parser.add_argument(
+        "--threads", type=_threads, default=threads, help=f"torch threads, 1 to {MAX_THREADS} (default: {threads})"
+    )
     parser.add_argument(
         "--progress-bar",
         action=argparse.BooleanOptionalAction,
@@ -272,6 +290,13 @@ def _add_device_argument(parser: Any, what: str) -> None:
 
 def _device(text: str) -> str:
     return str(_argument(lambda: check_device("value", text)))
+
+
+def _fps(text: str) -> float:
+    """Parse a frame rate :func:`~sb3_wildfire.envs.render.save_video` can write (checked before the fire)."""
+    from sb3_wildfire.envs.render import check_fps
+
+    return float(_argument(lambda: check_fps(_float(text))))
 
 
 def _unit_float(text: str) -> float:
@@ -393,7 +418,7 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
     from sb3_wildfire.evaluation import check_model_fits
 
     try:
-        config = WildfireConfig(**env_kwargs)
+        config = WildfireConfig(**env_kwargs).require_drones()
         check_model_fits(model, drone_observation_space(config), drone_action_space(), config)
     except ValueError as error:
         raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
@@ -407,7 +432,7 @@ def _add_evaluate(commands: Any) -> None:
     parser.add_argument("--seed", type=_seed, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
-    parser.add_argument("--threads", type=_int_at_least(1), default=1, help="torch threads (default: 1)")
+    parser.add_argument("--threads", type=_threads, default=1, help=f"torch threads, 1 to {MAX_THREADS} (default: 1)")
     _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_evaluate, parser))
@@ -427,7 +452,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def _add_render(commands: Any) -> None:
-    from sb3_wildfire.envs.render import save_video
+    from sb3_wildfire.envs.render import FPS_RANGE, save_video
 
     parser = commands.add_parser("render", help="one fire played by a model, as a GIF or an MP4")
     _add_model_arguments(parser)
@@ -436,8 +461,8 @@ def _add_render(commands: Any) -> None:
     )
     parser.add_argument("--overwrite", action="store_true", help="replace --output if it exists (never through a link)")
     parser.add_argument("--seed", type=_seed, default=0, help="seed of the fire (default: 0)")
-    fps = _default(save_video, "fps")
-    parser.add_argument("--fps", type=_positive_float, default=fps, help=f"frames per second (default: {fps:g})")
+    fps, (low, high) = _default(save_video, "fps"), FPS_RANGE
+    parser.add_argument("--fps", type=_fps, default=fps, help=f"frames per second, {low:g} to {high:g} (default: {fps:g})")
     _add_device_argument(parser, "the model")
     _add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_render, parser))
@@ -447,7 +472,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import numpy as np
 
     from sb3_wildfire.envs.render import check_video_path, legend, save_video
-    from sb3_wildfire.episodes import record_episode
+    from sb3_wildfire.episodes import play_episode
 
     output = Path(args.output)
     try:  # the name first: a wrong suffix or a missing extra fails before the fire is played
@@ -465,10 +490,17 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
-    frames, info = record_episode(model, seed=args.seed, annotate=True, **env_kwargs)
-    key = legend(frames[0].shape[1])
-    save_video([np.concatenate([frame, key], axis=0) for frame in frames], output, fps=args.fps)
-    print(f"{output}: {len(frames)} frames, score {info['score']:.3f}")
+    played: list[Any] = [0, {}]  # frames so far, the last info
+
+    def keyed_frames() -> Iterator[Any]:  # to the writer as they come: the memory does not grow with the fire
+        key = None
+        for frame, info in play_episode(model, seed=args.seed, annotate=True, **env_kwargs):
+            key = legend(frame.shape[1]) if key is None else key
+            played[:] = [played[0] + 1, info]
+            yield np.concatenate([frame, key], axis=0)
+
+    save_video(keyed_frames(), output, fps=args.fps)
+    print(f"{output}: {played[0]} frames, score {played[1]['score']:.3f}")
     return 0
 
 
@@ -526,7 +558,12 @@ def _add_experiment(commands: Any) -> None:
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(_default(jobs_for, "seeds"))
     timesteps, final = _default(jobs_for, "timesteps"), _default(jobs_for, "final_episodes")
-    parser.add_argument("--seeds", type=_int_at_least(1), default=seeds, help=f"seeds per configuration (default: {seeds})")
+    parser.add_argument(
+        "--seeds",
+        type=_int_in(1, MAX_SEEDS),
+        default=seeds,
+        help=f"seeds per configuration, 1 to {MAX_SEEDS} (default: {seeds})",
+    )
     parser.add_argument(
         "--timesteps", type=_int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
     )
@@ -535,7 +572,11 @@ def _add_experiment(commands: Any) -> None:
     )
     workers = _default(run_jobs, "workers")
     parser.add_argument("--workers", type=_int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
-    parser.add_argument("--storage", default=None, help="spread the jobs over machines through this Optuna storage")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="spread the jobs over machines through this Optuna storage (as tune's; env:NAME reads it from variable NAME)",
+    )
     parser.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
     parser.add_argument(
         "--summary-only",
@@ -651,7 +692,8 @@ def _add_tune(commands: Any) -> None:
     parser.add_argument(
         "--storage",
         default=None,
-        help="journal:PATH, a .log file, or an RDB URL such as postgresql://... (default: in memory)",
+        help="journal:PATH, a .log file, an RDB URL such as postgresql://..., or env:NAME, the URL in the environment "
+        "variable NAME, which keeps a password off the command line (default: in memory)",
     )
     parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
     parser.add_argument("--n-trials", type=_int_at_least(0), default=10, help="trials this worker runs (default: 10)")
@@ -659,10 +701,11 @@ def _add_tune(commands: Any) -> None:
         ("--timesteps", "timesteps", 1, "training timesteps per trial"),
         ("--n-envs", "n_envs", 1, "forests per trial"),
         ("--eval-episodes", "eval_episodes", 1, "fires of each trial's evaluation"),
-        ("--threads", "threads", 1, "torch threads"),
+        ("--threads", "threads", 1, f"torch threads, 1 to {MAX_THREADS}"),
     ):
         value = _default(run_worker, name)
-        parser.add_argument(flag, type=_int_at_least(low), default=value, help=f"{text} (default: {value})")
+        kind = _threads if name == "threads" else _int_at_least(low)
+        parser.add_argument(flag, type=kind, default=value, help=f"{text} (default: {value})")
     parser.add_argument("--seed", type=_seed, default=None, help="seed of this worker's sampler (default: fresh)")
     parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
     parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
@@ -691,13 +734,13 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     except ValueError as error:
         parser.error(f"argument --storage: {error}")
     env_kwargs = _env_kwargs(parser, args)
-    if args.show_best:
-        study = open_study(storage, args.study_name)
-        if not any(t.value is not None for t in study.trials):
-            return _error(f"study {args.study_name!r} has no finished trial yet")
-        print(json.dumps(best_hyperparams(study)))
-        return 0
     try:
+        if args.show_best:
+            study = open_study(storage, args.study_name)
+            if not any(t.value is not None for t in study.trials):
+                return _error(f"study {args.study_name!r} has no finished trial yet")
+            print(json.dumps(best_hyperparams(study)))
+            return 0
         if args.create_only:
             study = open_study(storage, args.study_name)
             check_study_space(study, args.preset, args.guided)
@@ -717,7 +760,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             preset=args.preset,
             device=args.device,
         )
-    except ValueError as error:  # a study of another search space
+    except ValueError as error:  # a study of another search space, a journal that does not replay
         return _error(str(error))
     print(describe(study))
     return 0
@@ -735,7 +778,10 @@ def _add_bench(commands: Any) -> None:
     target, preset, seed = _default(bench_train, "target"), _default(bench_train, "preset"), _default(bench_train, "seed")
     fires = _default(bench_train, "eval_episodes")
     parser.add_argument(
-        "--target", type=_float, default=target, help=f"train: the {fires}-fire score to reach (default: {target})"
+        "--target",
+        type=_unit_float,
+        default=target,
+        help=f"train: the {fires}-fire score to reach, 0 to 1 (default: {target})",
     )
     parser.add_argument("--seed", type=_seed, default=seed, help=f"train: the training seed (default: {seed})")
     parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
@@ -843,10 +889,22 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 # ------------------------------------------------------------------------ main
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, reading every negative number (``-1e3``, ``-inf``, ``-nan``) as a value, not as a flag.
+
+    argparse takes ``-5`` and ``-.5`` for values but ``-1e3`` and ``-inf`` for unknown flags ("expected one
+    argument"). No flag of ours starts with a digit, ``inf`` or ``nan``, so each such word is a value, which
+    the flag's type then accepts or refuses (``-inf`` where a finite number is needed) in one line.
+    Subcommands' parsers are of this class too (``add_subparsers`` makes parsers of the parser's class).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3."
-    )
+    parser = _Parser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for add in (_add_train, _add_evaluate, _add_render, _add_baseline, _add_experiment, _add_plot, _add_tune, _add_bench):

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
-from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
+from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.runs import (
@@ -231,7 +231,7 @@ def train(
     check_int("keep_checkpoints", keep_checkpoints, 1)
     check_int("eval_freq", eval_freq, 0)
     check_int("eval_episodes", eval_episodes, 1)
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_int("log_interval", log_interval, 0)
     check_device("device", device)
     if stop_score is not None:
@@ -311,7 +311,7 @@ def resume(
     evaluations of its first attempt are kept aside in ``eval.partial-N`` (its TensorBoard events stay, in
     their own ``tb/ALGO_N``).
     """
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_int("log_interval", log_interval, 0)
     check_device("device", device)
     run_dir = Path(run_dir)

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
 from sb3_wildfire.algos import PRESETS
-from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed
+from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.train import train
@@ -39,6 +39,8 @@ if TYPE_CHECKING:
     import optuna
 
 __all__ = [
+    "STORAGE_VARIABLE",
+    "JournalFileError",
     "best_hyperparams",
     "check_study_space",
     "describe",
@@ -51,6 +53,8 @@ __all__ = [
 ]
 
 _RDB_SCHEMES = ("sqlite", "postgresql", "postgres", "mysql")
+#: The environment variable the README suggests for ``--storage env:SB3_WILDFIRE_STORAGE`` (any name works).
+STORAGE_VARIABLE = "SB3_WILDFIRE_STORAGE"
 
 
 def import_optuna() -> Any:
@@ -64,49 +68,133 @@ def import_optuna() -> Any:
     return optuna
 
 
+#: What comes before a URL's authority: a scheme and its slashes (``postgresql://``, ``postgresql:/``).
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:/+")
+#: A password in a URL's query (``?password=...``, also ``passwd`` and ``pwd``), as SQLAlchemy passes them on.
+_QUERY_PASSWORD = re.compile(r"(?i)(?<![^?&])((?:password|passwd|pwd)=)([^&]*)")
+
+
+def _password_span(url: str) -> tuple[int, int] | None:
+    """Return where the password of ``url`` (``user:PASSWORD@host``) starts and ends, or ``None``.
+
+    This is SQLAlchemy's parse (:func:`sqlalchemy.engine.make_url`: the user name runs to the first ``:``
+    and holds no ``/``; the password follows), except that the password runs to the *last* ``@`` rather than
+    the first, so a password holding ``@``, ``?``, ``//`` or ``:`` is masked whole, however it is read.
+    """
+    scheme = _SCHEME.match(url)
+    start = scheme.end() if scheme else 0
+    colon = url.find(":", start)
+    if colon < 0 or "/" in url[start:colon]:
+        return None
+    end = url.rfind("@", colon)
+    return (colon + 1, end) if end >= 0 else None
+
+
 def _password(url: str) -> str:
     """Return the password of ``url`` as written (``user:PASSWORD@host``), or ``""``."""
-    main = url.partition("?")[0]
-    if "@" not in main:
-        return ""
-    head = main.rpartition("@")[0]
-    credentials = head.rpartition("//")[2] if "//" in head else head.rpartition("/")[2]
-    return credentials.partition(":")[2] if ":" in credentials else ""
+    span = _password_span(url)
+    return url[span[0] : span[1]] if span else ""
+
+
+def _query(url: str) -> tuple[str, str]:
+    """Split ``url`` before the query (the first ``?`` after the password, if any): ``(main, "?query")``."""
+    span = _password_span(url)
+    question = url.find("?", span[1] if span else 0)
+    return (url, "") if question < 0 else (url[:question], url[question:])
 
 
 def mask_url(url: str) -> str:
     """Return ``url`` with every password replaced by ``***``, for printing.
 
-    Both ``user:PASSWORD@host`` (whatever the slashes before it) and a ``password=`` query parameter.
+    Both ``user:PASSWORD@host`` (whatever the slashes before it, and whatever the password holds: ``@``,
+    ``?``, ``//``) and a ``password=`` query parameter.
     """
-    password = _password(url)
-    main, question, query = url.partition("?")
-    if password:
-        head, _, host = main.rpartition("@")
-        main = f"{head[: len(head) - len(password) - 1]}:***@{host}"
-    query = re.sub(r"(?i)\b((?:password|passwd|pwd)=)[^&]*", r"\1***", query)
-    return main + question + query
+    span = _password_span(url)
+    if span:
+        url = f"{url[: span[0]]}***{url[span[1] :]}"
+    main, query = _query(url)
+    return main + _QUERY_PASSWORD.sub(r"\1***", query)
 
 
 def _without_secret(text: str, url: str) -> str:
     """Return ``text`` with the passwords of ``url`` masked wherever they appear (drivers may echo them)."""
-    secrets = {_password(url), *re.findall(r"(?i)\b(?:password|passwd|pwd)=([^&]*)", url.partition("?")[2])}
+    secrets = {_password(url), *(value for _, value in _QUERY_PASSWORD.findall(_query(url)[1]))}
     text = text.replace(url, mask_url(url))
     for secret in sorted(filter(None, secrets), key=len, reverse=True):
         text = text.replace(secret, "***").replace(unquote(secret), "***")
     return text
 
 
+class JournalFileError(ValueError):
+    """An Optuna journal file that is damaged, or crafted: its log does not replay."""
+
+
+def _journal_storage(path: str) -> optuna.storages.JournalStorage:
+    """Return Optuna's journal storage of the file at ``path``, whose replay of a bad log raises :class:`JournalFileError`.
+
+    Optuna replays the log on opening and at every read (other workers append to it), trusting each line:
+    a damaged or crafted line fails there with an ``AssertionError``, ``KeyError`` or ``TypeError`` deep in
+    Optuna. Here any of them is a ``ValueError`` naming the file.
+    """
+    optuna = import_optuna()
+    from optuna.storages.journal import JournalFileBackend
+
+    class CheckedJournalStorage(optuna.storages.JournalStorage):  # type: ignore[misc, name-defined]
+        def _sync_with_backend(self) -> None:
+            try:
+                super()._sync_with_backend()
+            except (AssertionError, AttributeError, IndexError, KeyError, TypeError, ValueError) as error:
+                raise JournalFileError(
+                    f"`storage` journal file {path!r} is damaged or not an Optuna journal: {type(error).__name__}: {error}"
+                ) from None
+
+    _check_journal_lines(path)
+    return CheckedJournalStorage(JournalFileBackend(path))
+
+
+def _check_journal_lines(path: str) -> None:
+    """Raise :class:`JournalFileError` unless every finished line of the journal at ``path`` is a JSON object.
+
+    Optuna skips a last line that does not decode (it takes it for a write in progress) and appends after
+    it, which breaks the file for good; a write in progress has no line end yet, so a finished line that
+    does not decode is damage, refused before anything is written.
+    """
+    if not os.path.isfile(path):
+        return  # Optuna creates it
+    with open(path, "rb") as handle:
+        for number, line in enumerate(handle, start=1):
+            if not line.endswith(b"\n"):
+                break  # a worker is writing it
+            try:
+                entry = json.loads(line)
+            except ValueError as error:
+                entry = error
+            if not isinstance(entry, dict):
+                raise JournalFileError(
+                    f"`storage` journal file {path!r} is damaged or not an Optuna journal: line {number} is not a JSON object"
+                )
+
+
 def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
     """Return an Optuna storage for ``url``.
 
     ``None`` is in memory (one process); ``journal:PATH`` or a path ending in ``.log``/``.journal`` a journal
-    file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database. Anything
-    else, or a server that does not answer, raises ``ValueError``; its message shows the URL with the
-    password masked (:func:`mask_url`).
+    file; an SQLAlchemy URL (``sqlite:///...``, ``postgresql://...``, ``mysql://...``) a database;
+    ``env:NAME`` the URL held by the environment variable ``NAME`` (e.g. :data:`STORAGE_VARIABLE`), which
+    keeps a password off the command line and out of the process list. Anything else, or a server that does
+    not answer, raises ``ValueError``; its message shows the URL with the password masked (:func:`mask_url`).
     """
     if url is None:
         return None
+    if url.startswith("env:"):
+        name = url.removeprefix("env:")
+        value = os.environ.get(name, "") if name else ""
+        if not value:
+            raise ValueError(
+                f"`storage` {url!r} names an environment variable that is not set or empty: "
+                f"set it to the storage URL, e.g. export {name or STORAGE_VARIABLE}=postgresql://user:password@host/db"
+            )
+        url = value
     optuna = import_optuna()
     if url.startswith("journal:") or url.endswith((".log", ".journal")):
         path = url.removeprefix("journal:")
@@ -115,9 +203,7 @@ def make_storage(url: str | None) -> optuna.storages.BaseStorage | None:
         folder = os.path.dirname(os.path.abspath(path))
         if not os.path.isdir(folder):
             raise ValueError(f"`storage` journal file {path!r}: folder {folder!r} does not exist")
-        from optuna.storages.journal import JournalFileBackend
-
-        return optuna.storages.JournalStorage(JournalFileBackend(path))
+        return _journal_storage(path)
     scheme = url.split(":", 1)[0].split("+", 1)[0]
     if "://" not in url or scheme not in _RDB_SCHEMES:
         raise ValueError(
@@ -249,7 +335,7 @@ def run_worker(
     check_int("timesteps", timesteps, 1)
     check_int("n_envs", n_envs, 1)
     check_int("eval_episodes", eval_episodes, 1)
-    check_int("threads", threads, 1)
+    check_threads("threads", threads)
     check_seed("seed", seed)
     check_choice("preset", preset, PRESETS)
     device = check_device("device", device)
