@@ -32,10 +32,10 @@ __all__ = [
 ]
 
 if TYPE_CHECKING:
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.envs.config import WildfireConfig
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
+    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.pretrained import pretrained_info, pretrained_model_path
 
 __getattr__ = lazy_getattr(
@@ -48,7 +48,7 @@ __getattr__ = lazy_getattr(
         "raw_env": "sb3_wildfire.envs.pettingzoo_env",
         "make_vec_env": "sb3_wildfire.envs.vec_env",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
-        "load_model": "sb3_wildfire.algos",
+        "load_model": "sb3_wildfire.model_files",
         "pretrained_model_path": "sb3_wildfire.pretrained",
         "pretrained_info": "sb3_wildfire.pretrained",
     },

@@ -1,22 +1,21 @@
-"""The algorithm registry, as rl-zoo3's ``ALGOS``, and loading a model file of any of them.
+"""The algorithm registry, as rl-zoo3's ``ALGOS``: one entry per algorithm, from which everything else derives.
 
-``ALGOS["dqn"]`` is SB3's ``DQN``; the classes are imported on first access, so the names (``list(ALGOS)``)
-cost nothing to read. Every model :func:`sb3_wildfire.train.train` builds carries a ``wildfire`` record
-(:data:`MODEL_RECORD`: the algorithm's name, the package version and the environment keywords), which SB3
-saves inside the zip with the rest of the model's data; :func:`load_model` takes the algorithm from it.
+An :class:`Algorithm` entry names the class (imported on first use, so ``list(ALGOS)`` costs nothing), the extra
+that installs it, the entries its model files hold beyond SB3's common ones and the classes they pickle (what the
+safe loader of :mod:`sb3_wildfire.model_files` accepts), how its files are recognised, and its hyperparameter
+defaults. ``train --algo``, the presets, the run folders, the sweeps and the loader all read :data:`ALGORITHMS`;
+:func:`register_algorithm` adds one. Every model :func:`sb3_wildfire.train.train` builds carries a ``wildfire``
+record (:data:`MODEL_RECORD`: the algorithm's name, the package version and the environment keywords), which SB3
+saves inside the zip with the rest of the model's data.
+
+This module is a leaf of the import graph: it imports nothing of the package but :mod:`sb3_wildfire.common`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
-import json
-import math
-import os
-import pickle
-import re
-import zipfile
 from collections.abc import Iterator, Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.validation import check_choice
@@ -25,21 +24,27 @@ if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
 __all__ = [
+    "ALGORITHMS",
     "ALGOS",
-    "ALGO_NAMES",
-    "GUIDED_ALGOS",
-    "MODEL_DATA_KEYS",
+    "ALGO_NAMES",  # noqa: F822 (served by __getattr__ from the registry)
+    "COMMON_DATA_KEYS",
+    "GUIDED_ALGOS",  # noqa: F822 (served by __getattr__ from the registry)
+    "MODEL_DATA_KEYS",  # noqa: F822 (served by __getattr__ from the registry)
     "MODEL_RECORD",
+    "OFF_POLICY_DATA_KEYS",
+    "ON_POLICY_DATA_KEYS",
     "PRESETS",
-    "ModelFileError",
+    "Algorithm",
     "UnknownAlgorithmError",
     "algo_name",
-    "algo_of_model_file",
+    "algo_names",
     "algorithm_class",
-    "load_model",
+    "guided_algos",
+    "model_data_keys",
     "model_record",
+    "pickled_classes",
     "recorded_env_kwargs",
-    "safe_custom_objects",
+    "register_algorithm",
     "stamp_model",
 ]
 
@@ -48,17 +53,116 @@ PRESETS = ("tuned", "paper")
 #: Name of the attribute (and of the key in a saved zip's ``data``) holding the model's own record.
 MODEL_RECORD = "wildfire"
 
-#: The algorithms, by name: where each class lives, and the extra that installs it.
-_ALGO_CLASSES = {
-    "dqn": ("stable_baselines3", "DQN", None),
-    "ppo": ("stable_baselines3", "PPO", None),
-    "a2c": ("stable_baselines3", "A2C", None),
-    "qrdqn": ("sb3_contrib", "QRDQN", "contrib"),
-    "guided-dqn": ("sb3_wildfire.guidance", "GuidedDQN", None),
-    "guided-qrdqn": ("sb3_wildfire.guidance", "GuidedQRDQN", "contrib"),
-}
-#: The guided algorithms (:mod:`sb3_wildfire.guidance`), by the algorithm each guides.
-GUIDED_ALGOS = {"dqn": "guided-dqn", "qrdqn": "guided-qrdqn"}
+#: The entries of a model zip's ``data`` that SB3 writes for every algorithm (plus our record). SB3's ``load``
+#: copies every entry onto the model and gives an ``env`` entry to ``gym.make``, which imports the module it
+#: names, so a file with an entry neither here nor in its algorithm's :attr:`Algorithm.data_keys` is refused.
+COMMON_DATA_KEYS = frozenset(
+    {
+        "_current_progress_remaining", "_episode_num", "_last_episode_starts", "_last_obs", "_last_original_obs",
+        "_n_calls", "_n_updates", "_num_timesteps_at_start", "_stats_window_size", "_total_timesteps",
+        "action_noise", "action_space", "ep_info_buffer", "ep_success_buffer", "learning_rate", "lr_schedule",
+        "n_envs", "num_timesteps", "observation_space", "policy_class", "policy_kwargs", "seed", "start_time",
+        "tensorboard_log", "verbose", "sde_sample_freq", "use_sde", "gamma", MODEL_RECORD,
+    }
+)  # fmt: skip
+#: The entries SB3's off-policy algorithms (DQN's family) add to a model zip's ``data``.
+OFF_POLICY_DATA_KEYS = frozenset(
+    {
+        "batch_norm_stats", "batch_norm_stats_target", "batch_size", "buffer_size", "exploration_final_eps",
+        "exploration_fraction", "exploration_initial_eps", "exploration_rate", "exploration_schedule",
+        "gradient_steps", "learning_starts", "max_grad_norm", "optimize_memory_usage", "replay_buffer_class",
+        "replay_buffer_kwargs", "target_update_interval", "tau", "train_freq", "use_sde_at_warmup",
+    }
+)  # fmt: skip
+#: The entries SB3's on-policy algorithms (A2C's family) add; PPO adds ``_PPO_KEYS`` to them.
+ON_POLICY_DATA_KEYS = frozenset(
+    {
+        "ent_coef", "gae_lambda", "max_grad_norm", "n_steps", "normalize_advantage", "rollout_buffer_class",
+        "rollout_buffer_kwargs", "vf_coef",
+    }
+)  # fmt: skip
+_PPO_KEYS = frozenset({"batch_size", "clip_range", "clip_range_vf", "n_epochs", "target_kl"})
+#: The guided algorithms' own entries (:mod:`sb3_wildfire.guidance`).
+_GUIDANCE_KEYS = frozenset(
+    {
+        "guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight", "margin",
+        "pretrain_steps", "demo_lengths", "_guide_rng_state",
+    }
+)  # fmt: skip
+
+
+@dataclasses.dataclass(frozen=True)
+class Algorithm:
+    """One entry of :data:`ALGORITHMS`.
+
+    :param name: its name on every road (``--algo``, run folders ``NAME_N``, model records)
+    :param module: the module that holds its class
+    :param class_name: the class's name there
+    :param extra: the extra of this package that installs it (``None``: a core dependency)
+    :param data_keys: the entries its model zips' ``data`` hold beyond :data:`COMMON_DATA_KEYS`
+    :param pickled_classes: ``{module: names}`` of the classes its files pickle (its policy classes, its
+        buffer class), which the safe unpickler may resolve for it
+    :param policy_modules: prefixes of the policy class's module that identify a file of this algorithm
+        when nothing else says (``stable_baselines3.dqn.``); empty where the policy class is shared
+    :param guides: the algorithm it adds heuristic guidance to (``None`` for a plain algorithm)
+    :param off_policy: whether it learns from a replay buffer (checkpoints keep it)
+    :param defaults: ``"module:function"`` returning its keyword arguments, called as
+        ``function(preset, total_timesteps, grid_size, weather)`` (:func:`sb3_wildfire.hyperparams.default_hyperparams`)
+    """
+
+    name: str
+    module: str
+    class_name: str
+    extra: str | None = None
+    data_keys: frozenset[str] = frozenset()
+    pickled_classes: Mapping[str, frozenset[str]] = dataclasses.field(default_factory=dict)
+    policy_modules: tuple[str, ...] = ()
+    guides: str | None = None
+    off_policy: bool = True
+    defaults: str = "sb3_wildfire.hyperparams:shared_network_defaults"
+
+    def load_class(self) -> type[BaseAlgorithm]:
+        """Import and return the class, with an error naming the extra it needs."""
+        try:
+            return getattr(importlib.import_module(self.module), self.class_name)
+        except ImportError as error:
+            if self.extra is None:
+                raise
+            package = "sb3-contrib" if self.extra == "contrib" else self.module.split(".")[0].replace("_", "-")
+            raise ImportError(
+                f"{self.class_name} needs {package}: install the `{self.extra}` extra, "
+                f"pip install 'sb3-wildfire[{self.extra}]'"
+            ) from error
+
+    def default_kwargs(self, preset: str, total_timesteps: int, grid_size: int = 32, weather: Any = None) -> dict[str, Any]:
+        """Return its keyword arguments for ``preset`` (a new dict), from :attr:`defaults`."""
+        module, function = self.defaults.split(":")
+        return dict(getattr(importlib.import_module(module), function)(preset, total_timesteps, grid_size, weather))
+
+
+#: Every algorithm sb3-wildfire trains, by name, in the order the command line lists them.
+ALGORITHMS: dict[str, Algorithm] = {}
+
+
+def register_algorithm(algorithm: Algorithm, *, overwrite: bool = False) -> Algorithm:
+    """Add ``algorithm`` to :data:`ALGORITHMS`: ``--algo``, the loader, the run folders and the presets see it.
+
+    :param algorithm: the entry
+    :param overwrite: replace an entry of the same name instead of refusing
+    """
+    if not isinstance(algorithm, Algorithm):
+        raise TypeError(f"`algorithm` must be an Algorithm entry, got {type(algorithm).__name__}")
+    name = algorithm.name
+    if not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
+        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    if name in ALGORITHMS and not overwrite:
+        raise ValueError(f"algorithm {name!r} is already registered; pass overwrite=True to replace it")
+    if algorithm.guides is not None and algorithm.guides not in ALGORITHMS:
+        raise ValueError(f"`guides` must name a registered algorithm, got {algorithm.guides!r}")
+    if ":" not in algorithm.defaults:
+        raise ValueError(f"`defaults` must be 'module:function', got {algorithm.defaults!r}")
+    ALGORITHMS[name] = algorithm
+    return algorithm
 
 
 class UnknownAlgorithmError(KeyError, ValueError):
@@ -69,173 +173,79 @@ class UnknownAlgorithmError(KeyError, ValueError):
 
 
 class _Algos(Mapping[str, "type[BaseAlgorithm]"]):
-    """A read-only ``{name: class}`` mapping that imports each class on first access."""
+    """A read-only ``{name: class}`` view of :data:`ALGORITHMS` that imports each class on first access."""
 
     def __getitem__(self, name: str) -> type[BaseAlgorithm]:
         try:
-            check_choice("algo", name, _ALGO_CLASSES)
+            check_choice("algo", name, ALGORITHMS)
         except ValueError as error:
             raise UnknownAlgorithmError(str(error)) from None
-        module, attribute, extra = _ALGO_CLASSES[name]
-        try:
-            return getattr(importlib.import_module(module), attribute)
-        except ImportError as error:
-            if extra is None:
-                raise
-            package = "sb3-contrib" if extra == "contrib" else module.replace("_", "-")
-            raise ImportError(
-                f"{attribute} needs {package}: install the `{extra}` extra, pip install 'sb3-wildfire[{extra}]'"
-            ) from error
+        return ALGORITHMS[name].load_class()
 
     def __iter__(self) -> Iterator[str]:
-        return iter(_ALGO_CLASSES)
+        return iter(ALGORITHMS)
 
     def __len__(self) -> int:
-        return len(_ALGO_CLASSES)
+        return len(ALGORITHMS)
 
     def __contains__(self, name: object) -> bool:
-        return name in _ALGO_CLASSES
+        return name in ALGORITHMS
 
 
-#: Every algorithm sb3-wildfire trains, by name (``dqn``, ``ppo``, ``a2c``, ``qrdqn``, and the guided
-#: ``guided-dqn`` and ``guided-qrdqn`` of :mod:`sb3_wildfire.guidance`).
+#: Every algorithm's class, by name (``ALGOS["dqn"]`` is SB3's ``DQN``), as rl-zoo3's ``ALGOS``.
 ALGOS: Mapping[str, type[BaseAlgorithm]] = _Algos()
-#: The names of the plain algorithms of :data:`ALGOS`, as a tuple (``--algo``'s choices; the guided ones
-#: are :data:`GUIDED_ALGOS`' values, which ``train(guide=...)`` picks).
-ALGO_NAMES = tuple(name for name in _ALGO_CLASSES if name not in GUIDED_ALGOS.values())
 
 
-#: The entries of a model zip's ``data`` that SB3 writes for the algorithms of :data:`ALGOS` (plus our
-#: record). SB3's ``load`` copies every entry onto the model and gives an ``env`` entry to ``gym.make``,
-#: which imports the module it names, so a file with any other entry is refused.
-MODEL_DATA_KEYS = frozenset(
-    {
-        "_current_progress_remaining", "_episode_num", "_last_episode_starts", "_last_obs", "_last_original_obs",
-        "_n_calls", "_n_updates", "_num_timesteps_at_start", "_stats_window_size", "_total_timesteps",
-        "action_noise", "action_space", "batch_norm_stats", "batch_norm_stats_target", "batch_size",
-        "buffer_size", "clip_range", "clip_range_vf", "ent_coef", "ep_info_buffer", "ep_success_buffer",
-        "exploration_final_eps", "exploration_fraction", "exploration_initial_eps", "exploration_rate",
-        "exploration_schedule", "gae_lambda", "gamma", "gradient_steps", "learning_rate", "learning_starts",
-        "lr_schedule", "max_grad_norm", "n_envs", "n_epochs", "n_quantiles", "n_steps", "normalize_advantage",
-        "num_timesteps", "observation_space", "optimize_memory_usage", "policy_class", "policy_kwargs",
-        "replay_buffer_class", "replay_buffer_kwargs", "rollout_buffer_class", "rollout_buffer_kwargs",
-        "sde_sample_freq", "seed", "start_time", "target_kl", "target_update_interval", "tau",
-        "tensorboard_log", "train_freq", "use_sde", "use_sde_at_warmup", "verbose", "vf_coef", MODEL_RECORD,
-        # the guided algorithms' own (sb3_wildfire.guidance)
-        "guide", "guide_fraction", "guide_decay", "demo_fires", "protect_demos", "margin_weight", "margin",
-        "pretrain_steps", "demo_lengths", "_guide_rng_state",
-    }
-)  # fmt: skip
+def algo_names() -> tuple[str, ...]:
+    """Return the names of the plain algorithms (``--algo``'s choices; ``train(guide=...)`` picks a guided one)."""
+    return tuple(name for name, algorithm in ALGORITHMS.items() if algorithm.guides is None)
 
 
-class ModelFileError(ValueError):
-    """A model file that is missing, truncated or not a model of an algorithm in :data:`ALGOS`."""
+def guided_algos() -> dict[str, str]:
+    """Return ``{plain algorithm: its guided algorithm}`` (``{"dqn": "guided-dqn", "qrdqn": "guided-qrdqn"}``)."""
+    return {algorithm.guides: name for name, algorithm in ALGORITHMS.items() if algorithm.guides is not None}
 
 
-#: The entries of a model zip SB3 writes for the algorithms of :data:`ALGOS` (they all save the state dicts
-#: of ``policy`` and ``policy.optimizer``, and no torch variables), with the most bytes each may declare
-#: uncompressed. A zip holding any other entry, or declaring more, is refused before anything is inflated.
-MODEL_ENTRIES = {
-    "data": 64 << 20,
-    "policy.pth": 1 << 30,
-    "policy.optimizer.pth": 2 << 30,
-    "pytorch_variables.pth": 1 << 20,
-    "_stable_baselines3_version": 1 << 10,
-    "system_info.txt": 1 << 16,
-}
-#: The most an entry above 1 MiB may inflate (its declared size over its compressed size): a zip bomb's
-#: entries inflate a thousandfold, SB3's weights hardly at all.
-MAX_INFLATION = 50
-
-#: JSON fields of a model's data, by type: ints with their least value, finite numbers (``None`` where
-#: SB3 writes it), bools. A field may also be a pickled entry (SB3 pickles whatever JSON cannot hold).
-_INT_FIELDS = {
-    "n_envs": 1, "num_timesteps": 0, "_total_timesteps": 0, "_num_timesteps_at_start": 0, "_episode_num": 0,
-    "_n_updates": 0, "_n_calls": 0, "_stats_window_size": 1, "buffer_size": 1, "batch_size": 1, "learning_starts": 0,
-    "target_update_interval": 1, "n_steps": 1, "n_epochs": 1, "n_quantiles": 1, "verbose": 0, "start_time": 0,
-    "sde_sample_freq": -1, "gradient_steps": -1, "demo_fires": 0, "pretrain_steps": 0, "seed": None,
-}  # fmt: skip
-_FLOAT_FIELDS = (
-    "learning_rate", "gamma", "tau", "exploration_initial_eps", "exploration_final_eps", "exploration_fraction",
-    "exploration_rate", "_current_progress_remaining", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm",
-    "target_kl", "clip_range_vf", "guide_fraction", "guide_decay", "margin_weight", "margin",
-)  # fmt: skip
-_BOOL_FIELDS = ("use_sde", "use_sde_at_warmup", "optimize_memory_usage", "normalize_advantage", "protect_demos")
-#: Fields SB3 always pickles.
-_PICKLED_FIELDS = ("policy_class", "observation_space", "action_space")
-#: Fields that may be ``None`` (SB3 writes ``null`` for them when unset).
-_OPTIONAL_FIELDS = frozenset({"seed", "max_grad_norm", "target_kl", "clip_range_vf", "tensorboard_log"})
+def model_data_keys(algo: str | None = None) -> frozenset[str]:
+    """Return the ``data`` entries a model zip of ``algo`` may hold (of any registered algorithm when ``None``)."""
+    algorithms = ALGORITHMS.values() if algo is None else [ALGORITHMS[algo]]
+    return COMMON_DATA_KEYS.union(*(algorithm.data_keys for algorithm in algorithms))
 
 
-def _check_field(name: str, value: Any) -> None:
-    """Check one JSON field of a model's data (see :data:`_INT_FIELDS`); raise ``TypeError``/``ValueError`` naming it."""
-    from sb3_wildfire.common.validation import check_float, check_int
-
-    if isinstance(value, dict) and ":serialized:" in value:
-        if not isinstance(value[":serialized:"], str):
-            raise TypeError(f"`{name}` is a pickled entry whose bytes are not a base64 str")
-        return
-    if name in _PICKLED_FIELDS:
-        raise TypeError(f"`{name}` must be a pickled entry, got {type(value).__name__}")
-    if value is None and name in _OPTIONAL_FIELDS:
-        return
-    if name in _INT_FIELDS:
-        check_int(name, value, _INT_FIELDS[name])
-    elif name in _FLOAT_FIELDS:
-        check_float(name, value)
-        if not math.isfinite(value):
-            raise ValueError(f"`{name}` must be finite, got {value!r}")
-    elif name in _BOOL_FIELDS and not isinstance(value, bool):
-        raise TypeError(f"`{name}` must be a bool, got {value!r} of type {type(value).__name__}")
-    elif name == "tensorboard_log" and not isinstance(value, str):
-        raise TypeError(f"`{name}` must be a str or null, got {type(value).__name__}")
+def pickled_classes() -> dict[str, frozenset[str]]:
+    """Return ``{module: names}`` of the classes the registered algorithms' files pickle (the safe loader's share)."""
+    merged: dict[str, set[str]] = {}
+    for algorithm in ALGORITHMS.values():
+        for module, names in algorithm.pickled_classes.items():
+            merged.setdefault(module, set()).update(names)
+    return {module: frozenset(names) for module, names in merged.items()}
 
 
-def _check_record(path: Path, record: Any) -> None:
-    """Check a model's :data:`MODEL_RECORD`: its algorithm, version and env keywords (all known to this version)."""
-    import dataclasses
+def __getattr__(name: str) -> Any:
+    # the names of version 0.2, read from the registry each time
+    if name == "ALGO_NAMES":
+        return algo_names()
+    if name == "GUIDED_ALGOS":
+        return guided_algos()
+    if name == "MODEL_DATA_KEYS":
+        return model_data_keys()
+    moved = _MOVED_TO_MODEL_FILES.get(name)
+    if moved is not None:  # the model-file reader moved to sb3_wildfire.model_files
+        import warnings
 
-    from sb3_wildfire import __version__
-    from sb3_wildfire.envs.config import WildfireConfig
-
-    where = f"{str(path)!r}: its {MODEL_RECORD!r} record"
-    if not isinstance(record, dict) or not isinstance(record.get("env_kwargs", {}), dict):
-        raise ModelFileError(f"{where} must be a JSON object with an `env_kwargs` object, got {record!r:.80}")
-    version = record.get("version")
-    if record.get("algo") not in ALGOS:
-        raise ModelFileError(f"{where} names the algorithm {record.get('algo')!r:.40}; this version knows {list(ALGOS)}")
-    env_kwargs = record.get("env_kwargs", {})
-    unknown = sorted(str(key) for key in set(env_kwargs) - {field.name for field in dataclasses.fields(WildfireConfig)})
-    if unknown:
-        raise ModelFileError(
-            f"{str(path)!r} was written by a newer or other version (sb3-wildfire {version!r:.20}, this is {__version__}): "
-            f"its env keywords {unknown[:5]} are unknown to this version"
+        warnings.warn(
+            f"sb3_wildfire.algos.{name} is deprecated: import it from sb3_wildfire.model_files",
+            DeprecationWarning,
+            stacklevel=2,
         )
-    try:
-        WildfireConfig(**env_kwargs)
-    except (TypeError, ValueError) as error:
-        raise ModelFileError(f"{where}'s env_kwargs: {error}") from None
+        return getattr(importlib.import_module("sb3_wildfire.model_files"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def _check_sizes(path: Path, archive: zipfile.ZipFile) -> None:
-    """Refuse, by the sizes the zip declares, entries SB3 does not write and any that would inflate too far."""
-    for info in archive.infolist():
-        limit = MODEL_ENTRIES.get(info.filename)
-        if limit is None:
-            raise ModelFileError(
-                f"refusing to load {str(path)!r}: it holds the entry {info.filename!r:.80}, which SB3 does not write "
-                f"for our algorithms (only {sorted(MODEL_ENTRIES)})"
-            )
-        if info.file_size > limit:
-            raise ModelFileError(
-                f"refusing to load {str(path)!r}: its entry {info.filename!r} declares {info.file_size} bytes, "
-                f"more than the {limit} allowed"
-            )
-        if info.file_size > 1 << 20 and info.file_size > MAX_INFLATION * max(info.compress_size, 1):
-            raise ModelFileError(
-                f"refusing to load {str(path)!r}: its entry {info.filename!r} would inflate {info.compress_size} bytes "
-                f"to {info.file_size} (more than {MAX_INFLATION} times: a zip bomb)"
-            )
+_MOVED_TO_MODEL_FILES = {name: "sb3_wildfire.model_files" for name in (
+    "ModelFileError", "MODEL_ENTRIES", "MAX_INFLATION", "MAX_SPACE_SIZE", "algo_of_model_file", "load_model",
+    "safe_custom_objects",
+)}  # fmt: skip
 
 
 def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
@@ -254,9 +264,11 @@ def model_record(algo: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 def algo_name(model: BaseAlgorithm) -> str | None:
     """Return the name in :data:`ALGOS` of ``model``'s class (``None`` for an algorithm not in the registry)."""
-    for name, (module, attribute, _) in _ALGO_CLASSES.items():
-        cls = type(model)
-        if cls.__name__ == attribute and (cls.__module__ == module or cls.__module__.startswith(module + ".")):
+    cls = type(model)
+    for name, algorithm in ALGORITHMS.items():
+        if cls.__name__ == algorithm.class_name and (
+            cls.__module__ == algorithm.module or cls.__module__.startswith(algorithm.module + ".")
+        ):
             return name
     return None
 
@@ -270,255 +282,52 @@ def stamp_model(model: BaseAlgorithm, env_kwargs: Mapping[str, Any]) -> None:
         setattr(model, MODEL_RECORD, model_record(algo, env_kwargs))
 
 
-def _read_model_data(path: Path) -> dict[str, Any]:
-    """Return the JSON ``data`` entry of the SB3 zip at ``path``, with clear errors for anything else."""
-    if not path.exists():
-        raise ModelFileError(f"model file {str(path)!r} does not exist")
-    if not path.is_file():
-        raise ModelFileError(f"model file {str(path)!r} is not a file")
-    if not zipfile.is_zipfile(path):
-        raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (not a zip archive, or truncated)")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            names = archive.namelist()
-            if "data" not in names or "policy.pth" not in names:
-                raise ModelFileError(f"{str(path)!r} is a zip archive but not a Stable-Baselines3 model (no data/policy.pth)")
-            _check_sizes(path, archive)
-            data = json.loads(archive.read("data"))
-            bad = archive.testzip()
-    except (zipfile.BadZipFile, json.JSONDecodeError, OSError, EOFError, UnicodeDecodeError, RecursionError) as error:
-        raise ModelFileError(f"{str(path)!r} is damaged or truncated: {type(error).__name__}: {error}") from None
-    if bad is not None:
-        raise ModelFileError(f"{str(path)!r} is damaged: entry {bad!r} fails its CRC check")
-    if not isinstance(data, dict):
-        raise ModelFileError(f"{str(path)!r} is not a Stable-Baselines3 model (its data is not a JSON object)")
-    unexpected = sorted(set(data) - MODEL_DATA_KEYS)
-    if unexpected:
-        raise ModelFileError(
-            f"refusing to load {str(path)!r}: its data has entries SB3 does not write for our algorithms: {unexpected[:5]}"
-        )
-    for name, value in data.items():
-        if name == MODEL_RECORD:
-            _check_record(path, value)
-            continue
-        try:
-            _check_field(name, value)
-        except (TypeError, ValueError) as error:
-            raise ModelFileError(f"{str(path)!r} is damaged or foreign: its data field {error}") from None
-    return data
-
-
-#: The most elements a model's observation may have, and actions its action space.
-MAX_SPACE_SIZE = 1 << 20
-
-
-def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
-    """Refuse observation and action spaces none of our envs has: a Box of a sane shape, a Discrete of sane size."""
-    import numpy as np
-    from gymnasium import spaces
-
-    observation, action = objects.get("observation_space"), objects.get("action_space")
-    problem = None
-    if not isinstance(observation, spaces.Box):
-        problem = f"`observation_space` is a {type(observation).__name__}, not a Box"
-    elif not (
-        isinstance(observation.shape, tuple)
-        and all(type(n) is int and n >= 1 for n in observation.shape)
-        and math.prod(observation.shape) <= MAX_SPACE_SIZE
-        and getattr(observation, "low", None) is not None
-        and observation.low.shape == observation.shape == observation.high.shape
-    ):
-        shape = getattr(observation, "_shape", None)
-        problem = f"`observation_space` has the shape {shape!r:.80}, which does not fit its bounds or is too large"
-    elif not isinstance(action, spaces.Discrete):
-        problem = f"`action_space` is a {type(action).__name__}, not a Discrete"
-    elif not (isinstance(action.n, (int, np.integer)) and 1 <= int(action.n) <= MAX_SPACE_SIZE):
-        problem = f"`action_space` has {action.n!r:.40} actions"
-    if problem is not None:
-        raise ModelFileError(f"{str(path)!r} is damaged or foreign: its data field {problem}")
-
-
-def _check_weight_files(path: Path) -> None:
-    """Check the weight files of a model zip before SB3 reads them: the keys and values SB3 writes, nothing else.
-
-    SB3 gives each key of ``pytorch_variables.pth`` to ``recursive_setattr`` (an attribute path: a key
-    ending in ``.__class__`` would rewrite a class for the whole process), and each ``NAME.pth`` to
-    ``recursive_getattr(model, NAME).load_state_dict``. Our algorithms save no torch variables, the
-    policy's state dict and its optimizer's; SB3 then loads the policy's strictly (its keys must be the
-    policy's own).
-    """
-    import io
-
-    import torch
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            files = {
-                name: torch.load(io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True)
-                for name in ("pytorch_variables.pth", "policy.pth", "policy.optimizer.pth")
-                if name in archive.namelist()
-            }
-    except (zipfile.BadZipFile, OSError, EOFError, RuntimeError, ValueError, pickle.UnpicklingError, KeyError) as error:
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise ModelFileError(f"{str(path)!r}: a weight file is damaged: {type(error).__name__}: {reason}") from None
-    variables = files.get("pytorch_variables.pth", {})
-    if not isinstance(variables, dict) or variables:
-        shown = sorted(map(str, variables))[:3] if isinstance(variables, dict) else type(variables).__name__
-        raise ModelFileError(
-            f"refusing to load {str(path)!r}: its pytorch_variables.pth holds {shown!r:.120}; "
-            "our algorithms save no torch variables (an empty dict)"
-        )
-    policy = files.get("policy.pth")
-    key = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+)*")
-    if not isinstance(policy, dict) or not all(
-        isinstance(name, str) and key.fullmatch(name) and "__" not in name and isinstance(value, torch.Tensor)
-        for name, value in policy.items()
-    ):
-        raise ModelFileError(
-            f"refusing to load {str(path)!r}: its policy.pth is not a state dict (names of parameters to tensors)"
-        )
-    optimizer = files.get("policy.optimizer.pth")
-    if optimizer is not None and not (
-        isinstance(optimizer, dict)
-        and set(optimizer) == {"state", "param_groups"}
-        and isinstance(optimizer["state"], dict)
-        and isinstance(optimizer["param_groups"], list)
-        and all(isinstance(group, dict) for group in optimizer["param_groups"])
-    ):
-        raise ModelFileError(
-            f"refusing to load {str(path)!r}: its policy.optimizer.pth is not an optimizer's state dict "
-            "(`state` and `param_groups`)"
-        )
-
-
-def _algo_of_run_folder(path: Path) -> str | None:
-    """Return the ``algo`` a run folder records for the model at ``path``, if it lies in one.
-
-    An ``sb3-wildfire train`` run has ``config.json`` one or two levels up; an rl-zoo3 run has
-    ``ENV/args.yml`` beside the model, read with a safe YAML loader (rl-zoo3 writes an ``OrderedDict``).
-    """
-    from sb3_wildfire.runs import run_config_for
-
-    algo = run_config_for(path).get("algo")
-    if algo in ALGOS:
-        return str(algo)
-    for args_file in sorted(path.parent.glob("*/args.yml")):
-        algo = _zoo_args(args_file).get("algo")
-        if algo in ALGOS:
-            return str(algo)
-    return None
-
-
-def _zoo_args(path: Path) -> dict[str, Any]:
-    """Return rl-zoo3's ``args.yml`` as a dict, built by a safe loader (no object is constructed)."""
-    try:
-        import yaml
-    except ImportError:  # rl-zoo3 brings PyYAML; without it, no rl-zoo3 run can be there
-        return {}
-
-    class _Loader(yaml.SafeLoader):
-        pass
-
-    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[str, Any]:
-        pairs = loader.construct_sequence(node.value[0], deep=True) if node.value else []  # type: ignore[index]
-        return {key: value for key, value in pairs}
-
-    _Loader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict)
-    try:
-        value = yaml.load(path.read_text(), Loader=_Loader)  # a SafeLoader with one data-only constructor
-    except Exception:
-        return {}
-    return value if isinstance(value, dict) else {}
-
-
-def algo_of_model_file(path: str | os.PathLike) -> str:
-    """Return the name in :data:`ALGOS` of the algorithm that saved the model at ``path``.
-
-    In order: the model's own ``wildfire`` record (every model trained by this package since 0.2), the
-    ``algo`` of the run folder's ``config.json`` (runs of 0.1), the package of the saved policy class
-    (``stable_baselines3.dqn`` or ``sb3_contrib.qrdqn``: one algorithm each, guided where the data hold
-    ``guide``). PPO and A2C share their policy
-    class, so a PPO or A2C file with neither record is refused with a message saying so.
-    """
-    path = Path(path)
-    data = _read_model_data(path)
-    record = data.get(MODEL_RECORD)
-    if isinstance(record, dict) and record.get("algo") in ALGOS:
-        return str(record["algo"])
-    from_run = _algo_of_run_folder(path)
-    if from_run is not None:
-        return from_run
-    policy = data.get("policy_class")
-    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
-    for name, package in (("qrdqn", "sb3_contrib.qrdqn."), ("dqn", "stable_baselines3.dqn.")):
-        if module.startswith(package):
-            return GUIDED_ALGOS[name] if "guide" in data else name  # only the guided classes save `guide`
-    raise ModelFileError(
-        f"{str(path)!r} does not say which algorithm saved it (policy {module or 'unknown'!r}, no run folder "
-        f"config.json beside it): name it (`algo=` or --algo, one of {list(ALGOS)})"
-    )
-
-
-def safe_custom_objects(path: str | os.PathLike) -> dict[str, Any]:
-    """Check the SB3 model zip at ``path`` as :func:`load_model` does; return its pickled entries, safely unpickled.
-
-    Given as ``custom_objects`` to SB3's ``load``, they leave SB3 nothing to unpickle (the weights it reads
-    with ``torch.load(weights_only=True)``). A missing, damaged or foreign file, or an entry that names or
-    builds anything outside :mod:`sb3_wildfire.common.safe_pickle`'s allow-list, raises :class:`ModelFileError`.
-
-    :param path: the model's zip
-    """
-    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
-
-    path = Path(path)
-    _read_model_data(path)
-    try:
-        return model_custom_objects(path)
-    except UnsafePickleError as error:
-        raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
-
-
-def load_model(
-    path: str | os.PathLike, env: Any = None, *, algo: str | None = None, device: str = "cpu", **kwargs: Any
-) -> BaseAlgorithm:
-    """Load a model saved by any algorithm of :data:`ALGOS` (on ``device``); a bad file raises :class:`ModelFileError`.
-
-    Nothing in the file is unpickled by ``pickle`` itself: every pickled entry goes through
-    :func:`sb3_wildfire.common.safe_pickle.model_custom_objects`, which resolves only plain data types and
-    the classes of the libraries we train with, so a crafted file is refused instead of running code
-    (SB3 loads the weights with ``torch.load(weights_only=True)``). This is the way to load a model file
-    from someone else; ``DQN.load`` unpickles whatever the file holds.
-
-    :param path: the model's zip
-    :param env: the env to attach (as SB3's ``load``)
-    :param algo: the algorithm, for a file that does not record it (see :func:`algo_of_model_file`); by
-        default it is read from the file
-    :param device: ``"cpu"`` (default), ``"auto"`` or ``"cuda"`` (:func:`~sb3_wildfire.common.validation.check_device`);
-        a model saved on any device loads on any other
-    :param kwargs: more keyword arguments of SB3's ``load``
-    """
-    from sb3_wildfire.common.validation import check_device
-
-    check_device("device", device)
-
-    path = Path(path)
-    if algo is None:
-        algo = algo_of_model_file(path)
-    else:
-        ALGOS[algo]  # validates the name and the extra
-    custom_objects = {**safe_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
-    _check_spaces(path, custom_objects)
-    _check_weight_files(path)
-    try:
-        return ALGOS[algo].load(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
-    except (
-        zipfile.BadZipFile, EOFError, RuntimeError, KeyError, ValueError, pickle.UnpicklingError, TypeError,
-        AttributeError, AssertionError, ZeroDivisionError, OverflowError, IndexError, MemoryError,
-    ) as error:  # fmt: skip
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise ModelFileError(f"could not load {str(path)!r} as a {algo} model: {type(error).__name__}: {reason}") from None
-
-
 def algorithm_class(algo: str) -> type[BaseAlgorithm]:
     """Return the class of ``algo`` (``ALGOS[algo]``), with an error naming the extra it needs."""
     return ALGOS[algo]
+
+
+# ------------------------------------------------------------------ the built-in algorithms
+_DQN_POLICIES = {"stable_baselines3.dqn.policies": frozenset({"DQNPolicy"})}
+_QRDQN_POLICIES = {"sb3_contrib.qrdqn.policies": frozenset({"QRDQNPolicy"})}
+_ACTOR_CRITIC = {"stable_baselines3.common.policies": frozenset({"ActorCriticPolicy"})}
+_DEMO_BUFFER = {"sb3_wildfire.guidance": frozenset({"DemoReplayBuffer"})}
+_TUNED = "sb3_wildfire.hyperparams:dqn_defaults"
+
+register_algorithm(
+    Algorithm(
+        "dqn", "stable_baselines3", "DQN", data_keys=OFF_POLICY_DATA_KEYS, pickled_classes=_DQN_POLICIES,
+        policy_modules=("stable_baselines3.dqn.",), defaults=_TUNED,
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "ppo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_ACTOR_CRITIC,
+        off_policy=False,
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "a2c", "stable_baselines3", "A2C", data_keys=ON_POLICY_DATA_KEYS, pickled_classes=_ACTOR_CRITIC, off_policy=False
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "qrdqn", "sb3_contrib", "QRDQN", extra="contrib", data_keys=OFF_POLICY_DATA_KEYS | {"n_quantiles"},
+        pickled_classes=_QRDQN_POLICIES, policy_modules=("sb3_contrib.qrdqn.",),
+        defaults="sb3_wildfire.hyperparams:qrdqn_defaults",
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "guided-dqn", "sb3_wildfire.guidance", "GuidedDQN", data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS,
+        pickled_classes={**_DQN_POLICIES, **_DEMO_BUFFER}, guides="dqn", defaults=_TUNED,
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "guided-qrdqn", "sb3_wildfire.guidance", "GuidedQRDQN", extra="contrib",
+        data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS | {"n_quantiles"}, pickled_classes={**_QRDQN_POLICIES, **_DEMO_BUFFER},
+        guides="qrdqn", defaults="sb3_wildfire.hyperparams:qrdqn_defaults",
+    )
+)  # fmt: skip

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_wildfire import __version__
-from sb3_wildfire.algos import ALGO_NAMES, PRESETS, ModelFileError
+from sb3_wildfire.algos import PRESETS, algo_names
 from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.common.validation import MAX_THREADS, check_device, check_float, check_int, check_seed, check_threads
@@ -29,6 +29,7 @@ from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance, guide_names
+from sb3_wildfire.model_files import ModelFileError
 from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import train
 
@@ -216,7 +217,7 @@ def _add_train(commands: Any) -> None:
         kwargs["help"] += f" (default: {default(train, name)})"
         parser.add_argument(flag, default=None, **kwargs)
 
-    new_run("--algo", choices=ALGO_NAMES, help="algorithm")
+    new_run("--algo", choices=algo_names(), help="algorithm")
     new_run("--preset", choices=PRESETS, help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's)")
     new_run("--n-envs", type=_int_at_least(1), help="forests stepped together")
     parser.add_argument(
@@ -373,7 +374,7 @@ def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--algo",
-        choices=ALGO_NAMES,
+        choices=algo_names(),
         default=None,
         help="the algorithm that saved MODEL (default: read from the file; PPO and A2C files saved by SB3 itself need it)",
     )
@@ -404,7 +405,8 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     The keywords are the run folder's (``config.json``), else the model's own record, else none (the
     defaults). A bad file raises :class:`ModelFileError`, which :func:`main` prints in one line.
     """
-    from sb3_wildfire.algos import load_model, recorded_env_kwargs
+    from sb3_wildfire.algos import recorded_env_kwargs
+    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.runs import run_config_for
 
     model = load_model(path, algo=algo, device=device)

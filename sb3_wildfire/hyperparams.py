@@ -23,7 +23,7 @@ from typing import Any
 
 from torch import nn
 
-from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, PRESETS
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, PRESETS
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.torch_layers import ScaledObservation, observation_scale
@@ -104,24 +104,45 @@ DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
 }
 
 
+def dqn_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return DQN's keyword arguments: :func:`tuned_dqn_kwargs` for ``"tuned"``, the paper's for ``"paper"``."""
+    if preset == "tuned":
+        return tuned_dqn_kwargs(total_timesteps, grid_size, weather)
+    return copy.deepcopy(PAPER_DQN_KWARGS)
+
+
+def qrdqn_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return QR-DQN's keyword arguments: DQN's, with :data:`QRDQN_N_QUANTILES` quantiles."""
+    kwargs = dqn_defaults(preset, total_timesteps, grid_size, weather)
+    kwargs["policy_kwargs"] = {**kwargs["policy_kwargs"], "n_quantiles": QRDQN_N_QUANTILES}
+    return kwargs
+
+
+def shared_network_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return the keyword arguments of an algorithm without presets: the paper's 512-256 network, SB3's defaults."""
+    return {"policy_kwargs": dict(MADQN_POLICY_KWARGS)}
+
+
 def default_hyperparams(
     algo: str, preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
     """Return the keyword arguments of ``algo`` for ``preset`` (a new dict, free to change).
 
-    ``"tuned"`` is our settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned
-    preset and get the paper's network on SB3's defaults), ``"paper"`` the paper's. A guided algorithm
-    (``guided-dqn``, ``guided-qrdqn``) gets those of the algorithm it guides, guidance off.
+    Each algorithm's entry in :data:`~sb3_wildfire.algos.ALGORITHMS` names its defaults: ``"tuned"`` is our
+    settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned preset and get the
+    paper's network on SB3's defaults), ``"paper"`` the paper's. A guided algorithm (``guided-dqn``,
+    ``guided-qrdqn``) gets those of the algorithm it guides, guidance off.
     """
     check_choice("algo", algo, ALGOS)
     check_choice("preset", preset, PRESETS)
-    algo = {guided: base for base, guided in GUIDED_ALGOS.items()}.get(algo, algo)
-    if preset == "tuned" and algo in ("dqn", "qrdqn"):
-        kwargs = tuned_dqn_kwargs(total_timesteps, grid_size, weather)
-        if algo == "qrdqn":
-            kwargs["policy_kwargs"]["n_quantiles"] = QRDQN_N_QUANTILES
-        return kwargs
-    return copy.deepcopy(DEFAULT_HYPERPARAMS[algo])
+    total_timesteps = check_int("total_timesteps", total_timesteps, 1)
+    return ALGORITHMS[algo].default_kwargs(preset, total_timesteps, grid_size, weather)
 
 
 def sample_madqn_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:

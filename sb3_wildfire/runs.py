@@ -161,7 +161,7 @@ def check_run_config(config: Any, path: Path) -> dict[str, Any]:
 
     A file edited by hand or damaged is named, with the field and what is allowed, before anything runs.
     """
-    from sb3_wildfire.algos import ALGO_NAMES, GUIDED_ALGOS, PRESETS
+    from sb3_wildfire.algos import ALGORITHMS, PRESETS
     from sb3_wildfire.common.validation import check_choice, check_float, check_seed
     from sb3_wildfire.envs.config import WildfireConfig
 
@@ -171,7 +171,7 @@ def check_run_config(config: Any, path: Path) -> dict[str, Any]:
         missing = sorted({"algo", "n_envs", "total_timesteps", "seed", "env_kwargs", "hyperparams"} - set(config))
         if missing:
             raise ValueError(f"it has no {missing}")
-        check_choice("algo", config["algo"], (*ALGO_NAMES, *GUIDED_ALGOS.values()))
+        check_choice("algo", config["algo"], ALGORITHMS)
         check_choice("preset", config.get("preset", "tuned"), PRESETS)
         check_int("n_envs", config["n_envs"], 1)
         check_int("total_timesteps", config["total_timesteps"], 1)

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGOS, GUIDED_ALGOS, stamp_model
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, guided_algos, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
@@ -218,9 +218,10 @@ def train(
     given.update({name: hyperparams.pop(name) for name in list(hyperparams) if name in GUIDE_KWARGS})
     guidance = check_guidance(**given)
     if guidance["guide"] != "none":
-        if algo not in GUIDED_ALGOS:
-            raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(GUIDED_ALGOS)}, got {algo!r}")
-        algo = GUIDED_ALGOS[algo]
+        guided = guided_algos()
+        if algo not in guided:
+            raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(guided)}, got {algo!r}")
+        algo = guided[algo]
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
     config = WildfireConfig(**env_kwargs).require_drones()  # validates the env
@@ -239,7 +240,7 @@ def train(
     if run_name is not None:
         check_folder_name("run_name", run_name)
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
-    if algo in GUIDED_ALGOS.values():
+    if ALGORITHMS[algo].guides is not None:
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
     params.update(hyperparams)
     _check_hyperparams(cls, params)
@@ -391,8 +392,8 @@ def _build(
     """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
+    from sb3_wildfire.model_files import load_model
 
     algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]
     env_kwargs = config["env_kwargs"]
@@ -530,6 +531,8 @@ __getattr__ = moved_module(
     "sb3_wildfire.algos",
     renamed={
         "ALGORITHMS": ("sb3_wildfire.algos", "ALGO_NAMES"),
+        "load_model": ("sb3_wildfire.model_files", "load_model"),
+        "ModelFileError": ("sb3_wildfire.model_files", "ModelFileError"),
         "DEFAULT_HYPERPARAMS": ("sb3_wildfire.hyperparams", "DEFAULT_HYPERPARAMS"),
         "QRDQN_N_QUANTILES": ("sb3_wildfire.hyperparams", "QRDQN_N_QUANTILES"),
         "default_hyperparams": ("sb3_wildfire.hyperparams", "default_hyperparams"),

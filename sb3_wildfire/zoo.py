@@ -29,7 +29,7 @@ rl-zoo3's other scripts, on a run's folder:
   ``python -m sb3_wildfire.zoo enjoy ...``). rl-zoo3 reads a run folder's ``config.yml`` and ``args.yml``
   with ``yaml.UnsafeLoader`` and its model with ``DQN.load``, which run code a crafted folder holds; this
   module runs these three scripts with a loader of plain data and with
-  :func:`~sb3_wildfire.algos.load_model`'s checks instead, and refuses a folder that fails them in one line:
+  :func:`~sb3_wildfire.model_files.load_model`'s checks instead, and refuses a folder that fails them in one line:
   ``python -m sb3_wildfire.zoo record_video --algo dqn --env sb3_wildfire/Wildfire-v0 -f logs -n 500``
   writes ``logs/dqn/<run>/videos/*.mp4`` (the ``zoo`` extra installs moviepy); ``python -m
   sb3_wildfire.zoo push_to_hub ... -orga ORG`` evaluates, records, writes rl-zoo3's model card and uploads.
@@ -331,17 +331,17 @@ def _load_safely() -> None:
 
     - ``yaml.UnsafeLoader``, with which rl-zoo3 reads ``config.yml`` and ``args.yml``, becomes
       :func:`_zoo_yaml_loader`'s loader;
-    - the models of rl-zoo3's ``ALGOS`` load through :func:`sb3_wildfire.algos.safe_custom_objects` (the
-      checks and the restricted unpickler of :func:`~sb3_wildfire.algos.load_model`), so SB3 unpickles nothing;
+    - the models of rl-zoo3's ``ALGOS`` load through :func:`sb3_wildfire.model_files.safe_custom_objects` (the
+      checks and the restricted unpickler of :func:`~sb3_wildfire.model_files.load_model`), so SB3 unpickles nothing;
     - ``VecNormalize.load``, which unpickles ``vecnormalize.pkl``, is refused (our env needs no normalization).
 
-    A file that fails raises :class:`UnsafeRunFolderError` or :class:`~sb3_wildfire.algos.ModelFileError`.
+    A file that fails raises :class:`UnsafeRunFolderError` or :class:`~sb3_wildfire.model_files.ModelFileError`.
     """
     import yaml
     from rl_zoo3 import utils
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_wildfire.algos import safe_custom_objects
+    from sb3_wildfire.model_files import safe_custom_objects
 
     yaml.UnsafeLoader = _zoo_yaml_loader()  # type: ignore[misc]
 
@@ -381,7 +381,7 @@ def main(argv: list[str] | None = None) -> None:
     if script not in RUN_FOLDER_SCRIPTS:
         runpy.run_module(module, run_name="__main__", alter_sys=True)
         return
-    from sb3_wildfire.algos import ModelFileError
+    from sb3_wildfire.model_files import ModelFileError
 
     _load_safely()
     try:

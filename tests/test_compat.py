@@ -29,7 +29,7 @@ DATA = Path(__file__).parent / "data"
         ("sb3_wildfire.policies", "tuned_dqn_kwargs", "sb3_wildfire.hyperparams"),
         ("sb3_wildfire.wildfire", "parallel_env", "sb3_wildfire.envs.pettingzoo_env"),
         ("sb3_wildfire.vec_env", "make_vec_env", "sb3_wildfire.envs.vec_env"),
-        ("sb3_wildfire.train", "load_model", "sb3_wildfire.algos"),
+        ("sb3_wildfire.train", "load_model", "sb3_wildfire.model_files"),
         ("sb3_wildfire.train", "default_hyperparams", "sb3_wildfire.hyperparams"),
         ("sb3_wildfire.forest", "HEALTHY", "sb3_wildfire.envs.forest"),
         ("sb3_wildfire.render", "save_gif", "sb3_wildfire.envs.render"),
@@ -85,8 +85,8 @@ def test_an_env_pickled_by_version_0_1_unpickles_and_steps():
 
 def test_a_run_of_version_0_1_evaluates_and_resumes(tmp_path, capsys):
     """A PPO run folder of 0.1: its models carry no record of their algorithm; the run's config.json says it."""
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.cli import main
+    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.train import resume
 
     run = tmp_path / "run"

@@ -11,10 +11,11 @@ import torch
 from stable_baselines3 import DQN
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.algos import ALGOS, algo_of_model_file, load_model
+from sb3_wildfire.algos import ALGOS
 from sb3_wildfire.baselines import GreedyPolicy, OraclePolicy
 from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.guidance import DemoReplayBuffer, GuidedDQN
+from sb3_wildfire.model_files import algo_of_model_file, load_model
 from sb3_wildfire.runs import load_replay_buffer, save_replay_buffer
 from sb3_wildfire.train import resume, train
 

@@ -55,8 +55,8 @@ def test_cli_evaluate_and_render_pretrained(tmp_path):
 
 
 def test_the_model_shipped_for_the_hardest_scenario_senses_the_weather_and_puts_out_fires():
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
+    from sb3_wildfire.model_files import load_model
 
     path = pretrained_model_path(HARDEST_SCENARIO)
     assert path.is_file() and path != pretrained_model_path() and path.stat().st_size < 5_000_000

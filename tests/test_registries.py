@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from stable_baselines3 import DQN
 
 import sb3_wildfire
 from sb3_wildfire.envs import scenarios
@@ -190,3 +191,56 @@ def test_register_heuristic_refuses_bad_entries(toy_heuristic):
         register_heuristic("none", lambda env, seed: _EastPolicy(seed))
     with pytest.raises(TypeError, match="callable"):
         register_heuristic("west", None)
+
+
+# ---------------------------------------------------------------- algorithms
+class ToyDQN(DQN):
+    """A toy algorithm for the registry test: SB3's DQN under another name."""
+
+
+@pytest.fixture
+def toy_algorithm():
+    from sb3_wildfire import algos
+
+    algos.register_algorithm(
+        algos.Algorithm(
+            "toy-dqn",
+            __name__,
+            "ToyDQN",
+            data_keys=algos.OFF_POLICY_DATA_KEYS,
+            pickled_classes={"stable_baselines3.dqn.policies": frozenset({"DQNPolicy"})},
+            defaults="sb3_wildfire.hyperparams:dqn_defaults",
+        )
+    )
+    yield "toy-dqn"
+    algos.ALGORITHMS.pop("toy-dqn")  # the registry is read by reference: the entry leaves it, the dict stays
+
+
+def test_a_registered_algorithm_trains_saves_loads_and_evaluates_on_every_road(toy_algorithm, tmp_path, capsys):
+    from sb3_wildfire.algos import ALGOS, algo_names
+    from sb3_wildfire.cli import _parser, main
+    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.model_files import algo_of_model_file, load_model
+
+    assert toy_algorithm in algo_names() and ALGOS[toy_algorithm] is ToyDQN
+    assert default_hyperparams(toy_algorithm, "tuned", 1_000).keys() == default_hyperparams("dqn", "tuned", 1_000).keys()
+    subparsers = _parser()._subparsers._group_actions[0].choices  # type: ignore[union-attr]
+    assert toy_algorithm in subparsers["train"].format_help()
+    _, run_dir = tiny_run(tmp_path, algo=toy_algorithm)
+    assert run_dir.name == f"{toy_algorithm}_1" and json.loads((run_dir / "config.json").read_text())["algo"] == toy_algorithm
+    final = run_dir / "final_model.zip"
+    assert algo_of_model_file(final) == toy_algorithm  # from the model's own record
+    assert isinstance(load_model(final), ToyDQN)
+    assert main(["evaluate", str(final), "--episodes", "2", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["episodes"] == 2
+
+
+def test_register_algorithm_refuses_bad_entries(toy_algorithm):
+    from sb3_wildfire.algos import Algorithm, register_algorithm
+
+    with pytest.raises(ValueError, match="already registered"):
+        register_algorithm(Algorithm(toy_algorithm, __name__, "ToyDQN"))
+    with pytest.raises(ValueError, match="`guides` must name a registered algorithm"):
+        register_algorithm(Algorithm("guided-toy", __name__, "ToyDQN", guides="nope"))
+    with pytest.raises(TypeError, match="Algorithm entry"):
+        register_algorithm({"name": "x"})  # type: ignore[arg-type]

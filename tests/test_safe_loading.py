@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import sb3_wildfire
-from sb3_wildfire.algos import ModelFileError, load_model
 from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
+from sb3_wildfire.model_files import ModelFileError, load_model
 
 DATA = Path(__file__).parent / "data"
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -338,7 +338,7 @@ def _torch_bytes(value) -> bytes:
 
 _PARAMETER_SCRIPT = """
 import sys, torch
-from sb3_wildfire.algos import ModelFileError, load_model
+from sb3_wildfire.model_files import ModelFileError, load_model
 before = torch.nn.Parameter.__dict__.get("data")
 try:
     load_model(sys.argv[1])

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from sb3_wildfire.algos import load_model
+from sb3_wildfire.model_files import load_model
 from sb3_wildfire.train import resume, train
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")

@@ -16,8 +16,9 @@ import torch
 from stable_baselines3 import DQN, PPO
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.algos import ModelFileError, algorithm_class, load_model, stamp_model
+from sb3_wildfire.algos import algorithm_class, stamp_model
 from sb3_wildfire.hyperparams import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
+from sb3_wildfire.model_files import ModelFileError, load_model
 from sb3_wildfire.train import resume, train
 
 TINY = {"grid_size": 8, "max_cycles": 100}
@@ -245,7 +246,7 @@ def test_evaluate_names_the_algorithm_of_a_plain_sb3_file(tmp_path):
 def test_the_device_is_the_learners_and_auto_is_the_cpu_here_bit_for_bit(tmp_path):
     import torch
 
-    from sb3_wildfire.algos import load_model
+    from sb3_wildfire.model_files import load_model
     from tests.conftest import tiny_run
 
     cpu, cpu_dir = tiny_run(tmp_path, run_name="cpu")

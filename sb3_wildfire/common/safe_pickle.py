@@ -30,6 +30,7 @@ import json
 import math
 import pickle
 import zipfile
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -145,13 +146,11 @@ ALLOWED: dict[str, set[str]] = {
     "stable_baselines3.common.type_aliases": {"TrainFreq", "TrainFrequencyUnit"},
     "stable_baselines3.common.buffers": {"ReplayBuffer", "RolloutBuffer"},
     "stable_baselines3.common.torch_layers": {"FlattenExtractor"},
-    "stable_baselines3.common.policies": {"ActorCriticPolicy"},
-    "stable_baselines3.dqn.policies": {"DQNPolicy"},
-    "sb3_contrib.qrdqn.policies": {"QRDQNPolicy"},
     "sb3_wildfire.torch_layers": {"ScaledObservation"},
-    "sb3_wildfire.guidance": {"DemoReplayBuffer"},
     "sb3_wildfire.policies": {"ScaledObservation"},  # the path models of version 0.1 name
 }
+# the algorithms' own classes (their policies, the guided algorithms' buffer) come from the algorithm registry
+# (sb3_wildfire.algos.pickled_classes), given to safe_loads and model_custom_objects as `extra_allowed`
 _WRAPPERS: dict[str, Any] = {
     "dtype": _dtype,
     "ndarray": _ArrayClass,
@@ -221,15 +220,16 @@ def _children(value: Any) -> Any:
 class _RestrictedUnpickler(_PurePythonUnpickler):
     dispatch: ClassVar[dict[int, Any]] = dict(_BASE)
 
-    def __init__(self, file: Any) -> None:
+    def __init__(self, file: Any, extra_allowed: Mapping[str, Collection[str]] | None = None) -> None:
         super().__init__(file)
+        self._extra_allowed = extra_allowed or {}
         self._work = 0
         # (height, items) of the tuples and frozensets checked so far, which cannot change, kept alive
         # so that their ids stay theirs
         self._extents: dict[int, tuple[int, int, Any]] = {}
 
     def find_class(self, module: str, name: str) -> Any:
-        if name not in ALLOWED.get(module, ()):
+        if name not in ALLOWED.get(module, ()) and name not in self._extra_allowed.get(module, ()):
             raise UnsafePickleError(f"it names {module}.{name}, which sb3-wildfire does not load from files")
         if name in _WRAPPERS and module.startswith("numpy"):
             return _WRAPPERS[name]
@@ -371,14 +371,17 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
     del _opcode, _method
 
 
-def safe_loads(data: bytes) -> Any:
+def safe_loads(data: bytes, extra_allowed: Mapping[str, Collection[str]] | None = None) -> Any:
     """Unpickle ``data`` within :data:`ALLOWED` and :func:`buildable`; anything else raises :class:`UnsafePickleError`.
+
+    ``extra_allowed`` (``{module: names}``) adds classes that may be named, not built: the algorithms' policy
+    classes, which model files pickle by reference.
 
     Nesting deeper than :data:`MAX_DEPTH`, more than :data:`MAX_ITEMS` items in one object (counting
     repeated references) or more than :data:`MAX_WORK` steps of checking are refused too, before
     anything hashes or calls with such a value.
     """
-    unpickler = _RestrictedUnpickler(io.BytesIO(data))
+    unpickler = _RestrictedUnpickler(io.BytesIO(data), extra_allowed)
     try:
         result = unpickler.load()
         unpickler.check_extent(result)
@@ -389,7 +392,7 @@ def safe_loads(data: bytes) -> Any:
         raise UnsafePickleError("it nests objects too deeply") from None
 
 
-def model_custom_objects(path: str | Path) -> dict[str, Any]:
+def model_custom_objects(path: str | Path, extra_allowed: Mapping[str, Collection[str]] | None = None) -> dict[str, Any]:
     """Return every pickled entry of the SB3 model zip at ``path``, unpickled by :func:`safe_loads`.
 
     Passed as ``custom_objects`` to SB3's ``load``, these replace the pickled entries, so SB3 unpickles
@@ -402,7 +405,7 @@ def model_custom_objects(path: str | Path) -> dict[str, Any]:
     for key, value in data.items():
         if isinstance(value, dict) and ":serialized:" in value:
             try:
-                objects[key] = safe_loads(base64.b64decode(value[":serialized:"].encode()))
+                objects[key] = safe_loads(base64.b64decode(value[":serialized:"].encode()), extra_allowed)
             except UnsafePickleError as error:
                 raise UnsafePickleError(f"its {key!r} entry cannot be loaded safely: {error}") from None
             except (

@@ -85,8 +85,8 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     """Train and score ``job``, whose lock this process holds; write and return its result."""
     import torch
 
-    from sb3_wildfire.algos import load_model
     from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.train import train
 
     torch.set_num_threads(threads)

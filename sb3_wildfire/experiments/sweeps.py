@@ -17,7 +17,7 @@ import inspect
 from collections.abc import Iterable
 from typing import Any
 
-from sb3_wildfire.algos import ALGO_NAMES, PRESETS
+from sb3_wildfire.algos import PRESETS, algo_names
 from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.validation import MAX_SEED, check_choice, check_int, check_seed
 from sb3_wildfire.train import train
@@ -76,7 +76,7 @@ class Job:
     :param experiment: the sweep (``ablation``, ``drones`` or ``algorithms``), the folder of its results
     :param config: the configuration's name; with ``seed``, the job's :attr:`name`
     :param seed: seed of the model and the training fires (of the policy, for a baseline)
-    :param algo: one of :data:`sb3_wildfire.algos.ALGOS`, or ``"baseline"``: no training, the heuristic
+    :param algo: one of :data:`sb3_wildfire.algos.ALGORITHMS`, or ``"baseline"``: no training, the heuristic
         ``policy`` scored on the final fires
     :param preset: the hyperparameter preset (``tuned`` or ``paper``) of a trained job
     :param policy: the heuristic of a baseline job (one of :data:`sb3_wildfire.baselines.BASELINES`);
@@ -111,7 +111,7 @@ class Job:
         check_guidance(**self.guidance)
         if self.guidance and self.algo not in ("dqn", "qrdqn"):
             raise ValueError(f"a job with `guidance` trains 'dqn' or 'qrdqn', got algo={self.algo!r}")
-        check_choice("algo", self.algo, (*ALGO_NAMES, "baseline"))
+        check_choice("algo", self.algo, (*algo_names(), "baseline"))
         check_choice("preset", self.preset, PRESETS)
         if self.policy is not None:
             check_choice("policy", self.policy, baseline_names())
