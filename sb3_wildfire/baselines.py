@@ -54,7 +54,9 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def evaluate_no_drones(n_episodes: int = 200, *, seed: int | None = EVAL_SEED, **env_kwargs: Any) -> EvaluationResult:
+def evaluate_no_drones(
+    n_episodes: int = 200, *, seed: int | None = EVAL_SEED, progress_bar: bool = False, **env_kwargs: Any
+) -> EvaluationResult:
     """Score the fire with no drones: ``n_episodes`` fires burning out on their own (or cut at ``max_cycles``).
 
     Fires are played in batches of :func:`~sb3_wildfire.evaluation.batch_forests` forests (all at once up
@@ -93,6 +95,7 @@ def evaluate_baseline(
     seed: int | None = EVAL_SEED,
     policy_seed: int | None = None,
     max_parallel: int = MAX_PARALLEL,
+    progress_bar: bool = False,
     **env_kwargs: Any,
 ) -> EvaluationResult:
     """Score the baseline ``name`` on ``n_episodes`` fires: what ``sb3-wildfire baseline`` prints.
@@ -103,17 +106,18 @@ def evaluate_baseline(
     :param policy_seed: seed of the policy's own generator (``seed`` when ``None``); ``none`` has no policy
         and ignores it
     :param max_parallel: most forests stepped at once (``none`` steps all ``n_episodes`` together)
+    :param progress_bar: show a bar of the fires finished (a baseline's; the fire without drones plays them at once)
     :param env_kwargs: environment keywords
     """
     check_choice("name", name, baseline_names())
     max_parallel = check_int("max_parallel", max_parallel, 1)
     check_seed("policy_seed", policy_seed)
     if name == "none":
-        return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)
+        return evaluate_no_drones(n_episodes, seed=seed, **env_kwargs)  # one batch: nothing to show progress of
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     n_episodes = check_episodes(n_episodes)
     grid_size = WildfireConfig(**env_kwargs).grid_size
     env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     policy = make_heuristic(name, env=env, seed=seed if policy_seed is None else policy_seed)
-    return evaluate(policy, n_episodes, seed=seed, env=env)
+    return evaluate(policy, n_episodes, seed=seed, env=env, progress_bar=progress_bar)

@@ -202,6 +202,11 @@ def _add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _on_terminal() -> bool:
+    """Say whether progress bars are wanted: stderr is a terminal (a log file or a pipe gets none)."""
+    return sys.stderr.isatty()
+
+
 def _error(message: str) -> int:
     print(f"sb3-wildfire: error: {message}", file=sys.stderr)
     return 2
@@ -410,7 +415,8 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     from sb3_wildfire.runs import run_config_for
 
     model = load_model(path, algo=algo, device=device)
-    from_run = run_config_for(Path(path)).get("env_kwargs")
+    run = run_config_for(Path(path))
+    from_run = run.env_kwargs if run is not None else None
     return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
 
 
@@ -448,7 +454,9 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **_env_kwargs(parser, args)}
     _check_fits(model, path, env_kwargs)
-    result = evaluate(model, args.episodes, seed=args.seed, deterministic=not args.stochastic, **env_kwargs)
+    result = evaluate(
+        model, args.episodes, seed=args.seed, deterministic=not args.stochastic, progress_bar=_on_terminal(), **env_kwargs
+    )
     _print_result(path, args.seed, {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}, args.json)
     return 0
 
@@ -538,7 +546,7 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.baselines import evaluate_baseline
 
     env_kwargs = _env_kwargs(parser, args)
-    result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, **env_kwargs)
+    result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, progress_bar=_on_terminal(), **env_kwargs)
     summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
     _print_result(f"baseline {args.policy}", args.seed, summary, args.json)
     return 0
@@ -605,11 +613,18 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
     if not args.summary_only:
         if args.storage is not None:
             try:
-                run_jobs_on_storage(jobs, args.output, args.storage, args.study_name or args.name, device=args.device)
+                run_jobs_on_storage(
+                    jobs,
+                    args.output,
+                    args.storage,
+                    args.study_name or args.name,
+                    device=args.device,
+                    progress_bar=_on_terminal(),
+                )
             except ValueError as error:
                 parser.error(f"argument --storage: {error}")
         else:
-            run_jobs(jobs, args.output, workers=args.workers, device=args.device)
+            run_jobs(jobs, args.output, workers=args.workers, device=args.device, progress_bar=_on_terminal())
     print(summarize(args.name, args.output))
     plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
     if plot is not None and load_results(args.name, args.output):

@@ -195,6 +195,7 @@ def evaluate(
     max_parallel: int = MAX_PARALLEL,
     env: WildfireVecEnv | None = None,
     scenario: str | None = None,
+    progress_bar: bool = False,
     **env_kwargs: Any,
 ) -> EvaluationResult:
     """Run ``n_episodes`` fires with ``model.predict`` acting for every drone.
@@ -208,7 +209,10 @@ def evaluate(
         built from ``env_kwargs``
     :param scenario: start the env from one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS` (``env_kwargs``
         override its keywords)
+    :param progress_bar: show a tqdm bar of the fires finished (on stderr; the commands show it on a terminal only)
     """
+    from tqdm.auto import tqdm
+
     from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
@@ -231,6 +235,7 @@ def evaluate(
     if seed is not None:
         env.seed(seed)
     observations = env.reset()
+    bar = tqdm(total=n_episodes, unit="fire", desc="evaluate", disable=not progress_bar, leave=False)
     while np.any(done < quota):
         actions, _ = model.predict(observations, deterministic=deterministic)
         observations, _, dones, infos = env.step(actions)
@@ -239,11 +244,13 @@ def evaluate(
             if done[slot] >= quota[slot]:
                 continue
             done[slot] += 1
+            bar.update(1)
             info = infos[slot * n_drones]
             scores.append(info["score"])
             lengths.append(info["episode_length"])
             returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
             components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in REWARD_COMPONENTS])
+    bar.close()
     return EvaluationResult(
         scores=np.asarray(scores, dtype=np.float64),
         lengths=np.asarray(lengths, dtype=np.int64),

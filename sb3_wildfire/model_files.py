@@ -273,7 +273,8 @@ def _algo_of_run_folder(path: Path) -> str | None:
     """
     from sb3_wildfire.runs import run_config_for
 
-    algo = run_config_for(path).get("algo")
+    run = run_config_for(path)
+    algo = run.algo if run is not None else None
     if algo in ALGOS:
         return str(algo)
     for args_file in sorted(path.parent.glob("*/args.yml")):

@@ -16,7 +16,7 @@ import os
 import re
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -39,6 +39,7 @@ __all__ = [
     "KEEP_CHECKPOINTS",
     "LOCK",
     "Checkpoint",
+    "RunConfig",
     "RunFileError",
     "check_buffer_content",
     "check_evaluations_content",
@@ -143,9 +144,9 @@ def remove_run_temporaries(run_dir: Path) -> list[Path]:
     return removed
 
 
-def write_run_config(run_dir: Path, config: dict[str, Any]) -> None:
+def write_run_config(run_dir: Path, config: RunConfig) -> None:
     """Write ``config.json`` of ``run_dir`` (atomically)."""
-    write_json(run_dir / CONFIG, config)
+    write_json(run_dir / CONFIG, config.to_json())
 
 
 def _load_json(path: Path) -> Any:
@@ -156,43 +157,96 @@ def _load_json(path: Path) -> Any:
         raise RunFileError(f"{str(path)!r} is damaged: {error}") from None
 
 
-def check_run_config(config: Any, path: Path) -> dict[str, Any]:
-    """Return ``config`` (a run's ``config.json``) after checking every field, or raise :class:`RunFileError`.
+@dataclasses.dataclass
+class RunConfig:
+    """A run's settings, as ``config.json`` holds them: what :func:`~sb3_wildfire.train.resume` rebuilds the run from.
 
-    A file edited by hand or damaged is named, with the field and what is allowed, before anything runs.
+    :param algo: the algorithm (:data:`~sb3_wildfire.algos.ALGORITHMS`)
+    :param n_envs: forests of the training env
+    :param total_timesteps: the timesteps the run trains to
+    :param seed: the run's seed
+    :param env_kwargs: the environment keywords
+    :param hyperparams: the algorithm's keyword arguments, as JSON (:func:`json_ready`; classes as ``{"class": ...}``)
+    :param preset: the hyperparameter preset the run started from
+    :param checkpoint_freq: timesteps between checkpoints (0: none)
+    :param keep_checkpoints: checkpoints kept
+    :param eval_freq: timesteps between evaluations (0: none)
+    :param eval_episodes: fires per evaluation
+    :param stop_score: the evaluation score that ends the run early (``None``: none)
+    :param resumes: one record per resume (``from_timesteps``, ``total_timesteps``, ``previous_total``)
+    :param extra: keys of the file this version does not know, kept as they are when the file is written again
     """
-    from sb3_wildfire.algos import ALGORITHMS, PRESETS
-    from sb3_wildfire.common.validation import check_choice, check_float, check_seed
-    from sb3_wildfire.envs.config import WildfireConfig
 
-    try:
-        if not isinstance(config, dict):
-            raise TypeError(f"it must hold a JSON object, got {type(config).__name__}")
-        missing = sorted({"algo", "n_envs", "total_timesteps", "seed", "env_kwargs", "hyperparams"} - set(config))
-        if missing:
-            raise ValueError(f"it has no {missing}")
-        check_choice("algo", config["algo"], ALGORITHMS)
-        check_choice("preset", config.get("preset", "tuned"), PRESETS)
-        check_int("n_envs", config["n_envs"], 1)
-        check_int("total_timesteps", config["total_timesteps"], 1)
-        check_seed("seed", config["seed"], optional=False)
-        for name, low in (("checkpoint_freq", 0), ("eval_freq", 0), ("eval_episodes", 1), ("keep_checkpoints", 1)):
-            if config.get(name) is not None:
-                check_int(name, config[name], low)
-        if config.get("stop_score") is not None:
-            check_float("stop_score", config["stop_score"])
-        if not isinstance(config["env_kwargs"], dict) or not isinstance(config["hyperparams"], dict):
-            raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
-        WildfireConfig(**config["env_kwargs"]).require_drones()
-        from_json(config["hyperparams"])  # every class it names must be one of the learning libraries
-    except RunFileError as error:
-        raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
-    except (TypeError, ValueError) as error:
-        raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
-    return config
+    algo: str
+    n_envs: int
+    total_timesteps: int
+    seed: int
+    env_kwargs: dict[str, Any]
+    hyperparams: dict[str, Any]
+    preset: str = "tuned"
+    checkpoint_freq: int = 0
+    keep_checkpoints: int = KEEP_CHECKPOINTS
+    eval_freq: int = 0
+    eval_episodes: int = 200
+    stop_score: float | None = None
+    resumes: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+    #: the keys a file must hold (the others have defaults: files of version 0.1 lack some)
+    REQUIRED: ClassVar[tuple[str, ...]] = ("algo", "n_envs", "total_timesteps", "seed", "env_kwargs", "hyperparams")
+
+    @classmethod
+    def from_json(cls, value: Any, path: Path) -> RunConfig:
+        """Return the config a ``config.json`` at ``path`` holds, every field checked, or raise :class:`RunFileError`.
+
+        A file edited by hand or damaged is named, with the field and what is allowed, before anything runs.
+        """
+        from sb3_wildfire.algos import ALGORITHMS, PRESETS
+        from sb3_wildfire.common.validation import check_choice, check_float, check_seed
+        from sb3_wildfire.envs.config import WildfireConfig
+
+        try:
+            if not isinstance(value, dict):
+                raise TypeError(f"it must hold a JSON object, got {type(value).__name__}")
+            missing = sorted(set(cls.REQUIRED) - set(value))
+            if missing:
+                raise ValueError(f"it has no {missing}")
+            check_choice("algo", value["algo"], ALGORITHMS)
+            check_choice("preset", value.get("preset", "tuned"), PRESETS)
+            check_int("n_envs", value["n_envs"], 1)
+            check_int("total_timesteps", value["total_timesteps"], 1)
+            check_seed("seed", value["seed"], optional=False)
+            for name, low in (("checkpoint_freq", 0), ("eval_freq", 0), ("eval_episodes", 1), ("keep_checkpoints", 1)):
+                if value.get(name) is not None:
+                    check_int(name, value[name], low)
+            if value.get("stop_score") is not None:
+                check_float("stop_score", value["stop_score"])
+            if not isinstance(value["env_kwargs"], dict) or not isinstance(value["hyperparams"], dict):
+                raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
+            if not isinstance(value.get("resumes", []), list):
+                raise TypeError("`resumes` must be a JSON array")
+            WildfireConfig(**value["env_kwargs"]).require_drones()
+            from_json(value["hyperparams"])  # every class it names must be one of the learning libraries
+        except (RunFileError, TypeError, ValueError) as error:
+            raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
+        fields = {field.name for field in dataclasses.fields(cls)} - {"extra"}
+        known = {key: item for key, item in value.items() if (key in fields and item is not None) or key == "stop_score"}
+        return cls(**known, extra={key: item for key, item in value.items() if key not in fields})
+
+    def to_json(self) -> dict[str, Any]:
+        """Return the config as ``config.json`` holds it (the unknown keys it was read with kept)."""
+        record = {field.name: getattr(self, field.name) for field in dataclasses.fields(self) if field.name != "extra"}
+        if not record["resumes"]:
+            del record["resumes"]  # a run never resumed has none, as before
+        return {**self.extra, **record}
 
 
-def read_run_config(run_dir: Path) -> dict[str, Any]:
+def check_run_config(config: Any, path: Path) -> RunConfig:
+    """Return the :class:`RunConfig` a run's ``config.json`` at ``path`` holds (see :meth:`RunConfig.from_json`)."""
+    return RunConfig.from_json(config, path)
+
+
+def read_run_config(run_dir: Path) -> RunConfig:
     """Return ``config.json`` of ``run_dir``, checked; a folder without one raises ``FileNotFoundError``."""
     config_file = run_dir / CONFIG
     if not config_file.is_file():
@@ -206,8 +260,8 @@ def read_run_config(run_dir: Path) -> dict[str, Any]:
     return check_run_config(_load_json(config_file), config_file)
 
 
-def run_config_for(model_path: Path) -> dict[str, Any]:
-    """Return the ``config.json`` of the run a model file belongs to (one or two folders up), or ``{}``.
+def run_config_for(model_path: Path) -> RunConfig | None:
+    """Return the :class:`RunConfig` of the run a model file belongs to (one or two folders up), or ``None``.
 
     A ``config.json`` that is not valid JSON, or a run config with a bad field, raises
     :class:`RunFileError` (a model is never scored on the default env because its run's file is damaged);
@@ -219,8 +273,8 @@ def run_config_for(model_path: Path) -> dict[str, Any]:
             value = _load_json(config_file)
             if isinstance(value, dict) and "env_kwargs" in value:
                 return check_run_config(value, config_file)
-            return {}
-    return {}
+            return None
+    return None
 
 
 # ------------------------------------------------------------------ hyperparameters as JSON

@@ -31,6 +31,7 @@ from sb3_wildfire.runs import (
     KEEP_CHECKPOINTS,
     LOCK,
     Checkpoint,
+    RunConfig,
     check_folder_name,
     check_run_subfolders,
     from_json,
@@ -244,20 +245,20 @@ def train(
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
     params.update(hyperparams)
     _check_hyperparams(cls, params)
-    record = {
-        "algo": algo,
-        "n_envs": n_envs,
-        "total_timesteps": total_timesteps,
-        "seed": seed,
-        "preset": preset,
-        "env_kwargs": env_kwargs,
-        "hyperparams": json_ready(params),
-        "checkpoint_freq": checkpoint_freq,
-        "keep_checkpoints": keep_checkpoints,
-        "eval_freq": eval_freq,
-        "eval_episodes": eval_episodes,
-        "stop_score": stop_score,
-    }
+    record = RunConfig(
+        algo=algo,
+        n_envs=n_envs,
+        total_timesteps=total_timesteps,
+        seed=seed,
+        preset=preset,
+        env_kwargs=env_kwargs,
+        hyperparams=json_ready(params),
+        checkpoint_freq=checkpoint_freq,
+        keep_checkpoints=keep_checkpoints,
+        eval_freq=eval_freq,
+        eval_episodes=eval_episodes,
+        stop_score=stop_score,
+    )
     run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
         if not holds_nothing_saved(run_dir):  # a reused folder (killed while starting) that a run took meanwhile
@@ -272,7 +273,7 @@ def train(
                 # SB3 rejects some values deep inside (with assert): say which argument to look at
                 raise ValueError(
                     f"the run could not start with these settings ({type(error).__name__}: {error}); check "
-                    f"`hyperparams` {json.dumps(record['hyperparams'], default=str)}"
+                    f"`hyperparams` {json.dumps(record.hyperparams, default=str)}"
                 ) from error
             raise
         if verbose:
@@ -327,18 +328,18 @@ def resume(
         model = _build(run_dir, config, checkpoint, verbose, device)
         if checkpoint is None:
             _restart_from_scratch(run_dir)
-        previous_total = config["total_timesteps"]
+        previous_total = config.total_timesteps
         if total_timesteps is not None:
-            config["total_timesteps"] = total_timesteps
+            config.total_timesteps = total_timesteps
         # the schedule in the checkpoint was set for the total the model was learning towards then (a
         # resume that died before its first checkpoint left config.json ahead of it)
         schedule_total = int(getattr(model, "_total_timesteps", 0) or previous_total)
-        if checkpoint is not None and config["total_timesteps"] != schedule_total:  # a new model learns to the total
-            _keep_exploration_schedule(model, schedule_total, config["total_timesteps"])
-        config.setdefault("resumes", []).append(
+        if checkpoint is not None and config.total_timesteps != schedule_total:  # a new model learns to the total
+            _keep_exploration_schedule(model, schedule_total, config.total_timesteps)
+        config.resumes.append(
             {
                 "from_timesteps": checkpoint.timesteps if checkpoint else 0,
-                "total_timesteps": config["total_timesteps"],
+                "total_timesteps": config.total_timesteps,
                 "previous_total": previous_total,
             }
         )
@@ -387,7 +388,7 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
 
 
 def _build(
-    run_dir: Path, config: dict[str, Any], checkpoint: Checkpoint | None, verbose: int, device: str = "cpu"
+    run_dir: Path, config: RunConfig, checkpoint: Checkpoint | None, verbose: int, device: str = "cpu"
 ) -> BaseAlgorithm:
     """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
@@ -395,12 +396,12 @@ def _build(
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
     from sb3_wildfire.model_files import load_model
 
-    algo, n_envs, seed = config["algo"], config["n_envs"], config["seed"]
-    env_kwargs = config["env_kwargs"]
+    algo, n_envs, seed = config.algo, config.n_envs, config.seed
+    env_kwargs = config.env_kwargs
     start_steps = checkpoint.timesteps if checkpoint else 0
     env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
     if checkpoint is None:
-        params = from_json(config["hyperparams"])
+        params = from_json(config.hyperparams)
         model = ALGOS[algo](
             "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device, **params
         )
@@ -436,7 +437,7 @@ def _build(
 def _learn(
     model: BaseAlgorithm,
     run_dir: Path,
-    config: dict[str, Any],
+    config: RunConfig,
     checkpoint: Checkpoint | None,
     progress_bar: bool,
     threads: int,
@@ -459,30 +460,28 @@ def _learn(
 
     verbose, log_interval = display
     torch.set_num_threads(threads)
-    keep = config.get("keep_checkpoints", KEEP_CHECKPOINTS)
+    keep = config.keep_checkpoints
     fires_before = checkpoint.fires if checkpoint else 0
     metrics = WildfireMetricsCallback(start_fire=fires_before, verbose=1 if verbose >= 2 else 0)
     callback_list: list[BaseCallback] = [metrics]
-    if config["checkpoint_freq"]:
+    if config.checkpoint_freq:
         callback_list.append(
-            RunCheckpointCallback(
-                run_dir=run_dir, save_freq=config["checkpoint_freq"], fires=lambda: metrics.n_fires, keep=keep
-            )
+            RunCheckpointCallback(run_dir=run_dir, save_freq=config.checkpoint_freq, fires=lambda: metrics.n_fires, keep=keep)
         )
-    if config["eval_freq"]:
+    if config.eval_freq:
         callback_list.append(
             WildfireEvalCallback(
-                env_kwargs=config["env_kwargs"],
-                n_eval_episodes=config["eval_episodes"],
-                eval_freq=max(config["eval_freq"] // model.n_envs, 1),
+                env_kwargs=config.env_kwargs,
+                n_eval_episodes=config.eval_episodes,
+                eval_freq=max(config.eval_freq // model.n_envs, 1),
                 best_model_save_path=str(run_dir / "eval"),
-                stop_score=config.get("stop_score"),
+                stop_score=config.stop_score,
                 start_fires=fires_before,
                 verbose=verbose,
             )
         )
     callback_list.extend(callbacks or [])
-    remaining = config["total_timesteps"] - model.num_timesteps
+    remaining = config.total_timesteps - model.num_timesteps
     started, first_step = time.perf_counter(), model.num_timesteps
     with _signals_stop() as flag:
         stop = StopOnSignalCallback(flag=flag, run_dir=run_dir, fires=lambda: metrics.n_fires, keep=keep)
@@ -493,7 +492,7 @@ def _learn(
                     remaining,
                     callback=CallbackList([stop, *callback_list]),
                     reset_num_timesteps=checkpoint is None,
-                    tb_log_name=config["algo"],
+                    tb_log_name=config.algo,
                     progress_bar=progress_bar,
                     log_interval=_sb3_log_interval(model, log_interval),  # type: ignore[arg-type]  # SB3: None is never
                 )

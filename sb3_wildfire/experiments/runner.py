@@ -194,28 +194,47 @@ def _run_job_args(args: tuple[Job, str, int, str]) -> dict[str, Any] | None:
 
 
 def run_jobs(
-    jobs: list[Job], output: str | os.PathLike, workers: int = 1, threads: int = 1, device: str = "cpu"
+    jobs: list[Job],
+    output: str | os.PathLike,
+    workers: int = 1,
+    threads: int = 1,
+    device: str = "cpu",
+    progress_bar: bool = False,
 ) -> list[dict[str, Any]]:
     """Run ``jobs`` in ``workers`` parallel processes (``spawn``ed, one torch thread each by default).
 
-    ``device`` is every job's learner device (:func:`run_job`).
+    ``device`` is every job's learner device (:func:`run_job`); ``progress_bar`` shows a tqdm bar of the jobs
+    done (on stderr).
 
     Return the results of the jobs finished (now or before), leaving out those another worker holds.
     """
     workers, threads = check_int("workers", workers, 1), check_threads("threads", threads)
     device = check_device("device", device)
+    from tqdm.auto import tqdm
+
+    bar = {"total": len(jobs), "unit": "job", "desc": "experiment", "disable": not progress_bar}
     if workers <= 1:
-        results = [run_job(job, output, threads, device) for job in jobs]
+        results = [run_job(job, output, threads, device) for job in tqdm(jobs, **bar)]
     else:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            results = list(pool.map(_run_job_args, [(job, str(output), threads, device) for job in jobs]))
+            done = pool.map(_run_job_args, [(job, str(output), threads, device) for job in jobs])
+            results = list(tqdm(done, **bar))
     return [result for result in results if result is not None]
 
 
 def run_jobs_on_storage(
-    jobs: list[Job], output: str | os.PathLike, storage_url: str, study_name: str, threads: int = 1, device: str = "cpu"
+    jobs: list[Job],
+    output: str | os.PathLike,
+    storage_url: str,
+    study_name: str,
+    threads: int = 1,
+    device: str = "cpu",
+    progress_bar: bool = False,
 ) -> None:
-    """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker."""
+    """Take jobs from a grid study on ``storage_url`` until every job has been started by some worker.
+
+    ``progress_bar`` shows Optuna's bar of this worker's trials.
+    """
     from sb3_wildfire.tune import import_optuna, make_storage, open_study
 
     optuna_module = import_optuna()
@@ -234,4 +253,4 @@ def run_jobs_on_storage(
             raise pruned(f"{job.name} is being run by another worker")
         return float(result["score_mean"])
 
-    study.optimize(objective, n_trials=len(jobs))
+    study.optimize(objective, n_trials=len(jobs), show_progress_bar=progress_bar)
