@@ -23,8 +23,9 @@ from sb3_wildfire.algos import PRESETS, algo_names
 from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.common.validation import MAX_THREADS, check_device, check_float, check_int, check_seed, check_threads
+from sb3_wildfire.envs import scenarios
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
-from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
@@ -196,7 +197,7 @@ def _direction(text: str) -> float | None:
 def _add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--scenario",
-        choices=list(SCENARIOS),
+        choices=list(scenarios.SCENARIOS),  # the registry as it is now (register_scenario)
         default=None,
         help="a named set of environment keywords (the flags given override it; default: none, the paper's model)",
     )
@@ -877,7 +878,7 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     print(f"Vector env under each scenario, grid {grid}, 64 forests (the calm figure measured again beside them)")
     calm = bench_vec_env(64, n_drones=n_drones, seconds=args.seconds)
     print(f"{'scenario':>16} {'drone-steps/s':>14} {'of calm':>8} {'steps per fire':>15}")
-    for scenario in SCENARIOS:
+    for scenario in scenarios.SCENARIOS:
         figures = (
             calm if scenario == "paper" else bench_vec_env(64, n_drones=n_drones, seconds=args.seconds, scenario=scenario)
         )

@@ -58,13 +58,13 @@ MAX_INFLATION = 50
 _INT_FIELDS = {
     "n_envs": 1, "num_timesteps": 0, "_total_timesteps": 0, "_num_timesteps_at_start": 0, "_episode_num": 0,
     "_n_updates": 0, "_n_calls": 0, "_stats_window_size": 1, "buffer_size": 1, "batch_size": 1, "learning_starts": 0,
-    "target_update_interval": 1, "n_steps": 1, "n_epochs": 1, "n_quantiles": 1, "verbose": 0, "start_time": 0,
+    "target_update_interval": 1, "n_steps": 1, "n_epochs": 1, "n_quantiles": 1, "verbose": 0,
     "sde_sample_freq": -1, "gradient_steps": -1, "demo_fires": 0, "pretrain_steps": 0, "seed": None,
 }  # fmt: skip
 _FLOAT_FIELDS = (
     "learning_rate", "gamma", "tau", "exploration_initial_eps", "exploration_final_eps", "exploration_fraction",
     "exploration_rate", "_current_progress_remaining", "gae_lambda", "ent_coef", "vf_coef", "max_grad_norm",
-    "target_kl", "clip_range_vf", "guide_fraction", "guide_decay", "margin_weight", "margin",
+    "target_kl", "clip_range_vf", "start_time", "guide_fraction", "guide_decay", "margin_weight", "margin",
 )  # fmt: skip
 _BOOL_FIELDS = ("use_sde", "use_sde_at_warmup", "optimize_memory_usage", "normalize_advantage", "protect_demos")
 #: Fields SB3 always pickles.
@@ -225,16 +225,18 @@ def _check_weight_files(path: Path) -> None:
 
     import torch
 
+    files: dict[str, Any] = {}
+    name = "the zip"
     try:
         with zipfile.ZipFile(path) as archive:
-            files = {
-                name: torch.load(io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True)
-                for name in ("pytorch_variables.pth", "policy.pth", "policy.optimizer.pth")
-                if name in archive.namelist()
-            }
+            for name in ("pytorch_variables.pth", "policy.pth", "policy.optimizer.pth"):
+                if name in archive.namelist():
+                    files[name] = torch.load(io.BytesIO(archive.read(name)), map_location="cpu", weights_only=True)
     except (zipfile.BadZipFile, OSError, EOFError, RuntimeError, ValueError, pickle.UnpicklingError, KeyError) as error:
-        reason = str(error).splitlines()[0] if str(error) else type(error).__name__
-        raise ModelFileError(f"{str(path)!r}: a weight file is damaged: {type(error).__name__}: {reason}") from None
+        first = str(error).splitlines()[0].split(". ")[0] if str(error) else ""  # torch's messages run on for lines
+        raise ModelFileError(
+            f"{str(path)!r}: its weight file {name!r} is damaged or not a torch weights file: {type(error).__name__}: {first}"
+        ) from None
     variables = files.get("pytorch_variables.pth", {})
     if not isinstance(variables, dict) or variables:
         shown = sorted(map(str, variables))[:3] if isinstance(variables, dict) else type(variables).__name__

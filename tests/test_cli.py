@@ -254,7 +254,7 @@ def test_a_bad_policy_file_inside_the_zip_is_one_line(tmp_path):
     with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(bad, "w") as target:
         for item in source.infolist():
             target.writestr(item, b"not a torch file" if item.filename == "policy.pth" else source.read(item.filename))
-    _one_line_error(cli("evaluate", bad, "--episodes", "2", cwd=tmp_path, check=False), "could not load")
+    _one_line_error(cli("evaluate", bad, "--episodes", "2", cwd=tmp_path, check=False), "'policy.pth' is damaged")
 
 
 def test_a_damaged_config_beside_a_model_is_not_ignored(tmp_path):

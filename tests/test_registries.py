@@ -17,10 +17,10 @@ from tests.conftest import tiny_run
 
 # ---------------------------------------------------------------- scenarios
 @pytest.fixture
-def toy_scenario(monkeypatch):
-    monkeypatch.setattr(scenarios, "SCENARIOS", dict(scenarios.SCENARIOS))
+def toy_scenario():
     scenarios.register_scenario("toy-breeze", {"wind_speed": 3.0, "grid_size": 12})
-    return "toy-breeze"
+    yield "toy-breeze"
+    scenarios.SCENARIOS.pop("toy-breeze")  # registries are read by reference: the entry leaves, the dict stays
 
 
 def test_a_registered_scenario_is_seen_by_every_face(toy_scenario):
@@ -128,12 +128,12 @@ class _EastPolicy:
 
 
 @pytest.fixture
-def toy_heuristic(monkeypatch):
+def toy_heuristic():
     from sb3_wildfire.envs import heuristics
 
-    monkeypatch.setattr(heuristics, "HEURISTICS", dict(heuristics.HEURISTICS))
     heuristics.register_heuristic("east", lambda env, seed: _EastPolicy(seed), description="every drone moves right")
-    return "east"
+    yield "east"
+    heuristics.HEURISTICS.pop("east")
 
 
 def test_a_registered_heuristic_is_a_baseline_a_guide_and_a_search_choice(toy_heuristic, capsys):
