@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
+from sb3_wildfire.envs import rewards
+from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS, RewardComponent
 
 __all__ = [
     "IGNITIONS",
@@ -29,8 +33,9 @@ MAX_TEMPERATURE_BOUND = 1e30
 MAX_WIND_SPEED = 40.0
 #: Largest terrain relief, metres.
 MAX_RELIEF = 5_000.0
-#: The reward components of a drone, in the order of ``reward_weights`` and of every table of them.
-REWARD_COMPONENTS = ("clean", "temperature", "help")
+#: The names of the built-in reward components (the registry, with those registered after them, is
+#: :data:`sb3_wildfire.envs.rewards.REWARD_COMPONENTS`; an env's own are ``config.reward_names``).
+REWARD_COMPONENTS = BUILTIN_REWARD_COMPONENTS
 #: Where the start fire is lit: the centre of the grid (the paper's) or anywhere it and the density rule fit.
 IGNITIONS = ("centre", "random")
 #: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
@@ -63,9 +68,15 @@ class WildfireConfig:
     :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
     :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
     :param max_cycles: the step cap of an episode
-    :param reward_weights: the weights of the reward components (clean, temperature, help) in a drone's reward,
-        each a finite float in [-100, 100]; the paper's reward is their plain sum, ``(1.0, 1.0, 1.0)``. The infos
-        report the components unweighted, so summaries and TensorBoard stay comparable across weights
+    :param reward_weights: the weights of the reward components in a drone's reward, each a finite float in
+        [-100, 100]: a sequence in the order of :attr:`reward_names` (clean, temperature, help, then the
+        registered ones, which weigh 1 when the sequence stops after the built-in three), or a mapping of
+        component names to weights (those left out weigh 1). Stored as a tuple of one weight per component.
+        The paper's reward is their plain sum, ``(1.0, 1.0, 1.0)``. The infos report the components
+        unweighted, so summaries and TensorBoard stay comparable across weights
+
+    The reward components are those of the registry
+    (:data:`~sb3_wildfire.envs.rewards.REWARD_COMPONENTS`) when the config is built; :meth:`replace` keeps them.
     """
 
     grid_size: int = 32
@@ -95,9 +106,13 @@ class WildfireConfig:
     cell_size: float = 30.0
     ignition: str = "centre"
     weather_features: bool = True
-    reward_weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    reward_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
 
     def __post_init__(self) -> None:
+        components = _PINNED_COMPONENTS.get() or rewards.registered_reward_components()
+        if not components:
+            raise ValueError("the model needs at least one reward component: `rewards.REWARD_COMPONENTS` is empty")
+        object.__setattr__(self, "_reward_components", components)
         grid = check_int("grid_size", self.grid_size, 5, 1024)
         checked = {
             "grid_size": check_int("grid_size", self.grid_size, 5, 1024),
@@ -127,7 +142,7 @@ class WildfireConfig:
             "cell_size": check_float("cell_size", self.cell_size, 0.0, 10_000.0, low_open=True),
             "ignition": check_choice("ignition", self.ignition, IGNITIONS),
             "weather_features": check_bool("weather_features", self.weather_features),
-            "reward_weights": _check_reward_weights(self.reward_weights),
+            "reward_weights": _check_reward_weights(self.reward_weights, tuple(c.name for c in components)),
         }
         for name, value in checked.items():
             object.__setattr__(self, name, value)
@@ -199,9 +214,21 @@ class WildfireConfig:
             return 0
         return 2 * self.wind_on + self.moisture_on + 2 * self.terrain_on
 
+    @property
+    def reward_components(self) -> tuple[RewardComponent, ...]:
+        """The reward components of the model, in order: the registry's when the config was built."""
+        # a config unpickled from a version before the registry has the built-in three
+        return self.__dict__.get("_reward_components") or (rewards.CLEAN, rewards.TEMPERATURE, rewards.HELP)
+
+    @property
+    def reward_names(self) -> tuple[str, ...]:
+        """The names of :attr:`reward_components`, the order of ``reward_weights`` and of the reward infos."""
+        return tuple(component.name for component in self.reward_components)
+
     def replace(self, **changes: Any) -> WildfireConfig:
-        """Return a copy with some fields changed (and validated again)."""
-        return dataclasses.replace(self, **changes)
+        """Return a copy with some fields changed (and validated again), with the same reward components."""
+        with _pinned_components(self.reward_components):
+            return dataclasses.replace(self, **changes)
 
 
 def _check_sigma(name: str, value: Any, grid_size: int) -> float:
@@ -237,12 +264,41 @@ def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = RENDER_MODES)
     return check_choice("render_mode", render_mode, (None, *allowed))
 
 
-def _check_reward_weights(value: Any) -> tuple[float, float, float]:
-    """Return ``value`` as a tuple of one finite float in [-100, 100] per reward component (clean, temperature, help)."""
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != len(REWARD_COMPONENTS):
-        raise ValueError(
-            f"`reward_weights` must be a sequence of {len(REWARD_COMPONENTS)} floats, one per reward component "
-            f"{REWARD_COMPONENTS}, got {value!r}"
+#: The reward components a config being built takes instead of the registry's (set by :meth:`WildfireConfig.replace`).
+_PINNED_COMPONENTS: ContextVar[tuple[RewardComponent, ...] | None] = ContextVar("_PINNED_COMPONENTS", default=None)
+
+
+@contextmanager
+def _pinned_components(components: tuple[RewardComponent, ...]) -> Iterator[None]:
+    """Build configs with ``components`` (not the registry's) inside the block."""
+    token = _PINNED_COMPONENTS.set(components)
+    try:
+        yield
+    finally:
+        _PINNED_COMPONENTS.reset(token)
+
+
+def _check_reward_weights(value: Any, names: tuple[str, ...]) -> tuple[float, ...]:
+    """Return ``value`` as a tuple of one finite float in [-100, 100] per reward component of ``names``.
+
+    ``value`` is a mapping of names to weights (those left out weigh 1), or a sequence in the order of
+    ``names`` that may stop after the built-in components (the rest weigh 1), so the default and weights
+    written before a component was registered keep their meaning.
+    """
+    if isinstance(value, Mapping):
+        unknown = sorted(str(name) for name in value if name not in names)
+        if unknown:
+            raise ValueError(f"`reward_weights` names unknown reward components {unknown}; the components are {names}")
+        return tuple(
+            check_float(f"reward_weights[{name!r}]", value[name], -100.0, 100.0) if name in value else 1.0 for name in names
         )
-    weights = tuple(check_float(f"reward_weights[{i}]", weight, -100.0, 100.0) for i, weight in enumerate(value))
-    return weights  # type: ignore[return-value]
+    shortest = min(len(BUILTIN_REWARD_COMPONENTS), len(names))
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or not shortest <= len(value) <= len(names):
+        count = f"{len(names)}" if shortest == len(names) else f"{shortest} to {len(names)}"
+        rest = "" if shortest == len(names) else f" (the components after the first {shortest} weigh 1 when left out)"
+        raise ValueError(
+            f"`reward_weights` must be a sequence of {count} floats, one per reward component {names} in that "
+            f"order{rest}, or a mapping of component names to floats, got {value!r}"
+        )
+    weights = [check_float(f"reward_weights[{i}]", weight, -100.0, 100.0) for i, weight in enumerate(value)]
+    return (*weights, *[1.0] * (len(names) - len(weights)))

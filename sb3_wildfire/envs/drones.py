@@ -11,6 +11,7 @@ import numpy as np
 
 from sb3_wildfire.envs.config import REWARD_COMPONENTS, WildfireConfig
 from sb3_wildfire.envs.forest import BURNING
+from sb3_wildfire.envs.rewards import RewardStep, reward_strides
 
 __all__ = ["MOVES", "N_ACTIONS", "N_FEATURES", "REWARD_COMPONENTS", "WINDOW", "Drones", "border_cells"]
 
@@ -48,9 +49,11 @@ def border_cells(grid_size: int) -> np.ndarray:
 class Drones:
     """``n_drones`` drones in each of ``n_forests`` forests.
 
-    ``reward_table`` holds every combination of the three reward components (clean, temperature, help) a
-    drone can get in one step, one row per reward code (:meth:`reward_codes`): 60 rows; ``reward_values`` the
-    reward of each code, the components weighted by the config's ``reward_weights``.
+    ``reward_table`` holds every combination of the values of the reward components (``reward_names``, the
+    config's :attr:`~sb3_wildfire.envs.config.WildfireConfig.reward_components`) a drone can get in one step,
+    one row per reward code (:meth:`reward_codes`): the cartesian product of the components' values, the first
+    varying slowest (60 rows for the built-in clean, temperature and help); ``reward_values`` the reward of each
+    code, the components weighted by the config's ``reward_weights``.
 
     :param n_forests: number of forests in the batch
     :param config: the model's parameters
@@ -92,18 +95,22 @@ class Drones:
         self._first_pair = (self._first_drone + self._drone) * n_drones
         # added to the squared distances between drones: a drone is not its own nearest neighbour
         self._not_self = np.where(np.eye(n_drones, dtype=bool), np.inf, 0.0)
-        # the clean reward of a drone that doused k burning cells of its 3x3, for k = 0 ... 9
-        doused = np.arange(len(WINDOW) + 1)
-        self._clean_reward = np.where(doused > 0, doused / 5.0, -1.0 / (10 * max(n_drones, 1)))
-        # every combination of the three components a drone can get in a step (see reward_codes)
-        temperature = np.array([0.0, 1.0 / (10 * max(n_drones, 1))])
-        help_ = np.array([0.0, 1.0 / max(n_drones, 1), -1.0 / max(n_drones, 1)])
-        grid = np.broadcast_arrays(self._clean_reward[:, None, None], temperature[None, :, None], help_[None, None, :])
-        self.reward_table = np.stack(grid, axis=-1).reshape(-1, len(REWARD_COMPONENTS))
+        # every combination of the components' values a drone can get in a step (see reward_codes)
+        # (the components themselves are read from the config: the drones' attributes are saved with training states)
+        components = self.config.reward_components
+        self.reward_names = tuple(component.name for component in components)
+        values = [component.table_values(self.config) for component in components]
+        self.reward_counts = tuple(len(value) for value in values)
+        self.reward_strides = reward_strides(self.reward_counts)
+        grid = np.meshgrid(*values, indexing="ij")
+        self.reward_table = np.stack(grid, axis=-1).reshape(-1, len(components))
         # the reward of each code: the components weighted by reward_weights, summed left to right (with the
         # paper's weights of 1, exactly the plain sum of the components)
-        weighted = self.reward_table * np.asarray(getattr(self.config, "reward_weights", (1.0, 1.0, 1.0)))
-        self.reward_values = weighted[:, 0] + weighted[:, 1] + weighted[:, 2]
+        weighted = self.reward_table * np.asarray(getattr(self.config, "reward_weights", (1.0,) * len(components)))
+        reward_values = weighted[:, 0]
+        for column in range(1, len(components)):
+            reward_values = reward_values + weighted[:, column]
+        self.reward_values = reward_values
 
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving drones pickled by an earlier version the lookup tables they lack."""
@@ -210,33 +217,62 @@ class Drones:
                 obs[:, :, 5] = help_flag
         return obs
 
+    @property
+    def forest_offset(self) -> np.ndarray:
+        """``(n_forests, 1)`` the flat index of each forest's first cell in ``(n_forests, N, N)`` arrays."""
+        return self._forest_offset[:, :, 0]
+
+    @property
+    def first_drone(self) -> np.ndarray:
+        """``(n_forests, 1)`` the flat index of each forest's first drone in ``(n_forests, n_drones)`` arrays."""
+        return self._first_drone
+
     def reward_codes(
         self,
         old_positions: np.ndarray,
         old_cells: np.ndarray,
         old_temperature: np.ndarray,
         doused: np.ndarray,
+        ignition: np.ndarray | None = None,
     ) -> np.ndarray:
         """Return each drone's reward code after a move, shape ``(n_forests, n_drones)``.
 
-        The three reward components of every drone (clean, temperature and help, in that order) are
-        ``reward_table.take(codes, axis=0)``, shape ``(n_forests, n_drones, 3)``.
+        The reward components of every drone (in the order of ``reward_names``) are
+        ``reward_table.take(codes, axis=0)``, shape ``(n_forests, n_drones, len(reward_names))``.
 
-        Each component takes one of a few values, so a drone's three are a row of :attr:`reward_table`:
-        code ``= 6 * cells doused (0 to 9, what :meth:`douse` returned) + 3 * moved to a hotter cell + help``,
-        help being 0 without a help flag, 1 for a step towards the nearest drone and 2 for one away from it.
+        Each component takes one of a few values, so a drone's components are a row of :attr:`reward_table`:
+        code ``= sum(index * stride)`` over the components, ``index`` being what the component's ``index(step)``
+        returns and the strides ``reward_strides``. For the built-in ones that is ``6 * cells doused (0 to 9,
+        what :meth:`douse` returned) + 3 * moved to a hotter cell + help``, help being 0 without a help flag, 1
+        for a step towards the nearest drone and 2 for one away from it.
         The help reward uses the help flags of the previous observation, so call this before :meth:`observe`.
+
+        :param ignition: ``(n_forests, 2)`` each forest's ignition point (``None``: the centre of the grid)
         """
-        n_drones = self.n_drones
-        flat_t = old_temperature.reshape(-1)
-        new_t = flat_t[self.window[:, :, 4]]
-        old_t = flat_t[self._forest_offset[:, :, 0] + old_cells]
-        codes = doused * 6 + (new_t > old_t) * 3
-        if n_drones > 1 and self.config.help_feature:
-            target = old_positions.reshape(-1, 2).take(self._first_drone + self.nearest, axis=0)
-            before = _squared_length(target - old_positions)
-            after = _squared_length(target - self.positions)
-            codes += np.where(self.help, np.where(after < before, 1, 2), 0)
+        if ignition is None:
+            ignition = np.broadcast_to(self._centre, (self.n_forests, 2))
+        step = RewardStep(self.config, self, doused, old_positions, old_cells, old_temperature, ignition)
+        shape = self.cell.shape
+        codes: np.ndarray | None = None
+        components = self.config.reward_components
+        for component, count, stride in zip(components, self.reward_counts, self.reward_strides, strict=True):
+            index = np.asarray(component.index(step))
+            if index.shape != shape or index.dtype.kind not in "biu":
+                raise ValueError(
+                    f"reward component {component.name!r}: `index(step)` must return integers in [0, {count - 1}] of "
+                    f"shape {shape}, got {index.dtype} of shape {index.shape}"
+                )
+            if index.size and (index.max() >= count or (index.dtype.kind == "i" and index.min() < 0)):
+                raise ValueError(
+                    f"reward component {component.name!r}: `index(step)` must return integers in [0, {count - 1}], "
+                    f"got values from {index.min()} to {index.max()}"
+                )
+            part = index * stride
+            if codes is None:
+                codes = part.astype(np.int64, copy=False)
+            else:
+                codes += part
+        assert codes is not None  # a config has at least one component
         return codes
 
     def occupancy(self) -> np.ndarray:
@@ -246,9 +282,3 @@ class Drones:
         flat = self._forest_offset[:, :, 0] + self.cell
         np.add.at(counts, flat.reshape(-1), 1)
         return counts.reshape(self.n_forests, size, size)
-
-
-def _squared_length(offsets: np.ndarray) -> np.ndarray:
-    """Return ``np.sum(offsets ** 2, axis=-1)`` of integer (row, col) offsets, without a slow reduction over two values."""
-    squares = offsets**2
-    return squares[..., 0] + squares[..., 1]

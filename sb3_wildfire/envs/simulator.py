@@ -17,7 +17,8 @@ from sb3_wildfire.envs.weather import wind_vector
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
 
-#: The info keys of the reward components, present in every step's info.
+#: The info keys of the built-in reward components; an env's own (registered components included) are
+#: :attr:`WildfireSimulator.reward_info_keys`, present in every step's info.
 REWARD_INFO_KEYS = tuple(f"reward_{name}" for name in REWARD_COMPONENTS)
 #: The info keys added on the last step of a fire (:meth:`StepResult.final_info`).
 FINAL_INFO_KEYS = ("score", "burned_fraction", "episode_length")
@@ -28,14 +29,16 @@ class StepResult:
     """What one step of the batch returns. Arrays have a leading ``n_forests`` axis.
 
     :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
-    :param reward_components: ``(n_forests, n_drones, 3)`` clean, temperature and help
+    :param reward_components: ``(n_forests, n_drones, n_components)`` each reward component (clean,
+        temperature, help, then the registered ones: the order of ``reward_info_keys``)
     :param reward_codes: ``(n_forests, n_drones)`` the row of ``Drones.reward_table`` each drone's components are
-    :param rewards: ``(n_forests, n_drones)``, the sum of the three components weighted by ``reward_weights``
+    :param rewards: ``(n_forests, n_drones)``, the sum of the components weighted by ``reward_weights``
     :param terminated: ``(n_forests,)`` no cell burns any more
     :param truncated: ``(n_forests,)`` cut by ``max_cycles`` while cells still burn
     :param scores: ``(n_forests,)`` ``1 - burned / N^2`` of the forests whose episode ended this step (cells
         still burning counted as burned); NaN for the others
     :param lengths: ``(n_forests,)`` steps since the forest's reset
+    :param reward_info_keys: the info key of each reward component, ``reward_<name>``
     """
 
     observations: np.ndarray
@@ -46,15 +49,16 @@ class StepResult:
     truncated: np.ndarray
     scores: np.ndarray
     lengths: np.ndarray
+    reward_info_keys: tuple[str, ...] = REWARD_INFO_KEYS
 
     def reward_info(self, forest: int, drone: int | None = None) -> dict[str, float]:
         """Return the reward components of one drone of ``forest`` (the team's sum when ``drone`` is ``None``).
 
-        The keys are :data:`REWARD_INFO_KEYS`, as every face reports them in each step's info.
+        The keys are :attr:`reward_info_keys`, as every face reports them in each step's info.
         """
         components = self.reward_components[forest]
         values = components.sum(axis=0) if drone is None else components[drone]
-        return dict(zip(REWARD_INFO_KEYS, values.tolist(), strict=True))
+        return dict(zip(self.reward_info_keys, values.tolist(), strict=True))
 
     def step_info(self, forest: int, drone: int | None = None) -> dict[str, float | int]:
         """Return the info of one drone (or the team) of ``forest`` for this step.
@@ -92,8 +96,15 @@ class WildfireSimulator:
         self.rng = rng if rng is not None else np.random.default_rng()
         self.forest = Forest(n_forests, config)
         self.drones = Drones(n_forests, config)
+        #: the info key of each reward component, fixed with the config's components
+        self.reward_info_keys = tuple(f"reward_{name}" for name in self.drones.reward_names)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
         self.observations: np.ndarray | None = None
+
+    @property
+    def reward_names(self) -> tuple[str, ...]:
+        """The names of the reward components, in the order of the reward table, the weights and the infos."""
+        return self.drones.reward_names
 
     @property
     def max_cycles(self) -> int:
@@ -169,7 +180,7 @@ class WildfireSimulator:
             forest.update_temperature(burning)
         forest.drift_wind(self.rng)  # the wind of the coming step
         self.lengths += 1
-        codes = drones.reward_codes(old_positions, old_cells, old_temperature, doused)
+        codes = drones.reward_codes(old_positions, old_cells, old_temperature, doused, forest.ignition)
         components = drones.reward_table.take(codes, axis=0)
         observations = self._observe()
         self.observations = observations
@@ -185,6 +196,7 @@ class WildfireSimulator:
             truncated=truncated,
             scores=forest.scores((terminated | truncated).nonzero()[0]),
             lengths=self.lengths.copy(),
+            reward_info_keys=self.reward_info_keys,
         )
 
     def frame(self, forest: int) -> np.ndarray:
