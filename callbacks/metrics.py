@@ -13,12 +13,13 @@ from stable_baselines3.common.logger import TensorBoardOutputFormat
 from sb3_wildfire.algos import stamp_model
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS
+from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
 
 __all__ = ["METRIC_TAGS", "WildfireMetricsCallback"]
 
 #: The TensorBoard tags written once per finished fire, stepped by the timestep like SB3's own tags;
-#: ``wildfire/fires`` is the number of fires finished so far, so each point also has its fire.
+#: ``wildfire/fires`` is the number of fires finished so far, so each point also has its fire. These are
+#: the built-in reward components' tags; each registered component of the env adds ``wildfire/reward_<name>``.
 METRIC_TAGS = (
     "wildfire/fires",
     "wildfire/score",
@@ -36,7 +37,8 @@ class WildfireMetricsCallback(BaseCallback):
     TensorBoard draws ``wildfire/*`` beside ``rollout/*`` and ``train/*``; ``wildfire/fires`` holds the fire
     count at each point, which is what the paper's Fig. 3 (reward and score against episodes) is drawn
     against (``sb3-wildfire plot curves``). No point is merged or dropped when several fires end in one
-    step or between two logger dumps. Reward components are summed over the fire's steps and its drones;
+    step or between two logger dumps. Reward components (every one of the env's, ``wildfire/reward_<name>``,
+    named by the ``episode_components`` infos) are summed over the fire's steps and its drones;
     the team return is the sum of the drones' returns. The mean score over the last ``stats_window`` fires
     and the fire count also go to SB3's logger for the console only (``wildfire/score_mean`` and
     ``wildfire/fires``; TensorBoard has every fire already).
@@ -109,8 +111,8 @@ class WildfireMetricsCallback(BaseCallback):
             "wildfire/episode_length": first["episode_length"],
             "wildfire/team_return": sum(info["episode"]["r"] for info in slots),
         }
-        for name, key in zip(REWARD_COMPONENTS, REWARD_INFO_KEYS, strict=True):
-            values[f"wildfire/{key}"] = sum(info["episode_components"][name] for info in slots)
+        for name in first["episode_components"]:  # the env's components, in its order
+            values[f"wildfire/reward_{name}"] = sum(info["episode_components"][name] for info in slots)
         if self._writer is not None:
             for tag, value in values.items():
                 self._writer.add_scalar(tag, value, self.num_timesteps)

@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
-from sb3_wildfire.envs.config import REWARD_COMPONENTS, WildfireConfig
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.heuristics import (
     HEURISTICS,
     GreedyPolicy,
@@ -82,7 +82,8 @@ def evaluate_no_drones(n_episodes: int = 200, *, seed: int | None = EVAL_SEED, *
         scores=scores,
         lengths=lengths,
         team_returns=np.zeros(n_episodes),
-        components=np.zeros((n_episodes, len(REWARD_COMPONENTS))),
+        components=np.zeros((n_episodes, len(config.reward_names))),
+        component_names=config.reward_names,
     )
 
 

@@ -24,7 +24,7 @@ from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.scenarios import SCENARIOS, scenario_kwargs
-from sb3_wildfire.evaluation import EVAL_SEED, evaluate
+from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
 from sb3_wildfire.experiments.plots import PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, jobs_for
 from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance, guide_names
@@ -480,10 +480,8 @@ def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool)
     print(f"  score          {summary['score_mean']:.4f} +/- {summary['score_ci95']:.4f} (95% CI)")
     print(f"  episode length {summary['episode_length_mean']:.1f}")
     print(f"  team return    {summary['team_return_mean']:.3f}")
-    print(
-        f"  components     clean {summary['reward_clean_mean']:.3f}, "
-        f"temperature {summary['reward_temperature_mean']:.3f}, help {summary['reward_help_mean']:.3f}"
-    )
+    components = ", ".join(f"{name} {mean:.3f}" for name, mean in component_means(summary).items())
+    print(f"  components     {components}")
 
 
 # ------------------------------------------------------------------------ baseline

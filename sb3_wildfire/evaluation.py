@@ -14,7 +14,7 @@ import numpy as np
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
+from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -28,6 +28,7 @@ __all__ = [
     "batch_forests",
     "check_episodes",
     "check_model_fits",
+    "component_means",
     "evaluate",
     "mean_ci",
 ]
@@ -149,13 +150,16 @@ class EvaluationResult:
     :param scores: ``1 - burned fraction`` of each fire
     :param lengths: steps of each fire
     :param team_returns: sum over drones of each drone's return
-    :param components: ``(n, 3)`` team sums of the clean, temperature and help components
+    :param components: ``(n, n_components)`` team sums of each reward component
+    :param component_names: the name of each column of ``components``, the env's ``reward_names`` (clean,
+        temperature, help, then the registered ones)
     """
 
     scores: np.ndarray
     lengths: np.ndarray
     team_returns: np.ndarray
     components: np.ndarray
+    component_names: tuple[str, ...] = BUILTIN_REWARD_COMPONENTS
 
     @property
     def n_episodes(self) -> int:
@@ -171,8 +175,11 @@ class EvaluationResult:
         return mean_ci(self.scores)[1]
 
     def summary(self) -> dict[str, float | int]:
-        """Return the means (and the score's 95% CI half-width), ready for JSON."""
-        clean, temperature, help_ = self.components.mean(axis=0).tolist()
+        """Return the means (and the score's 95% CI half-width), ready for JSON.
+
+        Each reward component's mean team sum is ``reward_<name>_mean`` (:func:`component_means` reads them back).
+        """
+        means = self.components.reshape(-1, len(self.component_names)).mean(axis=0).tolist()
         return {
             "episodes": self.n_episodes,
             "score_mean": self.mean_score,
@@ -180,10 +187,18 @@ class EvaluationResult:
             "score_std": float(self.scores.std(ddof=1)) if self.n_episodes > 1 else 0.0,
             "episode_length_mean": float(self.lengths.mean()),
             "team_return_mean": float(self.team_returns.mean()),
-            "reward_clean_mean": clean,
-            "reward_temperature_mean": temperature,
-            "reward_help_mean": help_,
+            **{f"reward_{name}_mean": mean for name, mean in zip(self.component_names, means, strict=True)},
         }
+
+
+def component_means(summary: dict[str, Any]) -> dict[str, float]:
+    """Return each reward component's mean of an :meth:`EvaluationResult.summary`, by name, in its order."""
+    prefix, suffix = "reward_", "_mean"
+    return {
+        key[len(prefix) : -len(suffix)]: value
+        for key, value in summary.items()
+        if key.startswith(prefix) and key.endswith(suffix)
+    }
 
 
 def evaluate(
@@ -227,6 +242,7 @@ def evaluate(
     quota = np.full(n_forests, n_episodes // n_forests)
     quota[: n_episodes % n_forests] += 1
     done = np.zeros(n_forests, dtype=np.int64)
+    names = env.reward_names
     scores, lengths, returns, components = [], [], [], []
     if seed is not None:
         env.seed(seed)
@@ -243,10 +259,11 @@ def evaluate(
             scores.append(info["score"])
             lengths.append(info["episode_length"])
             returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
-            components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in REWARD_COMPONENTS])
+            components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in names])
     return EvaluationResult(
         scores=np.asarray(scores, dtype=np.float64),
         lengths=np.asarray(lengths, dtype=np.int64),
         team_returns=np.asarray(returns, dtype=np.float64),
-        components=np.asarray(components, dtype=np.float64).reshape(-1, 3),
+        components=np.asarray(components, dtype=np.float64).reshape(-1, len(names)),
+        component_names=names,
     )

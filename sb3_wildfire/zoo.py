@@ -61,7 +61,8 @@ from sb3_wildfire.hyperparams import sample_guided_madqn_params, sample_tuned_ma
 
 __all__ = ["SCRIPTS", "ParameterSharingVecEnv", "TeamDones", "main", "parameter_sharing"]
 
-#: The keys of a fire's last info that a monitor file may add as columns (``Monitor``'s ``info_keywords``).
+#: The keys of a fire's last info that a monitor file may add as columns (``Monitor``'s ``info_keywords``),
+#: with the built-in reward components' (an env's registered components add theirs).
 LAST_INFO_KEYS = (*FINAL_INFO_KEYS, *REWARD_INFO_KEYS)
 
 
@@ -120,9 +121,10 @@ class ParameterSharingVecEnv(WildfireVecEnv):
         files = [None] * self.n_forests if monitor_files is None else list(monitor_files)
         if len(files) != self.n_forests:
             raise ValueError(f"`monitor_files` must have one entry per forest ({self.n_forests}), got {len(files)}")
-        unknown = [key for key in info_keywords if key not in LAST_INFO_KEYS]
+        last_keys = (*FINAL_INFO_KEYS, *self.sim.reward_info_keys)
+        unknown = [key for key in info_keywords if key not in last_keys]
         if unknown:
-            raise ValueError(f"`info_keywords` must be keys of a fire's last info {list(LAST_INFO_KEYS)}, got {unknown}")
+            raise ValueError(f"`info_keywords` must be keys of a fire's last info {list(last_keys)}, got {unknown}")
         self._info_keywords = tuple(info_keywords)
         self._monitor_start = time.time() if monitor_start is None else float(monitor_start)
         self._writers = [

@@ -26,8 +26,9 @@ __all__ = ["WildfireJointEnv"]
 class WildfireJointEnv(gym.Env):
     """All drones of one forest under one controller; keyword arguments as :func:`sb3_wildfire.parallel_env`.
 
-    The info of every step holds the team's ``reward_clean``, ``reward_temperature`` and ``reward_help``;
-    the last step's also ``score``, ``burned_fraction`` and ``episode_length``.
+    The info of every step holds the team's ``reward_<name>`` of each reward component (``reward_clean``,
+    ``reward_temperature``, ``reward_help`` and any registered ones); the last step's also ``score``,
+    ``burned_fraction`` and ``episode_length``.
 
     :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
     :param scenario: a named set of keywords that ``env_kwargs`` override

@@ -103,9 +103,9 @@ the grid is clipped on that axis (a drone in a corner moving diagonally outwards
 
 ### Rewards
 
-Each drone's reward is the sum of three components (weighted by `reward_weights`, all 1 by default: the
-paper's reward), each reported unweighted in its info every step as `reward_clean`, `reward_temperature` and
-`reward_help` (M is `n_drones`):
+Each drone's reward is the sum of its reward components (weighted by `reward_weights`, all 1 by default:
+the paper's reward), each reported unweighted in its info every step as `reward_<name>`. The built-in
+three, `reward_clean`, `reward_temperature` and `reward_help`, are the paper's (M is `n_drones`):
 
 * clean: +1/5 per burning cell the drone doused this step (a cell in two drones' windows counts for
   both), -1/(10M) if it doused none.
@@ -114,8 +114,13 @@ paper's reward), each reported unweighted in its info every step as `reward_clea
 * help: only when the drone's `h` was 1 in its previous observation: +1/M if its distance to the nearest
   drone's pre-move position shrank, else -1/M. Always 0 when `help_feature=False`.
 
+The components are a registry, `sb3_wildfire.envs.rewards.REWARD_COMPONENTS`: a component registered with
+`register_reward_component` (its possible values and which one each drone gets in a step) comes after the
+built-in three in every env built from then on, in its rewards, infos, `episode_components`, evaluation
+summaries and TensorBoard tags. An env keeps the components it was built with (`config.reward_names`).
+
 Every info, from `reset()` on, has the same keys, so tools that build their specs from the first info
-(TorchRL's `PettingZooWrapper`, BenchMARL) carry them all: the three reward components (0 at reset),
+(TorchRL's `PettingZooWrapper`, BenchMARL) carry them all: the reward components (0 at reset),
 `score` and `burned_fraction` (= 1 - score) so far, cells still burning counted as burned, and
 `episode_length` (steps so far). On the last step of an episode `score` is the fire's final score.
 
@@ -188,8 +193,11 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 
 `weather_features`: whether the drones sense the weather (the features after the 15).
 
-`reward_weights`: the weights of the clean, temperature and help components in each drone's reward (each in
-[-100, 100]); `(1.0, 1.0, 1.0)` is the paper's reward. `reward_weights=(1.0, 0.0, 0.0)` trains on dousing alone.
+`reward_weights`: the weights of the reward components in each drone's reward (each in [-100, 100]): a
+sequence in the order of the components (clean, temperature, help, then the registered ones, which weigh 1
+when the sequence stops after the first three), or a mapping of component names to weights (those left out
+weigh 1), e.g. `{"temperature": 0.0}`; kept as a tuple of one weight per component. `(1.0, 1.0, 1.0)` is the
+paper's reward. `reward_weights=(1.0, 0.0, 0.0)` trains on dousing alone.
 
 `scenario`: a named set of the keywords above, which the keywords given override.
 
@@ -220,7 +228,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.scenarios import scenario_kwargs
-from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, REWARD_INFO_KEYS, WildfireSimulator
+from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, WildfireSimulator
 from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
 
 __all__ = ["WildfireParallelEnv", "env", "parallel_env", "raw_env"]
@@ -289,7 +297,7 @@ class WildfireParallelEnv(ParallelEnv):
         observations = self._sim.reset()[0]
         if self.render_mode == "human":
             self.render()
-        info = {**dict.fromkeys(REWARD_INFO_KEYS, 0.0), **self._running_info()}
+        info = {**dict.fromkeys(self._sim.reward_info_keys, 0.0), **self._running_info()}
         return (
             {agent: observations[i] for i, agent in enumerate(self.agents)},
             {agent: dict(info) for agent in self.agents},

@@ -16,7 +16,6 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from sb3_wildfire.common.validation import check_seed
-from sb3_wildfire.envs.config import REWARD_COMPONENTS
 
 __all__ = ["DroneSlotsVecEnv"]
 
@@ -27,8 +26,10 @@ class DroneSlotsVecEnv(VecEnv):
     Per-slot episode statistics (the return and each reward component's sum, for the ``episode`` and
     ``episode_components`` infos), seeding at the next ``reset()``, ``Monitor`` counted as present, and
     ``get_attr`` and ``env_method`` answered by the vector env itself (its slots share one model).
+    A subclass sets ``reward_names``, its env's reward components, before :meth:`_start_slots`.
     """
 
+    reward_names: tuple[str, ...]
     _returns: np.ndarray
     _component_sums: np.ndarray
     _t_start: float
@@ -36,7 +37,7 @@ class DroneSlotsVecEnv(VecEnv):
     def _start_slots(self, seed: int | None) -> None:
         """Set up the per-slot statistics and the step state (after ``VecEnv.__init__``), and store ``seed``."""
         self._returns = np.zeros(self.num_envs, dtype=np.float64)
-        self._component_sums = np.zeros((self.num_envs, len(REWARD_COMPONENTS)), dtype=np.float64)
+        self._component_sums = np.zeros((self.num_envs, len(self.reward_names)), dtype=np.float64)
         self._t_start = time.perf_counter()
         self._actions: np.ndarray | None = None
         self._needs_reset = True

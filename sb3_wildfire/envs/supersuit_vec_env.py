@@ -36,8 +36,6 @@ from pettingzoo import ParallelEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from sb3_wildfire.common.validation import check_int, check_seed
-from sb3_wildfire.envs.drones import REWARD_COMPONENTS
-from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 
 __all__ = ["SuperSuitVecEnv"]
@@ -102,6 +100,8 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
         first = build()
         self.config = first.par_env.unwrapped.config.require_drones()
         self.n_drones = self.config.n_drones
+        self.reward_names = self.config.reward_names
+        self._reward_info_keys = tuple(f"reward_{name}" for name in self.reward_names)
         self._venv = ss.concat_vec_envs_v1(first, self.n_forests, num_cpus=0, base_class="gymnasium")
         # concat_vec_envs_v1 copies its env n_envs times: one build is enough
         self.render_mode = None
@@ -133,14 +133,14 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
         rewards = np.asarray(rewards, dtype=np.float32)
         self._returns += rewards
         for slot, info in enumerate(infos):
-            self._component_sums[slot] += [info.get(key, 0.0) for key in REWARD_INFO_KEYS]
+            self._component_sums[slot] += [info.get(key, 0.0) for key in self._reward_info_keys]
         infos = [dict(info) for info in infos]
         elapsed = round(time.perf_counter() - self._t_start, 6)
         for slot in np.flatnonzero(dones).tolist():
             info = infos[slot]
             info["TimeLimit.truncated"] = bool(truncated[slot]) and not bool(terminated[slot])
             info["episode"] = {"r": float(self._returns[slot]), "l": int(info.get("episode_length", 0)), "t": elapsed}
-            info["episode_components"] = dict(zip(REWARD_COMPONENTS, self._component_sums[slot].tolist(), strict=True))
+            info["episode_components"] = dict(zip(self.reward_names, self._component_sums[slot].tolist(), strict=True))
             self._returns[slot] = 0.0
             self._component_sums[slot] = 0.0
         for slot in np.flatnonzero(~dones).tolist():

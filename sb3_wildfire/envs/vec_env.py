@@ -19,7 +19,7 @@ from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
-from sb3_wildfire.envs.simulator import REWARD_COMPONENTS, REWARD_INFO_KEYS, WildfireSimulator
+from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
 
@@ -32,11 +32,12 @@ class WildfireVecEnv(DroneSlotsVecEnv):
     It follows SB3's ``DummyVecEnv`` contract: bool dones; a finished forest is reset at once (only that
     forest), its slots' infos carrying ``terminal_observation`` and ``TimeLimit.truncated`` (true when
     ``max_cycles`` cut the fire); ``seed()`` takes effect at the next ``reset()``. Every slot's info holds
-    ``reward_clean``, ``reward_temperature`` and ``reward_help``; on the last step of a fire also ``score``,
+    ``reward_<name>`` for each reward component of ``reward_names`` (``reward_clean``, ``reward_temperature``,
+    ``reward_help`` and any registered ones); on the last step of a fire also ``score``,
     ``burned_fraction``, ``episode_length``, ``episode`` (``{"r", "l", "t"}``: that drone's return, the
     length and the seconds since the env was built, as SB3's ``Monitor`` writes them, so episode statistics reach SB3's
     ``ep_info_buffer`` without a ``VecMonitor``) and ``episode_components`` (that drone's episode sum of
-    each reward component, ``{"clean", "temperature", "help"}``).
+    each reward component, ``{"clean", "temperature", "help", ...}``).
 
     One ``np.random.Generator`` drives the whole batch: ``seed(s)`` (SB3 gives slot ``i`` the seed ``s + i``)
     reseeds it with ``s``, the first slot's seed, at the next ``reset()``. With ``n_envs=1`` and the same
@@ -72,14 +73,12 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).require_drones()
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
+        self.reward_names = self.sim.reward_names
         super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
         self.metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
         # a step's info per reward code (the few combinations of the components), copied for each slot
-        clean_key, temperature_key, help_key = REWARD_INFO_KEYS
-        self._step_infos = [
-            {clean_key: clean, temperature_key: temperature, help_key: help_, "TimeLimit.truncated": False}
-            for clean, temperature, help_ in self.sim.drones.reward_table.tolist()
-        ]
+        keys, table = self.sim.reward_info_keys, self.sim.drones.reward_table
+        self._step_infos = [{**dict(zip(keys, row, strict=True)), "TimeLimit.truncated": False} for row in table.tolist()]
         self._start_slots(seed)
 
     @property
@@ -120,7 +119,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         n_drones = self.n_drones
         rewards = result.rewards.reshape(-1)
         self._returns += rewards
-        components = result.reward_components.reshape(-1, len(REWARD_COMPONENTS))
+        components = result.reward_components.reshape(-1, len(self.reward_names))
         self._component_sums += components
         finished = result.terminated | result.truncated
         dones = finished.repeat(n_drones)
@@ -141,7 +140,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
                         final,
                         terminal_observation=terminal[slot],
                         episode={"r": float(self._returns[slot]), "l": length, "t": elapsed},
-                        episode_components=dict(zip(REWARD_COMPONENTS, self._component_sums[slot].tolist(), strict=True)),
+                        episode_components=dict(zip(self.reward_names, self._component_sums[slot].tolist(), strict=True)),
                     )
                     infos[slot]["TimeLimit.truncated"] = truncated
                     self.reset_infos[slot] = {}

@@ -9,7 +9,6 @@ from typing import Any
 import numpy as np
 
 from sb3_wildfire.common.files import atomic_write
-from sb3_wildfire.envs.simulator import REWARD_COMPONENTS
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.results import load_results
 
@@ -148,7 +147,8 @@ def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
 def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
     """Draw Fig. 3 from a training run's event files.
 
-    Total reward (team return) and each reward component with moving averages over 100 and 500 fires,
+    Total reward (team return) and each reward component (every ``wildfire/reward_<name>`` tag of the run, the
+    built-in ones first) with moving averages over 100 and 500 fires,
     and score x 10, over the first 1,000 and the first 10,000 fires (``curves_1000.png``,
     ``curves_10000.png``; a shorter run draws all of its fires and says how many).
     Needs matplotlib (the ``experiments`` extra).
@@ -159,10 +159,12 @@ def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[P
     output.mkdir(parents=True, exist_ok=True)
     from sb3_wildfire.callbacks.metrics import METRIC_TAGS
 
-    component_tags = [tag for tag in METRIC_TAGS if tag.startswith("wildfire/reward_")]
+    prefix = "wildfire/reward_"
+    builtin = [tag for tag in METRIC_TAGS if tag.startswith(prefix)]
+    component_tags = builtin + sorted(tag for tag in values if tag.startswith(prefix) and tag not in builtin)
     curves = [
         ("wildfire/team_return", "total reward", 1.0),
-        *((tag, name, 1.0) for tag, name in zip(component_tags, REWARD_COMPONENTS, strict=True)),
+        *((tag, tag.removeprefix(prefix), 1.0) for tag in component_tags),
         ("wildfire/score", "score x 10", 10.0),
     ]
     written = []
