@@ -99,6 +99,7 @@ class Drones:
         # (the components themselves are read from the config: the drones' attributes are saved with training states)
         components = self.config.reward_components
         self.reward_names = tuple(component.name for component in components)
+        self.reward_info_keys = tuple(f"reward_{name}" for name in self.reward_names)
         values = [component.table_values(self.config) for component in components]
         self.reward_counts = tuple(len(value) for value in values)
         self.reward_strides = reward_strides(self.reward_counts)
@@ -252,26 +253,14 @@ class Drones:
         if ignition is None:
             ignition = np.broadcast_to(self._centre, (self.n_forests, 2))
         step = RewardStep(self.config, self, doused, old_positions, old_cells, old_temperature, ignition)
-        shape = self.cell.shape
         codes: np.ndarray | None = None
         components = self.config.reward_components
         for component, count, stride in zip(components, self.reward_counts, self.reward_strides, strict=True):
-            index = np.asarray(component.index(step))
-            if index.shape != shape or index.dtype.kind not in "biu":
-                raise ValueError(
-                    f"reward component {component.name!r}: `index(step)` must return integers in [0, {count - 1}] of "
-                    f"shape {shape}, got {index.dtype} of shape {index.shape}"
-                )
-            if index.size and (index.max() >= count or (index.dtype.kind == "i" and index.min() < 0)):
-                raise ValueError(
-                    f"reward component {component.name!r}: `index(step)` must return integers in [0, {count - 1}], "
-                    f"got values from {index.min()} to {index.max()}"
-                )
-            part = index * stride
+            index = component.checked_index(step, count) if component.check else component.index(step)
             if codes is None:
-                codes = part.astype(np.int64, copy=False)
+                codes = (index * stride).astype(np.int64, copy=False)  # a new array, the index left as it is
             else:
-                codes += part
+                codes += index * stride if stride != 1 else index
         assert codes is not None  # a config has at least one component
         return codes
 

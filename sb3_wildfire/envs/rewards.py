@@ -86,12 +86,15 @@ class RewardComponent:
     :param index: ``index(step)`` returns each drone's index into those values, an integer (or bool) array of
         shape ``(n_forests, n_drones)``, from a :class:`RewardStep`; array code over the whole batch
     :param description: one line for the docs and help texts
+    :param check: whether each step's indices are checked (shape, integer type, range) before they make the
+        reward codes; the built-in components, in range by construction, skip it
     """
 
     name: str
     values: Callable[[WildfireConfig], np.ndarray]
     index: Callable[[RewardStep], np.ndarray]
     description: str = ""
+    check: bool = True
 
     def table_values(self, config: WildfireConfig) -> np.ndarray:
         """Return ``values(config)`` checked: a 1-D array of at least one finite float64."""
@@ -102,6 +105,22 @@ class RewardComponent:
                 f"float, got {values!r}"
             )
         return values
+
+    def checked_index(self, step: RewardStep, count: int) -> np.ndarray:
+        """Return ``index(step)``, checked to be integers in ``[0, count)`` of shape ``(n_forests, n_drones)``."""
+        index = np.asarray(self.index(step))
+        shape = step.drones.cell.shape
+        if index.shape != shape or index.dtype.kind not in "biu":
+            raise ValueError(
+                f"reward component {self.name!r}: `index(step)` must return integers in [0, {count - 1}] of shape "
+                f"{shape}, got {index.dtype} of shape {index.shape}"
+            )
+        if index.size and (index.max() >= count or (index.dtype.kind == "i" and index.min() < 0)):
+            raise ValueError(
+                f"reward component {self.name!r}: `index(step)` must return integers in [0, {count - 1}], got values "
+                f"from {index.min()} to {index.max()}"
+            )
+        return index
 
 
 #: Every reward component, by name, in the order of ``reward_weights``, the reward table and the infos.
@@ -114,6 +133,7 @@ def register_reward_component(
     index: Callable[[RewardStep], np.ndarray],
     *,
     description: str = "",
+    check: bool = True,
     overwrite: bool = False,
 ) -> RewardComponent:
     """Add the reward component ``name``, part of the reward of every env built from then on.
@@ -125,6 +145,8 @@ def register_reward_component(
     :param values: ``values(config)`` returns the values the component can take (a 1-D float array)
     :param index: ``index(step)`` returns each drone's index into them, shape ``(n_forests, n_drones)``
     :param description: one line for the docs and help texts
+    :param check: check each step's indices (shape, integer type, range); ``False`` saves a few microseconds
+        a step for a component whose indices are right by construction
     :param overwrite: replace a component of the same name (a built-in one included) instead of refusing
     """
     if not isinstance(name, str) or not _NAME.fullmatch(name):
@@ -140,7 +162,7 @@ def register_reward_component(
         raise TypeError(f"`index` must be callable as index(step), got {index!r}")
     if not isinstance(description, str):
         raise TypeError(f"`description` must be a str, got {type(description).__name__}")
-    REWARD_COMPONENTS[name] = component = RewardComponent(name, values, index, description)
+    REWARD_COMPONENTS[name] = component = RewardComponent(name, values, index, description, bool(check))
     return component
 
 
@@ -197,24 +219,38 @@ def _help_index(step: RewardStep) -> np.ndarray:
         return np.zeros(drones.cell.shape, dtype=np.int64)
     old_positions = step.old_positions
     target = old_positions.reshape(-1, 2).take(drones.first_drone + drones.nearest, axis=0)
-    offsets_before, offsets_after = target - old_positions, target - drones.positions
-    before = offsets_before[..., 0] ** 2 + offsets_before[..., 1] ** 2
-    after = offsets_after[..., 0] ** 2 + offsets_after[..., 1] ** 2
+    before = _squared_length(target - old_positions)
+    after = _squared_length(target - drones.positions)
     return np.where(drones.help, np.where(after < before, 1, 2), 0)
+
+
+def _squared_length(offsets: np.ndarray) -> np.ndarray:
+    """Return ``np.sum(offsets ** 2, axis=-1)`` of integer (row, col) offsets, without a slow reduction over two values."""
+    squares = offsets**2
+    return squares[..., 0] + squares[..., 1]
 
 
 #: The built-in components, the paper's reward.
 CLEAN = register_reward_component(
-    "clean", _clean_values, _clean_index, description="+1/5 per burning cell doused this step, -1/(10M) for none"
+    "clean",
+    _clean_values,
+    _clean_index,
+    description="+1/5 per burning cell doused this step, -1/(10M) for none",
+    check=False,
 )
 TEMPERATURE = register_reward_component(
-    "temperature", _temperature_values, _temperature_index, description="+1/(10M) for moving to a hotter cell"
+    "temperature",
+    _temperature_values,
+    _temperature_index,
+    description="+1/(10M) for moving to a hotter cell",
+    check=False,
 )
 HELP = register_reward_component(
     "help",
     _help_values,
     _help_index,
     description="with the help flag: +1/M for a step towards the nearest drone, -1/M for one away",
+    check=False,
 )
 #: The names of the built-in components, in order (what ``REWARD_COMPONENTS`` was before the registry).
 BUILTIN_REWARD_COMPONENTS = tuple(REWARD_COMPONENTS)

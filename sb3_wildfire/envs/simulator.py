@@ -96,8 +96,6 @@ class WildfireSimulator:
         self.rng = rng if rng is not None else np.random.default_rng()
         self.forest = Forest(n_forests, config)
         self.drones = Drones(n_forests, config)
-        #: the info key of each reward component, fixed with the config's components
-        self.reward_info_keys = tuple(f"reward_{name}" for name in self.drones.reward_names)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
         self.observations: np.ndarray | None = None
 
@@ -105,6 +103,11 @@ class WildfireSimulator:
     def reward_names(self) -> tuple[str, ...]:
         """The names of the reward components, in the order of the reward table, the weights and the infos."""
         return self.drones.reward_names
+
+    @property
+    def reward_info_keys(self) -> tuple[str, ...]:
+        """The info key of each reward component, ``reward_<name>``, present in every step's info."""
+        return self.drones.reward_info_keys
 
     @property
     def max_cycles(self) -> int:
