@@ -23,10 +23,11 @@ def test_the_site_has_pages_with_code():
 @pytest.mark.filterwarnings("ignore::UserWarning")
 @pytest.mark.parametrize("page", [page for page in PAGES if _blocks(page)], ids=lambda page: str(page.relative_to(DOCS)))
 def test_the_python_blocks_of_a_page_run(page, tmp_path, monkeypatch):
-    from sb3_wildfire.envs import scenarios
+    from sb3_wildfire.envs import rewards, scenarios
 
     monkeypatch.chdir(tmp_path)  # files a block writes land in the scratch folder
     monkeypatch.setattr(scenarios, "SCENARIOS", dict(scenarios.SCENARIOS))  # a block may register a scenario
+    monkeypatch.setattr(rewards, "REWARD_COMPONENTS", dict(rewards.REWARD_COMPONENTS))  # or a reward component
     namespace: dict = {"__name__": "__docs__"}
     for number, block in enumerate(_blocks(page)):
         exec(compile(block, f"{page.name}, block {number + 1}", "exec"), namespace)
