@@ -46,6 +46,7 @@ nav:
   - Quickstart: quickstart.md
   - Environment: environment.md
   - Guides:
+      - Using the environment: guides/environment-api.md
       - Training and the command line: guides/training.md
       - Algorithms: guides/algorithms.md
       - TensorBoard: guides/tensorboard.md

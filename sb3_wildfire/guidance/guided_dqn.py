@@ -17,20 +17,15 @@ __all__ = ["GuidedDQN"]
 
 @with_guidance_signature
 class GuidedDQN(GuidanceMixin, DQN):
-    """SB3's ``DQN`` with heuristic guidance (the module docstring says what each keyword does).
+    """SB3's ``DQN`` with heuristic guidance (the package docstring says what each kind of guidance does).
 
     :param policy: as ``DQN``
-    :param env: the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` (any VecEnv with ``guide="greedy"``
-        and no demonstrations)
-    :param guide: ``"none"``, ``"greedy"`` or ``"oracle"``: the heuristic behind exploration
-    :param guide_fraction: share of exploratory actions the heuristic takes, in [0, 1]
-    :param guide_decay: share of training over which that share falls linearly to 0 (0: constant)
-    :param demo_fires: fires played by the heuristic into the replay buffer before learning
-    :param protect_demos: keep the demonstrations in the buffer for good
-    :param margin_weight: weight of DQfD's large-margin loss on demonstration rows (0: off)
-    :param margin: the margin ``l`` of that loss
-    :param pretrain_steps: gradient steps on the demonstrations alone before the first environment step
-    :param kwargs: ``DQN``'s other keyword arguments
+    :param env: the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` (any VecEnv with a guide that reads the
+        drones' own observations and no demonstrations)
+    :param kwargs: the guidance keywords, written once in :data:`~sb3_wildfire.guidance.config.GUIDE_KWARGS` with
+        their defaults and in :data:`~sb3_wildfire.guidance.config.GUIDE_HELP` with what each does (``guide``,
+        ``guide_fraction``, ``guide_decay``, ``demo_fires``, ``protect_demos``, ``margin_weight``, ``margin``,
+        ``pretrain_steps``; ``inspect.signature`` lists them), then ``DQN``'s other keyword arguments
     """
 
     def __init__(self, policy: Any, env: Any, **kwargs: Any) -> None:
