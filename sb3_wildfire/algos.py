@@ -40,6 +40,7 @@ __all__ = [
     "algo_names",
     "algorithm_class",
     "guided_algos",
+    "is_guided",
     "model_data_keys",
     "model_record",
     "pickled_classes",
@@ -204,6 +205,11 @@ def algo_names() -> tuple[str, ...]:
 def guided_algos() -> dict[str, str]:
     """Return ``{plain algorithm: its guided algorithm}`` (``{"dqn": "guided-dqn", "qrdqn": "guided-qrdqn"}``)."""
     return {algorithm.guides: name for name, algorithm in ALGORITHMS.items() if algorithm.guides is not None}
+
+
+def is_guided(algo: str) -> bool:
+    """Say whether ``algo`` adds heuristic guidance to another algorithm (``guided-dqn``, ``guided-qrdqn``)."""
+    return ALGORITHMS[check_choice("algo", algo, ALGORITHMS)].guides is not None
 
 
 def model_data_keys(algo: str | None = None) -> frozenset[str]:

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGORITHMS, ALGOS, guided_algos, stamp_model
+from sb3_wildfire.algos import ALGOS, guided_algos, is_guided, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
@@ -241,7 +241,7 @@ def train(
     if run_name is not None:
         check_folder_name("run_name", run_name)
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
-    if ALGORITHMS[algo].guides is not None:
+    if is_guided(algo):
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
     params.update(hyperparams)
     _check_hyperparams(cls, params)

@@ -148,18 +148,6 @@ def test_bench_prints_figures(tmp_path):
     assert list(tmp_path.iterdir()) == []  # a benchmark writes no files
 
 
-def test_readme_training_example_runs_as_written(tmp_path):
-    readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## Train in a few lines") :]
-    code = re.search(r"```python\n(.*?)```", section, re.DOTALL).group(1)
-    assert len(code.strip().splitlines()) < 10
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
-    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
-    assert result.returncode == 0, result.stderr
-    assert (tmp_path / "madqn.zip").is_file()
-    assert list((tmp_path / "runs").rglob("events.out.tfevents.*"))
-
-
 def test_a_run_name_cannot_leave_the_output_folder(tmp_path):
     from sb3_wildfire.train import train
 

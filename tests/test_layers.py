@@ -59,8 +59,11 @@ def _imports(tree: ast.AST, modules: dict[str, Path]) -> set[str]:
         if isinstance(node, ast.Import):
             found |= {alias.name for alias in node.names if alias.name in modules}
         elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            named = [node.module] + [f"{node.module}.{alias.name}" for alias in node.names]
-            found |= {name for name in named if name in modules}
+            # `from package import module` imports the module (its package is the parent every submodule has);
+            # `from module import name` imports the module
+            submodules = {f"{node.module}.{alias.name}" for alias in node.names} & modules.keys()
+            names_only = len(submodules) < len(node.names)
+            found |= submodules | ({node.module} & modules.keys() if names_only else set())
         found |= _imports(node, modules)
     return found
 

@@ -21,10 +21,11 @@ def test_evaluate_shows_a_bar_of_the_fires_when_asked_and_scores_the_same_fires(
 
 def test_the_commands_show_no_bar_in_a_log(tmp_path, monkeypatch, capsys):
     from sb3_wildfire import cli
+    from sb3_wildfire.cli import common
 
     assert cli.main(["baseline", "--policy", "greedy", "--episodes", "4", "--grid-size", "12"]) == 0
     assert "evaluate:" not in capsys.readouterr().err  # stderr is not a terminal here
-    monkeypatch.setattr(cli, "_on_terminal", lambda: True)
+    monkeypatch.setattr(common, "on_terminal", lambda: True)
     assert cli.main(["baseline", "--policy", "greedy", "--episodes", "4", "--grid-size", "12"]) == 0
     assert "evaluate:" in capsys.readouterr().err
 

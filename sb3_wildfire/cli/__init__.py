@@ -1,0 +1,67 @@
+"""The ``sb3-wildfire`` command: a thin dispatcher over the package's functions.
+
+Each subcommand has one parser (``add_parser`` with ``set_defaults(handler=...)``) and one small handler.
+Defaults are read from the function or dataclass a flag configures, never written here twice, and the
+learning libraries are imported inside the handlers, so ``sb3-wildfire --help`` stays fast.
+
+One module per command group (``train``, ``models``, ``experiments``, ``tune``, ``bench``) adds its
+parser and holds its handler; :mod:`sb3_wildfire.cli.common` what they share.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from typing import Any
+
+from sb3_wildfire import __version__
+from sb3_wildfire.cli.bench import add_bench
+from sb3_wildfire.cli.common import fail
+from sb3_wildfire.cli.experiments import add_experiment, add_plot
+from sb3_wildfire.cli.models import add_baseline, add_evaluate, add_render
+from sb3_wildfire.cli.train import add_train
+from sb3_wildfire.cli.tune import add_tune
+from sb3_wildfire.common.files import UnsafeFileError
+from sb3_wildfire.model_files import ModelFileError
+from sb3_wildfire.runs import RunFileError
+
+__all__ = ["main"]
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, reading every negative number (``-1e3``, ``-inf``, ``-nan``) as a value, not as a flag.
+
+    argparse takes ``-5`` and ``-.5`` for values but ``-1e3`` and ``-inf`` for unknown flags ("expected one
+    argument"). No flag of ours starts with a digit, ``inf`` or ``nan``, so each such word is a value, which
+    the flag's type then accepts or refuses (``-inf`` where a finite number is needed) in one line.
+    Subcommands' parsers are of this class too (``add_subparsers`` makes parsers of the parser's class).
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = re.compile(r"^-(\d+\.?\d*|\.\d+)(e[+-]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in (add_train, add_evaluate, add_render, add_baseline, add_experiment, add_plot, add_tune, add_bench):
+        add(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run ``sb3-wildfire`` with ``argv`` (the process's arguments when ``None``); return the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        return int(args.handler(args))
+    except (ModelFileError, RunFileError, UnsafeFileError) as error:  # a missing, damaged, foreign or unsafe file
+        return fail(str(error))
+    except OSError as error:  # an unwritable folder, a full disk: the OS names the file
+        return fail(f"could not read or write a file: {error}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

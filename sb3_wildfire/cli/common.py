@@ -1,0 +1,243 @@
+"""What every command shares.
+
+Argument types, the environment flags (one per field of the config, its help from the config's docstring), the
+device flag, the progress-bar switch and the one-line error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import inspect
+import json
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
+from sb3_wildfire.envs import scenarios
+from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
+from sb3_wildfire.envs.scenarios import scenario_kwargs
+
+__all__ = [
+    "ENV_FIELDS",
+    "add_device_argument",
+    "add_env_arguments",
+    "add_scenario_argument",
+    "checked_argument",
+    "default_of",
+    "device_value",
+    "direction_value",
+    "fail",
+    "float_value",
+    "fps_value",
+    "hyperparams_value",
+    "int_at_least",
+    "int_in",
+    "int_value",
+    "non_negative_float",
+    "on_terminal",
+    "parse_env_kwargs",
+    "positive_float",
+    "seed_value",
+    "threads_value",
+    "unit_float",
+]
+
+
+ENV_FIELDS = dataclasses.fields(WildfireConfig)
+
+
+def default_of(function: Callable[..., Any], name: str) -> Any:
+    """Return the default of ``function``'s parameter ``name``."""
+    return inspect.signature(function).parameters[name].default
+
+
+def int_value(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def float_value(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+
+
+def checked_argument(check: Callable[[], Any]) -> Any:
+    """Return ``check()``; its ``ValueError`` (from :mod:`sb3_wildfire.common.validation`) as argparse's error."""
+    try:
+        return check()
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error).removeprefix("`value` ")) from None
+
+
+def int_at_least(low: int) -> Callable[[str], int]:
+    """Return an argparse type: an integer >= ``low``, checked by :func:`check_int`."""
+
+    def parse(text: str) -> int:
+        return int(checked_argument(lambda: check_int("value", int_value(text), low)))
+
+    parse.__name__ = f"int >= {low}"
+    return parse
+
+
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    """Return an argparse type: an integer in ``[low, high]``, checked by :func:`check_int`."""
+
+    def parse(text: str) -> int:
+        return int(checked_argument(lambda: check_int("value", int_value(text), low, high)))
+
+    parse.__name__ = f"int in [{low}, {high}]"
+    return parse
+
+
+def positive_float(text: str) -> float:
+    """Parse a finite number > 0, checked by :func:`check_float`."""
+    return float(checked_argument(lambda: check_float("value", float_value(text), 0.0, low_open=True)))
+
+
+def hyperparams_value(text: str) -> dict[str, Any]:
+    source = Path(text).read_text() if not text.lstrip().startswith("{") and Path(text).is_file() else text
+    try:
+        value = json.loads(source)
+    except json.JSONDecodeError as error:
+        raise argparse.ArgumentTypeError(f"must be a JSON object or a JSON file, got {text!r} ({error})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
+
+
+def threads_value(text: str) -> int:
+    """Parse a thread count in [1, MAX_THREADS], checked by :func:`check_threads`."""
+    return int(checked_argument(lambda: check_threads("value", int_value(text))))
+
+
+def seed_value(text: str) -> int:
+    """Parse a seed: an integer in [0, 2**32 - 1], checked by :func:`check_seed`."""
+    return int(checked_argument(lambda: check_seed("value", int_value(text), optional=False)))
+
+
+@functools.cache
+def env_keyword_help() -> dict[str, str]:
+    """Return what each env keyword is, from the env docstring's Arguments paragraphs (`name`: text): written once."""
+    from sb3_wildfire.envs import pettingzoo_env
+
+    doc = inspect.getdoc(pettingzoo_env) or ""
+    paragraphs = re.finditer(r"^`(\w+)`: (.+?)(?=\n\n|\Z)", doc, re.S | re.M)
+    return {match.group(1): " ".join(match.group(2).split()).replace("%", "%%") for match in paragraphs}
+
+
+def add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True) -> None:
+    """Add one flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent).
+
+    Each flag's help is the env docstring's paragraph on its keyword (:func:`env_keyword_help`).
+    """
+    group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
+    add_scenario_argument(group)  # type: ignore[arg-type]
+    helps = env_keyword_help()
+    for field in ENV_FIELDS:
+        flag = "--" + field.name.replace("_", "-")
+        shown = (f" (default: {field.default})" if show_defaults else "") + f": {helps.get(field.name, '')}"
+        if field.type in ("bool", bool):
+            group.add_argument(
+                flag,
+                dest=field.name,
+                action=argparse.BooleanOptionalAction,
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}",
+            )
+        elif field.name == "ignition":
+            group.add_argument(
+                flag, dest=field.name, choices=IGNITIONS, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}"
+            )
+        elif field.name == "reward_weights":
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=float_value,
+                nargs=3,
+                metavar=("CLEAN", "TEMPERATURE", "HELP"),
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}",
+            )
+        elif field.name == "wind_direction":
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=direction_value,
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown}",
+            )
+        else:
+            kind = int_value if field.type in ("int", int) else float_value
+            group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
+
+
+def parse_env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """Return the environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
+    kwargs = {field.name: getattr(args, field.name) for field in ENV_FIELDS if hasattr(args, field.name)}
+    kwargs = scenario_kwargs(getattr(args, "scenario", None), kwargs)
+    try:
+        WildfireConfig(**kwargs).require_drones()  # every command plays drones
+    except (TypeError, ValueError) as error:
+        parser.error(str(error))
+    return kwargs
+
+
+def direction_value(text: str) -> float | None:
+    """Parse a wind direction: degrees, or ``random`` (``None``: drawn per fire)."""
+    return None if text.lower() in ("random", "none") else float_value(text)
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--scenario",
+        choices=list(scenarios.SCENARIOS),  # the registry as it is now (register_scenario)
+        default=None,
+        help="a named set of environment keywords (the flags given override it; default: none, the paper's model)",
+    )
+
+
+def on_terminal() -> bool:
+    """Say whether progress bars are wanted: stderr is a terminal (a log file or a pipe gets none)."""
+    return sys.stderr.isatty()
+
+
+def fail(message: str) -> int:
+    print(f"sb3-wildfire: error: {message}", file=sys.stderr)
+    return 2
+
+
+def add_device_argument(parser: Any, what: str) -> None:
+    parser.add_argument(
+        "--device",
+        type=device_value,
+        default="cpu",
+        help=f"torch device of {what}: auto (a GPU when torch sees one), cpu or cuda[:N] (default: cpu)",
+    )
+
+
+def device_value(text: str) -> str:
+    return str(checked_argument(lambda: check_device("value", text)))
+
+
+def fps_value(text: str) -> float:
+    """Parse a frame rate :func:`~sb3_wildfire.envs.render.save_video` can write (checked before the fire)."""
+    from sb3_wildfire.envs.render import check_fps
+
+    return float(checked_argument(lambda: check_fps(float_value(text))))
+
+
+def unit_float(text: str) -> float:
+    return checked_argument(lambda: check_float("value", float_value(text), 0.0, 1.0))
+
+
+def non_negative_float(text: str) -> float:
+    return checked_argument(lambda: check_float("value", float_value(text), 0.0))

@@ -1,0 +1,167 @@
+"""``sb3-wildfire experiment`` and ``plot``: the paper's experiments as sweeps of jobs, and their figures."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from sb3_wildfire.cli import common
+from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in
+from sb3_wildfire.experiments.plots import PLOTS
+from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
+
+__all__ = ["EXPERIMENTS_FOLDER", "add_experiment", "add_plot"]
+
+
+#: Where ``experiment`` writes its results and ``plot drones`` reads them.
+EXPERIMENTS_FOLDER = "runs/experiments"
+
+
+def add_experiment(commands: Any) -> None:
+    from sb3_wildfire.experiments.runner import run_jobs
+
+    parser = commands.add_parser(
+        "experiment",
+        help="the paper's experiments and ours beyond it, as resumable sweeps",
+    )
+    parser.add_argument(
+        "name",
+        choices=(*EXPERIMENTS, "robustness"),
+        help="the experiment (robustness scores the shipped model and the weather sweep's models: run weather first)",
+    )
+    parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
+    seeds = len(default_of(jobs_for, "seeds"))
+    timesteps, final = default_of(jobs_for, "timesteps"), default_of(jobs_for, "final_episodes")
+    parser.add_argument(
+        "--seeds",
+        type=int_in(1, MAX_SEEDS),
+        default=seeds,
+        help=f"seeds per configuration, 1 to {MAX_SEEDS} (default: {seeds})",
+    )
+    parser.add_argument(
+        "--timesteps", type=int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
+    )
+    parser.add_argument(
+        "--final-episodes", type=int_at_least(1), default=final, help=f"fires scoring each model (default: {final})"
+    )
+    workers = default_of(run_jobs, "workers")
+    parser.add_argument("--workers", type=int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="spread the jobs over machines through this Optuna storage (as tune's; env:NAME reads it from variable NAME)",
+    )
+    parser.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
+    parser.add_argument(
+        "--summary-only",
+        action="store_true",
+        help="print the table of the finished jobs and exit (drones, guidance also write OUTPUT/NAME.png, with or without it)",
+    )
+    add_device_argument(parser, "each job's learner")
+    parser.set_defaults(handler=functools.partial(_experiment, parser))
+
+
+def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.experiments import (
+        load_results,
+        plot_drones,
+        plot_guidance,
+        run_jobs,
+        run_jobs_on_storage,
+        summarize,
+    )
+
+    if args.name == "robustness":
+        return _robustness(args)
+    jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
+    if not args.summary_only:
+        if args.storage is not None:
+            try:
+                run_jobs_on_storage(
+                    jobs,
+                    args.output,
+                    args.storage,
+                    args.study_name or args.name,
+                    device=args.device,
+                    progress_bar=common.on_terminal(),
+                )
+            except ValueError as error:
+                parser.error(f"argument --storage: {error}")
+        else:
+            run_jobs(jobs, args.output, workers=args.workers, device=args.device, progress_bar=common.on_terminal())
+    print(summarize(args.name, args.output))
+    plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
+    if plot is not None and load_results(args.name, args.output):
+        try:
+            print(plot(args.output, Path(args.output) / f"{args.name}.png"))
+            if args.name == "guidance":
+                print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
+        except ImportError as error:  # the table is the result; the figure needs an extra
+            print(f"no figure: {error}", file=sys.stderr)
+    return 0
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    """Score the robustness sweep (evaluations only), print its table and draw its figure."""
+    from sb3_wildfire.experiments.robustness import AXES, POLICIES, plot_robustness, run_robustness
+
+    try:
+        results = (
+            json.loads((Path(args.output) / "robustness" / "results.json").read_text())
+            if args.summary_only
+            else run_robustness(args.output, args.final_episodes, verbose=0)
+        )
+    except FileNotFoundError as error:
+        return fail(str(error).strip("'\""))
+    for axis in AXES:
+        print(f"| {axis} | " + " | ".join(POLICIES) + " |")
+        print("|---:|" + "---:|" * len(POLICIES))
+        scored = {(p["value"], p["policy"]): p for p in results["points"] if p["axis"] == axis}
+        for value in AXES[axis][0]:
+            cells = [scored.get((value, policy)) for policy in POLICIES]
+            row = [f"{c['score_mean']:.3f} ± {c['score_ci95']:.3f}" if c else "" for c in cells]
+            print(f"| {value:g} | " + " | ".join(row) + " |")
+        print()
+    try:
+        print(plot_robustness(results, Path(args.output) / "robustness" / "robustness.png"))
+    except ImportError as error:  # the table is the result; the figure needs an extra
+        print(f"no figure: {error}", file=sys.stderr)
+    return 0
+
+
+def add_plot(commands: Any) -> None:
+    parser = commands.add_parser(
+        "plot", help="figures: curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)"
+    )
+    parser.add_argument("name", choices=PLOTS, help="the figure")
+    parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
+    parser.add_argument(
+        "--results",
+        default=EXPERIMENTS_FOLDER,
+        help=f"drones, guidance: the experiment folder holding drones/ or guidance/ (default: {EXPERIMENTS_FOLDER})",
+    )
+    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones, guidance: the PNG to write")
+    parser.set_defaults(handler=functools.partial(_plot, parser))
+
+
+def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.experiments.plots import plot_curves, plot_drones, plot_guidance
+
+    try:
+        if args.name == "curves":
+            if args.run is None:
+                parser.error("argument --run: the curves figure needs a training run folder")
+            paths = plot_curves(args.run, args.output)
+        elif args.name == "guidance":
+            paths = [plot_guidance(args.results, args.output)]
+        else:
+            paths = [plot_drones(args.results, args.output)]
+    except (FileNotFoundError, ValueError, ImportError) as error:
+        return fail(str(error))
+    for path in paths:
+        print(path)
+    return 0

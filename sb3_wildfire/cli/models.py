@@ -1,0 +1,216 @@
+"""``sb3-wildfire evaluate``, ``render`` and ``baseline``: whole fires scored or drawn from a model file or a heuristic."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from sb3_wildfire.algos import algo_names
+from sb3_wildfire.baselines import baseline_names
+from sb3_wildfire.cli import common
+from sb3_wildfire.cli.common import (
+    add_device_argument,
+    add_env_arguments,
+    default_of,
+    fps_value,
+    int_at_least,
+    parse_env_kwargs,
+    seed_value,
+    threads_value,
+)
+from sb3_wildfire.common.validation import MAX_THREADS
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
+from sb3_wildfire.model_files import ModelFileError
+
+__all__ = ["add_baseline", "add_evaluate", "add_render"]
+
+
+def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
+    parser.add_argument(
+        "--pretrained",
+        action="store_true",
+        help="the MADQN shipped with the package for --scenario (the calm one without it), instead of MODEL",
+    )
+    parser.add_argument(
+        "--algo",
+        choices=algo_names(),
+        default=None,
+        help="the algorithm that saved MODEL (default: read from the file; PPO and A2C files saved by SB3 itself need it)",
+    )
+
+
+def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
+    """MODEL or --pretrained, exactly one of them."""
+    if args.pretrained == (args.model is not None):
+        parser.error("give either MODEL or --pretrained")
+    if args.pretrained:
+        from sb3_wildfire.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
+
+        scenario = getattr(args, "scenario", None)
+        if scenario is not None and scenario not in PRETRAINED_SCENARIOS:
+            if getattr(args, "weather_features", True):
+                parser.error(
+                    f"no pretrained model for --scenario {scenario}; models are shipped for "
+                    f"{', '.join(PRETRAINED_SCENARIOS)} (add --no-weather-features to score the calm model under it)"
+                )
+            scenario = None  # the calm model, blind to the weather
+        return str(pretrained_model_path(scenario))
+    return str(args.model)
+
+
+def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[str, Any]]:
+    """Return the model at ``path`` and the environment keywords it was trained on.
+
+    The keywords are the run folder's (``config.json``), else the model's own record, else none (the
+    defaults). A bad file raises :class:`ModelFileError`, which :func:`main` prints in one line.
+    """
+    from sb3_wildfire.algos import recorded_env_kwargs
+    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs import run_config_for
+
+    model = load_model(path, algo=algo, device=device)
+    run = run_config_for(Path(path))
+    from_run = run.env_kwargs if run is not None else None
+    return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
+
+
+def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
+    """Refuse, as a bad model file, a model built for other spaces than the env it is about to play."""
+    from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
+    from sb3_wildfire.evaluation import check_model_fits
+
+    try:
+        config = WildfireConfig(**env_kwargs).require_drones()
+        check_model_fits(model, drone_observation_space(config), drone_action_space(), config)
+    except ValueError as error:
+        raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
+
+
+def add_evaluate(commands: Any) -> None:
+    parser = commands.add_parser("evaluate", help="mean score of a model over K fires, with a 95%% confidence interval")
+    _add_model_arguments(parser)
+    episodes = default_of(evaluate, "n_episodes")
+    parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
+    parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--threads", type=threads_value, default=1, help=f"torch threads, 1 to {MAX_THREADS} (default: 1)")
+    add_device_argument(parser, "the model")
+    add_env_arguments(parser, show_defaults=False)
+    parser.set_defaults(handler=functools.partial(_evaluate, parser))
+
+
+def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import torch
+
+    torch.set_num_threads(args.threads)
+    path = _model_path(parser, args)
+    model, run_env = _load(path, args.algo, args.device)
+    env_kwargs = {**run_env, **parse_env_kwargs(parser, args)}
+    _check_fits(model, path, env_kwargs)
+    result = evaluate(
+        model,
+        args.episodes,
+        seed=args.seed,
+        deterministic=not args.stochastic,
+        progress_bar=common.on_terminal(),
+        **env_kwargs,
+    )
+    _print_result(path, args.seed, {"model": path, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}, args.json)
+    return 0
+
+
+def add_render(commands: Any) -> None:
+    from sb3_wildfire.envs.render import FPS_RANGE, save_video
+
+    parser = commands.add_parser("render", help="one fire played by a model, as a GIF or an MP4")
+    _add_model_arguments(parser)
+    parser.add_argument(
+        "--output", required=True, help="the .gif (Pillow) or .mp4 (the `video` extra) to write; it must not exist"
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace --output if it exists (never through a link)")
+    parser.add_argument("--seed", type=seed_value, default=0, help="seed of the fire (default: 0)")
+    fps, (low, high) = default_of(save_video, "fps"), FPS_RANGE
+    parser.add_argument(
+        "--fps", type=fps_value, default=fps, help=f"frames per second, {low:g} to {high:g} (default: {fps:g})"
+    )
+    add_device_argument(parser, "the model")
+    add_env_arguments(parser, show_defaults=False)
+    parser.set_defaults(handler=functools.partial(_render, parser))
+
+
+def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from sb3_wildfire.envs.render import check_video_path, legend, save_video
+    from sb3_wildfire.episodes import play_episode
+
+    output = Path(args.output)
+    try:  # the name first: a wrong suffix or a missing extra fails before the fire is played
+        check_video_path(output)
+    except (ValueError, ImportError) as error:
+        parser.error(f"argument --output: {error}")
+    if output.is_symlink():
+        parser.error(f"argument --output: {str(output)!r} is a symbolic link; it is not written through")
+    if output.is_dir() or (output.exists() and not args.overwrite):
+        what = "is a folder" if output.is_dir() else "already exists (add --overwrite to replace it)"
+        parser.error(f"argument --output: {str(output)!r} {what}")
+    if not output.parent.exists():
+        parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
+    path = _model_path(parser, args)
+    model, run_env = _load(path, args.algo, args.device)
+    env_kwargs = {**run_env, **parse_env_kwargs(parser, args)}
+    _check_fits(model, path, env_kwargs)
+    played: list[Any] = [0, {}]  # frames so far, the last info
+
+    def keyed_frames() -> Iterator[Any]:  # to the writer as they come: the memory does not grow with the fire
+        key = None
+        for frame, info in play_episode(model, seed=args.seed, annotate=True, **env_kwargs):
+            key = legend(frame.shape[1]) if key is None else key
+            played[:] = [played[0] + 1, info]
+            yield np.concatenate([frame, key], axis=0)
+
+    save_video(keyed_frames(), output, fps=args.fps)
+    print(f"{output}: {played[0]} frames, score {played[1]['score']:.3f}")
+    return 0
+
+
+def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        print(json.dumps(summary, indent=2))
+        return
+    print(f"{label}: {summary['episodes']} fires (seed {seed})")
+    print(f"  score          {summary['score_mean']:.4f} +/- {summary['score_ci95']:.4f} (95% CI)")
+    print(f"  episode length {summary['episode_length_mean']:.1f}")
+    print(f"  team return    {summary['team_return_mean']:.3f}")
+    components = ", ".join(f"{name} {mean:.3f}" for name, mean in component_means(summary).items())
+    print(f"  components     {components}")
+
+
+def add_baseline(commands: Any) -> None:
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    parser = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
+    parser.add_argument("--policy", choices=baseline_names(), required=True, help="the baseline")
+    episodes = default_of(evaluate_baseline, "n_episodes")
+    parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
+    parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_baseline, parser))
+
+
+def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.baselines import evaluate_baseline
+
+    env_kwargs = parse_env_kwargs(parser, args)
+    result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, progress_bar=common.on_terminal(), **env_kwargs)
+    summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
+    _print_result(f"baseline {args.policy}", args.seed, summary, args.json)
+    return 0

@@ -1,0 +1,106 @@
+"""``sb3-wildfire tune``: the random search on Optuna, on one machine or many."""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+from typing import Any
+
+from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.cli.common import (
+    add_device_argument,
+    add_env_arguments,
+    default_of,
+    fail,
+    int_at_least,
+    parse_env_kwargs,
+    seed_value,
+    threads_value,
+)
+from sb3_wildfire.common.validation import MAX_THREADS
+
+__all__ = ["add_tune"]
+
+
+def add_tune(commands: Any) -> None:
+    from sb3_wildfire.tune import run_worker
+
+    parser = commands.add_parser(
+        "tune", help="random hyperparameter search (Optuna), around our preset or the paper's, shared by many workers"
+    )
+    parser.add_argument(
+        "--storage",
+        default=None,
+        help="journal:PATH, a .log file, an RDB URL such as postgresql://..., or env:NAME, the URL in the environment "
+        "variable NAME, which keeps a password off the command line (default: in memory)",
+    )
+    parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
+    parser.add_argument("--n-trials", type=int_at_least(0), default=10, help="trials this worker runs (default: 10)")
+    for flag, name, low, text in (
+        ("--timesteps", "timesteps", 1, "training timesteps per trial"),
+        ("--n-envs", "n_envs", 1, "forests per trial"),
+        ("--eval-episodes", "eval_episodes", 1, "fires of each trial's evaluation"),
+        ("--threads", "threads", 1, f"torch threads, 1 to {MAX_THREADS}"),
+    ):
+        value = default_of(run_worker, name)
+        kind = threads_value if name == "threads" else int_at_least(low)
+        parser.add_argument(flag, type=kind, default=value, help=f"{text} (default: {value})")
+    parser.add_argument("--seed", type=seed_value, default=None, help="seed of this worker's sampler (default: fresh)")
+    parser.add_argument("--create-only", action="store_true", help="create the study and exit (start workers after)")
+    parser.add_argument("--show-best", action="store_true", help="print the best trial's hyperparameters as JSON and exit")
+    parser.add_argument(
+        "--guided",
+        action="store_true",
+        help="search heuristic guidance too (guide, guide_fraction, demo_fires, margin_weight) with guided-dqn",
+    )
+    preset = default_of(run_worker, "preset")
+    parser.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default=preset,
+        help=f"the search space: around our tuned settings, or the paper's random search (default: {preset})",
+    )
+    add_device_argument(parser, "each trial's learner")
+    add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_tune, parser))
+
+
+def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.tune import best_hyperparams, check_study_space, describe, make_storage, open_study, run_worker
+
+    try:
+        storage = make_storage(args.storage)
+    except ValueError as error:
+        parser.error(f"argument --storage: {error}")
+    env_kwargs = parse_env_kwargs(parser, args)
+    try:
+        if args.show_best:
+            study = open_study(storage, args.study_name)
+            if not any(t.value is not None for t in study.trials):
+                return fail(f"study {args.study_name!r} has no finished trial yet")
+            print(json.dumps(best_hyperparams(study)))
+            return 0
+        if args.create_only:
+            study = open_study(storage, args.study_name)
+            check_study_space(study, args.preset, args.guided)
+            print(f"study {study.study_name!r} ready ({len(study.trials)} trials so far)")
+            return 0
+        study = run_worker(
+            storage,
+            args.study_name,
+            args.n_trials,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            eval_episodes=args.eval_episodes,
+            env_kwargs=env_kwargs,
+            seed=args.seed,
+            threads=args.threads,
+            guided=args.guided,
+            preset=args.preset,
+            device=args.device,
+        )
+    except ValueError as error:  # a study of another search space, a journal that does not replay
+        return fail(str(error))
+    print(describe(study))
+    return 0
