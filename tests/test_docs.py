@@ -1,4 +1,8 @@
-"""Every Python block of the documentation site runs as printed, page by page, in a scratch folder."""
+"""Every Python block of the documentation site runs as printed, page by page, in a scratch folder.
+
+The home page is the README's landing page, whose training snippet (300,000 timesteps) tests/test_readme.py runs
+with a shorter budget; every other page's blocks run as printed.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +12,11 @@ from pathlib import Path
 import pytest
 
 DOCS = Path(__file__).parent.parent / "docs"
-PAGES = sorted(path for path in DOCS.rglob("*.md") if "_hooks" not in path.parts and "data" not in path.parts)
+PAGES = sorted(
+    path
+    for path in DOCS.rglob("*.md")
+    if "_hooks" not in path.parts and "data" not in path.parts and path.name != "index.md"
+)
 BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
 
