@@ -13,9 +13,7 @@ import pytest
 
 DOCS = Path(__file__).parent.parent / "docs"
 PAGES = sorted(
-    path
-    for path in DOCS.rglob("*.md")
-    if "_hooks" not in path.parts and "data" not in path.parts and path.name != "index.md"
+    path for path in DOCS.rglob("*.md") if "_hooks" not in path.parts and "data" not in path.parts and path.name != "index.md"
 )
 BLOCK = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 
