@@ -18,7 +18,7 @@ import importlib
 from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.common.validation import check_choice
+from sb3_wildfire.common.validation import check_choice, check_registry_name
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -153,9 +153,7 @@ def register_algorithm(algorithm: Algorithm, *, overwrite: bool = False) -> Algo
     """
     if not isinstance(algorithm, Algorithm):
         raise TypeError(f"`algorithm` must be an Algorithm entry, got {type(algorithm).__name__}")
-    name = algorithm.name
-    if not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
-        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    name = check_registry_name(algorithm.name)
     if name in ALGORITHMS and not overwrite:
         raise ValueError(f"algorithm {name!r} is already registered; pass overwrite=True to replace it")
     if algorithm.guides is not None and algorithm.guides not in ALGORITHMS:

@@ -92,17 +92,6 @@ def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32, weather: Wildfir
 #: its small control tasks.
 QRDQN_N_QUANTILES = 25
 
-#: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere).
-DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
-    "dqn": PAPER_DQN_KWARGS,
-    "qrdqn": {
-        **PAPER_DQN_KWARGS,
-        "policy_kwargs": {**PAPER_DQN_KWARGS["policy_kwargs"], "n_quantiles": QRDQN_N_QUANTILES},
-    },
-    "ppo": {"policy_kwargs": MADQN_POLICY_KWARGS},
-    "a2c": {"policy_kwargs": MADQN_POLICY_KWARGS},
-}
-
 
 def dqn_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
@@ -126,7 +115,17 @@ def shared_network_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
     """Return the keyword arguments of an algorithm without presets: the paper's 512-256 network, SB3's defaults."""
-    return {"policy_kwargs": dict(MADQN_POLICY_KWARGS)}
+    return {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
+
+
+#: Keyword arguments of the paper's preset for each algorithm (the same 512-256 ReLU network everywhere), as
+#: the registry's defaults give them.
+DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
+    "dqn": dqn_defaults("paper", 1),
+    "qrdqn": qrdqn_defaults("paper", 1),
+    "ppo": shared_network_defaults("paper", 1),
+    "a2c": shared_network_defaults("paper", 1),
+}
 
 
 def default_hyperparams(

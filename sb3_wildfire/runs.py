@@ -230,7 +230,8 @@ class RunConfig:
         except (RunFileError, TypeError, ValueError) as error:
             raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
         fields = {field.name for field in dataclasses.fields(cls)} - {"extra"}
-        known = {key: item for key, item in value.items() if (key in fields and item is not None) or key == "stop_score"}
+        # a null field keeps its default (files of earlier versions wrote some), but stop_score's default is null
+        known = {key: item for key, item in value.items() if key in fields and (item is not None or key == "stop_score")}
         return cls(**known, extra={key: item for key, item in value.items() if key not in fields})
 
     def to_json(self) -> dict[str, Any]:

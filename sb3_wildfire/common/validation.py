@@ -23,6 +23,7 @@ __all__ = [
     "check_device",
     "check_float",
     "check_int",
+    "check_registry_name",
     "check_seed",
     "check_threads",
     "user_stacklevel",
@@ -153,3 +154,13 @@ def check_device(name: str, value: Any) -> str:
                 "use 'auto' (a GPU when there is one) or 'cpu'"
             )
     return value
+
+
+def check_registry_name(name: Any) -> str:
+    """Return ``name`` if it can name a registry entry (lower-case letters, digits and ``-``), else raise ``ValueError``.
+
+    The name of a scenario, heuristic or algorithm: a command-line choice and part of run-folder names.
+    """
+    if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
+        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    return name

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_wildfire.common.validation import check_choice, check_seed
+from sb3_wildfire.common.validation import check_choice, check_registry_name, check_seed
 from sb3_wildfire.envs.drones import MOVES, N_ACTIONS, WINDOW
 from sb3_wildfire.envs.forest import BURNING
 
@@ -185,8 +185,7 @@ def register_heuristic(
     :param guide: whether it can guide the guided MADQN (a ``--guide`` choice and a value of the guided search space)
     :param overwrite: replace a heuristic of the same name instead of refusing
     """
-    if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
-        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    check_registry_name(name)
     if name == "none":
         raise ValueError("`name` 'none' is the fire without drones, not a heuristic")
     if name in HEURISTICS and not overwrite:

@@ -12,7 +12,7 @@ import dataclasses
 from collections.abc import Mapping
 from typing import Any
 
-from sb3_wildfire.common.validation import check_choice
+from sb3_wildfire.common.validation import check_choice, check_registry_name
 
 __all__ = ["HARDEST_SCENARIO", "SCENARIOS", "register_scenario", "scenario_kwargs"]
 
@@ -59,8 +59,7 @@ def register_scenario(name: str, env_kwargs: Mapping[str, Any], *, overwrite: bo
     """
     from sb3_wildfire.envs.config import WildfireConfig
 
-    if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
-        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    check_registry_name(name)
     if name in SCENARIOS and not overwrite:
         raise ValueError(f"scenario {name!r} is already registered; pass overwrite=True to replace it")
     if not isinstance(env_kwargs, Mapping):
