@@ -233,8 +233,7 @@ def __getattr__(name: str) -> Any:
         return guided_algos()
     if name == "MODEL_DATA_KEYS":
         return model_data_keys()
-    moved = _MOVED_TO_MODEL_FILES.get(name)
-    if moved is not None:  # the model-file reader moved to sb3_wildfire.model_files
+    if name in _MOVED_TO_MODEL_FILES:  # the model-file reader moved to sb3_wildfire.model_files
         import warnings
 
         warnings.warn(
@@ -246,10 +245,13 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-_MOVED_TO_MODEL_FILES = {name: "sb3_wildfire.model_files" for name in (
-    "ModelFileError", "MODEL_ENTRIES", "MAX_INFLATION", "MAX_SPACE_SIZE", "algo_of_model_file", "load_model",
-    "safe_custom_objects",
-)}  # fmt: skip
+#: The names of version 0.2 that moved to :mod:`sb3_wildfire.model_files`.
+_MOVED_TO_MODEL_FILES = frozenset(
+    {
+        "ModelFileError", "MODEL_ENTRIES", "MAX_INFLATION", "MAX_SPACE_SIZE", "algo_of_model_file", "load_model",
+        "safe_custom_objects",
+    }
+)  # fmt: skip
 
 
 def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
