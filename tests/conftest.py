@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import os
+import zipfile
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
@@ -47,3 +50,26 @@ def tiny_run(output, **kwargs):
         **kwargs,
     }
     return train(**settings)
+
+
+def rewritten_model(tmp_path: Path, name: str, change_data=None, entries=None, compression=zipfile.ZIP_STORED) -> Path:
+    """Write the shipped model with its ``data`` changed and entries replaced or added; return its path.
+
+    ``change_data(data)`` edits the JSON ``data`` in place; ``entries`` maps entry names to new bytes. The file,
+    ``tmp_path/NAME.zip``, is what a stranger's crafted or damaged model looks like.
+    """
+    import sb3_wildfire
+
+    path = tmp_path / f"{name}.zip"
+    entries = dict(entries or {})
+    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(path, "w", compression) as target:
+        for item in source.infolist():
+            content = entries.pop(item.filename, source.read(item.filename))
+            if item.filename == "data" and change_data is not None:
+                data = json.loads(content)
+                change_data(data)
+                content = json.dumps(data).encode()
+            target.writestr(item.filename, content)
+        for filename, content in entries.items():
+            target.writestr(filename, content)
+    return path

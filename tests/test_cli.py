@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.conftest import rewritten_model
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY_FLAGS = ["--grid-size", "8", "--max-cycles", "60"]
 
@@ -341,20 +343,8 @@ def test_device_on_every_command_and_a_cuda_device_torch_does_not_see_is_refused
 
 def _model_with_record(tmp_path, env_kwargs):
     """Write the shipped model with a ``wildfire`` record of ``env_kwargs`` (what a stranger's file may carry)."""
-    import zipfile
-
-    import sb3_wildfire
-
-    crafted = tmp_path / "crafted.zip"
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
-        for item in source.infolist():
-            content = source.read(item.filename)
-            if item.filename == "data":
-                data = json.loads(content)
-                data["wildfire"] = {"algo": "dqn", "version": "0.3.0", "env_kwargs": env_kwargs}
-                content = json.dumps(data).encode()
-            target.writestr(item, content)
-    return crafted
+    record = {"algo": "dqn", "version": "0.3.0", "env_kwargs": env_kwargs}
+    return rewritten_model(tmp_path, "crafted", lambda data: data.update(wildfire=record))
 
 
 def test_a_model_record_cannot_make_evaluate_or_render_endless(tmp_path):

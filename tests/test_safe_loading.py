@@ -20,6 +20,7 @@ import pytest
 import sb3_wildfire
 from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
 from sb3_wildfire.model_files import ModelFileError, load_model
+from tests.conftest import rewritten_model
 
 DATA = Path(__file__).parent / "data"
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -38,16 +39,8 @@ class _Payload:
 def _crafted_model(tmp_path: Path, entry: str = "observation_space") -> tuple[Path, Path]:
     """Write the shipped model with one pickled entry replaced by the payload; return it and the marker."""
     marker = tmp_path / "pwned"
-    crafted = tmp_path / "crafted.zip"
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
-        for item in source.infolist():
-            content = source.read(item.filename)
-            if item.filename == "data":
-                data = json.loads(content)
-                data[entry][":serialized:"] = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
-                content = json.dumps(data).encode()
-            target.writestr(item, content)
-    return crafted, marker
+    payload = base64.b64encode(pickle.dumps(_Payload(marker))).decode()
+    return rewritten_model(tmp_path, "crafted", lambda data: data[entry].update({":serialized:": payload})), marker
 
 
 def test_plain_pickle_would_run_the_payload(tmp_path):
@@ -160,13 +153,7 @@ def test_an_env_entry_in_the_data_is_refused_and_imports_nothing(tmp_path):
     """SB3 gives a ``data["env"]`` string to gym.make, which imports the module it names."""
     marker = tmp_path / "imported"
     (tmp_path / "evil_module.py").write_text(f"open({str(marker)!r}, 'w').close()\n")
-    crafted = tmp_path / "crafted.zip"
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
-        for item in source.infolist():
-            content = source.read(item.filename)
-            if item.filename == "data":
-                content = json.dumps({**json.loads(content), "env": "evil_module:Anything-v0"}).encode()
-            target.writestr(item, content)
+    crafted = rewritten_model(tmp_path, "crafted", lambda data: data.update(env="evil_module:Anything-v0"))
     result = subprocess.run(
         [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(crafted), "--episodes", "2"],
         cwd=tmp_path,
@@ -280,15 +267,8 @@ def test_a_deeply_nested_pickle_is_refused_quickly():
 
 
 def test_a_crafted_model_with_a_nested_pickle_is_one_line(tmp_path):
-    crafted = tmp_path / "crafted.zip"
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(crafted, "w") as target:
-        for item in source.infolist():
-            content = source.read(item.filename)
-            if item.filename == "data":
-                data = json.loads(content)
-                data["policy_kwargs"][":serialized:"] = base64.b64encode(_nested_key_pickle()).decode()
-                content = json.dumps(data).encode()
-            target.writestr(item, content)
+    nested = base64.b64encode(_nested_key_pickle()).decode()
+    crafted = rewritten_model(tmp_path, "crafted", lambda data: data["policy_kwargs"].update({":serialized:": nested}))
     result = subprocess.run(
         [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(crafted), "--episodes", "2"],
         cwd=tmp_path,
@@ -307,23 +287,6 @@ def test_a_pickle_cannot_call_a_space_or_buffer_constructor():
     with pytest.raises(UnsafePickleError, match="it calls Box with arguments of its own"):
         safe_loads(pickle.dumps(_Reduce(Box, 0.0, 1.0, (2, 2))))
     assert safe_loads(pickle.dumps(Box(0.0, 1.0, (2, 2)))) == Box(0.0, 1.0, (2, 2))
-
-
-def _rewritten(tmp_path: Path, name: str, change_data=None, entries=None, compression=zipfile.ZIP_STORED) -> Path:
-    """Return the shipped model with its ``data`` changed by ``change_data`` and entries replaced or added by ``entries``."""
-    path = tmp_path / f"{name}.zip"
-    entries = dict(entries or {})
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(path, "w", compression) as target:
-        for item in source.infolist():
-            content = entries.pop(item.filename, source.read(item.filename))
-            if item.filename == "data" and change_data is not None:
-                data = json.loads(content)
-                change_data(data)
-                content = json.dumps(data).encode()
-            target.writestr(item.filename, content)
-        for filename, content in entries.items():
-            target.writestr(filename, content)
-    return path
 
 
 def _torch_bytes(value) -> bytes:
@@ -352,7 +315,7 @@ def test_a_weight_file_key_cannot_rewrite_a_class(tmp_path):
     """SB3 sets ``model.<key>.data`` for each key of pytorch_variables.pth: this one would be ``nn.Parameter.data``."""
     import torch
 
-    crafted = _rewritten(
+    crafted = rewritten_model(
         tmp_path,
         "variables",
         entries={"pytorch_variables.pth": _torch_bytes({"policy.q_net.q_net.0.weight.__class__": torch.zeros(1)})},
@@ -374,7 +337,7 @@ def test_a_weight_file_key_cannot_rewrite_a_class(tmp_path):
 )
 def test_weight_files_sb3_does_not_write_are_refused(tmp_path, entries, message):
     with pytest.raises(ModelFileError, match=re.escape(message)):
-        load_model(_rewritten(tmp_path, "weights", entries=entries))
+        load_model(rewritten_model(tmp_path, "weights", entries=entries))
 
 
 def _serialized(value) -> dict:
@@ -404,7 +367,7 @@ def _serialized(value) -> dict:
     ],
 )
 def test_a_damaged_or_foreign_model_is_one_error_naming_the_field(tmp_path, change, message):
-    path = _rewritten(tmp_path, "foreign", change)
+    path = rewritten_model(tmp_path, "foreign", change)
     with pytest.raises(ModelFileError, match=re.escape(message)) as error:
         load_model(path)
     assert str(path) in str(error.value) and "\n" not in str(error.value)
@@ -426,7 +389,7 @@ def _box_of_shape(shape):
 
 def test_a_model_of_a_newer_version_is_one_line_naming_the_keyword(tmp_path):
     record = {"algo": "dqn", "version": "9.0.0", "env_kwargs": {"grid_size": 32, "wind_gusts": True}}
-    path = _rewritten(tmp_path, "newer", lambda d: d.update(wildfire=record))
+    path = rewritten_model(tmp_path, "newer", lambda d: d.update(wildfire=record))
     result = subprocess.run(
         [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(path), "--episodes", "2"],
         cwd=tmp_path,
@@ -440,7 +403,7 @@ def test_a_model_of_a_newer_version_is_one_line_naming_the_keyword(tmp_path):
 
 
 def test_a_zip_bomb_is_refused_by_its_declared_sizes_before_inflating(tmp_path, monkeypatch):
-    bomb = _rewritten(tmp_path, "bomb", entries={"policy.pth": bytes(40 << 20)}, compression=zipfile.ZIP_DEFLATED)
+    bomb = rewritten_model(tmp_path, "bomb", entries={"policy.pth": bytes(40 << 20)}, compression=zipfile.ZIP_DEFLATED)
     assert bomb.stat().st_size < 2 << 20  # 40 MiB of weights in the 1 MiB of the optimizer state
     inflated = []
     real_read = zipfile.ZipFile.read
@@ -453,7 +416,7 @@ def test_a_zip_bomb_is_refused_by_its_declared_sizes_before_inflating(tmp_path, 
         load_model(bomb)
     assert "policy.pth" not in inflated
     monkeypatch.undo()
-    big = _rewritten(tmp_path, "big", entries={"_stable_baselines3_version": b"2" * 2000})
+    big = rewritten_model(tmp_path, "big", entries={"_stable_baselines3_version": b"2" * 2000})
     with pytest.raises(
         ModelFileError, match=r"its entry '_stable_baselines3_version' declares 2000 bytes, more than the 1024"
     ):
