@@ -11,11 +11,11 @@ from gymnasium import spaces
 from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
+from sb3_wildfire.envs.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
 from sb3_wildfire.guidance.buffers import DemoReplayBuffer
 from sb3_wildfire.guidance.config import DEMO_FORESTS, GUIDE_STREAM, PRETRAIN_TARGET_INTERVAL, check_guidance
 
 if TYPE_CHECKING:
-    from sb3_wildfire.envs.heuristics import HeuristicPolicy
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 __all__ = ["GuidanceMixin", "wildfire_vec_env"]
@@ -127,16 +127,12 @@ class GuidanceMixin:
 
     def _make_heuristic(self, name: str, env: VecEnv | None) -> HeuristicPolicy:
         """Return the registered heuristic ``name``, drawing from the guide's generator (one for every decision)."""
-        from sb3_wildfire.envs.heuristics import HEURISTICS, make_heuristic
-
         heuristic = make_heuristic(name, wildfire_vec_env(env) if HEURISTICS[name].full_map else None)
         heuristic.rng = self._guide_rng  # one generator for every guidance decision
         return heuristic
 
     def heuristic_actions(self, observations: np.ndarray) -> np.ndarray:
         """Return the guide's action for every slot of the training env, from its raw ``observations``."""
-        from sb3_wildfire.envs.heuristics import HEURISTICS
-
         stale = HEURISTICS[self.guide].full_map and getattr(self._heuristic, "env", None) is not wildfire_vec_env(self.env)
         if self._heuristic is None or stale:
             self._heuristic = self._make_heuristic(self.guide, self.env)
