@@ -109,6 +109,12 @@ class Algorithm:
     :param off_policy: whether it learns from a replay buffer (checkpoints keep it)
     :param defaults: ``"module:function"`` returning its keyword arguments, called as
         ``function(preset, total_timesteps, grid_size, weather)`` (:func:`sb3_wildfire.hyperparams.default_hyperparams`)
+    :param policy: the policy its models are built with (SB3's alias: ``"MlpPolicy"``, ``"MlpLstmPolicy"``)
+    :param sampler: ``"module:function"``, its hyperparameter sampler for ``sb3-wildfire tune --algo`` (rl-zoo3's
+        sampler signature ``function(trial, n_actions, n_envs, additional_args)``; ``None``: not tunable)
+    :param recurrent: whether its policy carries a memory, which ``predict`` takes and returns with the
+        episode starts (RecurrentPPO)
+    :param masked: whether its ``predict`` takes the env's ``action_masks()`` (MaskablePPO)
     """
 
     name: str
@@ -121,6 +127,10 @@ class Algorithm:
     guides: str | None = None
     off_policy: bool = True
     defaults: str = "sb3_wildfire.hyperparams:shared_network_defaults"
+    policy: str = "MlpPolicy"
+    sampler: str | None = None
+    recurrent: bool = False
+    masked: bool = False
 
     def load_class(self) -> type[BaseAlgorithm]:
         """Import and return the class, with an error naming the extra it needs."""
@@ -158,8 +168,10 @@ def register_algorithm(algorithm: Algorithm, *, overwrite: bool = False) -> Algo
         raise ValueError(f"algorithm {name!r} is already registered; pass overwrite=True to replace it")
     if algorithm.guides is not None and algorithm.guides not in ALGORITHMS:
         raise ValueError(f"`guides` must name a registered algorithm, got {algorithm.guides!r}")
-    if ":" not in algorithm.defaults:
-        raise ValueError(f"`defaults` must be 'module:function', got {algorithm.defaults!r}")
+    for field in ("defaults", "sampler"):
+        value = getattr(algorithm, field)
+        if value is not None and (not isinstance(value, str) or value.count(":") != 1):
+            raise ValueError(f"`{field}` must be 'module:function', got {value!r}")
     ALGORITHMS[name] = algorithm
     return algorithm
 
@@ -297,6 +309,25 @@ def algorithm_class(algo: str) -> type[BaseAlgorithm]:
 _DQN_POLICIES = {"stable_baselines3.dqn.policies": frozenset({"DQNPolicy"})}
 _QRDQN_POLICIES = {"sb3_contrib.qrdqn.policies": frozenset({"QRDQNPolicy"})}
 _ACTOR_CRITIC = {"stable_baselines3.common.policies": frozenset({"ActorCriticPolicy"})}
+_ARS_POLICIES = {"sb3_contrib.ars.policies": frozenset({"ARSPolicy", "ARSLinearPolicy"})}
+_RECURRENT_POLICIES = {"sb3_contrib.common.recurrent.policies": frozenset({"RecurrentActorCriticPolicy"})}
+_MASKABLE_POLICIES = {"sb3_contrib.common.maskable.policies": frozenset({"MaskableActorCriticPolicy"})}
+#: The entries TRPO adds beyond A2C's (sb3-contrib's conjugate-gradient step and its line search).
+_TRPO_KEYS = frozenset(
+    {
+        "batch_size", "cg_damping", "cg_max_steps", "line_search_max_iter", "line_search_shrinking_factor",
+        "n_critic_updates", "sub_sampling_factor", "target_kl",
+    }
+)  # fmt: skip
+#: The entries of an ARS model zip (sb3-contrib's augmented random search: no optimizer, no rollout buffer).
+#: ``weights`` (the policy's parameters as one pickled tensor) is not unpickled: :mod:`sb3_wildfire.model_files`
+#: rebuilds it from the policy's own weights.
+ARS_DATA_KEYS = frozenset(
+    {
+        "alive_bonus_offset", "delta_std_schedule", "n_delta", "n_eval_episodes", "n_params", "n_top", "old_count",
+        "pop_size", "processes", "weights", "zero_policy",
+    }
+)  # fmt: skip
 _DEMO_BUFFER = {"sb3_wildfire.guidance": frozenset({"DemoReplayBuffer"})}
 _TUNED = "sb3_wildfire.hyperparams:dqn_defaults"
 
@@ -309,12 +340,13 @@ register_algorithm(
 register_algorithm(
     Algorithm(
         "ppo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_ACTOR_CRITIC,
-        off_policy=False,
+        off_policy=False, defaults="sb3_wildfire.hyperparams:ppo_defaults",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
-        "a2c", "stable_baselines3", "A2C", data_keys=ON_POLICY_DATA_KEYS, pickled_classes=_ACTOR_CRITIC, off_policy=False
+        "a2c", "stable_baselines3", "A2C", data_keys=ON_POLICY_DATA_KEYS, pickled_classes=_ACTOR_CRITIC, off_policy=False,
+        defaults="sb3_wildfire.hyperparams:a2c_defaults",
     )
 )  # fmt: skip
 register_algorithm(
@@ -335,5 +367,32 @@ register_algorithm(
         "guided-qrdqn", "sb3_wildfire.guidance", "GuidedQRDQN", extra="contrib",
         data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS | {"n_quantiles"}, pickled_classes={**_QRDQN_POLICIES, **_DEMO_BUFFER},
         guides="qrdqn", defaults="sb3_wildfire.hyperparams:qrdqn_defaults",
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "trpo", "sb3_contrib", "TRPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _TRPO_KEYS,
+        pickled_classes=_ACTOR_CRITIC, off_policy=False,
+        defaults="sb3_wildfire.hyperparams:trpo_defaults",
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "ars", "sb3_contrib", "ARS", extra="contrib", data_keys=ARS_DATA_KEYS, pickled_classes=_ARS_POLICIES,
+        policy_modules=("sb3_contrib.ars.",), off_policy=False, defaults="sb3_wildfire.hyperparams:ars_defaults",
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "ppo-lstm", "sb3_contrib", "RecurrentPPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
+        pickled_classes=_RECURRENT_POLICIES, policy_modules=("sb3_contrib.common.recurrent.",), off_policy=False,
+        defaults="sb3_wildfire.hyperparams:recurrent_ppo_defaults", policy="MlpLstmPolicy", recurrent=True,
+    )
+)  # fmt: skip
+register_algorithm(
+    Algorithm(
+        "ppo-mask", "sb3_contrib", "MaskablePPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
+        pickled_classes=_MASKABLE_POLICIES, policy_modules=("sb3_contrib.common.maskable.",), off_policy=False,
+        defaults="sb3_wildfire.hyperparams:ppo_defaults", masked=True,
     )
 )  # fmt: skip

@@ -111,6 +111,115 @@ def qrdqn_defaults(
     return kwargs
 
 
+#: Slots of the default vector env (8 forests of 5 drones): the on-policy presets' minibatch sizes assume it.
+DEFAULT_SLOTS = 40
+
+
+def _scaled_policy(grid_size: int, weather: WildfireConfig | None, separate: bool = True) -> dict[str, Any]:
+    """Return the 512-256 ReLU network over scaled observations; ``separate``: an actor and a critic of that shape."""
+    net_arch: Any = {"pi": [512, 256], "vf": [512, 256]} if separate else [512, 256]
+    return {
+        "net_arch": net_arch,
+        "activation_fn": nn.ReLU,
+        "features_extractor_class": ScaledObservation,
+        "features_extractor_kwargs": {"scale": observation_scale(grid_size, weather)},
+    }
+
+
+def _paper_or(preset: str, tuned: dict[str, Any]) -> dict[str, Any]:
+    return tuned if preset == "tuned" else {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
+
+
+def ppo_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return PPO's (and MaskablePPO's) keyword arguments: the shared PPO (IPPO) of MAPPO's settings for ``"tuned"``.
+
+    ``"tuned"``: 128 steps per slot (5,120 transitions per rollout at the default 40 slots), 2 minibatches,
+    10 epochs, learning rate 5e-4, discount 0.99, GAE 0.95, clip 0.2, entropy 0.01, a separate 512-256 actor
+    and critic over the scaled observations (:func:`observation_scale`), as Yu et al. (2022, "The Surprising
+    Effectiveness of PPO in Cooperative Multi-Agent Games") set MAPPO. ``"paper"``: the paper's network on
+    SB3's defaults.
+    """
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 128,
+            "batch_size": 128 * DEFAULT_SLOTS // 2,
+            "n_epochs": 10,
+            "learning_rate": 5e-4,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "clip_range": 0.2,
+            "ent_coef": 0.01,
+            "policy_kwargs": _scaled_policy(grid_size, weather),
+        },
+    )
+
+
+def recurrent_ppo_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return RecurrentPPO's keyword arguments: :func:`ppo_defaults` with an LSTM of 128 units before the network."""
+    kwargs = ppo_defaults(preset, total_timesteps, grid_size, weather)
+    kwargs["policy_kwargs"]["lstm_hidden_size"] = 128
+    return kwargs
+
+
+def a2c_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return A2C's keyword arguments: 8 steps per slot, PPO's discount, GAE and entropy for ``"tuned"``.
+
+    ``"tuned"``: 8 steps per slot (320 transitions per update at 40 slots), learning rate 5e-4 (SB3's RMSprop),
+    discount 0.99, GAE 0.95, entropy 0.01, a separate 512-256 actor and critic over scaled observations.
+    """
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 8,
+            "learning_rate": 5e-4,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "ent_coef": 0.01,
+            "policy_kwargs": _scaled_policy(grid_size, weather),
+        },
+    )
+
+
+def trpo_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return TRPO's keyword arguments: PPO's rollout and critic minibatches, KL target 0.01, for ``"tuned"``."""
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 128,
+            "batch_size": 128 * DEFAULT_SLOTS // 2,
+            "learning_rate": 1e-3,
+            "gamma": 0.99,
+            "gae_lambda": 0.95,
+            "target_kl": 0.01,
+            "n_critic_updates": 10,
+            "policy_kwargs": _scaled_policy(grid_size, weather),
+        },
+    )
+
+
+def ars_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return ARS's keyword arguments: 4 directions, the best 2 kept, a 64-unit network, for ``"tuned"``.
+
+    ARS evaluates each of its ``2 * n_delta`` candidate policies on whole fires, so a small population gets
+    more updates from a budget; sb3-contrib's ARS policy takes no features extractor, so it sees the raw
+    features. ``"paper"``: the paper's 512-256 network on sb3-contrib's defaults.
+    """
+    if preset != "tuned":
+        return {"policy_kwargs": {"net_arch": [512, 256], "activation_fn": nn.ReLU}}
+    return {"n_delta": 4, "n_top": 2, "delta_std": 0.05, "learning_rate": 0.02, "policy_kwargs": {"net_arch": [64]}}
+
+
 def shared_network_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
@@ -123,8 +232,8 @@ def shared_network_defaults(
 DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "dqn": dqn_defaults("paper", 1),
     "qrdqn": qrdqn_defaults("paper", 1),
-    "ppo": shared_network_defaults("paper", 1),
-    "a2c": shared_network_defaults("paper", 1),
+    "ppo": ppo_defaults("paper", 1),
+    "a2c": a2c_defaults("paper", 1),
 }
 
 

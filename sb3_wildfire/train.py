@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGOS, guided_algos, is_guided, stamp_model
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, guided_algos, is_guided, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
@@ -402,9 +402,8 @@ def _build(
     env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
     if checkpoint is None:
         params = from_json(config.hyperparams)
-        model = ALGOS[algo](
-            "MlpPolicy", env, seed=seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose, device=device, **params
-        )
+        policy, tensorboard_log = ALGORITHMS[algo].policy, str(run_dir / "tb")
+        model = ALGOS[algo](policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **params)
     else:
         exact = checkpoint.state_file is not None  # the env's fires and the generators go on where they were
         model = load_model(

@@ -263,7 +263,7 @@ def objective(
     also samples heuristic guidance (:func:`~sb3_wildfire.hyperparams.sample_guidance_params`) and
     trains ``guided-dqn``. ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
     """
-    from sb3_wildfire.algos import ALGOS
+    from sb3_wildfire.algos import ALGORITHMS, ALGOS
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
     from sb3_wildfire.hyperparams import PRESET_SAMPLERS, default_hyperparams, sample_guidance_params
 
@@ -275,7 +275,7 @@ def objective(
     if guided:
         params.update(sample_guidance_params(trial))
     started = time.perf_counter()
-    model = ALGOS[algo]("MlpPolicy", env, seed=trial.number, device=device, **params)
+    model = ALGOS[algo](ALGORITHMS[algo].policy, env, seed=trial.number, device=device, **params)
     model.learn(timesteps)
     result = evaluate(model, eval_episodes, seed=EVAL_SEED, **env_kwargs)
     trial.set_user_attr("score_ci95", result.score_ci95)
