@@ -165,6 +165,7 @@ class StopOnSignalCallback(BaseCallback):
         """Copy what a rollout and an update change: the model's attributes, weights, optimizer, env and generators."""
         model = self.model
         excluded = {*model._excluded_save_params(), "policy"}
+        optimizer = getattr(model.policy, "optimizer", None)  # ARS has none
         env = model.get_env()
         space_rng = getattr(model.action_space, "_np_random", None)
         return {
@@ -174,7 +175,7 @@ class StopOnSignalCallback(BaseCallback):
                 if name not in excluded and not callable(value)
             },
             "policy": copy.deepcopy(model.policy.state_dict()),
-            "optimizer": copy.deepcopy(model.policy.optimizer.state_dict()),
+            "optimizer": copy.deepcopy(optimizer.state_dict()) if optimizer is not None else None,
             "env": copy.deepcopy({name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}),
             "torch": torch.get_rng_state(),
             "numpy": np.random.get_state(),
@@ -188,7 +189,8 @@ class StopOnSignalCallback(BaseCallback):
         model = self.model
         vars(model).update(snapshot["attributes"])
         model.policy.load_state_dict(snapshot["policy"])
-        model.policy.optimizer.load_state_dict(snapshot["optimizer"])
+        if snapshot["optimizer"] is not None:
+            model.policy.optimizer.load_state_dict(snapshot["optimizer"])
         env = model.get_env()
         for name, value in snapshot["env"].items():
             setattr(env, name, value)

@@ -115,6 +115,8 @@ class Algorithm:
     :param recurrent: whether its policy carries a memory, which ``predict`` takes and returns with the
         episode starts (RecurrentPPO)
     :param masked: whether its ``predict`` takes the env's ``action_masks()`` (MaskablePPO)
+    :param rebuilt: pickled entries of its model files that the loader does not unpickle, because loading
+        rebuilds them from the weights (ARS's ``weights``, a pickled tensor)
     """
 
     name: str
@@ -131,6 +133,7 @@ class Algorithm:
     sampler: str | None = None
     recurrent: bool = False
     masked: bool = False
+    rebuilt: frozenset[str] = frozenset()
 
     def load_class(self) -> type[BaseAlgorithm]:
         """Import and return the class, with an error naming the extra it needs."""
@@ -144,6 +147,13 @@ class Algorithm:
                 f"{self.class_name} needs {package}: install the `{self.extra}` extra, "
                 f"pip install 'sb3-wildfire[{self.extra}]'"
             ) from error
+
+    def load_sampler(self) -> Any:
+        """Return its hyperparameter sampler (:attr:`sampler`); ``ValueError`` when it has none."""
+        if self.sampler is None:
+            raise ValueError(f"algorithm {self.name!r} has no search space (its entry names no `sampler`)")
+        module, function = self.sampler.split(":")
+        return getattr(importlib.import_module(module), function)
 
     def default_kwargs(self, preset: str, total_timesteps: int, grid_size: int = 32, weather: Any = None) -> dict[str, Any]:
         """Return its keyword arguments for ``preset`` (a new dict), from :attr:`defaults`."""
@@ -330,36 +340,39 @@ ARS_DATA_KEYS = frozenset(
 )  # fmt: skip
 _DEMO_BUFFER = {"sb3_wildfire.guidance": frozenset({"DemoReplayBuffer"})}
 _TUNED = "sb3_wildfire.hyperparams:dqn_defaults"
+_DQN_SAMPLER = "sb3_wildfire.hyperparams:sample_tuned_madqn_params"
+_PPO_SAMPLER = "sb3_wildfire.hyperparams:sample_ppo_params"
 
 register_algorithm(
     Algorithm(
         "dqn", "stable_baselines3", "DQN", data_keys=OFF_POLICY_DATA_KEYS, pickled_classes=_DQN_POLICIES,
-        policy_modules=("stable_baselines3.dqn.",), defaults=_TUNED,
+        policy_modules=("stable_baselines3.dqn.",), defaults=_TUNED, sampler=_DQN_SAMPLER,
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "ppo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_ACTOR_CRITIC,
-        off_policy=False, defaults="sb3_wildfire.hyperparams:ppo_defaults",
+        off_policy=False, defaults="sb3_wildfire.hyperparams:ppo_defaults", sampler=_PPO_SAMPLER,
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "a2c", "stable_baselines3", "A2C", data_keys=ON_POLICY_DATA_KEYS, pickled_classes=_ACTOR_CRITIC, off_policy=False,
-        defaults="sb3_wildfire.hyperparams:a2c_defaults",
+        defaults="sb3_wildfire.hyperparams:a2c_defaults", sampler="sb3_wildfire.hyperparams:sample_a2c_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "qrdqn", "sb3_contrib", "QRDQN", extra="contrib", data_keys=OFF_POLICY_DATA_KEYS | {"n_quantiles"},
         pickled_classes=_QRDQN_POLICIES, policy_modules=("sb3_contrib.qrdqn.",),
-        defaults="sb3_wildfire.hyperparams:qrdqn_defaults",
+        defaults="sb3_wildfire.hyperparams:qrdqn_defaults", sampler=_DQN_SAMPLER,
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "guided-dqn", "sb3_wildfire.guidance", "GuidedDQN", data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS,
         pickled_classes={**_DQN_POLICIES, **_DEMO_BUFFER}, guides="dqn", defaults=_TUNED,
+        sampler="sb3_wildfire.hyperparams:sample_guided_madqn_params",
     )
 )  # fmt: skip
 register_algorithm(
@@ -373,13 +386,14 @@ register_algorithm(
     Algorithm(
         "trpo", "sb3_contrib", "TRPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _TRPO_KEYS,
         pickled_classes=_ACTOR_CRITIC, off_policy=False,
-        defaults="sb3_wildfire.hyperparams:trpo_defaults",
+        defaults="sb3_wildfire.hyperparams:trpo_defaults", sampler="sb3_wildfire.hyperparams:sample_trpo_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
-        "ars", "sb3_contrib", "ARS", extra="contrib", data_keys=ARS_DATA_KEYS, pickled_classes=_ARS_POLICIES,
-        policy_modules=("sb3_contrib.ars.",), off_policy=False, defaults="sb3_wildfire.hyperparams:ars_defaults",
+        "ars", "sb3_wildfire.ars", "ARS", extra="contrib", data_keys=ARS_DATA_KEYS, pickled_classes=_ARS_POLICIES,
+        policy_modules=("sb3_contrib.ars.",), off_policy=False, rebuilt=frozenset({"weights"}),
+        defaults="sb3_wildfire.hyperparams:ars_defaults", sampler="sb3_wildfire.hyperparams:sample_ars_params",
     )
 )  # fmt: skip
 register_algorithm(
@@ -387,12 +401,13 @@ register_algorithm(
         "ppo-lstm", "sb3_contrib", "RecurrentPPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_RECURRENT_POLICIES, policy_modules=("sb3_contrib.common.recurrent.",), off_policy=False,
         defaults="sb3_wildfire.hyperparams:recurrent_ppo_defaults", policy="MlpLstmPolicy", recurrent=True,
+        sampler="sb3_wildfire.hyperparams:sample_recurrent_ppo_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "ppo-mask", "sb3_contrib", "MaskablePPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_MASKABLE_POLICIES, policy_modules=("sb3_contrib.common.maskable.",), off_policy=False,
-        defaults="sb3_wildfire.hyperparams:ppo_defaults", masked=True,
+        defaults="sb3_wildfire.hyperparams:ppo_defaults", masked=True, sampler=_PPO_SAMPLER,
     )
 )  # fmt: skip

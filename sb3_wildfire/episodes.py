@@ -10,6 +10,7 @@ import numpy as np
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 from sb3_wildfire.envs.render import overlay
+from sb3_wildfire.evaluation import takes_action_masks
 
 __all__ = ["play_episode", "record_episode"]
 
@@ -23,6 +24,9 @@ def play_episode(
     **env_kwargs: Any,
 ) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
     """Play one fire on the PettingZoo env with ``model.predict`` acting for every drone, a frame at a time.
+
+    A recurrent policy carries its state through the fire; a masked one (MaskablePPO) gets each drone's
+    ``action_mask`` info.
 
     Yields each ``rgb_array`` frame (the first one before any move) with the info of ``drone_0`` at that
     step (``score``, ``episode_length``, ...), so a writer can take the frames as they come and the
@@ -38,8 +42,10 @@ def _frames(
     env: WildfireParallelEnv, model: Any, seed: int | None, deterministic: bool, annotate: bool
 ) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
     """Yield the frames of :func:`play_episode`, with ``drone_0``'s info at each."""
-    observations, info = env.reset(seed=seed)
-    info = info["drone_0"]
+    observations, infos = env.reset(seed=seed)
+    info = infos["drone_0"]
+    masked = takes_action_masks(model)
+    state, starts = None, np.ones(len(env.agents), dtype=bool)
 
     def frame() -> np.ndarray:
         picture = env._frame()
@@ -53,7 +59,11 @@ def _frames(
     yield frame(), info
     while env.agents:
         batch = np.stack([observations[agent] for agent in env.agents])
-        actions, _ = model.predict(batch, deterministic=deterministic)
+        masks = {}
+        if masked:
+            masks["action_masks"] = np.stack([infos[agent]["action_mask"] for agent in env.agents]).astype(bool)
+        actions, state = model.predict(batch, state=state, episode_start=starts, deterministic=deterministic, **masks)
+        starts = np.zeros(len(env.agents), dtype=bool)
         observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
         info = infos["drone_0"]
         yield frame(), info

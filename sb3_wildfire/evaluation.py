@@ -201,6 +201,16 @@ def component_means(summary: dict[str, Any]) -> dict[str, float]:
     }
 
 
+def takes_action_masks(model: Any) -> bool:
+    """Say whether ``model.predict`` takes ``action_masks`` (sb3-contrib's MaskablePPO)."""
+    import inspect
+
+    try:
+        return "action_masks" in inspect.signature(model.predict).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def evaluate(
     model: Predictor,
     n_episodes: int = 200,
@@ -214,6 +224,11 @@ def evaluate(
     **env_kwargs: Any,
 ) -> EvaluationResult:
     """Run ``n_episodes`` fires with ``model.predict`` acting for every drone.
+
+    As SB3's ``evaluate_policy``, every call of ``predict`` gets the state it returned last and each slot's
+    episode start, so a recurrent policy (RecurrentPPO) carries its memory through a fire and starts afresh
+    at the next; a policy whose ``predict`` takes ``action_masks`` (MaskablePPO) gets the env's
+    ``action_masks()`` (a move off the grid masked) at every step.
 
     :param model: an SB3 model or anything with its ``predict(observation, deterministic=...)``
     :param n_episodes: number of fires
@@ -251,11 +266,14 @@ def evaluate(
     if seed is not None:
         env.seed(seed)
     observations = env.reset()
+    masked = takes_action_masks(model)
+    state, starts = None, np.ones(env.num_envs, dtype=bool)
     bar = tqdm(total=n_episodes, unit="fire", desc="evaluate", disable=not progress_bar, leave=False)
     while np.any(done < quota):
-        actions, _ = model.predict(observations, deterministic=deterministic)
-        observations, _, dones, infos = env.step(actions)
-        for slot in np.flatnonzero(dones[::n_drones]).tolist():
+        masks = {"action_masks": env.action_masks()} if masked else {}
+        actions, state = model.predict(observations, state=state, episode_start=starts, deterministic=deterministic, **masks)
+        observations, _, starts, infos = env.step(actions)
+        for slot in np.flatnonzero(starts[::n_drones]).tolist():
             forest_slots = range(slot * n_drones, (slot + 1) * n_drones)
             if done[slot] >= quota[slot]:
                 continue

@@ -34,6 +34,7 @@ __all__ = [
     "PAPER_DQN_KWARGS",
     "QRDQN_N_QUANTILES",
     "default_hyperparams",
+    "merge_hyperparams",
     "observation_scale",
     "sample_guidance_params",
     "sample_guided_madqn_params",
@@ -211,13 +212,20 @@ def ars_defaults(
 ) -> dict[str, Any]:
     """Return ARS's keyword arguments: 4 directions, the best 2 kept, a 64-unit network, for ``"tuned"``.
 
-    ARS evaluates each of its ``2 * n_delta`` candidate policies on whole fires, so a small population gets
-    more updates from a budget; sb3-contrib's ARS policy takes no features extractor, so it sees the raw
-    features. ``"paper"``: the paper's 512-256 network on sb3-contrib's defaults.
+    ARS evaluates each of its ``2 * n_delta`` candidate policies on whole fires (one drone episode per slot of
+    the default 40), so a small population gets more updates from a budget; sb3-contrib's ARS policy takes no
+    features extractor, so it sees the raw features. ``"paper"``: the paper's 512-256 network on sb3-contrib's defaults.
     """
     if preset != "tuned":
         return {"policy_kwargs": {"net_arch": [512, 256], "activation_fn": nn.ReLU}}
-    return {"n_delta": 4, "n_top": 2, "delta_std": 0.05, "learning_rate": 0.02, "policy_kwargs": {"net_arch": [64]}}
+    return {
+        "n_delta": 4,
+        "n_top": 2,
+        "delta_std": 0.05,
+        "learning_rate": 0.02,
+        "n_eval_episodes": DEFAULT_SLOTS,
+        "policy_kwargs": {"net_arch": [64]},
+    }
 
 
 def shared_network_defaults(
@@ -235,6 +243,18 @@ DEFAULT_HYPERPARAMS: dict[str, dict[str, Any]] = {
     "ppo": ppo_defaults("paper", 1),
     "a2c": a2c_defaults("paper", 1),
 }
+
+
+def merge_hyperparams(base: dict[str, Any], update: dict[str, Any]) -> dict[str, Any]:
+    """Return ``base`` updated with ``update``, their ``policy_kwargs`` merged key by key (a new dict).
+
+    So ``{"policy_kwargs": {"net_arch": [64]}}`` over a preset changes the network and keeps its observation
+    scaling (``train``'s ``hyperparams``, a search's trials).
+    """
+    merged = {**base, **update}
+    if isinstance(update.get("policy_kwargs"), dict) and isinstance(base.get("policy_kwargs"), dict):
+        merged["policy_kwargs"] = {**base["policy_kwargs"], **update["policy_kwargs"]}
+    return merged
 
 
 def default_hyperparams(
@@ -348,3 +368,137 @@ def sample_guided_madqn_params(trial: Any, n_actions: int, n_envs: int, addition
 
 #: The hyperparameter sampler of each preset (``sb3-wildfire tune --preset``).
 PRESET_SAMPLERS = {"tuned": sample_tuned_madqn_params, "paper": sample_madqn_params}
+
+
+# ------------------------------------------------------------------ the search space of every algorithm
+def _slots(n_envs: int) -> int:
+    # the samplers' ``n_envs`` is the vector env's number of slots (``sb3-wildfire tune`` passes forests x drones)
+    return max(int(n_envs), 1)
+
+
+def _gae_params(trial: Any) -> dict[str, Any]:
+    return {
+        "gamma": trial.suggest_categorical("gamma", [0.9, 0.95, 0.98, 0.99, 0.995]),
+        "gae_lambda": trial.suggest_categorical("gae_lambda", [0.8, 0.9, 0.92, 0.95, 0.98, 1.0]),
+    }
+
+
+def _actor_critic(trial: Any, additional_args: dict) -> dict[str, Any]:
+    """Sample the network: a 512-256 actor and critic, separate or sharing their layers (merged over the preset's)."""
+    separate = trial.suggest_categorical("separate_networks", [True, False])
+    return {"net_arch": {"pi": [512, 256], "vf": [512, 256]} if separate else [512, 256]}
+
+
+def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample PPO's (MaskablePPO's) keyword arguments, after rl-zoo3's PPO sampler, the network's shape kept.
+
+    Rollout length per slot in {32, 64, 128, 256}, minibatches per rollout in {1, 2, 4, 8} (the batch size is
+    the rollout over them), epochs in {3, 5, 10, 20}, learning rate log-uniform in [1e-5, 3e-3], discount and
+    GAE in rl-zoo3's sets, clip range in {0.1, 0.2, 0.3}, entropy coefficient log-uniform in [1e-4, 0.05],
+    value coefficient in [0.25, 1], and whether actor and critic have separate 512-256 networks. The
+    preset's values are in the space. ``n_envs`` is the number of slots (forests x drones).
+    """
+    n_steps = trial.suggest_categorical("n_steps", [32, 64, 128, 256])
+    minibatches = trial.suggest_categorical("n_minibatches", [1, 2, 4, 8])
+    params = {
+        "n_steps": n_steps,
+        "batch_size": max(n_steps * _slots(n_envs) // minibatches, 1),
+        "n_epochs": trial.suggest_categorical("n_epochs", [3, 5, 10, 20]),
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
+        "clip_range": trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3]),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-4, 0.05, log=True),
+        "vf_coef": trial.suggest_float("vf_coef", 0.25, 1.0),
+        **_gae_params(trial),
+    }
+    params["policy_kwargs"] = _actor_critic(trial, additional_args)
+    return params
+
+
+def sample_recurrent_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample RecurrentPPO's keyword arguments: :func:`sample_ppo_params` and an LSTM of 32, 64 or 128 units."""
+    params = sample_ppo_params(trial, n_actions, n_envs, additional_args)
+    params["policy_kwargs"]["lstm_hidden_size"] = trial.suggest_categorical("lstm_hidden_size", [32, 64, 128])
+    return params
+
+
+def sample_a2c_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample A2C's keyword arguments, after rl-zoo3's A2C sampler, the network's shape kept.
+
+    Steps per slot in {4, 8, 16, 32}, learning rate log-uniform in [1e-5, 3e-3], discount and GAE in
+    rl-zoo3's sets, entropy coefficient log-uniform in [1e-4, 0.05], value coefficient in [0.25, 1], and
+    separate or shared 512-256 actor and critic.
+    """
+    params = {
+        "n_steps": trial.suggest_categorical("n_steps", [4, 8, 16, 32]),
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 3e-3, log=True),
+        "ent_coef": trial.suggest_float("ent_coef", 1e-4, 0.05, log=True),
+        "vf_coef": trial.suggest_float("vf_coef", 0.25, 1.0),
+        **_gae_params(trial),
+    }
+    params["policy_kwargs"] = _actor_critic(trial, additional_args)
+    return params
+
+
+def sample_trpo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample TRPO's keyword arguments, after rl-zoo3's TRPO sampler, the network's shape kept.
+
+    Rollout length per slot in {32, 64, 128, 256}, critic minibatches in {1, 2, 4, 8}, critic learning rate
+    log-uniform in [1e-5, 1e-2], KL target in {0.005, 0.01, 0.02, 0.05}, critic updates in {5, 10, 20},
+    discount and GAE in rl-zoo3's sets, separate or shared 512-256 actor and critic.
+    """
+    n_steps = trial.suggest_categorical("n_steps", [32, 64, 128, 256])
+    minibatches = trial.suggest_categorical("n_minibatches", [1, 2, 4, 8])
+    params = {
+        "n_steps": n_steps,
+        "batch_size": max(n_steps * _slots(n_envs) // minibatches, 1),
+        "learning_rate": trial.suggest_float("learning_rate", 1e-5, 1e-2, log=True),
+        "target_kl": trial.suggest_categorical("target_kl", [0.005, 0.01, 0.02, 0.05]),
+        "n_critic_updates": trial.suggest_categorical("n_critic_updates", [5, 10, 20]),
+        **_gae_params(trial),
+    }
+    params["policy_kwargs"] = _actor_critic(trial, additional_args)
+    return params
+
+
+def sample_ars_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample ARS's keyword arguments, after rl-zoo3's ARS sampler.
+
+    Directions in {2, 4, 8} (the best half or all of them kept), exploration noise in {0.01, 0.025, 0.05,
+    0.1}, learning rate log-uniform in [0.005, 0.1], and a linear policy or a network of 64 or 64-64 units.
+    """
+    n_delta = trial.suggest_categorical("n_delta", [2, 4, 8])
+    keep_all = trial.suggest_categorical("keep_all_directions", [False, True])
+    arch = trial.suggest_categorical("net_arch", ["linear", "64", "64-64"])
+    return {
+        "n_delta": n_delta,
+        "n_top": n_delta if keep_all else max(n_delta // 2, 1),
+        "delta_std": trial.suggest_categorical("delta_std", [0.01, 0.025, 0.05, 0.1]),
+        "learning_rate": trial.suggest_float("learning_rate", 0.005, 0.1, log=True),
+        "policy_kwargs": {"net_arch": {"linear": [], "64": [64], "64-64": [64, 64]}[arch]},
+    }
+
+
+#: The trial that stands for each algorithm's tuned preset in its search space (``sb3-wildfire tune`` runs it
+#: first in a new study, so a search never ends below the preset it started from).
+PRESET_TRIALS: dict[str, dict[str, Any]] = {
+    "dqn": {
+        "learning_rate": 1e-4, "gamma": 0.9, "exploration_final_eps": 0.05, "batch_size": 128, "gradient_steps": 4,
+        "target_update_interval": 20_000,
+    },
+    "ppo": {
+        "n_steps": 128, "n_minibatches": 2, "n_epochs": 10, "learning_rate": 5e-4, "clip_range": 0.2, "ent_coef": 0.01,
+        "vf_coef": 0.5, "gamma": 0.99, "gae_lambda": 0.95, "separate_networks": True,
+    },
+    "a2c": {
+        "n_steps": 8, "learning_rate": 5e-4, "ent_coef": 0.01, "vf_coef": 0.5, "gamma": 0.99, "gae_lambda": 0.95,
+        "separate_networks": True,
+    },
+    "trpo": {
+        "n_steps": 128, "n_minibatches": 2, "learning_rate": 1e-3, "target_kl": 0.01, "n_critic_updates": 10,
+        "gamma": 0.99, "gae_lambda": 0.95, "separate_networks": True,
+    },
+    "ars": {"n_delta": 4, "keep_all_directions": False, "net_arch": "64", "delta_std": 0.05, "learning_rate": 0.02},
+}  # fmt: skip
+PRESET_TRIALS["qrdqn"] = PRESET_TRIALS["dqn"]
+PRESET_TRIALS["ppo-mask"] = PRESET_TRIALS["ppo"]
+PRESET_TRIALS["ppo-lstm"] = {**PRESET_TRIALS["ppo"], "lstm_hidden_size": 128}

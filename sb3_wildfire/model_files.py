@@ -337,7 +337,7 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     )
 
 
-def safe_custom_objects(path: str | os.PathLike) -> dict[str, Any]:
+def safe_custom_objects(path: str | os.PathLike, algo: str | None = None) -> dict[str, Any]:
     """Check the SB3 model zip at ``path`` as :func:`load_model` does; return its pickled entries, safely unpickled.
 
     Given as ``custom_objects`` to SB3's ``load``, they leave SB3 nothing to unpickle (the weights it reads
@@ -345,13 +345,15 @@ def safe_custom_objects(path: str | os.PathLike) -> dict[str, Any]:
     builds anything outside :mod:`sb3_wildfire.common.safe_pickle`'s allow-list, raises :class:`ModelFileError`.
 
     :param path: the model's zip
+    :param algo: its algorithm, whose :attr:`~sb3_wildfire.algos.Algorithm.rebuilt` entries come back as ``None``
     """
     from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
 
     path = Path(path)
     _read_model_data(path)
+    skipped = ALGORITHMS[algo].rebuilt if algo is not None else frozenset()
     try:
-        return model_custom_objects(path, extra_allowed=pickled_classes())
+        return model_custom_objects(path, extra_allowed=pickled_classes(), skipped=skipped)
     except UnsafePickleError as error:
         raise ModelFileError(f"refusing to load {str(path)!r}: {error}") from None
 
@@ -384,7 +386,7 @@ def load_model(
         algo = algo_of_model_file(path)
     else:
         ALGOS[algo]  # validates the name and the extra
-    custom_objects = {**safe_custom_objects(path), **kwargs.pop("custom_objects", {}), "env": None}
+    custom_objects = {**safe_custom_objects(path, algo), **kwargs.pop("custom_objects", {}), "env": None}
     _check_spaces(path, custom_objects)
     _check_weight_files(path)
     try:

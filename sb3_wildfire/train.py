@@ -178,7 +178,9 @@ def train(
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
     (``n_envs * n_drones`` per vector step); 0 disables. Only the newest ``keep_checkpoints`` checkpoints are
     kept. ``hyperparams`` update the ``preset``'s keyword arguments
-    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, our DQN settings, or ``"paper"``).
+    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, each algorithm's tuned settings, or
+    ``"paper"``), ``policy_kwargs`` key by key (:func:`~sb3_wildfire.hyperparams.merge_hyperparams`: a new
+    ``net_arch`` keeps the preset's observation scaling).
     SIGINT or SIGTERM writes a checkpoint within seconds and raises :class:`TrainingInterrupted`; :func:`resume`
     continues from the last checkpoint exactly, repeating the uninterrupted run bit for bit (an on-policy
     algorithm checkpoints the model as of the end of its last whole update and discards the partial rollout
@@ -203,7 +205,7 @@ def train(
     and model record that name; with ``guide="none"`` the model is SB3's own class, as before. The same
     keys in ``hyperparams`` (and ``margin``) take precedence over these arguments.
     """
-    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.hyperparams import default_hyperparams, merge_hyperparams
 
     hyperparams = dict(hyperparams or {})
     given = {
@@ -243,7 +245,7 @@ def train(
     params = default_hyperparams(algo, preset, total_timesteps, config.grid_size, config)
     if is_guided(algo):
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
-    params.update(hyperparams)
+    params = merge_hyperparams(params, hyperparams)
     _check_hyperparams(cls, params)
     record = RunConfig(
         algo=algo,

@@ -254,26 +254,37 @@ def objective(
     guided: bool = False,
     preset: str = "tuned",
     device: str = "cpu",
+    algo: str = "dqn",
 ) -> float:
-    """Train DQN with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires.
+    """Train ``algo`` with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires.
 
-    The trial's values are merged over ``preset``'s keyword arguments
-    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`, at the env's grid and weather) and sampled from
-    that preset's space (:data:`~sb3_wildfire.hyperparams.PRESET_SAMPLERS`). With ``guided``, the trial
-    also samples heuristic guidance (:func:`~sb3_wildfire.hyperparams.sample_guidance_params`) and
-    trains ``guided-dqn``. ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
+    The trial's values are sampled from ``algo``'s space (its registry entry's ``sampler``; for DQN with
+    ``preset="paper"``, the paper's random search, :data:`~sb3_wildfire.hyperparams.PRESET_SAMPLERS`) and merged
+    over ``preset``'s keyword arguments (:func:`~sb3_wildfire.hyperparams.default_hyperparams`, at the env's
+    grid and weather; ``policy_kwargs`` key by key, so the observation scaling stays). With ``guided``, the
+    trial also samples heuristic guidance (:func:`~sb3_wildfire.hyperparams.sample_guidance_params`) and trains
+    ``guided-dqn``. The keyword arguments the trial trained with are kept in its ``hyperparams`` user
+    attribute (:func:`best_hyperparams`). ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
     """
     from sb3_wildfire.algos import ALGORITHMS, ALGOS
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import PRESET_SAMPLERS, default_hyperparams, sample_guidance_params
+    from sb3_wildfire.hyperparams import PRESET_SAMPLERS, default_hyperparams, merge_hyperparams, sample_guidance_params
+    from sb3_wildfire.runs import json_ready
 
-    algo = "guided-dqn" if guided else "dqn"
+    if guided:
+        algo = "guided-dqn"
     env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
     config = env.config
     params = default_hyperparams(algo, preset, timesteps, config.grid_size, config)
-    params.update(PRESET_SAMPLERS[preset](trial, N_ACTIONS, n_envs, {}))
+    if preset == "paper":
+        sampler = PRESET_SAMPLERS["paper"]
+    else:
+        sampler = ALGORITHMS["dqn" if guided else algo].load_sampler()
+    sampled = sampler(trial, N_ACTIONS, env.num_envs, {})  # the samplers size minibatches by slots
     if guided:
-        params.update(sample_guidance_params(trial))
+        sampled.update(sample_guidance_params(trial))
+    params = merge_hyperparams(params, sampled)
+    trial.set_user_attr("hyperparams", json_ready(merge_hyperparams({}, sampled)))
     started = time.perf_counter()
     model = ALGOS[algo](ALGORITHMS[algo].policy, env, seed=trial.number, device=device, **params)
     model.learn(timesteps)
@@ -285,29 +296,48 @@ def objective(
     return result.mean_score
 
 
-def check_study_space(study: optuna.Study, preset: str, guided: bool) -> None:
-    """Record the study's search space (``preset``, ``guided``) on a new study, or check it on a joined one.
+def check_study_space(study: optuna.Study, preset: str, guided: bool, algo: str = "dqn") -> None:
+    """Record the study's search space (``algo``, ``preset``, ``guided``) on a new study, or check it on a joined one.
 
-    A study created before spaces were recorded searched the paper's space; it is guided when its trials
-    sampled ``guide``. A different space raises ``ValueError`` naming both, since one study must not
-    compare trials drawn from two spaces.
+    A study created before spaces were recorded searched DQN in the paper's space; it is guided when its
+    trials sampled ``guide``; one created before ``algo`` was recorded searched DQN. A different space raises
+    ``ValueError`` naming both, since one study must not compare trials drawn from two spaces.
     """
     check_choice("preset", preset, PRESETS)
     attrs = study.user_attrs
     if "preset" not in attrs and not study.trials:
         study.set_user_attr("preset", preset)
         study.set_user_attr("guided", bool(guided))
+        study.set_user_attr("algo", algo)
         return
-    recorded = (attrs.get("preset", "paper"), bool(attrs.get("guided", any("guide" in t.params for t in study.trials))))
-    if recorded != (preset, bool(guided)):
+    recorded = (
+        attrs.get("preset", "paper"),
+        bool(attrs.get("guided", any("guide" in t.params for t in study.trials))),
+        attrs.get("algo", "dqn"),
+    )
+    if recorded != (preset, bool(guided), algo):
         raise ValueError(
-            f"study {study.study_name!r} searches {_space_name(*recorded)}, this worker {_space_name(preset, guided)}: "
-            "pass the study's --preset/--guided, or give a new study its own --study-name"
+            f"study {study.study_name!r} searches {_space_name(*recorded)}, this worker "
+            f"{_space_name(preset, guided, algo)}: pass the study's --algo/--preset/--guided, or give a new study "
+            "its own --study-name"
         )
 
 
-def _space_name(preset: str, guided: bool) -> str:
-    return f"preset {preset!r}" + (" with guidance" if guided else "")
+def _space_name(preset: str, guided: bool, algo: str = "dqn") -> str:
+    return f"{algo} in preset {preset!r}" + (" with guidance" if guided else "")
+
+
+def check_tunable(algo: str, preset: str, guided: bool) -> str:
+    """Check that ``algo`` can be searched with ``preset`` and ``guided``; return ``algo``."""
+    from sb3_wildfire.algos import ALGORITHMS, algo_names
+
+    tunable = [name for name in algo_names() if ALGORITHMS[name].sampler is not None]
+    check_choice("algo", algo, tunable)
+    if guided and algo != "dqn":
+        raise ValueError(f"`guided` searches guided-dqn: it takes `algo` 'dqn', got {algo!r}")
+    if preset == "paper" and algo != "dqn":
+        raise ValueError(f"`preset` 'paper' is the paper's random search of DQN: it takes `algo` 'dqn', got {algo!r}")
+    return algo
 
 
 def run_worker(
@@ -324,12 +354,16 @@ def run_worker(
     guided: bool = False,
     preset: str = "tuned",
     device: str = "cpu",
+    algo: str = "dqn",
 ) -> optuna.Study:
     """Run ``n_trials`` trials of the study as one worker; other workers may run beside it.
 
-    ``preset`` picks the search space (``"tuned"`` or ``"paper"``); with ``guided``, it includes heuristic
-    guidance (see :func:`objective`). The study keeps the space it was created with
-    (:func:`check_study_space`). ``device`` is each trial's learner device.
+    ``algo`` is the algorithm searched (any of :data:`~sb3_wildfire.algos.ALGORITHMS` with a sampler), in its
+    own space around its tuned preset; ``preset="paper"`` is the paper's random search of DQN; with ``guided``
+    (DQN), the space includes heuristic guidance (see :func:`objective`). A new study runs the preset itself as
+    its first trial (:data:`~sb3_wildfire.hyperparams.PRESET_TRIALS`), so the search never ends below it. The
+    study keeps the space it was created with (:func:`check_study_space`). ``device`` is each trial's learner
+    device.
     """
     check_int("n_trials", n_trials, 0)
     check_int("timesteps", timesteps, 1)
@@ -338,12 +372,18 @@ def run_worker(
     check_threads("threads", threads)
     check_seed("seed", seed)
     check_choice("preset", preset, PRESETS)
+    check_tunable(algo, preset, guided)
     device = check_device("device", device)
     import torch
 
+    from sb3_wildfire.hyperparams import PRESET_TRIALS
+
     torch.set_num_threads(threads)
     study = open_study(storage, study_name, seed=seed)
-    check_study_space(study, preset, guided)
+    fresh = not study.trials and "preset" not in study.user_attrs
+    check_study_space(study, preset, guided, algo)
+    if fresh and preset == "tuned" and not guided and algo in PRESET_TRIALS and n_trials:
+        study.enqueue_trial(PRESET_TRIALS[algo], user_attrs={"preset_trial": True})
     kwargs = dict(env_kwargs or {})
     study.optimize(
         lambda trial: objective(
@@ -355,6 +395,7 @@ def run_worker(
             guided=guided,
             preset=preset,
             device=device,
+            algo=algo,
         ),
         n_trials=n_trials,
     )
@@ -362,14 +403,19 @@ def run_worker(
 
 
 def best_hyperparams(study: optuna.Study) -> dict[str, Any]:
-    """Return the best trial's DQN keyword arguments, ready for ``sb3-wildfire train --hyperparams``.
+    """Return the best trial's keyword arguments, ready for ``sb3-wildfire train --algo ALGO --hyperparams``.
 
-    They override the study's preset (``train --preset paper`` for a paper study; the tuned preset is
+    For a study of another algorithm than DQN these are the keyword arguments the trial trained with (its
+    ``hyperparams`` user attribute: the batch size from the minibatches, the network from its shape). They
+    override the study's preset (``train --preset paper`` for a paper study; the tuned preset is
     ``train``'s default). In the paper's space epsilon is fixed, so its one value is both the initial and the
     final rate; in the tuned space it is the final rate of the preset's decay. A guided study's carry
     guidance keys: train them with ``--algo guided-dqn``.
     """
-    params = dict(study.best_trial.params)
+    best = study.best_trial
+    if "hyperparams" in best.user_attrs and study.user_attrs.get("algo", "dqn") != "dqn":
+        return dict(best.user_attrs["hyperparams"])  # the keyword arguments it trained with (batch size, network)
+    params = dict(best.params)
     if study.user_attrs.get("preset", "paper") == "paper":
         params["exploration_initial_eps"] = params["exploration_final_eps"]
     return params

@@ -24,10 +24,18 @@ __all__ = ["add_tune"]
 
 
 def add_tune(commands: Any) -> None:
+    from sb3_wildfire.algos import ALGORITHMS, algo_names
     from sb3_wildfire.tune import run_worker
 
     parser = commands.add_parser(
         "tune", help="random hyperparameter search (Optuna), around our preset or the paper's, shared by many workers"
+    )
+    tunable = [name for name in algo_names() if ALGORITHMS[name].sampler is not None]
+    parser.add_argument(
+        "--algo",
+        choices=tunable,
+        default="dqn",
+        help="the algorithm searched, in its own space around its tuned preset (default: dqn)",
     )
     parser.add_argument(
         "--storage",
@@ -35,7 +43,9 @@ def add_tune(commands: Any) -> None:
         help="journal:PATH, a .log file, an RDB URL such as postgresql://..., or env:NAME, the URL in the environment "
         "variable NAME, which keeps a password off the command line (default: in memory)",
     )
-    parser.add_argument("--study-name", default="madqn", help="the study every worker joins (default: madqn)")
+    parser.add_argument(
+        "--study-name", default=None, help="the study every worker joins (default: madqn for dqn, else the algorithm's name)"
+    )
     parser.add_argument("--n-trials", type=int_at_least(0), default=10, help="trials this worker runs (default: 10)")
     for flag, name, low, text in (
         ("--timesteps", "timesteps", 1, "training timesteps per trial"),
@@ -74,6 +84,8 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     except ValueError as error:
         parser.error(f"argument --storage: {error}")
     env_kwargs = parse_env_kwargs(parser, args)
+    if args.study_name is None:
+        args.study_name = "madqn" if args.algo == "dqn" else args.algo
     try:
         if args.show_best:
             study = open_study(storage, args.study_name)
@@ -83,7 +95,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             return 0
         if args.create_only:
             study = open_study(storage, args.study_name)
-            check_study_space(study, args.preset, args.guided)
+            check_study_space(study, args.preset, args.guided, args.algo)
             print(f"study {study.study_name!r} ready ({len(study.trials)} trials so far)")
             return 0
         study = run_worker(
@@ -99,6 +111,7 @@ def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             guided=args.guided,
             preset=args.preset,
             device=args.device,
+            algo=args.algo,
         )
     except ValueError as error:  # a study of another search space, a journal that does not replay
         return fail(str(error))

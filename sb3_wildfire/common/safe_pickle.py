@@ -392,18 +392,23 @@ def safe_loads(data: bytes, extra_allowed: Mapping[str, Collection[str]] | None 
         raise UnsafePickleError("it nests objects too deeply") from None
 
 
-def model_custom_objects(path: str | Path, extra_allowed: Mapping[str, Collection[str]] | None = None) -> dict[str, Any]:
+def model_custom_objects(
+    path: str | Path, extra_allowed: Mapping[str, Collection[str]] | None = None, skipped: Collection[str] = ()
+) -> dict[str, Any]:
     """Return every pickled entry of the SB3 model zip at ``path``, unpickled by :func:`safe_loads`.
 
     Passed as ``custom_objects`` to SB3's ``load``, these replace the pickled entries, so SB3 unpickles
     nothing. An entry naming or building anything outside what :func:`safe_loads` allows raises
-    :class:`UnsafePickleError` naming the entry.
+    :class:`UnsafePickleError` naming the entry. The ``skipped`` entries are not read: they come back as
+    ``None`` (entries the algorithm's ``load`` rebuilds).
     """
     with zipfile.ZipFile(path) as archive:
         data = json.loads(archive.read("data"))
     objects: dict[str, Any] = {}
     for key, value in data.items():
-        if isinstance(value, dict) and ":serialized:" in value:
+        if key in skipped:
+            objects[key] = None
+        elif isinstance(value, dict) and ":serialized:" in value:
             try:
                 objects[key] = safe_loads(base64.b64decode(value[":serialized:"].encode()), extra_allowed)
             except UnsafePickleError as error:

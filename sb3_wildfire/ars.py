@@ -1,0 +1,52 @@
+"""sb3-contrib's ARS on the parameter-sharing vector env, with its timesteps and callbacks counted per slot-step.
+
+sb3-contrib's ``ARS`` evaluates each candidate policy with SB3's ``evaluate_policy``, whose callback runs once
+per slot and vector step, and adds the number of slots to ``num_timesteps`` at every call: on a vector env of
+40 slots that counts 40 times the slot-steps played, so an ARS run of "150,000 timesteps" would play 3,750.
+:class:`ARS` counts one timestep per call (each call is one slot-step of a slot still playing its episode) and
+calls the callbacks once per vector step with the step's ``dones`` and ``infos``, as every other algorithm does,
+so ``total_timesteps``, the checkpoints, the evaluations and the fire metrics mean the same as for DQN or PPO.
+A loaded model searches around its loaded weights (sb3-contrib's searches around a fresh policy's).
+
+A candidate is scored on ``n_eval_episodes`` drone episodes (``evaluate_policy`` shares them over the slots:
+one per slot when it equals the number of slots, which the ``tuned`` preset asks for).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sb3_contrib import ARS as _ContribARS
+from stable_baselines3.common.callbacks import BaseCallback
+
+__all__ = ["ARS"]
+
+
+class ARS(_ContribARS):
+    """sb3-contrib's :class:`sb3_contrib.ARS` counting one timestep per slot-step and one callback step per vector step."""
+
+    _last_step_infos: Any = None
+
+    def _trigger_callback(
+        self, _locals: dict[str, Any], _globals: dict[str, Any], callback: BaseCallback, n_envs: int
+    ) -> None:
+        self.num_timesteps += 1
+        infos = _locals["infos"]
+        if infos is not self._last_step_infos:  # the first call of a new vector step
+            self._last_step_infos = infos
+            callback.update_locals({"dones": _locals["dones"], "infos": infos, "rewards": _locals["rewards"]})
+            callback.on_step()
+
+    def set_parameters(self, load_path_or_dict: Any, exact_match: bool = True, device: Any = "auto") -> None:
+        """Load the policy's weights as sb3-contrib does, and make them the centre of the next candidates.
+
+        sb3-contrib's ``load`` sets ``weights`` (the centre of the search) from the freshly built policy before
+        loading the saved one, so a loaded model would go on searching around its initial weights.
+        """
+        import torch as th
+
+        super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
+        self.weights = th.nn.utils.parameters_to_vector(self.policy.parameters()).detach()
+
+    def _excluded_save_params(self) -> list[str]:
+        return [*super()._excluded_save_params(), "_last_step_infos"]
