@@ -194,6 +194,7 @@ class WildfireEvalCallback(BaseCallback):
 
     def evaluate_now(self) -> bool:
         """Evaluate now; return ``False`` when ``stop_score`` is reached."""
+        began = time.perf_counter()
         result = evaluate(
             self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
         )
@@ -204,6 +205,7 @@ class WildfireEvalCallback(BaseCallback):
             "fires_trained": self._fires_trained,
             "wall_clock_s": time.perf_counter() - self._start,
             "perf_counter": time.perf_counter(),
+            "eval_seconds": time.perf_counter() - began,  # this evaluation's own time (not training's)
             "score_mean": mean,
             "score_ci95": half,
             "episode_length": float(result.lengths.mean()),

@@ -299,16 +299,22 @@ def objective(
 def check_study_space(study: optuna.Study, preset: str, guided: bool, algo: str = "dqn") -> None:
     """Record the study's search space (``algo``, ``preset``, ``guided``) on a new study, or check it on a joined one.
 
-    A study created before spaces were recorded searched DQN in the paper's space; it is guided when its
-    trials sampled ``guide``; one created before ``algo`` was recorded searched DQN. A different space raises
+    A new study of the tuned space (not guided) gets the algorithm's preset as its first trial
+    (:data:`~sb3_wildfire.hyperparams.PRESET_TRIALS`, with the user attribute ``preset_trial``). A study
+    created before spaces were recorded searched DQN in the paper's space; it is guided when its trials
+    sampled ``guide``; one created before ``algo`` was recorded searched DQN. A different space raises
     ``ValueError`` naming both, since one study must not compare trials drawn from two spaces.
     """
+    from sb3_wildfire.hyperparams import PRESET_TRIALS
+
     check_choice("preset", preset, PRESETS)
     attrs = study.user_attrs
     if "preset" not in attrs and not study.trials:
         study.set_user_attr("preset", preset)
         study.set_user_attr("guided", bool(guided))
         study.set_user_attr("algo", algo)
+        if preset == "tuned" and not guided and algo in PRESET_TRIALS:
+            study.enqueue_trial(PRESET_TRIALS[algo], user_attrs={"preset_trial": True})
         return
     recorded = (
         attrs.get("preset", "paper"),
@@ -376,14 +382,9 @@ def run_worker(
     device = check_device("device", device)
     import torch
 
-    from sb3_wildfire.hyperparams import PRESET_TRIALS
-
     torch.set_num_threads(threads)
     study = open_study(storage, study_name, seed=seed)
-    fresh = not study.trials and "preset" not in study.user_attrs
     check_study_space(study, preset, guided, algo)
-    if fresh and preset == "tuned" and not guided and algo in PRESET_TRIALS and n_trials:
-        study.enqueue_trial(PRESET_TRIALS[algo], user_attrs={"preset_trial": True})
     kwargs = dict(env_kwargs or {})
     study.optimize(
         lambda trial: objective(

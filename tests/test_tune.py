@@ -10,7 +10,9 @@ import sys
 import optuna
 import pytest
 
-from sb3_wildfire.tune import best_hyperparams, make_storage, open_study
+from sb3_wildfire.hyperparams import PRESET_TRIALS
+from sb3_wildfire.train import train
+from sb3_wildfire.tune import best_hyperparams, check_study_space, check_tunable, make_storage, open_study
 
 POSTGRES_URL = os.environ.get("SB3_WILDFIRE_POSTGRES_URL")
 TRIAL = [
@@ -57,6 +59,8 @@ def two_workers_one_study(storage_url, study_name, cwd):
     assert len(finished) == 2
     assert len({t.user_attrs["worker"] for t in finished}) == 2  # one trial from each process
     assert all(0.0 <= t.value <= 1.0 for t in finished)  # the objective is the mean score
+    presets = [t for t in finished if t.user_attrs.get("preset_trial")]
+    assert len(presets) == 1 and presets[0].params == PRESET_TRIALS["dqn"]  # the preset is the first trial
     best = json.loads(tune("--storage", storage_url, "--study-name", study_name, "--show-best", cwd=cwd))
     # the default space is the tuned preset's (epsilon's final rate, not a fixed one)
     assert set(best) == {
@@ -67,7 +71,7 @@ def two_workers_one_study(storage_url, study_name, cwd):
         "gradient_steps",
         "target_update_interval",
     }
-    assert study.user_attrs == {"preset": "tuned", "guided": False}
+    assert study.user_attrs == {"preset": "tuned", "guided": False, "algo": "dqn"}
     return best
 
 
@@ -112,6 +116,43 @@ def test_two_workers_share_a_postgresql_study(tmp_path):
     name = f"pg-study-{os.getpid()}"
     two_workers_one_study(POSTGRES_URL, name, tmp_path)
     optuna.delete_study(study_name=name, storage=make_storage(POSTGRES_URL))
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ars"])
+def test_tune_searches_another_algorithm_in_its_own_space(tmp_path, algo):
+    stdout = tune(
+        "--algo", algo, "--storage", f"journal:{tmp_path / 'j.log'}", "--n-trials", "2", "--timesteps", "300",
+        "--n-envs", "1", "--grid-size", "8", "--eval-episodes", "2", "--seed", "3", cwd=tmp_path,
+    )  # fmt: skip
+    assert f"study '{algo}': 2 finished trials" in stdout  # the study is named after the algorithm
+    study = optuna.load_study(study_name=algo, storage=make_storage(f"journal:{tmp_path / 'j.log'}"))
+    assert study.user_attrs["algo"] == algo
+    assert study.trials[0].params == PRESET_TRIALS[algo]  # the preset first, then the sampler's points
+    assert study.trials[1].params != PRESET_TRIALS[algo]
+    best = json.loads(tune("--algo", algo, "--storage", f"journal:{tmp_path / 'j.log'}", "--show-best", cwd=tmp_path))
+    assert best == study.best_trial.user_attrs["hyperparams"]  # train's own keywords: batch sizes, networks
+    assert "net_arch" in best["policy_kwargs"]
+    # the best trial trains again through train(), its network merged over the preset's observation scaling
+    _, run = train(
+        algo, total_timesteps=300, n_envs=1, env_kwargs={"grid_size": 8}, hyperparams=best, output=tmp_path / "runs",
+        eval_freq=0, checkpoint_freq=0, verbose=0,
+    )  # fmt: skip
+    recorded = json.loads((run / "config.json").read_text())["hyperparams"]["policy_kwargs"]
+    assert recorded["net_arch"] == best["policy_kwargs"]["net_arch"]
+    if algo == "ppo":
+        assert recorded["features_extractor_class"] == {"class": "sb3_wildfire.torch_layers.ScaledObservation"}
+
+
+def test_a_study_of_one_algorithm_refuses_a_worker_of_another(tmp_path):
+    storage = make_storage(f"journal:{tmp_path / 'j.log'}")
+    study = open_study(storage, "s")
+    check_study_space(study, "tuned", False, "ppo")
+    with pytest.raises(ValueError, match=r"searches ppo in preset 'tuned', this worker a2c in preset 'tuned'"):
+        check_study_space(study, "tuned", False, "a2c")
+    with pytest.raises(ValueError, match=r"`preset` 'paper' is the paper's random search of DQN"):
+        check_tunable("ppo", "paper", False)
+    with pytest.raises(ValueError, match=r"`algo` must be one of .*got 'guided-dqn'"):
+        check_tunable("guided-dqn", "tuned", False)
 
 
 def test_creating_the_same_study_twice_joins_it(tmp_path):

@@ -62,18 +62,75 @@ def _summarize_guidance(by_config: dict[str, list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+def _last_train_seconds(row: dict[str, Any]) -> float | None:
+    seconds = [e.get("train_seconds") for e in row.get("evaluations", [])]
+    return seconds[-1] if seconds and seconds[-1] is not None else None
+
+
+def _best_by(row: dict[str, Any], seconds: float) -> float | None:
+    """Return the best evaluation score of ``row``'s run within ``seconds`` of training (``None``: none by then)."""
+    scores = [e["score_mean"] for e in row.get("evaluations", []) if (e.get("train_seconds") or 0) <= seconds]
+    return max(scores) if scores else None
+
+
+def _by_budget_text(scores: list[float | None], budget: float | None) -> str:
+    if budget is None:
+        return ""
+    return f"{_mean_ci_text([score if score is not None else 0.0 for score in scores], 3)} (T = {budget:.0f})"
+
+
+def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
+    """Return the ``algorithms`` table: best and final model, the first evaluation at the target, updates, equal time.
+
+    "by T s" is the best evaluation each run had within T seconds of training (evaluations not counted), T
+    being, per weather, the shortest mean training time of a trained configuration: the score at equal
+    wall-clock. Baselines fill the best-model column only.
+    """
+    lines = [
+        "| configuration | seeds | best model (mean ± 95% CI) | final model | reached 0.90 | fires to 0.90 | "
+        "training s to 0.90 | gradient steps | training s | by T s (equal wall-clock) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    budgets: dict[str, float] = {}  # per weather, the shortest mean training time
+    for config, rows in by_config.items():
+        times = [t for t in (_last_train_seconds(row) for row in rows) if t is not None]
+        if rows[0]["job"]["algo"] != "baseline" and times:
+            weather = config.split("-")[0] if "-" in config else ""
+            budgets[weather] = min(budgets.get(weather, float("inf")), float(np.mean(times)))
+    for config, rows in by_config.items():
+        best = _mean_ci_text([row["score_mean"] for row in rows], 3)
+        if rows[0]["job"]["algo"] == "baseline":
+            lines.append(f"| {config} | {len(rows)} | {best} | | | | | | | |")
+            continue
+        hits = [row["to_target"] for row in rows if row.get("to_target", {}).get("reached")]
+        budget = budgets.get(config.split("-")[0] if "-" in config else "")
+        by_budget = [] if budget is None else [_best_by(row, budget) for row in rows]
+        times = [t for t in (_last_train_seconds(row) for row in rows) if t is not None]
+        lines.append(
+            f"| {config} | {len(rows)} | {best} | "
+            f"{_mean_ci_text([row['final_model']['score_mean'] for row in rows if 'final_model' in row], 3)} | "
+            f"{len(hits)}/{len(rows)} | {_mean_ci_text([hit['fires'] for hit in hits], 0)} | "
+            f"{_mean_ci_text([hit['train_seconds'] for hit in hits if hit.get('train_seconds') is not None], 0)} | "
+            f"{_mean_ci_text([row['updates']['gradient_steps'] for row in rows if 'updates' in row], 0)} | "
+            f"{_mean_ci_text(times, 0)} | {_by_budget_text(by_budget, budget)} |"
+        )
+    return "\n".join(lines)
+
+
 def summarize(experiment: str, output: str | os.PathLike) -> str:
     """Return a Markdown table of ``experiment``'s finished jobs under ``output``.
 
     Per configuration (in the sweep's order), the mean over seeds of each model's final
     score (over its ``final_episodes`` fires), its 95% CI over seeds (Student t; none with one seed), the
     seeds done, and (ablation) the paper's number. A baseline's interval is over its policy's seeds (the
-    ``none`` baseline draws no random numbers, so its interval is 0). ``guidance`` has its own table
-    (:func:`_summarize_guidance`).
+    ``none`` baseline draws no random numbers, so its interval is 0). ``guidance`` and ``algorithms`` have their
+    own tables (:func:`_summarize_guidance`, :func:`_summarize_algorithms`).
     """
     by_config = _by_config(experiment, load_results(experiment, output))
     if experiment == "guidance":
         return _summarize_guidance(by_config)
+    if experiment == "algorithms":
+        return _summarize_algorithms(by_config)
     lines = [
         "| configuration | seeds | score (mean ± 95% CI over seeds) | per seed | fires scored per model | train s (mean) |"
         + (" paper |" if experiment == "ablation" else ""),

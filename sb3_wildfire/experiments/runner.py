@@ -113,10 +113,12 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     model_file = best if is_regular_file(best) else run_dir / "final_model.zip"
     final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
     extra: dict[str, Any] = {}
-    if job.experiment == "guidance":
+    if job.experiment in ("guidance", "algorithms"):
         extra = _learning_record(job, run_dir, started)
-        last = evaluate(load_model(run_dir / "final_model.zip"), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
+        last_model = load_model(run_dir / "final_model.zip")
+        last = evaluate(last_model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
         extra["final_model"] = last.summary()
+        extra["updates"] = update_counts(last_model)
     extra["device"] = device
     return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds, extra)
 
@@ -124,28 +126,51 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
 def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
     """Return a guidance job's evaluation history and its first evaluation at :data:`GUIDANCE_TARGET`.
 
-    ``seconds`` count from the job's start (model, env and demonstrations included); ``fires`` are training
-    fires, demonstration fires not included (``demo_fires`` says how many came before).
+    ``seconds`` count from the job's start (model, env and demonstrations included); ``train_seconds`` the
+    same without the time spent in evaluations (records of earlier versions lack it: ``None``); ``fires`` are
+    training fires, demonstration fires not included (``demo_fires`` says how many came before).
     """
     from sb3_wildfire.runs import load_evaluations
 
     evaluations = run_dir / "eval" / "evaluations.npz"
     history = load_evaluations(evaluations) if is_regular_file(evaluations) else []
     hit = next((record for record in history if record["score_mean"] >= GUIDANCE_TARGET), None)
+    evaluating = 0.0
+    for record in history:  # the seconds of training alone, at each evaluation
+        evaluating += record.get("eval_seconds", float("nan"))
+        record["train_seconds"] = round(record["perf_counter"] - started - evaluating, 1) if evaluating == evaluating else None
+    keys = ("timesteps", "fires_trained", "score_mean", "score_ci95", "train_seconds")
     return {
-        "evaluations": [
-            {key: record[key] for key in ("timesteps", "fires_trained", "score_mean", "score_ci95")} for record in history
-        ],
+        "evaluations": [{key: record[key] for key in keys} for record in history],
         "to_target": {
             "target": GUIDANCE_TARGET,
             "reached": hit is not None,
             "fires": hit["fires_trained"] if hit else None,
             "timesteps": hit["timesteps"] if hit else None,
             "seconds": round(hit["perf_counter"] - started, 1) if hit else None,
+            "train_seconds": hit["train_seconds"] if hit else None,
         },
         "best_evaluation": max((record["score_mean"] for record in history), default=None),
         "demo_fires": job.guidance.get("demo_fires", 0),
     }
+
+
+def update_counts(model: Any) -> dict[str, int]:
+    """Return ``model``'s update counts: SB3's ``_n_updates`` and the gradient steps on the policy it stands for.
+
+    SB3 counts one gradient step per update for DQN's family and A2C, one per epoch for PPO's (whose epochs
+    each take ``n_steps * n_envs / batch_size`` minibatch steps), one policy step per rollout for TRPO (its
+    critic takes ``n_critic_updates`` epochs of minibatches beside it) and one search step per update for ARS
+    (no gradient).
+    """
+    n_updates = int(getattr(model, "_n_updates", 0))
+    counts = {"sb3_updates": n_updates, "gradient_steps": n_updates}
+    if hasattr(model, "n_epochs") and hasattr(model, "batch_size"):  # PPO, RecurrentPPO, MaskablePPO
+        rollout = int(model.n_steps) * int(model.n_envs)
+        counts["gradient_steps"] = n_updates * -(-rollout // int(model.batch_size))
+    elif hasattr(model, "n_delta"):  # ARS
+        counts["gradient_steps"] = 0
+    return counts
 
 
 def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> None:

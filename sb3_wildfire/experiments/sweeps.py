@@ -65,8 +65,17 @@ GUIDANCE_VARIANTS: dict[str, dict[str, Any]] = {
 }
 #: The variants the ``guidance`` sweep also trains under the hardest scenario (tuned preset).
 GUIDANCE_SCENARIO_VARIANTS = ("none", "both", "pretrained")
-#: The evaluation score whose first reach the ``guidance`` sweep times (fires, timesteps, seconds).
+#: The evaluation score whose first reach the ``guidance`` and ``algorithms`` sweeps time (fires, timesteps, seconds).
 GUIDANCE_TARGET = 0.90
+#: The weather the ``algorithms`` sweep compares the algorithms under besides calm air (the hardest scenario).
+COMPARISON_SCENARIO = "spetses"
+
+
+def compared_algos() -> tuple[str, ...]:
+    """Return the algorithms the ``algorithms`` sweep compares: every plain algorithm with a search space."""
+    from sb3_wildfire.algos import ALGORITHMS
+
+    return tuple(name for name in algo_names() if ALGORITHMS[name].sampler is not None)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,7 +173,10 @@ def jobs_for(
     5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
     (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
     per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
-    ``algorithms`` ends with the four baselines (``algo="baseline"``). ``guidance`` trains each of
+    ``algorithms`` trains every algorithm of :func:`compared_algos` with its tuned preset (``ALGO_tuned``), then
+    scores the baselines (``algo="baseline"``), in calm air and then under :data:`COMPARISON_SCENARIO`
+    (``spetses-ALGO_tuned``, ``spetses-baseline_NAME``); its jobs also score their final model and record
+    their evaluations, the first at :data:`GUIDANCE_TARGET` and their update counts. ``guidance`` trains each of
     :data:`GUIDANCE_VARIANTS` with the tuned preset (``VARIANT_tuned``), then with the paper's
     (``VARIANT_paper``), then :data:`GUIDANCE_SCENARIO_VARIANTS` under the hardest weather scenario
     (``spetses-VARIANT_tuned``): 15 configurations; its jobs also score their final model and time the
@@ -222,15 +234,18 @@ def jobs_for(
             }
             for variant in GUIDANCE_SCENARIO_VARIANTS
         ]
-    else:  # algorithms
-        variants = [
-            ("dqn_tuned", "dqn", "tuned"),
-            ("dqn_paper", "dqn", "paper"),
-            ("qrdqn_tuned", "qrdqn", "tuned"),
-            ("ppo", "ppo", "paper"),
-            ("a2c", "a2c", "paper"),
-        ]
-        configs = [{"config": config, "algo": algo, "preset": preset} for config, algo, preset in variants]
-        configs += [{"config": f"baseline_{name}", "algo": "baseline", "policy": name} for name in baseline_names()]
+    else:  # algorithms: every algorithm with its tuned preset, in calm air and under the comparison's weather
+        from sb3_wildfire.envs.scenarios import SCENARIOS
+
+        for scenario in (None, COMPARISON_SCENARIO):
+            env = dict(SCENARIOS[scenario]) if scenario else {}
+            prefix = f"{scenario}-" if scenario else ""
+            configs += [
+                {"config": f"{prefix}{algo}_tuned", "algo": algo, "env_kwargs": dict(env)} for algo in compared_algos()
+            ]
+            configs += [
+                {"config": f"{prefix}baseline_{name}", "algo": "baseline", "policy": name, "env_kwargs": dict(env)}
+                for name in baseline_names()
+            ]
     # seed-major: a sweep stopped early has every configuration at its first seeds
     return [Job(seed=seed, **config, **common) for seed in seeds for config in configs]
