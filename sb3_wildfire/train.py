@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGORITHMS, ALGOS, guided_algos, is_guided, stamp_model
+from sb3_wildfire.algos import ALGOS, guided_algos, is_guided, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
@@ -395,6 +395,7 @@ def _build(
     """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+    from sb3_wildfire.algos import ALGORITHMS  # not at the top: `train.ALGORITHMS` is version 0.1's name list
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
     from sb3_wildfire.model_files import load_model
 
