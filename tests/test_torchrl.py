@@ -11,12 +11,13 @@ from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, REWARD_INFO_KEYS
 pytestmark = pytest.mark.filterwarnings("ignore")
 torchrl_pettingzoo = pytest.importorskip("torchrl.envs.libs.pettingzoo")
 KEYS = {*REWARD_INFO_KEYS, *FINAL_INFO_KEYS}
+INFO_KEYS = {*KEYS, "action_mask"}  # TorchRL's use_mask=True takes the mask out of the info into "action_mask"
 
 
 def test_every_info_has_the_same_keys_from_reset_on():
     env = sb3_wildfire.parallel_env(grid_size=12, n_drones=3, max_cycles=30)
     _, infos = env.reset(seed=0)
-    assert all(set(info) == KEYS for info in infos.values())
+    assert all(set(info) == INFO_KEYS for info in infos.values())
     assert infos["drone_0"]["episode_length"] == 0 and infos["drone_0"]["reward_clean"] == 0.0
     assert infos["drone_0"]["score"] == pytest.approx(1 - 9 / 144)  # the 3x3 start fire counts as burned
     rng = np.random.default_rng(0)
@@ -26,7 +27,7 @@ def test_every_info_has_the_same_keys_from_reset_on():
         *_, infos = env.step(actions)
         steps += 1
         info = infos["drone_0"]
-        assert set(info) == KEYS and info["episode_length"] == steps
+        assert set(info) == INFO_KEYS and info["episode_length"] == steps
         assert info["burned_fraction"] == pytest.approx(1 - info["score"])
         cells = env.unwrapped.cells
         assert info["score"] == pytest.approx(np.count_nonzero(cells == 0) / cells.size)
@@ -51,3 +52,7 @@ def test_torchrl_wrapper_checks_its_specs_and_a_rollout_reads_the_score():
     assert int(last["episode_length"][0]) == len(rollout)
     lengths = rollout["next", "drone", "info", "episode_length"][:, 0].squeeze(-1).tolist()
     assert lengths == list(range(1, len(rollout) + 1))
+    # the info's action_mask is TorchRL's mask: its random actions keep to the grid
+    masks, actions = rollout["drone", "action_mask"], rollout["drone", "action"]
+    assert masks.shape == (len(rollout), 3, 8) and not bool(masks.all())
+    assert bool(masks.gather(-1, actions.unsqueeze(-1)).all())

@@ -87,7 +87,11 @@ class Drones:
 
     def _set_tables(self) -> None:
         """Build the lookup tables of the step that depend only on the sizes and the config."""
-        n_drones = self.n_drones
+        n_drones, size = self.n_drones, self.config.grid_size
+        # which moves keep a drone inside the grid, per flat cell (N*N, N_ACTIONS): the action masks
+        cells = np.stack(np.divmod(np.arange(size * size), size), axis=-1)
+        target = cells[:, None, :] + MOVES
+        self._move_inside_table = np.all((target >= 0) & (target < size), axis=-1)
         self._centre = np.asarray(self.config.ignition_point)  # the ignition point of ignition="centre"
         # flat indices of [b, 0] into (n_forests, n_drones) arrays and of [b, m, 0] into (n_forests, n_drones,
         # n_drones) ones: [b, k] and [b, m, k] are these plus k, one take instead of indexing with three arrays
@@ -147,6 +151,15 @@ class Drones:
     def move(self, actions: np.ndarray) -> None:
         """Apply ``actions`` of shape ``(n_forests, n_drones)``; a move off the grid is clipped per axis."""
         self._set_cells(self._move_table.take(self.cell * N_ACTIONS + actions))
+
+    def action_masks(self) -> np.ndarray:
+        """Return which moves keep each drone inside the grid, shape ``(n_forests, n_drones, N_ACTIONS)`` bool.
+
+        A move is masked (``False``) when its target cell, the drone's cell plus its row of :data:`MOVES`
+        before any clipping, lies outside the grid: 3 moves stay allowed in a corner, 5 on an edge, all 8
+        inside. The array is new; the step never computes it.
+        """
+        return self._move_inside_table.take(self.cell, axis=0)
 
     def _set_cells(self, cell: np.ndarray) -> None:
         """Move the drones to the flat cells ``cell`` (``row * N + col``), with their positions and 3x3 windows.

@@ -29,7 +29,8 @@ class WildfireJointEnv(gym.Env):
 
     The info of every step holds the team's ``reward_<name>`` of each reward component (``reward_clean``,
     ``reward_temperature``, ``reward_help`` and any registered ones); the last step's also ``score``,
-    ``burned_fraction`` and ``episode_length``.
+    ``burned_fraction`` and ``episode_length``. :meth:`action_masks` gives the moves that keep each drone
+    inside the grid, for sb3-contrib's ``MaskablePPO``.
 
     :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
     :param scenario: a named set of keywords that ``env_kwargs`` override
@@ -64,6 +65,15 @@ class WildfireJointEnv(gym.Env):
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         reward = float(result.rewards[0].sum())
         return result.observations[0], reward, terminated, truncated, result.step_info(0)
+
+    def action_masks(self) -> np.ndarray:
+        """Return which moves keep each drone inside the grid, ``(n_drones, 8)`` bool.
+
+        This is sb3-contrib's ``ActionMasker`` convention for a ``MultiDiscrete`` action. ``False`` marks a
+        move whose target cell, before clipping, lies outside the grid. ``MaskablePPO`` reads it from this
+        method (through the ``DummyVecEnv`` it wraps the env in).
+        """
+        return self._sim.action_masks()[0]
 
     def render(self) -> np.ndarray | str | None:
         if self.render_mode == "rgb_array":

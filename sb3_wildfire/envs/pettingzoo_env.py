@@ -101,6 +101,12 @@ calm-trained model under weather).
 Discrete(8): 0 up, 1 down, 2 left, 3 right, 4 up-left, 5 up-right, 6 down-left, 7 down-right. A move off
 the grid is clipped on that axis (a drone in a corner moving diagonally outwards stays put).
 
+Each drone's info carries `action_mask`, an np.int8 array of 8 (PettingZoo's convention for masks, as its
+classic envs have them): 0 for a move whose target cell, before clipping, lies outside the grid, 1
+otherwise (3 moves allowed in a corner, 5 on an edge, 8 inside). Masked moves stay legal, and are clipped
+as above; the mask is for algorithms that sample among the allowed moves only (sb3-contrib's
+`MaskablePPO` takes the same masks, as booleans, from the vector env's `action_masks()`).
+
 ### Rewards
 
 Each drone's reward is the sum of its reward components (weighted by `reward_weights`, all 1 by default:
@@ -122,7 +128,9 @@ summaries and TensorBoard tags. An env keeps the components it was built with (`
 Every info, from `reset()` on, has the same keys, so tools that build their specs from the first info
 (TorchRL's `PettingZooWrapper`, BenchMARL) carry them all: the reward components (0 at reset),
 `score` and `burned_fraction` (= 1 - score) so far, cells still burning counted as burned, and
-`episode_length` (steps so far). On the last step of an episode `score` is the fire's final score.
+`episode_length` (steps so far), and `action_mask`, the drone's allowed moves from its cell after
+the step (see *Actions*; in the reset info, from its start cell). On the last step of an episode `score`
+is the fire's final score.
 
 ### Arguments
 
@@ -300,10 +308,23 @@ class WildfireParallelEnv(ParallelEnv):
         if self.render_mode == "human":
             self.render()
         info = {**dict.fromkeys(self._sim.reward_info_keys, 0.0), **self._running_info()}
+        masks = self._info_masks()
         return (
             {agent: observations[i] for i, agent in enumerate(self.agents)},
-            {agent: dict(info) for agent in self.agents},
+            {agent: {**info, "action_mask": masks[i]} for i, agent in enumerate(self.agents)},
         )
+
+    def action_masks(self) -> np.ndarray:
+        """Return which moves keep each drone inside the grid, ``(n_drones, 8)`` bool, rows in ``possible_agents`` order.
+
+        ``False`` marks a move whose target cell, before clipping, lies outside the grid; each drone's info
+        carries its row as ``action_mask`` (int8).
+        """
+        return self._sim.action_masks()[0]
+
+    def _info_masks(self) -> np.ndarray:
+        """Return the drones' masks as the infos carry them: ``(n_drones, 8)`` int8, a fresh array, one row per drone."""
+        return self.action_masks().astype(np.int8)
 
     def _running_info(self) -> dict[str, float | int]:
         """Return ``score``, ``burned_fraction`` and ``episode_length`` of the fire so far."""
@@ -329,7 +350,8 @@ class WildfireParallelEnv(ParallelEnv):
         truncated = bool(result.truncated[0])
         agents = self.agents
         running = {} if terminated or truncated else self._running_info()  # the last step has the final ones
-        infos = {agent: {**result.step_info(0, i), **running} for i, agent in enumerate(agents)}
+        masks = self._info_masks()
+        infos = {agent: {**result.step_info(0, i), **running, "action_mask": masks[i]} for i, agent in enumerate(agents)}
         obs = {agent: observations[i] for i, agent in enumerate(agents)}
         rewards = {agent: float(result.rewards[0, i]) for i, agent in enumerate(agents)}
         terminations = dict.fromkeys(agents, terminated)

@@ -202,6 +202,13 @@ class WildfireSimulator:
             reward_info_keys=self.reward_info_keys,
         )
 
+    def action_masks(self) -> np.ndarray:
+        """Return which moves keep each drone inside the grid, ``(n_forests, n_drones, 8)`` bool (``False``: off the grid).
+
+        See :meth:`~sb3_wildfire.envs.drones.Drones.action_masks`; computed only when asked, never by :meth:`step`.
+        """
+        return self.drones.action_masks()
+
     def frame(self, forest: int) -> np.ndarray:
         """Return the ``rgb_array`` picture of one forest (see :func:`sb3_wildfire.envs.render.rgb_frame`)."""
         cells, density, temperature = self.forest.cells, self.forest.density, self.forest.temperature

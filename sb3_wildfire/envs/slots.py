@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from sb3_wildfire.common.validation import check_seed
+from sb3_wildfire.envs.drones import N_ACTIONS
 
 __all__ = ["DroneSlotsVecEnv"]
 
@@ -26,9 +27,19 @@ class DroneSlotsVecEnv(VecEnv):
     Per-slot episode statistics (the return and each reward component's sum, for the ``episode`` and
     ``episode_components`` infos), seeding at the next ``reset()``, ``Monitor`` counted as present, and
     ``get_attr`` and ``env_method`` answered by the vector env itself (its slots share one model).
-    A subclass sets ``reward_names``, its env's reward components, before :meth:`_start_slots`.
+    A subclass sets ``reward_names``, its env's reward components, before :meth:`_start_slots`, and
+    implements :meth:`_drone_masks`.
+
+    ``env_method(name, indices=...)`` returns one result per requested slot. For most methods that is the
+    vector env's method called once per slot. A method of :attr:`per_slot_methods` (``action_masks``) already
+    answers for every slot at once, one row per slot: it is called once and each requested slot gets its own
+    row, so sb3-contrib's ``get_action_masks(env)`` (``np.stack(env.env_method("action_masks"))``) is
+    :meth:`action_masks`, ``(num_envs, 8)``, directly or through SB3's vector env wrappers
+    (``VecNormalize``, ``VecMonitor``), and ``is_masking_supported(env)`` is true.
     """
 
+    #: The methods whose result has one row per slot (see ``env_method``).
+    per_slot_methods: frozenset[str] = frozenset({"action_masks"})
     reward_names: tuple[str, ...]
     _returns: np.ndarray
     _component_sums: np.ndarray
@@ -69,7 +80,23 @@ class DroneSlotsVecEnv(VecEnv):
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
         method = getattr(self, method_name)
+        if method_name in self.per_slot_methods:
+            rows = method(*method_args, **method_kwargs)
+            return [rows[slot] for slot in self._slots(indices)]
         return [method(*method_args, **method_kwargs) for _ in self._slots(indices)]
+
+    def action_masks(self) -> np.ndarray:
+        """Return which move each slot's drone may make, ``(num_envs, 8)`` bool, for sb3-contrib's ``MaskablePPO``.
+
+        A move is masked (``False``) when its target cell lies outside the grid (``step`` would clip it).
+        Valid after ``reset()`` and after each step; after a fire ends the slots of its forest hold the
+        masks of the new fire. Computed when asked: the step itself never computes masks.
+        """
+        return self._drone_masks().reshape(self.num_envs, N_ACTIONS)
+
+    def _drone_masks(self) -> np.ndarray:
+        """Return the action masks of every forest's drones, ``(n_forests, n_drones, 8)`` bool."""
+        raise NotImplementedError
 
     def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: VecEnvIndices = None) -> list[bool]:
         """Say which slots are wrapped in ``wrapper_class``: none, but ``Monitor`` counts as present.

@@ -23,6 +23,11 @@ Two things SuperSuit does that this backend undoes: SuperSuit's SB3 wrapper has 
 calls when a model is built with a seed; and its vector env merges the next fire's reset info over the
 last step's info, which would replace the final ``score`` by the new fire's. Here the last step's info is
 kept (the reset info of the new fire is dropped, as SB3's own ``DummyVecEnv`` does).
+
+The action masks are :meth:`~sb3_wildfire.envs.slots.DroneSlotsVecEnv.action_masks`, read from each
+forest's env, as on the batched backend; the PettingZoo env's ``action_mask`` info is left out of the
+slots' infos (on a fire's last step it would be the finished fire's, not the next one's), so both backends'
+infos have the same keys.
 """
 
 from __future__ import annotations
@@ -65,6 +70,13 @@ def _markov_vector_env(par_env: ParallelEnv) -> Any:
             return observations, infos
 
     return _KeepLastInfo(par_env, black_death=False)
+
+
+def _without_mask(info: dict[str, Any]) -> dict[str, Any]:
+    """Return a copy of ``info`` without the PettingZoo env's ``action_mask`` (the slots' masks are ``action_masks()``)."""
+    info = dict(info)
+    info.pop("action_mask", None)
+    return info
 
 
 class SuperSuitVecEnv(DroneSlotsVecEnv):
@@ -112,7 +124,7 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
         self._needs_reset = False
         seed = self._seeds[0] if self._seeds else None
         observations, infos = self._venv.reset(seed=seed)
-        self.reset_infos = list(infos)
+        self.reset_infos = [_without_mask(info) for info in infos]
         self._returns[:] = 0.0
         self._component_sums[:] = 0.0
         self._reset_seeds()
@@ -134,7 +146,7 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
         self._returns += rewards
         for slot, info in enumerate(infos):
             self._component_sums[slot] += [info.get(key, 0.0) for key in self._reward_info_keys]
-        infos = [dict(info) for info in infos]
+        infos = [_without_mask(info) for info in infos]
         elapsed = round(time.perf_counter() - self._t_start, 6)
         for slot in np.flatnonzero(dones).tolist():
             info = infos[slot]
@@ -152,6 +164,10 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         return [None] * self.num_envs
+
+    def _drone_masks(self) -> np.ndarray:
+        # each forest's env, as the wrappers left it: after a fire ends, SuperSuit has reset it already
+        return np.stack([forest.par_env.unwrapped.action_masks() for forest in self._venv.vec_envs])
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         raise AttributeError(f"set_attr({attr_name!r}): the SuperSuit backend's envs are fixed when it is built")

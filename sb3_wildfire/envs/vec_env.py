@@ -45,7 +45,9 @@ class WildfireVecEnv(DroneSlotsVecEnv):
 
     The slots share one simulator, so ``get_attr`` returns the batch's attribute for every slot,
     ``set_attr`` changes it for all slots (indices must cover them all), and ``env_method`` calls it once
-    per requested slot.
+    per requested slot (``env_method("action_masks")`` gives each requested slot its row of :meth:`action_masks`).
+    :meth:`action_masks` says which moves keep each slot's drone inside the grid, for sb3-contrib's
+    ``MaskablePPO``; it is computed only when asked, so the step costs nothing more.
 
     :param n_envs: number of forests stepped together
     :param seed: seed for the first ``reset()`` (``None``: fresh entropy)
@@ -151,6 +153,9 @@ class WildfireVecEnv(DroneSlotsVecEnv):
 
     def close(self) -> None:
         pass
+
+    def _drone_masks(self) -> np.ndarray:
+        return self.sim.action_masks()
 
     def get_images(self) -> Sequence[np.ndarray | None]:
         if self.render_mode != "rgb_array":
