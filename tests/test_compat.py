@@ -129,11 +129,13 @@ def test_old_train_names_keep_their_types():
     from sb3_wildfire.algos import ALGOS, UnknownAlgorithmError
 
     with pytest.warns(DeprecationWarning):
-        assert train_module.ALGORITHMS == ("dqn", "ppo", "a2c", "qrdqn")  # a tuple, as in 0.1
+        names = train_module.ALGORITHMS
+    assert isinstance(names, tuple) and names[:4] == ("dqn", "ppo", "a2c", "qrdqn")  # a tuple, as in 0.1, and the new ones
+    assert {"trpo", "ars", "ppo-lstm", "ppo-mask"} <= set(names)
     assert ALGOS.get("sac") is None and "sac" not in ALGOS
     with pytest.raises(
         UnknownAlgorithmError,
-        match=r"`algo` must be one of \['dqn', 'ppo', 'a2c', 'qrdqn', 'guided-dqn', 'guided-qrdqn'\], got 'sac'",
+        match=r"`algo` must be one of \['dqn', 'ppo', 'a2c', 'qrdqn', 'guided-dqn', 'guided-qrdqn', 'trpo', .*\], got 'sac'",
     ):
         ALGOS["sac"]
     assert issubclass(UnknownAlgorithmError, KeyError) and issubclass(UnknownAlgorithmError, ValueError)
