@@ -17,7 +17,7 @@ from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, batch_forests, evaluate
-from sb3_wildfire.runs import load_evaluations, save_evaluations
+from sb3_wildfire.runs import elapsed_seconds, load_evaluations, save_evaluations
 
 __all__ = ["WildfireEvalCallback"]
 
@@ -31,7 +31,8 @@ class WildfireEvalCallback(BaseCallback):
     ``best_model_save_path`` whenever the mean score improves, and appends every evaluation to
     ``evaluations.npz`` there, in SB3's layout (``timesteps``, ``results`` and ``ep_lengths``, one row
     per evaluation, one column per fire) with our keys beside it (``score_mean``, ``score_ci95``,
-    ``fires_trained``, ...). The evaluation fires are the same at every evaluation (``seed``), so scores
+    ``fires_trained``, ``train_seconds``: the wall-clock seconds since the run started, summed over its
+    resumes, ...). The evaluation fires are the same at every evaluation (``seed``), so scores
     are comparable across evaluations.
 
     ``eval_freq`` counts calls of the callback, that is vector-env steps: with ``n_envs`` forests of
@@ -103,6 +104,7 @@ class WildfireEvalCallback(BaseCallback):
         self._n_drones = 1
         self._evaluated = 0  # grid points (multiples of eval_freq calls) passed so far
         self._start = time.perf_counter()
+        self._seconds_before = 0.0  # training seconds of the earlier parts of a resumed run
 
     def _init_callback(self) -> None:
         self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
@@ -114,8 +116,16 @@ class WildfireEvalCallback(BaseCallback):
                 best = self._set_aside_later_records(saved)
                 if best is not None:
                     self.best_mean_score = best
+                self._seconds_before = self._earlier_seconds()
         self._evaluated = self.model.num_timesteps // self._period()
         self._start = time.perf_counter()
+
+    def _earlier_seconds(self) -> float:
+        """Return the training seconds at the last evaluation kept from the earlier parts of the run (0: none)."""
+        try:
+            return elapsed_seconds(self.history)[-1] if self.history else 0.0
+        except ValueError:  # records of a version that kept no time
+            return 0.0
 
     def _period(self) -> int:
         """Timesteps between evaluations: ``eval_freq`` calls of ``n_envs`` timesteps each."""
@@ -199,11 +209,13 @@ class WildfireEvalCallback(BaseCallback):
         )
         self.last_result = result
         mean, half = result.mean_score, result.score_ci95
+        now = time.perf_counter()
         record = {
             "timesteps": self.num_timesteps,
             "fires_trained": self._fires_trained,
-            "wall_clock_s": time.perf_counter() - self._start,
-            "perf_counter": time.perf_counter(),
+            "wall_clock_s": now - self._start,  # since this part of the run started
+            "train_seconds": self._seconds_before + now - self._start,  # since the run started
+            "perf_counter": now,
             "score_mean": mean,
             "score_ci95": half,
             "episode_length": float(result.lengths.mean()),

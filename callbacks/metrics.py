@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import sys
+import time
 import warnings
 from typing import Any
 
@@ -15,7 +17,7 @@ from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
 
-__all__ = ["METRIC_TAGS", "WildfireMetricsCallback"]
+__all__ = ["EXPLORATION_TAGS", "METRIC_TAGS", "WildfireMetricsCallback"]
 
 #: The TensorBoard tags written once per finished fire, stepped by the timestep like SB3's own tags;
 #: ``wildfire/fires`` is the number of fires finished so far, so each point also has its fire. These are
@@ -28,6 +30,13 @@ METRIC_TAGS = (
     "wildfire/team_return",
     *(f"wildfire/{key}" for key in REWARD_INFO_KEYS),
 )
+
+#: The tags written with the per-fire points, once per step on which a fire ended, whatever SB3's console
+#: table does: ``time/fps`` (SB3's measure: timesteps per second since this ``learn`` started) for every
+#: algorithm, and the algorithm's exploration measure, one of these: DQN-style epsilon, the entropy of an
+#: on-policy algorithm's acting policy (the mean of -log pi(a|s) over the actions taken since the previous
+#: point, an estimate of the mean entropy over the states met), ARS's parameter noise.
+EXPLORATION_TAGS = ("rollout/exploration_rate", "rollout/entropy", "train/delta_std")
 
 
 class WildfireMetricsCallback(BaseCallback):
@@ -42,6 +51,12 @@ class WildfireMetricsCallback(BaseCallback):
     the team return is the sum of the drones' returns. The mean score over the last ``stats_window`` fires
     and the fire count also go to SB3's logger for the console only (``wildfire/score_mean`` and
     ``wildfire/fires``; TensorBoard has every fire already).
+
+    With them, once per step on which fires ended, go ``time/fps`` and the algorithm's exploration measure
+    (:data:`EXPLORATION_TAGS`: ``rollout/exploration_rate`` for DQN and QR-DQN, ``rollout/entropy`` for
+    the on-policy algorithms, ``train/delta_std`` for ARS), so every run has them on the same interval of
+    fires, whatever the console verbosity and ``log_interval`` (SB3 writes its own ``time/fps`` and
+    ``rollout/exploration_rate`` only when it dumps its logger, which follows its console table).
 
     Works with :class:`sb3_wildfire.WildfireVecEnv` (it reads the ``score`` and ``episode_components``
     infos of a forest's last step), with any algorithm.
@@ -65,6 +80,8 @@ class WildfireMetricsCallback(BaseCallback):
         self._writer: Any = None
         self._own_writer = False
         self._n_drones = 1
+        # -log pi(a|s) of the actions taken since the last point, summed, and their number
+        self._surprisal, self._actions = 0.0, 0
 
     def _init_callback(self) -> None:
         self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
@@ -96,10 +113,32 @@ class WildfireMetricsCallback(BaseCallback):
         dones = self.locals["dones"]
         infos = self.locals["infos"]
         n_drones = self._n_drones
-        for forest in np.flatnonzero(np.asarray(dones)[::n_drones]).tolist():
+        log_probs = self.locals.get("log_probs")  # an on-policy algorithm's rollout step
+        if log_probs is not None and self._writer is not None:
+            self._surprisal -= float(log_probs.sum())
+            self._actions += int(log_probs.numel())
+        ended = np.flatnonzero(np.asarray(dones)[::n_drones]).tolist()
+        for forest in ended:
             slots = infos[forest * n_drones : (forest + 1) * n_drones]
             self._write_fire(slots)
+        if ended and self._writer is not None:
+            self._write_rates()
         return True
+
+    def _write_rates(self) -> None:
+        """Write ``time/fps`` and the model's exploration measure (:data:`EXPLORATION_TAGS`) at this timestep."""
+        model: Any = self.model
+        elapsed = max((time.time_ns() - model.start_time) / 1e9, sys.float_info.epsilon)  # as SB3's dump_logs
+        values: dict[str, float] = {"time/fps": int((self.num_timesteps - model._num_timesteps_at_start) / elapsed)}
+        if hasattr(model, "exploration_rate"):
+            values["rollout/exploration_rate"] = float(model.exploration_rate)
+        elif self._actions:
+            values["rollout/entropy"] = self._surprisal / self._actions
+            self._surprisal, self._actions = 0.0, 0
+        elif hasattr(model, "delta_std_schedule"):
+            values["train/delta_std"] = float(model.delta_std_schedule(model._current_progress_remaining))
+        for tag, value in values.items():
+            self._writer.add_scalar(tag, value, self.num_timesteps)
 
     def _write_fire(self, slots: list[dict[str, Any]]) -> None:
         first = slots[0]

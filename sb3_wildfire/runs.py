@@ -46,6 +46,7 @@ __all__ = [
     "check_folder_name",
     "check_run_config",
     "check_run_subfolders",
+    "elapsed_seconds",
     "from_json",
     "holds_nothing_saved",
     "json_ready",
@@ -767,6 +768,33 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     check_evaluations_content(arrays)
     n = len(arrays["timesteps"])
     return [{key: a[i].tolist() if a.ndim > 1 else a[i].item() for key, a in arrays.items()} for i in range(n)]
+
+
+def elapsed_seconds(history: list[dict[str, Any]]) -> list[float]:
+    """Return the seconds of training (wall clock) at each evaluation record, summed over a run's parts.
+
+    A record has ``train_seconds`` (the seconds since the run started, over its resumes) or, written by an
+    older version, only ``wall_clock_s``: the seconds since its part of the run started. There a part begins
+    where that clock goes back, and it goes on from where the part before it ended (the time between a
+    part's last evaluation and the checkpoint the next part resumed from is not counted). A record with
+    neither raises ``ValueError``.
+    """
+    seconds: list[float] = []
+    part_start, clock = 0.0, np.inf
+    for index, record in enumerate(history):
+        value = float(record.get("train_seconds", np.nan))
+        wall = float(record.get("wall_clock_s", np.nan))
+        if np.isfinite(value):
+            part_start = value - wall if np.isfinite(wall) else value
+        elif np.isfinite(wall):
+            if wall < clock and seconds:  # the clock went back: a resumed part
+                part_start = seconds[-1]
+            value = part_start + wall
+        else:
+            raise ValueError(f"its evaluation {index} records no time (`train_seconds` or `wall_clock_s`)")
+        seconds.append(value)
+        clock = wall
+    return seconds
 
 
 #: The keys of ``evaluations.npz`` that must be finite in every record (a NaN score would stop

@@ -455,6 +455,7 @@ def _learn(
 
     from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback, UpdateInterrupted
     from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
+    from sb3_wildfire.callbacks.hparams import WildfireHParamsCallback, run_hparams
     from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
 
     verbose, log_interval = display
@@ -462,7 +463,7 @@ def _learn(
     keep = config.keep_checkpoints
     fires_before = checkpoint.fires if checkpoint else 0
     metrics = WildfireMetricsCallback(start_fire=fires_before, verbose=1 if verbose >= 2 else 0)
-    callback_list: list[BaseCallback] = [metrics]
+    callback_list: list[BaseCallback] = [metrics, WildfireHParamsCallback(hparams=run_hparams(config))]
     if config.checkpoint_freq:
         callback_list.append(
             RunCheckpointCallback(run_dir=run_dir, save_freq=config.checkpoint_freq, fires=lambda: metrics.n_fires, keep=keep)

@@ -180,3 +180,115 @@ def test_rl_zoo3_plots_read_our_evaluations(tmp_path):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert "Wildfire-v0" in result.stdout and (tmp_path / "table.pkl").is_file()
+
+
+def hparams_of(folder):
+    """Return the HParams plugin's session start info of the TensorBoard run in ``folder``, and how many were written."""
+    from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    written = [
+        value.metadata.plugin_data.content
+        for events in sorted(folder.rglob("events.out.tfevents.*"))
+        for event in EventFileLoader(str(events)).Load()
+        for value in event.summary.value
+        if value.tag == "_hparams_/session_start_info"
+    ]
+    assert written, "no HParams entry"
+    return plugin_data_pb2.HParamsPluginData.FromString(written[-1]).session_start_info.hparams, len(written)
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ppo"])
+def test_hparams_fps_and_exploration_without_console_dumps(tmp_path, algo):
+    """With no logger dump at all (log_interval=None), each step that ends fires has time/fps and the exploration tag."""
+    from sb3_wildfire.callbacks import HPARAM_METRICS, WildfireHParamsCallback
+    from stable_baselines3 import PPO
+    from tensorboard.plugins.hparams import plugin_data_pb2
+
+    env = make_vec_env(n_envs=1, seed=0, **TINY)
+    if algo == "dqn":
+        kwargs = {"learning_starts": 100, "buffer_size": 1_000, "exploration_fraction": 1.0}
+        model = DQN("MlpPolicy", env, seed=0, tensorboard_log=str(tmp_path), device="cpu", **kwargs)
+    else:
+        model = PPO(
+            "MlpPolicy", env, seed=0, n_steps=64, batch_size=64, n_epochs=1, tensorboard_log=str(tmp_path), device="cpu"
+        )
+    model.learn(600, callback=[WildfireMetricsCallback(), WildfireHParamsCallback()], log_interval=None)
+    acc = accumulator(tmp_path)
+    fire_steps = sorted({e.step for e in acc.Scalars("wildfire/fires")})
+    assert len(fire_steps) >= 3
+    fps = acc.Scalars("time/fps")
+    assert [e.step for e in fps] == fire_steps and all(e.value > 0 for e in fps)
+    tag = "rollout/exploration_rate" if algo == "dqn" else "rollout/entropy"
+    other = "rollout/entropy" if algo == "dqn" else "rollout/exploration_rate"
+    assert other not in acc.Tags()["scalars"]
+    points = acc.Scalars(tag)
+    assert [e.step for e in points] == fire_steps
+    values = np.array([e.value for e in points])
+    if algo == "dqn":  # epsilon decays linearly over the whole run from 1 to 0.05, set before a step's 5 timesteps count
+        np.testing.assert_allclose(values, 1 - 0.95 * (np.array(fire_steps) - 5) / 600, atol=1e-6)
+    else:  # 8 actions: an untrained policy is near uniform, its entropy near log(8) (-log pi(a|s) estimates it)
+        np.testing.assert_allclose(values, np.log(8), atol=0.01)
+    hparams, n_written = hparams_of(tmp_path)
+    assert n_written == 1
+    assert hparams["algo"].string_value == algo and hparams["n_envs"].number_value == 5
+    if algo == "dqn":
+        assert hparams["exploration_fraction"].number_value == 1.0
+        assert hparams["train_freq"].string_value == '[4, "step"]'
+    else:
+        assert hparams["clip_range"].string_value == "FloatSchedule(ConstantSchedule(val=0.2))"
+    experiment = plugin_data_pb2.HParamsPluginData.FromString(
+        acc.PluginTagToContent("hparams")["_hparams_/experiment"]
+    ).experiment
+    assert [metric.name.tag for metric in experiment.metric_infos] == list(HPARAM_METRICS)
+
+
+def test_hparams_flatten_nested_values():
+    import torch
+    from sb3_wildfire.callbacks.hparams import flatten_hparams
+
+    flat = flatten_hparams(
+        {
+            "policy_kwargs": {
+                "net_arch": [64, 64],
+                "activation_fn": torch.nn.ReLU,
+                "optimizer_class": {"class": "torch.optim.Adam"},
+            },
+            "gamma": np.float32(0.5),
+            "target_kl": None,
+            "normalize": True,
+        }
+    )
+    assert flat == {
+        "policy_kwargs.net_arch": "[64, 64]",
+        "policy_kwargs.activation_fn": "torch.nn.modules.activation.ReLU",
+        "policy_kwargs.optimizer_class": "torch.optim.Adam",
+        "gamma": 0.5,
+        "target_kl": None,
+        "normalize": True,
+    }
+    with pytest.raises(ValueError, match="`metrics` must be a non-empty sequence"):
+        from sb3_wildfire.callbacks import WildfireHParamsCallback
+
+        WildfireHParamsCallback(metrics=())
+
+
+def test_train_records_hparams_once_and_training_seconds_over_a_resume(tmp_path):
+    from sb3_wildfire.runs import load_evaluations
+    from sb3_wildfire.train import resume, train
+
+    common = {"threads": 1, "verbose": 0}
+    _, run_dir = train(
+        n_envs=1, total_timesteps=400, env_kwargs=TINY, output=tmp_path, checkpoint_freq=200, eval_freq=200,
+        eval_episodes=2, hyperparams={"buffer_size": 1_000, "learning_starts": 100}, **common,
+    )  # fmt: skip
+    resume(run_dir, total_timesteps=800, **common)
+    hparams, n_written = hparams_of(run_dir / "tb")
+    assert n_written == 1  # the resume continues the TensorBoard run, which has its entry
+    assert hparams["algo"].string_value == "dqn" and hparams["preset"].string_value == "tuned"
+    assert hparams["env.grid_size"].number_value == 8 and hparams["total_timesteps"].number_value == 400
+    history = load_evaluations(run_dir / "eval" / "evaluations.npz")
+    assert [record["timesteps"] for record in history] == [200, 400, 600, 800]
+    seconds = [record["train_seconds"] for record in history]
+    assert seconds == sorted(seconds) and seconds[2] > history[2]["wall_clock_s"]  # goes on from the first part
+    np.testing.assert_allclose(seconds[2] - history[2]["wall_clock_s"], seconds[1])

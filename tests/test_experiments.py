@@ -106,8 +106,10 @@ def test_curves_from_a_training_run(tmp_path):
     assert n_fires > 50 and series["wildfire/fires"].tolist() == list(range(1, n_fires + 1))
     assert all(len(values) == n_fires for values in series.values())
     np.testing.assert_allclose(series["wildfire/burned_fraction"], 1 - series["wildfire/score"], atol=1e-6)
-    written = experiments.plot_curves(run_dir, tmp_path / "figures")
-    assert [p.name for p in written] == ["curves_1000.png", "curves_10000.png"]
+    assert 100 <= n_fires < 500
+    with pytest.warns(UserWarning, match=f"curves_10000.png not written: its moving average takes 500 fires .* has {n_fires}"):
+        written = experiments.plot_curves(run_dir, tmp_path / "figures")  # no line to draw over 500 fires
+    assert [p.name for p in written] == ["curves_1000.png"]
     assert all(p.read_bytes()[:4] == b"\x89PNG" for p in written)
     with pytest.raises(FileNotFoundError):
         experiments.plot_curves(tmp_path / "nothing", tmp_path / "figures")

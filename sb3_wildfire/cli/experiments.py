@@ -6,12 +6,13 @@ import argparse
 import functools
 import json
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in
-from sb3_wildfire.experiments.plots import PLOTS
+from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 
 __all__ = ["EXPERIMENTS_FOLDER", "add_experiment", "add_plot"]
@@ -135,27 +136,55 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def add_plot(commands: Any) -> None:
     parser = commands.add_parser(
-        "plot", help="figures: curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)"
+        "plot",
+        help="figures: compare (algorithms over run folders), curves (Fig. 3, from a run), drones (Fig. 5b), "
+        "guidance (learning curves)",
     )
     parser.add_argument("name", choices=PLOTS, help="the figure")
+    parser.add_argument(
+        "runs",
+        nargs="*",
+        metavar="RUN_DIR",
+        help="compare: run folders, or folders holding them; one line per algorithm (mean and 95%% band over its seeds)",
+    )
     parser.add_argument("--run", default=None, help="curves: the training run folder to plot")
+    parser.add_argument(
+        "--x",
+        choices=tuple(COMPARE_AXES),
+        default=None,
+        help="compare: the x axis, fires trained, timesteps or seconds of training (default: fires)",
+    )
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
         help=f"drones, guidance: the experiment folder holding drones/ or guidance/ (default: {EXPERIMENTS_FOLDER})",
     )
-    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; drones, guidance: the PNG to write")
+    parser.add_argument(
+        "--output", required=True, help="curves: the folder of the PNGs; compare, drones, guidance: the PNG to write"
+    )
     parser.set_defaults(handler=functools.partial(_plot, parser))
 
 
 def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments.plots import plot_curves, plot_drones, plot_guidance
+    from sb3_wildfire.experiments.plots import plot_compare, plot_curves, plot_drones, plot_guidance
 
+    if args.name != "compare" and args.runs:
+        parser.error(f"argument RUN_DIR: only the compare figure takes run folders, got {args.runs} for {args.name}")
+    if args.name != "compare" and args.x is not None:
+        parser.error(f"argument --x: only the compare figure takes it, not {args.name}")
     try:
-        if args.name == "curves":
+        if args.name == "compare":
+            if not args.runs:
+                parser.error("argument RUN_DIR: the compare figure needs at least one run folder")
+            paths = [plot_compare(args.runs, args.output, x=args.x or "fires")]
+        elif args.name == "curves":
             if args.run is None:
                 parser.error("argument --run: the curves figure needs a training run folder")
-            paths = plot_curves(args.run, args.output)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", UserWarning)
+                paths = plot_curves(args.run, args.output)
+            for warning in caught:
+                print(f"sb3-wildfire: warning: {warning.message}", file=sys.stderr)
         elif args.name == "guidance":
             paths = [plot_guidance(args.results, args.output)]
         else:

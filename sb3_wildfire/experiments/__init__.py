@@ -5,7 +5,7 @@ processes, an Optuna grid over machines), :mod:`.results` tabulates them and :mo
 figures. The names below are importable from here.
 """
 
-from sb3_wildfire.experiments.plots import PLOTS, plot_curves, plot_drones, plot_guidance
+from sb3_wildfire.experiments.plots import PLOTS, plot_compare, plot_curves, plot_drones, plot_guidance
 from sb3_wildfire.experiments.results import load_results, summarize
 from sb3_wildfire.experiments.runner import run_job, run_jobs, run_jobs_on_storage
 from sb3_wildfire.experiments.sweeps import DRONE_SLOTS, EXPERIMENTS, FINAL_SEED, PAPER_TABLE_I, Job, jobs_for
@@ -19,6 +19,7 @@ __all__ = [
     "Job",
     "jobs_for",
     "load_results",
+    "plot_compare",
     "plot_curves",
     "plot_drones",
     "plot_guidance",
