@@ -126,7 +126,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
 def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
     """Return a guidance job's evaluation history and its first evaluation at :data:`GUIDANCE_TARGET`.
 
-    ``seconds`` count from the job's start (model, env and demonstrations included); ``train_seconds`` the
+    ``seconds`` count from the job's start (model, env and demonstrations included); ``learning_seconds`` the
     same without the time spent in evaluations (records of earlier versions lack it: ``None``); ``fires`` are
     training fires, demonstration fires not included (``demo_fires`` says how many came before).
     """
@@ -138,8 +138,9 @@ def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
     evaluating = 0.0
     for record in history:  # the seconds of training alone, at each evaluation
         evaluating += record.get("eval_seconds", float("nan"))
-        record["train_seconds"] = round(record["perf_counter"] - started - evaluating, 1) if evaluating == evaluating else None
-    keys = ("timesteps", "fires_trained", "score_mean", "score_ci95", "train_seconds")
+        learning = record["perf_counter"] - started - evaluating
+        record["learning_seconds"] = round(learning, 1) if evaluating == evaluating else None
+    keys = ("timesteps", "fires_trained", "score_mean", "score_ci95", "learning_seconds")
     return {
         "evaluations": [{key: record[key] for key in keys} for record in history],
         "to_target": {
@@ -148,7 +149,7 @@ def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
             "fires": hit["fires_trained"] if hit else None,
             "timesteps": hit["timesteps"] if hit else None,
             "seconds": round(hit["perf_counter"] - started, 1) if hit else None,
-            "train_seconds": hit["train_seconds"] if hit else None,
+            "learning_seconds": hit["learning_seconds"] if hit else None,
         },
         "best_evaluation": max((record["score_mean"] for record in history), default=None),
         "demo_fires": job.guidance.get("demo_fires", 0),
