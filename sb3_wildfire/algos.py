@@ -321,7 +321,10 @@ _QRDQN_POLICIES = {"sb3_contrib.qrdqn.policies": frozenset({"QRDQNPolicy"})}
 _ACTOR_CRITIC = {"stable_baselines3.common.policies": frozenset({"ActorCriticPolicy"})}
 _ARS_POLICIES = {"sb3_contrib.ars.policies": frozenset({"ARSPolicy", "ARSLinearPolicy"})}
 _RECURRENT_POLICIES = {"sb3_contrib.common.recurrent.policies": frozenset({"RecurrentActorCriticPolicy"})}
-_MASKABLE_POLICIES = {"sb3_contrib.common.maskable.policies": frozenset({"MaskableActorCriticPolicy"})}
+_MASKABLE_POLICIES = {
+    "sb3_contrib.common.maskable.policies": frozenset({"MaskableActorCriticPolicy"}),
+    "sb3_contrib.common.maskable.buffers": frozenset({"MaskableRolloutBuffer"}),
+}
 #: The entries TRPO adds beyond A2C's (sb3-contrib's conjugate-gradient step and its line search).
 _TRPO_KEYS = frozenset(
     {

@@ -6,7 +6,10 @@ per slot and vector step, and adds the number of slots to ``num_timesteps`` at e
 :class:`ARS` counts one timestep per call (each call is one slot-step of a slot still playing its episode) and
 calls the callbacks once per vector step with the step's ``dones`` and ``infos``, as every other algorithm does,
 so ``total_timesteps``, the checkpoints, the evaluations and the fire metrics mean the same as for DQN or PPO.
-A loaded model searches around its loaded weights (sb3-contrib's searches around a fresh policy's).
+A loaded model searches around its loaded weights (sb3-contrib's searches around a fresh policy's), and
+the callbacks' rollout starts before the update draws its directions, so a checkpoint taken there resumes
+bit for bit. A stop asked by a callback (``on_step`` returning ``False``, a signal) takes effect at the
+end of the update's evaluations.
 
 A candidate is scored on ``n_eval_episodes`` drone episodes (``evaluate_policy`` shares them over the slots:
 one per slot when it equals the number of slots, which the ``tuned`` preset asks for).
@@ -20,6 +23,19 @@ from sb3_contrib import ARS as _ContribARS
 from stable_baselines3.common.callbacks import BaseCallback
 
 __all__ = ["ARS"]
+
+
+class _WithoutRolloutStart:
+    """A callback as it is, but for ``on_rollout_start``, which :meth:`ARS._do_one_update` has already called."""
+
+    def __init__(self, callback: BaseCallback) -> None:
+        self._callback = callback
+
+    def on_rollout_start(self) -> None:
+        pass
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._callback, name)
 
 
 class ARS(_ContribARS):
@@ -47,6 +63,13 @@ class ARS(_ContribARS):
 
         super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
         self.weights = th.nn.utils.parameters_to_vector(self.policy.parameters()).detach()
+
+    def _do_one_update(self, callback: BaseCallback, async_eval: Any) -> None:
+        callback.on_rollout_start()  # before the directions are drawn: the state here is a whole update's
+        super()._do_one_update(callback, async_eval)
+
+    def evaluate_candidates(self, candidate_weights: Any, callback: BaseCallback, async_eval: Any) -> Any:
+        return super().evaluate_candidates(candidate_weights, _WithoutRolloutStart(callback), async_eval)  # type: ignore[arg-type]
 
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "_last_step_infos"]

@@ -545,8 +545,9 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
 
     That is the state of the training env (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: its fires,
-    drones, generator and episode sums; the model zip holds the last observations) and of the random
-    generators training draws from (torch's, NumPy's global one, Python's and the action space's). Nothing
+    drones, generator and episode sums; the model zip holds the last observations), of the random
+    generators training draws from (torch's, NumPy's global one, Python's and the action space's) and a
+    recurrent policy's memory of each slot (RecurrentPPO's LSTM states). Nothing
     is written for another kind of env.
     """
     import random
@@ -563,6 +564,10 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     arrays["numpy_keys"] = np.asarray(np_state[1])
     arrays["torch_rng"] = torch.get_rng_state().numpy()
     space_rng = getattr(model.action_space, "_np_random", None)
+    lstm = getattr(model, "_last_lstm_states", None)  # RecurrentPPO's memory of each slot, which its zip leaves out
+    if lstm is not None:
+        for part, (hidden, cell) in zip(("pi", "vf"), (lstm.pi, lstm.vf), strict=True):
+            arrays[f"lstm_{part}_hidden"], arrays[f"lstm_{part}_cell"] = hidden.cpu().numpy(), cell.cpu().numpy()
     meta = {
         "n_envs": env.num_envs,
         "sim": _encode(env.sim, "sim", arrays),
@@ -617,6 +622,14 @@ def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     if meta["action_space"] is not None:
         model.action_space.seed(0)  # creates its generator, whose state is then replaced
         model.action_space.np_random.bit_generator.state = meta["action_space"]
+    lstm = getattr(model, "_last_lstm_states", None)
+    if lstm is not None and "lstm_pi_hidden" in arrays:
+        saved = [arrays[f"lstm_{part}_{kind}"] for part in ("pi", "vf") for kind in ("hidden", "cell")]
+        current = [lstm.pi[0], lstm.pi[1], lstm.vf[0], lstm.vf[1]]
+        if any(array.shape != tuple(tensor.shape) for array, tensor in zip(saved, current, strict=True)):
+            raise RunFileError(f"the training state {str(path)!r} holds LSTM states of another shape than the model's")
+        tensors = [torch.from_numpy(array.copy()).to(tensor.device) for array, tensor in zip(saved, current, strict=True)]
+        model._last_lstm_states = type(lstm)((tensors[0], tensors[1]), (tensors[2], tensors[3]))  # type: ignore[attr-defined]
 
 
 # ------------------------------------------------------------------------------ replay buffers

@@ -1,0 +1,143 @@
+"""Every discrete-action algorithm of SB3 and sb3-contrib on every road: train, save, load, resume, evaluate, render."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, algo_names
+from sb3_wildfire.episodes import record_episode
+from sb3_wildfire.evaluation import evaluate
+from sb3_wildfire.model_files import algo_of_model_file, load_model
+from sb3_wildfire.train import resume, train
+
+torch.set_num_threads(1)
+
+ENV = {"grid_size": 8, "max_cycles": 60}
+#: Small settings per algorithm, so that a test run makes a few updates in a second or two.
+SMALL = {
+    "dqn": {"learning_starts": 50, "buffer_size": 5_000, "batch_size": 32, "target_update_interval": 200},
+    "qrdqn": {"learning_starts": 50, "buffer_size": 5_000, "batch_size": 32, "target_update_interval": 200},
+    "ppo": {"n_steps": 64, "batch_size": 160, "n_epochs": 2},
+    "ppo-mask": {"n_steps": 64, "batch_size": 160, "n_epochs": 2},
+    "ppo-lstm": {"n_steps": 64, "batch_size": 160, "n_epochs": 2},
+    "a2c": {"n_steps": 8},
+    "trpo": {"n_steps": 64, "batch_size": 160, "n_critic_updates": 2},
+    "ars": {"n_delta": 2, "n_top": 1, "n_eval_episodes": 5},
+}
+STEPS = 640  # a multiple of every rollout above (64 steps x 5 slots; ARS's updates are longer: it runs them whole)
+
+
+def test_every_plain_algorithm_has_a_preset_a_search_space_and_a_test():
+    assert set(algo_names()) - {"mappo"} == set(SMALL)
+    for name in SMALL:
+        assert ALGORITHMS[name].sampler is not None
+    assert ALGORITHMS["ppo-lstm"].recurrent and ALGORITHMS["ppo-mask"].masked
+
+
+def _train(algo, folder, total, **kwargs):
+    return train(
+        algo, n_envs=1, total_timesteps=total, seed=3, env_kwargs=ENV, hyperparams=SMALL[algo], output=folder,
+        eval_freq=0, verbose=0, **kwargs,
+    )  # fmt: skip
+
+
+def _weights(model):
+    return {key: value.clone() for key, value in model.policy.state_dict().items()}
+
+
+@pytest.mark.parametrize("algo", sorted(SMALL))
+def test_train_save_load_resume_evaluate_and_render(tmp_path, algo):
+    model, run = _train(algo, tmp_path / "a", 2 * STEPS, checkpoint_freq=STEPS)
+    assert type(model) is ALGOS[algo]
+    # the saved model names its algorithm and loads through the safe loader, weights and all
+    final = run / "final_model.zip"
+    assert algo_of_model_file(final) == algo
+    loaded = load_model(final)
+    assert type(loaded) is ALGOS[algo] and loaded.wildfire["algo"] == algo
+    for key, value in _weights(model).items():
+        assert torch.equal(loaded.policy.state_dict()[key], value), key
+    # it evaluates and renders (a recurrent policy with its state, a maskable one with its masks)
+    result = evaluate(loaded, 3, seed=5, **ENV)
+    assert result.n_episodes == 3 and np.all((result.scores >= 0) & (result.scores <= 1))
+    frames, info = record_episode(loaded, seed=5, **ENV)
+    assert len(frames) == info["episode_length"] + 1
+    # a resume from the first checkpoint repeats the uninterrupted run bit for bit
+    copy = tmp_path / "b" / run.name
+    shutil.copytree(run, copy)
+    checkpoints = sorted((copy / "checkpoints").glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    assert len(checkpoints) >= 2
+    first = int(checkpoints[0].stem.split("_")[1])
+    for file in (copy / "checkpoints").iterdir():
+        steps = file.stem.split("_")[-2] if file.stem.endswith("_steps") else None
+        if steps is not None and int(steps) > first:
+            file.unlink()
+    (copy / "final_model.zip").unlink()
+    resumed, _ = resume(copy, verbose=0)
+    assert resumed.num_timesteps == model.num_timesteps
+    for key, value in _weights(model).items():
+        assert torch.equal(resumed.policy.state_dict()[key], value), key
+    config = json.loads((copy / "config.json").read_text())
+    assert config["algo"] == algo and config["resumes"][0]["from_timesteps"] == first
+
+
+def test_ars_counts_one_timestep_per_slot_step(tmp_path):
+    # sb3-contrib's ARS adds the number of slots at every per-slot callback of evaluate_policy (5 x too many here)
+    model, run = _train("ars", tmp_path, 1)
+    fires = json.loads((run / "checkpoints" / f"model_{model.num_timesteps}_steps.json").read_text())["fires"]
+    per_candidate = SMALL["ars"]["n_eval_episodes"]  # one drone episode per slot: one fire for the 5 drones
+    candidates = 2 * SMALL["ars"]["n_delta"]
+    assert fires == candidates * per_candidate // 5  # every candidate's fire was counted once
+    assert model.num_timesteps <= candidates * ENV["max_cycles"] * 5  # at most max_cycles steps of 5 slots each
+    # a loaded model goes on from its own weights (sb3-contrib's load would search around a fresh policy)
+    loaded = load_model(run / "final_model.zip")
+    vector = torch.nn.utils.parameters_to_vector(loaded.policy.parameters()).detach()
+    assert torch.equal(loaded.weights, vector)
+
+
+def test_a_recurrent_policy_is_evaluated_with_its_state_as_a_hand_loop_carrying_it(tmp_path):
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    model, _ = _train("ppo-lstm", tmp_path, STEPS)
+    forests = 4
+    result = evaluate(model, forests, seed=11, env=WildfireVecEnv(n_envs=forests, **ENV))
+
+    def hand_loop(carry_state):
+        env = WildfireVecEnv(n_envs=forests, **ENV)
+        env.seed(11)
+        observations = env.reset()
+        state, starts, scores = None, np.ones(env.num_envs, dtype=bool), {}
+        while len(scores) < forests:
+            actions, new_state = model.predict(observations, state=state, episode_start=starts, deterministic=True)
+            state = new_state if carry_state else None
+            observations, _, starts, infos = env.step(actions)
+            for forest in np.flatnonzero(starts[::5]).tolist():
+                scores.setdefault(forest, infos[forest * 5]["score"])
+        return sorted(scores.values())
+
+    assert sorted(result.scores.tolist()) == hand_loop(carry_state=True)
+    assert hand_loop(carry_state=True) != hand_loop(carry_state=False)  # the memory changes what it does
+
+
+def test_a_maskable_policy_gets_the_masks_and_never_leaves_the_grid(tmp_path, monkeypatch):
+    from sb3_wildfire.envs.drones import MOVES
+
+    model, _ = _train("ppo-mask", tmp_path, STEPS)
+    seen = []
+    predict = model.predict
+
+    def spy(observation, state=None, episode_start=None, deterministic=False, action_masks=None):
+        actions, state = predict(observation, state, episode_start, deterministic, action_masks=action_masks)
+        seen.append((actions, action_masks))
+        return actions, state
+
+    monkeypatch.setattr(model, "predict", spy)
+    evaluate(model, 2, seed=1, **ENV)
+    record_episode(model, seed=2, **ENV)
+    assert seen and all(masks is not None for _, masks in seen)
+    for actions, masks in seen:
+        assert masks.shape == (len(actions), len(MOVES)) and masks[np.arange(len(actions)), actions].all()
