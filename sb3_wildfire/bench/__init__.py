@@ -219,6 +219,8 @@ def bench_train(
     preset: str = "tuned",
     guidance: dict[str, Any] | None = None,
     device: str = "cpu",
+    threads: int = 1,
+    hyperparams: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.
 
@@ -226,8 +228,9 @@ def bench_train(
     Return the wall-clock from the start (model and env construction, demonstrations and every evaluation
     included) and the fires trained until then (demonstration fires not counted: ``demo_fires`` says how
     many came before). ``guidance`` holds :func:`~sb3_wildfire.train.train`'s heuristic-guidance keywords
-    (``guide``, ``guide_fraction``, ``demo_fires``, ...); ``device`` the learner's torch device. The folder
-    is deleted afterwards.
+    (``guide``, ``guide_fraction``, ``demo_fires``, ...); ``device`` the learner's torch device, ``threads``
+    its torch threads; ``hyperparams`` update the preset's (as ``train``'s). ``learning_s`` is the wall-clock
+    to the target without the evaluations' own seconds. The folder is deleted afterwards.
     """
     import tempfile
 
@@ -244,19 +247,25 @@ def bench_train(
             checkpoint_freq=0,
             verbose=0,
             device=device,
+            threads=threads,
+            hyperparams=hyperparams,
             **(guidance or {}),
         )
         history = load_evaluations(run_dir / "eval" / "evaluations.npz")
     hit = next((record for record in history if record["score_mean"] >= target), None)
     best = max(history, key=lambda record: record["score_mean"]) if history else None
+    evaluating = sum(record.get("eval_seconds", 0.0) for record in history[: history.index(hit) + 1]) if hit else 0.0
     return {
         "preset": preset,
+        "hyperparams": dict(hyperparams or {}),
+        "threads": threads,
         "device": device,
         "guidance": dict(guidance or {}),
         "demo_fires": (guidance or {}).get("demo_fires", 0),
         "target": target,
         "reached": hit is not None,
         "wall_clock_s": round(hit["perf_counter"] - start, 1) if hit else None,
+        "learning_s": round(hit["perf_counter"] - start - evaluating, 1) if hit else None,
         "fires": hit["fires_trained"] if hit else None,
         "timesteps": hit["timesteps"] if hit else None,
         "score": round(hit["score_mean"], 4) if hit else None,
