@@ -62,7 +62,7 @@ class ARS(_ContribARS):
         import torch as th
 
         super().set_parameters(load_path_or_dict, exact_match=exact_match, device=device)
-        self.weights = th.nn.utils.parameters_to_vector(self.policy.parameters()).detach()
+        self.weights = th.nn.utils.parameters_to_vector(self.policy.parameters()).detach()  # type: ignore[assignment]
 
     def _do_one_update(self, callback: BaseCallback, async_eval: Any) -> None:
         callback.on_rollout_start()  # before the directions are drawn: the state here is a whole update's

@@ -237,9 +237,9 @@ def jobs_for(
     else:  # algorithms: every algorithm with its tuned preset, in calm air and under the comparison's weather
         from sb3_wildfire.envs.scenarios import SCENARIOS
 
-        for scenario in (None, COMPARISON_SCENARIO):
-            env = dict(SCENARIOS[scenario]) if scenario else {}
-            prefix = f"{scenario}-" if scenario else ""
+        for weather in (None, COMPARISON_SCENARIO):
+            env = dict(SCENARIOS[weather]) if weather else {}
+            prefix = f"{weather}-" if weather else ""
             configs += [
                 {"config": f"{prefix}{algo}_tuned", "algo": algo, "env_kwargs": dict(env)} for algo in compared_algos()
             ]
