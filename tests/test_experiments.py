@@ -39,9 +39,16 @@ def test_job_tables():
     assert slots[1] == slots[5] == slots[8] == experiments.DRONE_SLOTS and all(38 <= n <= 42 for n in slots.values())
     # seed-major: all 16 configurations at seed 0 come before any at seed 1
     assert [j.seed for j in drones] == sorted(j.seed for j in drones) and len({j.config for j in drones[:16]}) == 16
+    from sb3_wildfire.envs.scenarios import SCENARIOS
+
     algorithms = jobs_for("algorithms", seeds=[0])
-    assert [j.algo for j in algorithms] == ["dqn", "dqn", "qrdqn", "ppo", "a2c"] + ["baseline"] * 4
-    assert [j.policy for j in algorithms[5:]] == ["none", "random", "greedy", "oracle"]
+    compared = experiments.compared_algos()
+    assert {"dqn", "qrdqn", "ppo", "a2c", "trpo", "ars", "ppo-lstm", "ppo-mask"} <= set(compared)
+    n = len(compared) + 4  # every algorithm, then the four baselines; in calm air, then under spetses
+    assert [j.algo for j in algorithms] == [*compared, *["baseline"] * 4] * 2
+    assert [j.policy for j in algorithms[len(compared) : n]] == ["none", "random", "greedy", "oracle"]
+    assert all(j.preset == "tuned" for j in algorithms) and all(not j.env_kwargs for j in algorithms[:n])
+    assert all(j.env_kwargs == SCENARIOS["spetses"] and j.config.startswith("spetses-") for j in algorithms[n:])
     assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
     assert all(j.final_episodes >= 500 for j in ablation)
     with pytest.raises(ValueError, match="experiment"):
@@ -72,7 +79,7 @@ def test_parallel_runs_resume_and_summary(tmp_path):
 def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
     from sb3_wildfire.baselines import evaluate_baseline
 
-    jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline"]
+    jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline" and not job.env_kwargs]
     results = run_jobs(jobs, tmp_path)
     assert [r["job"]["policy"] for r in results] == ["none", "random", "greedy", "oracle"]
     assert all(r["model"] is None and r["train_seconds"] == 0 for r in results)
@@ -80,6 +87,22 @@ def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
     assert results[1]["score_mean"] == expected.mean_score and results[1]["episodes"] == 6
     assert not (tmp_path / "algorithms" / "runs").exists()  # nothing trained, no run folder
     assert "| baseline_oracle | 1 |" in summarize("algorithms", tmp_path)
+
+
+def test_an_algorithms_job_records_its_learning_and_the_table_shows_it(tmp_path):
+    job = tiny(next(job for job in jobs_for("algorithms", seeds=[0]) if job.algo == "ppo"))
+    job = dataclasses.replace(job, timesteps=1280)  # two rollouts of the preset's 128 steps per slot
+    (result,) = run_jobs([job], tmp_path)
+    assert len(result["evaluations"]) == 4 and result["final_model"]["episodes"] == 6
+    assert all(e["learning_seconds"] is not None for e in result["evaluations"])
+    seconds = [e["learning_seconds"] for e in result["evaluations"]]
+    assert seconds == sorted(seconds) and seconds[-1] < result["train_seconds"]  # the evaluations' time taken out
+    assert result["updates"]["sb3_updates"] == 2 * 10  # PPO counts its epochs: 10 per rollout
+    assert result["updates"]["gradient_steps"] == 2 * 10 * -(-128 * 5 // 2560)  # one minibatch of 640 per epoch
+    assert set(result["to_target"]) == {"target", "reached", "fires", "timesteps", "seconds", "learning_seconds"}
+    row = next(line for line in summarize("algorithms", tmp_path).splitlines() if line.startswith("| ppo_tuned |"))
+    cells = [cell.strip() for cell in row.strip("|").split("|")]
+    assert cells[1] == "1" and cells[7] == "20" and "(T = " in cells[9]
 
 
 def test_jobs_spread_through_an_optuna_storage(tmp_path):

@@ -7,16 +7,27 @@ figures. The names below are importable from here.
 
 from sb3_wildfire.experiments.plots import PLOTS, plot_compare, plot_curves, plot_drones, plot_guidance
 from sb3_wildfire.experiments.results import load_results, summarize
-from sb3_wildfire.experiments.runner import run_job, run_jobs, run_jobs_on_storage
-from sb3_wildfire.experiments.sweeps import DRONE_SLOTS, EXPERIMENTS, FINAL_SEED, PAPER_TABLE_I, Job, jobs_for
+from sb3_wildfire.experiments.runner import run_job, run_jobs, run_jobs_on_storage, update_counts
+from sb3_wildfire.experiments.sweeps import (
+    COMPARISON_SCENARIO,
+    DRONE_SLOTS,
+    EXPERIMENTS,
+    FINAL_SEED,
+    PAPER_TABLE_I,
+    Job,
+    compared_algos,
+    jobs_for,
+)
 
 __all__ = [
+    "COMPARISON_SCENARIO",
     "DRONE_SLOTS",
     "EXPERIMENTS",
     "FINAL_SEED",
     "PAPER_TABLE_I",
     "PLOTS",
     "Job",
+    "compared_algos",
     "jobs_for",
     "load_results",
     "plot_compare",
@@ -27,4 +38,5 @@ __all__ = [
     "run_jobs",
     "run_jobs_on_storage",
     "summarize",
+    "update_counts",
 ]
