@@ -166,7 +166,7 @@ class StopOnSignalCallback(BaseCallback):
         model = self.model
         excluded = {*model._excluded_save_params(), "policy"}
         optimizer = getattr(model.policy, "optimizer", None)  # ARS has none
-        env = model.get_env()
+        env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
         space_rng = getattr(model.action_space, "_np_random", None)
         return {
             "attributes": {
@@ -191,7 +191,7 @@ class StopOnSignalCallback(BaseCallback):
         model.policy.load_state_dict(snapshot["policy"])
         if snapshot["optimizer"] is not None:
             model.policy.optimizer.load_state_dict(snapshot["optimizer"])
-        env = model.get_env()
+        env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
         for name, value in snapshot["env"].items():
             setattr(env, name, value)
         torch.set_rng_state(snapshot["torch"])

@@ -109,7 +109,8 @@ class Algorithm:
     :param off_policy: whether it learns from a replay buffer (checkpoints keep it)
     :param defaults: ``"module:function"`` returning its keyword arguments, called as
         ``function(preset, total_timesteps, grid_size, weather)`` (:func:`sb3_wildfire.hyperparams.default_hyperparams`)
-    :param policy: the policy its models are built with (SB3's alias: ``"MlpPolicy"``, ``"MlpLstmPolicy"``)
+    :param policy: the policy its models are built with (SB3's alias: ``"MlpPolicy"``, ``"MlpLstmPolicy"``; or a
+        class as ``"module:Class"``, imported when a model is built: :meth:`policy_class`)
     :param sampler: ``"module:function"``, its hyperparameter sampler for ``sb3-wildfire tune --algo`` (rl-zoo3's
         sampler signature ``function(trial, n_actions, n_envs, additional_args)``; ``None``: not tunable)
     :param recurrent: whether its policy carries a memory, which ``predict`` takes and returns with the
@@ -117,6 +118,8 @@ class Algorithm:
     :param masked: whether its ``predict`` takes the env's ``action_masks()`` (MaskablePPO)
     :param rebuilt: pickled entries of its model files that the loader does not unpickle, because loading
         rebuilds them from the weights (ARS's ``weights``, a pickled tensor)
+    :param env_wrapper: ``"module:function"`` (or class) applied to the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`
+        its models train on (``None``: the env as it is); MAPPO's adds the global state to each slot's observation
     """
 
     name: str
@@ -134,6 +137,7 @@ class Algorithm:
     recurrent: bool = False
     masked: bool = False
     rebuilt: frozenset[str] = frozenset()
+    env_wrapper: str | None = None
 
     def load_class(self) -> type[BaseAlgorithm]:
         """Import and return the class, with an error naming the extra it needs."""
@@ -154,6 +158,20 @@ class Algorithm:
             raise ValueError(f"algorithm {self.name!r} has no search space (its entry names no `sampler`)")
         module, function = self.sampler.split(":")
         return getattr(importlib.import_module(module), function)
+
+    def policy_class(self) -> Any:
+        """Return :attr:`policy` as SB3's algorithm takes it: the alias itself, or the class a ``"module:Class"`` names."""
+        if ":" not in self.policy:
+            return self.policy
+        module, name = self.policy.split(":")
+        return getattr(importlib.import_module(module), name)
+
+    def wrap_env(self, env: Any) -> Any:
+        """Return ``env`` in :attr:`env_wrapper` (``env`` itself when there is none)."""
+        if self.env_wrapper is None:
+            return env
+        module, name = self.env_wrapper.split(":")
+        return getattr(importlib.import_module(module), name)(env)
 
     def default_kwargs(self, preset: str, total_timesteps: int, grid_size: int = 32, weather: Any = None) -> dict[str, Any]:
         """Return its keyword arguments for ``preset`` (a new dict), from :attr:`defaults`."""
@@ -178,7 +196,7 @@ def register_algorithm(algorithm: Algorithm, *, overwrite: bool = False) -> Algo
         raise ValueError(f"algorithm {name!r} is already registered; pass overwrite=True to replace it")
     if algorithm.guides is not None and algorithm.guides not in ALGORITHMS:
         raise ValueError(f"`guides` must name a registered algorithm, got {algorithm.guides!r}")
-    for field in ("defaults", "sampler"):
+    for field in ("defaults", "sampler", "env_wrapper"):
         value = getattr(algorithm, field)
         if value is not None and (not isinstance(value, str) or value.count(":") != 1):
             raise ValueError(f"`{field}` must be 'module:function', got {value!r}")
@@ -291,21 +309,35 @@ def model_record(algo: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def algo_name(model: BaseAlgorithm) -> str | None:
-    """Return the name in :data:`ALGOS` of ``model``'s class (``None`` for an algorithm not in the registry)."""
+    """Return the name in :data:`ALGOS` of ``model``'s class (``None`` for an algorithm not in the registry).
+
+    Where entries share the class (``ppo`` and ``mappo`` are both SB3's ``PPO``), the one whose
+    :attr:`~Algorithm.policy_modules` hold the model's policy class wins, then the first registered.
+    """
     cls = type(model)
-    for name, algorithm in ALGORITHMS.items():
-        if cls.__name__ == algorithm.class_name and (
-            cls.__module__ == algorithm.module or cls.__module__.startswith(algorithm.module + ".")
-        ):
+    policy_module = type(getattr(model, "policy", None)).__module__
+    matches = [
+        name
+        for name, algorithm in ALGORITHMS.items()
+        if cls.__name__ == algorithm.class_name
+        and (cls.__module__ == algorithm.module or cls.__module__.startswith(algorithm.module + "."))
+    ]
+    for name in matches:
+        if any(policy_module.startswith(prefix) for prefix in ALGORITHMS[name].policy_modules):
             return name
-    return None
+    return matches[0] if matches else None
 
 
-def stamp_model(model: BaseAlgorithm, env_kwargs: Mapping[str, Any]) -> None:
-    """Give ``model`` its :func:`model_record` (kept if it has one), so every later ``save`` carries it."""
+def stamp_model(model: BaseAlgorithm, env_kwargs: Mapping[str, Any], algo: str | None = None) -> None:
+    """Give ``model`` its :func:`model_record` (kept if it has one), so every later ``save`` carries it.
+
+    :param model: the model
+    :param env_kwargs: the keywords of the env it trains on
+    :param algo: its name in :data:`ALGOS` (default: :func:`algo_name`)
+    """
     if isinstance(getattr(model, MODEL_RECORD, None), dict):
         return
-    algo = algo_name(model)
+    algo = algo_name(model) if algo is None else algo
     if algo is not None:
         setattr(model, MODEL_RECORD, model_record(algo, env_kwargs))
 
@@ -412,5 +444,17 @@ register_algorithm(
         "ppo-mask", "sb3_contrib", "MaskablePPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_MASKABLE_POLICIES, policy_modules=("sb3_contrib.common.maskable.",), off_policy=False,
         defaults="sb3_wildfire.hyperparams:ppo_defaults", masked=True, sampler=_PPO_SAMPLER,
+    )
+)  # fmt: skip
+#: MAPPO's policy and extractors (:mod:`sb3_wildfire.mappo`), and the rollout buffer SB3 names for Dict observations.
+_CENTRAL_CRITIC = {
+    "sb3_wildfire.mappo": frozenset({"CentralCriticPolicy", "DictEntry", "StateCNN", "StateFlatten"}),
+    "stable_baselines3.common.buffers": frozenset({"DictRolloutBuffer"}),
+}
+register_algorithm(
+    Algorithm(
+        "mappo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_CENTRAL_CRITIC,
+        policy_modules=("sb3_wildfire.mappo",), off_policy=False, defaults="sb3_wildfire.hyperparams:mappo_defaults",
+        policy="sb3_wildfire.mappo:CentralCriticPolicy", env_wrapper="sb3_wildfire.envs.global_state:GlobalStateVecEnv",
     )
 )  # fmt: skip

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.global_state import observes_global_state, slot_states
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 from sb3_wildfire.envs.render import overlay
 from sb3_wildfire.evaluation import takes_action_masks
@@ -58,7 +59,9 @@ def _frames(
 
     yield frame(), info
     while env.agents:
-        batch = np.stack([observations[agent] for agent in env.agents])
+        batch: Any = np.stack([observations[agent] for agent in env.agents])
+        if observes_global_state(model):  # MAPPO's model: its observations carry the forest's state
+            batch = {"obs": batch, "state": slot_states(env._sim)}
         masks = {}
         if masked:
             masks["action_masks"] = np.stack([infos[agent]["action_mask"] for agent in env.agents]).astype(bool)

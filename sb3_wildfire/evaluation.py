@@ -58,7 +58,9 @@ class Predictor(Protocol):
 
 
 def _brief(space: Any) -> str:
-    """Describe a space in a few words (a Box by its shape, not its bounds)."""
+    """Describe a space in a few words (a Box by its shape, not its bounds; a Dict by its entries')."""
+    if type(space).__name__ == "Dict":
+        return "Dict(" + ", ".join(f"{key}: {_brief(entry)}" for key, entry in space.spaces.items()) + ")"
     shape = getattr(space, "shape", None)
     return f"{type(space).__name__}{tuple(shape)}" if type(space).__name__ == "Box" and shape is not None else str(space)
 
@@ -87,7 +89,7 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
     model_obs, model_act = getattr(model, "observation_space", None), getattr(model, "action_space", None)
     if model_obs is None or model_act is None:  # a heuristic policy: it has no spaces to compare
         return
-    same_kind = type(model_obs) is type(observation_space) and model_obs.shape == observation_space.shape
+    same_kind = type(model_obs) is type(observation_space) and _brief(model_obs) == _brief(observation_space)
     if not same_kind or model_act != action_space:
         raise ValueError(
             f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
@@ -243,6 +245,7 @@ def evaluate(
     """
     from tqdm.auto import tqdm
 
+    from sb3_wildfire.envs.global_state import wrap_for
     from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
@@ -256,6 +259,7 @@ def evaluate(
         env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     elif env_kwargs:
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
+    env = wrap_for(model, env)  # type: ignore[assignment]  # a MAPPO model observes the forest's state too
     check_model_fits(model, env.observation_space, env.action_space, env.config)
     n_forests, n_drones = env.n_forests, env.n_drones
     quota = np.full(n_forests, n_episodes // n_forests)

@@ -26,6 +26,7 @@ from torch import nn
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, PRESETS
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.mappo import DictEntry, StateCNN
 from sb3_wildfire.torch_layers import ScaledObservation, observation_scale
 
 __all__ = [
@@ -156,6 +157,29 @@ def ppo_defaults(
             "policy_kwargs": _scaled_policy(grid_size, weather),
         },
     )
+
+
+def mappo_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return MAPPO's keyword arguments: :func:`ppo_defaults` with a critic of the global state.
+
+    The policy is :class:`~sb3_wildfire.mappo.CentralCriticPolicy`: the actor is PPO's 512-256 ReLU network of
+    the drone's scaled features (``"obs"``), the critic a 4x4 convolution of stride 4 (32 channels) of the
+    forest's state planes (``"state"``, :class:`~sb3_wildfire.mappo.StateCNN`) then 256 ReLU units. ``"paper"``:
+    the same networks, the actor of unscaled features, on SB3's defaults.
+    """
+    kwargs = ppo_defaults(preset, total_timesteps, grid_size, weather)
+    scale = observation_scale(grid_size, weather) if preset == "tuned" else None
+    kwargs["policy_kwargs"] = {
+        "net_arch": {"pi": [512, 256], "vf": [256]},
+        "activation_fn": nn.ReLU,
+        "features_extractor_class": DictEntry,
+        "features_extractor_kwargs": {"key": "obs", "scale": scale},
+        "critic_extractor_class": StateCNN,
+        "critic_extractor_kwargs": {"key": "state", "layers": [[32, 4, 4]]},
+    }
+    return kwargs
 
 
 def recurrent_ppo_defaults(

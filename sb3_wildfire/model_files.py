@@ -187,29 +187,46 @@ MAX_SPACE_SIZE = 1 << 20
 
 
 def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
-    """Refuse observation and action spaces none of our envs has: a Box of a sane shape, a Discrete of sane size."""
+    """Refuse observation and action spaces none of our envs has: a Box of a sane shape (or a Dict of them), a Discrete of sane size."""
     import numpy as np
     from gymnasium import spaces
 
     observation, action = objects.get("observation_space"), objects.get("action_space")
     problem = None
-    if not isinstance(observation, spaces.Box):
-        problem = f"`observation_space` is a {type(observation).__name__}, not a Box"
-    elif not (
-        isinstance(observation.shape, tuple)
-        and all(type(n) is int and n >= 1 for n in observation.shape)
-        and math.prod(observation.shape) <= MAX_SPACE_SIZE
-        and getattr(observation, "low", None) is not None
-        and observation.low.shape == observation.shape == observation.high.shape
-    ):
-        shape = getattr(observation, "_shape", None)
-        problem = f"`observation_space` has the shape {shape!r:.80}, which does not fit its bounds or is too large"
-    elif not isinstance(action, spaces.Discrete):
+    if isinstance(observation, spaces.Dict):  # MAPPO's: the drone's features and the global state, each a Box
+        entries = getattr(observation, "spaces", None)
+        if not isinstance(entries, dict) or not entries or not all(isinstance(key, str) for key in entries):
+            problem = "`observation_space` is a Dict without named entries"
+        else:
+            problem = next(filter(None, (_box_problem(f"observation_space[{key!r:.40}]", box) for key, box in entries.items())), None)
+            if problem is None and sum(math.prod(box.shape) for box in entries.values()) > MAX_SPACE_SIZE:
+                problem = "`observation_space` is too large"
+    else:
+        problem = _box_problem("observation_space", observation)
+    if problem is None and not isinstance(action, spaces.Discrete):
         problem = f"`action_space` is a {type(action).__name__}, not a Discrete"
-    elif not (isinstance(action.n, (int, np.integer)) and 1 <= int(action.n) <= MAX_SPACE_SIZE):
+    elif problem is None and not (isinstance(action.n, (int, np.integer)) and 1 <= int(action.n) <= MAX_SPACE_SIZE):
         problem = f"`action_space` has {action.n!r:.40} actions"
     if problem is not None:
         raise ModelFileError(f"{str(path)!r} is damaged or foreign: its data field {problem}")
+
+
+def _box_problem(name: str, space: Any) -> str | None:
+    """Say what is wrong with ``space`` as an observation Box of a sane shape (``None``: nothing)."""
+    from gymnasium import spaces
+
+    if not isinstance(space, spaces.Box):
+        return f"`{name}` is a {type(space).__name__}, not a Box"
+    if not (
+        isinstance(space.shape, tuple)
+        and all(type(n) is int and n >= 1 for n in space.shape)
+        and math.prod(space.shape) <= MAX_SPACE_SIZE
+        and getattr(space, "low", None) is not None
+        and space.low.shape == space.shape == space.high.shape
+    ):
+        shape = getattr(space, "_shape", None)
+        return f"`{name}` has the shape {shape!r:.80}, which does not fit its bounds or is too large"
+    return None
 
 
 def _check_weight_files(path: Path) -> None:

@@ -541,6 +541,12 @@ def _decode(value: Any, target: Any, arrays: dict[str, np.ndarray]) -> Any:
     raise ValueError(f"an unknown entry {sorted(value)}")
 
 
+def _training_env(model: BaseAlgorithm) -> Any:
+    """Return the vector env ``model`` trains on, under its wrappers (MAPPO's global state adds one)."""
+    env = model.get_env()
+    return None if env is None else env.unwrapped
+
+
 def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
 
@@ -556,7 +562,7 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
 
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
-    env = model.get_env()
+    env = _training_env(model)
     if not isinstance(env, WildfireVecEnv):
         return
     arrays: dict[str, Any] = {}
@@ -594,7 +600,7 @@ def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     path = Path(path)
-    env = model.get_env()
+    env = _training_env(model)
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))

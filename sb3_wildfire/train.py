@@ -402,10 +402,10 @@ def _build(
     algo, n_envs, seed = config.algo, config.n_envs, config.seed
     env_kwargs = config.env_kwargs
     start_steps = checkpoint.timesteps if checkpoint else 0
-    env = WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs)
+    env = ALGORITHMS[algo].wrap_env(WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs))
     if checkpoint is None:
         params = from_json(config.hyperparams)
-        policy, tensorboard_log = ALGORITHMS[algo].policy, str(run_dir / "tb")
+        policy, tensorboard_log = ALGORITHMS[algo].policy_class(), str(run_dir / "tb")
         model = ALGOS[algo](policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **params)
     else:
         exact = checkpoint.state_file is not None  # the env's fires and the generators go on where they were
@@ -432,7 +432,7 @@ def _build(
                 )
         if verbose:
             print(f"Resuming {run_dir} from {checkpoint.model_file.name} ({model.num_timesteps} timesteps)")
-    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)))  # every later file records its algo and env
+    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)), algo)  # every later file records its algo and env
     return model
 
 

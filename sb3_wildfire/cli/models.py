@@ -82,12 +82,14 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
 
 def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
     """Refuse, as a bad model file, a model built for other spaces than the env it is about to play."""
+    from sb3_wildfire.envs.global_state import global_observation_space, observes_global_state
     from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
     from sb3_wildfire.evaluation import check_model_fits
 
     try:
         config = WildfireConfig(**env_kwargs).require_drones()
-        check_model_fits(model, drone_observation_space(config), drone_action_space(), config)
+        observed = global_observation_space(config) if observes_global_state(model) else drone_observation_space(config)
+        check_model_fits(model, observed, drone_action_space(), config)
     except ValueError as error:
         raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
 

@@ -234,12 +234,13 @@ class WildfireSimulator:
         """Return the ``ansi`` picture of one forest (see :func:`sb3_wildfire.envs.render.ansi_frame`)."""
         return ansi_frame(self.forest.cells[forest], self.drones.positions[forest], int(self.lengths[forest]))
 
-    def state(self) -> np.ndarray:
-        """Return the global state of every forest, ``(n_forests, 3, N, N)`` float32.
+    def state(self, forests: np.ndarray | None = None) -> np.ndarray:
+        """Return the global state of every forest (of ``forests`` only, when given), ``(n_forests, 3, N, N)`` float32.
 
         The three planes are the cell states, the temperature and the number of drones on each cell.
         """
+        sel = slice(None) if forests is None else np.asarray(forests, dtype=np.int64)
         return np.stack(
-            [self.forest.cells, self.forest.temperature, self.drones.occupancy()],
+            [self.forest.cells[sel], self.forest.temperature[sel], self.drones.occupancy()[sel]],
             axis=1,
         ).astype(np.float32)

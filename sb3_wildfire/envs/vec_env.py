@@ -9,7 +9,7 @@ buffer fed by every drone).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -60,6 +60,9 @@ class WildfireVecEnv(DroneSlotsVecEnv):
     sim: WildfireSimulator
     n_forests: int
     n_drones: int
+    #: Called as ``on_fires_end(forests)`` with the forests whose fire ended in a step, before they are reset (a
+    #: wrapper reads their last state: :class:`~sb3_wildfire.envs.global_state.GlobalStateVecEnv`); ``None``: nothing.
+    on_fires_end: Callable[[np.ndarray], None] | None = None
 
     def __init__(
         self,
@@ -148,6 +151,8 @@ class WildfireVecEnv(DroneSlotsVecEnv):
                     self.reset_infos[slot] = {}
                 self._returns[forest * n_drones : (forest + 1) * n_drones] = 0.0
                 self._component_sums[forest * n_drones : (forest + 1) * n_drones] = 0.0
+            if self.on_fires_end is not None:
+                self.on_fires_end(done_forests)
             observations = self.sim.reset(done_forests).reshape(self.num_envs, -1)
         return observations, rewards.astype(np.float32), dones, infos
 
