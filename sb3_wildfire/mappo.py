@@ -121,7 +121,10 @@ class ActorCriticMlp(nn.Module):
         self, pi_dim: int, vf_dim: int, net_arch: list[int] | dict[str, list[int]], activation_fn: type[nn.Module]
     ) -> None:
         super().__init__()
-        pi_layers, vf_layers = (net_arch.get("pi", []), net_arch.get("vf", [])) if isinstance(net_arch, dict) else (net_arch,) * 2
+        if isinstance(net_arch, dict):
+            pi_layers, vf_layers = net_arch.get("pi", []), net_arch.get("vf", [])
+        else:
+            pi_layers = vf_layers = net_arch
         self.policy_net, self.latent_dim_pi = self._mlp(pi_dim, pi_layers, activation_fn)
         self.value_net, self.latent_dim_vf = self._mlp(vf_dim, vf_layers, activation_fn)
 
@@ -171,9 +174,8 @@ class CentralCriticPolicy(ActorCriticPolicy):
         **kwargs: Any,
     ) -> None:
         if not isinstance(observation_space, spaces.Dict):
-            raise ValueError(
-                f"CentralCriticPolicy needs a Dict observation space (GlobalStateVecEnv's), got {type(observation_space).__name__}"
-            )
+            name = type(observation_space).__name__
+            raise ValueError(f"CentralCriticPolicy needs a Dict observation space (GlobalStateVecEnv's), got {name}")
         if kwargs.get("share_features_extractor", False):
             raise ValueError("`share_features_extractor` must be False: the actor and the critic read different entries")
         kwargs["share_features_extractor"] = False

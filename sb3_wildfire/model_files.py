@@ -187,7 +187,7 @@ MAX_SPACE_SIZE = 1 << 20
 
 
 def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
-    """Refuse observation and action spaces none of our envs has: a Box of a sane shape (or a Dict of them), a Discrete of sane size."""
+    """Refuse spaces none of our envs has: a Box of a sane shape (or a Dict of them), a Discrete of sane size."""
     import numpy as np
     from gymnasium import spaces
 
@@ -198,15 +198,17 @@ def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
         if not isinstance(entries, dict) or not entries or not all(isinstance(key, str) for key in entries):
             problem = "`observation_space` is a Dict without named entries"
         else:
-            problem = next(filter(None, (_box_problem(f"observation_space[{key!r:.40}]", box) for key, box in entries.items())), None)
+            problems = (_box_problem(f"observation_space[{key!r:.40}]", box) for key, box in entries.items())
+            problem = next(filter(None, problems), None)
             if problem is None and sum(math.prod(box.shape) for box in entries.values()) > MAX_SPACE_SIZE:
                 problem = "`observation_space` is too large"
     else:
         problem = _box_problem("observation_space", observation)
-    if problem is None and not isinstance(action, spaces.Discrete):
-        problem = f"`action_space` is a {type(action).__name__}, not a Discrete"
-    elif problem is None and not (isinstance(action.n, (int, np.integer)) and 1 <= int(action.n) <= MAX_SPACE_SIZE):
-        problem = f"`action_space` has {action.n!r:.40} actions"
+    if problem is None:
+        if not isinstance(action, spaces.Discrete):
+            problem = f"`action_space` is a {type(action).__name__}, not a Discrete"
+        elif not (isinstance(action.n, (int, np.integer)) and 1 <= int(action.n) <= MAX_SPACE_SIZE):
+            problem = f"`action_space` has {action.n!r:.40} actions"
     if problem is not None:
         raise ModelFileError(f"{str(path)!r} is damaged or foreign: its data field {problem}")
 

@@ -35,7 +35,7 @@ def one_thread():
 
 
 def scaled(state: np.ndarray, env: WildfireVecEnv) -> np.ndarray:
-    """The first three planes of each slot's ``"state"``: the simulator's state in units of order 1."""
+    """Return the first three planes of each slot's ``"state"``: the simulator's state in units of order 1."""
     factors = np.array([1.0, 1.0 / env.config.max_temperature, 1.0 / env.n_drones], dtype=np.float32)
     return state * factors[:, None, None]
 
@@ -57,10 +57,11 @@ def test_each_slot_observes_its_drone_and_its_forests_scaled_state():
     n_drones, size = env.n_drones, ENV["grid_size"]
     assert env.observation_space["state"].shape == (len(STATE_PLANES), size, size)
     assert env.observation_space["obs"] == plain.observation_space
-    observations, twin_observations = env.reset(), twin.reset()
+    observations = env.reset()
+    twin.reset()
     assert np.array_equal(observations["obs"], plain.reset())
     rng = np.random.default_rng(0)
-    for step in range(ENV["max_cycles"]):
+    for _ in range(ENV["max_cycles"]):
         for forest in range(2):
             slots = slice(forest * n_drones, (forest + 1) * n_drones)
             check_state(observations["state"][slots], env.sim.state()[forest], env.sim.drones.cell[forest], env)

@@ -134,4 +134,3 @@ def wrap_for(model: Any, env: VecEnv) -> VecEnv:
     if observes_global_state(model) and not isinstance(env, GlobalStateVecEnv):
         return GlobalStateVecEnv(env)
     return env
-
