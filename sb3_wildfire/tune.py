@@ -273,8 +273,9 @@ def objective(
 
     if guided:
         algo = "guided-dqn"
-    env = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
-    config = env.config
+    plain = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
+    config = plain.config
+    env = ALGORITHMS[algo].wrap_env(plain)
     params = default_hyperparams(algo, preset, timesteps, config.grid_size, config)
     if preset == "paper":
         sampler = PRESET_SAMPLERS["paper"]
@@ -286,7 +287,7 @@ def objective(
     params = merge_hyperparams(params, sampled)
     trial.set_user_attr("hyperparams", json_ready(merge_hyperparams({}, sampled)))
     started = time.perf_counter()
-    model = ALGOS[algo](ALGORITHMS[algo].policy, env, seed=trial.number, device=device, **params)
+    model = ALGOS[algo](ALGORITHMS[algo].policy_class(), env, seed=trial.number, device=device, **params)
     model.learn(timesteps)
     result = evaluate(model, eval_episodes, seed=EVAL_SEED, **env_kwargs)
     trial.set_user_attr("score_ci95", result.score_ci95)

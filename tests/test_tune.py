@@ -193,9 +193,9 @@ def test_a_study_keeps_the_search_space_it_was_created_with(tmp_path):
     study = open_study(storage, "s")
     check_study_space(study, "paper", guided=False)
     check_study_space(open_study(storage, "s"), "paper", guided=False)  # a worker of the same space joins
-    with pytest.raises(ValueError, match=r"searches preset 'paper', this worker preset 'tuned'"):
+    with pytest.raises(ValueError, match=r"searches dqn in preset 'paper', this worker dqn in preset 'tuned'"):
         check_study_space(open_study(storage, "s"), "tuned", guided=False)
-    with pytest.raises(ValueError, match=r"this worker preset 'paper' with guidance"):
+    with pytest.raises(ValueError, match=r"this worker dqn in preset 'paper' with guidance"):
         check_study_space(open_study(storage, "s"), "paper", guided=True)
     with pytest.raises(ValueError, match="`preset` must be one of"):
         check_study_space(study, "fast", guided=False)
@@ -206,7 +206,7 @@ def test_a_study_keeps_the_search_space_it_was_created_with(tmp_path):
         text=True,
         timeout=120,
     )
-    assert result.returncode == 2 and "searches preset 'paper'" in result.stderr and "Traceback" not in result.stderr
+    assert result.returncode == 2 and "searches dqn in preset 'paper'" in result.stderr and "Traceback" not in result.stderr
     # a study written before spaces were recorded searched the paper's space
     old = optuna.create_study(direction="maximize")
     old.add_trial(

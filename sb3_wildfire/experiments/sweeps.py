@@ -72,10 +72,12 @@ COMPARISON_SCENARIO = "spetses"
 
 
 def compared_algos() -> tuple[str, ...]:
-    """Return the algorithms the ``algorithms`` sweep compares: every plain algorithm with a search space."""
-    from sb3_wildfire.algos import ALGORITHMS
+    """Return the algorithms the ``algorithms`` sweep compares: every plain algorithm of the registry.
 
-    return tuple(name for name in algo_names() if ALGORITHMS[name].sampler is not None)
+    Each trains with its tuned preset: the best trial of its own search (``sb3-wildfire tune --algo``), or for
+    MAPPO, PPO's with a critic of the global state (so IPPO and MAPPO differ by their critic alone).
+    """
+    return algo_names()
 
 
 @dataclasses.dataclass(frozen=True)
