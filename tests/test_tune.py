@@ -215,7 +215,7 @@ def test_a_study_keeps_the_search_space_it_was_created_with(tmp_path):
         )
     )
     check_study_space(old, "paper", guided=False)
-    with pytest.raises(ValueError, match="searches preset 'paper'"):
+    with pytest.raises(ValueError, match="searches dqn in preset 'paper'"):
         check_study_space(old, "tuned", guided=False)
 
 
