@@ -212,6 +212,20 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
     return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
 
 
+#: The tuned DQN's learner settings of version 0.2 (``bench train --versus-previous`` runs them on one thread).
+PREVIOUS_DQN_LEARNER: dict[str, Any] = {"batch_size": 128, "gradient_steps": 4, "learning_rate": 1e-4}
+
+
+def ratio_of(previous: dict[str, Any], today: dict[str, Any]) -> dict[str, float | None]:
+    """Return how many times sooner ``today`` reached its target than ``previous`` (wall clock, and learning alone)."""
+
+    def ratio(key: str) -> float | None:
+        a, b = previous.get(key), today.get(key)
+        return round(a / b, 2) if a and b else None
+
+    return {"wall_clock": ratio("wall_clock_s"), "learning": ratio("learning_s")}
+
+
 def bench_train(
     target: float = 0.90,
     seed: int = 0,

@@ -8,7 +8,15 @@ import json
 from typing import Any
 
 from sb3_wildfire.algos import PRESETS
-from sb3_wildfire.cli.common import add_device_argument, default_of, int_at_least, positive_float, seed_value, unit_float
+from sb3_wildfire.cli.common import (
+    add_device_argument,
+    default_of,
+    int_at_least,
+    positive_float,
+    seed_value,
+    threads_value,
+    unit_float,
+)
 from sb3_wildfire.cli.train import GUIDE_FLAGS, add_guide_arguments
 from sb3_wildfire.envs import scenarios
 from sb3_wildfire.envs.config import WildfireConfig
@@ -39,6 +47,16 @@ def add_bench(commands: Any) -> None:
     )
     parser.add_argument("--seed", type=seed_value, default=seed, help=f"train: the training seed (default: {seed})")
     parser.add_argument("--preset", choices=PRESETS, default=preset, help=f"train: the hyperparameters (default: {preset})")
+    threads = default_of(bench_train, "threads")
+    parser.add_argument(
+        "--threads", type=threads_value, default=threads, help=f"train: the learner's torch threads (default: {threads})"
+    )
+    parser.add_argument(
+        "--versus-previous",
+        action="store_true",
+        help="train: also run the tuned DQN learner of version 0.2 (batch 128, 4 gradient steps, one thread), "
+        "alternately, and print the wall-clock ratio",
+    )
     seconds, timesteps = default_of(bench_vec_env, "seconds"), default_of(bench_dqn, "total_timesteps")
     parser.add_argument("--seconds", type=positive_float, default=seconds, help=f"time per env figure (default: {seconds:g})")
     parser.add_argument(
@@ -75,20 +93,24 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     if args.what == "train":
         guidance = {name: getattr(args, name) for name in GUIDE_FLAGS if getattr(args, name) is not None}
+        common = {"target": args.target, "seed": args.seed, "preset": args.preset, "device": args.device}
+        if args.versus_previous:
+            from sb3_wildfire.bench import PREVIOUS_DQN_LEARNER, ratio_of
+
+            previous = bench_train(**common, threads=1, hyperparams=PREVIOUS_DQN_LEARNER)
+            today = bench_train(**common, threads=args.threads)
+            print(json.dumps({"previous": previous, "today": today, "speed-up": ratio_of(previous, today)}, indent=2))
+            return 0
         if not guidance:
-            print(
-                json.dumps(bench_train(target=args.target, seed=args.seed, preset=args.preset, device=args.device), indent=2)
-            )
+            print(json.dumps(bench_train(**common, threads=args.threads), indent=2))
             return 0
         try:
             check_guidance(**guidance)
         except ValueError as error:
             parser.error(str(error))
         side_by_side = {
-            "unguided": bench_train(target=args.target, seed=args.seed, preset=args.preset, device=args.device),
-            "guided": bench_train(
-                target=args.target, seed=args.seed, preset=args.preset, guidance=guidance, device=args.device
-            ),
+            "unguided": bench_train(**common, threads=args.threads),
+            "guided": bench_train(**common, threads=args.threads, guidance=guidance),
         }
         print(json.dumps(side_by_side, indent=2))
         return 0
