@@ -32,7 +32,7 @@ PLOTS = ("compare", "curves", "drones", "guidance")
 COMPARE_AXES = {
     "fires": ("fires_trained", "fires trained"),
     "timesteps": ("timesteps", "timesteps"),
-    "seconds": ("train_seconds", "training time (s, wall clock)"),
+    "seconds": ("train_seconds", "training time (s, wall clock, evaluations not counted)"),
 }
 
 
@@ -283,7 +283,11 @@ def _evaluation_curve(run_dir: Path, key: str) -> tuple[np.ndarray, np.ndarray]:
         history = load_evaluations(path)
         if not history:
             raise ValueError("it holds no evaluation")
-        x = elapsed_seconds(history) if key == "train_seconds" else [float(record[key]) for record in history]
+        if key == "train_seconds":  # the evaluations' own seconds taken out, where recorded
+            evaluating = np.cumsum([float(record.get("eval_seconds", 0.0)) for record in history])
+            x = list(np.asarray(elapsed_seconds(history)) - evaluating)
+        else:
+            x = [float(record[key]) for record in history]
     except (ValueError, KeyError, OSError) as error:
         raise ValueError(f"run {str(run_dir)!r}: cannot read {str(path)!r} ({error})") from error
     order = np.argsort(x, kind="stable")
@@ -334,7 +338,8 @@ def plot_compare(
     :func:`~sb3_wildfire.evaluation.mean_ci`) when it has two or more; the legend says
     ``"ALGO (n seeds)"`` (:func:`compare_curves` returns the numbers). ``x`` is ``"fires"`` (training
     fires), ``"timesteps"`` or ``"seconds"`` (the wall-clock seconds of training, over a run's resumes:
-    :func:`~sb3_wildfire.runs.elapsed_seconds`). A folder that is not a run, or a run without evaluations,
+    :func:`~sb3_wildfire.runs.elapsed_seconds`, less the evaluations' own seconds where the file records
+    them). A folder that is not a run, or a run without evaluations,
     raises an error naming it. Written atomically. Needs matplotlib (the ``experiments`` extra).
     """
     curves = compare_curves(run_dirs, x, points)
