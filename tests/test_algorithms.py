@@ -141,3 +141,42 @@ def test_a_maskable_policy_gets_the_masks_and_never_leaves_the_grid(tmp_path, mo
     assert seen and all(masks is not None for _, masks in seen)
     for actions, masks in seen:
         assert masks.shape == (len(actions), len(MOVES)) and masks[np.arange(len(actions)), actions].all()
+
+
+class _Plant:
+    """A pickle that would write a file when unpickled: what a crafted model file would hide."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+@pytest.mark.parametrize("algo", ["ars", "ppo-lstm", "ppo-mask", "trpo"])
+def test_a_crafted_file_of_a_new_algorithm_runs_no_code(tmp_path, algo):
+    import base64
+    import pickle
+    import zipfile
+
+    from sb3_wildfire.model_files import ModelFileError
+
+    _, run = _train(algo, tmp_path, STEPS if algo != "ars" else 1)
+    planted = tmp_path / "planted"
+    crafted = tmp_path / "crafted.zip"
+    entry = "weights" if algo == "ars" else "policy_class"
+    with zipfile.ZipFile(run / "final_model.zip") as source, zipfile.ZipFile(crafted, "w") as target:
+        for item in source.infolist():
+            content = source.read(item.filename)
+            if item.filename == "data":
+                data = json.loads(content)
+                data[entry] = {":type:": "x", ":serialized:": base64.b64encode(pickle.dumps(_Plant(planted))).decode()}
+                content = json.dumps(data).encode()
+            target.writestr(item.filename, content)
+    if algo == "ars":  # ARS's weights are rebuilt from the policy's, never unpickled: the file loads
+        loaded = load_model(crafted)
+        assert torch.equal(loaded.weights, torch.nn.utils.parameters_to_vector(loaded.policy.parameters()).detach())
+    else:
+        with pytest.raises(ModelFileError, match=f"its '{entry}' entry cannot be loaded safely"):
+            load_model(crafted)
+    assert not planted.exists()
