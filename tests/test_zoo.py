@@ -18,11 +18,18 @@ import yaml
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_wildfire
+from sb3_wildfire.algos import ALGORITHMS, is_guided
 from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.hyperparams import sample_madqn_params, sample_tuned_madqn_params, tuned_dqn_kwargs
+from sb3_wildfire.hyperparams import (
+    DEFAULT_SLOTS,
+    default_hyperparams,
+    sample_madqn_params,
+    sample_tuned_madqn_params,
+    tuned_dqn_kwargs,
+)
 from sb3_wildfire.torch_layers import ScaledObservation
-from sb3_wildfire.zoo import ParameterSharingVecEnv, TeamDones, parameter_sharing
+from sb3_wildfire.zoo import ParameterSharingVecEnv, TeamDones, parameter_sharing, zoo_name
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "zoo_configs").glob("*.yml"))
@@ -56,7 +63,9 @@ def _policy_kwargs(block):
 
 
 def test_configs_parse_and_their_paths_import():
-    assert [c.stem for c in CONFIGS] == ["a2c", "dqn", "guided-dqn", "ppo", "qrdqn"]
+    assert [c.stem for c in CONFIGS] == [
+        "a2c", "ars", "dqn", "guided-dqn", "ppo", "ppo_lstm", "ppo_mask", "qrdqn", "trpo",
+    ]  # fmt: skip
     assert [c.stem for c in PAPER_CONFIGS] == ["dqn", "guided-dqn", "qrdqn"]
     import torch.nn as nn
 
@@ -68,8 +77,68 @@ def test_configs_parse_and_their_paths_import():
             module, _, name = block[key].rpartition(".")
             assert callable(getattr(importlib.import_module(module), name)), block[key]
         policy_kwargs = _policy_kwargs(block)
-        assert policy_kwargs["net_arch"] == [512, 256] and policy_kwargs["activation_fn"] is nn.ReLU
+        if config.stem != "ars":  # ARS's preset is a 64-unit network (its policy takes no features extractor)
+            assert policy_kwargs["net_arch"] in ([512, 256], {"pi": [512, 256], "vf": [512, 256]})
+            assert policy_kwargs["activation_fn"] is nn.ReLU
         assert block["env_kwargs"] == {"grid_size": 32, "n_drones": 5}
+
+
+#: The registry's name of each config of ``zoo_configs/`` that holds its algorithm's tuned preset (guided DQN's
+#: adds guidance to the preset, which is checked above).
+PRESET_CONFIGS = {zoo_name(algo): algo for algo in ALGORITHMS if not is_guided(algo)}
+
+
+def _zoo_kwargs(config, tmp_path):
+    """Return rl-zoo3's experiment and the keyword arguments it builds the model with from ``config``."""
+    import argparse
+
+    from rl_zoo3.exp_manager import ExperimentManager
+
+    manager = ExperimentManager(argparse.Namespace(), config.stem, ENV_ID, str(tmp_path), config=str(config))
+    hyperparams, _ = manager.read_hyperparameters()
+    kwargs, *_ = manager._preprocess_hyperparams(hyperparams)
+    return manager, kwargs
+
+
+def _disagreements(config, tmp_path):
+    """Return the keyword arguments where rl-zoo3's reading of ``config`` and the algorithm's tuned preset differ."""
+    from stable_baselines3.common.utils import ConstantSchedule
+
+    algo = PRESET_CONFIGS[config.stem]
+    manager, kwargs = _zoo_kwargs(config, tmp_path)
+    preset = default_hyperparams(algo, "tuned", manager.n_timesteps, grid_size=manager.env_kwargs["grid_size"])
+    differ = [] if kwargs.pop("policy") == ALGORITHMS[algo].policy else ["policy"]
+    space = WildfireVecEnv(**manager.env_kwargs).observation_space
+    for name in sorted(set(kwargs) | set(preset)):
+        mine, theirs = kwargs.get(name), preset.get(name)
+        if isinstance(mine, ConstantSchedule):  # rl-zoo3 makes learning rates and clip ranges schedules
+            mine = mine(1.0)
+        if name == "policy_kwargs" and isinstance(mine, dict) and isinstance(theirs, dict):
+            mine, theirs = dict(mine), dict(theirs)
+            for kw in (mine, theirs):  # 'grid' in the YAML, the factors at the env's grid size in the preset
+                if "features_extractor_kwargs" in kw:
+                    kw["features_extractor_kwargs"] = ScaledObservation(
+                        space, **kw["features_extractor_kwargs"]
+                    ).scale.tolist()
+        if mine != theirs:
+            differ.append(name)
+    return differ
+
+
+@pytest.mark.parametrize("stem", sorted(PRESET_CONFIGS))
+def test_each_config_is_its_algorithms_tuned_preset_as_rl_zoo3_reads_it(stem, tmp_path):
+    """zoo_configs/ALGO.yml builds the model with default_hyperparams(ALGO, "tuned", n_timesteps): retune both together."""
+    config = ROOT / "zoo_configs" / f"{stem}.yml"
+    assert _disagreements(config, tmp_path) == []
+    manager, _ = _zoo_kwargs(config, tmp_path)
+    # the on-policy presets' batch sizes assume 40 slots; rl-zoo3 runs ARS on one forest
+    assert manager.n_envs * manager.env_kwargs["n_drones"] == (5 if stem == "ars" else DEFAULT_SLOTS)
+    assert manager.monitor_kwargs == {"info_keywords": ("score", "burned_fraction")}
+    text = config.read_text()
+    retuned = tmp_path / config.name  # a changed value and an added keyword: the preset and the YAML disagree
+    text = text.replace("  gamma: 0.9", "  gamma: 0.8").replace("  n_top: 2", "  n_top: 3")
+    retuned.write_text(text.replace("  policy: ", "  max_grad_norm: 0.3\n  policy: "))
+    assert _disagreements(retuned, tmp_path) == sorted(["max_grad_norm", "n_top" if stem == "ars" else "gamma"])
 
 
 @pytest.mark.parametrize("name", ["dqn", "qrdqn", "guided-dqn"])
@@ -286,8 +355,7 @@ def test_rl_zoo3_trains_each_config_and_evaluate_accepts_the_model(algo, tmp_pat
 
     monitor = load_results(str(run))  # one row per fire of the training forests
     assert len(monitor) > 0 and (monitor["l"] >= 1).all()
-    if algo in ("dqn", "qrdqn"):  # the tuned configs log each fire's score
-        assert monitor["score"].between(0, 1).all()
+    assert monitor["score"].between(0, 1).all()  # every config logs each fire's score
     result = subprocess.run(
         [
             sys.executable,
@@ -312,49 +380,116 @@ def test_rl_zoo3_trains_each_config_and_evaluate_accepts_the_model(algo, tmp_pat
     assert json.loads(result.stdout)["episodes"] == 6
 
 
-def test_rl_zoo3_optimize_uses_our_sampler(tmp_path):
-    zoo(
-        "--algo",
-        "dqn",
-        "--env",
-        ENV_ID,
-        "--gym-packages",
-        "sb3_wildfire.zoo",
-        "--conf-file",
-        ROOT / "zoo_configs" / "dqn.yml",
-        "-n",
-        "2000",
-        "--optimize",
-        "--n-trials",
-        "2",
-        "--sampler",
-        "random",
-        "--pruner",
-        "none",
-        "--n-evaluations",
-        "5",
-        "--eval-episodes",
-        "5",
-        "-f",
-        "logs",
-        "--seed",
-        "0",
-        *SMALL,
-        cwd=tmp_path,
+#: Tiny settings per config for the smoke runs (the presets' rollouts and evaluations are sized for 40 slots).
+TINY = {
+    "trpo": ["n_envs:1", "n_steps:16", "batch_size:40"],
+    "ars": ["n_eval_episodes:5", "n_delta:2", "n_top:1"],
+    "ppo_lstm": ["n_envs:1", "n_steps:16", "batch_size:40", "n_epochs:2"],
+    "ppo_mask": ["n_envs:1", "n_steps:16", "batch_size:40", "n_epochs:2"],
+}
+
+
+def test_rl_zoo3_trains_the_contrib_configs_and_their_models_load_and_score(tmp_path):
+    """rl-zoo3's train on trpo, ars, ppo_lstm and ppo_mask (one process: `python -m sb3_wildfire.zoo train` four times)."""
+    from stable_baselines3.common.monitor import load_results
+
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.model_files import load_model
+
+    runs = [
+        ["--algo", algo, "--env", ENV_ID, "--gym-packages", "sb3_wildfire.zoo",
+         "--conf-file", str(ROOT / "zoo_configs" / f"{algo}.yml"), "-n", "400", "--eval-freq", "25",
+         "--eval-episodes", "5", "-f", "logs", "--seed", "0", *SMALL, "--hyperparams", *hyperparams]
+        for algo, hyperparams in TINY.items()
+    ]  # fmt: skip
+    script = (
+        "import json, sys\nfrom sb3_wildfire.zoo import main\nfor argv in json.loads(sys.argv[1]):\n    main(['train', *argv])"
     )
-    (report,) = (tmp_path / "logs" / "dqn").glob("report_*.csv")
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
+    result = subprocess.run(
+        [sys.executable, "-c", script, json.dumps(runs)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    for algo in TINY:
+        run = tmp_path / "logs" / algo / "sb3_wildfire-Wildfire-v0_1"
+        assert (run / "evaluations.npz").is_file() and (run / "best_model.zip").is_file(), algo
+        model = load_model(run / "sb3_wildfire-Wildfire-v0.zip")
+        assert type(model).__name__ == ALGORITHMS[PRESET_CONFIGS[algo]].class_name
+        result = evaluate(model, 2, grid_size=8, max_cycles=60)
+        assert result.n_episodes == 2 and 0 <= result.mean_score <= 1
+        monitor = load_results(str(run))  # one row per fire of the training forest
+        assert len(monitor) > 0 and monitor["score"].between(0, 1).all()
+        if algo == "ars":  # sb3_wildfire.ars.ARS: one timestep per slot-step (sb3-contrib's ARS counts 5 per slot-step)
+            assert model.num_timesteps == 5 * monitor["l"].sum() >= 400
+
+
+def test_rl_zoo3s_evaluations_hand_maskable_ppo_the_masks():
+    """The EvalCallback rl-zoo3 builds passes MaskablePPO the env's action masks, and other models none."""
+    import functools
+
+    from rl_zoo3 import exp_manager
+    from sb3_contrib import MaskablePPO
+    from stable_baselines3 import DQN
+    from stable_baselines3.common.logger import configure
+
+    for algo in (MaskablePPO, DQN):
+        model = algo("MlpPolicy", ParameterSharingVecEnv(grid_size=8, max_cycles=60), seed=0)
+        model.set_logger(configure(None, []))
+        seen, predict = [], model.predict
+
+        @functools.wraps(predict)
+        def spy(*args, _predict=predict, _seen=seen, **kwargs):
+            _seen.append(kwargs.get("action_masks"))
+            return _predict(*args, **kwargs)
+
+        model.predict = spy
+        eval_env = ParameterSharingVecEnv(grid_size=8, max_cycles=60, seed=0)
+        callback = exp_manager.EvalCallback(eval_env, n_eval_episodes=5, eval_freq=1)
+        callback.init_callback(model)
+        assert callback.on_step() and np.isfinite(callback.last_mean_reward)
+        assert len(seen) >= 2  # a step per call until the fire ended
+        if algo is DQN:
+            assert seen == [None] * len(seen)
+        else:
+            assert all(masks.shape == (5, 8) and masks.dtype == bool for masks in seen)
+            assert any(not masks.all() for masks in seen)  # a drone at the edge of the grid
+
+
+@pytest.mark.parametrize("algo", ["dqn", "ppo"])
+def test_rl_zoo3_optimize_uses_our_sampler_and_maximises_the_score(algo, tmp_path):
+    """--optimize: our sampler over the YAML, and each trial's value is the mean score of whole fires."""
+    import torch
+
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.model_files import load_model
+
+    forests = ["--hyperparams", "n_envs:1"] if algo == "ppo" else []  # 5 slots: the sampler's batch sizes count them
+    zoo(
+        "--algo", algo, "--env", ENV_ID, "--gym-packages", "sb3_wildfire.zoo",
+        "--conf-file", ROOT / "zoo_configs" / f"{algo}.yml", "-n", "2000" if algo == "dqn" else "1000",
+        "--optimize", "--n-trials", "2", "--sampler", "random", "--pruner", "none", "--n-evaluations", "5",
+        "--eval-episodes", "10", "--optimization-log-path", "trials", "-f", "logs", "--seed", "0",
+        "--no-optim-plots", *SMALL, *forests, cwd=tmp_path,
+    )  # fmt: skip
+    (report,) = (tmp_path / "logs" / algo).glob("report_*.csv")
     rows = list(csv.DictReader(report.open()))
     assert len(rows) == 2 and all(row["state"] == "COMPLETE" for row in rows)
-    assert {
-        "params_learning_rate",
-        "params_gamma",
-        "params_exploration_final_eps",
-        "params_batch_size",
-        "params_gradient_steps",
-        "params_target_update_interval",
-    } <= set(rows[0])
+    sampled = {"params_learning_rate", "params_gamma"}
+    sampled |= {"params_exploration_final_eps", "params_gradient_steps"} if algo == "dqn" else {"params_n_minibatches"}
+    assert sampled <= set(rows[0])
     assert not any(key.startswith("params_net_arch") for key in rows[0])
-    assert all(float(row["value"]) > float("-inf") for row in rows)  # each trial was evaluated
+    torch.set_num_threads(1)
+    for row in rows:
+        # one evaluation per trial (the last is the best), of ceil(10 / 5) = 2 fires: its value is their mean score
+        model = load_model(tmp_path / "trials" / f"trial_{row['number']}" / "best_model.zip")
+        value = float(row["value"])
+        assert 0 <= value <= 1
+        assert value == pytest.approx(evaluate(model, 2, grid_size=8, max_cycles=60).mean_score, abs=1e-12)
+        assert np.load(tmp_path / "trials" / f"trial_{row['number']}" / "evaluations.npz")["results"].shape == (1, 2)
+        assert model.policy_kwargs["features_extractor_class"] is ScaledObservation  # the YAML's scaling kept
+        if algo == "ppo":  # the sampler's batch size counts slots: 1 forest x 5 drones
+            n_steps, minibatches = int(row["params_n_steps"]), int(row["params_n_minibatches"])
+            assert (model.n_steps, model.batch_size) == (n_steps, n_steps * 5 // minibatches)
 
 
 #: Stands in for the Hugging Face Hub's API in push_to_hub's process (a ``sitecustomize`` module): every

@@ -1,16 +1,25 @@
-# rl-zoo3 hyperparameters for A2C with parameter sharing on the wildfire env.
+# rl-zoo3 hyperparameters for A2C with parameter sharing on the wildfire env (our tuned preset).
 #   python -m rl_zoo3.train --algo a2c --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/a2c.yml
-# Units of n_envs, n_timesteps and the frequencies: see zoo_configs/dqn.yml.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
+# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
+# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: not tuned; SB3's A2C defaults (n_steps 5, RMSprop, lr 7e-4) with the paper's
-# 512-256 ReLU network and gamma 0.98 as the paper's DQN.
+# How this block was tuned: `sb3-wildfire train --algo a2c`'s defaults (the tuned preset,
+# sb3_wildfire.hyperparams.a2c_defaults), PPO's discount, GAE and entropy, not tuned on this env: 8 steps per
+# slot (320 transitions per update at 40 slots), learning rate 5e-4 (SB3's RMSprop), discount 0.99, GAE 0.95,
+# entropy 0.01; a separate 512-256 ReLU actor and critic over scaled observations (scale='grid').
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
-  gamma: 0.98
-  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU)"
+  n_steps: 8
+  learning_rate: !!float 5e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  ent_coef: 0.01
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
+  monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:
     grid_size: 32
     n_drones: 5
