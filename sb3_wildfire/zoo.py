@@ -15,7 +15,8 @@ What rl-zoo3's numbers then mean:
   that is every 10,000 * ``n_drones`` timesteps.
 - ``--eval-episodes K`` counts drones' episodes (SB3's ``evaluate_policy``); with rl-zoo3's single
   evaluation forest that is ``K / n_drones`` fires, so use a multiple of ``n_drones``. The reported reward
-  is a drone's return. For the score over whole fires use ``sb3-wildfire evaluate`` on the saved model.
+  is a drone's return (``--optimize``'s is the score of ``ceil(K / n_drones)`` fires). For the score over
+  whole fires use ``sb3-wildfire evaluate`` on the saved model.
 - The monitor files (``0.monitor.csv``, ...) hold one row per fire of each training forest: the team's
   return, the fire's length and, with the YAML's ``monitor_kwargs``, its score and burned fraction.
 
@@ -34,19 +35,27 @@ rl-zoo3's other scripts, on a run's folder:
   writes ``logs/dqn/<run>/videos/*.mp4`` (the ``zoo`` extra installs moviepy); ``python -m
   sb3_wildfire.zoo push_to_hub ... -orga ORG`` evaluates, records, writes rl-zoo3's model card and uploads.
 
-Importing this module also makes rl-zoo3's ``--optimize`` sample DQN and QR-DQN hyperparameters around
-the tuned preset with :func:`sb3_wildfire.hyperparams.sample_tuned_madqn_params` (merged over the YAML,
-network and observation scaling kept) instead of rl-zoo3's samplers, which replace ``net_arch``; this
-applies to the whole process that imported it. The paper's own search is ``sb3-wildfire tune --preset paper``.
+Every algorithm of :data:`~sb3_wildfire.algos.ALGORITHMS` that trains on the parameter-sharing env is in
+rl-zoo3 once this module is imported, under rl-zoo3's name (:data:`ZOO_NAMES`: ``ppo_lstm`` for ``ppo-lstm``,
+``ppo_mask`` for ``ppo-mask``), each with its YAML in ``zoo_configs/`` holding its tuned preset. ``ars`` becomes
+:class:`sb3_wildfire.ars.ARS`, which counts one timestep per slot-step. ``guided-dqn``, ``guided-qrdqn`` and
+``ppo_mask`` are not rl-zoo3's, and its command reads its ``--algo`` choices before it imports
+``--gym-packages``, so run them through this module, which registers first::
 
-Heuristic guidance (:mod:`sb3_wildfire.guidance`): importing this module also registers ``guided-dqn``
-(:class:`~sb3_wildfire.guidance.GuidedDQN`, whose guidance keywords the YAML carries as any algorithm
-keyword) in rl-zoo3's ``ALGOS``, and :func:`~sb3_wildfire.hyperparams.sample_guided_madqn_params` as its
-``--optimize`` sampler. rl-zoo3's command reads its ``--algo`` choices before it imports
-``--gym-packages``, so run it through this module, which registers first::
+    python -m sb3_wildfire.zoo train --algo ppo_mask --env sb3_wildfire/Wildfire-v0 \
+        --gym-packages sb3_wildfire.zoo --conf-file zoo_configs/ppo_mask.yml
 
-    python -m sb3_wildfire.zoo train --algo guided-dqn --env sb3_wildfire/Wildfire-v0 \
-        --gym-packages sb3_wildfire.zoo --conf-file zoo_configs/guided-dqn.yml
+Importing this module also changes, for the whole process:
+
+- ``--optimize`` samples each algorithm's hyperparameters with the registry's sampler
+  (:func:`sb3_wildfire.hyperparams.sample_tuned_madqn_params` for DQN and QR-DQN,
+  :func:`~sb3_wildfire.hyperparams.sample_ppo_params`, ...) instead of rl-zoo3's, which replace ``net_arch``:
+  the samplers get the slots (rl-zoo3's ``n_envs`` times the YAML's ``n_drones``) and their ``policy_kwargs``
+  are merged over the YAML's, so the observation scaling stays;
+- ``--optimize`` maximises the mean **score** of whole fires (:class:`TrialScoreCallback`), not a drone's return;
+- rl-zoo3's evaluations during training (``--eval-freq``) hand MaskablePPO the env's action masks.
+
+The paper's own search is ``sb3-wildfire tune --preset paper``.
 """
 
 from __future__ import annotations
@@ -411,6 +420,8 @@ def _register_with_rl_zoo3() -> None:
     from sb3_wildfire.algos import ALGORITHMS
 
     for name, algorithm in ALGORITHMS.items():
+        if algorithm.env_wrapper is not None:  # trains on another env than the parameter-sharing one (MAPPO)
+            continue
         try:
             algo_class = algorithm.load_class()
         except ImportError:  # an extra that is not installed

@@ -84,8 +84,10 @@ def test_configs_parse_and_their_paths_import():
 
 
 #: The registry's name of each config of ``zoo_configs/`` that holds its algorithm's tuned preset (guided DQN's
-#: adds guidance to the preset, which is checked above).
-PRESET_CONFIGS = {zoo_name(algo): algo for algo in ALGORITHMS if not is_guided(algo)}
+#: adds guidance to the preset, which is checked above; MAPPO trains on its own env, which rl-zoo3 does not build).
+PRESET_CONFIGS = {
+    zoo_name(algo): algo for algo, entry in ALGORITHMS.items() if not is_guided(algo) and entry.env_wrapper is None
+}
 
 
 def _zoo_kwargs(config, tmp_path):
