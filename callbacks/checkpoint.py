@@ -175,6 +175,8 @@ class StopOnSignalCallback(BaseCallback):
                 if name not in excluded and not callable(value)
             },
             "policy": copy.deepcopy(model.policy.state_dict()),
+            # RecurrentPPO's memory of each slot, which its zip leaves out (the training state keeps it)
+            "lstm": copy.deepcopy(getattr(model, "_last_lstm_states", None)),
             "optimizer": copy.deepcopy(optimizer.state_dict()) if optimizer is not None else None,
             "env": copy.deepcopy({name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}),
             "torch": torch.get_rng_state(),
@@ -191,6 +193,8 @@ class StopOnSignalCallback(BaseCallback):
         model.policy.load_state_dict(snapshot["policy"])
         if snapshot["optimizer"] is not None:
             model.policy.optimizer.load_state_dict(snapshot["optimizer"])
+        if snapshot["lstm"] is not None:
+            model._last_lstm_states = snapshot["lstm"]  # type: ignore[attr-defined]
         env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
         for name, value in snapshot["env"].items():
             setattr(env, name, value)

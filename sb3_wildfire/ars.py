@@ -3,8 +3,9 @@
 sb3-contrib's ``ARS`` evaluates each candidate policy with SB3's ``evaluate_policy``, whose callback runs once
 per slot and vector step, and adds the number of slots to ``num_timesteps`` at every call: on a vector env of
 40 slots that counts 40 times the slot-steps played, so an ARS run of "150,000 timesteps" would play 3,750.
-:class:`ARS` counts one timestep per call (each call is one slot-step of a slot still playing its episode) and
-calls the callbacks once per vector step with the step's ``dones`` and ``infos``, as every other algorithm does,
+:class:`ARS` counts one timestep per call (each call is one slot-step of a slot still playing its episode),
+all of a vector step's at its first call, and calls the callbacks once per vector step with the step's
+``dones`` and ``infos``, as every other algorithm does,
 so ``total_timesteps``, the checkpoints, the evaluations and the fire metrics mean the same as for DQN or PPO.
 A loaded model searches around its loaded weights (sb3-contrib's searches around a fresh policy's), and
 the callbacks' rollout starts before the update draws its directions, so a checkpoint taken there resumes
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from sb3_contrib import ARS as _ContribARS
 from stable_baselines3.common.callbacks import BaseCallback
 
@@ -46,10 +48,11 @@ class ARS(_ContribARS):
     def _trigger_callback(
         self, _locals: dict[str, Any], _globals: dict[str, Any], callback: BaseCallback, n_envs: int
     ) -> None:
-        self.num_timesteps += 1
         infos = _locals["infos"]
-        if infos is not self._last_step_infos:  # the first call of a new vector step
+        if infos is not self._last_step_infos:  # the first call of a new vector step: count all its calls
             self._last_step_infos = infos
+            # evaluate_policy calls once per slot still short of its episodes, from the first such slot on
+            self.num_timesteps += int(np.count_nonzero(_locals["episode_counts"] < _locals["episode_count_targets"]))
             callback.update_locals({"dones": _locals["dones"], "infos": infos, "rewards": _locals["rewards"]})
             callback.on_step()
 

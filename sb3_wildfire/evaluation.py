@@ -232,7 +232,8 @@ def evaluate(
     at the next; a policy whose ``predict`` takes ``action_masks`` (MaskablePPO) gets the env's
     ``action_masks()`` (a move off the grid masked) at every step.
 
-    :param model: an SB3 model or anything with its ``predict(observation, deterministic=...)``
+    :param model: an SB3 model or anything with its ``predict(observation, state=None, episode_start=None,
+        deterministic=False)`` (:class:`Predictor`)
     :param n_episodes: number of fires
     :param seed: seed of the evaluation fires (the same seed gives the same fires)
     :param deterministic: greedy actions

@@ -286,9 +286,11 @@ def default_hyperparams(
 ) -> dict[str, Any]:
     """Return the keyword arguments of ``algo`` for ``preset`` (a new dict, free to change).
 
-    Each algorithm's entry in :data:`~sb3_wildfire.algos.ALGORITHMS` names its defaults: ``"tuned"`` is our
-    settings for DQN and QR-DQN (:func:`tuned_dqn_kwargs`; PPO and A2C have no tuned preset and get the
-    paper's network on SB3's defaults), ``"paper"`` the paper's. A guided algorithm (``guided-dqn``,
+    Each algorithm's entry in :data:`~sb3_wildfire.algos.ALGORITHMS` names its defaults: ``"tuned"`` is each
+    algorithm's own settings (:func:`tuned_dqn_kwargs` for DQN and QR-DQN, :func:`ppo_defaults`,
+    :func:`a2c_defaults`, :func:`trpo_defaults`, :func:`ars_defaults`, :func:`recurrent_ppo_defaults`,
+    :func:`mappo_defaults`), ``"paper"`` the paper's DQN and, for the others, the paper's network on their
+    library's defaults. A guided algorithm (``guided-dqn``,
     ``guided-qrdqn``) gets those of the algorithm it guides, guidance off.
     """
     check_choice("algo", algo, ALGOS)

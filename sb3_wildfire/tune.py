@@ -11,8 +11,11 @@ random search) over a preset's space:
 - ``"paper"``: the paper's four hyperparameters over its settings
   (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
 
-A study records its preset (and whether it searches guidance) when it is created; a worker with another
-preset is refused, so one study never mixes two spaces.
+``algo`` searches another algorithm in its own space around its tuned preset (its registry entry's
+``sampler``: PPO, A2C, TRPO, ARS, RecurrentPPO, MaskablePPO, QR-DQN); a new study of the tuned space runs
+the preset first. MAPPO has no space of its own: it trains on PPO's preset. A study records its algorithm
+and preset (and whether it searches guidance) when it is created; a worker with another is refused, so one
+study never mixes two spaces.
 """
 
 from __future__ import annotations

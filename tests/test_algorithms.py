@@ -92,7 +92,9 @@ def test_ars_counts_one_timestep_per_slot_step(tmp_path):
     per_candidate = SMALL["ars"]["n_eval_episodes"]  # one drone episode per slot: one fire for the 5 drones
     candidates = 2 * SMALL["ars"]["n_delta"]
     assert fires == candidates * per_candidate // 5  # every candidate's fire was counted once
-    assert model.num_timesteps <= candidates * ENV["max_cycles"] * 5  # at most max_cycles steps of 5 slots each
+    # the timesteps are the drone-steps played: the candidates' episodes' lengths (ARS keeps its last update's)
+    assert len(model.ep_info_buffer) == candidates * per_candidate
+    assert model.num_timesteps == sum(info["l"] for info in model.ep_info_buffer)
     # a loaded model goes on from its own weights (sb3-contrib's load would search around a fresh policy)
     loaded = load_model(run / "final_model.zip")
     vector = torch.nn.utils.parameters_to_vector(loaded.policy.parameters()).detach()
@@ -125,10 +127,17 @@ def test_a_recurrent_policy_is_evaluated_with_its_state_as_a_hand_loop_carrying_
 
 def test_a_maskable_policy_gets_the_masks_and_never_leaves_the_grid(tmp_path, monkeypatch):
     from sb3_wildfire.envs.drones import MOVES
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     model, _ = _train("ppo-mask", tmp_path, STEPS)
-    seen = []
-    predict = model.predict
+    seen, given = [], []
+    predict, env_masks = model.predict, WildfireVecEnv.action_masks
+
+    def recorded_masks(self):
+        given.append(env_masks(self))
+        return given[-1]
+
+    monkeypatch.setattr(WildfireVecEnv, "action_masks", recorded_masks)
 
     def spy(observation, state=None, episode_start=None, deterministic=False, action_masks=None):
         actions, state = predict(observation, state, episode_start, deterministic, action_masks=action_masks)
@@ -137,7 +146,9 @@ def test_a_maskable_policy_gets_the_masks_and_never_leaves_the_grid(tmp_path, mo
 
     monkeypatch.setattr(model, "predict", spy)
     evaluate(model, 2, seed=1, **ENV)
-    record_episode(model, seed=2, **ENV)
+    assert len(given) == len(seen) and all(g is m for g, (_, m) in zip(given, seen, strict=True))  # fresh masks
+    assert not np.concatenate(given).all()  # drones on the border had moves masked
+    record_episode(model, seed=2, **ENV)  # the PettingZoo env's masks, from each drone's info
     assert seen and all(masks is not None for _, masks in seen)
     for actions, masks in seen:
         assert masks.shape == (len(actions), len(MOVES)) and masks[np.arange(len(actions)), actions].all()

@@ -247,3 +247,16 @@ def test_the_tuned_preset_trains_under_weather():
         )
     scale = model.policy.q_net.features_extractor.scale
     assert model.observation_space.shape == (20,) and scale.shape == (20,) and scale[15].item() == pytest.approx(0.1)
+
+
+def test_a_result_of_another_preset_is_not_taken_for_todays_job(tmp_path):
+    """A result written before results recorded the hyperparameters' digest (or with another preset) is refused."""
+    job = tiny(next(job for job in jobs_for("algorithms", seeds=[0]) if job.algo == "dqn"))
+    old = {key: value for key, value in job.record().items() if key != "hyperparams_digest"}
+    folder = tmp_path / "algorithms"
+    folder.mkdir()
+    (folder / f"{job.name}.json").write_text(json.dumps({"job": old, "episodes": 6, "score_mean": 0.9}))
+    digest = r"\(hyperparams_digest: None there, '[0-9a-f]{16}' here\)"
+    with pytest.raises(ValueError, match=r"another job of the same name " + digest):
+        run_job(job, tmp_path)
+    assert job.record()["hyperparams_digest"] != dataclasses.replace(job, preset="paper").record()["hyperparams_digest"]

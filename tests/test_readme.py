@@ -27,3 +27,18 @@ def test_the_train_in_a_few_lines_snippet_runs(tmp_path, monkeypatch):
     model = namespace["model"]
     assert model.num_timesteps >= 2_000 and model.gradient_steps == 4 and model.batch_size == 128
     assert (tmp_path / "madqn.zip").is_file() and list((tmp_path / "runs").rglob("events.out.tfevents.*"))
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_the_swap_snippet_trains_each_algorithm_with_its_own_preset(tmp_path, monkeypatch):
+    code = _snippet("## Swap in another algorithm")
+    assert 'default_hyperparams("ppo", "tuned", 200_000)' in code and "buffer_size" not in code  # no DQN keywords
+    short = code.replace("200_000", "1_280").replace("n_envs=8", "n_envs=1")
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    exec(compile(short, "README.md", "exec"), namespace)
+    from sb3_wildfire.hyperparams import default_hyperparams
+
+    model, preset = namespace["model"], default_hyperparams("ppo", "tuned", 1_280)
+    assert type(model).__name__ == "PPO" and model.num_timesteps >= 1_280
+    assert (model.n_steps, model.n_epochs, model.batch_size) == (preset["n_steps"], preset["n_epochs"], preset["batch_size"])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import warnings
 from pathlib import Path
@@ -253,8 +254,9 @@ def fire_series(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
 def run_folders(paths: str | os.PathLike | list[str | os.PathLike] | tuple[str | os.PathLike, ...]) -> list[Path]:
     """Return the run folders (those with a ``config.json``) ``paths`` name, each a run or a folder holding runs.
 
-    A folder holding runs gives those directly in it, sorted by name. A path that is neither raises
-    ``FileNotFoundError`` naming it.
+    A folder holding runs gives those directly in it, sorted by name, or, where none is, those one level
+    further down (a sweep's ``runs/<job>/<ALGO_N>``). A path that is neither raises ``FileNotFoundError``
+    naming it.
     """
     from sb3_wildfire.runs import CONFIG
 
@@ -264,6 +266,9 @@ def run_folders(paths: str | os.PathLike | list[str | os.PathLike] | tuple[str |
             folders.append(path)
             continue
         runs = sorted(child for child in path.iterdir() if (child / CONFIG).is_file()) if path.is_dir() else []
+        if not runs and path.is_dir():
+            below = (run for child in path.iterdir() if child.is_dir() for run in child.iterdir())
+            runs = sorted(run for run in below if (run / CONFIG).is_file())
         if not runs:
             raise FileNotFoundError(f"{str(path)!r} is not a run folder (no {CONFIG}), nor a folder holding run folders")
         folders.extend(runs)
@@ -310,9 +315,17 @@ def compare_curves(
     check_int("points", points, 2)
     key = COMPARE_AXES[x][0]
     runs: dict[str, list[tuple[Path, np.ndarray, np.ndarray]]] = {}
+    settings: dict[str, set[str]] = {}  # the preset and env of each algorithm's runs
     for run_dir in run_folders(run_dirs):
-        algo = read_run_config(run_dir).algo
-        runs.setdefault(algo, []).append((run_dir, *_evaluation_curve(run_dir, key)))
+        config = read_run_config(run_dir)
+        runs.setdefault(config.algo, []).append((run_dir, *_evaluation_curve(run_dir, key)))
+        settings.setdefault(config.algo, set()).add(json.dumps([config.preset, config.env_kwargs], sort_keys=True))
+    mixed = sorted(algo for algo, seen in settings.items() if len(seen) > 1)
+    if mixed:
+        raise ValueError(
+            f"the runs of {mixed} differ in preset or environment: a band averages seeds of one setting; plot each "
+            "setting's runs apart"
+        )
     curves = {}
     for algo, group in runs.items():
         low, top = max(xs[0] for _, xs, _ in group), min(xs[-1] for _, xs, _ in group)

@@ -91,19 +91,22 @@ def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
         "learning s to 0.90 | gradient steps | learning s | by T s (equal wall-clock) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
+
+    def weather(rows: list[dict[str, Any]]) -> str:
+        return json.dumps(rows[0]["job"].get("env_kwargs", {}), sort_keys=True)
+
     budgets: dict[str, float] = {}  # per weather, the shortest mean training time
-    for config, rows in by_config.items():
+    for rows in by_config.values():
         times = [t for t in (_last_train_seconds(row) for row in rows) if t is not None]
         if rows[0]["job"]["algo"] != "baseline" and times:
-            weather = config.split("-")[0] if "-" in config else ""
-            budgets[weather] = min(budgets.get(weather, float("inf")), float(np.mean(times)))
+            budgets[weather(rows)] = min(budgets.get(weather(rows), float("inf")), float(np.mean(times)))
     for config, rows in by_config.items():
         best = _mean_ci_text([row["score_mean"] for row in rows], 3)
         if rows[0]["job"]["algo"] == "baseline":
             lines.append(f"| {config} | {len(rows)} | {best} | | | | | | | |")
             continue
         hits = [row["to_target"] for row in rows if row.get("to_target", {}).get("reached")]
-        budget = budgets.get(config.split("-")[0] if "-" in config else "")
+        budget = budgets.get(weather(rows))
         by_budget = [] if budget is None else [_best_by(row, budget) for row in rows]
         times = [t for t in (_last_train_seconds(row) for row in rows) if t is not None]
         lines.append(

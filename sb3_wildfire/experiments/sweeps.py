@@ -74,8 +74,8 @@ COMPARISON_SCENARIO = "spetses"
 def compared_algos() -> tuple[str, ...]:
     """Return the algorithms the ``algorithms`` sweep compares: every plain algorithm of the registry.
 
-    Each trains with its tuned preset: the best trial of its own search (``sb3-wildfire tune --algo``), or for
-    MAPPO, PPO's with a critic of the global state (so IPPO and MAPPO differ by their critic alone).
+    Each trains with its tuned preset (:func:`~sb3_wildfire.hyperparams.default_hyperparams`); MAPPO's is PPO's
+    with a critic of the global state, so IPPO and MAPPO differ by their critic alone.
     """
     return algo_names()
 
@@ -140,8 +140,28 @@ class Job:
         return f"{self.config}_seed{self.seed}"
 
     def record(self) -> dict[str, Any]:
-        """Return the job as a result file records it (JSON types)."""
-        return dataclasses.asdict(self)
+        """Return the job as a result file records it (JSON types), with :meth:`hyperparams_digest`."""
+        return {**dataclasses.asdict(self), "hyperparams_digest": self.hyperparams_digest()}
+
+    def hyperparams_digest(self) -> str | None:
+        """Return a digest of the keyword arguments the job trains with (``None`` for a baseline).
+
+        A result records it, so a result of another version's preset (the same job record otherwise) is not
+        taken for today's job: :func:`~sb3_wildfire.experiments.runner.run_job` refuses it, naming the field.
+        """
+        if self.algo == "baseline":
+            return None
+        import hashlib
+        import json
+
+        from sb3_wildfire.envs.config import WildfireConfig
+        from sb3_wildfire.hyperparams import default_hyperparams
+        from sb3_wildfire.runs import json_ready
+
+        config = WildfireConfig(**self.env_kwargs)
+        params = default_hyperparams(self.algo, self.preset, self.timesteps, config.grid_size, config)
+        text = json.dumps(json_ready({**params, **self.guidance}), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     @staticmethod
     def normalize_record(record: dict[str, Any]) -> dict[str, Any]:
