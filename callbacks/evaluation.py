@@ -204,7 +204,7 @@ class WildfireEvalCallback(BaseCallback):
 
     def evaluate_now(self) -> bool:
         """Evaluate now; return ``False`` when ``stop_score`` is reached."""
-        began = time.perf_counter()
+        began, began_cpu = time.perf_counter(), time.process_time()
         result = evaluate(
             self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
         )
@@ -217,6 +217,8 @@ class WildfireEvalCallback(BaseCallback):
             "wall_clock_s": now - self._start,  # since this part of the run started
             "train_seconds": self._seconds_before + now - self._start,  # since the run started
             "eval_seconds": now - began,  # this evaluation's own time
+            "process_time": time.process_time(),  # the process's CPU seconds (all its threads) so far
+            "eval_cpu_seconds": time.process_time() - began_cpu,
             "perf_counter": now,
             "score_mean": mean,
             "score_ci95": half,

@@ -99,7 +99,11 @@ def test_an_algorithms_job_records_its_learning_and_the_table_shows_it(tmp_path)
     assert seconds == sorted(seconds) and seconds[-1] < result["train_seconds"]  # the evaluations' time taken out
     assert result["updates"]["sb3_updates"] == 2 * 10  # PPO counts its epochs: 10 per rollout
     assert result["updates"]["gradient_steps"] == 2 * 10 * -(-128 * 5 // 2560)  # one minibatch of 640 per epoch
-    assert set(result["to_target"]) == {"target", "reached", "fires", "timesteps", "seconds", "learning_seconds"}
+    assert set(result["to_target"]) == {
+        "target", "reached", "fires", "timesteps", "seconds", "learning_seconds", "learning_cpu_seconds"
+    }  # fmt: skip
+    cpu = [e["learning_cpu_seconds"] for e in result["evaluations"]]
+    assert all(c is not None and c > 0 for c in cpu) and cpu == sorted(cpu)
     row = next(line for line in summarize("algorithms", tmp_path).splitlines() if line.startswith("| ppo_tuned |"))
     cells = [cell.strip() for cell in row.strip("|").split("|")]
     assert cells[1] == "1" and cells[7] == "20" and "(T = " in cells[9]

@@ -62,14 +62,18 @@ def _summarize_guidance(by_config: dict[str, list[dict[str, Any]]]) -> str:
     return "\n".join(lines)
 
 
+#: The seconds the ``algorithms`` table counts: the learning's CPU seconds (whatever else ran on the machine).
+SECONDS = "learning_cpu_seconds"
+
+
 def _last_train_seconds(row: dict[str, Any]) -> float | None:
-    seconds = [e.get("learning_seconds") for e in row.get("evaluations", [])]
+    seconds = [e.get(SECONDS) for e in row.get("evaluations", [])]
     return seconds[-1] if seconds and seconds[-1] is not None else None
 
 
 def _best_by(row: dict[str, Any], seconds: float) -> float | None:
-    """Return the best evaluation score of ``row``'s run within ``seconds`` of training (``None``: none by then)."""
-    scores = [e["score_mean"] for e in row.get("evaluations", []) if (e.get("learning_seconds") or 0) <= seconds]
+    """Return the best evaluation score of ``row``'s run within ``seconds`` of learning (``None``: none by then)."""
+    scores = [e["score_mean"] for e in row.get("evaluations", []) if (e.get(SECONDS) or 0) <= seconds]
     return max(scores) if scores else None
 
 
@@ -82,13 +86,14 @@ def _by_budget_text(scores: list[float | None], budget: float | None) -> str:
 def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
     """Return the ``algorithms`` table: best and final model, the first evaluation at the target, updates, equal time.
 
-    "learning s" are seconds of training with the time of the evaluations taken out. "by T s" is the best
+    "learning s" are the CPU seconds of a job's process with the evaluations' taken out (one torch thread per
+    job: the wall-clock of a job alone on a core, whatever else ran beside it). "by T s" is the best
     evaluation each run had within T learning seconds, T being, per weather, the shortest mean learning time
-    of a trained configuration: the score at equal wall-clock. Baselines fill the best-model column only.
+    of a trained configuration: the score at equal time. Baselines fill the best-model column only.
     """
     lines = [
         "| configuration | seeds | best model (mean ± 95% CI) | final model | reached 0.90 | fires to 0.90 | "
-        "learning s to 0.90 | gradient steps | learning s | by T s (equal wall-clock) |",
+        "learning s to 0.90 | gradient steps | learning s | by T s (equal time) |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
 
@@ -113,7 +118,7 @@ def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
             f"| {config} | {len(rows)} | {best} | "
             f"{_mean_ci_text([row['final_model']['score_mean'] for row in rows if 'final_model' in row], 3)} | "
             f"{len(hits)}/{len(rows)} | {_mean_ci_text([hit['fires'] for hit in hits], 0)} | "
-            f"{_mean_ci_text([hit['learning_seconds'] for hit in hits if hit.get('learning_seconds') is not None], 0)} | "
+            f"{_mean_ci_text([hit[SECONDS] for hit in hits if hit.get(SECONDS) is not None], 0)} | "
             f"{_mean_ci_text([row['updates']['gradient_steps'] for row in rows if 'updates' in row], 0)} | "
             f"{_mean_ci_text(times, 0)} | {_by_budget_text(by_budget, budget)} |"
         )

@@ -90,7 +90,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     from sb3_wildfire.train import train
 
     torch.set_num_threads(threads)
-    started = time.perf_counter()
+    started, started_cpu = time.perf_counter(), time.process_time()
     if job.algo == "baseline":
         return _write_result(job, result_file, _run_baseline(job), started, model=None)
     _, run_dir = train(
@@ -114,7 +114,7 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     final = evaluate(load_model(model_file), job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
     extra: dict[str, Any] = {}
     if job.experiment in ("guidance", "algorithms"):
-        extra = _learning_record(job, run_dir, started)
+        extra = _learning_record(job, run_dir, started, started_cpu)
         last_model = load_model(run_dir / "final_model.zip")
         last = evaluate(last_model, job.final_episodes, seed=FINAL_SEED, **job.env_kwargs)
         extra["final_model"] = last.summary()
@@ -123,11 +123,13 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     return _write_result(job, result_file, final, started, model_file.relative_to(folder), train_seconds, extra)
 
 
-def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
+def _learning_record(job: Job, run_dir: Path, started: float, started_cpu: float | None = None) -> dict[str, Any]:
     """Return a guidance job's evaluation history and its first evaluation at :data:`GUIDANCE_TARGET`.
 
     ``seconds`` count from the job's start (model, env and demonstrations included); ``learning_seconds`` the
-    same without the time spent in evaluations (records of earlier versions lack it: ``None``); ``fires`` are
+    same without the time spent in evaluations (records of earlier versions lack it: ``None``),
+    ``learning_cpu_seconds`` the CPU seconds of the job's process without the evaluations' (what the learning
+    cost, whatever else ran on the machine); ``fires`` are
     training fires, demonstration fires not included (``demo_fires`` says how many came before).
     """
     from sb3_wildfire.runs import load_evaluations
@@ -135,12 +137,16 @@ def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
     evaluations = run_dir / "eval" / "evaluations.npz"
     history = load_evaluations(evaluations) if is_regular_file(evaluations) else []
     hit = next((record for record in history if record["score_mean"] >= GUIDANCE_TARGET), None)
-    evaluating = 0.0
+    evaluating = evaluating_cpu = 0.0
     for record in history:  # the seconds of training alone, at each evaluation
         evaluating += record.get("eval_seconds", float("nan"))
+        evaluating_cpu += record.get("eval_cpu_seconds", float("nan"))
         learning = record["perf_counter"] - started - evaluating
         record["learning_seconds"] = round(learning, 1) if evaluating == evaluating else None
-    keys = ("timesteps", "fires_trained", "score_mean", "score_ci95", "learning_seconds")
+        cpu = record.get("process_time", float("nan")) - (started_cpu if started_cpu is not None else float("nan"))
+        cpu -= evaluating_cpu
+        record["learning_cpu_seconds"] = round(cpu, 1) if cpu == cpu else None  # NaN: not recorded
+    keys = ("timesteps", "fires_trained", "score_mean", "score_ci95", "learning_seconds", "learning_cpu_seconds")
     return {
         "evaluations": [{key: record[key] for key in keys} for record in history],
         "to_target": {
@@ -150,6 +156,7 @@ def _learning_record(job: Job, run_dir: Path, started: float) -> dict[str, Any]:
             "timesteps": hit["timesteps"] if hit else None,
             "seconds": round(hit["perf_counter"] - started, 1) if hit else None,
             "learning_seconds": hit["learning_seconds"] if hit else None,
+            "learning_cpu_seconds": hit["learning_cpu_seconds"] if hit else None,
         },
         "best_evaluation": max((record["score_mean"] for record in history), default=None),
         "demo_fires": job.guidance.get("demo_fires", 0),
