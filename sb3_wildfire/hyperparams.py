@@ -63,20 +63,22 @@ def tuned_dqn_kwargs(total_timesteps: int, grid_size: int = 32, weather: Wildfir
     """Return our DQN settings for the shared MADQN, which reach the paper's 0.90 far sooner (docs/results.md).
 
     Against :data:`PAPER_DQN_KWARGS`: observations scaled to order 1 (:func:`observation_scale`), discount
-    0.90 (not 0.98), batch 128, four gradient steps per vector step (``train_freq=1``), a target network
-    copied every 20,000 timesteps, and exploration decaying linearly from 1.0 to 0.05 over the first 150,000
-    timesteps (hence the dependence on ``total_timesteps``). Network (512-256 ReLU) and learning rate (1e-4)
-    are the paper's.
+    0.90 (not 0.98), one gradient step of batch 512 per vector step (``train_freq=1``) at learning rate 2e-4,
+    a target network copied every 20,000 timesteps, and exploration decaying linearly from 1.0 to 0.05 over
+    the first 150,000 timesteps (hence the dependence on ``total_timesteps``). The network (512-256 ReLU) is
+    the paper's. Version 0.2 took four gradient steps of batch 128 at 1e-4 (the same samples per step): one
+    step of 512 moves more samples per second, most of all on two torch threads (``bench train
+    --versus-previous`` runs both; docs/results.md), and reached 0.90 in fewer fires.
     """
     total_timesteps = check_int("total_timesteps", total_timesteps, 1)
     return {
-        "learning_rate": 1e-4,
+        "learning_rate": 2e-4,
         "gamma": 0.90,
-        "batch_size": 128,
+        "batch_size": 512,
         "buffer_size": 1_000_000,
         "learning_starts": 100,
         "train_freq": 1,
-        "gradient_steps": 4,
+        "gradient_steps": 1,
         "target_update_interval": 20_000,
         "exploration_initial_eps": 1.0,
         "exploration_final_eps": 0.05,
@@ -135,25 +137,28 @@ def _paper_or(preset: str, tuned: dict[str, Any]) -> dict[str, Any]:
 def ppo_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
-    """Return PPO's (and MaskablePPO's) keyword arguments: the shared PPO (IPPO) of MAPPO's settings for ``"tuned"``.
+    """Return PPO's keyword arguments (and MAPPO's but for the critic): the shared PPO (IPPO) for ``"tuned"``.
 
-    ``"tuned"``: 128 steps per slot (5,120 transitions per rollout at the default 40 slots), 2 minibatches,
-    10 epochs, learning rate 5e-4, discount 0.99, GAE 0.95, clip 0.2, entropy 0.01, a separate 512-256 actor
-    and critic over the scaled observations (:func:`observation_scale`), as Yu et al. (2022, "The Surprising
-    Effectiveness of PPO in Cooperative Multi-Agent Games") set MAPPO. ``"paper"``: the paper's network on
-    SB3's defaults.
+    ``"tuned"`` is the best trial of ``sb3-wildfire tune --algo ppo`` (6 trials of 100,000 timesteps, values
+    to 3 significant figures; docs/results.md): 32 steps per slot (1,280 transitions per rollout at the
+    default 40 slots), 2 minibatches, 10 epochs, learning rate 2.67e-4, discount 0.90, GAE 0.92, clip 0.1,
+    entropy 0.0373, value coefficient 0.585, a separate 512-256 actor and critic over the scaled observations
+    (:func:`observation_scale`). The search started from MAPPO's settings (Yu et al., 2022, "The Surprising
+    Effectiveness of PPO in Cooperative Multi-Agent Games": 128 steps, 2 minibatches, 10 epochs, 5e-4,
+    0.99, 0.95, 0.2, 0.01). ``"paper"``: the paper's network on SB3's defaults.
     """
     return _paper_or(
         preset,
         {
-            "n_steps": 128,
-            "batch_size": 128 * DEFAULT_SLOTS // 2,
+            "n_steps": 32,
+            "batch_size": 32 * DEFAULT_SLOTS // 2,
             "n_epochs": 10,
-            "learning_rate": 5e-4,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "clip_range": 0.2,
-            "ent_coef": 0.01,
+            "learning_rate": 2.67e-4,
+            "gamma": 0.90,
+            "gae_lambda": 0.92,
+            "clip_range": 0.1,
+            "ent_coef": 0.0373,
+            "vf_coef": 0.585,
             "policy_kwargs": _scaled_policy(grid_size, weather),
         },
     )
@@ -185,19 +190,37 @@ def mappo_defaults(
 def recurrent_ppo_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
-    """Return RecurrentPPO's keyword arguments: :func:`ppo_defaults` with an LSTM of 128 units before the network."""
-    kwargs = ppo_defaults(preset, total_timesteps, grid_size, weather)
-    kwargs["policy_kwargs"]["lstm_hidden_size"] = 128
-    return kwargs
+    """Return RecurrentPPO's keyword arguments: the best trial of ``tune --algo ppo-lstm`` for ``"tuned"``.
+
+    64 steps per slot, 8 minibatches (320 transitions each at 40 slots), 5 epochs, learning rate 1.04e-3,
+    discount 0.98, GAE 0.95, clip 0.2, entropy 0.024, value coefficient 0.769, an LSTM of 128 units before a
+    separate 512-256 actor and critic over the scaled observations. ``"paper"``: the paper's network on
+    sb3-contrib's defaults.
+    """
+    if preset != "tuned":
+        return {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
+    return {
+        "n_steps": 64,
+        "batch_size": 64 * DEFAULT_SLOTS // 8,
+        "n_epochs": 5,
+        "learning_rate": 1.04e-3,
+        "gamma": 0.98,
+        "gae_lambda": 0.95,
+        "clip_range": 0.2,
+        "ent_coef": 0.024,
+        "vf_coef": 0.769,
+        "policy_kwargs": {**_scaled_policy(grid_size, weather), "lstm_hidden_size": 128},
+    }
 
 
 def a2c_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
-    """Return A2C's keyword arguments: 8 steps per slot, PPO's discount, GAE and entropy for ``"tuned"``.
+    """Return A2C's keyword arguments: for ``"tuned"``, the best trial of ``tune --algo a2c`` (its first).
 
     ``"tuned"``: 8 steps per slot (320 transitions per update at 40 slots), learning rate 5e-4 (SB3's RMSprop),
-    discount 0.99, GAE 0.95, entropy 0.01, a separate 512-256 actor and critic over scaled observations.
+    discount 0.99, GAE 0.95, entropy 0.01, a separate 512-256 actor and critic over scaled observations: the
+    search's starting point (MAPPO's discount, GAE and entropy), which none of its other 5 trials beat.
     """
     return _paper_or(
         preset,
@@ -215,38 +238,43 @@ def a2c_defaults(
 def trpo_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
-    """Return TRPO's keyword arguments: PPO's rollout and critic minibatches, KL target 0.01, for ``"tuned"``."""
-    return _paper_or(
-        preset,
-        {
-            "n_steps": 128,
-            "batch_size": 128 * DEFAULT_SLOTS // 2,
-            "learning_rate": 1e-3,
-            "gamma": 0.99,
-            "gae_lambda": 0.95,
-            "target_kl": 0.01,
-            "n_critic_updates": 10,
-            "policy_kwargs": _scaled_policy(grid_size, weather),
-        },
-    )
+    """Return TRPO's keyword arguments: the best trial of ``tune --algo trpo`` for ``"tuned"``.
+
+    32 steps per slot, the critic's 10 updates per rollout on one minibatch (1,280 transitions at 40 slots),
+    critic learning rate 2.9e-3, KL target 0.05, discount 0.90, GAE 0.98, one 512-256 network shared by actor
+    and critic, over the scaled observations.
+    """
+    if preset != "tuned":
+        return {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
+    return {
+        "n_steps": 32,
+        "batch_size": 32 * DEFAULT_SLOTS,
+        "learning_rate": 2.9e-3,
+        "gamma": 0.90,
+        "gae_lambda": 0.98,
+        "target_kl": 0.05,
+        "n_critic_updates": 10,
+        "policy_kwargs": _scaled_policy(grid_size, weather, separate=False),
+    }
 
 
 def ars_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
-    """Return ARS's keyword arguments: 4 directions, the best 2 kept, a 64-unit network, for ``"tuned"``.
+    """Return ARS's keyword arguments: the best trial of ``tune --algo ars`` for ``"tuned"``.
 
-    ARS evaluates each of its ``2 * n_delta`` candidate policies on whole fires (one drone episode per slot of
-    the default 40), so a small population gets more updates from a budget; sb3-contrib's ARS policy takes no
-    features extractor, so it sees the raw features. ``"paper"``: the paper's 512-256 network on sb3-contrib's defaults.
+    2 directions, both kept, noise 0.05, learning rate 0.009, a network of 64 units. ARS evaluates each of
+    its ``2 * n_delta`` candidate policies on whole fires (one drone episode per slot of the default 40), so a
+    small population gets more updates from a budget; sb3-contrib's ARS policy takes no features extractor,
+    so it sees the raw features. ``"paper"``: the paper's 512-256 network on sb3-contrib's defaults.
     """
     if preset != "tuned":
         return {"policy_kwargs": {"net_arch": [512, 256], "activation_fn": nn.ReLU}}
     return {
-        "n_delta": 4,
+        "n_delta": 2,
         "n_top": 2,
         "delta_std": 0.05,
-        "learning_rate": 0.02,
+        "learning_rate": 0.009,
         "n_eval_episodes": DEFAULT_SLOTS,
         "policy_kwargs": {"net_arch": [64]},
     }
@@ -322,7 +350,7 @@ TUNED_SEARCH_SPACE: dict[str, Any] = {
     "learning_rate": (1e-5, 1e-3),
     "gamma": (0.8, 0.99),
     "exploration_final_eps": (0.01, 0.2),
-    "batch_size": [32, 64, 128, 256],
+    "batch_size": [32, 64, 128, 256, 512],
     "gradient_steps": [1, 2, 4, 8],
     "target_update_interval": [5_000, 10_000, 20_000, 40_000],
 }
@@ -332,7 +360,7 @@ def sample_tuned_madqn_params(trial: Any, n_actions: int, n_envs: int, additiona
     """Sample DQN keyword arguments around our tuned preset (:func:`tuned_dqn_kwargs`), to be merged over it.
 
     Learning rate log-uniform in [1e-5, 1e-3], discount uniform in [0.8, 0.99], the final exploration rate
-    (epsilon still decays from 1.0) uniform in [0.01, 0.2], batch size in {32, 64, 128, 256}, gradient
+    (epsilon still decays from 1.0) uniform in [0.01, 0.2], batch size in {32, 64, 128, 256, 512}, gradient
     steps per vector step in {1, 2, 4, 8} and the target network's copy interval in {5k, 10k, 20k, 40k}
     timesteps (:data:`TUNED_SEARCH_SPACE`). The network, the observation scaling, ``train_freq`` and the
     exploration schedule's length are the preset's, so no ``policy_kwargs`` is returned: rl-zoo3's
@@ -508,23 +536,26 @@ def sample_ars_params(trial: Any, n_actions: int, n_envs: int, additional_args: 
 #: first in a new study, so a search never ends below the preset it started from).
 PRESET_TRIALS: dict[str, dict[str, Any]] = {
     "dqn": {
-        "learning_rate": 1e-4, "gamma": 0.9, "exploration_final_eps": 0.05, "batch_size": 128, "gradient_steps": 4,
+        "learning_rate": 2e-4, "gamma": 0.9, "exploration_final_eps": 0.05, "batch_size": 512, "gradient_steps": 1,
         "target_update_interval": 20_000,
     },
     "ppo": {
-        "n_steps": 128, "n_minibatches": 2, "n_epochs": 10, "learning_rate": 5e-4, "clip_range": 0.2, "ent_coef": 0.01,
-        "vf_coef": 0.5, "gamma": 0.99, "gae_lambda": 0.95, "separate_networks": True,
+        "n_steps": 32, "n_minibatches": 2, "n_epochs": 10, "learning_rate": 2.67e-4, "clip_range": 0.1,
+        "ent_coef": 0.0373, "vf_coef": 0.585, "gamma": 0.9, "gae_lambda": 0.92, "separate_networks": True,
     },
     "a2c": {
         "n_steps": 8, "learning_rate": 5e-4, "ent_coef": 0.01, "vf_coef": 0.5, "gamma": 0.99, "gae_lambda": 0.95,
         "separate_networks": True,
     },
     "trpo": {
-        "n_steps": 128, "n_minibatches": 2, "learning_rate": 1e-3, "target_kl": 0.01, "n_critic_updates": 10,
-        "gamma": 0.99, "gae_lambda": 0.95, "separate_networks": True,
+        "n_steps": 32, "n_minibatches": 1, "learning_rate": 2.9e-3, "target_kl": 0.05, "n_critic_updates": 10,
+        "gamma": 0.9, "gae_lambda": 0.98, "separate_networks": False,
     },
-    "ars": {"n_delta": 4, "keep_all_directions": False, "net_arch": "64", "delta_std": 0.05, "learning_rate": 0.02},
+    "ars": {"n_delta": 2, "keep_all_directions": True, "net_arch": "64", "delta_std": 0.05, "learning_rate": 0.009},
 }  # fmt: skip
 PRESET_TRIALS["qrdqn"] = PRESET_TRIALS["dqn"]
 PRESET_TRIALS["ppo-mask"] = PRESET_TRIALS["ppo"]
-PRESET_TRIALS["ppo-lstm"] = {**PRESET_TRIALS["ppo"], "lstm_hidden_size": 128}
+PRESET_TRIALS["ppo-lstm"] = {
+    "n_steps": 64, "n_minibatches": 8, "n_epochs": 5, "learning_rate": 1.04e-3, "clip_range": 0.2, "ent_coef": 0.024,
+    "vf_coef": 0.769, "gamma": 0.98, "gae_lambda": 0.95, "separate_networks": True, "lstm_hidden_size": 128,
+}  # fmt: skip

@@ -212,7 +212,8 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
     return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
 
 
-#: The tuned DQN's learner settings of version 0.2 (``bench train --versus-previous`` runs them on one thread).
+#: The tuned DQN's learner settings of version 0.2 (``bench train --versus-previous`` runs them on one thread, as
+#: ``sb3-wildfire train`` did by default): four gradient steps of batch 128 at learning rate 1e-4.
 PREVIOUS_DQN_LEARNER: dict[str, Any] = {"batch_size": 128, "gradient_steps": 4, "learning_rate": 1e-4}
 
 
@@ -233,7 +234,7 @@ def bench_train(
     preset: str = "tuned",
     guidance: dict[str, Any] | None = None,
     device: str = "cpu",
-    threads: int = 1,
+    threads: int = 2,
     hyperparams: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run ``sb3-wildfire train`` on its defaults in a temporary folder until an evaluation reaches ``target``.

@@ -54,8 +54,8 @@ def add_bench(commands: Any) -> None:
     parser.add_argument(
         "--versus-previous",
         action="store_true",
-        help="train: also run the tuned DQN learner of version 0.2 (batch 128, 4 gradient steps, one thread), "
-        "alternately, and print the wall-clock ratio",
+        help="train: first run the tuned DQN learner of version 0.2 (4 gradient steps of batch 128 at 1e-4, one "
+        "thread), then today's, and print how many times sooner today's reached the target",
     )
     seconds, timesteps = default_of(bench_vec_env, "seconds"), default_of(bench_dqn, "total_timesteps")
     parser.add_argument("--seconds", type=positive_float, default=seconds, help=f"time per env figure (default: {seconds:g})")
@@ -97,6 +97,8 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         if args.versus_previous:
             from sb3_wildfire.bench import PREVIOUS_DQN_LEARNER, ratio_of
 
+            if guidance or args.preset != "tuned":
+                parser.error("--versus-previous compares the tuned preset's learners: it takes no --preset paper or guide flags")
             previous = bench_train(**common, threads=1, hyperparams=PREVIOUS_DQN_LEARNER)
             today = bench_train(**common, threads=args.threads)
             print(json.dumps({"previous": previous, "today": today, "speed-up": ratio_of(previous, today)}, indent=2))
