@@ -98,7 +98,7 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             from sb3_wildfire.bench import PREVIOUS_DQN_LEARNER, ratio_of
 
             if guidance or args.preset != "tuned":
-                parser.error("--versus-previous compares the tuned preset's learners: it takes no --preset paper nor guide flag")
+                parser.error("--versus-previous compares the tuned learners: it takes no --preset paper nor guide flag")
             previous = bench_train(**common, threads=1, hyperparams=PREVIOUS_DQN_LEARNER)
             today = bench_train(**common, threads=args.threads)
             print(json.dumps({"previous": previous, "today": today, "speed-up": ratio_of(previous, today)}, indent=2))
