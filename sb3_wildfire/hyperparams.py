@@ -164,6 +164,32 @@ def ppo_defaults(
     )
 
 
+def maskable_ppo_defaults(
+    preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
+) -> dict[str, Any]:
+    """Return MaskablePPO's keyword arguments: the best trial of ``tune --algo ppo-mask`` for ``"tuned"``.
+
+    64 steps per slot, one minibatch (2,560 transitions at 40 slots), 20 epochs, learning rate 2.65e-4,
+    discount 0.95, GAE 0.92, clip 0.1, entropy 0.0263, value coefficient 0.526, a separate 512-256 actor and
+    critic over the scaled observations. ``"paper"``: the paper's network on sb3-contrib's defaults.
+    """
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 64,
+            "batch_size": 64 * DEFAULT_SLOTS,
+            "n_epochs": 20,
+            "learning_rate": 2.65e-4,
+            "gamma": 0.95,
+            "gae_lambda": 0.92,
+            "clip_range": 0.1,
+            "ent_coef": 0.0263,
+            "vf_coef": 0.526,
+            "policy_kwargs": _scaled_policy(grid_size, weather),
+        },
+    )
+
+
 def mappo_defaults(
     preset: str, total_timesteps: int, grid_size: int = 32, weather: WildfireConfig | None = None
 ) -> dict[str, Any]:
@@ -554,7 +580,10 @@ PRESET_TRIALS: dict[str, dict[str, Any]] = {
     "ars": {"n_delta": 2, "keep_all_directions": True, "net_arch": "64", "delta_std": 0.05, "learning_rate": 0.009},
 }  # fmt: skip
 PRESET_TRIALS["qrdqn"] = PRESET_TRIALS["dqn"]
-PRESET_TRIALS["ppo-mask"] = PRESET_TRIALS["ppo"]
+PRESET_TRIALS["ppo-mask"] = {
+    "n_steps": 64, "n_minibatches": 1, "n_epochs": 20, "learning_rate": 2.65e-4, "clip_range": 0.1,
+    "ent_coef": 0.0263, "vf_coef": 0.526, "gamma": 0.95, "gae_lambda": 0.92, "separate_networks": True,
+}  # fmt: skip
 PRESET_TRIALS["ppo-lstm"] = {
     "n_steps": 64, "n_minibatches": 8, "n_epochs": 5, "learning_rate": 1.04e-3, "clip_range": 0.2, "ent_coef": 0.024,
     "vf_coef": 0.769, "gamma": 0.98, "gae_lambda": 0.95, "separate_networks": True, "lstm_hidden_size": 128,
