@@ -5,10 +5,11 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: `sb3-wildfire train --algo a2c`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.a2c_defaults), PPO's discount, GAE and entropy, not tuned on this env: 8 steps per
-# slot (320 transitions per update at 40 slots), learning rate 5e-4 (SB3's RMSprop), discount 0.99, GAE 0.95,
-# entropy 0.01; a separate 512-256 ReLU actor and critic over scaled observations (scale='grid').
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo a2c` (sb3_wildfire.hyperparams.a2c_defaults): the first of 6
+# trials of `sb3-wildfire tune --algo a2c` at 100,000 timesteps each (MAPPO's discount, GAE and entropy), which won.
+# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
+# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
+# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6

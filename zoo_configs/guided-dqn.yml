@@ -12,7 +12,7 @@
 # `both` variant of `sb3-wildfire experiment guidance` (the full-map oracle takes half of the exploratory
 # actions and plays 50 demonstration fires into the replay buffer before learning), which scores
 # 0.944 +/- 0.002 over 5 seeds at 300k timesteps (docs/results.md): the paper's 512-256 ReLU
-# network and learning rate 1e-4; discount 0.90; batch 128; four gradient steps per vector step; the target
+# network; learning rate 2e-4; discount 0.90; one gradient step of batch 512 per vector step; the target
 # network copied every 20,000 timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps
 # (exploration_fraction is 150,000 / n_timesteps: change both together); observations scaled to order 1
 # (ScaledObservation with scale='grid': offsets and distances in units of half the grid, at the env's grid
@@ -22,13 +22,13 @@ sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 2e-4
   gamma: 0.9
-  batch_size: 128
+  batch_size: 512
   buffer_size: 1000000
   learning_starts: 100
   train_freq: 1
-  gradient_steps: 4
+  gradient_steps: 1
   target_update_interval: 20000
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05

@@ -6,22 +6,24 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: `sb3-wildfire train --algo ppo-lstm`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.recurrent_ppo_defaults), not tuned on this env: the PPO preset (zoo_configs/ppo.yml:
-# MAPPO's settings, batch_size 2,560 at 40 slots) with an LSTM of 128 units before the separate 512-256 ReLU
-# actor and critic, over scaled observations (scale='grid').
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ppo-lstm` (sb3_wildfire.hyperparams.recurrent_ppo_defaults):
+# the best of 6 trials of `sb3-wildfire tune --algo ppo-lstm` at 100,000 timesteps each.
+# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
+# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
+# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpLstmPolicy'
-  n_steps: 128
-  batch_size: 2560
-  n_epochs: 10
-  learning_rate: !!float 5e-4
-  gamma: 0.99
+  n_steps: 64
+  batch_size: 320
+  n_epochs: 5
+  learning_rate: !!float 1.04e-3
+  gamma: 0.98
   gae_lambda: 0.95
   clip_range: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.024
+  vf_coef: 0.769
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'), lstm_hidden_size=128)"
   monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:

@@ -8,22 +8,24 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: zoo_configs/ppo.yml (the PPO preset, sb3_wildfire.hyperparams.ppo_defaults, which is
-# `sb3-wildfire train --algo ppo-mask`'s default), MAPPO's settings, not tuned on this env: 128 steps per slot,
-# 2 minibatches (batch_size 2,560 at 40 slots), 10 epochs, learning rate 5e-4, discount 0.99, GAE 0.95, clip 0.2,
-# entropy 0.01; a separate 512-256 ReLU actor and critic over scaled observations (scale='grid').
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ppo-mask` (sb3_wildfire.hyperparams.maskable_ppo_defaults):
+# the best of 6 trials of `sb3-wildfire tune --algo ppo-mask` at 100,000 timesteps each.
+# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
+# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
+# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
-  n_steps: 128
+  n_steps: 64
   batch_size: 2560
-  n_epochs: 10
-  learning_rate: !!float 5e-4
-  gamma: 0.99
-  gae_lambda: 0.95
-  clip_range: 0.2
-  ent_coef: 0.01
+  n_epochs: 20
+  learning_rate: !!float 2.65e-4
+  gamma: 0.95
+  gae_lambda: 0.92
+  clip_range: 0.1
+  ent_coef: 0.0263
+  vf_coef: 0.526
   policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
   monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:

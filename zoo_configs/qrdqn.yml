@@ -5,28 +5,25 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: the DQN block, which is `sb3-wildfire train`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.tuned_dqn_kwargs(400_000)), with which QR-DQN scores 0.945 over 5 seeds at 300k
-# timesteps against 0.320 +/- 0.023 for DQN with the paper's settings (docs/results.md): the paper's 512-256 ReLU
-# network and learning rate 1e-4; discount 0.90; batch 128; four gradient steps per vector step; the target
-# network copied every 20,000 timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps
-# (exploration_fraction is 150,000 / n_timesteps: change both together); observations scaled to order 1
-# (ScaledObservation with scale='grid': offsets and distances in units of half the grid, at the env's grid
-# size). Each forest's monitor file gets the fire's score and burned fraction. The paper's own settings are
-# zoo_configs/paper/qrdqn.yml.
-# 25 quantiles (sb3-contrib's default, 200, makes each gradient step ~50x dearer on a CPU: see
-# sb3_wildfire.hyperparams.QRDQN_N_QUANTILES).
+# How this block was tuned: these are `sb3-wildfire train --algo qrdqn`'s defaults (the tuned preset and 25 quantiles,
+# sb3_wildfire.hyperparams.tuned_dqn_kwargs(400_000); docs/results.md): the paper's 512-256 ReLU network;
+# discount 0.90; one gradient step of batch 512 per vector step at learning rate 2e-4 (version 0.2 took four
+# of batch 128 at 1e-4: the same samples, fewer and larger steps); the target network copied every 20,000
+# timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps (exploration_fraction is
+# 150,000 / n_timesteps: change both together); observations scaled to order 1 (ScaledObservation with
+# scale='grid': offsets and distances in units of half the grid, at the env's grid size). Each forest's
+# monitor file gets the fire's score and burned fraction. The paper's own settings are zoo_configs/paper/qrdqn.yml.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 4e5
   policy: 'MlpPolicy'
-  learning_rate: !!float 1e-4
+  learning_rate: !!float 2e-4
   gamma: 0.9
-  batch_size: 128
+  batch_size: 512
   buffer_size: 1000000
   learning_starts: 100
   train_freq: 1
-  gradient_steps: 4
+  gradient_steps: 1
   target_update_interval: 20000
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05

@@ -5,22 +5,23 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: `sb3-wildfire train --algo trpo`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.trpo_defaults), not tuned on this env: PPO's rollout (128 steps per slot) and critic
-# minibatches (batch_size 2,560 at 40 slots), critic learning rate 1e-3 over 10 critic updates, KL target 0.01,
-# discount 0.99, GAE 0.95; a separate 512-256 ReLU actor and critic over scaled observations (scale='grid').
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo trpo` (sb3_wildfire.hyperparams.trpo_defaults): the best of 6
+# trials of `sb3-wildfire tune --algo trpo` at 100,000 timesteps each.
+# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
+# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
+# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
-  n_steps: 128
-  batch_size: 2560
-  learning_rate: !!float 1e-3
-  gamma: 0.99
-  gae_lambda: 0.95
-  target_kl: 0.01
+  n_steps: 32
+  batch_size: 1280
+  learning_rate: !!float 2.9e-3
+  gamma: 0.9
+  gae_lambda: 0.98
+  target_kl: 0.05
   n_critic_updates: 10
-  policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
+  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
   monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:
     grid_size: 32
