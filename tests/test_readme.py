@@ -25,7 +25,7 @@ def test_the_train_in_a_few_lines_snippet_runs(tmp_path, monkeypatch):
     namespace: dict = {}
     exec(compile(short, "README.md", "exec"), namespace)  # the README's own code
     model = namespace["model"]
-    assert model.num_timesteps >= 2_000 and model.gradient_steps == 4 and model.batch_size == 128
+    assert model.num_timesteps >= 2_000 and model.gradient_steps == 1 and model.batch_size == 512
     assert (tmp_path / "madqn.zip").is_file() and list((tmp_path / "runs").rglob("events.out.tfevents.*"))
 
 
