@@ -112,17 +112,20 @@ def test_a_recurrent_policy_is_evaluated_with_its_state_as_a_hand_loop_carrying_
         env = WildfireVecEnv(n_envs=forests, **ENV)
         env.seed(11)
         observations = env.reset()
-        state, starts, scores = None, np.ones(env.num_envs, dtype=bool), {}
+        state, starts, scores, played = None, np.ones(env.num_envs, dtype=bool), {}, []
         while len(scores) < forests:
             actions, new_state = model.predict(observations, state=state, episode_start=starts, deterministic=True)
             state = new_state if carry_state else None
+            played.append(actions.copy())
             observations, _, starts, infos = env.step(actions)
             for forest in np.flatnonzero(starts[::5]).tolist():
                 scores.setdefault(forest, infos[forest * 5]["score"])
-        return sorted(scores.values())
+        return sorted(scores.values()), played
 
-    assert sorted(result.scores.tolist()) == hand_loop(carry_state=True)
-    assert hand_loop(carry_state=True) != hand_loop(carry_state=False)  # the memory changes what it does
+    carried, actions = hand_loop(carry_state=True)
+    assert sorted(result.scores.tolist()) == carried
+    forgetful = hand_loop(carry_state=False)[1]
+    assert any(not np.array_equal(a, b) for a, b in zip(actions, forgetful, strict=False))  # the memory acts
 
 
 def test_a_maskable_policy_gets_the_masks_and_never_leaves_the_grid(tmp_path, monkeypatch):
