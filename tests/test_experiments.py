@@ -91,14 +91,20 @@ def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
 
 def test_an_algorithms_job_records_its_learning_and_the_table_shows_it(tmp_path):
     job = tiny(next(job for job in jobs_for("algorithms", seeds=[0]) if job.algo == "ppo"))
-    job = dataclasses.replace(job, timesteps=1280)  # two rollouts of the preset's 128 steps per slot
+    job = dataclasses.replace(job, timesteps=1280)
+    from sb3_wildfire.hyperparams import default_hyperparams
+
+    preset = default_hyperparams("ppo", "tuned", 1280)
+    rollout = preset["n_steps"] * 5  # one forest of 5 drones
+    rollouts = -(-1280 // rollout)
     (result,) = run_jobs([job], tmp_path)
     assert len(result["evaluations"]) == 4 and result["final_model"]["episodes"] == 6
     assert all(e["learning_seconds"] is not None for e in result["evaluations"])
     seconds = [e["learning_seconds"] for e in result["evaluations"]]
     assert seconds == sorted(seconds) and seconds[-1] < result["train_seconds"]  # the evaluations' time taken out
-    assert result["updates"]["sb3_updates"] == 2 * 10  # PPO counts its epochs: 10 per rollout
-    assert result["updates"]["gradient_steps"] == 2 * 10 * -(-128 * 5 // 2560)  # one minibatch of 640 per epoch
+    assert result["updates"]["sb3_updates"] == rollouts * preset["n_epochs"]  # PPO counts its epochs
+    minibatches = -(-rollout // preset["batch_size"])  # the preset's batch is for 40 slots: one minibatch here
+    assert result["updates"]["gradient_steps"] == rollouts * preset["n_epochs"] * minibatches
     assert set(result["to_target"]) == {
         "target", "reached", "fires", "timesteps", "seconds", "learning_seconds", "learning_cpu_seconds"
     }  # fmt: skip
@@ -106,7 +112,13 @@ def test_an_algorithms_job_records_its_learning_and_the_table_shows_it(tmp_path)
     assert all(c is not None and c > 0 for c in cpu) and cpu == sorted(cpu)
     row = next(line for line in summarize("algorithms", tmp_path).splitlines() if line.startswith("| ppo_tuned |"))
     cells = [cell.strip() for cell in row.strip("|").split("|")]
-    assert cells[1] == "1" and cells[7] == "20" and "(T = " in cells[9]
+    assert cells[1] == "1" and cells[7] == str(result["updates"]["gradient_steps"]) and "(T = " in cells[9]
+    # the sweep's figure, against fires and against learning seconds
+    for x in ("fires", "seconds"):
+        figure = experiments.plot_algorithms(tmp_path, tmp_path / f"algorithms_{x}.png", x=x)
+        assert figure.stat().st_size > 10_000
+    with pytest.raises(ValueError, match="`x` must be one of"):
+        experiments.plot_algorithms(tmp_path, tmp_path / "x.png", x="timesteps")
 
 
 def test_jobs_spread_through_an_optuna_storage(tmp_path):

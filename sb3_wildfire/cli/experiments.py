@@ -69,6 +69,7 @@ def add_experiment(commands: Any) -> None:
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.experiments import (
         load_results,
+        plot_algorithms,
         plot_drones,
         plot_guidance,
         run_jobs,
@@ -95,12 +96,14 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         else:
             run_jobs(jobs, args.output, workers=args.workers, device=args.device, progress_bar=common.on_terminal())
     print(summarize(args.name, args.output))
-    plot = {"drones": plot_drones, "guidance": plot_guidance}.get(args.name)
+    plot = {"algorithms": plot_algorithms, "drones": plot_drones, "guidance": plot_guidance}.get(args.name)
     if plot is not None and load_results(args.name, args.output):
         try:
             print(plot(args.output, Path(args.output) / f"{args.name}.png"))
             if args.name == "guidance":
                 print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
+            if args.name == "algorithms":
+                print(plot_algorithms(args.output, Path(args.output) / "algorithms_seconds.png", x="seconds"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
     return 0
@@ -137,8 +140,8 @@ def _robustness(args: argparse.Namespace) -> int:
 def add_plot(commands: Any) -> None:
     parser = commands.add_parser(
         "plot",
-        help="figures: compare (algorithms over run folders), curves (Fig. 3, from a run), drones (Fig. 5b), "
-        "guidance (learning curves)",
+        help="figures: algorithms (the algorithms sweep's learning curves), compare (algorithms over run folders), "
+        "curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)",
     )
     parser.add_argument("name", choices=PLOTS, help="the figure")
     parser.add_argument(
@@ -152,26 +155,35 @@ def add_plot(commands: Any) -> None:
         "--x",
         choices=tuple(COMPARE_AXES),
         default=None,
-        help="compare: the x axis, fires trained, timesteps or seconds of training (default: fires)",
+        help="compare: the x axis, fires trained, timesteps or seconds of training (default: fires); algorithms: "
+        "fires or seconds (of learning)",
     )
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
-        help=f"drones, guidance: the experiment folder holding drones/ or guidance/ (default: {EXPERIMENTS_FOLDER})",
+        help=f"algorithms, drones, guidance: the experiment folder holding algorithms/, drones/ or guidance/ (default: "
+        f"{EXPERIMENTS_FOLDER})",
     )
-    parser.add_argument(
-        "--output", required=True, help="curves: the folder of the PNGs; compare, drones, guidance: the PNG to write"
-    )
+    parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; the others: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
 
 
 def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments.plots import plot_compare, plot_curves, plot_drones, plot_guidance
+    from sb3_wildfire.experiments.plots import (
+        ALGORITHMS_AXES,
+        plot_algorithms,
+        plot_compare,
+        plot_curves,
+        plot_drones,
+        plot_guidance,
+    )
 
     if args.name != "compare" and args.runs:
         parser.error(f"argument RUN_DIR: only the compare figure takes run folders, got {args.runs} for {args.name}")
-    if args.name != "compare" and args.x is not None:
-        parser.error(f"argument --x: only the compare figure takes it, not {args.name}")
+    if args.name not in ("compare", "algorithms") and args.x is not None:
+        parser.error(f"argument --x: only the compare and algorithms figures take it, not {args.name}")
+    if args.name == "algorithms" and args.x not in (None, *ALGORITHMS_AXES):
+        parser.error(f"argument --x: the algorithms figure takes {list(ALGORITHMS_AXES)}, got {args.x!r}")
     try:
         if args.name == "compare":
             if not args.runs:
@@ -187,6 +199,8 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 print(f"sb3-wildfire: warning: {warning.message}", file=sys.stderr)
         elif args.name == "guidance":
             paths = [plot_guidance(args.results, args.output)]
+        elif args.name == "algorithms":
+            paths = [plot_algorithms(args.results, args.output, x=args.x or "fires")]
         else:
             paths = [plot_drones(args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:

@@ -5,7 +5,7 @@ processes, an Optuna grid over machines), :mod:`.results` tabulates them and :mo
 figures. The names below are importable from here.
 """
 
-from sb3_wildfire.experiments.plots import PLOTS, plot_compare, plot_curves, plot_drones, plot_guidance
+from sb3_wildfire.experiments.plots import PLOTS, plot_algorithms, plot_compare, plot_curves, plot_drones, plot_guidance
 from sb3_wildfire.experiments.results import load_results, summarize
 from sb3_wildfire.experiments.runner import run_job, run_jobs, run_jobs_on_storage, update_counts
 from sb3_wildfire.experiments.sweeps import (
@@ -30,6 +30,7 @@ __all__ = [
     "compared_algos",
     "jobs_for",
     "load_results",
+    "plot_algorithms",
     "plot_compare",
     "plot_curves",
     "plot_drones",

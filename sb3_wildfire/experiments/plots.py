@@ -27,7 +27,7 @@ __all__ = [
 ]
 
 #: The figures ``sb3-wildfire plot`` draws.
-PLOTS = ("compare", "curves", "drones", "guidance")
+PLOTS = ("algorithms", "compare", "curves", "drones", "guidance")
 
 #: The x axes of :func:`plot_compare`: the key of ``evaluations.npz`` each reads, and its label.
 COMPARE_AXES = {
@@ -120,18 +120,7 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
     for axes, preset in zip(panels, PRESETS, strict=True):
         for variant in GUIDANCE_VARIANTS:
             runs = [r["evaluations"] for r in results if r["job"]["config"] == f"{variant}_{preset}"]
-            if not runs:
-                continue
-            curves = [(np.array([e[x] for e in run]), np.array([e["score_mean"] for e in run])) for run in runs]
-            top = min(fires[-1] for fires, _ in curves)
-            low = max(fires[0] for fires, _ in curves)
-            grid = np.linspace(low, top, points) if top > low else np.array([top])
-            values = np.array([np.interp(grid, fires, scores) for fires, scores in curves])
-            mean = values.mean(axis=0)
-            line = axes.plot(grid, mean, label=f"{variant} ({len(runs)} seed{'s' * (len(runs) > 1)})")[0]
-            if len(runs) > 1:
-                half = np.array([mean_ci(column)[1] for column in values.T])
-                axes.fill_between(grid, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+            _draw_band(axes, runs, x, variant, points)
         axes.axhline(GUIDANCE_TARGET, color="gray", linestyle=":", linewidth=1)
         axes.set_title(f"{preset} preset")
         axes.set_xlabel("fires trained" if x == "fires_trained" else "timesteps")
@@ -141,6 +130,71 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
     panels[0].set_ylabel("evaluation score (200 fires)")
     against = "fires trained" if x == "fires_trained" else "timesteps"
     figure.suptitle(f"Heuristic guidance: evaluation score against {against}, mean and 95% band over seeds")
+    figure.tight_layout()
+    return _save(figure, Path(path))
+
+
+def _draw_band(axes: Any, runs: list[list[dict[str, Any]]], x: str, label: str, points: int) -> None:
+    """Draw the mean over ``runs`` (each a list of evaluation records) of the score against ``x``, with its 95% band.
+
+    The curves are interpolated linearly on a common grid of ``points`` values, from the latest first value of
+    ``x`` to the earliest last one; the band (Student t) is drawn with two runs or more. Nothing for no run.
+    """
+    curves = [(np.array([e[x] for e in run], dtype=float), np.array([e["score_mean"] for e in run])) for run in runs]
+    curves = [(xs, scores) for xs, scores in curves if len(xs) and np.all(np.isfinite(xs))]
+    if not curves:
+        return
+    top = min(xs[-1] for xs, _ in curves)
+    low = max(xs[0] for xs, _ in curves)
+    grid = np.linspace(low, top, points) if top > low else np.array([top])
+    values = np.array([np.interp(grid, xs, scores) for xs, scores in curves])
+    mean = values.mean(axis=0)
+    line = axes.plot(grid, mean, label=f"{label} ({len(curves)} seed{'s' * (len(curves) > 1)})")[0]
+    if len(curves) > 1:
+        half = np.array([mean_ci(column)[1] for column in values.T])
+        axes.fill_between(grid, mean - half, mean + half, color=line.get_color(), alpha=0.2)
+
+
+#: The x axes of :func:`plot_algorithms`: the key of the sweep's evaluation records and its label.
+ALGORITHMS_AXES = {
+    "fires": ("fires_trained", "fires trained"),
+    "seconds": ("learning_cpu_seconds", "learning time (CPU s of one thread, evaluations not counted)"),
+}
+
+
+def plot_algorithms(results_dir: str | os.PathLike, path: str | os.PathLike, x: str = "fires", points: int = 60) -> Path:
+    """Draw the ``algorithms`` sweep: evaluation score against fires trained (or learning seconds), per algorithm.
+
+    One panel per weather of the sweep (calm air, then :data:`~sb3_wildfire.experiments.sweeps.COMPARISON_SCENARIO`,
+    where it has results), one line per algorithm with its tuned preset: the mean over seeds of each seed's
+    200-fire evaluation scores with a 95% band over seeds, as :func:`plot_guidance`. ``x="seconds"`` draws
+    them against each job's learning CPU seconds (one torch thread, the evaluations' seconds taken out).
+    Written as PNG, atomically. Needs matplotlib (the ``experiments`` extra).
+    """
+    from sb3_wildfire.common.validation import check_choice
+    from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO, GUIDANCE_TARGET, compared_algos
+
+    check_choice("x", x, ALGORITHMS_AXES)
+    key, label = ALGORITHMS_AXES[x]
+    results = [r for r in load_results("algorithms", results_dir) if r.get("evaluations")]
+    if not results:
+        raise FileNotFoundError(f"no finished algorithms job under {str(Path(results_dir) / 'algorithms')!r}")
+    calm = [r for r in results if not r["job"]["config"].startswith(f"{COMPARISON_SCENARIO}-")]
+    panels_of = [("calm air", calm)] + (
+        [(COMPARISON_SCENARIO, [r for r in results if r not in calm])] if len(calm) < len(results) else []
+    )
+    plt = _pyplot()
+    figure, panels = plt.subplots(1, len(panels_of), figsize=(6.5 * len(panels_of), 4.5), sharey=True, squeeze=False)
+    for axes, (title, rows) in zip(panels[0], panels_of, strict=True):
+        for algo in compared_algos():
+            _draw_band(axes, [r["evaluations"] for r in rows if r["job"]["algo"] == algo], key, algo, points)
+        axes.axhline(GUIDANCE_TARGET, color="gray", linestyle=":", linewidth=1)
+        axes.set_title(title)
+        axes.set_xlabel(label)
+        axes.grid(alpha=0.3)
+        axes.legend(fontsize=8)
+    panels[0][0].set_ylabel("evaluation score (200 fires)")
+    figure.suptitle(f"Every algorithm with its tuned preset: evaluation score against {ALGORITHMS_AXES[x][1].split(' (')[0]}")
     figure.tight_layout()
     return _save(figure, Path(path))
 
