@@ -377,7 +377,9 @@ def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):
     )
     result = run_job(job, tmp_path)
     assert result is not None and len(result["evaluations"]) == 2
-    assert set(result["to_target"]) == {"target", "reached", "fires", "timesteps", "seconds"}
+    assert set(result["to_target"]) == {
+        "target", "reached", "fires", "timesteps", "seconds", "learning_seconds", "learning_cpu_seconds"
+    }  # fmt: skip
     assert result["final_model"]["episodes"] == 3 and result["demo_fires"] == 2
     assert "both_tuned" in summarize("guidance", tmp_path)
     pytest.importorskip("matplotlib")

@@ -565,7 +565,7 @@ def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
     _script("sb3_wildfire.zoo", "push_to_hub", *found, "-orga", "someone", "-n", "30", "-m", "test", cwd=tmp_path, env=hub)
     pushed = tmp_path / "remote" / "someone" / "dqn-sb3_wildfire-Wildfire-v0"
     card = (pushed / "README.md").read_text()
-    assert "**DQN** Agent playing **sb3_wildfire/Wildfire-v0**" in card and "'gradient_steps', 4" in card
+    assert "**DQN** Agent playing **sb3_wildfire/Wildfire-v0**" in card and "'gradient_steps', 1" in card
     assert "mean_reward" in json.loads((pushed / "results.json").read_text())
     assert (pushed / "dqn-sb3_wildfire-Wildfire-v0.zip").is_file() and (pushed / "replay.mp4").stat().st_size > 0
 
