@@ -88,8 +88,10 @@ def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
 
     "learning s" are the CPU seconds of a job's process with the evaluations' taken out (one torch thread per
     job: the wall-clock of a job alone on a core, whatever else ran beside it). "by T s" is the best
-    evaluation each run had within T learning seconds, T being, per weather, the shortest mean learning time
-    of a trained configuration: the score at equal time. Baselines fill the best-model column only.
+    evaluation each run had within T learning seconds (0 for a run with no evaluation by then), T being, per
+    weather, the shortest mean learning time of a configuration that reached 0.90 in at least half of its
+    seeds (the median of the mean learning times where none did): the score at equal time. Baselines fill the
+    best-model column only.
     """
     lines = [
         "| configuration | seeds | best model (mean ± 95% CI) | final model | reached 0.90 | fires to 0.90 | "
@@ -100,11 +102,18 @@ def _summarize_algorithms(by_config: dict[str, list[dict[str, Any]]]) -> str:
     def weather(rows: list[dict[str, Any]]) -> str:
         return json.dumps(rows[0]["job"].get("env_kwargs", {}), sort_keys=True)
 
-    budgets: dict[str, float] = {}  # per weather, the shortest mean training time
+    # per weather, the equal-time budget: the shortest mean learning time of a configuration that reached the
+    # target in at least half of its seeds (without one, the median of the configurations' mean learning times)
+    reaching: dict[str, list[float]] = {}
+    every: dict[str, list[float]] = {}
     for rows in by_config.values():
         times = [t for t in (_last_train_seconds(row) for row in rows) if t is not None]
-        if rows[0]["job"]["algo"] != "baseline" and times:
-            budgets[weather(rows)] = min(budgets.get(weather(rows), float("inf")), float(np.mean(times)))
+        if rows[0]["job"]["algo"] == "baseline" or not times:
+            continue
+        every.setdefault(weather(rows), []).append(float(np.mean(times)))
+        if 2 * sum(bool(row.get("to_target", {}).get("reached")) for row in rows) >= len(rows):
+            reaching.setdefault(weather(rows), []).append(float(np.mean(times)))
+    budgets = {key: min(reaching[key]) if key in reaching else float(np.median(times)) for key, times in every.items()}
     for config, rows in by_config.items():
         best = _mean_ci_text([row["score_mean"] for row in rows], 3)
         if rows[0]["job"]["algo"] == "baseline":
