@@ -189,6 +189,7 @@ def plot_algorithms(results_dir: str | os.PathLike, path: str | os.PathLike, x: 
         for algo in compared_algos():
             _draw_band(axes, [r["evaluations"] for r in rows if r["job"]["algo"] == algo], key, algo, points)
         axes.axhline(GUIDANCE_TARGET, color="gray", linestyle=":", linewidth=1)
+        axes.set_ylim(0.0, 1.0)  # a score; the bands of two seeds reach far beyond it
         axes.set_title(title)
         axes.set_xlabel(label)
         axes.grid(alpha=0.3)
