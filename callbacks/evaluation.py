@@ -210,15 +210,15 @@ class WildfireEvalCallback(BaseCallback):
         )
         self.last_result = result
         mean, half = result.mean_score, result.score_ci95
-        now = time.perf_counter()
+        now, now_cpu = time.perf_counter(), time.process_time()
         record = {
             "timesteps": self.num_timesteps,
             "fires_trained": self._fires_trained,
             "wall_clock_s": now - self._start,  # since this part of the run started
             "train_seconds": self._seconds_before + now - self._start,  # since the run started
             "eval_seconds": now - began,  # this evaluation's own time
-            "process_time": time.process_time(),  # the process's CPU seconds (all its threads) so far
-            "eval_cpu_seconds": time.process_time() - began_cpu,
+            "process_time": now_cpu,  # the process's CPU seconds (all its threads) so far
+            "eval_cpu_seconds": now_cpu - began_cpu,
             "perf_counter": now,
             "score_mean": mean,
             "score_ci95": half,

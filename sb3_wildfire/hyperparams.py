@@ -223,20 +223,21 @@ def recurrent_ppo_defaults(
     separate 512-256 actor and critic over the scaled observations. ``"paper"``: the paper's network on
     sb3-contrib's defaults.
     """
-    if preset != "tuned":
-        return {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
-    return {
-        "n_steps": 64,
-        "batch_size": 64 * DEFAULT_SLOTS // 8,
-        "n_epochs": 5,
-        "learning_rate": 1.04e-3,
-        "gamma": 0.98,
-        "gae_lambda": 0.95,
-        "clip_range": 0.2,
-        "ent_coef": 0.024,
-        "vf_coef": 0.769,
-        "policy_kwargs": {**_scaled_policy(grid_size, weather), "lstm_hidden_size": 128},
-    }
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 64,
+            "batch_size": 64 * DEFAULT_SLOTS // 8,
+            "n_epochs": 5,
+            "learning_rate": 1.04e-3,
+            "gamma": 0.98,
+            "gae_lambda": 0.95,
+            "clip_range": 0.2,
+            "ent_coef": 0.024,
+            "vf_coef": 0.769,
+            "policy_kwargs": {**_scaled_policy(grid_size, weather), "lstm_hidden_size": 128},
+        },
+    )
 
 
 def a2c_defaults(
@@ -270,18 +271,19 @@ def trpo_defaults(
     critic learning rate 2.9e-3, KL target 0.05, discount 0.90, GAE 0.98, one 512-256 network shared by actor
     and critic, over the scaled observations.
     """
-    if preset != "tuned":
-        return {"policy_kwargs": copy.deepcopy(MADQN_POLICY_KWARGS)}
-    return {
-        "n_steps": 32,
-        "batch_size": 32 * DEFAULT_SLOTS,
-        "learning_rate": 2.9e-3,
-        "gamma": 0.90,
-        "gae_lambda": 0.98,
-        "target_kl": 0.05,
-        "n_critic_updates": 10,
-        "policy_kwargs": _scaled_policy(grid_size, weather, separate=False),
-    }
+    return _paper_or(
+        preset,
+        {
+            "n_steps": 32,
+            "batch_size": 32 * DEFAULT_SLOTS,
+            "learning_rate": 2.9e-3,
+            "gamma": 0.90,
+            "gae_lambda": 0.98,
+            "target_kl": 0.05,
+            "n_critic_updates": 10,
+            "policy_kwargs": _scaled_policy(grid_size, weather, separate=False),
+        },
+    )
 
 
 def ars_defaults(

@@ -288,7 +288,7 @@ def objective(
     if guided:
         sampled.update(sample_guidance_params(trial))
     params = merge_hyperparams(params, sampled)
-    trial.set_user_attr("hyperparams", json_ready(merge_hyperparams({}, sampled)))
+    trial.set_user_attr("hyperparams", json_ready(sampled))
     started = time.perf_counter()
     model = ALGOS[algo](ALGORITHMS[algo].policy_class(), env, seed=trial.number, device=device, **params)
     model.learn(timesteps)

@@ -52,8 +52,12 @@ def tiny_run(output, **kwargs):
     return train(**settings)
 
 
-def rewritten_model(tmp_path: Path, name: str, change_data=None, entries=None, compression=zipfile.ZIP_STORED) -> Path:
-    """Write the shipped model with its ``data`` changed and entries replaced or added; return its path.
+def rewritten_model(
+    tmp_path: Path, name: str, change_data=None, entries=None, compression=zipfile.ZIP_STORED, source=None
+) -> Path:
+    """Write the shipped model (or the model zip ``source``) with its ``data`` changed and entries replaced or added.
+
+    Return its path.
 
     ``change_data(data)`` edits the JSON ``data`` in place; ``entries`` maps entry names to new bytes. The file,
     ``tmp_path/NAME.zip``, is what a stranger's crafted or damaged model looks like.
@@ -62,9 +66,10 @@ def rewritten_model(tmp_path: Path, name: str, change_data=None, entries=None, c
 
     path = tmp_path / f"{name}.zip"
     entries = dict(entries or {})
-    with zipfile.ZipFile(sb3_wildfire.pretrained_model_path()) as source, zipfile.ZipFile(path, "w", compression) as target:
-        for item in source.infolist():
-            content = entries.pop(item.filename, source.read(item.filename))
+    original = sb3_wildfire.pretrained_model_path() if source is None else source
+    with zipfile.ZipFile(original) as model, zipfile.ZipFile(path, "w", compression) as target:
+        for item in model.infolist():
+            content = entries.pop(item.filename, model.read(item.filename))
             if item.filename == "data" and change_data is not None:
                 data = json.loads(content)
                 change_data(data)

@@ -171,22 +171,19 @@ class _Plant:
 def test_a_crafted_file_of_a_new_algorithm_runs_no_code(tmp_path, algo):
     import base64
     import pickle
-    import zipfile
+
+    from conftest import rewritten_model
 
     from sb3_wildfire.model_files import ModelFileError
 
     _, run = _train(algo, tmp_path, STEPS if algo != "ars" else 1)
     planted = tmp_path / "planted"
-    crafted = tmp_path / "crafted.zip"
     entry = "weights" if algo == "ars" else "policy_class"
-    with zipfile.ZipFile(run / "final_model.zip") as source, zipfile.ZipFile(crafted, "w") as target:
-        for item in source.infolist():
-            content = source.read(item.filename)
-            if item.filename == "data":
-                data = json.loads(content)
-                data[entry] = {":type:": "x", ":serialized:": base64.b64encode(pickle.dumps(_Plant(planted))).decode()}
-                content = json.dumps(data).encode()
-            target.writestr(item.filename, content)
+
+    def plant(data):
+        data[entry] = {":type:": "x", ":serialized:": base64.b64encode(pickle.dumps(_Plant(planted))).decode()}
+
+    crafted = rewritten_model(tmp_path, "crafted", plant, source=run / "final_model.zip")
     if algo == "ars":  # ARS's weights are rebuilt from the policy's, never unpickled: the file loads
         loaded = load_model(crafted)
         assert torch.equal(loaded.weights, torch.nn.utils.parameters_to_vector(loaded.policy.parameters()).detach())

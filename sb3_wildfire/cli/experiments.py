@@ -60,7 +60,8 @@ def add_experiment(commands: Any) -> None:
     parser.add_argument(
         "--summary-only",
         action="store_true",
-        help="print the table of the finished jobs and exit (drones, guidance also write OUTPUT/NAME.png, with or without it)",
+        help="print the table of the finished jobs and exit (algorithms, drones, guidance also write OUTPUT/NAME.png, with "
+        "or without it)",
     )
     add_device_argument(parser, "each job's learner")
     parser.set_defaults(handler=functools.partial(_experiment, parser))

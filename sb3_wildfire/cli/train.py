@@ -141,6 +141,11 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 2 if args.verbose else 1
+    # what a new run and a resumed one take alike: how it learns and what it shows
+    learning = {
+        "progress_bar": args.progress_bar, "threads": args.threads, "verbose": verbose,
+        "log_interval": args.log_interval, "device": args.device,
+    }  # fmt: skip
     given = [name for name in _NEW_RUN_ONLY if getattr(args, name) is not None]
     given += [field.name for field in ENV_FIELDS if hasattr(args, field.name)]
     given += ["scenario"] if args.scenario is not None else []
@@ -149,29 +154,12 @@ def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             if given:
                 flags = ", ".join("--" + name.replace("_", "-") for name in given)
                 parser.error(f"argument --resume: continues the run with its own settings; drop {flags}")
-            _, run_dir = resume(
-                args.resume,
-                total_timesteps=args.timesteps,
-                progress_bar=args.progress_bar,
-                threads=args.threads,
-                verbose=verbose,
-                log_interval=args.log_interval,
-                device=args.device,
-            )
+            _, run_dir = resume(args.resume, total_timesteps=args.timesteps, **learning)
         else:
             chosen = {name: getattr(args, name) for name in _NEW_RUN_ONLY if getattr(args, name) is not None}
             if args.timesteps is not None:
                 chosen["total_timesteps"] = args.timesteps
-            _, run_dir = train(
-                **chosen,
-                env_kwargs=parse_env_kwargs(parser, args),
-                output=args.output,
-                progress_bar=args.progress_bar,
-                threads=args.threads,
-                verbose=verbose,
-                log_interval=args.log_interval,
-                device=args.device,
-            )
+            _, run_dir = train(**chosen, env_kwargs=parse_env_kwargs(parser, args), output=args.output, **learning)
     except TrainingInterrupted as stop:
         print(
             f"sb3-wildfire: {stop}; continue with: sb3-wildfire train --resume {stop.checkpoint.parent.parent}",
