@@ -14,7 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_wildfire.common.validation import check_int
-from sb3_wildfire.runs import save_checkpoint
+from sb3_wildfire.runs import reward_normalizer_of, save_checkpoint
 
 __all__ = ["RunCheckpointCallback", "StopOnSignalCallback", "UpdateInterrupted"]
 
@@ -168,6 +168,7 @@ class StopOnSignalCallback(BaseCallback):
         optimizer = getattr(model.policy, "optimizer", None)  # ARS has none
         env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
         space_rng = getattr(model.action_space, "_np_random", None)
+        normalizer = reward_normalizer_of(model)
         return {
             "attributes": {
                 name: copy.deepcopy(value)
@@ -178,6 +179,8 @@ class StopOnSignalCallback(BaseCallback):
             # RecurrentPPO's memory of each slot, which its zip leaves out (the training state keeps it)
             "lstm": copy.deepcopy(getattr(model, "_last_lstm_states", None)),
             "optimizer": copy.deepcopy(optimizer.state_dict()) if optimizer is not None else None,
+            # the reward normalization's running statistics and returns (normalize_reward)
+            "reward_normalizer": None if normalizer is None else copy.deepcopy((normalizer.ret_rms, normalizer.returns)),
             "env": copy.deepcopy({name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}),
             "torch": torch.get_rng_state(),
             "numpy": np.random.get_state(),
@@ -195,6 +198,9 @@ class StopOnSignalCallback(BaseCallback):
             model.policy.optimizer.load_state_dict(snapshot["optimizer"])
         if snapshot["lstm"] is not None:
             model._last_lstm_states = snapshot["lstm"]  # type: ignore[attr-defined]
+        if snapshot["reward_normalizer"] is not None:
+            normalizer = reward_normalizer_of(model)
+            normalizer.ret_rms, normalizer.returns = copy.deepcopy(snapshot["reward_normalizer"])
         env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
         for name, value in snapshot["env"].items():
             setattr(env, name, value)

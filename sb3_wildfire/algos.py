@@ -443,7 +443,8 @@ register_algorithm(
     Algorithm(
         "ppo-mask", "sb3_contrib", "MaskablePPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_MASKABLE_POLICIES, policy_modules=("sb3_contrib.common.maskable.",), off_policy=False,
-        defaults="sb3_wildfire.hyperparams:maskable_ppo_defaults", masked=True, sampler=_PPO_SAMPLER,
+        defaults="sb3_wildfire.hyperparams:maskable_ppo_defaults", masked=True,
+        sampler="sb3_wildfire.hyperparams:sample_maskable_ppo_params",
     )
 )  # fmt: skip
 #: MAPPO's policy and extractors (:mod:`sb3_wildfire.mappo`), and the rollout buffer SB3 names for Dict observations.

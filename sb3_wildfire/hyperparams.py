@@ -471,14 +471,15 @@ def _actor_critic(trial: Any, additional_args: dict) -> dict[str, Any]:
     return {"net_arch": {"pi": [512, 256], "vf": [512, 256]} if separate else [512, 256]}
 
 
-def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Sample PPO's (MaskablePPO's) keyword arguments, after rl-zoo3's PPO sampler, the network's shape kept.
+def sample_maskable_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample MaskablePPO's keyword arguments (and RecurrentPPO's but for its LSTM), after rl-zoo3's PPO sampler.
 
     Rollout length per slot in {32, 64, 128, 256}, minibatches per rollout in {1, 2, 4, 8} (the batch size is
     the rollout over them), epochs in {3, 5, 10, 20}, learning rate log-uniform in [1e-5, 3e-3], discount and
     GAE in rl-zoo3's sets, clip range in {0.1, 0.2, 0.3}, entropy coefficient log-uniform in [1e-4, 0.05],
-    value coefficient in [0.25, 1], and whether actor and critic have separate 512-256 networks. The
-    preset's values are in the space. ``n_envs`` is the number of slots (forests x drones).
+    value coefficient in [0.25, 1], and whether actor and critic have separate 512-256 networks (the
+    network's shape is kept). The preset's values are in the space. ``n_envs`` is the number of slots
+    (forests x drones).
     """
     n_steps = trial.suggest_categorical("n_steps", [32, 64, 128, 256])
     minibatches = trial.suggest_categorical("n_minibatches", [1, 2, 4, 8])
@@ -496,9 +497,22 @@ def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: 
     return params
 
 
+def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
+    """Sample the shared PPO's (IPPO's) keyword arguments: :func:`sample_maskable_ppo_params` and reward normalization.
+
+    ``normalize_reward`` in {False, True} trains on rewards over a running estimate of the discounted return's
+    spread (:data:`sb3_wildfire.train.ENV_HYPERPARAMS`), which also puts the critic's targets on a scale of
+    order 1: SB3's PPO has no separate value normalization (PopArt), so this is the one normalization of the
+    value targets the search has.
+    """
+    params = sample_maskable_ppo_params(trial, n_actions, n_envs, additional_args)
+    params["normalize_reward"] = trial.suggest_categorical("normalize_reward", [False, True])
+    return params
+
+
 def sample_recurrent_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
-    """Sample RecurrentPPO's keyword arguments: :func:`sample_ppo_params` and an LSTM of 32, 64 or 128 units."""
-    params = sample_ppo_params(trial, n_actions, n_envs, additional_args)
+    """Sample RecurrentPPO's keyword arguments: :func:`sample_maskable_ppo_params` and an LSTM of 32, 64 or 128 units."""
+    params = sample_maskable_ppo_params(trial, n_actions, n_envs, additional_args)
     params["policy_kwargs"]["lstm_hidden_size"] = trial.suggest_categorical("lstm_hidden_size", [32, 64, 128])
     return params
 
@@ -570,6 +584,7 @@ PRESET_TRIALS: dict[str, dict[str, Any]] = {
     "ppo": {
         "n_steps": 32, "n_minibatches": 2, "n_epochs": 10, "learning_rate": 2.67e-4, "clip_range": 0.1,
         "ent_coef": 0.0373, "vf_coef": 0.585, "gamma": 0.9, "gae_lambda": 0.92, "separate_networks": True,
+        "normalize_reward": False,
     },
     "a2c": {
         "n_steps": 8, "learning_rate": 5e-4, "ent_coef": 0.01, "vf_coef": 0.5, "gamma": 0.99, "gae_lambda": 0.95,

@@ -547,13 +547,26 @@ def _training_env(model: BaseAlgorithm) -> Any:
     return None if env is None else env.unwrapped
 
 
+def reward_normalizer_of(model: BaseAlgorithm) -> Any:
+    """Return the ``VecNormalize`` among the wrappers of ``model``'s env (``normalize_reward``), or ``None``."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+
+    env = model.get_env()
+    while isinstance(env, VecEnvWrapper):
+        if isinstance(env, VecNormalize):
+            return env
+        env = env.venv
+    return None
+
+
 def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
 
     That is the state of the training env (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: its fires,
     drones, generator and episode sums; the model zip holds the last observations), of the random
-    generators training draws from (torch's, NumPy's global one, Python's and the action space's) and a
-    recurrent policy's memory of each slot (RecurrentPPO's LSTM states). Nothing
+    generators training draws from (torch's, NumPy's global one, Python's and the action space's), a
+    recurrent policy's memory of each slot (RecurrentPPO's LSTM states) and the reward normalization's
+    running statistics and discounted returns (``normalize_reward``). Nothing
     is written for another kind of env.
     """
     import random
@@ -574,6 +587,11 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     if lstm is not None:
         for part, (hidden, cell) in zip(("pi", "vf"), (lstm.pi, lstm.vf), strict=True):
             arrays[f"lstm_{part}_hidden"], arrays[f"lstm_{part}_cell"] = hidden.cpu().numpy(), cell.cpu().numpy()
+    normalizer = reward_normalizer_of(model)
+    if normalizer is not None:
+        arrays["reward_rms_mean"], arrays["reward_rms_var"] = normalizer.ret_rms.mean, normalizer.ret_rms.var
+        arrays["reward_rms_count"] = np.asarray(normalizer.ret_rms.count, dtype=np.float64)
+        arrays["reward_returns"] = normalizer.returns
     meta = {
         "n_envs": env.num_envs,
         "sim": _encode(env.sim, "sim", arrays),
@@ -628,6 +646,13 @@ def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     if meta["action_space"] is not None:
         model.action_space.seed(0)  # creates its generator, whose state is then replaced
         model.action_space.np_random.bit_generator.state = meta["action_space"]
+    normalizer = reward_normalizer_of(model)
+    if normalizer is not None and "reward_returns" in arrays:
+        if arrays["reward_returns"].shape != normalizer.returns.shape:
+            raise RunFileError(f"the training state {str(path)!r} holds reward returns of another shape than the env's")
+        normalizer.ret_rms.mean, normalizer.ret_rms.var = arrays["reward_rms_mean"].copy(), arrays["reward_rms_var"].copy()
+        normalizer.ret_rms.count = float(arrays["reward_rms_count"])
+        normalizer.returns = arrays["reward_returns"].copy()
     lstm = getattr(model, "_last_lstm_states", None)
     if lstm is not None and "lstm_pi_hidden" in arrays:
         saved = [arrays[f"lstm_{part}_{kind}"] for part in ("pi", "vf") for kind in ("hidden", "cell")]

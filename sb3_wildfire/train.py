@@ -95,13 +95,15 @@ def _signals_stop() -> Iterator[dict[str, Any]]:
 
 def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None:
     """Refuse unknown keyword arguments, or ones ``train`` sets itself, before any file is written."""
-    accepted = _init_parameters(cls) - {"self", "policy", "env"}
+    accepted = (_init_parameters(cls) - {"self", "policy", "env"}) | set(ENV_HYPERPARAMS)
     reserved = {"seed", "tensorboard_log", "verbose", "device", "_init_setup_model"}
     unknown = sorted(set(params) - accepted)
     if unknown:
         raise ValueError(
             f"`hyperparams` has keys {cls.__name__} does not take: {unknown}; it takes {sorted(accepted - reserved)}"
         )
+    if params.get("normalize_reward") and "gamma" not in accepted:
+        raise ValueError(f"`hyperparams['normalize_reward']` scales discounted returns: {cls.__name__} has no discount")
     clashing = sorted(set(params) & reserved)
     if clashing:
         raise ValueError(f"`hyperparams` must not set {clashing}: train() sets them (use its own arguments)")
@@ -118,6 +120,8 @@ def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None
             check_float(f"hyperparams['{name}']", value, 0.0, low_open=True)
         elif name == "train_freq" and not isinstance(value, (list, tuple)):
             check_int(f"hyperparams['{name}']", value, 1)
+        elif name in ENV_HYPERPARAMS and not isinstance(value, bool):
+            raise ValueError(f"`hyperparams['{name}']` must be True or False, got {value!r}")
 
 
 def _init_parameters(cls: type) -> set[str]:
@@ -131,6 +135,28 @@ def _init_parameters(cls: type) -> set[str]:
         if not any(p.kind == p.VAR_KEYWORD for p in parameters):
             break
     return accepted
+
+
+#: Hyperparameters of the training env rather than of the algorithm: ``normalize_reward`` trains on rewards scaled
+#: by a running estimate of the discounted return's spread (SB3's ``VecNormalize(norm_obs=False, norm_reward=True)``,
+#: rl-zoo3's ``normalize`` without the observations, which the policy scales itself). ``train`` takes them out of
+#: the algorithm's keywords; the run's ``config.json`` keeps them, so a resume wraps its env the same way.
+ENV_HYPERPARAMS = ("normalize_reward",)
+
+
+def wrap_for_hyperparams(env: Any, params: dict[str, Any], cls: type[BaseAlgorithm]) -> Any:
+    """Take :data:`ENV_HYPERPARAMS` out of ``params`` (in place) and return ``env`` wrapped as they ask.
+
+    ``normalize_reward``: SB3's ``VecNormalize`` of the rewards only, discounted with the learner's ``gamma``
+    (``params``'s, else ``cls``'s default).
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    env_params = {name: params.pop(name) for name in ENV_HYPERPARAMS if name in params}
+    if env_params.get("normalize_reward"):
+        gamma = params.get("gamma", inspect.signature(cls).parameters["gamma"].default)
+        env = VecNormalize(env, norm_obs=False, norm_reward=True, gamma=gamma)
+    return env
 
 
 #: Hyperparameters that must be integers >= 1, and floats in [0, 1].
@@ -402,9 +428,10 @@ def _build(
     algo, n_envs, seed = config.algo, config.n_envs, config.seed
     env_kwargs = config.env_kwargs
     start_steps = checkpoint.timesteps if checkpoint else 0
+    params = from_json(config.hyperparams)
     env = ALGORITHMS[algo].wrap_env(WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs))
+    env = wrap_for_hyperparams(env, params, ALGOS[algo])
     if checkpoint is None:
-        params = from_json(config.hyperparams)
         policy, tensorboard_log = ALGORITHMS[algo].policy_class(), str(run_dir / "tb")
         model = ALGOS[algo](policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **params)
     else:

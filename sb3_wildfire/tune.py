@@ -33,7 +33,7 @@ from sb3_wildfire.algos import PRESETS
 from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
-from sb3_wildfire.train import train
+from sb3_wildfire.train import train, wrap_for_hyperparams
 
 #: ``train``'s parameters: a trial trains with the same forests and evaluation fires by default.
 _TRAIN_DEFAULTS = inspect.signature(train).parameters
@@ -289,6 +289,7 @@ def objective(
         sampled.update(sample_guidance_params(trial))
     params = merge_hyperparams(params, sampled)
     trial.set_user_attr("hyperparams", json_ready(sampled))
+    env = wrap_for_hyperparams(env, params, ALGOS[algo])  # normalize_reward, as train() takes it
     started = time.perf_counter()
     model = ALGOS[algo](ALGORITHMS[algo].policy_class(), env, seed=trial.number, device=device, **params)
     model.learn(timesteps)

@@ -273,11 +273,16 @@ def _sampler_over_the_config(sample: Callable[..., dict[str, Any]]) -> Callable[
     key; our samplers take the vector env's slots (forests x drones) and return only the part of
     ``policy_kwargs`` they sample. The returned sampler multiplies ``n_envs`` by the drones of the YAML's
     ``env_kwargs`` and merges the sampled ``policy_kwargs`` over the YAML's (the observation scaling stays).
+    rl-zoo3 wraps the env (its ``normalize``) before it samples, so a sampled env hyperparameter
+    (:data:`sb3_wildfire.train.ENV_HYPERPARAMS`: PPO's ``normalize_reward``) is left out: the zoo's search
+    trains on the rewards as they are, ``sb3-wildfire tune`` searches both.
     """
+    from sb3_wildfire.train import ENV_HYPERPARAMS
 
     def sampler(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
         config = getattr(_TRIAL_CONFIG, "hyperparams", None) or {}
         params = sample(trial, n_actions, n_envs * _n_drones(getattr(_TRIAL_CONFIG, "env_kwargs", None)), additional_args)
+        params = {name: value for name, value in params.items() if name not in ENV_HYPERPARAMS}
         return merge_hyperparams({"policy_kwargs": config["policy_kwargs"]}, params) if "policy_kwargs" in config else params
 
     sampler.__name__ = sampler.__qualname__ = getattr(sample, "__name__", "sampler")

@@ -85,6 +85,44 @@ def test_train_save_load_resume_evaluate_and_render(tmp_path, algo):
     assert config["algo"] == algo and config["resumes"][0]["from_timesteps"] == first
 
 
+def test_reward_normalization_trains_on_scaled_rewards_and_resumes_exactly(tmp_path):
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from sb3_wildfire.runs import reward_normalizer_of
+
+    hyperparams = {**SMALL["ppo"], "normalize_reward": True, "gamma": 0.9}
+    model, run = train(
+        "ppo", n_envs=1, total_timesteps=2 * STEPS, seed=3, env_kwargs=ENV, hyperparams=hyperparams,
+        output=tmp_path / "a", checkpoint_freq=STEPS, eval_freq=0, verbose=0,
+    )  # fmt: skip
+    normalizer = reward_normalizer_of(model)
+    assert isinstance(normalizer, VecNormalize) and not normalizer.norm_obs and normalizer.norm_reward
+    assert normalizer.gamma == 0.9 and normalizer.ret_rms.count == pytest.approx(2 * STEPS, abs=1)  # one per slot-step
+    assert json.loads((run / "config.json").read_text())["hyperparams"]["normalize_reward"] is True
+    # a resume from the first checkpoint wraps the env again, with the statistics of then, and repeats the run
+    copy = tmp_path / "b" / run.name
+    shutil.copytree(run, copy)
+    for file in (copy / "checkpoints").iterdir():
+        if f"_{2 * STEPS}_steps" in file.name:
+            file.unlink()
+    (copy / "final_model.zip").unlink()
+    resumed, _ = resume(copy, verbose=0)
+    for key, value in _weights(model).items():
+        assert torch.equal(resumed.policy.state_dict()[key], value), key
+    again = reward_normalizer_of(resumed)
+    assert again.ret_rms.count == normalizer.ret_rms.count
+    assert np.array_equal(again.ret_rms.var, normalizer.ret_rms.var)
+    assert np.array_equal(again.returns, normalizer.returns)
+
+
+def test_reward_normalization_is_refused_where_it_has_no_meaning(tmp_path):
+    with pytest.raises(ValueError, match=r"normalize_reward.*True or False, got 1"):
+        train("ppo", total_timesteps=64, hyperparams={"normalize_reward": 1}, output=tmp_path, verbose=0)
+    with pytest.raises(ValueError, match=r"normalize_reward.*ARS has no discount"):
+        train("ars", total_timesteps=64, hyperparams={"normalize_reward": True}, output=tmp_path, verbose=0)
+    assert not any(tmp_path.iterdir())
+
+
 def test_ars_counts_one_timestep_per_slot_step(tmp_path):
     # sb3-contrib's ARS adds the number of slots at every per-slot callback of evaluate_policy (5 x too many here)
     model, run = _train("ars", tmp_path, 1)

@@ -98,12 +98,22 @@ def weights(model) -> list[torch.Tensor]:
 
 
 @pytest.mark.parametrize(
-    ("algo", "kill_at", "during_update"),
-    [("dqn", 1_234, False), ("ppo", 1_234, False), ("ppo", 434, True), ("a2c", 1_234, False)],
+    ("algo", "kill_at", "during_update", "normalize_reward"),
+    [
+        ("dqn", 1_234, False, False),
+        ("ppo", 1_234, False, False),
+        ("ppo", 434, True, False),
+        ("ppo", 1_234, False, True),  # the reward normalization's statistics roll back and resume too
+        ("a2c", 1_234, False, False),
+    ],
 )
-def test_a_signal_checkpoints_a_state_that_resumes_to_the_uninterrupted_run(tmp_path, algo, kill_at, during_update):
+def test_a_signal_checkpoints_a_state_that_resumes_to_the_uninterrupted_run(
+    tmp_path, algo, kill_at, during_update, normalize_reward
+):
     # mid-update: an update long enough for the signal to land in it, over a shorter run
     extra: dict = {"n_epochs": 150, "total": 1_000} if during_update else {}
+    if normalize_reward:
+        extra["normalize_reward"] = True
     uninterrupted, _ = train(**settings(algo, tmp_path / "straight", **extra))
     checkpoint = interrupted_run(tmp_path, settings(algo, tmp_path / "killed", **extra), kill_at, during_update)
     steps = int(re.search(r"model_(\d+)_steps", checkpoint.name).group(1))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import subprocess
@@ -362,3 +363,20 @@ def test_a_crafted_journal_is_one_line_and_left_as_it_was(log, tmp_path):
         last = result.stderr.strip().splitlines()[-1]  # argparse's usage, then the error in one line
         assert "error: argument --storage: `storage` journal file" in last and "is damaged or not an Optuna journal" in last
     assert journal.read_text() == log and sorted(p.name for p in tmp_path.iterdir()) == ["crafted.log"]
+
+
+@pytest.mark.parametrize("algo", sorted(PRESET_TRIALS))
+def test_each_preset_trial_is_its_preset_in_the_sampler_space(algo):
+    # the trial a new study runs first must train the algorithm's tuned preset, not a near copy of it
+    from sb3_wildfire.algos import ALGORITHMS, ALGOS
+    from sb3_wildfire.hyperparams import DEFAULT_SLOTS, default_hyperparams, merge_hyperparams
+
+    preset = default_hyperparams(algo, "tuned", 100_000)
+    sampled = ALGORITHMS[algo].load_sampler()(optuna.trial.FixedTrial(PRESET_TRIALS[algo]), 8, DEFAULT_SLOTS, {})
+    if sampled.get("normalize_reward") is False:  # the env as it is: the preset's default
+        del sampled["normalize_reward"]
+    # a key the preset leaves out is sampled at the library's default value; every other key is the preset's
+    defaults = inspect.signature(ALGOS[algo]).parameters
+    extra = {key: sampled[key] for key in set(sampled) - set(preset)}
+    assert extra == {key: defaults[key].default for key in extra}
+    assert merge_hyperparams(preset, sampled) == {**preset, **extra}

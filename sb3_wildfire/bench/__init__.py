@@ -15,7 +15,7 @@ from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.simulator import WildfireSimulator
-from sb3_wildfire.train import train
+from sb3_wildfire.train import train, wrap_for_hyperparams
 
 #: The env's own defaults, so a benchmark measures the model users get.
 _GRID, _DRONES = WildfireConfig().grid_size, WildfireConfig().n_drones
@@ -35,6 +35,7 @@ __all__ = [
     "GRIDS",
     "bench_dqn",
     "bench_grid",
+    "bench_learner",
     "bench_parallel_env",
     "bench_simulator",
     "bench_train",
@@ -169,21 +170,34 @@ def bench_grid(grid_size: int, seconds: float = 3.0, seed: int = 0) -> dict[str,
     }
 
 
-def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int = 0, preset: str = "paper") -> dict[str, float]:
-    """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread.
+def bench_learner(
+    algo: str = "dqn",
+    total_timesteps: int = 50_000,
+    n_envs: int = _FORESTS,
+    seed: int = 0,
+    preset: str = "tuned",
+    threads: int = 1,
+    hyperparams: dict[str, Any] | None = None,
+) -> dict[str, float]:
+    """Train ``algo`` (``preset``, updated by ``hyperparams`` as ``train`` updates it) for ``total_timesteps`` on ``threads``.
 
-    Return the timesteps per second and the env's share of the time. The env is timed by a pass-through
-    ``VecEnvWrapper`` around it, so the share is measured, not estimated.
+    Return the timesteps (slot-steps) per second, the env's share of the time and the seconds. The env is timed by
+    a pass-through ``VecEnvWrapper`` around it (inside the algorithm's own wrapper, if any), so the share is
+    measured, not estimated; no evaluation, no file.
     """
+    from sb3_wildfire.algos import ALGORITHMS, ALGOS
+    from sb3_wildfire.common.validation import check_choice
+
+    check_choice("algo", algo, tuple(ALGORITHMS))
     check_int("total_timesteps", total_timesteps, 1)
     check_int("n_envs", n_envs, 1)
     check_seed("seed", seed, optional=False)
+    check_int("threads", threads, 1)
     import torch
-    from stable_baselines3 import DQN
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.hyperparams import default_hyperparams, merge_hyperparams
 
     class _Timed(VecEnvWrapper):
         def __init__(self, venv) -> None:
@@ -199,17 +213,28 @@ def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int =
             self.seconds += time.perf_counter() - start
             return out
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
+    entry = ALGORITHMS[algo]
+    params = merge_hyperparams(default_hyperparams(algo, preset, total_timesteps), hyperparams or {})
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
     try:
-        env = _Timed(WildfireVecEnv(n_envs=n_envs, seed=seed))
-        model = DQN("MlpPolicy", env, seed=seed, device="cpu", **default_hyperparams("dqn", preset, total_timesteps))
+        timed = _Timed(WildfireVecEnv(n_envs=n_envs, seed=seed))
+        env = wrap_for_hyperparams(entry.wrap_env(timed), params, ALGOS[algo])
+        model = ALGOS[algo](entry.policy_class(), env, seed=seed, device="cpu", **params)
         start = time.perf_counter()
         model.learn(total_timesteps)
         elapsed = time.perf_counter() - start
     finally:
-        torch.set_num_threads(threads)
-    return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": env.seconds / elapsed, "seconds": elapsed}
+        torch.set_num_threads(previous)
+    return {"timesteps_per_s": model.num_timesteps / elapsed, "env_share": timed.seconds / elapsed, "seconds": elapsed}
+
+
+def bench_dqn(total_timesteps: int = 50_000, n_envs: int = _FORESTS, seed: int = 0, preset: str = "paper") -> dict[str, float]:
+    """Train the MADQN (``preset`` "paper" or "tuned") for ``total_timesteps`` with one torch thread.
+
+    Return the timesteps per second and the env's share of the time (:func:`bench_learner` of DQN).
+    """
+    return bench_learner("dqn", total_timesteps, n_envs, seed, preset, threads=1)
 
 
 #: The tuned DQN's learner settings of version 0.2 (``bench train --versus-previous`` runs them on one thread, as

@@ -26,12 +26,17 @@ __all__ = ["add_bench"]
 
 
 def add_bench(commands: Any) -> None:
+    from sb3_wildfire.algos import algo_names
     from sb3_wildfire.bench import bench_dqn, bench_train, bench_vec_env
 
     parser = commands.add_parser(
-        "bench", help="throughput of the envs and of DQN (env, the default), or time to a 0.90 MADQN (train)"
+        "bench",
+        help="throughput of the envs and of DQN (env, the default), time to a 0.90 MADQN (train), or each "
+        "algorithm's learner on one and two threads (learner)",
     )
-    parser.add_argument("what", nargs="?", choices=["env", "train"], default="env", help="what to measure (default: env)")
+    parser.add_argument(
+        "what", nargs="?", choices=["env", "train", "learner"], default="env", help="what to measure (default: env)"
+    )
     add_device_argument(parser, "the learner (train)")
     target, preset, seed = (
         default_of(bench_train, "target"),
@@ -65,6 +70,20 @@ def add_bench(commands: Any) -> None:
         default=timesteps,
         help=f"timesteps of the DQN measurement (default: {timesteps})",
     )
+    parser.add_argument(
+        "--algo",
+        nargs="+",
+        choices=algo_names(),
+        default=None,
+        metavar="ALGO",
+        help=f"learner: the algorithms to measure, of {', '.join(algo_names())} (default: all)",
+    )
+    parser.add_argument(
+        "--learner-timesteps",
+        type=int_at_least(1000),
+        default=20_000,
+        help="learner: timesteps of each measurement (default: 20000)",
+    )
     n_drones = WildfireConfig().n_drones
     parser.add_argument(
         "--n-drones", type=int_at_least(1), default=n_drones, help=f"env: drones per forest (default: {n_drones})"
@@ -91,6 +110,20 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         bench_vec_env,
     )
 
+    if args.what == "learner":
+        from sb3_wildfire.algos import algo_names
+        from sb3_wildfire.bench import bench_learner
+
+        forests = default_of(bench_learner, "n_envs")
+        print(f"Each algorithm's tuned preset, {forests} forests, {args.learner_timesteps} timesteps, no evaluation")
+        print(f"{'algorithm':>10} {'slot-steps/s, 1 thread':>23} {'2 threads':>10} {'2 / 1':>6} {'env share, 1':>13}")
+        for algo in args.algo or algo_names():
+            one, two = (bench_learner(algo, args.learner_timesteps, threads=n, seed=args.seed) for n in (1, 2))
+            print(
+                f"{algo:>10} {one['timesteps_per_s']:>23,.0f} {two['timesteps_per_s']:>10,.0f} "
+                f"{two['timesteps_per_s'] / one['timesteps_per_s']:>6.2f} {100 * one['env_share']:>12.1f}%"
+            )
+        return 0
     if args.what == "train":
         guidance = {name: getattr(args, name) for name in GUIDE_FLAGS if getattr(args, name) is not None}
         common = {"target": args.target, "seed": args.seed, "preset": args.preset, "device": args.device}
