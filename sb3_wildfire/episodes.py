@@ -11,7 +11,7 @@ from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.global_state import observes_global_state, slot_states
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 from sb3_wildfire.envs.render import overlay
-from sb3_wildfire.evaluation import takes_action_masks
+from sb3_wildfire.evaluation import scaled_for, takes_action_masks
 
 __all__ = ["play_episode", "record_episode"]
 
@@ -27,7 +27,8 @@ def play_episode(
     """Play one fire on the PettingZoo env with ``model.predict`` acting for every drone, a frame at a time.
 
     A recurrent policy carries its state through the fire; a masked one (MaskablePPO) gets each drone's
-    ``action_mask`` info.
+    ``action_mask`` info; a model with a grid-relative observation scale acts scaled for this grid while it
+    plays (:func:`~sb3_wildfire.torch_layers.rescaled`, with a warning naming both grids).
 
     Yields each ``rgb_array`` frame (the first one before any move) with the info of ``drone_0`` at that
     step (``score``, ``episode_length``, ...), so a writer can take the frames as they come and the
@@ -40,6 +41,14 @@ def play_episode(
 
 
 def _frames(
+    env: WildfireParallelEnv, model: Any, seed: int | None, deterministic: bool, annotate: bool
+) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
+    """Yield the frames of :func:`play_episode` with ``model`` scaled for the env's grid (a grid-relative scale)."""
+    with scaled_for(model, env.config):
+        yield from _play(env, model, seed, deterministic, annotate)
+
+
+def _play(
     env: WildfireParallelEnv, model: Any, seed: int | None, deterministic: bool, annotate: bool
 ) -> Iterator[tuple[np.ndarray, dict[str, Any]]]:
     """Yield the frames of :func:`play_episode`, with ``drone_0``'s info at each."""

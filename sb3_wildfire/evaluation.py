@@ -7,6 +7,7 @@ slot at a quota of episodes; here the unit is the fire (one forest's episode). E
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -31,6 +32,7 @@ __all__ = [
     "component_means",
     "evaluate",
     "mean_ci",
+    "scaled_for",
 ]
 
 #: Default seed of evaluation fires, distinct from the default training seed 0.
@@ -203,6 +205,18 @@ def component_means(summary: dict[str, Any]) -> dict[str, float]:
     }
 
 
+def scaled_for(model: Any, config: WildfireConfig) -> contextlib.AbstractContextManager[int | None]:
+    """Return a context in which ``model`` acts scaled for ``config``'s grid (:func:`sb3_wildfire.torch_layers.rescaled`).
+
+    A model without a torch ``policy`` (a heuristic) gets a context that changes nothing, and torch is not imported.
+    """
+    if getattr(model, "policy", None) is None:
+        return contextlib.nullcontext()
+    from sb3_wildfire.torch_layers import rescaled
+
+    return rescaled(model, config)
+
+
 def takes_action_masks(model: Any) -> bool:
     """Say whether ``model.predict`` takes ``action_masks`` (sb3-contrib's MaskablePPO)."""
     import inspect
@@ -230,7 +244,9 @@ def evaluate(
     As SB3's ``evaluate_policy``, every call of ``predict`` gets the state it returned last and each slot's
     episode start, so a recurrent policy (RecurrentPPO) carries its memory through a fire and starts afresh
     at the next; a policy whose ``predict`` takes ``action_masks`` (MaskablePPO) gets the env's
-    ``action_masks()`` (a move off the grid masked) at every step.
+    ``action_masks()`` (a move off the grid masked) at every step. A model whose observation scale is
+    grid-relative (the tuned presets', the shipped models') acts scaled for the env's grid while it is
+    evaluated, with a warning naming both grids (:func:`scaled_for`); it is left as it was.
 
     :param model: an SB3 model or anything with its ``predict(observation, state=None, episode_start=None,
         deterministic=False)`` (:class:`Predictor`)
@@ -262,33 +278,36 @@ def evaluate(
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
     env = wrap_for(model, env)  # type: ignore[assignment]  # a MAPPO model observes the forest's state too
     check_model_fits(model, env.observation_space, env.action_space, env.config)
-    n_forests, n_drones = env.n_forests, env.n_drones
-    quota = np.full(n_forests, n_episodes // n_forests)
-    quota[: n_episodes % n_forests] += 1
-    done = np.zeros(n_forests, dtype=np.int64)
-    names = env.reward_names
-    scores, lengths, returns, components = [], [], [], []
-    if seed is not None:
-        env.seed(seed)
-    observations = env.reset()
-    masked = takes_action_masks(model)
-    state, starts = None, np.ones(env.num_envs, dtype=bool)
-    bar = tqdm(total=n_episodes, unit="fire", desc="evaluate", disable=not progress_bar, leave=False)
-    while np.any(done < quota):
-        masks = {"action_masks": env.action_masks()} if masked else {}
-        actions, state = model.predict(observations, state=state, episode_start=starts, deterministic=deterministic, **masks)
-        observations, _, starts, infos = env.step(actions)
-        for slot in np.flatnonzero(starts[::n_drones]).tolist():
-            forest_slots = range(slot * n_drones, (slot + 1) * n_drones)
-            if done[slot] >= quota[slot]:
-                continue
-            done[slot] += 1
-            bar.update(1)
-            info = infos[slot * n_drones]
-            scores.append(info["score"])
-            lengths.append(info["episode_length"])
-            returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
-            components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in names])
+    with scaled_for(model, env.config):  # a grid-relative scale follows the env's grid
+        n_forests, n_drones = env.n_forests, env.n_drones
+        quota = np.full(n_forests, n_episodes // n_forests)
+        quota[: n_episodes % n_forests] += 1
+        done = np.zeros(n_forests, dtype=np.int64)
+        names = env.reward_names
+        scores, lengths, returns, components = [], [], [], []
+        if seed is not None:
+            env.seed(seed)
+        observations = env.reset()
+        masked = takes_action_masks(model)
+        state, starts = None, np.ones(env.num_envs, dtype=bool)
+        bar = tqdm(total=n_episodes, unit="fire", desc="evaluate", disable=not progress_bar, leave=False)
+        while np.any(done < quota):
+            masks = {"action_masks": env.action_masks()} if masked else {}
+            actions, state = model.predict(
+                observations, state=state, episode_start=starts, deterministic=deterministic, **masks
+            )
+            observations, _, starts, infos = env.step(actions)
+            for slot in np.flatnonzero(starts[::n_drones]).tolist():
+                forest_slots = range(slot * n_drones, (slot + 1) * n_drones)
+                if done[slot] >= quota[slot]:
+                    continue
+                done[slot] += 1
+                bar.update(1)
+                info = infos[slot * n_drones]
+                scores.append(info["score"])
+                lengths.append(info["episode_length"])
+                returns.append(sum(infos[i]["episode"]["r"] for i in forest_slots))
+                components.append([sum(infos[i]["episode_components"][key] for i in forest_slots) for key in names])
     bar.close()
     return EvaluationResult(
         scores=np.asarray(scores, dtype=np.float64),

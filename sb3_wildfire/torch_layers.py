@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
+import warnings
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 import torch
 from gymnasium import spaces
@@ -11,7 +16,11 @@ from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_FEATURES
 
-__all__ = ["ScaledObservation", "grid_scale", "observation_scale"]
+__all__ = ["GRID_FEATURES", "ScaledObservation", "grid_scale", "observation_scale", "rescale_for", "rescaled"]
+
+#: The features measured in cells (a drone's offsets and distances, features 0-4): a grid-relative scale
+#: gives them the factor ``2 / grid_size`` of the grid the model acts on.
+GRID_FEATURES = 5
 
 
 def observation_scale(grid_size: int = 32, weather: WildfireConfig | None = None) -> list[float]:
@@ -22,7 +31,7 @@ def observation_scale(grid_size: int = 32, weather: WildfireConfig | None = None
     of 10 m/s, the moisture and the slope as they are.
     """
     grid_size = check_int("grid_size", grid_size, 1)
-    scale = [2.0 / grid_size] * 5 + [1.0] * 10
+    scale = [2.0 / grid_size] * GRID_FEATURES + [1.0] * (N_FEATURES - GRID_FEATURES)
     if weather is not None and weather.weather_features:
         scale += [0.1] * (2 * weather.wind_on) + [1.0] * weather.moisture_on + [1.0] * (2 * weather.terrain_on)
     return scale
@@ -46,14 +55,40 @@ def grid_scale(observation_space: spaces.Space) -> list[float]:
     return observation_scale(round(float(observation_space.high[0])) + 1)
 
 
+def _space_grid(observation_space: spaces.Space) -> int | None:
+    """Return the grid size a drone's observation space is of (its first offset is at most ``grid_size - 1``)."""
+    if not isinstance(observation_space, spaces.Box) or len(observation_space.shape) != 1:
+        return None
+    if observation_space.shape[0] < N_FEATURES or not np.isfinite(observation_space.high[0]):
+        return None
+    return round(float(observation_space.high[0])) + 1
+
+
+def _is_grid_relative(scale: list[float], grid_size: int | None) -> bool:
+    """Say whether ``scale`` holds the tuned preset's factors of the paper's features at ``grid_size``."""
+    if grid_size is None or len(scale) < N_FEATURES:
+        return False
+    expected = np.asarray(observation_scale(grid_size), dtype=np.float32)
+    return bool(np.array_equal(np.asarray(scale[:N_FEATURES], dtype=np.float32), expected))
+
+
 class ScaledObservation(FlattenExtractor):
     """Flatten, then multiply each feature by a fixed scale (saved with the model, so ``DQN.load`` restores it).
+
+    A scale is *grid-relative* when its factors of the paper's 15 features are the tuned preset's at the grid
+    of ``observation_space`` (:func:`observation_scale`: ``2 / grid_size`` for the offsets and distances, 1
+    for the rest; weather factors may follow): what ``scale="grid"`` and every tuned preset give, and what
+    the shipped models hold. Such a model acts on another grid with its offsets in units of half that grid:
+    :func:`rescale_for` sets them (``evaluate`` and ``play_episode`` do it for their env). Any other scale
+    is fixed.
 
     :param observation_space: the observation space
     :param scale: one factor per feature (default: all 1), or ``"grid"`` for the tuned preset's factors of
         the paper's 15 features at the space's grid size (:func:`grid_scale`; what ``zoo_configs/dqn.yml``
         uses, so that ``--env-kwargs grid_size:N`` scales right)
     """
+
+    scale: torch.Tensor
 
     def __init__(self, observation_space: spaces.Space, scale: list[float] | str | None = None) -> None:
         super().__init__(observation_space)
@@ -66,6 +101,85 @@ class ScaledObservation(FlattenExtractor):
         if len(scale) != size:
             raise ValueError(f"`scale` must have {size} factors, one per feature, got {len(scale)}")
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
+        #: whether the offsets' factors follow the grid acted on (see the class docstring)
+        self.grid_relative = _is_grid_relative(scale, _space_grid(observation_space))
+
+    @property
+    def grid_size(self) -> int | None:
+        """The grid the offsets and distances are scaled for now (``None``: the scale is not grid-relative)."""
+        return round(2.0 / float(self.scale[0])) if self.grid_relative else None
+
+    def rescale(self, grid_size: int) -> None:
+        """Scale the offsets and distances for ``grid_size`` (a grid-relative scale only; the others' factors stay)."""
+        grid_size = check_int("grid_size", grid_size, 1)
+        if not self.grid_relative:
+            raise ValueError("this ScaledObservation's scale is not grid-relative: its factors are fixed")
+        factors = torch.as_tensor(observation_scale(grid_size)[:GRID_FEATURES], dtype=torch.float32)
+        with torch.no_grad():
+            self.scale[:GRID_FEATURES] = factors.to(self.scale.device)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         return self.flatten(observations) * self.scale
+
+
+def _grid_of(where: Any) -> int:
+    """Return the grid size of ``where``: an int, a :class:`WildfireConfig`, or an env with a ``config``."""
+    if isinstance(where, WildfireConfig):
+        return where.grid_size
+    config = getattr(where, "config", None)
+    if config is None:
+        config = getattr(getattr(where, "unwrapped", None), "config", None)
+    if isinstance(config, WildfireConfig):
+        return config.grid_size
+    if isinstance(where, (bool, np.bool_)) or not isinstance(where, (int, np.integer)):
+        raise TypeError(f"`env` must be a grid size (int), a WildfireConfig or a wildfire env, got {type(where).__name__}")
+    return check_int("grid_size", int(where), 1)
+
+
+def rescale_for(model: Any, env: Any) -> int | None:
+    """Set the grid-relative observation scales of ``model``'s policy for the grid of ``env``, in place.
+
+    Every :class:`ScaledObservation` of the policy whose scale is grid-relative (the online and target
+    networks', an actor's and a critic's) gets the offsets' factors ``2 / grid_size`` of the new grid; the
+    other factors (the help flag, the temperatures, the weather) and any fixed scale are left as they are.
+    On the grid the model is scaled for, nothing changes. Calling it again with the returned grid undoes it.
+
+    :param model: an SB3 model (anything with a torch ``policy``), or a policy itself
+    :param env: the grid size, a :class:`~sb3_wildfire.envs.config.WildfireConfig`, or a wildfire env
+        (:class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`, the PettingZoo env) whose grid to scale for
+    :return: the grid the model was scaled for before, or ``None`` when nothing changed
+    """
+    grid_size = _grid_of(env)
+    policy = getattr(model, "policy", model)
+    if not isinstance(policy, torch.nn.Module):  # a heuristic policy: nothing to rescale
+        return None
+    before = None
+    for module in policy.modules():
+        if isinstance(module, ScaledObservation) and module.grid_relative and module.grid_size != grid_size:
+            before = module.grid_size if before is None else before
+            module.rescale(grid_size)
+    return before
+
+
+@contextlib.contextmanager
+def rescaled(model: Any, env: Any) -> Iterator[int | None]:
+    """Act with ``model`` rescaled for the grid of ``env`` (:func:`rescale_for`) inside the block, then as before.
+
+    A model rescaled warns once, naming both grids. The block gets the grid the model was scaled for before
+    (``None``: nothing changed). What :func:`~sb3_wildfire.evaluation.evaluate` and
+    :func:`~sb3_wildfire.episodes.play_episode` do, so a model trained on one grid acts on another.
+    """
+    grid_size = _grid_of(env)
+    before = rescale_for(model, grid_size)
+    if before is not None:
+        warnings.warn(
+            f"the model's observation scale is grid-relative: its offsets and distances are rescaled from grid {before} "
+            f"to grid {grid_size} (sb3_wildfire.torch_layers.rescale_for)",
+            UserWarning,
+            stacklevel=3,  # past contextlib's __enter__: the `with` line
+        )
+    try:
+        yield before
+    finally:
+        if before is not None:
+            rescale_for(model, before)

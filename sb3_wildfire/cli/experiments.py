@@ -31,8 +31,9 @@ def add_experiment(commands: Any) -> None:
     )
     parser.add_argument(
         "name",
-        choices=(*EXPERIMENTS, "robustness"),
-        help="the experiment (robustness scores the shipped model and the weather sweep's models: run weather first)",
+        choices=(*EXPERIMENTS, "robustness", "transfer"),
+        help="the experiment (robustness scores the shipped model and the weather sweep's models: run weather first; "
+        "transfer scores models on every grid and team size)",
     )
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(default_of(jobs_for, "seeds"))
@@ -47,7 +48,33 @@ def add_experiment(commands: Any) -> None:
         "--timesteps", type=int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
     )
     parser.add_argument(
-        "--final-episodes", type=int_at_least(1), default=final, help=f"fires scoring each model (default: {final})"
+        "--final-episodes",
+        "--episodes",
+        dest="final_episodes",
+        type=int_at_least(1),
+        default=final,
+        help=f"fires scoring each model (robustness: each point; transfer: each cell and policy) (default: {final})",
+    )
+    parser.add_argument(
+        "--model",
+        action="append",
+        default=None,
+        metavar="MODEL",
+        help="transfer: a model .zip to score, labelled by its file name (repeat for more; default: the shipped calm model)",
+    )
+    parser.add_argument(
+        "--grid-sizes",
+        type=int_at_least(1),
+        nargs="+",
+        default=None,
+        help="transfer: the grid sizes (default: the whole matrix's)",
+    )
+    parser.add_argument(
+        "--team-sizes",
+        type=int_at_least(1),
+        nargs="+",
+        default=None,
+        help="transfer: the numbers of drones (default: the whole matrix's)",
     )
     workers = default_of(run_jobs, "workers")
     parser.add_argument("--workers", type=int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
@@ -78,6 +105,11 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         summarize,
     )
 
+    if args.name == "transfer":
+        return _transfer(args)
+    for flag in ("model", "grid_sizes", "team_sizes"):
+        if getattr(args, flag) is not None:
+            parser.error(f"argument --{flag.replace('_', '-')}: only the transfer experiment takes it, not {args.name}")
     if args.name == "robustness":
         return _robustness(args)
     jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
@@ -138,11 +170,49 @@ def _robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _transfer(args: argparse.Namespace) -> int:
+    """Score the transfer matrix (evaluations only), print its table, write it as CSV and draw its heatmap."""
+    from sb3_wildfire.experiments.plots import plot_transfer
+    from sb3_wildfire.experiments.transfer import (
+        GRID_SIZES,
+        TEAM_SIZES,
+        load_transfer,
+        run_transfer,
+        transfer_csv,
+        transfer_table,
+    )
+
+    try:
+        if args.summary_only:
+            results = load_transfer(args.output)
+        else:
+            results = run_transfer(
+                args.output,
+                args.final_episodes,
+                models=args.model,
+                grid_sizes=args.grid_sizes or GRID_SIZES,
+                team_sizes=args.team_sizes or TEAM_SIZES,
+                verbose=0,
+            )
+    except (FileNotFoundError, ValueError) as error:
+        return fail(str(error).strip("'\""))
+    print(transfer_table(results))
+    folder = Path(args.output) / "transfer"
+    (folder / "results.csv").write_text(transfer_csv(results))
+    print(folder / "results.csv")
+    try:
+        print(plot_transfer(results, folder / "transfer.png"))
+    except ImportError as error:  # the table is the result; the figure needs an extra
+        print(f"no figure: {error}", file=sys.stderr)
+    return 0
+
+
 def add_plot(commands: Any) -> None:
     parser = commands.add_parser(
         "plot",
         help="figures: algorithms (the algorithms sweep's learning curves), compare (algorithms over run folders), "
-        "curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves)",
+        "curves (Fig. 3, from a run), drones (Fig. 5b), guidance (learning curves), transfer (a model less the oracle on "
+        "every grid and team)",
     )
     parser.add_argument("name", choices=PLOTS, help="the figure")
     parser.add_argument(
@@ -162,8 +232,8 @@ def add_plot(commands: Any) -> None:
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
-        help=f"algorithms, drones, guidance: the experiment folder holding algorithms/, drones/ or guidance/ (default: "
-        f"{EXPERIMENTS_FOLDER})",
+        help=f"algorithms, drones, guidance, transfer: the experiment folder holding algorithms/, drones/, guidance/ or "
+        f"transfer/ (default: {EXPERIMENTS_FOLDER})",
     )
     parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; the others: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
@@ -177,6 +247,7 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         plot_curves,
         plot_drones,
         plot_guidance,
+        plot_transfer,
     )
 
     if args.name != "compare" and args.runs:
@@ -202,6 +273,8 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
             paths = [plot_guidance(args.results, args.output)]
         elif args.name == "algorithms":
             paths = [plot_algorithms(args.results, args.output, x=args.x or "fires")]
+        elif args.name == "transfer":
+            paths = [plot_transfer(args.results, args.output)]
         else:
             paths = [plot_drones(args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:

@@ -23,11 +23,12 @@ __all__ = [
     "plot_curves",
     "plot_drones",
     "plot_guidance",
+    "plot_transfer",
     "run_folders",
 ]
 
 #: The figures ``sb3-wildfire plot`` draws.
-PLOTS = ("algorithms", "compare", "curves", "drones", "guidance")
+PLOTS = ("algorithms", "compare", "curves", "drones", "guidance", "transfer")
 
 #: The x axes of :func:`plot_compare`: the key of ``evaluations.npz`` each reads, and its label.
 COMPARE_AXES = {
@@ -426,5 +427,44 @@ def plot_compare(
     axes.set_title(f"Evaluation score against {label}: mean and 95% band over seeds")
     axes.legend()
     axes.grid(alpha=0.3)
+    figure.tight_layout()
+    return _save(figure, Path(path))
+
+
+def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = None) -> Path:
+    """Draw the transfer matrix: a model's score minus the full-map oracle's at each grid and team size; write a PNG.
+
+    ``results`` is what :func:`~sb3_wildfire.experiments.transfer.run_transfer` returns, its ``results.json``
+    or the experiments folder holding ``transfer/``; ``model`` is the label of the model drawn (default: the
+    first). Cells where the model beats the oracle are blue, where it trails red; each cell is written with
+    its difference, and the grid and team the shipped models were trained on (32, 5) are outlined.
+    """
+    from sb3_wildfire.experiments.transfer import BASELINES, load_transfer, score_matrix
+
+    results = load_transfer(results)
+    models = [label for label in results.get("models", {}) if label not in BASELINES]
+    if not models:
+        raise ValueError("the transfer results hold no model")
+    model = models[0] if model is None else model
+    if model not in models:
+        raise ValueError(f"`model` must be one of the results' models {models}, got {model!r}")
+    grids = sorted({cell["grid_size"] for cell in results["cells"]})
+    teams = sorted({cell["n_drones"] for cell in results["cells"]})
+    difference = score_matrix(results, model, "full-map oracle")
+    plt = _pyplot()
+    figure, axes = plt.subplots(figsize=(7, 5.5))
+    bound = max(float(np.nanmax(np.abs(difference))) if np.isfinite(difference).any() else 0.0, 0.01)
+    image = axes.imshow(difference, cmap="RdBu", vmin=-bound, vmax=bound, origin="lower", aspect="auto")
+    for row, column in np.ndindex(difference.shape):
+        if np.isfinite(difference[row, column]):
+            axes.text(column, row, f"{difference[row, column]:+.3f}", ha="center", va="center", fontsize=8)
+    if 32 in grids and 5 in teams:
+        axes.add_patch(plt.Rectangle((teams.index(5) - 0.5, grids.index(32) - 0.5), 1, 1, fill=False, linewidth=2))
+    axes.set_xticks(range(len(teams)), [str(n) for n in teams])
+    axes.set_yticks(range(len(grids)), [str(n) for n in grids])
+    axes.set_xlabel("drones")
+    axes.set_ylabel("grid size")
+    figure.colorbar(image, ax=axes, label="score minus the full-map oracle's")
+    axes.set_title(f"{model} on every forest and team ({results['episodes']} fires per cell)")
     figure.tight_layout()
     return _save(figure, Path(path))

@@ -1,0 +1,226 @@
+"""Transfer: one policy scored on every forest size and team size, beside the heuristics on the same fires.
+
+``sb3-wildfire experiment transfer`` scores, at each cell of :data:`GRID_SIZES` x :data:`TEAM_SIZES`, the
+model(s) given (by default the shipped calm model, trained on grid 32 with 5 drones), the local greedy and
+the full-map oracle, all on the same fires (one seed for every cell and policy). Parameter sharing lets one
+network act for any number of drones; a model whose observation scale is grid-relative acts with its
+offsets in units of half the cell's grid (:func:`~sb3_wildfire.torch_layers.rescale_for`). Every fire runs
+under the env's ``max_cycles`` (500 steps whatever the grid): each cell records the fraction of its fires
+cut there.
+
+Each cell is written to ``OUTPUT/transfer/results.json`` as soon as it is scored, so a stopped run goes on
+where it stopped; :func:`transfer_table` tabulates the results and
+:func:`~sb3_wildfire.experiments.plots.plot_transfer` draws the heatmap of a model's score minus the oracle's.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+
+__all__ = [
+    "BASELINES",
+    "GRID_SIZES",
+    "SHIPPED_MODEL",
+    "TEAM_SIZES",
+    "load_transfer",
+    "run_transfer",
+    "score_matrix",
+    "transfer_csv",
+    "transfer_table",
+]
+
+#: The grid sizes of the matrix (the shipped models were trained on 32).
+GRID_SIZES = (16, 24, 32, 48, 64, 96, 128)
+#: The team sizes of the matrix (the shipped models were trained with 5 drones).
+TEAM_SIZES = (1, 2, 3, 5, 8, 12, 20)
+#: The heuristics scored at every cell, by label.
+BASELINES = {"local greedy": "greedy", "full-map oracle": "oracle"}
+#: The label of the shipped calm model, scored when no model is given.
+SHIPPED_MODEL = "shipped calm model"
+
+
+def _check_sizes(name: str, sizes: Sequence[int], least: int) -> tuple[int, ...]:
+    sizes = tuple(check_int(name, size, least) for size in sizes)
+    if not sizes or len(set(sizes)) != len(sizes):
+        raise ValueError(f"`{name}` must be distinct sizes, at least one, got {list(sizes)}")
+    return sizes
+
+
+def _model_labels(models: Mapping[str, str | os.PathLike] | Sequence[str | os.PathLike] | None) -> dict[str, Path]:
+    """Return the models to score by label: the shipped calm model by default, a file's stem for a path."""
+    from sb3_wildfire.pretrained import pretrained_model_path
+
+    if models is None:
+        return {SHIPPED_MODEL: pretrained_model_path()}
+    if not isinstance(models, Mapping):
+        paths = [Path(path) for path in models]
+        labels = [path.stem for path in paths]
+        if len(set(labels)) != len(labels):  # two best_model.zip: name them by their folders
+            labels = [str(path.with_suffix("")) for path in paths]
+        models = dict(zip(labels, paths, strict=True))
+    if not models:
+        raise ValueError("`models` must name at least one model, got none")
+    clash = sorted(set(models) & set(BASELINES))
+    if clash:
+        raise ValueError(f"`models` labels must differ from the baselines' {list(BASELINES)}, got {clash}")
+    return {str(label): Path(path) for label, path in models.items()}
+
+
+def run_transfer(
+    output: str | os.PathLike,
+    episodes: int = 500,
+    *,
+    models: Mapping[str, str | os.PathLike] | Sequence[str | os.PathLike] | None = None,
+    grid_sizes: Sequence[int] = GRID_SIZES,
+    team_sizes: Sequence[int] = TEAM_SIZES,
+    seed: int = EVAL_SEED,
+    verbose: int = 1,
+) -> dict[str, Any]:
+    """Score every model and baseline at every cell on ``episodes`` fires of ``seed``; return the results.
+
+    The results (``{"episodes", "seed", "models", "cells": [{"grid_size", "n_drones", "policy",
+    "score_mean", "score_ci95", "episode_length_mean", "capped_fraction"}]}``) are kept in
+    ``OUTPUT/transfer/results.json``, written after each cell; cells already there for the same ``episodes``
+    and ``seed`` are not scored again (a model is known by its label: give a new one a new label).
+
+    :param output: the experiments folder (the results go to ``OUTPUT/transfer/``)
+    :param episodes: fires per cell and policy
+    :param models: the models to score: paths (labelled by their file's stem) or labels to paths; by
+        default the shipped calm model (:data:`SHIPPED_MODEL`)
+    :param grid_sizes: the grid sizes (rows of the table)
+    :param team_sizes: the numbers of drones (columns of the table)
+    :param seed: seed of the fires, the same at every cell
+    :param verbose: 1: print each cell's score as it is done
+    """
+    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.torch_layers import ScaledObservation
+
+    episodes = check_episodes(episodes)
+    seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
+    grids, teams = _check_sizes("grid_sizes", grid_sizes, 1), _check_sizes("team_sizes", team_sizes, 1)
+    paths = _model_labels(models)
+    loaded = {label: load_model(path) for label, path in paths.items()}  # every file checked before any scoring
+    results_file = Path(output) / "transfer" / "results.json"
+    results: dict[str, Any] = {"episodes": episodes, "seed": seed, "cells": []}
+    if results_file.is_file():
+        kept = json.loads(results_file.read_text())
+        if (kept.get("episodes"), kept.get("seed")) == (episodes, seed):
+            results = kept
+    results["models"] = {
+        label: {
+            "path": str(path),
+            "grid_relative": any(
+                isinstance(module, ScaledObservation) and module.grid_relative for module in loaded[label].policy.modules()
+            ),
+        }
+        for label, path in paths.items()
+    }
+    done = {(cell["grid_size"], cell["n_drones"], cell["policy"]) for cell in results["cells"]}
+    for grid_size in grids:
+        for n_drones in teams:
+            env_kwargs: dict[str, Any] = {"grid_size": grid_size, "n_drones": n_drones}
+            for policy in (*loaded, *BASELINES):
+                if (grid_size, n_drones, policy) in done:
+                    continue
+                if policy in BASELINES:
+                    scored = evaluate_baseline(BASELINES[policy], episodes, seed=seed, **env_kwargs)
+                else:
+                    with warnings.catch_warnings():  # another grid and team than in training: the transfer measured
+                        warnings.filterwarnings("ignore", "the model was trained on")
+                        warnings.filterwarnings("ignore", "the model's observation scale is grid-relative")
+                        scored = evaluate(loaded[policy], episodes, seed=seed, **env_kwargs)
+                cap = WildfireConfig(**env_kwargs).max_cycles
+                cell = {"grid_size": grid_size, "n_drones": n_drones, "policy": policy}
+                cell.update(
+                    score_mean=scored.mean_score,
+                    score_ci95=scored.score_ci95,
+                    episode_length_mean=float(scored.lengths.mean()),
+                    capped_fraction=float(np.mean(scored.lengths >= cap)),
+                )
+                results["cells"].append(cell)
+                results_file.parent.mkdir(parents=True, exist_ok=True)
+                write_json(results_file, results)
+                if verbose:
+                    print(f"grid {grid_size} x {n_drones} drones, {policy}: {scored.mean_score:.3f} ± {scored.score_ci95:.3f}")
+    write_json(results_file, results)
+    return results
+
+
+def load_transfer(results: Mapping[str, Any] | str | os.PathLike) -> dict[str, Any]:
+    """Return the transfer results: ``results`` itself, or read from a ``results.json`` or the experiments folder."""
+    if isinstance(results, Mapping):
+        return dict(results)
+    path = Path(results)
+    if path.is_dir():
+        path = path / "transfer" / "results.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"no transfer results at {str(path)!r}: run `sb3-wildfire experiment transfer` first")
+    return dict(json.loads(path.read_text()))
+
+
+def _axes(results: Mapping[str, Any]) -> tuple[list[int], list[int], list[str]]:
+    """Return the grid sizes, team sizes and policies of the results, in order."""
+    cells = results["cells"]
+    grids = sorted({cell["grid_size"] for cell in cells})
+    teams = sorted({cell["n_drones"] for cell in cells})
+    policies = [*results.get("models", {}), *BASELINES]
+    policies += [policy for policy in dict.fromkeys(cell["policy"] for cell in cells) if policy not in policies]
+    return grids, teams, policies
+
+
+def score_matrix(results: Mapping[str, Any], policy: str, minus: str | None = None) -> np.ndarray:
+    """Return ``policy``'s mean scores as a grid-by-team array (NaN where not scored), less ``minus``'s."""
+    grids, teams, _ = _axes(results)
+    matrix = np.full((len(grids), len(teams)), np.nan)
+    for cell in results["cells"]:
+        if cell["policy"] == policy:
+            matrix[grids.index(cell["grid_size"]), teams.index(cell["n_drones"])] = cell["score_mean"]
+    return matrix - score_matrix(results, minus) if minus is not None else matrix
+
+
+def transfer_table(results: Mapping[str, Any] | str | os.PathLike) -> str:
+    """Return the results as markdown: each policy's scores (rows: grids, columns: drones), then each model less the oracle."""
+    results = load_transfer(results)
+    grids, teams, policies = _axes(results)
+    header = "| grid | " + " | ".join(f"{n} drones" if n > 1 else "1 drone" for n in teams) + " |"
+    rule = "|---:|" + "---:|" * len(teams)
+    blocks = []
+    oracle = "full-map oracle"
+    tables = [(policy, score_matrix(results, policy), "{:.3f}") for policy in policies]
+    tables += [(f"{p} - {oracle}", score_matrix(results, p, oracle), "{:+.3f}") for p in policies if p not in BASELINES]
+    for title, matrix, form in tables:
+        rows = [
+            f"| {grid} | " + " | ".join("" if np.isnan(value) else form.format(value) for value in row) + " |"
+            for grid, row in zip(grids, matrix, strict=True)
+        ]
+        caption = f"**{title}** ({results['episodes']} fires per cell, seed {results['seed']})"
+        blocks.append("\n".join([caption, "", header, rule, *rows]))
+    return "\n\n".join(blocks)
+
+
+def transfer_csv(results: Mapping[str, Any] | str | os.PathLike) -> str:
+    """Return the results as CSV, one row per cell and policy."""
+    results = load_transfer(results)
+    keys = ("grid_size", "n_drones", "policy", "score_mean", "score_ci95", "episode_length_mean", "capped_fraction")
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(keys)
+    for cell in sorted(results["cells"], key=lambda c: (c["grid_size"], c["n_drones"])):
+        writer.writerow([cell.get(key) for key in keys])
+    return text.getvalue()

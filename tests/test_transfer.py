@@ -1,0 +1,195 @@
+"""Size-agnostic models (a grid-relative observation scale follows the grid) and the transfer experiment."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+import torch
+from stable_baselines3 import DQN
+
+import sb3_wildfire
+from sb3_wildfire.cli import main
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
+from sb3_wildfire.evaluation import evaluate
+from sb3_wildfire.experiments.plots import plot_transfer
+from sb3_wildfire.experiments.transfer import BASELINES, run_transfer, transfer_csv, transfer_table
+from sb3_wildfire.torch_layers import ScaledObservation, observation_scale, rescale_for, rescaled
+
+torch.set_num_threads(1)
+#: the shipped model scored on other grids and teams: the transfer measured here
+pytestmark = pytest.mark.filterwarnings("ignore:the model was trained on:UserWarning")
+
+
+@pytest.fixture(scope="module")
+def shipped():
+    """Return the shipped calm model, saved before grid-relative scales were recognised: a plain buffer of 2/32 factors."""
+    return sb3_wildfire.load_model(sb3_wildfire.pretrained_model_path())
+
+
+def _extractors(model):
+    return [module for module in model.policy.modules() if isinstance(module, ScaledObservation)]
+
+
+def _observations(grid_size, n_drones=5, steps=5):
+    """Observations of a few seeded steps on a grid (the greedy policy moving the drones)."""
+    from sb3_wildfire.baselines import make_heuristic
+
+    env = WildfireVecEnv(n_envs=2, seed=3, grid_size=grid_size, n_drones=n_drones)
+    policy = make_heuristic("greedy", env=env, seed=3)
+    observations, seen = env.reset(), []
+    for _ in range(steps):
+        seen.append(observations)
+        observations, *_ = env.step(policy.predict(observations)[0])
+    return np.concatenate(seen)
+
+
+def test_the_shipped_model_loads_grid_relative_and_rescales(shipped):
+    extractors = _extractors(shipped)
+    assert len(extractors) == 2  # the online and the target network
+    assert all(extractor.grid_relative and extractor.grid_size == 32 for extractor in extractors)
+    try:
+        assert rescale_for(shipped, 64) == 32
+        for extractor in extractors:
+            assert extractor.grid_size == 64
+            assert extractor.scale.tolist() == [2 / 64] * 5 + [1.0] * 10  # exact: 2/64 is a power of two
+        assert rescale_for(shipped, 64) is None  # already there: nothing changes
+    finally:
+        assert rescale_for(shipped, WildfireVecEnv(n_envs=1, grid_size=32)) == 64
+    assert all(extractor.scale.tolist() == [2 / 32] * 5 + [1.0] * 10 for extractor in extractors)
+
+
+def test_on_grid_32_nothing_changes_and_actions_are_equal_exactly(shipped):
+    observations = _observations(32)
+    before = shipped.predict(observations, deterministic=True)[0]
+    with rescaled(shipped, 32) as previous:
+        assert previous is None
+        assert np.array_equal(shipped.predict(observations, deterministic=True)[0], before)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning on the model's own grid
+        result = evaluate(shipped, 4, grid_size=32)
+    assert result.n_episodes == 4
+
+
+def test_a_rescaled_model_acts_as_one_built_for_that_grid(shipped):
+    observations = _observations(64)
+    native = ScaledObservation(WildfireVecEnv(n_envs=1, grid_size=64).observation_space, scale="grid")
+    assert native.grid_relative and native.grid_size == 64
+    with pytest.warns(UserWarning, match="rescaled from grid 32 to grid 64"), rescaled(shipped, 64) as previous:
+        assert previous == 32
+        scaled = shipped.policy.q_net.features_extractor(torch.as_tensor(observations))
+        assert torch.equal(scaled, native(torch.as_tensor(observations)))
+    assert shipped.policy.q_net.features_extractor.grid_size == 32  # restored after the block
+
+
+def test_evaluate_and_play_rescale_with_a_warning_naming_both_grids(shipped):
+    from sb3_wildfire.episodes import record_episode
+
+    with pytest.warns(UserWarning, match="rescaled from grid 32 to grid 24"):
+        scaled = evaluate(shipped, 4, grid_size=24)
+    assert shipped.policy.q_net.features_extractor.grid_size == 32  # the caller's model is left as it was
+    with pytest.warns(UserWarning, match="to grid 24"), rescaled(shipped, 24):
+        by_hand = evaluate(shipped, 4, grid_size=24)  # scaled already: nothing more to do
+    np.testing.assert_array_equal(scaled.scores, by_hand.scores)
+    with pytest.warns(UserWarning, match="rescaled from grid 32 to grid 16"):
+        frames, _ = record_episode(shipped, seed=0, grid_size=16, max_frames=2)
+    assert frames[0].shape[:2] == frames[-1].shape[:2]
+    assert shipped.policy.q_net.features_extractor.grid_size == 32
+
+
+def test_weather_factors_keep_their_values():
+    model = sb3_wildfire.load_model(sb3_wildfire.pretrained_model_path("spetses"))
+    extractor = model.policy.q_net.features_extractor
+    assert extractor.grid_relative and extractor.grid_size == 32
+    assert rescale_for(model, 64) == 32
+    assert extractor.scale.tolist() == pytest.approx([*observation_scale(64), 0.1, 0.1, 1.0, 1.0, 1.0], rel=1e-7)
+
+
+@pytest.mark.parametrize("scale", [None, [0.1] * 15, [2 / 32] * 4 + [0.5] + [1.0] * 10, [2 / 16] * 5 + [1.0] * 10])
+def test_a_scale_that_is_not_grid_relative_is_left_alone(scale):
+    env = WildfireVecEnv(n_envs=1, grid_size=32)
+    kwargs = {"net_arch": [8], "features_extractor_class": ScaledObservation, "features_extractor_kwargs": {"scale": scale}}
+    model = DQN("MlpPolicy", env, policy_kwargs=kwargs, device="cpu", seed=0)
+    before = [extractor.scale.clone() for extractor in _extractors(model)]
+    assert not any(extractor.grid_relative for extractor in _extractors(model))
+    assert model.policy.q_net.features_extractor.grid_size is None
+    assert rescale_for(model, 64) is None
+    assert all(torch.equal(extractor.scale, old) for extractor, old in zip(_extractors(model), before, strict=True))
+    with pytest.raises(ValueError, match="not grid-relative"):
+        model.policy.q_net.features_extractor.rescale(64)
+
+
+def test_a_saved_grid_relative_model_rescales_after_loading(tmp_path):
+    env = WildfireVecEnv(n_envs=1, grid_size=16)
+    kwargs = {"net_arch": [8], "features_extractor_class": ScaledObservation, "features_extractor_kwargs": {"scale": "grid"}}
+    DQN("MlpPolicy", env, policy_kwargs=kwargs, device="cpu", seed=0).save(tmp_path / "model.zip")
+    model = sb3_wildfire.load_model(tmp_path / "model.zip")
+    assert model.policy.q_net.features_extractor.grid_size == 16
+    assert rescale_for(model, 48) == 16
+    assert model.policy.q_net.features_extractor.scale[0].item() == pytest.approx(2 / 48)
+
+
+def test_rescale_for_refuses_what_is_not_a_grid():
+    with pytest.raises(ValueError, match="grid_size"):
+        rescale_for(DQN("MlpPolicy", WildfireVecEnv(n_envs=1), device="cpu"), 0)
+    with pytest.raises(TypeError, match="`env` must be a grid size"):
+        rescale_for(DQN("MlpPolicy", WildfireVecEnv(n_envs=1), device="cpu"), "64")
+
+
+def test_the_experiment_scores_every_cell_on_the_same_fires_resumes_and_draws(tmp_path, monkeypatch, shipped):
+    results = run_transfer(tmp_path, 3, grid_sizes=[16, 24], team_sizes=[1, 2], verbose=0)
+    policies = ["shipped calm model", *BASELINES]
+    assert [(c["grid_size"], c["n_drones"], c["policy"]) for c in results["cells"]] == [
+        (grid, team, policy) for grid in (16, 24) for team in (1, 2) for policy in policies
+    ]
+    assert results["models"]["shipped calm model"]["grid_relative"] is True
+    saved = json.loads((tmp_path / "transfer" / "results.json").read_text())
+    assert saved["cells"] == results["cells"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        alone = evaluate(shipped, 3, grid_size=24, n_drones=2)  # the same fires, scored alone
+    cell = next(c for c in saved["cells"] if (c["grid_size"], c["n_drones"], c["policy"]) == (24, 2, "shipped calm model"))
+    assert cell["score_mean"] == pytest.approx(alone.mean_score, abs=1e-12)
+    assert 0.0 <= cell["capped_fraction"] <= 1.0
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("a cell already scored was scored again")
+
+    monkeypatch.setattr("sb3_wildfire.evaluation.evaluate", refuse)
+    monkeypatch.setattr("sb3_wildfire.baselines.evaluate_baseline", refuse)
+    assert run_transfer(tmp_path, 3, grid_sizes=[16, 24], team_sizes=[1, 2], verbose=0)["cells"] == results["cells"]
+    table = transfer_table(tmp_path)
+    assert "**shipped calm model - full-map oracle**" in table and "| 24 |" in table
+    csv_rows = transfer_csv(results).splitlines()
+    assert csv_rows[0].startswith("grid_size,n_drones,policy,score_mean") and len(csv_rows) == 1 + 12
+    pytest.importorskip("matplotlib")
+    assert plot_transfer(tmp_path, tmp_path / "transfer.png").stat().st_size > 0
+    with pytest.raises(ValueError, match="`model` must be one of"):
+        plot_transfer(results, tmp_path / "other.png", model="nope")
+
+
+def test_the_experiment_refuses_bad_input(tmp_path):
+    with pytest.raises(ValueError, match="grid_sizes"):
+        run_transfer(tmp_path, 2, grid_sizes=[16, 16])
+    with pytest.raises(ValueError, match="team_sizes"):
+        run_transfer(tmp_path, 2, team_sizes=[0])
+    with pytest.raises(ValueError, match="labels must differ"):
+        run_transfer(tmp_path, 2, models={"local greedy": sb3_wildfire.pretrained_model_path()})
+    assert not (tmp_path / "transfer").exists()
+
+
+def test_the_cli_runs_a_small_matrix_and_plots_it(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    args = ["experiment", "transfer", "--episodes", "2", "--grid-sizes", "16", "--team-sizes", "1", "--output", str(tmp_path)]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "**full-map oracle**" in out and (tmp_path / "transfer" / "results.csv").is_file()
+    assert (tmp_path / "transfer" / "transfer.png").is_file()
+    figure = tmp_path / "heat.png"
+    assert main(["plot", "transfer", "--results", str(tmp_path), "--output", str(figure)]) == 0
+    assert figure.is_file()
+    with pytest.raises(SystemExit):
+        main(["experiment", "robustness", "--grid-sizes", "16", "--summary-only", "--output", str(tmp_path)])
+    assert "argument --grid-sizes: only the transfer experiment takes it, not robustness" in capsys.readouterr().err
