@@ -456,8 +456,10 @@ def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = Non
     bound = max(float(np.nanmax(np.abs(difference))) if np.isfinite(difference).any() else 0.0, 0.01)
     image = axes.imshow(difference, cmap="RdBu", vmin=-bound, vmax=bound, origin="lower", aspect="auto")
     for row, column in np.ndindex(difference.shape):
-        if np.isfinite(difference[row, column]):
-            axes.text(column, row, f"{difference[row, column]:+.3f}", ha="center", va="center", fontsize=8)
+        value = float(difference[row, column])
+        if np.isfinite(value):
+            colour = "white" if abs(value) > 0.6 * bound else "black"  # legible on the darkest cells
+            axes.text(column, row, f"{round(value, 3) + 0.0:+.3f}", ha="center", va="center", fontsize=8, color=colour)
     if 32 in grids and 5 in teams:
         axes.add_patch(plt.Rectangle((teams.index(5) - 0.5, grids.index(32) - 0.5), 1, 1, fill=False, linewidth=2))
     axes.set_xticks(range(len(teams)), [str(n) for n in teams])

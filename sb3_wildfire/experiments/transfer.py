@@ -109,6 +109,7 @@ def run_transfer(
     from sb3_wildfire.baselines import evaluate_baseline
     from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.pretrained import pretrained_model_path
     from sb3_wildfire.torch_layers import ScaledObservation
 
     episodes = check_episodes(episodes)
@@ -122,9 +123,10 @@ def run_transfer(
         kept = json.loads(results_file.read_text())
         if (kept.get("episodes"), kept.get("seed")) == (episodes, seed):
             results = kept
+    shipped = pretrained_model_path()
     results["models"] = {
         label: {
-            "path": str(path),
+            "path": path.name if path == shipped else str(path),  # the package's own file: where it lies says nothing
             "grid_relative": any(
                 isinstance(module, ScaledObservation) and module.grid_relative for module in loaded[label].policy.modules()
             ),
@@ -205,10 +207,10 @@ def transfer_table(results: Mapping[str, Any] | str | os.PathLike) -> str:
     tables = [(policy, score_matrix(results, policy), "{:.3f}") for policy in policies]
     tables += [(f"{p} - {oracle}", score_matrix(results, p, oracle), "{:+.3f}") for p in policies if p not in BASELINES]
     for title, matrix, form in tables:
-        rows = [
-            f"| {grid} | " + " | ".join("" if np.isnan(value) else form.format(value) for value in row) + " |"
-            for grid, row in zip(grids, matrix, strict=True)
-        ]
+        texts = [
+            ["" if np.isnan(value) else form.format(round(value, 3) + 0.0) for value in row] for row in matrix
+        ]  # no -0.000
+        rows = [f"| {grid} | " + " | ".join(row) + " |" for grid, row in zip(grids, texts, strict=True)]
         caption = f"**{title}** ({results['episodes']} fires per cell, seed {results['seed']})"
         blocks.append("\n".join([caption, "", header, rule, *rows]))
     return "\n\n".join(blocks)
