@@ -18,6 +18,7 @@ from sb3_wildfire.common.lazy import lazy_getattr
 __version__ = "0.2.0"
 
 __all__ = [
+    "LookaheadPlanner",
     "WildfireConfig",
     "WildfireParallelEnv",
     "WildfireVecEnv",
@@ -36,6 +37,7 @@ if TYPE_CHECKING:
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
     from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.planner import LookaheadPlanner
     from sb3_wildfire.pretrained import pretrained_info, pretrained_model_path
 
 __getattr__ = lazy_getattr(
@@ -49,6 +51,7 @@ __getattr__ = lazy_getattr(
         "make_vec_env": "sb3_wildfire.envs.vec_env",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
         "load_model": "sb3_wildfire.model_files",
+        "LookaheadPlanner": "sb3_wildfire.planner",
         "pretrained_model_path": "sb3_wildfire.pretrained",
         "pretrained_info": "sb3_wildfire.pretrained",
     },

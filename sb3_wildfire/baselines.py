@@ -14,6 +14,7 @@ from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.heuristics import (
     HEURISTICS,
+    CoordinatedPolicy,
     GreedyPolicy,
     HeuristicPolicy,
     OraclePolicy,
@@ -28,6 +29,7 @@ __all__ = [
     "BASELINES",  # noqa: F822 (served by __getattr__ from the registry)
     "HEURISTICS",
     "BaselinePolicy",
+    "CoordinatedPolicy",
     "GreedyPolicy",
     "OraclePolicy",
     "RandomPolicy",

@@ -407,7 +407,7 @@ def sample_tuned_madqn_params(trial: Any, n_actions: int, n_envs: int, additiona
 
 
 #: The guidance part of the search space (:func:`sample_guidance_params`); ``guide`` ranges over the guides of
-#: the heuristics registry (:func:`~sb3_wildfire.guidance.config.guide_names`: none, greedy, oracle and any
+#: the heuristics registry (:func:`~sb3_wildfire.guidance.config.guide_names`: none, greedy, oracle, coordinated and any
 #: registered since), read when a trial samples.
 GUIDED_SEARCH_SPACE: dict[str, Any] = {
     "guide_fraction": (0.0, 1.0),
@@ -420,7 +420,7 @@ GUIDED_SEARCH_SPACE: dict[str, Any] = {
 def sample_guidance_params(trial: Any) -> dict[str, Any]:
     """Sample heuristic guidance for ``guided-dqn``: the keywords :class:`~sb3_wildfire.guidance.GuidedDQN` adds.
 
-    ``guide`` among the guides (none, greedy, oracle and any heuristic registered since); with a guide,
+    ``guide`` among the guides (none, greedy, oracle, coordinated and any heuristic registered since); with a guide,
     ``guide_fraction`` uniform in [0, 1], ``demo_fires`` in {0, 10, 50, 200} and, with demonstrations,
     ``margin_weight`` in {0, 1} and ``pretrain_steps`` in {0, 1000, 3000} (:data:`GUIDED_SEARCH_SPACE`; the
     conditional parameters are not sampled where they mean nothing).

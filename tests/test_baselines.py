@@ -76,7 +76,9 @@ def test_unknown_baseline():
         make_baseline("clever")
     with pytest.raises(ValueError, match="pass the `env`"):
         make_baseline("oracle")
-    with pytest.raises(ValueError, match=r"`name` must be one of \['none', 'random', 'greedy', 'oracle'\], got 'clever'"):
+    with pytest.raises(
+        ValueError, match=r"`name` must be one of \['none', 'random', 'greedy', 'oracle', 'coordinated'\], got 'clever'"
+    ):
         evaluate_baseline("clever")
     with pytest.raises(ValueError, match=r"`max_parallel` must be >= 1, got 0"):
         evaluate_baseline("greedy", max_parallel=0)

@@ -44,9 +44,9 @@ def test_job_tables():
     algorithms = jobs_for("algorithms", seeds=[0])
     compared = experiments.compared_algos()
     assert {"dqn", "qrdqn", "ppo", "a2c", "trpo", "ars", "ppo-lstm", "ppo-mask"} <= set(compared)
-    n = len(compared) + 4  # every algorithm, then the four baselines; in calm air, then under spetses
-    assert [j.algo for j in algorithms] == [*compared, *["baseline"] * 4] * 2
-    assert [j.policy for j in algorithms[len(compared) : n]] == ["none", "random", "greedy", "oracle"]
+    n = len(compared) + 5  # every algorithm, then the five baselines; in calm air, then under spetses
+    assert [j.algo for j in algorithms] == [*compared, *["baseline"] * 5] * 2
+    assert [j.policy for j in algorithms[len(compared) : n]] == ["none", "random", "greedy", "oracle", "coordinated"]
     assert all(j.preset == "tuned" for j in algorithms) and all(not j.env_kwargs for j in algorithms[:n])
     assert all(j.env_kwargs == SCENARIOS["spetses"] and j.config.startswith("spetses-") for j in algorithms[n:])
     assert all(j.timesteps == algorithms[0].timesteps for j in algorithms)  # an equal budget
@@ -81,7 +81,7 @@ def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
 
     jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline" and not job.env_kwargs]
     results = run_jobs(jobs, tmp_path)
-    assert [r["job"]["policy"] for r in results] == ["none", "random", "greedy", "oracle"]
+    assert [r["job"]["policy"] for r in results] == ["none", "random", "greedy", "oracle", "coordinated"]
     assert all(r["model"] is None and r["train_seconds"] == 0 for r in results)
     expected = evaluate_baseline("random", 6, seed=experiments.FINAL_SEED, policy_seed=3, **TINY)
     assert results[1]["score_mean"] == expected.mean_score and results[1]["episodes"] == 6
@@ -236,12 +236,12 @@ def test_the_weather_sweep_trains_per_scenario_beside_the_baselines():
     from sb3_wildfire.experiments.sweeps import WEATHER_SCENARIOS
 
     jobs = jobs_for("weather", seeds=range(2))
-    assert len(jobs) == 2 * len(WEATHER_SCENARIOS) * 5
+    assert len(jobs) == 2 * len(WEATHER_SCENARIOS) * 6
     for scenario in WEATHER_SCENARIOS:
         mine = [job for job in jobs if job.config.startswith(f"{scenario}_")]
         assert {job.env_kwargs == SCENARIOS[scenario] for job in mine} == {True}
         assert sorted(job.policy for job in mine if job.algo == "baseline") == sorted(
-            ["none", "random", "greedy", "oracle"] * 2
+            ["none", "random", "greedy", "oracle", "coordinated"] * 2
         )
 
 

@@ -306,7 +306,11 @@ def test_guided_qrdqn_trains_saves_and_loads(tmp_path):
 @pytest.mark.parametrize(
     ("kwargs", "error", "message"),
     [
-        ({"guide": "teacher"}, ValueError, r"`guide` must be one of \['none', 'greedy', 'oracle'\], got 'teacher'"),
+        (
+            {"guide": "teacher"},
+            ValueError,
+            r"`guide` must be one of \['none', 'greedy', 'oracle', 'coordinated'\], got 'teacher'",
+        ),
         ({"guide": "greedy", "guide_fraction": 1.5}, ValueError, r"`guide_fraction` must be a finite float in \[0.0, 1.0\]"),
         ({"guide": "greedy", "guide_decay": -1.0}, ValueError, "`guide_decay` must be a finite float >= 0.0"),
         ({"guide": "greedy", "demo_fires": 2.5}, TypeError, "`demo_fires` must be an int"),
@@ -349,7 +353,7 @@ def test_the_search_space_samples_guidance():
         check_guidance(**{k: params[k] for k in keys if k in params})
         seen.add(params["guide"])
         pretrained.add(params.get("pretrain_steps"))
-    assert seen == {"none", "greedy", "oracle"} and {0, 1000, 3000} <= pretrained
+    assert seen == {"none", "greedy", "oracle", "coordinated"} and {0, 1000, 3000} <= pretrained
 
 
 def test_guidance_sweep_jobs_and_one_tiny_job(tmp_path):

@@ -19,7 +19,7 @@ from sb3_wildfire import __version__
 from sb3_wildfire.cli.bench import add_bench
 from sb3_wildfire.cli.common import fail
 from sb3_wildfire.cli.experiments import add_experiment, add_plot
-from sb3_wildfire.cli.models import add_baseline, add_evaluate, add_render
+from sb3_wildfire.cli.models import add_baseline, add_ceiling, add_evaluate, add_render
 from sb3_wildfire.cli.train import add_train
 from sb3_wildfire.cli.tune import add_tune
 from sb3_wildfire.common.files import UnsafeFileError
@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="sb3-wildfire", description="Multi-drone wildfire suppression with Stable-Baselines3.")
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for add in (add_train, add_evaluate, add_render, add_baseline, add_experiment, add_plot, add_tune, add_bench):
+    for add in (add_train, add_evaluate, add_render, add_baseline, add_ceiling, add_experiment, add_plot, add_tune, add_bench):
         add(commands)
     return parser
 

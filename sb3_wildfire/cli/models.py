@@ -27,7 +27,7 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
 from sb3_wildfire.model_files import ModelFileError
 
-__all__ = ["add_baseline", "add_evaluate", "add_render"]
+__all__ = ["add_baseline", "add_ceiling", "add_evaluate", "add_render"]
 
 
 def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
@@ -215,4 +215,51 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, progress_bar=common.on_terminal(), **env_kwargs)
     summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
     _print_result(f"baseline {args.policy}", args.seed, summary, args.json)
+    return 0
+
+
+def add_ceiling(commands: Any) -> None:
+    from sb3_wildfire.planner import evaluate_planner
+
+    parser = commands.add_parser(
+        "ceiling", help="mean score of the look-ahead planner over K fires (the ceiling), and its decisions per second"
+    )
+    episodes, horizon, rollouts = (default_of(evaluate_planner, name) for name in ("n_episodes", "horizon", "n_rollouts"))
+    parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
+    parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument(
+        "--horizon", type=int_at_least(1), default=horizon, help=f"steps each rollout plays (default: {horizon})"
+    )
+    parser.add_argument(
+        "--rollouts", type=int_at_least(1), default=rollouts, help=f"rollouts of each candidate move (default: {rollouts})"
+    )
+    parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    add_env_arguments(parser)
+    parser.set_defaults(handler=functools.partial(_ceiling, parser))
+
+
+def _ceiling(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    from sb3_wildfire.planner import evaluate_planner
+
+    env_kwargs = parse_env_kwargs(parser, args)
+    result, planner = evaluate_planner(
+        args.episodes,
+        horizon=args.horizon,
+        n_rollouts=args.rollouts,
+        seed=args.seed,
+        progress_bar=common.on_terminal(),
+        **env_kwargs,
+    )
+    summary = {
+        "policy": "planner",
+        "horizon": args.horizon,
+        "n_rollouts": args.rollouts,
+        "seed": args.seed,
+        "env_kwargs": env_kwargs,
+        **result.summary(),
+        "decisions_per_second": planner.decisions_per_second,
+    }
+    _print_result(f"planner (horizon {args.horizon}, {args.rollouts} rollouts)", args.seed, summary, args.json)
+    if not args.json:
+        print(f"  decisions/s    {planner.decisions_per_second:.1f} (one forest's joint move each)")
     return 0

@@ -134,6 +134,19 @@ class Drones:
         if settle:
             self.settle()
 
+    def take(self, forests: np.ndarray) -> Drones:
+        """Return the drones of a new batch whose forest ``i`` is a copy of forest ``forests[i]`` (repeats allowed).
+
+        The drones' cells and the state carried between observations (help, nearest) are copied; the
+        positions and windows are rebuilt from the cells, the tables from the config.
+        """
+        forests = np.asarray(forests, dtype=np.int64)
+        copy = Drones(len(forests), self.config)
+        copy.help = self.help.take(forests, axis=0)
+        copy.nearest = self.nearest.take(forests, axis=0)
+        copy._set_cells(self.cell.take(forests, axis=0))
+        return copy
+
     def settle(self) -> None:
         """Update the positions and windows of the drones after :meth:`reset` with ``settle=False``."""
         self._set_cells(self.cell)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Iterable
+from typing import ClassVar
 
 import numpy as np
 
@@ -144,6 +145,40 @@ class Forest:
         fresh = Forest(self.n_forests, self.config)
         for name in set(vars(fresh)) - set(state):
             setattr(self, name, getattr(fresh, name))
+
+    #: The arrays holding one entry per forest, by name, with the axis of the forests.
+    PER_FOREST: ClassVar[dict[str, int]] = {
+        "density": 0,
+        "cells": 0,
+        "temperature": 0,
+        "ignition": 0,
+        "wind_direction": 0,
+        "_wind_vectors": 0,
+        "moisture_base": 0,
+        "elevation": 0,
+        "slope_features": 0,
+        "_left_b": 0,
+        "_right_b": 0,
+        "_slope": 1,
+    }
+
+    def take(self, forests: np.ndarray) -> Forest:
+        """Return a new batch whose forest ``i`` is a copy of forest ``forests[i]`` (repeats allowed).
+
+        Every per-forest array (:attr:`PER_FOREST`) is copied; the rest depends on the config alone. Forests
+        reset with ``settle=False`` must be settled first.
+        """
+        if self._unsettled:
+            raise RuntimeError("take() called between reset(settle=False) and settle(): settle the forests first")
+        forests = np.asarray(forests, dtype=np.int64)
+        copy = Forest(len(forests), self.config)
+        for name, axis in self.PER_FOREST.items():
+            array = getattr(self, name, None)
+            if array is not None:
+                setattr(copy, name, np.take(array, forests, axis=axis))
+        if self._centre_temperature is not None:
+            copy._centre_temperature = self._centre_temperature.copy()
+        return copy
 
     # ------------------------------------------------------------------ reset
     def _vegetation(self, rng: np.random.Generator) -> np.ndarray:

@@ -11,6 +11,9 @@ registry, and all of those read it; :func:`register_heuristic` adds one.
   ignition point.
 - :class:`OraclePolicy` (``oracle``): full map: every drone steps towards the nearest burning cell of its forest
   (Chebyshev distance, as moves are 8-connected), reading the simulator's cells directly.
+- :class:`CoordinatedPolicy` (``coordinated``): full map, the drones of a forest choosing in turn (drone 0
+  first): each heads for the nearest burning cell not within Chebyshev distance :data:`SPREAD_RADIUS` of an
+  earlier drone's target, or for the nearest burning cell when no such cell is left.
 
 The fire with no drones at all (``none``) is a baseline but not a drone policy
 (:func:`sb3_wildfire.baselines.evaluate_no_drones`).
@@ -33,14 +36,18 @@ if TYPE_CHECKING:
 
 __all__ = [
     "HEURISTICS",
+    "SPREAD_RADIUS",
+    "CoordinatedPolicy",
     "GreedyPolicy",
     "Heuristic",
     "HeuristicPolicy",
     "OraclePolicy",
     "RandomPolicy",
+    "coordinated_offsets",
     "heuristic_names",
     "make_heuristic",
     "register_heuristic",
+    "towards",
 ]
 
 #: Index of each move's target cell in the row-major 3x3 window.
@@ -49,6 +56,10 @@ _MOVE_TO_WINDOW = np.array([[tuple(w) for w in WINDOW].index(tuple(m)) for m in 
 _ACTION_FOR_SIGN = np.full((3, 3), -1, dtype=np.int64)
 for _action, (_dr, _dc) in enumerate(MOVES):
     _ACTION_FOR_SIGN[_dr + 1, _dc + 1] = _action
+#: The coordinated drones' spacing: a drone avoids burning cells within this Chebyshev distance of the
+#: targets of the drones that chose before it (a drone's retardant clears its 3x3, so 2 keeps two drones'
+#: windows apart).
+SPREAD_RADIUS = 2
 
 
 class HeuristicPolicy:
@@ -73,11 +84,16 @@ class HeuristicPolicy:
 
     def _towards(self, delta: np.ndarray) -> np.ndarray:
         """Return the action moving by ``sign(delta)``; a random move where ``delta`` is 0 on both axes."""
-        sign = np.sign(delta).astype(np.int64)
-        actions = _ACTION_FOR_SIGN[sign[:, 0] + 1, sign[:, 1] + 1]
-        still = actions < 0
-        actions[still] = self.rng.integers(N_ACTIONS, size=int(still.sum()))
-        return actions
+        return towards(delta, self.rng)
+
+
+def towards(delta: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Return the action moving by ``sign(delta)`` (``delta`` of shape ``(n, 2)``); a move drawn from ``rng`` where it is 0."""
+    sign = np.sign(delta).astype(np.int64)
+    actions = _ACTION_FOR_SIGN[sign[:, 0] + 1, sign[:, 1] + 1]
+    still = actions < 0
+    actions[still] = rng.integers(N_ACTIONS, size=int(still.sum()))
+    return actions
 
 
 class RandomPolicy(HeuristicPolicy):
@@ -139,6 +155,65 @@ class OraclePolicy(HeuristicPolicy):
             nearest = np.abs(offsets).max(axis=-1).argmin(axis=1)
             delta[forest] = offsets[np.arange(len(nearest)), nearest]
         return self._towards(delta.reshape(-1, 2))
+
+
+class CoordinatedPolicy(OraclePolicy):
+    """The drones of a forest share out its burning cells, choosing their targets in turn (drone 0 first).
+
+    Each drone heads for the nearest burning cell (Chebyshev distance) that lies farther than
+    :data:`SPREAD_RADIUS` from the target of every drone that chose before it; when no such cell is left, for
+    the nearest burning cell. Ties go to the first cell in row-major order and a drone with nothing to head
+    for moves at random, as :class:`OraclePolicy`'s; with one drone the two are the same policy.
+
+    It reads the simulator of ``env`` (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`), so pass the same env to
+    the evaluation. Observations only fix the batch size.
+
+    :param env: the vector env whose forests the drones fly over
+    :param seed: seed of the tie-breaking generator
+    """
+
+    def _act(self, observations: np.ndarray) -> np.ndarray:
+        sim = self.env.sim
+        if len(observations) != sim.n_forests * sim.drones.n_drones:
+            raise ValueError(
+                f"CoordinatedPolicy expects {sim.n_forests * sim.drones.n_drones} observations, got {len(observations)}"
+            )
+        return self._towards(coordinated_offsets(sim.forest.cells, sim.drones.positions).reshape(-1, 2))
+
+
+def coordinated_offsets(cells: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Return each drone's offset to its :class:`CoordinatedPolicy` target, ``(n_forests, n_drones, 2)`` (0 without fire).
+
+    Works on the burning cells of the whole batch at once, a cost that grows with the fire fronts, not the grid.
+
+    :param cells: the cell states, ``(n_forests, N, N)``
+    :param positions: the drones' cells, ``(n_forests, n_drones, 2)`` (row, col)
+    """
+    n_forests, size = cells.shape[0], cells.shape[-1]
+    per_forest = size * size
+    offsets = np.zeros(positions.shape, dtype=np.int64)
+    forest_of, flat = np.nonzero((cells == BURNING).reshape(n_forests, per_forest))  # by forest, then row-major
+    if len(flat) == 0:
+        return offsets
+    rows, cols = np.divmod(flat, size)
+    lit, starts, counts = np.unique(forest_of, return_index=True, return_counts=True)  # the forests on fire
+    segment = np.repeat(np.arange(len(lit)), counts)  # each burning cell's position in ``lit``
+    # the key orders a drone's cells by distance, then row-major (OraclePolicy's argmin over np.argwhere)
+    taken = np.int64(2 * size * per_forest)  # above every key: a cell near an earlier drone's target
+    free = np.ones(len(flat), dtype=bool)
+    for drone in range(positions.shape[1]):
+        at = positions[lit, drone]  # (lit, 2)
+        mine = at[segment]
+        key = np.maximum(np.abs(rows - mine[:, 0]), np.abs(cols - mine[:, 1])) * per_forest + flat
+        best = np.minimum.reduceat(np.where(free, key, taken), starts)
+        crowded = best >= taken  # every burning cell near an earlier target: the nearest of them all
+        if crowded.any():
+            best[crowded] = np.minimum.reduceat(key, starts)[crowded]
+        target = np.stack(np.divmod(best % per_forest, size), axis=-1)  # (lit, 2)
+        offsets[lit, drone] = target - at
+        aim = target[segment]
+        free &= np.maximum(np.abs(rows - aim[:, 0]), np.abs(cols - aim[:, 1])) > SPREAD_RADIUS
+    return offsets
 
 
 @dataclass(frozen=True)
@@ -224,4 +299,10 @@ register_heuristic(
     lambda env, seed: OraclePolicy(env, seed),
     full_map=True,
     description="full map: head for the nearest burning cell",
+)
+register_heuristic(
+    "coordinated",
+    lambda env, seed: CoordinatedPolicy(env, seed),
+    full_map=True,
+    description="full map: the drones in turn head for the nearest burning cell away from earlier drones' targets",
 )

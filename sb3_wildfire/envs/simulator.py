@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -121,6 +122,31 @@ class WildfireSimulator:
     def seed(self, seed: int | None) -> None:
         """Replace the generator by ``np.random.default_rng(seed)``."""
         self.rng = np.random.default_rng(seed)
+
+    def take(self, forests: Iterable[int] | None = None, rng: np.random.Generator | None = None) -> WildfireSimulator:
+        """Return a new simulator whose forest ``i`` is a copy of this one's forest ``forests[i]``.
+
+        Every array of the forests' and drones' state is copied (the fires, the weather, the drones, the step
+        counts and the last observations), so the copy shares nothing with this simulator. ``forests`` may
+        repeat a forest (a look-ahead plays several futures of one fire) and defaults to every forest in order;
+        ``rng`` defaults to a copy of :attr:`rng` in its current state. Every forest with a copied
+        generator: the copy steps exactly as this simulator does, bit for bit, given the same actions.
+
+        :param forests: the forests to copy, in the copy's order (``None``: all)
+        :param rng: the copy's generator (``None``: a copy of this one's)
+        """
+        forests = np.arange(self.n_forests) if forests is None else np.asarray(list(forests), dtype=np.int64)
+        if forests.ndim != 1 or len(forests) == 0 or forests.min() < 0 or forests.max() >= self.n_forests:
+            raise ValueError(f"`forests` must be indices in [0, {self.n_forests - 1}], got {forests!r}")
+        twin = WildfireSimulator.__new__(WildfireSimulator)
+        twin.n_forests = len(forests)
+        twin.config = self.config
+        twin.rng = copy.deepcopy(self.rng) if rng is None else rng
+        twin.forest = self.forest.take(forests)
+        twin.drones = self.drones.take(forests)
+        twin.lengths = self.lengths.take(forests)
+        twin.observations = None if self.observations is None else self.observations.take(forests, axis=0)
+        return twin
 
     def reset(self, indices: Iterable[int] | None = None) -> np.ndarray:
         """Start new fires in the forests of ``indices`` (all when ``None``); return every forest's observations.

@@ -1,0 +1,166 @@
+"""A look-ahead planner over the simulator itself: a measure of the ceiling, not a policy to train.
+
+At every step, :class:`LookaheadPlanner` plays each forest's fire forward in copies
+(:meth:`~sb3_wildfire.envs.simulator.WildfireSimulator.take`) and moves its drones by the joint move whose
+futures went best. The candidates are the :class:`~sb3_wildfire.envs.heuristics.CoordinatedPolicy`'s joint
+move and every move that differs from it in one drone's action (``1 + 7 n_drones`` of them); each is played
+``n_rollouts`` times, its first step by the candidate and the next ``horizon - 1`` by the coordinated
+heuristic, and scored by the forest's score at the end of the rollout (``1 - burned / N^2``, cells still
+burning counted as burned, as a fire's score counts them when ``max_cycles`` cuts it). The rollouts stop at
+``max_cycles`` as the fire does. The highest mean score wins; a tie goes to the coordinated move, then to the
+lower drone and action.
+
+It reads the full map and the simulator's dynamics, so it is the best a drone team of these moves is shown
+to reach, to compare a learned policy against (``sb3-wildfire ceiling``), and costs
+``(1 + 7 n_drones) * n_rollouts * horizon`` forest steps a decision.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.heuristics import HeuristicPolicy, coordinated_offsets, towards
+from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, batch_forests, check_episodes, evaluate
+
+if TYPE_CHECKING:
+    from sb3_wildfire.envs.simulator import WildfireSimulator
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+__all__ = ["LookaheadPlanner", "candidate_moves", "evaluate_planner"]
+
+#: Most forests the rollouts of one batch step together (the forests of the env are planned in chunks).
+MAX_ROLLOUT_FORESTS = 4096
+
+
+def candidate_moves(base: np.ndarray) -> np.ndarray:
+    """Return the candidate joint moves around ``base``, ``(n_forests, 1 + 7 n_drones, n_drones)``.
+
+    The first is ``base`` itself, ``(n_forests, n_drones)``; then, for each drone in turn, ``base`` with that
+    drone's action replaced by each other action, in action order.
+    """
+    n_drones = base.shape[1]
+    candidates = [base[:, None, :]]
+    for drone in range(n_drones):
+        others = np.array([[a for a in range(N_ACTIONS) if a != b] for b in range(N_ACTIONS)])[base[:, drone]]
+        moves = np.repeat(base[:, None, :], N_ACTIONS - 1, axis=1)  # (F, 7, D)
+        moves[:, :, drone] = others
+        candidates.append(moves)
+    return np.concatenate(candidates, axis=1)
+
+
+class LookaheadPlanner(HeuristicPolicy):
+    """Move the drones of each forest by the candidate joint move whose rollouts scored best (see the module).
+
+    It reads the simulator of ``env`` (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`), so pass the same env to
+    the evaluation; observations only fix the batch size. The rollouts draw from the planner's own generator,
+    so a seeded planner on seeded fires repeats its moves exactly.
+
+    :param env: the vector env whose forests the drones fly over
+    :param horizon: steps each rollout plays, its first one included (fewer where ``max_cycles`` comes first)
+    :param n_rollouts: rollouts of each candidate
+    :param seed: seed of the planner's generator (the rollouts' fires and the heuristic's random moves)
+    """
+
+    def __init__(self, env: WildfireVecEnv, horizon: int = 5, n_rollouts: int = 4, seed: int | None = None) -> None:
+        super().__init__(seed)
+        self.env = env
+        self.horizon = check_int("horizon", horizon, 1)
+        self.n_rollouts = check_int("n_rollouts", n_rollouts, 1)
+        #: Joint moves decided so far (one per forest and step) and the seconds they took.
+        self.decisions = 0
+        self.seconds = 0.0
+
+    @property
+    def decisions_per_second(self) -> float:
+        """Forests' joint moves decided per second so far (NaN before the first)."""
+        return self.decisions / self.seconds if self.seconds > 0 else float("nan")
+
+    def _act(self, observations: np.ndarray) -> np.ndarray:
+        sim = self.env.sim
+        if len(observations) != sim.n_forests * sim.drones.n_drones:
+            raise ValueError(
+                f"LookaheadPlanner expects {sim.n_forests * sim.drones.n_drones} observations, got {len(observations)}"
+            )
+        start = time.perf_counter()
+        base = towards(coordinated_offsets(sim.forest.cells, sim.drones.positions).reshape(-1, 2), self.rng)
+        candidates = candidate_moves(base.reshape(sim.n_forests, -1))
+        per_forest = candidates.shape[1] * self.n_rollouts
+        chunk = max(1, MAX_ROLLOUT_FORESTS // per_forest)
+        actions = np.empty((sim.n_forests, sim.drones.n_drones), dtype=np.int64)
+        for first in range(0, sim.n_forests, chunk):
+            forests = np.arange(first, min(first + chunk, sim.n_forests))
+            values = self._rollout_values(sim, forests, candidates[forests])  # (forests, candidates)
+            best = candidates[forests, values.argmax(axis=1)]
+            # the best of many noisy means is flattered by its noise: fresh rollouts confirm it against the heuristic
+            check = self._rollout_values(sim, forests, np.stack([candidates[forests, 0], best], axis=1))
+            actions[forests] = np.where((check[:, 1] > check[:, 0])[:, None], best, candidates[forests, 0])
+        self.decisions += sim.n_forests
+        self.seconds += time.perf_counter() - start
+        return actions.reshape(-1)
+
+    def _rollout_values(self, sim: WildfireSimulator, forests: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """Return the mean rollout score of each candidate of each forest, ``(len(forests), n_candidates)``."""
+        n_forests, n_candidates, n_drones = candidates.shape
+        copies = n_candidates * self.n_rollouts
+        rng = np.random.default_rng(self.rng.integers(2**63))
+        rollouts = sim.take(np.repeat(forests, copies), rng=rng)
+        # each forest's copies: candidate c's rollouts are rows c * n_rollouts ... (c + 1) * n_rollouts - 1
+        first = np.repeat(candidates, self.n_rollouts, axis=1).reshape(-1, n_drones)
+        steps = np.minimum(self.horizon, sim.max_cycles - rollouts.lengths)  # >= 1: a live fire is below the cap
+        values = np.full(len(first), np.nan)
+        actions = first
+        for step in range(1, int(steps.max()) + 1):
+            rollouts.step(actions)
+            ends = steps == step
+            if ends.any():
+                values[ends] = rollouts.forest.scores(ends.nonzero()[0])[ends]
+            if step == steps.max():
+                break
+            offsets = coordinated_offsets(rollouts.forest.cells, rollouts.drones.positions)
+            actions = towards(offsets.reshape(-1, 2), rng).reshape(-1, n_drones)
+        return values.reshape(n_forests, n_candidates, self.n_rollouts).mean(axis=2)
+
+
+def evaluate_planner(
+    n_episodes: int = 50,
+    *,
+    horizon: int = 5,
+    n_rollouts: int = 4,
+    seed: int | None = EVAL_SEED,
+    policy_seed: int | None = None,
+    max_parallel: int = MAX_PARALLEL,
+    scenario: str | None = None,
+    progress_bar: bool = False,
+    **env_kwargs: Any,
+) -> tuple[EvaluationResult, LookaheadPlanner]:
+    """Score the :class:`LookaheadPlanner` on ``n_episodes`` fires, those that ``evaluate_baseline`` plays.
+
+    :param n_episodes: number of fires
+    :param horizon: steps each rollout plays
+    :param n_rollouts: rollouts of each candidate move
+    :param seed: seed of the fires
+    :param policy_seed: seed of the planner's generator (``seed`` when ``None``)
+    :param max_parallel: most forests stepped at once
+    :param scenario: start the env from one of :data:`~sb3_wildfire.envs.scenarios.SCENARIOS` (``env_kwargs``
+        override its keywords)
+    :param progress_bar: show a bar of the fires finished
+    :param env_kwargs: environment keywords
+    :return: the evaluation and the planner (its :attr:`~LookaheadPlanner.decisions_per_second`)
+    """
+    from sb3_wildfire.envs.config import WildfireConfig
+    from sb3_wildfire.envs.scenarios import scenario_kwargs
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    n_episodes = check_episodes(n_episodes)
+    max_parallel = check_int("max_parallel", max_parallel, 1)
+    env_kwargs = scenario_kwargs(scenario, env_kwargs)
+    grid_size = WildfireConfig(**env_kwargs).grid_size
+    env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
+    planner = LookaheadPlanner(env, horizon, n_rollouts, seed=seed if policy_seed is None else policy_seed)
+    result = evaluate(planner, n_episodes, seed=seed, env=env, progress_bar=progress_bar)
+    return result, planner
