@@ -7,12 +7,15 @@ move and every move that differs from it in one drone's action (``1 + 7 n_drones
 ``n_rollouts`` times, its first step by the candidate and the next ``horizon - 1`` by the coordinated
 heuristic, and scored by the forest's score at the end of the rollout (``1 - burned / N^2``, cells still
 burning counted as burned, as a fire's score counts them when ``max_cycles`` cuts it). The rollouts stop at
-``max_cycles`` as the fire does. The highest mean score wins; a tie goes to the coordinated move, then to the
-lower drone and action.
+``max_cycles`` as the fire does. The candidate of the highest mean score (a tie: the first) is then played
+against the coordinated move once more, ``n_rollouts`` fresh rollouts each, and replaces it only when its mean
+is higher by more than :data:`CONFIRM_MARGIN` standard errors of the difference: the best of some forty noisy
+means is flattered by its noise, and playing it unconfirmed scores below the heuristic.
 
 It reads the full map and the simulator's dynamics, so it is the best a drone team of these moves is shown
 to reach, to compare a learned policy against (``sb3-wildfire ceiling``), and costs
-``(1 + 7 n_drones) * n_rollouts * horizon`` forest steps a decision.
+``(3 + 7 n_drones) * n_rollouts * horizon`` forest steps a decision (``sb3-wildfire ceiling`` prints the
+decisions per second).
 """
 
 from __future__ import annotations
@@ -31,10 +34,12 @@ if TYPE_CHECKING:
     from sb3_wildfire.envs.simulator import WildfireSimulator
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
-__all__ = ["LookaheadPlanner", "candidate_moves", "evaluate_planner"]
+__all__ = ["CONFIRM_MARGIN", "LookaheadPlanner", "candidate_moves", "evaluate_planner"]
 
 #: Most forests the rollouts of one batch step together (the forests of the env are planned in chunks).
 MAX_ROLLOUT_FORESTS = 4096
+#: Standard errors by which the best candidate's fresh rollouts must beat the heuristic's move to be played.
+CONFIRM_MARGIN = 2.0
 
 
 def candidate_moves(base: np.ndarray) -> np.ndarray:
@@ -94,17 +99,21 @@ class LookaheadPlanner(HeuristicPolicy):
         actions = np.empty((sim.n_forests, sim.drones.n_drones), dtype=np.int64)
         for first in range(0, sim.n_forests, chunk):
             forests = np.arange(first, min(first + chunk, sim.n_forests))
-            values = self._rollout_values(sim, forests, candidates[forests])  # (forests, candidates)
+            values = self._rollout_scores(sim, forests, candidates[forests]).mean(axis=2)  # (forests, candidates)
             best = candidates[forests, values.argmax(axis=1)]
-            # the best of many noisy means is flattered by its noise: fresh rollouts confirm it against the heuristic
-            check = self._rollout_values(sim, forests, np.stack([candidates[forests, 0], best], axis=1))
-            actions[forests] = np.where((check[:, 1] > check[:, 0])[:, None], best, candidates[forests, 0])
+            # the best of many noisy means is flattered by its noise: fresh rollouts must confirm it against the
+            # heuristic's move by more than CONFIRM_MARGIN standard errors of the difference of their means
+            check = self._rollout_scores(sim, forests, np.stack([candidates[forests, 0], best], axis=1))
+            gain = check[:, 1].mean(axis=1) - check[:, 0].mean(axis=1)
+            error = np.sqrt(check.var(axis=2, ddof=1).sum(axis=1) / self.n_rollouts) if self.n_rollouts > 1 else 0.0
+            confirmed = gain > CONFIRM_MARGIN * error
+            actions[forests] = np.where(confirmed[:, None], best, candidates[forests, 0])
         self.decisions += sim.n_forests
         self.seconds += time.perf_counter() - start
         return actions.reshape(-1)
 
-    def _rollout_values(self, sim: WildfireSimulator, forests: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-        """Return the mean rollout score of each candidate of each forest, ``(len(forests), n_candidates)``."""
+    def _rollout_scores(self, sim: WildfireSimulator, forests: np.ndarray, candidates: np.ndarray) -> np.ndarray:
+        """Return the rollout scores of each candidate of each forest, ``(len(forests), n_candidates, n_rollouts)``."""
         n_forests, n_candidates, n_drones = candidates.shape
         copies = n_candidates * self.n_rollouts
         rng = np.random.default_rng(self.rng.integers(2**63))
@@ -123,7 +132,7 @@ class LookaheadPlanner(HeuristicPolicy):
                 break
             offsets = coordinated_offsets(rollouts.forest.cells, rollouts.drones.positions)
             actions = towards(offsets.reshape(-1, 2), rng).reshape(-1, n_drones)
-        return values.reshape(n_forests, n_candidates, self.n_rollouts).mean(axis=2)
+        return values.reshape(n_forests, n_candidates, self.n_rollouts)
 
 
 def evaluate_planner(
