@@ -163,7 +163,7 @@ def test_the_experiment_scores_every_cell_on_the_same_fires_resumes_and_draws(tm
     table = transfer_table(tmp_path)
     assert "**shipped calm model - full-map oracle**" in table and "| 24 |" in table
     csv_rows = transfer_csv(results).splitlines()
-    assert csv_rows[0].startswith("grid_size,n_drones,policy,score_mean") and len(csv_rows) == 1 + 12
+    assert csv_rows[0].startswith("grid_size,n_drones,policy,score_mean") and len(csv_rows) == 1 + 4 * len(policies)
     pytest.importorskip("matplotlib")
     assert plot_transfer(tmp_path, tmp_path / "transfer.png").stat().st_size > 0
     with pytest.raises(ValueError, match="`model` must be one of"):

@@ -1,8 +1,8 @@
 """Transfer: one policy scored on every forest size and team size, beside the heuristics on the same fires.
 
 ``sb3-wildfire experiment transfer`` scores, at each cell of :data:`GRID_SIZES` x :data:`TEAM_SIZES`, the
-model(s) given (by default the shipped calm model, trained on grid 32 with 5 drones), the local greedy and
-the full-map oracle, all on the same fires (one seed for every cell and policy). Parameter sharing lets one
+model(s) given (by default the shipped calm model, trained on grid 32 with 5 drones), the local greedy, the
+full-map oracle and the coordinated full-map heuristic, all on the same fires (one seed for every cell and policy). Parameter sharing lets one
 network act for any number of drones; a model whose observation scale is grid-relative acts with its
 offsets in units of half the cell's grid (:func:`~sb3_wildfire.torch_layers.rescale_for`). Every fire runs
 under the env's ``max_cycles`` (500 steps whatever the grid): each cell records the fraction of its fires
@@ -48,7 +48,7 @@ GRID_SIZES = (16, 24, 32, 48, 64, 96, 128)
 #: The team sizes of the matrix (the shipped models were trained with 5 drones).
 TEAM_SIZES = (1, 2, 3, 5, 8, 12, 20)
 #: The heuristics scored at every cell, by label.
-BASELINES = {"local greedy": "greedy", "full-map oracle": "oracle"}
+BASELINES = {"local greedy": "greedy", "full-map oracle": "oracle", "coordinated full map": "coordinated"}
 #: The label of the shipped calm model, scored when no model is given.
 SHIPPED_MODEL = "shipped calm model"
 
