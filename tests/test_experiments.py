@@ -218,7 +218,7 @@ def test_a_job_held_by_another_live_worker_is_skipped(tmp_path):
 
 def test_results_of_version_0_1_read_with_the_policy_in_its_own_field(tmp_path):
     """0.1 named a baseline's policy in `preset`: such results still count, and are not taken for other jobs."""
-    job = tiny(jobs_for("algorithms", seeds=[0])[-1])  # baseline_oracle
+    job = tiny(next(job for job in jobs_for("algorithms", seeds=[0]) if job.policy == "oracle"))  # baseline_oracle
     old = {key: value for key, value in job.record().items() if key != "policy"}
     old["preset"] = job.policy
     folder = tmp_path / "algorithms"
