@@ -89,3 +89,6 @@ def test_cli_pretrained_follows_the_scenario(tmp_path):
     blind = run("--scenario", "windy", "--no-weather-features")  # the calm model, zero-shot under the wind
     assert blind.returncode == 0, blind.stderr
     assert json.loads(blind.stdout)["model"].endswith("madqn_grid32_drones5.zip")
+    calm = run("--scenario", "wildland", "--grid-size", "32", "--max-cycles", "60")  # no weather: the calm model's own
+    assert calm.returncode == 0, calm.stderr
+    assert json.loads(calm.stdout)["model"].endswith("madqn_grid32_drones5.zip")

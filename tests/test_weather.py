@@ -15,7 +15,7 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from scipy.ndimage import gaussian_filter1d
 
 import sb3_wildfire
-from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.config import WildfireConfig, max_ignitions
 from sb3_wildfire.envs.forest import BURNING, HEALTHY, Forest
 from sb3_wildfire.envs.scenarios import SCENARIOS
 from sb3_wildfire.envs.weather import (
@@ -299,18 +299,28 @@ def test_every_weather_keyword_is_validated(name, value, error):
         sb3_wildfire.parallel_env(**{name: value})
 
 
+def _small_grid(scenario: str) -> int:
+    """Return a small grid for the scenario: 12, or the smallest power of two its start fires fit on."""
+    grid, fires = 12, SCENARIOS[scenario].get("n_ignitions", 1)
+    while max_ignitions(grid) < fires:
+        grid = 16 if grid == 12 else 2 * grid
+    return grid
+
+
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_pettingzoo_suite_on_every_scenario(scenario):
-    parallel_api_test(sb3_wildfire.parallel_env(scenario=scenario, grid_size=12), num_cycles=100)
-    parallel_seed_test(lambda: sb3_wildfire.parallel_env(scenario=scenario, grid_size=12), num_cycles=50)
-    api_test(sb3_wildfire.env(scenario=scenario, grid_size=12), num_cycles=50)
+    grid = _small_grid(scenario)
+    parallel_api_test(sb3_wildfire.parallel_env(scenario=scenario, grid_size=grid), num_cycles=100)
+    parallel_seed_test(lambda: sb3_wildfire.parallel_env(scenario=scenario, grid_size=grid), num_cycles=50)
+    api_test(sb3_wildfire.env(scenario=scenario, grid_size=grid), num_cycles=50)
 
 
 @pytest.mark.parametrize("scenario", sorted(SCENARIOS))
 def test_the_vector_env_on_every_scenario_is_the_pettingzoo_env(scenario):
     """With one forest and the same seed, the vector env plays the PettingZoo env's fires."""
-    vec = sb3_wildfire.make_vec_env(n_envs=1, seed=5, scenario=scenario, grid_size=12)
-    par = sb3_wildfire.parallel_env(scenario=scenario, grid_size=12)
+    grid = _small_grid(scenario)
+    vec = sb3_wildfire.make_vec_env(n_envs=1, seed=5, scenario=scenario, grid_size=grid)
+    par = sb3_wildfire.parallel_env(scenario=scenario, grid_size=grid)
     observations = vec.reset()
     par_obs, _ = par.reset(seed=5)
     rng = np.random.default_rng(0)

@@ -50,16 +50,19 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     if args.pretrained == (args.model is not None):
         parser.error("give either MODEL or --pretrained")
     if args.pretrained:
+        from sb3_wildfire.envs.config import WildfireConfig
+        from sb3_wildfire.envs.scenarios import scenario_kwargs
         from sb3_wildfire.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
 
         scenario = getattr(args, "scenario", None)
         if scenario is not None and scenario not in PRETRAINED_SCENARIOS:
-            if getattr(args, "weather_features", True):
+            calm = not WildfireConfig(**scenario_kwargs(scenario, {})).weather_on  # e.g. wildland: the calm model's own
+            if getattr(args, "weather_features", True) and not calm:
                 parser.error(
                     f"no pretrained model for --scenario {scenario}; models are shipped for "
                     f"{', '.join(PRETRAINED_SCENARIOS)} (add --no-weather-features to score the calm model under it)"
                 )
-            scenario = None  # the calm model, blind to the weather
+            scenario = None  # the calm model: blind to the weather, or in a scenario without any
         return str(pretrained_model_path(scenario))
     return str(args.model)
 

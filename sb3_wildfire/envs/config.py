@@ -16,7 +16,9 @@ from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS, RewardComponent
 __all__ = [
     "CELL_SIZE_RANGE",
     "IGNITIONS",
+    "IGNITION_SPACING",
     "MAX_CYCLES",
+    "MAX_IGNITIONS",
     "MAX_RELIEF",
     "MAX_WIND_SPEED",
     "RENDER_MODES",
@@ -24,6 +26,7 @@ __all__ = [
     "WildfireConfig",
     "check_render_mode",
     "env_defaults",
+    "max_ignitions",
 ]
 
 RENDER_MODES = ("human", "rgb_array", "ansi")
@@ -46,6 +49,11 @@ CELL_SIZE_RANGE = (1.0, 10_000.0)
 MAX_CYCLES = 10_000
 #: Where the start fire is lit: the centre of the grid (the paper's) or anywhere it and the density rule fit.
 IGNITIONS = ("centre", "random")
+#: Smallest distance between two start fires' centres, in cells (Chebyshev: moves are 8-connected): the 7x7
+#: boxes that ``min_ignition_density`` checks around them do not overlap, and 4 healthy cells part their 3x3s.
+IGNITION_SPACING = 7
+#: Largest ``n_ignitions``, whatever the grid (each start fire is placed by a search over the whole grid).
+MAX_IGNITIONS = 64
 #: Largest filter width, in grid widths: a wider Gaussian barely varies over the grid, and building the
 #: filter costs about ``grid_size**2 * 8 * sigma`` operations.
 MAX_SIGMA_GRIDS = 2
@@ -75,6 +83,9 @@ class WildfireConfig:
     :param retardant_threshold: a drone drops retardant only where its own cell is hotter than this
     :param help_feature: the help flag ``h`` and the help reward (an ablation switch of the paper's Table I)
     :param log_temperature: the 3x3 map in log temperature (else raw temperature; the other ablation switch)
+    :param n_ignitions: the number of start fires (1 to :func:`max_ignitions` of the grid, at most 64): the first
+        where ``ignition`` puts it, the others at uniform random centres at least :data:`IGNITION_SPACING` cells
+        from every earlier one, each meeting ``min_ignition_density``
     :param max_cycles: the step cap of an episode (1 to :data:`MAX_CYCLES`, 10,000)
     :param reward_weights: the weights of the reward components in a drone's reward, each a finite float in
         [-100, 100]: a sequence in the order of :attr:`reward_names` (clean, temperature, help, then the
@@ -113,6 +124,7 @@ class WildfireConfig:
     terrain_sigma: float = 8.0
     cell_size: float = 30.0
     ignition: str = "centre"
+    n_ignitions: int = 1
     weather_features: bool = True
     reward_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
 
@@ -149,6 +161,7 @@ class WildfireConfig:
             "terrain_sigma": _check_sigma("terrain_sigma", self.terrain_sigma, grid),
             "cell_size": check_float("cell_size", self.cell_size, *CELL_SIZE_RANGE),
             "ignition": check_choice("ignition", self.ignition, IGNITIONS),
+            "n_ignitions": _check_n_ignitions(self.n_ignitions, grid),
             "weather_features": check_bool("weather_features", self.weather_features),
             "reward_weights": _check_reward_weights(self.reward_weights, tuple(c.name for c in components)),
         }
@@ -192,7 +205,7 @@ class WildfireConfig:
 
     @property
     def ignition_point(self) -> tuple[int, int]:
-        """Row and column of the centre of the 3x3 start fire with ``ignition="centre"``."""
+        """Row and column of the centre of the (first) 3x3 start fire with ``ignition="centre"``."""
         return self.grid_size // 2, self.grid_size // 2
 
     @property
@@ -258,6 +271,29 @@ def _check_max_temperature(value: Any) -> float:
         raise ValueError(
             f"`max_temperature` must be <= {MAX_TEMPERATURE_BOUND:g} (the temperature field is float32, whose largest "
             f"value is about 3.4e38), got {value:g}"
+        )
+    return value
+
+
+def max_ignitions(grid_size: int) -> int:
+    """Return the most start fires that always fit on a ``grid_size`` grid (at most :data:`MAX_IGNITIONS`).
+
+    The centres lie where a 3x3 fits, ``(grid_size - 2) ** 2`` cells, and each start fire rules out the
+    ``(2 * IGNITION_SPACING - 1) ** 2`` centres closer than :data:`IGNITION_SPACING` to it, so this many can
+    always be placed one after another, wherever the earlier ones fell.
+    """
+    blocked = (2 * IGNITION_SPACING - 1) ** 2
+    return min(MAX_IGNITIONS, 1 + ((grid_size - 2) ** 2 - 1) // blocked)
+
+
+def _check_n_ignitions(value: Any, grid_size: int) -> int:
+    """Return ``n_ignitions`` in ``[1, max_ignitions(grid_size)]``, with the reason for the bound."""
+    value = check_int("n_ignitions", value, 1, MAX_IGNITIONS)
+    limit = max_ignitions(grid_size)
+    if value > limit:
+        raise ValueError(
+            f"`n_ignitions` must be <= {limit} at grid_size={grid_size} (start fires are centred at least "
+            f"{IGNITION_SPACING} cells apart, and only {limit} always fit on a {grid_size}x{grid_size} grid), got {value}"
         )
     return value
 

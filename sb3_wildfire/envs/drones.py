@@ -205,8 +205,10 @@ class Drones:
 
         With ``forests``, only those forests' rows, ``(len(forests), n_drones, 15)``.
 
-        ``ignition`` is each forest's ignition point ``(n_forests, 2)``; ``None`` is the centre of the grid.
-        Also stores each drone's help flag and nearest drone for the next step's help reward.
+        ``ignition`` is each forest's ignition point ``(n_forests, 2)``, or its ignition points
+        ``(n_forests, n_ignitions, 2)``, of which each drone's features 0-1 give the nearest (Euclidean distance,
+        the lowest index on ties); ``None`` is the centre of the grid. Also stores each drone's help flag and
+        nearest drone for the next step's help reward.
         """
         cfg = self.config
         n_drones = self.n_drones
@@ -216,6 +218,10 @@ class Drones:
         obs = np.zeros((n_forests, n_drones, N_FEATURES), dtype=np.float32)
         if ignition is None:
             obs[:, :, 0:2] = self._centre - positions
+        elif ignition.ndim == 3:  # several ignition points: the offset to the nearest
+            offsets = ignition[sel][:, None, :, :] - positions[:, :, None, :]  # (n_forests, n_drones, n_ignitions, 2)
+            nearest_point = (offsets**2).sum(axis=-1).argmin(axis=-1)  # the first of equals on ties
+            obs[:, :, 0:2] = np.take_along_axis(offsets, nearest_point[:, :, None, None], axis=2)[:, :, 0]
         else:
             obs[:, :, 0:2] = ignition[sel][:, None, :] - positions
 

@@ -12,7 +12,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.config import IGNITION_SPACING, WildfireConfig
 from sb3_wildfire.envs.weather import (
     NEIGHBOUR_OFFSETS,
     SPREAD_STEPS,
@@ -110,8 +110,8 @@ class Forest:
         box = (slice(max(row - 3, 0), row + 4), slice(max(col - 3, 0), col + 4))
         self._ignition_box = box
         self._start_fire = (slice(row - 1, row + 2), slice(col - 1, col + 2))
-        #: Centre of each forest's start fire, ``(n_forests, 2)`` (row, col).
-        self.ignition = np.tile(np.array(config.ignition_point, dtype=np.int64), (n_forests, 1))
+        #: Centres of each forest's start fires, ``(n_forests, n_ignitions, 2)`` (row, col), in the order drawn.
+        self.ignitions = np.tile(np.array(config.ignition_point, dtype=np.int64), (n_forests, config.n_ignitions, 1))
         # weather and terrain: allocated only for the parts that are on (all off: the paper's model)
         self.wind_direction = np.full(n_forests, config.wind_direction or 0.0, dtype=np.float64)
         self._wind_vectors = wind_vector(self.wind_direction)  # (n_forests, 2), kept with wind_direction
@@ -133,8 +133,16 @@ class Forest:
             self._right_b = np.empty((n_forests, size, size), dtype=np.float32)
             self._set_heat_kernels(np.arange(n_forests))
 
+    @property
+    def ignition(self) -> np.ndarray:
+        """Centre of each forest's first start fire, ``(n_forests, 2)`` (row, col): a view of :attr:`ignitions`."""
+        return self.ignitions[:, 0]
+
     def __setstate__(self, state: dict) -> None:
         """Unpickle, giving a forest pickled by an earlier version the attributes it lacks (weather off)."""
+        if "ignitions" not in state and "ignition" in state:  # one start fire each, before n_ignitions
+            state = {**state, "ignitions": state["ignition"][:, None, :]}
+        state = {name: value for name, value in state.items() if name != "ignition"}
         self.__dict__.update(state)
         self.__dict__.setdefault("_unsettled", [])
         self.__dict__.setdefault("_centre_temperature", None)
@@ -151,7 +159,7 @@ class Forest:
         "density": 0,
         "cells": 0,
         "temperature": 0,
-        "ignition": 0,
+        "ignitions": 0,
         "wind_direction": 0,
         "_wind_vectors": 0,
         "moisture_base": 0,
@@ -225,11 +233,53 @@ class Forest:
             f"`min_ignition_density`={cfg.min_ignition_density}; lower it"
         )
 
+    def draw_starts(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Draw a vegetation map and ``n_ignitions`` start-fire centres, ``(n_ignitions, 2)`` (row, col).
+
+        The first centre is the grid's centre (``ignition="centre"``) or uniform as in :meth:`draw_start`;
+        each further one is uniform over the centres whose 3x3 fits in the grid, whose 7x7 box meets
+        ``min_ignition_density`` and whose Chebyshev distance to every earlier centre is at least
+        :data:`~sb3_wildfire.envs.config.IGNITION_SPACING`. A map where the first centre fails the density
+        rule, or where no centre is left for a further fire, is redrawn.
+        """
+        cfg = self.config
+        reach = IGNITION_SPACING - 1  # the centres closer than the spacing, either side
+        for _ in range(MAX_DENSITY_DRAWS):
+            density = self._vegetation(rng)
+            if cfg.ignition == "centre":
+                box = density[self._ignition_box]
+                if box.sum() / box.size < cfg.min_ignition_density:  # the check of draw_density
+                    continue
+            allowed = _box_means(density, 3)[1:-1, 1:-1] >= cfg.min_ignition_density  # [i, j]: centre (i + 1, j + 1)
+            if cfg.ignition == "centre":
+                points = [cfg.ignition_point]
+            else:
+                rows, cols = np.nonzero(allowed)
+                if not rows.size:
+                    continue
+                pick = int(rng.integers(rows.size))
+                points = [(int(rows[pick]) + 1, int(cols[pick]) + 1)]
+            while len(points) < cfg.n_ignitions:
+                row, col = points[-1]
+                allowed[max(row - 1 - reach, 0) : row + reach, max(col - 1 - reach, 0) : col + reach] = False
+                rows, cols = np.nonzero(allowed)
+                if not rows.size:
+                    break
+                pick = int(rng.integers(rows.size))
+                points.append((int(rows[pick]) + 1, int(cols[pick]) + 1))
+            if len(points) == cfg.n_ignitions:
+                return density, np.array(points, dtype=np.int64)
+        raise RuntimeError(
+            f"no vegetation map in {MAX_DENSITY_DRAWS} draws had {cfg.n_ignitions} start fires {IGNITION_SPACING} cells "
+            f"apart, each with a 7x7 box of mean density >= `min_ignition_density`={cfg.min_ignition_density}; lower "
+            "`min_ignition_density` or `n_ignitions`"
+        )
+
     def reset(self, rng: np.random.Generator, indices: Iterable[int] | None = None, *, settle: bool = True) -> None:
         """Start a new fire in each forest of ``indices`` (all when ``None``), in index order.
 
-        Random numbers, per forest: the vegetation map (and the ignition point when random), then the
-        moisture map, the terrain and the wind direction, each only when that part is on.
+        Random numbers, per forest: the vegetation map (and the ignition points when random or several:
+        :meth:`draw_starts`), then the moisture map, the terrain and the wind direction, each only when that part is on.
         ``settle=False`` leaves the first temperature field of a downwind-advecting forest to
         :meth:`settle` (no random numbers), so that a caller resetting forests one at a time builds their
         shifted kernels in one batch.
@@ -237,15 +287,7 @@ class Forest:
         cfg = self.config
         size = cfg.grid_size
         for b in range(self.n_forests) if indices is None else indices:
-            if cfg.ignition == "centre":
-                self.density[b] = self.draw_density(rng)
-                start = self._start_fire
-            else:
-                self.density[b], (row, col) = self.draw_start(rng)
-                self.ignition[b] = row, col
-                start = (slice(row - 1, row + 2), slice(col - 1, col + 2))
-            self.cells[b] = HEALTHY
-            self.cells[b][start] = BURNING
+            self._light(rng, b)
             if self.moisture_base is not None and self._moisture_kernel is not None:
                 variation = 2.0 * smooth_field(rng, size, self._moisture_kernel) - 1.0
                 self.moisture_base[b] = np.clip(cfg.moisture + cfg.moisture_variation * variation, 0.0, 1.0)
@@ -266,7 +308,7 @@ class Forest:
                 self.wind_direction[b] = cfg.wind_direction
             if self._advects:
                 self._unsettled.append(b)
-            elif cfg.ignition == "centre":  # the same start fire every time: its first field is made once
+            elif cfg.ignition == "centre" and cfg.n_ignitions == 1:  # the same start fire every time: made once
                 if self._centre_temperature is None:
                     self._centre_temperature = self._start_temperature(b)
                 self.temperature[b] = self._centre_temperature
@@ -276,6 +318,22 @@ class Forest:
             self._wind_vectors = wind_vector(self.wind_direction)
         if settle:
             self.settle()
+
+    def _light(self, rng: np.random.Generator, b: int) -> None:
+        """Draw forest ``b``'s vegetation map and start fires, and set its cells: healthy but the 3x3s burning."""
+        cfg = self.config
+        self.cells[b] = HEALTHY
+        if cfg.n_ignitions > 1:
+            self.density[b], self.ignitions[b] = self.draw_starts(rng)
+            for row, col in self.ignitions[b].tolist():
+                self.cells[b, row - 1 : row + 2, col - 1 : col + 2] = BURNING
+        elif cfg.ignition == "centre":
+            self.density[b] = self.draw_density(rng)
+            self.cells[b][self._start_fire] = BURNING
+        else:
+            self.density[b], (row, col) = self.draw_start(rng)
+            self.ignitions[b, 0] = row, col
+            self.cells[b, row - 1 : row + 2, col - 1 : col + 2] = BURNING
 
     def _band_taps(self) -> tuple[np.ndarray, np.ndarray] | None:
         """Return the row and column taps of the calm filter where it runs banded (see :data:`BANDED_FROM_GRID`)."""

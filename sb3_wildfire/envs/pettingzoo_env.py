@@ -73,13 +73,37 @@ cycle `moisture_cycle` * sin(2 pi t / `moisture_period`) in steps t, clipped to 
 `ignition="random"` lights the start fire at a uniform centre among those whose 3x3 fits in the grid and
 whose 7x7 box meets `min_ignition_density` (the map is redrawn when none does). Named sets of these
 keywords are `scenario`s (`sb3_wildfire.envs.scenarios.SCENARIOS`: paper, windy, humid, hills,
-dry-windy-hills).
+dry-windy-hills, spetses, wildland).
+
+### Several fires at once
+
+`n_ignitions` > 1 lights that many 3x3 start fires at reset (beyond the paper, which has one). The first is
+where `ignition` puts it (the centre, or a random centre as above); each further one is drawn uniformly, from
+the env's generator, among the centres whose 3x3 fits in the grid, whose 7x7 box meets `min_ignition_density`
+and which lie at least 7 cells (Chebyshev distance) from every earlier centre, so no two density boxes
+overlap and at least 4 healthy cells part two start fires. A map with no room left for a further fire is
+redrawn with all its points. At most `1 + ((N - 2)^2 - 1) // 169` fires (and 64) are allowed: each start
+fire rules out the 13 x 13 centres around it, so that many always fit (1 up to grid 15, 2 at 16, 6 at 32,
+23 at 64, 64 from 128). The fires then spread, merge and burn out under the same rules as one fire, and the
+episode ends when no cell of any of them burns. `env.unwrapped.ignition_points` holds the centres, in the
+order drawn (`ignition_point` is the first).
+
+With several fires the features `u` are the offset to the *nearest* ignition point (Euclidean distance,
+the first drawn on ties), fixed for the fire like the single point of the paper. A drone's own 3x3 map
+shows fire only nearby; `u` is its one landmark beyond that, and the nearest start is where the fire closest
+to it began. We keep the points fixed rather than follow the fires still burning: what burns is the map's
+job (the 3x3 features and the oracle heuristics), the points are what a crew is told at dispatch, and a
+per-fire bookkeeping of which cells came from which start breaks down as soon as two fires merge. With one
+fire this is exactly the paper's feature, so a model trained on one fire reads it unchanged. The local
+greedy heuristic, which heads along `u` when its map is flat, therefore heads for the nearest start; once
+that fire is out a drone finds the others only by its map (or the oracle's full view).
 
 ### Observations
 
 15 float32 features per drone, in this order:
 
-* `u` (2): the ignition centre minus the drone's position (rows, columns), in cells.
+* `u` (2): the ignition centre minus the drone's position (rows, columns), in cells (with several fires, the
+  nearest ignition centre: see *Several fires at once*).
 * `v` (1): Euclidean distance to the nearest other drone (lowest index on ties).
 * `u_c` (2): the nearest drone's position minus the drone's position. With one drone `v` and `u_c` are 0.
 * `h` (1): the help flag, 1 when the hottest cell of the nearest drone's 3x3 is above `max_temperature`/2
@@ -143,7 +167,7 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
              wind_speed=0.0, wind_direction=0.0, wind_drift=0.0, heat_advection=0.1, moisture=0.0,
              moisture_variation=0.0, moisture_sigma=5.0, moisture_cycle=0.0, moisture_period=240,
              terrain_relief=0.0, terrain_sigma=8.0, cell_size=30.0, ignition="centre",
-             weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None)
+             n_ignitions=1, weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None)
 ```
 
 `grid_size`: N, the side of the square grid (5 to 1024).
@@ -197,7 +221,10 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
 
 `cell_size`: L, the distance between cell centres in metres (for the slope; 1 to 10,000).
 
-`ignition`: "centre" (the paper's) or "random" (see above).
+`ignition`: "centre" (the paper's) or "random" (see above); with several fires, where the first one is lit.
+
+`n_ignitions`: the number of start fires (1, the paper's, to `1 + ((N - 2)^2 - 1) // 169` and at most 64;
+see *Several fires at once*).
 
 `weather_features`: whether the drones sense the weather (the features after the 15).
 
@@ -433,9 +460,14 @@ class WildfireParallelEnv(ParallelEnv):
 
     @property
     def ignition_point(self) -> tuple[int, int]:
-        """Row and column of the centre of this fire's 3x3 start fire."""
+        """Row and column of the centre of this fire's (first) 3x3 start fire."""
         row, col = self._sim.forest.ignition[0].tolist()
         return row, col
+
+    @property
+    def ignition_points(self) -> np.ndarray:
+        """Centres of this fire's 3x3 start fires, ``(n_ignitions, 2)`` (row, col), in the order drawn (read-only)."""
+        return self._read_only(self._sim.forest.ignitions[0])
 
 
 def _signature() -> inspect.Signature:

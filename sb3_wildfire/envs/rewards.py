@@ -61,7 +61,8 @@ class RewardStep:
     :param old_positions: ``(n_forests, n_drones, 2)`` row and column of each drone before its move
     :param old_cells: ``(n_forests, n_drones)`` flat cell of each drone before its move
     :param old_temperature: ``(n_forests, N, N)`` the temperature before this step's fire update
-    :param ignition: ``(n_forests, 2)`` row and column of each forest's ignition point
+    :param ignition: ``(n_forests, 2)`` row and column of each forest's ignition point (its first, with
+        ``n_ignitions`` > 1: the one ``ignition`` placed)
     """
 
     config: WildfireConfig

@@ -42,6 +42,11 @@ SCENARIOS: dict[str, dict[str, Any]] = {
 # patchy fuel and hills with an 8 m/s shifting wind: the one scenario harder than the calm forest
 SCENARIOS["spetses"] = {**SCENARIOS["dry-windy-hills"], "ignition_rate": 0.58, "wind_speed": 8.0}
 
+# a dry calm day after a lightning storm over a wide wildland: four fires lit at once, anywhere, over a 3.84 km
+# square (128 cells of 30 m, 16 times the paper's forest), fought by 20 drones (the paper's 5 per fire); left alone
+# such fires burn for 350 to 700 steps, so the step cap is 1,000
+SCENARIOS["wildland"] = {"grid_size": 128, "n_drones": 20, "n_ignitions": 4, "ignition": "random", "max_cycles": 1000}
+
 #: The hardest scenario: the one a second pretrained model is shipped for.
 HARDEST_SCENARIO = "spetses"
 

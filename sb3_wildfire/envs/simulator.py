@@ -172,7 +172,10 @@ class WildfireSimulator:
     def _observe(self, forests: np.ndarray | None = None) -> np.ndarray:
         """Return the drones' observations (of ``forests``, all when ``None``), weather features appended."""
         cfg = self.config
-        ignition = None if cfg.ignition == "centre" else self.forest.ignition
+        if cfg.n_ignitions > 1:
+            ignition: np.ndarray | None = self.forest.ignitions
+        else:
+            ignition = None if cfg.ignition == "centre" else self.forest.ignition
         observations = self.drones.observe(self.forest.temperature, forests, ignition)
         if cfg.n_weather_features == 0:
             return observations
