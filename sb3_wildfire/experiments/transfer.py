@@ -2,11 +2,11 @@
 
 ``sb3-wildfire experiment transfer`` scores, at each cell of :data:`GRID_SIZES` x :data:`TEAM_SIZES`, the
 model(s) given (by default the shipped calm model, trained on grid 32 with 5 drones), the local greedy, the
-full-map oracle and the coordinated full-map heuristic, all on the same fires (one seed for every cell and policy). Parameter sharing lets one
-network act for any number of drones; a model whose observation scale is grid-relative acts with its
-offsets in units of half the cell's grid (:func:`~sb3_wildfire.torch_layers.rescale_for`). Every fire runs
-under the env's ``max_cycles`` (500 steps whatever the grid): each cell records the fraction of its fires
-cut there.
+full-map oracle and the coordinated full-map heuristic, all on the same fires (one seed for every cell and
+policy). Parameter sharing lets one network act for any number of drones; a model whose observation scale
+is grid-relative acts with its offsets in units of half the cell's grid
+(:func:`~sb3_wildfire.torch_layers.rescale_for`). Every fire runs under the env's ``max_cycles`` (500 steps
+whatever the grid): each cell records the fraction of its fires cut there.
 
 Each cell is written to ``OUTPUT/transfer/results.json`` as soon as it is scored, so a stopped run goes on
 where it stopped; :func:`transfer_table` tabulates the results and
