@@ -19,6 +19,7 @@ __version__ = "0.2.0"
 
 __all__ = [
     "LookaheadPlanner",
+    "MixedWildfireVecEnv",
     "WildfireConfig",
     "WildfireParallelEnv",
     "WildfireVecEnv",
@@ -34,6 +35,7 @@ __all__ = [
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.config import WildfireConfig
+    from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
     from sb3_wildfire.model_files import load_model
@@ -50,6 +52,7 @@ __getattr__ = lazy_getattr(
         "raw_env": "sb3_wildfire.envs.pettingzoo_env",
         "make_vec_env": "sb3_wildfire.envs.vec_env",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
+        "MixedWildfireVecEnv": "sb3_wildfire.envs.mixed",
         "load_model": "sb3_wildfire.model_files",
         "LookaheadPlanner": "sb3_wildfire.planner",
         "pretrained_model_path": "sb3_wildfire.pretrained",

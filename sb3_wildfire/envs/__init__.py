@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 from sb3_wildfire.common.lazy import lazy_getattr
 
 __all__ = [
+    "MixedWildfireVecEnv",
     "WildfireConfig",
     "WildfireJointEnv",
     "WildfireParallelEnv",
@@ -34,6 +35,7 @@ __all__ = [
 if TYPE_CHECKING:
     from sb3_wildfire.envs.config import WildfireConfig
     from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
+    from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.simulator import WildfireSimulator
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
@@ -49,6 +51,7 @@ __getattr__ = lazy_getattr(
         "raw_env": "sb3_wildfire.envs.pettingzoo_env",
         "WildfireSimulator": "sb3_wildfire.envs.simulator",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
+        "MixedWildfireVecEnv": "sb3_wildfire.envs.mixed",
         "make_vec_env": "sb3_wildfire.envs.vec_env",
     },
 )

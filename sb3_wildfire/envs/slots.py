@@ -65,6 +65,11 @@ class DroneSlotsVecEnv(VecEnv):
             return self._seeds
         return super().seed(seed)
 
+    @property
+    def forest_starts(self) -> np.ndarray:
+        """The first slot of every forest, in slot order: a forest's slots run to the next one's (a fire is one episode)."""
+        return np.arange(0, self.num_envs, self.n_drones, dtype=np.int64)  # type: ignore[attr-defined]
+
     def _slots(self, indices: VecEnvIndices) -> list[int]:
         slots = list(self._get_indices(indices))
         bad = [i for i in slots if not 0 <= int(i) < self.num_envs]

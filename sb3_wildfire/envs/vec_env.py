@@ -205,11 +205,24 @@ def make_vec_env(n_envs: int = 1, seed: int | None = None, wrappers: Sequence[An
     none), SuperSuit's pipeline instead: the wrappers composed on the PettingZoo env, flattened by SuperSuit
     (:class:`~sb3_wildfire.envs.supersuit_vec_env.SuperSuitVecEnv`), with the same slots and infos.
 
+    With a list for ``grid_size`` or ``n_drones`` (``grid_size=[24, 32, 48, 64], n_drones=[2, 3, 5, 8]``), a
+    :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv`: the lists zipped into configs (a single value is every
+    config's), the ``n_envs`` forests split among them as evenly as possible (batched backend only).
+
     :param n_envs: number of forests
     :param seed: seed of the first ``reset()``
     :param wrappers: PettingZoo wrappers for SuperSuit's backend (``None``: the batched backend)
     :param env_kwargs: keyword arguments of the environment (and ``render_mode``, ``scenario``)
     """
+    from sb3_wildfire.envs.mixed import is_mixed, make_mixed_vec_env
+
+    if is_mixed(env_kwargs):
+        if wrappers is not None:
+            raise ValueError(
+                "`wrappers` (SuperSuit's backend) takes one config: a list for `grid_size` or `n_drones` "
+                "(a mix) needs the batched backend, wrappers=None"
+            )
+        return make_mixed_vec_env(n_envs=n_envs, seed=seed, **env_kwargs)
     if wrappers is not None:
         if isinstance(wrappers, (str, bytes)) or not isinstance(wrappers, Sequence):
             raise TypeError(f"`wrappers` must be a list of PettingZoo wrappers or None, got {wrappers!r}")
