@@ -181,7 +181,7 @@ class StopOnSignalCallback(BaseCallback):
             "optimizer": copy.deepcopy(optimizer.state_dict()) if optimizer is not None else None,
             # the reward normalization's running statistics and returns (normalize_reward)
             "reward_normalizer": None if normalizer is None else copy.deepcopy((normalizer.ret_rms, normalizer.returns)),
-            "env": copy.deepcopy({name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}),
+            "env": copy.deepcopy(_env_state(env)),
             "torch": torch.get_rng_state(),
             "numpy": np.random.get_state(),
             "python": random.getstate(),
@@ -202,8 +202,7 @@ class StopOnSignalCallback(BaseCallback):
             normalizer = reward_normalizer_of(model)
             normalizer.ret_rms, normalizer.returns = copy.deepcopy(snapshot["reward_normalizer"])
         env = model.get_env().unwrapped  # type: ignore[union-attr]  # under any wrapper: the slots' own state
-        for name, value in snapshot["env"].items():
-            setattr(env, name, value)
+        _set_env_state(env, snapshot["env"])
         torch.set_rng_state(snapshot["torch"])
         np.random.set_state(snapshot["numpy"])
         random.setstate(snapshot["python"])
@@ -214,3 +213,23 @@ class StopOnSignalCallback(BaseCallback):
 
 #: The attributes of a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` that its steps change.
 _ENV_STATE = ("sim", "_returns", "_component_sums", "reset_infos")
+
+
+def _env_state(env: Any) -> dict[str, Any]:
+    """Return the :data:`_ENV_STATE` attributes of ``env`` (not copied); a mixed env's each config's under ``"envs"``."""
+    from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
+
+    state = {name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}
+    if isinstance(env, MixedWildfireVecEnv):
+        state["envs"] = [_env_state(part) for part in env.envs]
+    return state
+
+
+def _set_env_state(env: Any, state: dict[str, Any]) -> None:
+    """Put back what :func:`_env_state` returned (a copy of it) into ``env``."""
+    for name, value in state.items():
+        if name == "envs":
+            for part, part_state in zip(env.envs, value, strict=True):
+                _set_env_state(part, part_state)
+        else:
+            setattr(env, name, value)

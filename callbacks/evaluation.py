@@ -15,11 +15,20 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_wildfire.common.files import atomic_write, set_aside, write_json
 from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.mixing import config_label, is_mixed, split_counts, split_env_kwargs
+from sb3_wildfire.envs.slots import forest_starts_of
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import EVAL_SEED, EvaluationResult, batch_forests, evaluate
 from sb3_wildfire.runs import elapsed_seconds, load_evaluations, save_evaluations
 
 __all__ = ["WildfireEvalCallback"]
+
+#: What :func:`~sb3_wildfire.evaluation.evaluate` warns when a mix's model acts on one of its grids and team sizes.
+_MIX_WARNINGS = (
+    "the model's observation scale is grid-relative",
+    "the model was trained on another env",
+    "the model was trained on observations of other bounds",
+)
 
 
 class WildfireEvalCallback(BaseCallback):
@@ -42,7 +51,10 @@ class WildfireEvalCallback(BaseCallback):
 
     :param eval_env: a :class:`sb3_wildfire.WildfireVecEnv` to evaluate on, or ``None`` to build one from
         ``env_kwargs``
-    :param env_kwargs: environment keyword arguments of the evaluation env (when ``eval_env`` is ``None``)
+    :param env_kwargs: environment keyword arguments of the evaluation env (when ``eval_env`` is ``None``); with
+        lists of ``grid_size`` and ``n_drones`` (a mix, :func:`~sb3_wildfire.envs.mixed.split_env_kwargs`), one env
+        per config, the fires split among them as evenly as possible: the score is the mean over all the fires,
+        and each config's mean is logged and recorded too (``eval/score_mean_grid<G>_drones<M>``)
     :param n_eval_episodes: fires per evaluation
     :param eval_freq: calls between evaluations
     :param seed: seed of the evaluation fires
@@ -84,9 +96,19 @@ class WildfireEvalCallback(BaseCallback):
             check_float("stop_score", stop_score)
         if eval_env is not None and env_kwargs:
             raise ValueError("pass either `eval_env` or `env_kwargs`, not both")
+        #: a mix's evaluation envs, one per config, and the fires each evaluation plays on each (empty: no mix)
+        self.eval_envs: list[WildfireVecEnv] = []
+        self.eval_counts: list[int] = []
+        if eval_env is None and is_mixed(env_kwargs or {}):
+            configs = split_env_kwargs(env_kwargs or {})
+            self.eval_counts = split_counts(n_eval_episodes, len(configs), "n_eval_episodes")
+            self.eval_envs = [
+                WildfireVecEnv(n_envs=batch_forests(n, WildfireConfig(**kw).grid_size), **kw)
+                for n, kw in zip(self.eval_counts, configs, strict=True)
+            ]
         self.eval_env = (
             eval_env
-            if eval_env is not None
+            if eval_env is not None or self.eval_envs
             else WildfireVecEnv(
                 n_envs=batch_forests(n_eval_episodes, WildfireConfig(**(env_kwargs or {})).grid_size), **(env_kwargs or {})
             )
@@ -101,13 +123,13 @@ class WildfireEvalCallback(BaseCallback):
         self.last_result: EvaluationResult | None = None
         self.history: list[dict[str, Any]] = []
         self._fires_trained = start_fires
-        self._n_drones = 1
+        self._starts = np.zeros(1, dtype=np.int64)  # the first slot of each training forest
         self._evaluated = 0  # grid points (multiples of eval_freq calls) passed so far
         self._start = time.perf_counter()
         self._seconds_before = 0.0  # training seconds of the earlier parts of a resumed run
 
     def _init_callback(self) -> None:
-        self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
+        self._starts = forest_starts_of(self.training_env)
         if self.best_model_save_path is not None:
             os.makedirs(self.best_model_save_path, exist_ok=True)
             saved = os.path.join(self.best_model_save_path, "evaluations.npz")
@@ -196,7 +218,7 @@ class WildfireEvalCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         dones = np.asarray(self.locals["dones"])
-        self._fires_trained += int(np.count_nonzero(dones[:: self._n_drones]))
+        self._fires_trained += int(np.count_nonzero(dones[self._starts]))
         if self.num_timesteps // self._period() <= self._evaluated:
             return True
         self._evaluated = self.num_timesteps // self._period()
@@ -205,9 +227,13 @@ class WildfireEvalCallback(BaseCallback):
     def evaluate_now(self) -> bool:
         """Evaluate now; return ``False`` when ``stop_score`` is reached."""
         began, began_cpu = time.perf_counter(), time.process_time()
-        result = evaluate(
-            self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
-        )
+        per_config: dict[str, float] = {}
+        if self.eval_envs:
+            result, per_config = self._evaluate_mix()
+        else:
+            result = evaluate(
+                self.model, self.n_eval_episodes, seed=self.seed, deterministic=self.deterministic, env=self.eval_env
+            )
         self.last_result = result
         mean, half = result.mean_score, result.score_ci95
         now, now_cpu = time.perf_counter(), time.process_time()
@@ -225,8 +251,11 @@ class WildfireEvalCallback(BaseCallback):
             "episode_length": float(result.lengths.mean()),
             "results": result.team_returns.tolist(),  # SB3's name: each fire's reward (here the team's)
             "ep_lengths": result.lengths.tolist(),
+            **per_config,
         }
         self.history.append(record)
+        for key, value in per_config.items():
+            self.logger.record(f"eval/{key}", value)
         self.logger.record("eval/mean_reward", float(result.team_returns.mean()))
         self.logger.record("eval/mean_ep_length", record["episode_length"])
         self.logger.record("eval/score_mean", mean)
@@ -255,6 +284,32 @@ class WildfireEvalCallback(BaseCallback):
                     print("New best mean score!")
         self._dump()
         return self.stop_score is None or mean < self.stop_score
+
+    def _evaluate_mix(self) -> tuple[EvaluationResult, dict[str, float]]:
+        """Evaluate on each config of the mix; return all its fires as one result, and each config's mean score.
+
+        Each config plays its share of the fires (:attr:`eval_counts`) from the same ``seed``; the model acts
+        on each grid rescaled for it, as it sees that grid's slots in training, so the warnings that
+        :func:`~sb3_wildfire.evaluation.evaluate` gives for another grid or team size are expected and silenced.
+        """
+        results = []
+        with warnings.catch_warnings():
+            for message in _MIX_WARNINGS:
+                warnings.filterwarnings("ignore", message=message, category=UserWarning)
+            for env, n_fires in zip(self.eval_envs, self.eval_counts, strict=True):
+                results.append(evaluate(self.model, n_fires, seed=self.seed, deterministic=self.deterministic, env=env))
+        per_config = {
+            f"score_mean_{config_label(env.config)}": result.mean_score
+            for env, result in zip(self.eval_envs, results, strict=True)
+        }
+        merged = EvaluationResult(
+            scores=np.concatenate([result.scores for result in results]),
+            lengths=np.concatenate([result.lengths for result in results]),
+            team_returns=np.concatenate([result.team_returns for result in results]),
+            components=np.concatenate([result.components for result in results]),
+            component_names=results[0].component_names,
+        )
+        return merged, per_config
 
     def _dump(self) -> None:
         """Write the evaluation to every output at this timestep, as SB3's ``EvalCallback`` does.

@@ -16,6 +16,7 @@ from sb3_wildfire.algos import stamp_model
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.simulator import REWARD_INFO_KEYS
+from sb3_wildfire.envs.slots import forest_starts_of
 
 __all__ = ["EXPLORATION_TAGS", "METRIC_TAGS", "WildfireMetricsCallback"]
 
@@ -58,8 +59,9 @@ class WildfireMetricsCallback(BaseCallback):
     fires, whatever the console verbosity and ``log_interval`` (SB3 writes its own ``time/fps`` and
     ``rollout/exploration_rate`` only when it dumps its logger, which follows its console table).
 
-    Works with :class:`sb3_wildfire.WildfireVecEnv` (it reads the ``score`` and ``episode_components``
-    infos of a forest's last step), with any algorithm.
+    Works with :class:`sb3_wildfire.WildfireVecEnv` and :class:`sb3_wildfire.MixedWildfireVecEnv` (it reads the
+    ``score`` and ``episode_components`` infos of a forest's last step; a fire is one forest's episode, whatever
+    its team size), with any algorithm.
 
     :param log_dir: where to write the event file if the model logs to no TensorBoard folder; by default
         the model's own TensorBoard writer is used
@@ -79,17 +81,22 @@ class WildfireMetricsCallback(BaseCallback):
         self.recent_scores: list[float] = []
         self._writer: Any = None
         self._own_writer = False
-        self._n_drones = 1
+        self._starts = np.zeros(1, dtype=np.int64)  # the first slot of each forest
+        self._ends = np.ones(1, dtype=np.int64)  # and one past its last
         # -log pi(a|s) of the actions taken since the last point, summed, and their number
         self._surprisal, self._actions = 0.0, 0
 
     def _init_callback(self) -> None:
-        self._n_drones = int(self.training_env.get_attr("n_drones", [0])[0])
-        # a model trained elsewhere (rl-zoo3) records its algorithm and env in the files it saves
-        try:
-            (config,) = self.training_env.get_attr("config", [0])
-        except AttributeError:
-            config = None
+        self._starts = forest_starts_of(self.training_env)  # forests of one team size or of a mix
+        self._ends = np.append(self._starts[1:], self.training_env.num_envs)
+        # a model trained elsewhere (rl-zoo3) records its algorithm and env in the files it saves (a mix: its largest grid)
+        config = None
+        for name in ("reference_config", "config"):
+            try:
+                (config,) = self.training_env.get_attr(name, [0])
+                break
+            except AttributeError:
+                continue
         if isinstance(config, WildfireConfig):
             stamp_model(self.model, dataclasses.asdict(config))
         for output in self.logger.output_formats:
@@ -112,15 +119,13 @@ class WildfireMetricsCallback(BaseCallback):
     def _on_step(self) -> bool:
         dones = self.locals["dones"]
         infos = self.locals["infos"]
-        n_drones = self._n_drones
         log_probs = self.locals.get("log_probs")  # an on-policy algorithm's rollout step
         if log_probs is not None and self._writer is not None:
             self._surprisal -= float(log_probs.sum())
             self._actions += int(log_probs.numel())
-        ended = np.flatnonzero(np.asarray(dones)[::n_drones]).tolist()
+        ended = np.flatnonzero(np.asarray(dones)[self._starts]).tolist()
         for forest in ended:
-            slots = infos[forest * n_drones : (forest + 1) * n_drones]
-            self._write_fire(slots)
+            self._write_fire(infos[self._starts[forest] : self._ends[forest]])
         if ended and self._writer is not None:
             self._write_rates()
         return True

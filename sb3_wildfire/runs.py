@@ -166,7 +166,8 @@ class RunConfig:
     :param n_envs: forests of the training env
     :param total_timesteps: the timesteps the run trains to
     :param seed: the run's seed
-    :param env_kwargs: the environment keywords
+    :param env_kwargs: the environment keywords; lists of ``grid_size`` and ``n_drones`` for a mix of configs
+        (:func:`~sb3_wildfire.envs.mixed.split_env_kwargs`), kept as given
     :param hyperparams: the algorithm's keyword arguments, as JSON (:func:`json_ready`; classes as ``{"class": ...}``)
     :param preset: the hyperparameter preset the run started from
     :param checkpoint_freq: timesteps between checkpoints (0: none)
@@ -204,7 +205,7 @@ class RunConfig:
         """
         from sb3_wildfire.algos import ALGORITHMS, PRESETS
         from sb3_wildfire.common.validation import check_choice, check_float, check_seed
-        from sb3_wildfire.envs.config import WildfireConfig
+        from sb3_wildfire.envs.mixing import env_configs, split_counts
 
         try:
             if not isinstance(value, dict):
@@ -226,7 +227,9 @@ class RunConfig:
                 raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
             if not isinstance(value.get("resumes", []), list):
                 raise TypeError("`resumes` must be a JSON array")
-            WildfireConfig(**value["env_kwargs"]).require_drones()
+            configs = env_configs(value["env_kwargs"])  # a mix (lists of grid_size, n_drones) has one config per entry
+            if len(configs) > 1:
+                split_counts(value["n_envs"], len(configs))
             from_json(value["hyperparams"])  # every class it names must be one of the learning libraries
         except (RunFileError, TypeError, ValueError) as error:
             raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
@@ -547,6 +550,40 @@ def _training_env(model: BaseAlgorithm) -> Any:
     return None if env is None else env.unwrapped
 
 
+def _env_parts(env: Any) -> list[Any] | None:
+    """Return the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` of each config of ``env`` (``None``: another env).
+
+    A :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` is its own one part; a
+    :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv` has one per config.
+    """
+    from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
+    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+
+    if isinstance(env, WildfireVecEnv):
+        return [env]
+    if isinstance(env, MixedWildfireVecEnv):
+        return list(env.envs)
+    return None
+
+
+def _encode_part(env: Any, prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Return the state of one :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` as JSON, its arrays moved to ``arrays``."""
+    return {
+        "sim": _encode(env.sim, f"{prefix}sim", arrays),
+        "returns": _encode(env._returns, f"{prefix}returns", arrays),
+        "component_sums": _encode(env._component_sums, f"{prefix}component_sums", arrays),
+    }
+
+
+def _decode_part(env: Any, saved: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
+    """Put the state :func:`_encode_part` described back into ``env``."""
+    if saved["returns"]["array"] not in arrays or arrays[saved["returns"]["array"]].shape != env._returns.shape:
+        raise ValueError(f"a config's state holds another number of slots than the env's {env.num_envs}")
+    _decode(saved["sim"], env.sim, arrays)
+    env._returns = _decode(saved["returns"], None, arrays)
+    env._component_sums = _decode(saved["component_sums"], None, arrays)
+
+
 def reward_normalizer_of(model: BaseAlgorithm) -> Any:
     """Return the ``VecNormalize`` among the wrappers of ``model``'s env (``normalize_reward``), or ``None``."""
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
@@ -563,7 +600,8 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
 
     That is the state of the training env (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: its fires,
-    drones, generator and episode sums; the model zip holds the last observations), of the random
+    drones, generator and episode sums, the model zip holds the last observations; a
+    :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv`: that of each config's), of the random
     generators training draws from (torch's, NumPy's global one, Python's and the action space's), a
     recurrent policy's memory of each slot (RecurrentPPO's LSTM states) and the reward normalization's
     running statistics and discounted returns (``normalize_reward``). Nothing
@@ -573,10 +611,9 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
 
     import torch
 
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
-
     env = _training_env(model)
-    if not isinstance(env, WildfireVecEnv):
+    parts = _env_parts(env)
+    if parts is None:
         return
     arrays: dict[str, Any] = {}
     np_state: tuple[Any, ...] = np.random.get_state()  # type: ignore[assignment]
@@ -594,9 +631,13 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
         arrays["reward_returns"] = normalizer.returns
     meta = {
         "n_envs": env.num_envs,
-        "sim": _encode(env.sim, "sim", arrays),
-        "returns": _encode(env._returns, "returns", arrays),
-        "component_sums": _encode(env._component_sums, "component_sums", arrays),
+        **_encode_part(parts[0], "", arrays),
+        # a mixed env's other configs (the first one's state is above, as a plain env's)
+        **(
+            {"parts": [_encode_part(part, f"part{c}.", arrays) for c, part in enumerate(parts[1:], 1)]}
+            if len(parts) > 1
+            else {}
+        ),
         "numpy": [np_state[0], *(value.item() if isinstance(value, np.generic) else value for value in np_state[2:])],
         "python": random.getstate(),
         "action_space": None if space_rng is None else space_rng.bit_generator.state,
@@ -607,7 +648,8 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
 def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Restore what :func:`save_train_state` wrote into ``model``'s env and the random generators.
 
-    The env must be a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` of the run's settings; it needs no
+    The env must be a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` (or the
+    :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv`) of the run's settings; it needs no
     ``reset()`` afterwards (its fires go on). A damaged file, or one of another env, raises
     :class:`RunFileError` naming it.
     """
@@ -615,19 +657,18 @@ def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
 
     import torch
 
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
-
     path = Path(path)
     env = _training_env(model)
+    parts = _env_parts(env)
     try:
         with np.load(path, allow_pickle=False) as data:
             meta = json.loads(str(data["meta"]))
             arrays = {name: data[name] for name in data.files if name != "meta"}
-        if not isinstance(env, WildfireVecEnv) or meta["n_envs"] != env.num_envs:
-            raise ValueError(f"it holds {meta['n_envs']} slots, the model's env is {env!r}")
-        _decode(meta["sim"], env.sim, arrays)
-        env._returns = _decode(meta["returns"], None, arrays)
-        env._component_sums = _decode(meta["component_sums"], None, arrays)
+        saved_parts = [meta, *meta.get("parts", [])]
+        if parts is None or meta["n_envs"] != env.num_envs or len(saved_parts) != len(parts):
+            raise ValueError(f"it holds {meta['n_envs']} slots of {len(saved_parts)} config(s), the model's env is {env!r}")
+        for part, saved in zip(parts, saved_parts, strict=True):
+            _decode_part(part, saved, arrays)
         numpy_name, *numpy_rest = meta["numpy"]
         numpy_state = (numpy_name, arrays["numpy_keys"], *numpy_rest)
         python_state = meta["python"]
@@ -637,9 +678,10 @@ def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
         raise RunFileError(
             f"the training state {str(path)!r} is damaged or not this run's: {type(error).__name__}: {error}"
         ) from None
-    env._seeds = [None] * env.num_envs  # the generator goes on from its state, not from a seed
-    env.reset_infos = [{} for _ in range(env.num_envs)]
-    env._actions, env._needs_reset = None, False
+    for part in {id(env): env, **{id(part): part for part in parts}}.values():
+        part._seeds = [None] * part.num_envs  # the generator goes on from its state, not from a seed
+        part.reset_infos = [{} for _ in range(part.num_envs)]
+        part._actions, part._needs_reset = None, False
     np.random.set_state(numpy_state)
     random.setstate(python_state)
     torch.set_rng_state(torch_state)

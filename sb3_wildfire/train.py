@@ -24,7 +24,7 @@ from sb3_wildfire.algos import ALGOS, guided_algos, is_guided, stamp_model
 from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
-from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.mixing import env_configs, reference_config, split_counts
 from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
 from sb3_wildfire.runs import (
     CONFIG,
@@ -122,6 +122,21 @@ def _check_hyperparams(cls: type[BaseAlgorithm], params: dict[str, Any]) -> None
             check_int(f"hyperparams['{name}']", value, 1)
         elif name in ENV_HYPERPARAMS and not isinstance(value, bool):
             raise ValueError(f"`hyperparams['{name}']` must be True or False, got {value!r}")
+
+
+def _check_mix(algo: str, n_configs: int, n_envs: int, eval_episodes: int | None) -> None:
+    """Refuse a mix of configs that ``algo``, ``n_envs`` or ``eval_episodes`` cannot serve, before any file is written."""
+    from sb3_wildfire.algos import ALGORITHMS
+
+    if ALGORITHMS[algo].env_wrapper is not None or is_guided(algo):
+        raise ValueError(
+            f"`algo` {algo!r} wraps its env (a global state, heuristic guidance), which needs one config: "
+            "a mix of `grid_size` and `n_drones` lists trains the algorithms without a wrapper "
+            f"({[name for name, entry in ALGORITHMS.items() if entry.env_wrapper is None and not is_guided(name)]})"
+        )
+    split_counts(n_envs, n_configs, "n_envs")
+    if eval_episodes is not None:
+        split_counts(eval_episodes, n_configs, "eval_episodes")
 
 
 def _init_parameters(cls: type) -> set[str]:
@@ -253,8 +268,11 @@ def train(
         algo = guided[algo]
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
     env_kwargs = dict(env_kwargs or {})
-    config = WildfireConfig(**env_kwargs).require_drones()  # validates the env
+    configs = env_configs(env_kwargs)  # validates the env (a mix: each of its configs)
+    config = reference_config(configs)  # a mix is observed in units of its largest grid
     check_int("n_envs", n_envs, 1)
+    if len(configs) > 1:
+        _check_mix(algo, len(configs), n_envs, eval_episodes if eval_freq else None)
     check_int("total_timesteps", total_timesteps, 1)
     check_seed("seed", seed, optional=False)
     check_int("checkpoint_freq", checkpoint_freq, 0)
@@ -422,14 +440,14 @@ def _build(
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
     from sb3_wildfire.algos import ALGORITHMS  # not at the top: `train.ALGORITHMS` is version 0.1's name list
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
+    from sb3_wildfire.envs.vec_env import make_vec_env
     from sb3_wildfire.model_files import load_model
 
     algo, n_envs, seed = config.algo, config.n_envs, config.seed
     env_kwargs = config.env_kwargs
     start_steps = checkpoint.timesteps if checkpoint else 0
     params = from_json(config.hyperparams)
-    env = ALGORITHMS[algo].wrap_env(WildfireVecEnv(n_envs=n_envs, seed=seed + start_steps, **env_kwargs))
+    env = ALGORITHMS[algo].wrap_env(make_vec_env(n_envs=n_envs, seed=seed + start_steps, **env_kwargs))
     env = wrap_for_hyperparams(env, params, ALGOS[algo])
     if checkpoint is None:
         policy, tensorboard_log = ALGORITHMS[algo].policy_class(), str(run_dir / "tb")
@@ -459,7 +477,8 @@ def _build(
                 )
         if verbose:
             print(f"Resuming {run_dir} from {checkpoint.model_file.name} ({model.num_timesteps} timesteps)")
-    stamp_model(model, dataclasses.asdict(WildfireConfig(**env_kwargs)), algo)  # every later file records its algo and env
+    # every later file records its algo and env (a mix: its largest grid's config, the units the model observes in)
+    stamp_model(model, dataclasses.asdict(reference_config(env_configs(env_kwargs))), algo)
     return model
 
 
@@ -549,9 +568,12 @@ def _sb3_log_interval(model: BaseAlgorithm, fires: int) -> int | None:
 
     if fires == 0:
         return None
+    from sb3_wildfire.envs.slots import forest_starts_of
+
     if isinstance(model, OffPolicyAlgorithm):
-        n_drones = int(model.get_env().get_attr("n_drones", [0])[0])  # type: ignore[union-attr]
-        return fires * n_drones  # SB3 counts one episode per drone
+        env: Any = model.get_env()
+        n_drones = env.num_envs / len(forest_starts_of(env))  # a mix: its mean team
+        return max(round(fires * n_drones), 1)  # SB3 counts one episode per drone
     return 1  # on-policy: once per rollout
 
 

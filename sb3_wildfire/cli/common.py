@@ -20,6 +20,7 @@ from typing import Any
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs import scenarios
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
+from sb3_wildfire.envs.mixing import MIXED_KEYS, env_configs
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 
 __all__ = [
@@ -134,10 +135,12 @@ def env_keyword_help() -> dict[str, str]:
     return {match.group(1): " ".join(match.group(2).split()).replace("%", "%%") for match in paragraphs}
 
 
-def add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True) -> None:
+def add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = True, mixed: bool = False) -> None:
     """Add one flag per field of :class:`WildfireConfig`, with the field's default (unset flags are absent).
 
-    Each flag's help is the env docstring's paragraph on its keyword (:func:`env_keyword_help`).
+    Each flag's help is the env docstring's paragraph on its keyword (:func:`env_keyword_help`). With ``mixed``,
+    the flags of :data:`~sb3_wildfire.envs.mixing.MIXED_KEYS` (``--grid-size``, ``--n-drones``) take one value or
+    several, zipped into the configs of a mix (:func:`~sb3_wildfire.envs.mixing.split_env_kwargs`).
     """
     group = parser.add_argument_group("environment", "keyword arguments of the wildfire env")
     add_scenario_argument(group)  # type: ignore[arg-type]
@@ -175,17 +178,33 @@ def add_env_arguments(parser: argparse.ArgumentParser, show_defaults: bool = Tru
                 default=argparse.SUPPRESS,
                 help=f"`{field.name}`{shown}",
             )
+        elif mixed and field.name in MIXED_KEYS:
+            group.add_argument(
+                flag,
+                dest=field.name,
+                type=int_value,
+                nargs="+",
+                default=argparse.SUPPRESS,
+                help=f"`{field.name}`{shown} Several values train on a mix of configs, zipped with the other list.",
+            )
         else:
             kind = int_value if field.type in ("int", int) else float_value
             group.add_argument(flag, dest=field.name, type=kind, default=argparse.SUPPRESS, help=f"`{field.name}`{shown}")
 
 
 def parse_env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
-    """Return the environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise)."""
+    """Return the environment flags given, validated by :class:`WildfireConfig` (a usage error otherwise).
+
+    A flag of :data:`~sb3_wildfire.envs.mixing.MIXED_KEYS` given one value is that value; given several, a list
+    (a mix, each of whose configs is validated).
+    """
     kwargs = {field.name: getattr(args, field.name) for field in ENV_FIELDS if hasattr(args, field.name)}
+    for key in MIXED_KEYS:
+        if isinstance(kwargs.get(key), list) and len(kwargs[key]) == 1:
+            kwargs[key] = kwargs[key][0]
     kwargs = scenario_kwargs(getattr(args, "scenario", None), kwargs)
     try:
-        WildfireConfig(**kwargs).require_drones()  # every command plays drones
+        env_configs(kwargs)  # every command plays drones; a mix, each of its configs
     except (TypeError, ValueError) as error:
         parser.error(str(error))
     return kwargs

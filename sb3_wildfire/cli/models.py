@@ -68,15 +68,17 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     """Return the model at ``path`` and the environment keywords it was trained on.
 
     The keywords are the run folder's (``config.json``), else the model's own record, else none (the
-    defaults). A bad file raises :class:`ModelFileError`, which :func:`main` prints in one line.
+    defaults); a run on a mix of configs plays the model's record, its largest grid. A bad file raises
+    :class:`ModelFileError`, which :func:`main` prints in one line.
     """
     from sb3_wildfire.algos import recorded_env_kwargs
+    from sb3_wildfire.envs.mixing import is_mixed
     from sb3_wildfire.model_files import load_model
     from sb3_wildfire.runs import run_config_for
 
     model = load_model(path, algo=algo, device=device)
     run = run_config_for(Path(path))
-    from_run = run.env_kwargs if run is not None else None
+    from_run = run.env_kwargs if run is not None and not is_mixed(run.env_kwargs) else None
     return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
 
 

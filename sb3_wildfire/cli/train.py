@@ -113,7 +113,7 @@ def add_train(commands: Any) -> None:
     loudness.add_argument(
         "--verbose", action="store_true", help="also a line per 100 fires and each evaluation's spread of scores"
     )
-    add_env_arguments(parser)
+    add_env_arguments(parser, mixed=True)  # --grid-size 24 32 --n-drones 2 5: one model on a mix of configs
     parser.set_defaults(handler=functools.partial(_train, parser))
 
 

@@ -15,9 +15,18 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn, tile_images
 
-from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.mixing import (
+    MIXED_KEYS,
+    config_label,
+    env_configs,
+    is_mixed,
+    reference_config,
+    split_counts,
+    split_env_kwargs,
+)
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 from sb3_wildfire.envs.spaces import drone_observation_space
@@ -35,77 +44,8 @@ __all__ = [
     "split_env_kwargs",
 ]
 
-#: The env keywords that may be lists, one entry per config of a mix (zipped; a single value is every config's).
-MIXED_KEYS = ("grid_size", "n_drones")
 #: The features measured in cells (a drone's offsets and distances), which the mix scales to its largest grid.
 _GRID_FEATURES = 5
-
-
-def is_mixed(env_kwargs: Mapping[str, Any]) -> bool:
-    """Say whether ``env_kwargs`` describe a mix: a list (or tuple) for one of :data:`MIXED_KEYS`."""
-    return any(isinstance(env_kwargs.get(key), (list, tuple)) for key in MIXED_KEYS)
-
-
-def split_env_kwargs(env_kwargs: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Return the env keywords of each config of a mix, in order (``[env_kwargs]`` when it is no mix).
-
-    The lists of :data:`MIXED_KEYS` are zipped: ``grid_size=[24, 32], n_drones=[2, 5]`` gives the configs
-    ``(24, 2)`` and ``(32, 5)``; a single value (or a list of one) is every config's; the other keywords are
-    every config's. Lists of different lengths, an empty list and two equal configs raise ``ValueError``.
-    """
-    kwargs = dict(env_kwargs)
-    if not is_mixed(kwargs):
-        return [kwargs]
-    lists = {key: list(kwargs[key]) for key in MIXED_KEYS if isinstance(kwargs.get(key), (list, tuple))}
-    for key, values in lists.items():
-        if not values:
-            raise ValueError(f"`{key}` must be a value or a non-empty list of values, got []")
-    lengths = {len(values) for values in lists.values() if len(values) > 1}
-    if len(lengths) > 1:
-        given = ", ".join(f"`{key}` has {len(values)}" for key, values in lists.items())
-        raise ValueError(f"the lists of a mix are zipped into configs and must have one length (or one value): {given}")
-    n_configs = lengths.pop() if lengths else 1
-    configs = []
-    for i in range(n_configs):
-        config = dict(kwargs)
-        for key, values in lists.items():
-            config[key] = values[i] if len(values) > 1 else values[0]
-        configs.append(config)
-    labels = [tuple(config.get(key) for key in MIXED_KEYS) for config in configs]
-    repeated = sorted({label for label in labels if labels.count(label) > 1}, key=str)
-    if repeated:
-        raise ValueError(f"the configs of a mix must differ, got (grid_size, n_drones) {repeated} more than once")
-    return configs
-
-
-def env_configs(env_kwargs: Mapping[str, Any], scenario: str | None = None) -> list[WildfireConfig]:
-    """Return the validated :class:`WildfireConfig` of each config of ``env_kwargs`` (one when it is no mix).
-
-    Every config needs drones; a mix's configs must give observations of one length (the same weather features).
-    """
-    configs = [WildfireConfig(**scenario_kwargs(scenario, kw)).require_drones() for kw in split_env_kwargs(env_kwargs)]
-    lengths = {drone_observation_space(config).shape[0] for config in configs}
-    if len(lengths) > 1:
-        raise ValueError(f"the configs of a mix must observe the same features, got observation lengths {sorted(lengths)}")
-    return configs
-
-
-def reference_config(configs: Sequence[WildfireConfig]) -> WildfireConfig:
-    """Return the config of the largest grid (the first such): the units and the space of a mix's observations."""
-    return max(configs, key=lambda config: config.grid_size)
-
-
-def config_label(config: WildfireConfig) -> str:
-    """Return a config's name in a mix's records, ``grid<grid_size>_drones<n_drones>`` (``grid8_drones2``)."""
-    return f"grid{config.grid_size}_drones{config.n_drones}"
-
-
-def split_counts(total: int, n_parts: int, name: str = "n_envs") -> list[int]:
-    """Split ``total`` among ``n_parts`` as evenly as possible, the first parts getting one more; each gets one at least."""
-    total = check_int(name, total, 1)
-    if total < n_parts:
-        raise ValueError(f"`{name}` must be at least the number of configs of the mix ({n_parts}), got {total}")
-    return [total // n_parts + (i < total % n_parts) for i in range(n_parts)]
 
 
 class MixedWildfireVecEnv(DroneSlotsVecEnv):

@@ -18,7 +18,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.drones import N_ACTIONS
 
-__all__ = ["DroneSlotsVecEnv"]
+__all__ = ["DroneSlotsVecEnv", "forest_starts_of"]
 
 
 class DroneSlotsVecEnv(VecEnv):
@@ -113,3 +113,16 @@ class DroneSlotsVecEnv(VecEnv):
 
         wrapped = isinstance(wrapper_class, type) and issubclass(wrapper_class, Monitor)
         return [wrapped for _ in self._slots(indices)]
+
+
+def forest_starts_of(venv: VecEnv) -> np.ndarray:
+    """Return the first slot of every forest of ``venv`` (under any SB3 wrapper), in slot order.
+
+    A forest's slots run to the next forest's first (the last one's to ``num_envs``): a fire is one forest's
+    episode, whatever its team size. An env without ``forest_starts`` has ``n_drones`` slots per forest.
+    """
+    try:
+        return np.asarray(venv.get_attr("forest_starts", [0])[0], dtype=np.int64)
+    except AttributeError:
+        n_drones = int(venv.get_attr("n_drones", [0])[0])
+        return np.arange(0, venv.num_envs, n_drones, dtype=np.int64)

@@ -214,7 +214,8 @@ def make_vec_env(n_envs: int = 1, seed: int | None = None, wrappers: Sequence[An
     :param wrappers: PettingZoo wrappers for SuperSuit's backend (``None``: the batched backend)
     :param env_kwargs: keyword arguments of the environment (and ``render_mode``, ``scenario``)
     """
-    from sb3_wildfire.envs.mixed import is_mixed, make_mixed_vec_env
+    from sb3_wildfire.envs.mixed import make_mixed_vec_env
+    from sb3_wildfire.envs.mixing import is_mixed
 
     if is_mixed(env_kwargs):
         if wrappers is not None:
