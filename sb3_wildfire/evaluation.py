@@ -15,6 +15,7 @@ import numpy as np
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.mixing import MIXED_KEYS, is_mixed
 from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS
 
 if TYPE_CHECKING:
@@ -267,6 +268,12 @@ def evaluate(
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     env_kwargs = scenario_kwargs(scenario, env_kwargs)
+    if is_mixed(env_kwargs):
+        lists = {key: env_kwargs[key] for key in MIXED_KEYS if key in env_kwargs}
+        raise ValueError(
+            f"`evaluate` plays one config, got {lists}: evaluate each config of the mix "
+            "(sb3_wildfire.envs.mixing.split_env_kwargs), or give WildfireEvalCallback the mix's env_kwargs"
+        )
 
     n_episodes = check_episodes(n_episodes)
     seed = check_seed("seed", seed)

@@ -13,6 +13,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.cli import main
+from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.model_files import load_model
 from sb3_wildfire.runs import RunConfig, RunFileError
 from sb3_wildfire.train import resume, train
@@ -41,6 +42,7 @@ class _FiresSeen(BaseCallback):
         return True
 
 
+@pytest.mark.filterwarnings("ignore:the model was trained on another env", "ignore:best_model.zip came from")
 def test_train_on_a_mix_records_resumes_exactly_and_evaluates(tmp_path):
     seen = _FiresSeen()
     model, run = train(
@@ -65,6 +67,10 @@ def test_train_on_a_mix_records_resumes_exactly_and_evaluates(tmp_path):
     loaded = load_model(run / "final_model.zip")
     for key, value in _weights(model).items():
         assert torch.equal(loaded.policy.state_dict()[key], value), key
+    with pytest.warns(UserWarning, match="from grid 12 to grid 8"):
+        assert evaluate(loaded, 2, grid_size=8, n_drones=1, max_cycles=50).n_episodes == 2
+    with pytest.raises(ValueError, match="`evaluate` plays one config"):
+        evaluate(loaded, 2, **MIX)
     # a resume from the first checkpoint repeats the uninterrupted run bit for bit
     again = tmp_path / "b" / run.name
     shutil.copytree(run, again)
@@ -136,3 +142,22 @@ def test_the_signal_snapshot_restores_every_config_of_a_mix():
     _set_env_state(env, snapshot)
     second = [env.step(a)[0] for a in actions]
     assert np.stack(first).tobytes() == np.stack(second).tobytes()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "ppo-mask"])
+def test_on_policy_algorithms_train_and_resume_exactly_on_a_mix(tmp_path, algo):
+    """MaskablePPO reads the mix's action masks through env_method; the resume from a checkpoint is exact."""
+    params = {"n_steps": 32, "batch_size": 48, "n_epochs": 2, "policy_kwargs": {"net_arch": [16]}}
+    settings = {"n_envs": 2, "total_timesteps": 192, "seed": 1, "env_kwargs": MIX, "hyperparams": params, "verbose": 0}
+    model, run = train(algo, **settings, output=tmp_path / "a", checkpoint_freq=96, eval_freq=0)
+    again = tmp_path / "b" / run.name
+    shutil.copytree(run, again)
+    for file in (again / "checkpoints").iterdir():
+        if "_192_" in file.name:
+            file.unlink()
+    (again / "final_model.zip").unlink()
+    resumed, _ = resume(again, verbose=0)
+    assert resumed.num_timesteps == model.num_timesteps == 192
+    assert json.loads((again / "config.json").read_text())["resumes"][0]["from_timesteps"] == 96
+    for key, value in _weights(model).items():
+        assert torch.equal(resumed.policy.state_dict()[key], value), key
