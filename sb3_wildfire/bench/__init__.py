@@ -182,8 +182,8 @@ def bench_learner(
     """Train ``algo`` (``preset``, updated by ``hyperparams`` as ``train`` updates it) for ``total_timesteps`` on ``threads``.
 
     Return the timesteps (slot-steps) per second, the env's share of the time and the seconds. The env is timed by
-    a pass-through ``VecEnvWrapper`` around it (inside the algorithm's own wrapper, if any), so the share is
-    measured, not estimated; no evaluation, no file.
+    a pass-through ``VecEnvWrapper`` around it (and around the algorithm's own wrapper, if any: MAPPO's global
+    state), so the share is measured, not estimated; no evaluation, no file.
     """
     from sb3_wildfire.algos import ALGORITHMS, ALGOS
     from sb3_wildfire.common.validation import check_choice
@@ -218,8 +218,8 @@ def bench_learner(
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        timed = _Timed(WildfireVecEnv(n_envs=n_envs, seed=seed))
-        env = wrap_for_hyperparams(entry.wrap_env(timed), params, ALGOS[algo])
+        timed = _Timed(entry.wrap_env(WildfireVecEnv(n_envs=n_envs, seed=seed)))
+        env = wrap_for_hyperparams(timed, params, ALGOS[algo])
         model = ALGOS[algo](entry.policy_class(), env, seed=seed, device="cpu", **params)
         start = time.perf_counter()
         model.learn(total_timesteps)
