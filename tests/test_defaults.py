@@ -64,7 +64,8 @@ def test_every_env_keyword_is_a_flag_with_its_default():
         flag = "--" + name.replace("_", "-")
         assert flag in text, flag
         if not isinstance(default, bool):
-            values = r"(?: [A-Z_]+)+" if isinstance(default, tuple) else r" \S+"  # nargs flags show one metavar per value
+            # nargs flags show one metavar per value; train's mixable flags (grid size, drones) one or more
+            values = r"(?: [A-Z_]+)+" if isinstance(default, tuple) else r" \S+(?: \[[A-Z_]+ \.\.\.\])?"
             assert re.search(rf"{flag}{values}\s+`{name}` \(default: {re.escape(str(default))}\)", text), flag
 
 
