@@ -7,6 +7,7 @@ import os
 import zipfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import settings
 
@@ -78,3 +79,21 @@ def rewritten_model(
         for filename, content in entries.items():
             target.writestr(filename, content)
     return path
+
+
+def assert_vec_env_plays_parallel_env(vec, par, seed: int, steps: int) -> None:
+    """Assert a one-forest vector env plays the PettingZoo env's fires from ``seed``.
+
+    Both take the same random moves for up to ``steps`` steps (until the fire ends); every step's observations
+    must be equal.
+    """
+    observations = vec.reset()
+    par_obs, _ = par.reset(seed=seed)
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        assert np.array_equal(observations, np.stack([par_obs[a] for a in par.possible_agents]))
+        actions = rng.integers(8, size=vec.num_envs)
+        observations, _, dones, _ = vec.step(actions)
+        par_obs, *_ = par.step(dict(zip(par.agents, actions.tolist(), strict=True)))
+        if dones[0]:
+            break

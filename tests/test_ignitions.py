@@ -8,6 +8,7 @@ import pickle
 import numpy as np
 import pytest
 import torch
+from conftest import assert_vec_env_plays_parallel_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import sb3_wildfire
@@ -180,16 +181,7 @@ def test_pettingzoo_suite_with_three_fires():
 def test_the_vector_env_plays_the_pettingzoo_fires_and_pickles_keep_the_points():
     vec = sb3_wildfire.make_vec_env(n_envs=1, seed=4, n_ignitions=3, n_drones=3)
     par = sb3_wildfire.parallel_env(n_ignitions=3, n_drones=3)
-    observations = vec.reset()
-    par_obs, _ = par.reset(seed=4)
-    rng = np.random.default_rng(0)
-    for _ in range(30):
-        assert np.array_equal(observations, np.stack([par_obs[a] for a in par.possible_agents]))
-        actions = rng.integers(8, size=vec.num_envs)
-        observations, _, dones, _ = vec.step(actions)
-        par_obs, *_ = par.step(dict(zip(par.agents, actions.tolist(), strict=True)))
-        if dones[0]:
-            break
+    assert_vec_env_plays_parallel_env(vec, par, seed=4, steps=30)
     copy = pickle.loads(pickle.dumps(par))
     np.testing.assert_array_equal(copy.ignition_points, par.ignition_points)
     twin = par._sim.take([0, 0])

@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_vec_env_plays_parallel_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from scipy.ndimage import gaussian_filter1d
 
@@ -321,16 +322,7 @@ def test_the_vector_env_on_every_scenario_is_the_pettingzoo_env(scenario):
     grid = _small_grid(scenario)
     vec = sb3_wildfire.make_vec_env(n_envs=1, seed=5, scenario=scenario, grid_size=grid)
     par = sb3_wildfire.parallel_env(scenario=scenario, grid_size=grid)
-    observations = vec.reset()
-    par_obs, _ = par.reset(seed=5)
-    rng = np.random.default_rng(0)
-    for _ in range(40):
-        assert np.array_equal(observations, np.stack([par_obs[a] for a in par.possible_agents]))
-        actions = rng.integers(8, size=vec.num_envs)
-        observations, _, dones, _ = vec.step(actions)
-        par_obs, *_ = par.step(dict(zip(par.agents, actions.tolist(), strict=True)))
-        if dones[0]:
-            break
+    assert_vec_env_plays_parallel_env(vec, par, seed=5, steps=40)
 
 
 def test_frames_show_the_weather_and_calm_frames_are_unchanged():
