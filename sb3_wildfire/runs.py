@@ -585,15 +585,11 @@ def _decode_part(env: Any, saved: dict[str, Any], arrays: dict[str, np.ndarray])
 
 
 def reward_normalizer_of(model: BaseAlgorithm) -> Any:
-    """Return the ``VecNormalize`` among the wrappers of ``model``'s env (``normalize_reward``), or ``None``."""
-    from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+    """Return the ``VecNormalize`` among the wrappers of ``model``'s env (``normalize_reward``), or ``None``.
 
-    env = model.get_env()
-    while isinstance(env, VecEnvWrapper):
-        if isinstance(env, VecNormalize):
-            return env
-        env = env.venv
-    return None
+    SB3's own record of it (``get_vec_normalize_env``), kept by the model from its constructor and ``set_env``.
+    """
+    return model.get_vec_normalize_env()
 
 
 def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
