@@ -1,8 +1,11 @@
-"""The MADQN models shipped with the package: one for the paper's calm forest, one for the hardest scenario.
+"""The MADQN models shipped with the package: two for grid 32 and 5 drones, and one for every forest and team.
 
-Both are for grid 32 and 5 drones. ``pretrained_model_path()`` is the calm model (``parallel_env()``'s
-defaults); ``pretrained_model_path("spetses")`` the model trained under the ``spetses`` scenario
-(:data:`~sb3_wildfire.envs.scenarios.HARDEST_SCENARIO`), which senses the weather (20 features).
+``pretrained_model_path()`` is the calm model (``parallel_env()``'s defaults, grid 32 and 5 drones);
+``pretrained_model_path("spetses")`` the model trained under the ``spetses`` scenario
+(:data:`~sb3_wildfire.envs.scenarios.HARDEST_SCENARIO`), which senses the weather (20 features);
+``pretrained_model_path("universal")`` a calm model trained on a mix of grids of 16 to 128 cells and teams of
+1 to 8 drones (:class:`~sb3_wildfire.envs.vec_env.MixedWildfireVecEnv`), whose grid-relative observation scale
+follows the grid it plays on (:func:`~sb3_wildfire.torch_layers.rescale_for`).
 """
 
 from __future__ import annotations
@@ -14,16 +17,22 @@ from typing import Any
 
 from sb3_wildfire.common.validation import check_choice
 
-__all__ = ["PRETRAINED_SCENARIOS", "pretrained_info", "pretrained_model_path"]
+__all__ = ["PRETRAINED_MODELS", "PRETRAINED_SCENARIOS", "pretrained_info", "pretrained_model_path"]
 
-#: The file stem of each shipped model, by scenario ("paper": the calm forest).
-_MODELS = {"paper": "madqn_grid32_drones5", "spetses": "madqn_spetses_grid32_drones5"}
-#: The scenarios a model is shipped for.
-PRETRAINED_SCENARIOS = tuple(_MODELS)
+#: The file stem of each shipped model, by name: a scenario ("paper": the calm forest) or "universal".
+_MODELS = {
+    "paper": "madqn_grid32_drones5",
+    "spetses": "madqn_spetses_grid32_drones5",
+    "universal": "madqn_universal",
+}
+#: The names of the shipped models: :data:`PRETRAINED_SCENARIOS`, then ``"universal"`` (every grid and team).
+PRETRAINED_MODELS = tuple(_MODELS)
+#: The scenarios a model is shipped for (grid 32, 5 drones).
+PRETRAINED_SCENARIOS = ("paper", "spetses")
 
 
 def _data_file(scenario: str | None, suffix: str) -> Path:
-    stem = _MODELS[check_choice("scenario", "paper" if scenario is None else scenario, PRETRAINED_SCENARIOS)]
+    stem = _MODELS[check_choice("scenario", "paper" if scenario is None else scenario, PRETRAINED_MODELS)]
     path = Path(str(resources.files("sb3_wildfire") / "data" / f"{stem}{suffix}"))
     if not path.is_file():
         raise FileNotFoundError(f"the pretrained model is missing from the installed package ({path})")
@@ -34,10 +43,11 @@ def pretrained_model_path(scenario: str | None = None) -> Path:
     """Path of the shipped MADQN model (an SB3 ``DQN`` zip) for ``scenario`` (``None``: the calm forest).
 
     Load it with ``sb3_wildfire.load_model(pretrained_model_path())`` and evaluate it on the env it was
-    trained on (``make_vec_env(scenario=scenario)``); :func:`pretrained_info` says how it was trained and
-    what it scores.
+    trained on (``make_vec_env(scenario=scenario)``; the universal model on any grid and team of the calm
+    forest); :func:`pretrained_info` says how it was trained and what it scores.
 
-    :param scenario: one of :data:`PRETRAINED_SCENARIOS`, or ``None`` for ``"paper"``
+    :param scenario: one of :data:`PRETRAINED_MODELS` (a scenario of :data:`PRETRAINED_SCENARIOS`, or
+        ``"universal"``), or ``None`` for ``"paper"``
     """
     return _data_file(scenario, ".zip")
 

@@ -193,3 +193,80 @@ def test_the_cli_runs_a_small_matrix_and_plots_it(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["experiment", "robustness", "--grid-sizes", "16", "--summary-only", "--output", str(tmp_path)])
     assert "argument --grid-sizes: only the transfer experiment takes it, not robustness" in capsys.readouterr().err
+
+
+def test_models_are_labelled_by_label_file_pairs_or_their_stems(tmp_path):
+    from sb3_wildfire.experiments.transfer import parse_model_labels
+    from sb3_wildfire.pretrained import pretrained_model_path
+
+    labels = parse_model_labels(["mine=runs/a/best_model.zip", "other.zip", "pretrained:spetses"])
+    assert labels == {
+        "mine": tmp_path.__class__("runs/a/best_model.zip"),
+        "other": tmp_path.__class__("other.zip"),
+        "madqn_spetses_grid32_drones5": pretrained_model_path("spetses"),
+    }
+    assert list(parse_model_labels(["a/best_model.zip", "b/best_model.zip"])) == ["a/best_model", "b/best_model"]
+    with pytest.raises(ValueError, match=r"FILE or LABEL=FILE, got '=x.zip'"):
+        parse_model_labels(["=x.zip"])
+    with pytest.raises(ValueError, match=r"distinct labels, got \['x', 'x'\]"):
+        parse_model_labels(["x=a.zip", "x=b.zip"])
+    with pytest.raises(ValueError, match=r"scenario.*universal.*'nope'"):
+        parse_model_labels(["pretrained:nope"])
+
+
+def test_a_model_trained_without_the_help_feature_is_scored_without_it(tmp_path, shipped):
+    from sb3_wildfire.algos import MODEL_RECORD, model_record
+
+    setattr(shipped, MODEL_RECORD, model_record("dqn", {"help_feature": False, "grid_size": 64}))
+    try:
+        shipped.save(tmp_path / "blind.zip")
+    finally:
+        delattr(shipped, MODEL_RECORD)
+    blind = f"no help={tmp_path / 'blind.zip'}"
+    results = run_transfer(tmp_path, 3, models=[blind], grid_sizes=[24], team_sizes=[2], verbose=0)
+    assert results["models"]["no help"]["env_kwargs"] == {"help_feature": False}  # the grid is the cell's
+    cell = next(c for c in results["cells"] if c["policy"] == "no help")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        without = evaluate(shipped, 3, grid_size=24, n_drones=2, help_feature=False)
+        with_help = evaluate(shipped, 3, grid_size=24, n_drones=2)
+    assert cell["score_mean"] == pytest.approx(without.mean_score, abs=1e-12)
+    assert without.mean_score != pytest.approx(with_help.mean_score, abs=1e-9)  # the test tells the two apart
+    default = run_transfer(tmp_path / "shipped", 1, grid_sizes=[16], team_sizes=[1], verbose=0)
+    assert default["models"]["shipped calm model"]["env_kwargs"] == {}  # no record: the env's defaults
+
+
+def test_the_drones_figure_draws_the_models_of_transfer_results(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    import shutil
+    from pathlib import Path
+
+    from sb3_wildfire.experiments.plots import plot_drones
+
+    drones = tmp_path / "drones"
+    drones.mkdir()
+    for job in sorted(Path("docs/results/drones").glob("*.json"))[:6]:
+        shutil.copy(job, drones / job.name)
+    run_transfer(tmp_path, 2, grid_sizes=[32], team_sizes=[2, 3], verbose=0)
+    figure = plot_drones(tmp_path, tmp_path / "fig5b.png", transfer=tmp_path)
+    assert figure.stat().st_size > 0
+    with pytest.raises(ValueError, match="no cell of grid 32"):
+        plot_drones(tmp_path, tmp_path / "none.png", transfer={"episodes": 2, "seed": 0, "cells": [], "models": {}})
+    args = ["plot", "drones", "--results", str(tmp_path), "--transfer", str(tmp_path), "--output", str(tmp_path / "c.png")]
+    assert main(args) == 0
+    with pytest.raises(SystemExit):
+        main(["plot", "transfer", "--transfer", str(tmp_path), "--output", str(tmp_path / "d.png")])
+    assert "argument --transfer: only the drones figure takes it" in capsys.readouterr().err
+
+
+def test_the_cli_scores_the_fires_of_the_seed_it_is_given(tmp_path, capsys):
+    args = ["experiment", "transfer", "--episodes", "2", "--grid-sizes", "16", "--team-sizes", "2", "--output"]
+    assert main([*args, str(tmp_path / "a"), "--fire-seed", "5"]) == 0
+    results = json.loads((tmp_path / "a" / "transfer" / "results.json").read_text())
+    expected = sb3_wildfire.baselines.evaluate_baseline("greedy", 2, seed=5, grid_size=16, n_drones=2)
+    assert results["seed"] == 5
+    greedy = next(c for c in results["cells"] if c["policy"] == "local greedy")
+    assert greedy["score_mean"] == pytest.approx(expected.mean_score, abs=1e-12)
+    with pytest.raises(SystemExit):
+        main(["experiment", "drones", "--fire-seed", "5", "--summary-only", "--output", str(tmp_path)])
+    assert "argument --fire-seed: only the transfer experiment takes it" in capsys.readouterr().err

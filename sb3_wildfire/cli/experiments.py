@@ -12,6 +12,7 @@ from typing import Any
 
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in
+from sb3_wildfire.evaluation import EVAL_SEED
 from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 
@@ -60,7 +61,14 @@ def add_experiment(commands: Any) -> None:
         action="append",
         default=None,
         metavar="MODEL",
-        help="transfer: a model .zip to score, labelled by its file name (repeat for more; default: the shipped calm model)",
+        help="transfer: a model .zip to score, labelled by its file name, or LABEL=FILE; pretrained:NAME for a shipped "
+        "model (repeat for more; default: the shipped calm model)",
+    )
+    parser.add_argument(
+        "--fire-seed",
+        type=int_at_least(0),
+        default=None,
+        help=f"transfer: the seed of the fires, the same in every cell (default: {EVAL_SEED})",
     )
     parser.add_argument(
         "--grid-sizes",
@@ -107,7 +115,7 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
 
     if args.name == "transfer":
         return _transfer(args)
-    for flag in ("model", "grid_sizes", "team_sizes"):
+    for flag in ("model", "fire_seed", "grid_sizes", "team_sizes"):
         if getattr(args, flag) is not None:
             parser.error(f"argument --{flag.replace('_', '-')}: only the transfer experiment takes it, not {args.name}")
     if args.name == "robustness":
@@ -192,6 +200,7 @@ def _transfer(args: argparse.Namespace) -> int:
                 models=args.model,
                 grid_sizes=args.grid_sizes or GRID_SIZES,
                 team_sizes=args.team_sizes or TEAM_SIZES,
+                seed=EVAL_SEED if args.fire_seed is None else args.fire_seed,
                 verbose=0,
             )
     except (FileNotFoundError, ValueError) as error:
@@ -235,6 +244,13 @@ def add_plot(commands: Any) -> None:
         help=f"algorithms, drones, guidance, transfer: the experiment folder holding algorithms/, drones/, guidance/ or "
         f"transfer/ (default: {EXPERIMENTS_FOLDER})",
     )
+    parser.add_argument(
+        "--transfer",
+        default=None,
+        metavar="FOLDER",
+        help="drones: also draw the models of these transfer results (a folder holding transfer/, or its results.json) "
+        "at the drones jobs' grid",
+    )
     parser.add_argument("--output", required=True, help="curves: the folder of the PNGs; the others: the PNG to write")
     parser.set_defaults(handler=functools.partial(_plot, parser))
 
@@ -254,6 +270,8 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"argument RUN_DIR: only the compare figure takes run folders, got {args.runs} for {args.name}")
     if args.name not in ("compare", "algorithms") and args.x is not None:
         parser.error(f"argument --x: only the compare and algorithms figures take it, not {args.name}")
+    if args.name != "drones" and args.transfer is not None:
+        parser.error(f"argument --transfer: only the drones figure takes it, not {args.name}")
     if args.name == "algorithms" and args.x not in (None, *ALGORITHMS_AXES):
         parser.error(f"argument --x: the algorithms figure takes {list(ALGORITHMS_AXES)}, got {args.x!r}")
     try:
@@ -276,7 +294,7 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         elif args.name == "transfer":
             paths = [plot_transfer(args.results, args.output)]
         else:
-            paths = [plot_drones(args.results, args.output)]
+            paths = [plot_drones(args.results, args.output, transfer=args.transfer)]
     except (FileNotFoundError, ValueError, ImportError) as error:
         return fail(str(error))
     for path in paths:

@@ -34,8 +34,12 @@ def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("model", nargs="?", help="a model .zip (a run folder's final_model.zip, best model or checkpoint)")
     parser.add_argument(
         "--pretrained",
-        action="store_true",
-        help="the MADQN shipped with the package for --scenario (the calm one without it), instead of MODEL",
+        nargs="?",
+        const=True,
+        default=False,
+        metavar="NAME",
+        help="a MADQN shipped with the package, instead of MODEL: NAME (paper, spetses or universal, the calm model of "
+        "every grid and team), or without NAME the one for --scenario (the calm one without it)",
     )
     parser.add_argument(
         "--algo",
@@ -47,8 +51,15 @@ def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str:
     """MODEL or --pretrained, exactly one of them."""
-    if args.pretrained == (args.model is not None):
+    if bool(args.pretrained) == (args.model is not None):
         parser.error("give either MODEL or --pretrained")
+    if isinstance(args.pretrained, str):
+        from sb3_wildfire.pretrained import PRETRAINED_MODELS, pretrained_model_path
+
+        if args.pretrained not in PRETRAINED_MODELS:
+            choices = ", ".join(PRETRAINED_MODELS)
+            parser.error(f"argument --pretrained: invalid choice {args.pretrained!r} (choose from {choices})")
+        return str(pretrained_model_path(args.pretrained))
     if args.pretrained:
         from sb3_wildfire.envs.config import WildfireConfig
         from sb3_wildfire.envs.scenarios import scenario_kwargs

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.results import load_results
 
@@ -51,19 +52,23 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
+def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfer: Any = None) -> Path:
     """Draw Fig. 5b from the finished ``drones`` jobs under ``results_dir`` and write it as PNG to ``path``.
 
     Each model's final score (mean over its ``final_episodes`` fires), averaged over seeds, against the
     number of drones, help feature on and off, with 95% CIs over seeds (Student t; none for a point with
-    one seed), beside the local greedy and full-map oracle baselines. The file is written atomically, so a
-    reader never sees half a figure. Needs matplotlib (the ``experiments`` extra).
+    one seed), beside the local greedy and full-map oracle baselines. With ``transfer`` (transfer results:
+    what :func:`~sb3_wildfire.experiments.transfer.run_transfer` returns, its ``results.json`` or the folder
+    holding ``transfer/``), every model of those results and the coordinated heuristic are drawn too, each
+    at the drones jobs' grid with the 95% CI of its mean over the cell's fires: models trained for one team
+    (zero-shot) or for many, beside the models trained for each team size. The file is written atomically,
+    so a reader never sees half a figure. Needs matplotlib (the ``experiments`` extra).
     """
     results = load_results("drones", results_dir)
     if not results:
         raise FileNotFoundError(f"no finished drones job under {str(Path(results_dir) / 'drones')!r}")
     plt = _pyplot()
-    figure, axes = plt.subplots(figsize=(6.5, 4))
+    figure, axes = plt.subplots(figsize=(7.5, 4.5) if transfer is not None else (6.5, 4))
     seeds_per_point = []
     lines: list[tuple[str, dict[str, Any], dict[str, Any], float]] = [
         ("help feature on", {"algo": "dqn", "help_feature": True}, {"marker": "o"}, -0.06),
@@ -87,14 +92,37 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path
     low, high = min(seeds_per_point), max(seeds_per_point)
     seeds = f"{low}" if low == high else f"{low} to {high}"
     episodes = sorted({r["episodes"] for r in results})
+    if transfer is not None:
+        grids = {r["job"]["env_kwargs"].get("grid_size", WildfireConfig().grid_size) for r in results}
+        _draw_transfer_lines(axes, transfer, grids.pop() if len(grids) == 1 else WildfireConfig().grid_size)
     axes.set_xlabel("drones")
     axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
     axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
     axes.set_xticks(range(1, 9))
-    axes.legend()
+    axes.legend(fontsize=8 if transfer is not None else None)
     axes.grid(alpha=0.3)
     figure.tight_layout()
     return _save(figure, Path(path))
+
+
+def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int) -> None:
+    """Draw each model of the ``transfer`` results, and the coordinated heuristic, at ``grid_size`` against the team size."""
+    from sb3_wildfire.experiments.transfer import load_transfer
+
+    transfer = load_transfer(transfer)
+    cells = [cell for cell in transfer["cells"] if cell["grid_size"] == grid_size and cell["n_drones"] <= 8]
+    if not cells:
+        raise ValueError(f"the transfer results hold no cell of grid {grid_size} with 1 to 8 drones")
+    policies = [*transfer.get("models", {}), "coordinated full map"]
+    markers = iter("^vD<>px*")
+    for policy in policies:
+        points = sorted((c["n_drones"], c["score_mean"], c["score_ci95"]) for c in cells if c["policy"] == policy)
+        if not points:
+            continue
+        x, y, err = np.array(points).T
+        style = {"linestyle": "-.", "color": "tab:brown"} if policy == "coordinated full map" else {"marker": next(markers)}
+        label = f"{policy} ({transfer['episodes']} fires)"
+        axes.errorbar(x, y, yerr=err, capsize=2, label=label, linewidth=1, markersize=4, **style)
 
 
 def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60, x: str = "fires_trained") -> Path:

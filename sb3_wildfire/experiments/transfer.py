@@ -34,9 +34,11 @@ from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
 __all__ = [
     "BASELINES",
     "GRID_SIZES",
+    "OWN_KEYWORDS",
     "SHIPPED_MODEL",
     "TEAM_SIZES",
     "load_transfer",
+    "parse_model_labels",
     "run_transfer",
     "score_matrix",
     "transfer_csv",
@@ -51,6 +53,9 @@ TEAM_SIZES = (1, 2, 3, 5, 8, 12, 20)
 BASELINES = {"local greedy": "greedy", "full-map oracle": "oracle", "coordinated full map": "coordinated"}
 #: The label of the shipped calm model, scored when no model is given.
 SHIPPED_MODEL = "shipped calm model"
+#: The env keywords each model plays with as it was trained (read from its record): they change what its
+#: drones observe, never the fires, so every policy of a cell still plays the same fires.
+OWN_KEYWORDS = ("help_feature",)
 
 
 def _check_sizes(name: str, sizes: Sequence[int], least: int) -> tuple[int, ...]:
@@ -60,6 +65,32 @@ def _check_sizes(name: str, sizes: Sequence[int], least: int) -> tuple[int, ...]
     return sizes
 
 
+def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
+    """Return ``LABEL=FILE`` or ``FILE`` arguments (``--model``) by label, a file's stem labelling it when none is given.
+
+    ``FILE`` may name a shipped model, ``pretrained:NAME`` (:data:`~sb3_wildfire.pretrained.PRETRAINED_MODELS`).
+    """
+    from sb3_wildfire.pretrained import pretrained_model_path
+
+    labelled: list[tuple[str | None, Path]] = []
+    for argument in models:
+        label, sep, path = str(argument).rpartition("=")
+        if sep and not label:
+            raise ValueError(f"`models` must be FILE or LABEL=FILE, got {argument!r}")
+        if path.startswith("pretrained:"):
+            location = pretrained_model_path(path.removeprefix("pretrained:"))
+        else:
+            location = Path(path)
+        labelled.append((label or None, location))
+    stems = [path.stem for _, path in labelled]
+    if len(set(stems)) != len(stems):  # two best_model.zip: name them by their folders
+        stems = [str(path.with_suffix("")) for _, path in labelled]
+    named = [label or stem for (label, _), stem in zip(labelled, stems, strict=True)]
+    if len(set(named)) != len(named):
+        raise ValueError(f"`models` must have distinct labels, got {named}")
+    return {label: path for label, (_, path) in zip(named, labelled, strict=True)}
+
+
 def _model_labels(models: Mapping[str, str | os.PathLike] | Sequence[str | os.PathLike] | None) -> dict[str, Path]:
     """Return the models to score by label: the shipped calm model by default, a file's stem for a path."""
     from sb3_wildfire.pretrained import pretrained_model_path
@@ -67,11 +98,7 @@ def _model_labels(models: Mapping[str, str | os.PathLike] | Sequence[str | os.Pa
     if models is None:
         return {SHIPPED_MODEL: pretrained_model_path()}
     if not isinstance(models, Mapping):
-        paths = [Path(path) for path in models]
-        labels = [path.stem for path in paths]
-        if len(set(labels)) != len(labels):  # two best_model.zip: name them by their folders
-            labels = [str(path.with_suffix("")) for path in paths]
-        models = dict(zip(labels, paths, strict=True))
+        models = parse_model_labels([str(path) for path in models])
     if not models:
         raise ValueError("`models` must name at least one model, got none")
     clash = sorted(set(models) & set(BASELINES))
@@ -99,13 +126,16 @@ def run_transfer(
 
     :param output: the experiments folder (the results go to ``OUTPUT/transfer/``)
     :param episodes: fires per cell and policy
-    :param models: the models to score: paths (labelled by their file's stem) or labels to paths; by
-        default the shipped calm model (:data:`SHIPPED_MODEL`)
+    :param models: the models to score: paths (labelled by their file's stem, or given as ``LABEL=FILE``;
+        ``pretrained:NAME`` names a shipped model) or labels to paths; by default the shipped calm model
+        (:data:`SHIPPED_MODEL`). Each plays with its own :data:`OWN_KEYWORDS` as it was trained (a model
+        trained without the help feature is scored without it)
     :param grid_sizes: the grid sizes (rows of the table)
     :param team_sizes: the numbers of drones (columns of the table)
     :param seed: seed of the fires, the same at every cell
     :param verbose: 1: print each cell's score as it is done
     """
+    from sb3_wildfire.algos import recorded_env_kwargs
     from sb3_wildfire.baselines import evaluate_baseline
     from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.model_files import load_model
@@ -117,6 +147,7 @@ def run_transfer(
     grids, teams = _check_sizes("grid_sizes", grid_sizes, 1), _check_sizes("team_sizes", team_sizes, 1)
     paths = _model_labels(models)
     loaded = {label: load_model(path) for label, path in paths.items()}  # every file checked before any scoring
+    own = {label: _own_keywords(recorded_env_kwargs(model)) for label, model in loaded.items()}
     results_file = Path(output) / "transfer" / "results.json"
     results: dict[str, Any] = {"episodes": episodes, "seed": seed, "cells": []}
     if results_file.is_file():
@@ -130,6 +161,7 @@ def run_transfer(
             "grid_relative": any(
                 isinstance(module, ScaledObservation) and module.grid_relative for module in loaded[label].policy.modules()
             ),
+            "env_kwargs": own[label],
         }
         for label, path in paths.items()
     }
@@ -146,7 +178,7 @@ def run_transfer(
                     with warnings.catch_warnings():  # another grid and team than in training: the transfer measured
                         warnings.filterwarnings("ignore", "the model was trained on")
                         warnings.filterwarnings("ignore", "the model's observation scale is grid-relative")
-                        scored = evaluate(loaded[policy], episodes, seed=seed, **env_kwargs)
+                        scored = evaluate(loaded[policy], episodes, seed=seed, **env_kwargs, **own[policy])
                 cap = WildfireConfig(**env_kwargs).max_cycles
                 cell = {"grid_size": grid_size, "n_drones": n_drones, "policy": policy}
                 cell.update(
@@ -162,6 +194,11 @@ def run_transfer(
                     print(f"grid {grid_size} x {n_drones} drones, {policy}: {scored.mean_score:.3f} ± {scored.score_ci95:.3f}")
     write_json(results_file, results)
     return results
+
+
+def _own_keywords(trained: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Return the :data:`OWN_KEYWORDS` a model was trained with (none for a model without a record)."""
+    return {key: trained[key] for key in OWN_KEYWORDS if trained is not None and key in trained}
 
 
 def load_transfer(results: Mapping[str, Any] | str | os.PathLike) -> dict[str, Any]:
