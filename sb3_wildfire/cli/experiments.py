@@ -7,6 +7,7 @@ import functools
 import json
 import sys
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -137,7 +138,8 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         else:
             run_jobs(jobs, args.output, workers=args.workers, device=args.device, progress_bar=common.on_terminal())
     print(summarize(args.name, args.output))
-    plot = {"algorithms": plot_algorithms, "drones": plot_drones, "guidance": plot_guidance}.get(args.name)
+    plots: dict[str, Callable[..., Path]] = {"algorithms": plot_algorithms, "drones": plot_drones, "guidance": plot_guidance}
+    plot = plots.get(args.name)
     if plot is not None and load_results(args.name, args.output):
         try:
             print(plot(args.output, Path(args.output) / f"{args.name}.png"))
