@@ -92,3 +92,38 @@ def test_cli_pretrained_follows_the_scenario(tmp_path):
     calm = run("--scenario", "wildland", "--grid-size", "32", "--max-cycles", "60")  # no weather: the calm model's own
     assert calm.returncode == 0, calm.stderr
     assert json.loads(calm.stdout)["model"].endswith("madqn_grid32_drones5.zip")
+
+
+def test_the_universal_model_acts_on_every_grid_and_team():
+    import warnings
+
+    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.pretrained import PRETRAINED_MODELS
+
+    assert PRETRAINED_MODELS == ("paper", "spetses", "universal")
+    path = pretrained_model_path("universal")
+    assert path.is_file() and path.stat().st_size < 5_000_000 and path != pretrained_model_path()
+    model = load_model(path)
+    extractor = model.policy.q_net.features_extractor
+    assert model.observation_space.shape == (15,) and extractor.grid_relative
+    info = pretrained_info("universal")
+    assert info["model"] == path.name and len(info["env_kwargs"]["grid_size"]) == len(info["env_kwargs"]["n_drones"]) > 1
+    assert all(entry["episodes"] >= 500 for entry in info["scores"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # another grid than its space's: rescaled, as it says
+        small = evaluate(model, 10, seed=123, grid_size=16, n_drones=2)
+        large = evaluate(model, 4, seed=123, grid_size=64, n_drones=8)
+    assert small.mean_score > 0.8 and large.mean_score > 0.8  # no drones: about 0.5 and 0.2
+
+
+def test_cli_pretrained_takes_a_name():
+    def run(*args):
+        command = [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--episodes", "2", "--json", *args]
+        return subprocess.run(command, capture_output=True, text=True, timeout=300)
+
+    universal = run("--pretrained", "universal", "--grid-size", "16", "--n-drones", "2")
+    assert universal.returncode == 0, universal.stderr
+    assert json.loads(universal.stdout)["model"].endswith("madqn_universal.zip")
+    refused = run("--pretrained", "windy")
+    assert refused.returncode == 2
+    assert "invalid choice 'windy' (choose from paper, spetses, universal)" in refused.stderr

@@ -58,7 +58,10 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
 
         if args.pretrained not in PRETRAINED_MODELS:
             choices = ", ".join(PRETRAINED_MODELS)
-            parser.error(f"argument --pretrained: invalid choice {args.pretrained!r} (choose from {choices})")
+            parser.error(
+                f"argument --pretrained: invalid choice {args.pretrained!r} (choose from {choices}); "
+                "give either MODEL or --pretrained [NAME]"
+            )
         return str(pretrained_model_path(args.pretrained))
     if args.pretrained:
         from sb3_wildfire.envs.config import WildfireConfig

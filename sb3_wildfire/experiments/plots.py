@@ -28,6 +28,8 @@ __all__ = [
     "run_folders",
 ]
 
+#: The team sizes of Fig. 5b (the drones experiment's).
+DRONES_AXIS = range(1, 9)
 #: The figures ``sb3-wildfire plot`` draws.
 PLOTS = ("algorithms", "compare", "curves", "drones", "guidance", "transfer")
 
@@ -78,7 +80,7 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     ]
     for label, match, style, offset in lines:  # offsets keep the two models' error bars apart
         points = []
-        for n_drones in range(1, 9):
+        for n_drones in DRONES_AXIS:
             scores = [r["score_mean"] for r in results if _matches(r["job"], n_drones, match)]
             if scores:
                 if match["algo"] != "baseline":
@@ -98,7 +100,7 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     axes.set_xlabel("drones")
     axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
     axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
-    axes.set_xticks(range(1, 9))
+    axes.set_xticks(DRONES_AXIS)
     axes.legend(fontsize=8 if transfer is not None else None)
     axes.grid(alpha=0.3)
     figure.tight_layout()
@@ -110,9 +112,11 @@ def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int) -> None:
     from sb3_wildfire.experiments.transfer import load_transfer
 
     transfer = load_transfer(transfer)
-    cells = [cell for cell in transfer["cells"] if cell["grid_size"] == grid_size and cell["n_drones"] <= 8]
+    cells = [cell for cell in transfer["cells"] if cell["grid_size"] == grid_size and cell["n_drones"] in DRONES_AXIS]
     if not cells:
-        raise ValueError(f"the transfer results hold no cell of grid {grid_size} with 1 to 8 drones")
+        raise ValueError(
+            f"the transfer results hold no cell of grid {grid_size} with {DRONES_AXIS[0]} to {DRONES_AXIS[-1]} drones"
+        )
     policies = [*transfer.get("models", {}), "coordinated full map"]
     markers = iter("^vD<>px*")
     for policy in policies:
