@@ -176,6 +176,8 @@ class RunConfig:
     :param eval_episodes: fires per evaluation
     :param stop_score: the evaluation score that ends the run early (``None``: none)
     :param resumes: one record per resume (``from_timesteps``, ``total_timesteps``, ``previous_total``)
+    :param init_model: the model file whose policy the run started from (``path``, ``sha256``; ``None``: a new
+        policy), see :func:`~sb3_wildfire.train.train`
     :param extra: keys of the file this version does not know, kept as they are when the file is written again
     """
 
@@ -192,6 +194,7 @@ class RunConfig:
     eval_episodes: int = 200
     stop_score: float | None = None
     resumes: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    init_model: dict[str, str] | None = None
     extra: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     #: the keys a file must hold (the others have defaults: files of version 0.1 lack some)
@@ -227,6 +230,11 @@ class RunConfig:
                 raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
             if not isinstance(value.get("resumes", []), list):
                 raise TypeError("`resumes` must be a JSON array")
+            init = value.get("init_model")
+            if init is not None and not (
+                isinstance(init, dict) and set(init) == {"path", "sha256"} and all(isinstance(v, str) for v in init.values())
+            ):
+                raise TypeError(f"`init_model` must be null or a JSON object of strings `path` and `sha256`, got {init!r:.80}")
             configs = env_configs(value["env_kwargs"])  # a mix (lists of grid_size, n_drones) has one config per entry
             if len(configs) > 1:
                 split_counts(value["n_envs"], len(configs))
@@ -243,6 +251,8 @@ class RunConfig:
         record = {field.name: getattr(self, field.name) for field in dataclasses.fields(self) if field.name != "extra"}
         if not record["resumes"]:
             del record["resumes"]  # a run never resumed has none, as before
+        if record["init_model"] is None:
+            del record["init_model"]  # nor a run started from a new policy
         return {**self.extra, **record}
 
 

@@ -8,6 +8,7 @@ learning libraries are imported when a run starts), so the command line reads it
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import inspect
 import json
 import os
@@ -188,6 +189,7 @@ def train(
     preset: str = "tuned",
     env_kwargs: dict[str, Any] | None = None,
     hyperparams: dict[str, Any] | None = None,
+    init_model: str | os.PathLike | None = None,
     output: str | os.PathLike,
     run_name: str | None = None,
     checkpoint_freq: int = 100_000,
@@ -222,6 +224,15 @@ def train(
     (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, each algorithm's tuned settings, or
     ``"paper"``), ``policy_kwargs`` key by key (:func:`~sb3_wildfire.hyperparams.merge_hyperparams`: a new
     ``net_arch`` keeps the preset's observation scaling).
+
+    ``init_model`` (a model file) starts the run from that model's policy: the model is built as usual (its
+    own hyperparameters, an empty replay buffer or rollout buffer, its own schedules and exploration), then
+    its policy's parameters are set from the file's (SB3's ``policy.load_state_dict``; a grid-relative
+    observation scale is first rescaled for the run's grid, the largest of a mix, as
+    :func:`~sb3_wildfire.torch_layers.rescale_for` does; DQN's and QR-DQN's target network starts equal to
+    the online one). A missing file, a model of another algorithm or a policy of another architecture is
+    refused; ``config.json`` records the file's path and sha256 (a run restarted from step 0 starts from the
+    same file again; a resume from a checkpoint goes on from the checkpoint).
     SIGINT or SIGTERM writes a checkpoint within seconds and raises :class:`TrainingInterrupted`; :func:`resume`
     continues from the last checkpoint exactly, repeating the uninterrupted run bit for bit (an on-policy
     algorithm checkpoints the model as of the end of its last whole update and discards the partial rollout
@@ -291,6 +302,7 @@ def train(
         params.update({name: value for name, value in guidance.items() if name in GUIDE_KWARGS})
     params = merge_hyperparams(params, hyperparams)
     _check_hyperparams(cls, params)
+    start = _load_init_model(init_model, algo, device) if init_model is not None else None
     record = RunConfig(
         algo=algo,
         n_envs=n_envs,
@@ -304,6 +316,7 @@ def train(
         eval_freq=eval_freq,
         eval_episodes=eval_episodes,
         stop_score=stop_score,
+        init_model=start[1] if start is not None else None,
     )
     run_dir = new_run_dir(Path(output), algo, run_name)  # reserves the name: an empty folder
     with held_lock(run_dir / LOCK, f"run folder {str(run_dir)!r}"):
@@ -312,7 +325,6 @@ def train(
         remove_run_temporaries(run_dir)
         try:
             model = _build(run_dir, record, None, verbose, device)
-            write_run_config(run_dir, record)
         except BaseException as error:
             shutil.rmtree(run_dir, ignore_errors=True)  # the run never started: no folder is left behind
             if isinstance(error, (ValueError, TypeError, RuntimeError, AssertionError, IndexError)):
@@ -321,6 +333,13 @@ def train(
                     f"the run could not start with these settings ({type(error).__name__}: {error}); check "
                     f"`hyperparams` {json.dumps(record.hyperparams, default=str)}"
                 ) from error
+            raise
+        try:
+            if start is not None:
+                _start_from(model, start[0], str(init_model), config.grid_size)
+            write_run_config(run_dir, record)
+        except BaseException:
+            shutil.rmtree(run_dir, ignore_errors=True)
             raise
         if verbose:
             print(f"Run folder: {run_dir}")
@@ -371,7 +390,13 @@ def resume(
         check_run_subfolders(run_dir)
         remove_run_temporaries(run_dir)  # a writer killed mid-file left these
         checkpoint = None if never_checkpointed(run_dir) else latest_checkpoint(run_dir)
+        start = None
+        if checkpoint is None and config.init_model is not None:  # started again from step 0: from the same file
+            path, sha256 = config.init_model["path"], config.init_model["sha256"]
+            start = (_load_init_model(path, config.algo, device, sha256=sha256)[0], path)
         model = _build(run_dir, config, checkpoint, verbose, device)
+        if start is not None:
+            _start_from(model, *start, reference_config(env_configs(config.env_kwargs)).grid_size)
         if checkpoint is None:
             _restart_from_scratch(run_dir)
         previous_total = config.total_timesteps
@@ -391,6 +416,85 @@ def resume(
         )
         write_run_config(run_dir, config)
         return _learn(model, run_dir, config, checkpoint, progress_bar, threads, (verbose, log_interval), callbacks)
+
+
+def _load_init_model(
+    init_model: str | os.PathLike, algo: str, device: str, sha256: str | None = None
+) -> tuple[BaseAlgorithm, dict[str, str]]:
+    """Load the model a new run of ``algo`` starts from (``train(init_model=...)``), and its record for ``config.json``.
+
+    A missing file, or a model of another algorithm than ``algo`` (a guided algorithm's and the one it guides
+    are the same policy), is refused; with ``sha256`` (a run started again from step 0), so is a file that
+    changed since. The file is loaded before the run's model is built: SB3's ``load`` seeds the global
+    generators with the file's seed, and the new model then seeds them with the run's.
+    """
+    from sb3_wildfire.algos import ALGORITHMS
+    from sb3_wildfire.model_files import ModelFileError, algo_of_model_file, load_model
+
+    path = Path(init_model)
+    if not path.is_file():
+        reason = "is not a file" if os.path.lexists(path) else "does not exist"
+        raise FileNotFoundError(f"`init_model` must be a model file saved by SB3 (a .zip), got {str(path)!r}, which {reason}")
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    if sha256 is not None and digest != sha256:
+        raise ValueError(
+            f"`init_model` {str(path)!r} has changed since the run started from it: its sha256 is {digest}, "
+            f"the run's {CONFIG} records {sha256}"
+        )
+    try:
+        file_algo = algo_of_model_file(path)
+        model = load_model(path, algo=file_algo, device=device)
+    except ModelFileError as error:
+        raise ModelFileError(f"`init_model`: {error}") from None
+    family = {name for name in ALGORITHMS if (ALGORITHMS[name].guides or name) == (ALGORITHMS[algo].guides or algo)}
+    if file_algo not in family:
+        raise ValueError(
+            f"`init_model` must be a model of {sorted(family)} for a run of {algo!r}, got a {file_algo!r} model: {str(path)!r}"
+        )
+    return model, {"path": os.path.abspath(path), "sha256": digest}
+
+
+def _start_from(model: BaseAlgorithm, init: BaseAlgorithm, init_model: str, grid_size: int) -> None:
+    """Set the parameters of ``model``'s policy to those of ``init``'s (``train(init_model=...)``), in place.
+
+    ``init``'s grid-relative observation scales are first rescaled for ``grid_size``, as
+    :func:`~sb3_wildfire.torch_layers.rescale_for` does (a fixed scale is copied as it is), then its state dict
+    is loaded with SB3's own ``policy.load_state_dict``; a target network (``q_net_target``,
+    ``quantile_net_target``) starts equal to its online network. A policy of another architecture (other
+    ``net_arch``, features extractor, observation shape or action space) raises ``ValueError`` naming what differs.
+    """
+    import torch
+    from gymnasium import spaces
+
+    from sb3_wildfire.torch_layers import ScaledObservation, rescale_for
+
+    def shapes(space: spaces.Space) -> Any:
+        return {key: box.shape for key, box in space.spaces.items()} if isinstance(space, spaces.Dict) else space.shape
+
+    where = f"`init_model` {init_model!r}"
+    if shapes(init.observation_space) != shapes(model.observation_space) or init.action_space != model.action_space:
+        raise ValueError(
+            f"{where} must observe and act as this run's policy ({shapes(model.observation_space)}, {model.action_space}), "
+            f"got a policy of {shapes(init.observation_space)}, {init.action_space}"
+        )
+    theirs = {key: tuple(value.shape) for key, value in init.policy.state_dict().items()}
+    ours = {key: tuple(value.shape) for key, value in model.policy.state_dict().items()}
+    if theirs != ours:
+        differ = sorted(key for key in ours.keys() | theirs.keys() if ours.get(key) != theirs.get(key))
+        shown = "; ".join(f"{key}: {theirs.get(key, 'none')} in the file, {ours.get(key, 'none')} here" for key in differ[:3])
+        raise ValueError(
+            f"{where} must hold a policy of this run's architecture (net_arch, features extractor), got other "
+            f"parameters: {shown}{'; ...' if len(differ) > 3 else ''}"
+        )
+    rescale_for(init, grid_size)
+    model.policy.load_state_dict(init.policy.state_dict())
+    extractors = [[m for m in policy.modules() if isinstance(m, ScaledObservation)] for policy in (model.policy, init.policy)]
+    for ours_module, theirs_module in zip(*extractors, strict=True):
+        ours_module.grid_relative = theirs_module.grid_relative  # the file's scale, rescaled or fixed, is the run's now
+    for name, target in model.policy.named_children():
+        online = getattr(model.policy, name.removesuffix("_target"), None)
+        if name.endswith("_target") and isinstance(online, torch.nn.Module):
+            target.load_state_dict(online.state_dict())
 
 
 def _restart_from_scratch(run_dir: Path) -> None:

@@ -56,6 +56,7 @@ _NEW_RUN_ONLY = (
     "run_name",
     "stop_score",
     "hyperparams",
+    "init_model",
     *GUIDE_FLAGS,
 )
 
@@ -87,6 +88,11 @@ def add_train(commands: Any) -> None:
     new_run("--eval-episodes", type=int_at_least(1), help="fires per evaluation")
     new_run("--stop-score", type=float_value, help="stop once an evaluation reaches this mean score")
     new_run("--hyperparams", type=hyperparams_value, help="JSON object (or file) updating the preset's keyword arguments")
+    new_run(
+        "--init-model",
+        metavar="FILE",
+        help="start from this model's policy (same algorithm and network; fresh buffer, schedules and exploration)",
+    )
     add_guide_arguments(new_run)
     parser.add_argument("--resume", metavar="RUN", default=None, help="continue the run folder RUN from its last checkpoint")
     threads = default(train, "threads")
