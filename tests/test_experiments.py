@@ -32,8 +32,8 @@ def test_job_tables():
     assert len(drones) == 8 * 2 * 5 and {j.env_kwargs["n_drones"] for j in drones} == set(range(1, 9))
     heuristics = [job for job in jobs_for("drones", seeds=range(5)) if job.algo == "baseline"]
     assert {(j.policy, j.env_kwargs["n_drones"]) for j in heuristics} == {
-        (name, n) for name in ("greedy", "oracle") for n in range(1, 9)
-    } and len(heuristics) == 2 * 8 * 5
+        (name, n) for name in ("greedy", "oracle", "coordinated") for n in range(1, 9)
+    } and len(heuristics) == 3 * 8 * 5
     # every team size steps about 40 drone slots per vector step: 40 forests of 1 drone, 8 of 5, 5 of 8
     slots = {j.env_kwargs["n_drones"]: j.n_envs * j.env_kwargs["n_drones"] for j in drones}
     assert slots[1] == slots[5] == slots[8] == experiments.DRONE_SLOTS and all(38 <= n <= 42 for n in slots.values())

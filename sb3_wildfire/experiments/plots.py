@@ -28,6 +28,8 @@ __all__ = [
     "run_folders",
 ]
 
+#: How Fig. 5b draws the coordinated heuristic.
+_COORDINATED_STYLE = {"linestyle": "-.", "color": "tab:brown"}
 #: The team sizes of Fig. 5b (the drones experiment's).
 DRONES_AXIS = range(1, 9)
 #: The figures ``sb3-wildfire plot`` draws.
@@ -77,6 +79,7 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
         ("help feature off", {"algo": "dqn", "help_feature": False}, {"marker": "s"}, 0.06),
         ("local greedy baseline", {"algo": "baseline", "policy": "greedy"}, {"linestyle": ":", "color": "gray"}, 0.0),
         ("full-map oracle", {"algo": "baseline", "policy": "oracle"}, {"linestyle": "--", "color": "black"}, 0.0),
+        ("coordinated full map", {"algo": "baseline", "policy": "coordinated"}, _COORDINATED_STYLE, 0.0),
     ]
     for label, match, style, offset in lines:  # offsets keep the two models' error bars apart
         points = []
@@ -96,7 +99,9 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     episodes = sorted({r["episodes"] for r in results})
     if transfer is not None:
         grids = {r["job"]["env_kwargs"].get("grid_size", WildfireConfig().grid_size) for r in results}
-        _draw_transfer_lines(axes, transfer, grids.pop() if len(grids) == 1 else WildfireConfig().grid_size)
+        coordinated = any(r["job"].get("policy") == "coordinated" for r in results)  # drawn from the drones jobs
+        grid = grids.pop() if len(grids) == 1 else WildfireConfig().grid_size
+        _draw_transfer_lines(axes, transfer, grid, with_coordinated=not coordinated)
     axes.set_xlabel("drones")
     axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
     axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
@@ -107,8 +112,8 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     return _save(figure, Path(path))
 
 
-def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int) -> None:
-    """Draw each model of the ``transfer`` results, and the coordinated heuristic, at ``grid_size`` against the team size."""
+def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int, with_coordinated: bool = True) -> None:
+    """Draw each model of the ``transfer`` results (and the coordinated heuristic) at ``grid_size`` against the team size."""
     from sb3_wildfire.experiments.transfer import load_transfer
 
     transfer = load_transfer(transfer)
@@ -117,14 +122,14 @@ def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int) -> None:
         raise ValueError(
             f"the transfer results hold no cell of grid {grid_size} with {DRONES_AXIS[0]} to {DRONES_AXIS[-1]} drones"
         )
-    policies = [*transfer.get("models", {}), "coordinated full map"]
+    policies = [*transfer.get("models", {}), *(["coordinated full map"] if with_coordinated else [])]
     markers = iter("^vD<>px*")
     for policy in policies:
         points = sorted((c["n_drones"], c["score_mean"], c["score_ci95"]) for c in cells if c["policy"] == policy)
         if not points:
             continue
         x, y, err = np.array(points).T
-        style = {"linestyle": "-.", "color": "tab:brown"} if policy == "coordinated full map" else {"marker": next(markers)}
+        style = _COORDINATED_STYLE if policy == "coordinated full map" else {"marker": next(markers)}
         label = f"{policy} ({transfer['episodes']} fires)"
         axes.errorbar(x, y, yerr=err, capsize=2, label=label, linewidth=1, markersize=4, **style)
 

@@ -1,7 +1,7 @@
 """The paper's experiments as sweeps of independent jobs: what each sweep trains and scores.
 
 Experiments: ``ablation`` (Table I: help feature x log temperature), ``drones`` (Fig. 5b: 1 to 8 drones,
-help on and off, with the local greedy and full-map oracle at every team size), ``algorithms`` (MADQN
+help on and off, with the local greedy, full-map oracle and coordinated heuristics at every team size), ``algorithms`` (MADQN
 against PPO, A2C and QR-DQN at an equal budget, and the four baselines) and ``weather`` (the tuned MADQN
 under each weather scenario beyond the paper, beside the four baselines under the same weather) and
 ``guidance`` (heuristic-guided MADQN, :mod:`sb3_wildfire.guidance`: no guidance, guided exploration,
@@ -194,7 +194,8 @@ def jobs_for(
     ``drones`` runs ``round(DRONE_SLOTS / n_drones)`` forests per job (40 forests for 1 drone, 8 for 5,
     5 for 8: 39 to 42 drone slots per vector step), so every team size has the same budget of timesteps
     (drone-steps) and, as the tuned preset trains 4 gradient steps per vector step, the same gradient steps
-    per timestep within 5%; it ends with the local greedy and full-map oracle baselines at every team size.
+    per timestep within 5%; it ends with the local greedy, full-map oracle and coordinated baselines at every
+    team size.
     ``algorithms`` trains every algorithm of :func:`compared_algos` with its tuned preset (``ALGO_tuned``), then
     scores the baselines (``algo="baseline"``), in calm air and then under :data:`COMPARISON_SCENARIO`
     (``spetses-ALGO_tuned``, ``spetses-baseline_NAME``); its jobs also score their final model and record
@@ -225,7 +226,7 @@ def jobs_for(
                 config = f"drones{n_drones}_help{'On' if help_feature else 'Off'}"
                 env = {"n_drones": n_drones, "help_feature": help_feature}
                 configs.append({"config": config, "env_kwargs": env, "n_envs": n_envs})
-        for name in ("greedy", "oracle"):  # the heuristics at every team size, scored on the same seed's fires
+        for name in ("greedy", "oracle", "coordinated"):  # the heuristics at every team size, on the same seed's fires
             configs += [
                 {"config": f"drones{n}_{name}", "algo": "baseline", "policy": name, "env_kwargs": {"n_drones": n}}
                 for n in range(1, 9)
