@@ -47,6 +47,7 @@ nav:
   - Environment: environment.md
   - Guides:
       - Using the environment: guides/environment-api.md
+      - TorchRL and BenchMARL: guides/torchrl-benchmarl.md
       - Training and the command line: guides/training.md
       - Algorithms: guides/algorithms.md
       - TensorBoard: guides/tensorboard.md

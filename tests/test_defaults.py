@@ -34,7 +34,7 @@ def _call_keywords(text: str, marker: str) -> dict[str, object]:
     raise AssertionError(f"no parallel_env(...) call with keywords after {marker!r}")
 
 
-EXPECTED = {**env_defaults(), "scenario": None, "render_mode": None}
+EXPECTED = {**env_defaults(), "scenario": None, "render_mode": None, "state_format": "grid"}
 
 
 def test_env_defaults_are_the_config_dataclass():
@@ -45,7 +45,7 @@ def test_env_defaults_are_the_config_dataclass():
 def test_the_pettingzoo_signature_has_the_config_defaults():
     parameters = inspect.signature(sb3_wildfire.WildfireParallelEnv).parameters
     assert {name: parameter.default for name, parameter in parameters.items()} == EXPECTED
-    assert list(parameters)[:-2] == list(env_defaults())  # same order as the dataclass
+    assert list(parameters)[:-3] == list(env_defaults())  # same order as the dataclass
 
 
 def test_the_docstring_block_lists_every_default_and_is_the_environment_page():

@@ -38,6 +38,7 @@ __all__ = [
     "bench_learner",
     "bench_parallel_env",
     "bench_simulator",
+    "bench_torchrl",
     "bench_train",
     "bench_vec_env",
     "main",
@@ -125,6 +126,57 @@ def bench_vec_env(
 
 #: The grids of :func:`bench_grid`'s table.
 GRIDS = (32, 64, 128, 256, 512, 1024)
+
+
+def bench_torchrl(
+    n_forests: int,
+    grid_size: int = _GRID,
+    n_drones: int = _DRONES,
+    seconds: float = 3.0,
+    seed: int = 0,
+    backend: str = "batched",
+) -> dict[str, float]:
+    """Step a TorchRL env with random masked moves, as a collector does (``step_and_maybe_reset``), for ``seconds``.
+
+    ``backend="batched"`` measures :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv` with ``n_forests``
+    forests; ``"pettingzoo"`` TorchRL's ``PettingZooWrapper`` over the PettingZoo env, one forest (``n_forests``
+    must be 1: BenchMARL runs ``n_forests`` of them in a ``SerialEnv``, each frame the same Python step). A frame is
+    one step of one forest, BenchMARL's count.
+    """
+    _check(seconds, seed, n_forests)
+    import torch
+
+    from sb3_wildfire.common.validation import check_choice
+    from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv
+
+    check_choice("backend", backend, ("batched", "pettingzoo"))
+    env_kwargs: dict[str, Any] = {"grid_size": grid_size, "n_drones": n_drones}
+    env: Any
+    if backend == "batched":
+        env = WildfireTorchRLEnv(n_forests=n_forests, seed=seed, **env_kwargs)
+    else:
+        check_int("n_forests", n_forests, 1, 1)
+        from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+
+        from sb3_wildfire.envs.pettingzoo_env import parallel_env
+
+        env = PettingZooWrapper(parallel_env(**env_kwargs), use_mask=True, categorical_actions=True, seed=seed)
+    generator = torch.Generator().manual_seed(seed + 1)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)  # the tensors are small: more threads only wait for each other
+    try:
+        tensordict = env.reset()
+        steps = 0
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            mask = tensordict[GROUP, "action_mask"]  # uniform among the allowed moves
+            tensordict[GROUP, "action"] = (torch.rand(mask.shape, generator=generator) * mask).argmax(-1)
+            _, tensordict = env.step_and_maybe_reset(tensordict)
+            steps += 1
+        elapsed = time.perf_counter() - start
+    finally:
+        torch.set_num_threads(previous)
+    return {"frames_per_s": steps * n_forests / elapsed, "steps_per_s": steps / elapsed}
 
 
 def bench_grid(grid_size: int, seconds: float = 3.0, seed: int = 0) -> dict[str, float]:

@@ -31,11 +31,15 @@ def add_bench(commands: Any) -> None:
 
     parser = commands.add_parser(
         "bench",
-        help="throughput of the envs and of DQN (env, the default), time to a 0.90 MADQN (train), or each "
-        "algorithm's learner on one and two threads (learner)",
+        help="throughput of the envs and of DQN (env, the default), time to a 0.90 MADQN (train), each "
+        "algorithm's learner on one and two threads (learner), or the TorchRL envs' frames/s (torchrl)",
     )
     parser.add_argument(
-        "what", nargs="?", choices=["env", "train", "learner"], default="env", help="what to measure (default: env)"
+        "what",
+        nargs="?",
+        choices=["env", "train", "learner", "torchrl"],
+        default="env",
+        help="what to measure (default: env)",
     )
     add_device_argument(parser, "the learner (train)")
     target, preset, seed = (
@@ -124,6 +128,8 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 f"{two['timesteps_per_s'] / one['timesteps_per_s']:>6.2f} {100 * one['env_share']:>12.1f}%"
             )
         return 0
+    if args.what == "torchrl":
+        return _bench_torchrl(args)
     if args.what == "train":
         guidance = {name: getattr(args, name) for name in GUIDE_FLAGS if getattr(args, name) is not None}
         common = {"target": args.target, "seed": args.seed, "preset": args.preset, "device": args.device}
@@ -196,4 +202,19 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         print(f"DQN ({preset} preset), {forests} forests, {args.dqn_timesteps} timesteps, 1 torch thread")
         print(f"  slot-steps/s        {figures['timesteps_per_s']:,.0f}")
         print(f"  share in the env    {100 * figures['env_share']:.1f}%")
+    return 0
+
+
+def _bench_torchrl(args: argparse.Namespace) -> int:
+    """Print the frames/s of TorchRL's PettingZooWrapper and of the batched TorchRL env at 1, 16 and 64 forests."""
+    from sb3_wildfire.bench import bench_torchrl
+
+    grid = WildfireConfig().grid_size
+    print(f"TorchRL envs, grid {grid}, {args.n_drones} drones, random masked moves, step_and_maybe_reset, one process")
+    print(f"{'env':>40} {'forests':>8} {'frames/s':>10}")
+    rows = [("PettingZooWrapper(parallel_env)", 1, "pettingzoo")]
+    rows += [("WildfireTorchRLEnv", n, "batched") for n in (1, 16, 64)]
+    for label, n_forests, backend in rows:
+        figures = bench_torchrl(n_forests, n_drones=args.n_drones, seconds=args.seconds, backend=backend)
+        print(f"{label:>40} {n_forests:>8} {figures['frames_per_s']:>10,.0f}")
     return 0

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from sb3_wildfire.cli import common
-from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in
+from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in, seed_value
 from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
 
@@ -23,6 +23,7 @@ EXPERIMENTS_FOLDER = "runs/experiments"
 
 
 def add_experiment(commands: Any) -> None:
+    from sb3_wildfire.experiments.marl import ALGORITHMS, run_marl
     from sb3_wildfire.experiments.runner import run_jobs
 
     parser = commands.add_parser(
@@ -31,9 +32,9 @@ def add_experiment(commands: Any) -> None:
     )
     parser.add_argument(
         "name",
-        choices=(*EXPERIMENTS, "robustness", "transfer"),
+        choices=(*EXPERIMENTS, "robustness", "transfer", "marl"),
         help="the experiment (robustness scores the shipped model and the weather sweep's models: run weather first; "
-        "transfer scores models on every grid and team size)",
+        "transfer scores models on every grid and team size; marl trains one BenchMARL algorithm for one seed)",
     )
     parser.add_argument("--output", default=EXPERIMENTS_FOLDER, help=f"folder of the results (default: {EXPERIMENTS_FOLDER})")
     seeds = len(default_of(jobs_for, "seeds"))
@@ -76,6 +77,17 @@ def add_experiment(commands: Any) -> None:
         default=None,
         help="transfer: the numbers of drones (default: the whole matrix's)",
     )
+    algorithm, seed, frames = (default_of(run_marl, name) for name in ("algorithm", "seed", "frames"))
+    parser.add_argument(
+        "--algorithm", choices=ALGORITHMS, default=None, help=f"marl: BenchMARL's algorithm (default: {algorithm})"
+    )
+    parser.add_argument("--seed", type=seed_value, default=None, help=f"marl: the training seed (default: {seed})")
+    parser.add_argument(
+        "--frames",
+        type=int_at_least(1),
+        default=None,
+        help=f"marl: frames to train for, one step of one forest each (default: {frames})",
+    )
     workers = default_of(run_jobs, "workers")
     parser.add_argument("--workers", type=int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
     parser.add_argument(
@@ -105,6 +117,11 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         summarize,
     )
 
+    if args.name == "marl":
+        return _marl(args)
+    for flag in ("algorithm", "seed", "frames"):
+        if getattr(args, flag) is not None:
+            parser.error(f"argument --{flag}: only the marl experiment takes it, not {args.name}")
     if args.name == "transfer":
         return _transfer(args)
     for flag in ("model", "grid_sizes", "team_sizes"):
@@ -139,6 +156,21 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
                 print(plot_algorithms(args.output, Path(args.output) / "algorithms_seconds.png", x="seconds"))
         except ImportError as error:  # the table is the result; the figure needs an extra
             print(f"no figure: {error}", file=sys.stderr)
+    return 0
+
+
+def _marl(args: argparse.Namespace) -> int:
+    """Train one BenchMARL algorithm for one seed on the shipped task, score it, and print its record."""
+    from sb3_wildfire.experiments.marl import run_marl
+
+    chosen = {"algorithm": args.algorithm, "seed": args.seed, "frames": args.frames}
+    settings = {name: value for name, value in chosen.items() if value is not None}  # the others: run_marl's defaults
+    try:
+        record = run_marl(args.output, episodes=args.final_episodes, **settings)
+    except ImportError as error:
+        return fail(str(error))
+    summary = {key: value for key, value in record.items() if key != "scores"}
+    print(json.dumps(summary, indent=2))
     return 0
 
 

@@ -299,7 +299,6 @@ class Drones:
     def occupancy(self) -> np.ndarray:
         """Return the number of drones on each cell, shape ``(n_forests, N, N)``."""
         size = self.config.grid_size
-        counts = np.zeros(self.n_forests * size * size, dtype=np.int64)
         flat = self._forest_offset[:, :, 0] + self.cell
-        np.add.at(counts, flat.reshape(-1), 1)
+        counts = np.bincount(flat.reshape(-1), minlength=self.n_forests * size * size)
         return counts.reshape(self.n_forests, size, size)

@@ -17,7 +17,7 @@ Learning Approach*).
 | Action Values        | Discrete(8)                                                                                 |
 | Observation Shape    | (15,)                                                                                       |
 | Observation Values   | see *Observations*; bounded by the grid size and `max_temperature`                          |
-| State Shape          | (3, `grid_size`, `grid_size`)                                                               |
+| State Shape          | (3, `grid_size`, `grid_size`); (3 `grid_size`^2,) with `state_format="flat"`                |
 | State Values         | cell state [0, 2], temperature [0, `max_temperature`], drones per cell [0, `n_drones`]      |
 
 The forest is an N x N grid (`grid_size`, row 0 at the top). Each cell has a vegetation density d in
@@ -167,7 +167,8 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
              wind_speed=0.0, wind_direction=0.0, wind_drift=0.0, heat_advection=0.1, moisture=0.0,
              moisture_variation=0.0, moisture_sigma=5.0, moisture_cycle=0.0, moisture_period=240,
              terrain_relief=0.0, terrain_sigma=8.0, cell_size=30.0, ignition="centre",
-             n_ignitions=1, weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None)
+             n_ignitions=1, weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None,
+             state_format="grid")
 ```
 
 `grid_size`: N, the side of the square grid (5 to 1024).
@@ -239,6 +240,10 @@ paper's reward. `reward_weights=(1.0, 0.0, 0.0)` trains on dousing alone.
 `render_mode`: None, "rgb_array" (two panels: the forest and the log-temperature field, drones in blue),
 "ansi" (the grid as text) or "human" (the text printed to stdout).
 
+`state_format`: the layout of `state()` and `state_space`: "grid", the (3, N, N) planes of cell states,
+temperature and drones per cell (for a convolutional critic), or "flat", the same values as one (3 N^2,)
+vector, plane by plane and row by row (for an MLP critic or mixer, e.g. QMIX's in BenchMARL).
+
 Wrong types raise `TypeError` and out-of-range values `ValueError`, before anything is allocated. Legal but
 unusual values (`max_cycles` below 50, a `retardant_threshold` no cell can exceed, ...) warn.
 
@@ -266,7 +271,13 @@ from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, WildfireSimulator
-from sb3_wildfire.envs.spaces import check_action, drone_action_space, drone_observation_space, state_space
+from sb3_wildfire.envs.spaces import (
+    check_action,
+    check_state_format,
+    drone_action_space,
+    drone_observation_space,
+    state_space,
+)
 
 __all__ = ["WildfireAECEnv", "WildfireParallelEnv", "env", "parallel_env", "raw_env"]
 
@@ -280,6 +291,7 @@ class WildfireParallelEnv(ParallelEnv):
     :param render_mode: ``None``, ``"rgb_array"``, ``"ansi"`` or ``"human"``
     :param scenario: a named set of keywords (:data:`~sb3_wildfire.envs.scenarios.SCENARIOS`) that the
         keywords given override
+    :param state_format: ``"grid"`` (``state()`` is ``(3, N, N)``) or ``"flat"`` (``(3 * N * N,)``, the same values)
     :param env_kwargs: the model's parameters (``grid_size=32``, ...), validated by ``WildfireConfig``; the
         signature lists them all with their defaults
     """
@@ -290,9 +302,14 @@ class WildfireParallelEnv(ParallelEnv):
         "is_parallelizable": True,
         "render_fps": 10,
     }
+    #: ``"grid"`` or ``"flat"``: the layout of :meth:`state` (a class default, so envs pickled before it read ``"grid"``)
+    state_format: str = "grid"
 
-    def __init__(self, render_mode: str | None = None, scenario: str | None = None, **env_kwargs: Any) -> None:
+    def __init__(
+        self, render_mode: str | None = None, scenario: str | None = None, state_format: str = "grid", **env_kwargs: Any
+    ) -> None:
         self.render_mode = check_render_mode(render_mode)
+        self.state_format = check_state_format(state_format)
         config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs))
         config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
@@ -300,7 +317,7 @@ class WildfireParallelEnv(ParallelEnv):
         box, discrete = drone_observation_space(config), drone_action_space()
         self.observation_spaces = {agent: box for agent in self.possible_agents}
         self.action_spaces = {agent: discrete for agent in self.possible_agents}
-        self.state_space = state_space(config)
+        self.state_space = state_space(config, self.state_format)
         self._sim = WildfireSimulator(1, config)
 
     @property
@@ -390,8 +407,12 @@ class WildfireParallelEnv(ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def state(self) -> np.ndarray:
-        """Return the global state ``(3, N, N)``: cell states, temperature and the number of drones per cell."""
-        return self._sim.state()[0]
+        """Return the global state: cell states, temperature and the number of drones per cell.
+
+        ``(3, N, N)``, or ``(3 * N * N,)`` (the same values, plane by plane) with ``state_format="flat"``.
+        """
+        state = self._sim.state()[0]
+        return state.reshape(-1) if self.state_format == "flat" else state
 
     # --------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | str | None:
@@ -480,6 +501,7 @@ def _signature() -> inspect.Signature:
     parameters += [
         inspect.Parameter("scenario", keyword, default=None, annotation="str | None"),
         inspect.Parameter("render_mode", keyword, default=None, annotation="str | None"),
+        inspect.Parameter("state_format", keyword, default="grid", annotation="str"),
     ]
     return inspect.Signature(parameters, return_annotation="None")
 

@@ -269,7 +269,9 @@ class WildfireSimulator:
         The three planes are the cell states, the temperature and the number of drones on each cell.
         """
         sel = slice(None) if forests is None else np.asarray(forests, dtype=np.int64)
-        return np.stack(
-            [self.forest.cells[sel], self.forest.temperature[sel], self.drones.occupancy()[sel]],
-            axis=1,
-        ).astype(np.float32)
+        cells = self.forest.cells[sel]
+        state = np.empty((len(cells), 3, *cells.shape[1:]), dtype=np.float32)  # each plane cast once, exactly
+        state[:, 0] = cells
+        state[:, 1] = self.forest.temperature[sel]
+        state[:, 2] = self.drones.occupancy()[sel]
+        return state

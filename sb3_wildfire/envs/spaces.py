@@ -33,7 +33,9 @@ def check_action(name: str, action: object) -> int:
 
 
 __all__ = [
+    "STATE_FORMATS",
     "check_action",
+    "check_state_format",
     "drone_action_space",
     "drone_observation_space",
     "joint_action_space",
@@ -88,9 +90,28 @@ def joint_action_space(config: WildfireConfig) -> spaces.MultiDiscrete:
     return spaces.MultiDiscrete([N_ACTIONS] * config.n_drones)
 
 
-def state_space(config: WildfireConfig) -> spaces.Box:
-    """Return the Box of the global state: cell states, temperature and drones per cell, ``(3, N, N)``."""
+#: How the global state is laid out: ``"grid"``, ``(3, N, N)`` planes (for a convolutional critic), or
+#: ``"flat"``, the same values as one ``(3 * N * N,)`` vector, plane by plane and row by row (for an MLP
+#: critic or mixer, such as QMIX's).
+STATE_FORMATS = ("grid", "flat")
+
+
+def check_state_format(value: object) -> str:
+    """Return ``value`` if it is one of :data:`STATE_FORMATS`, else raise ``ValueError`` listing them."""
+    if not isinstance(value, str) or value not in STATE_FORMATS:
+        raise ValueError(f"`state_format` must be one of {list(STATE_FORMATS)}, got {value!r}")
+    return value
+
+
+def state_space(config: WildfireConfig, state_format: str = "grid") -> spaces.Box:
+    """Return the Box of the global state: cell states, temperature and drones per cell.
+
+    :param config: the model's parameters
+    :param state_format: ``"grid"``, ``(3, N, N)``, or ``"flat"``, ``(3 * N * N,)`` (:data:`STATE_FORMATS`)
+    """
+    check_state_format(state_format)
     size = config.grid_size
-    high = np.empty((3, size, size), dtype=np.float32)
-    high[0], high[1], high[2] = 2.0, config.max_temperature, config.n_drones
+    planes = np.empty((3, size, size), dtype=np.float32)
+    planes[0], planes[1], planes[2] = 2.0, config.max_temperature, config.n_drones
+    high: np.ndarray = planes.reshape(-1) if state_format == "flat" else planes
     return spaces.Box(low=np.zeros_like(high), high=high, dtype=np.float32)

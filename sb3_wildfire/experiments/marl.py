@@ -1,0 +1,159 @@
+"""BenchMARL's algorithms on the wildfire: one algorithm, one seed, a number of frames, then the trained policy scored.
+
+``sb3-wildfire experiment marl --algorithm qmix --seed 0 --frames N`` trains BenchMARL's ``ALGORITHM`` on
+:attr:`~sb3_wildfire.benchmarl.WildfireTask.WILDFIRE` (the batched TorchRL env, the task's shipped config) for
+``N`` frames (a frame is one step of one forest, BenchMARL's count), then scores the trained policy, acting
+greedily, on ``episodes`` fires with the project's semantics: each fire's ``score`` (``1 - burned / N^2``, cells
+still burning counted as burned) at its team done, the fires drawn from :data:`~sb3_wildfire.evaluation.EVAL_SEED`
+(the seed every evaluation of the project scores on). Each job writes ``OUTPUT/marl/ALGORITHM_seedS_framesN.json``
+and BenchMARL's own folder beside it; a job whose JSON exists is not run again, so a stopped sweep goes on where
+it stopped.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.validation import check_choice, check_int, check_seed
+from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+
+__all__ = ["ALGORITHMS", "job_path", "run_marl", "score_policy"]
+
+#: BenchMARL's algorithms for discrete actions, by the name the command takes: their config classes.
+ALGORITHMS = {"iql": "IqlConfig", "vdn": "VdnConfig", "qmix": "QmixConfig", "ippo": "IppoConfig", "mappo": "MappoConfig"}
+
+
+def job_path(output: str | os.PathLike, algorithm: str, seed: int, frames: int) -> Path:
+    """Return the JSON of one job: ``OUTPUT/marl/ALGORITHM_seedS_framesN.json``."""
+    return Path(output) / "marl" / f"{algorithm}_seed{seed}_frames{frames}.json"
+
+
+def score_policy(policy: Any, n_episodes: int, seed: int = EVAL_SEED, **env_kwargs: Any) -> np.ndarray:
+    """Return the score of ``policy`` on ``n_episodes`` fires, each played to its end in a forest of its own.
+
+    The fires are the first of each forest of one :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv` of
+    ``n_episodes`` forests seeded with ``seed``; the policy acts deterministically (TorchRL's
+    ``ExplorationType.DETERMINISTIC``: greedy Q-values, the mode of a stochastic actor).
+
+    :param policy: a TorchRL policy that reads the env's keys and writes ``("drone", "action")``
+    :param n_episodes: the number of fires
+    :param seed: the seed of the fires
+    :param env_kwargs: the env's keywords (``scenario``, ``state_format``, ``grid_size``, ...)
+    """
+    import torch
+    from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+    from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv
+
+    n_episodes = check_episodes(n_episodes)
+    env = WildfireTorchRLEnv(n_forests=n_episodes, seed=check_seed("seed", seed, optional=False), **env_kwargs)
+    scores = np.full(n_episodes, np.nan)
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        tensordict = env.reset()
+        while np.isnan(scores).any():
+            step, tensordict = env.step_and_maybe_reset(policy(tensordict))
+            done = step["next", "done"].reshape(-1).numpy()
+            fresh = done & np.isnan(scores)
+            scores[fresh] = step["next", GROUP, "info", "score"][:, 0].numpy()[fresh]
+    return scores
+
+
+def run_marl(
+    output: str | os.PathLike,
+    algorithm: str = "qmix",
+    seed: int = 0,
+    frames: int = 3_000_000,
+    episodes: int = 100,
+    task_config: Mapping[str, Any] | None = None,
+    experiment_config: Mapping[str, Any] | None = None,
+    algorithm_config: Mapping[str, Any] | None = None,
+    model_config: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
+
+    A job whose JSON (:func:`job_path`) exists is read, not run. BenchMARL's defaults (its YAML configs) hold
+    except where the mappings given change them; BenchMARL's folder goes under ``OUTPUT/marl`` and it logs
+    nothing else (no loggers, no evaluation of its own, no checkpoints, no videos).
+
+    :param output: the results folder
+    :param algorithm: one of :data:`ALGORITHMS`
+    :param seed: the training seed
+    :param frames: the frames to train for (BenchMARL's ``max_n_frames``)
+    :param episodes: the fires scoring the trained policy
+    :param task_config: the task's env keywords, over the shipped YAML's
+    :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change
+    :param algorithm_config: fields of the algorithm's config to change
+    :param model_config: fields of the ``MlpConfig`` of the actor (and critic) to change
+    """
+    algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
+    seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
+    frames = check_int("frames", frames, 1)
+    episodes = check_episodes(episodes)
+    path = job_path(output, algorithm, seed, frames)
+    if path.exists():
+        import json
+
+        return json.loads(path.read_text())
+
+    import benchmarl.algorithms
+    from benchmarl.experiment import Experiment, ExperimentConfig
+    from benchmarl.models import MlpConfig
+
+    from sb3_wildfire.benchmarl import WildfireTask
+
+    wildfire: Any = WildfireTask.WILDFIRE  # an enum member, whose value BenchMARL's Task sets at class creation
+    task = wildfire.get_task({**wildfire.get_from_yaml().config, **dict(task_config or {})})
+    folder = path.parent / path.stem
+    folder.mkdir(parents=True, exist_ok=True)
+    config = ExperimentConfig.get_from_yaml()
+    settings = {
+        "loggers": [],
+        "save_folder": str(folder),
+        "max_n_frames": frames,
+        "evaluation": False,
+        "render": False,
+        "create_json": False,
+        "checkpoint_at_end": False,
+        "checkpoint_interval": 0,
+        **dict(experiment_config or {}),
+    }
+    for name, value in settings.items():
+        if not hasattr(config, name):
+            raise ValueError(f"`experiment_config` names {name!r}, which BenchMARL's ExperimentConfig does not have")
+        setattr(config, name, value)
+    algo = getattr(benchmarl.algorithms, ALGORITHMS[algorithm]).get_from_yaml()
+    model = MlpConfig.get_from_yaml()
+    for target, changes, label in ((algo, algorithm_config, "algorithm_config"), (model, model_config, "model_config")):
+        for name, value in (changes or {}).items():
+            if not hasattr(target, name):
+                raise ValueError(f"`{label}` names {name!r}, which {type(target).__name__} does not have")
+            setattr(target, name, value)
+    experiment = Experiment(
+        task=task, algorithm_config=algo, model_config=model, critic_model_config=model, seed=seed, config=config
+    )
+    start = time.perf_counter()
+    experiment.run()
+    seconds = time.perf_counter() - start
+    scores = score_policy(experiment.policy, episodes, **task.config)
+    record = {
+        "algorithm": algorithm,
+        "seed": seed,
+        "frames": frames,
+        "frames_trained": int(experiment.total_frames),
+        "train_seconds": round(seconds, 3),
+        "task_config": dict(task.config),
+        "eval_seed": EVAL_SEED,
+        "episodes": episodes,
+        "scores": scores.tolist(),
+        "score_mean": float(scores.mean()),
+        "score_std": float(scores.std()),
+    }
+    write_json(path, record)
+    return record

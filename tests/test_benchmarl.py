@@ -1,0 +1,82 @@
+"""The BenchMARL task shipped with the package: its YAML, a one-iteration experiment, and the marl driver."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+pytestmark = pytest.mark.filterwarnings("ignore")
+pytest.importorskip("benchmarl")
+from benchmarl.algorithms import IqlConfig, QmixConfig  # noqa: E402
+from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
+from benchmarl.models import MlpConfig  # noqa: E402
+
+from sb3_wildfire.benchmarl import WildfireTask  # noqa: E402
+from sb3_wildfire.experiments.marl import job_path, run_marl  # noqa: E402
+from sb3_wildfire.torchrl import WildfireTorchRLEnv  # noqa: E402
+
+TINY_TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20, "state_format": "flat"}
+TINY = {
+    "on_policy_collected_frames_per_batch": 40,
+    "on_policy_n_envs_per_worker": 2,
+    "on_policy_minibatch_size": 20,
+    "on_policy_n_minibatch_iters": 1,
+    "off_policy_collected_frames_per_batch": 40,
+    "off_policy_n_envs_per_worker": 2,
+    "off_policy_n_optimizer_steps": 1,
+    "off_policy_train_batch_size": 16,
+    "off_policy_memory_size": 100,
+}
+
+
+def _experiment(tmp_path, algorithm_config):
+    tmp_path.mkdir()
+    config = ExperimentConfig.get_from_yaml()
+    for name, value in {**TINY, "loggers": [], "save_folder": str(tmp_path), "max_n_iters": 1, "evaluation": False,
+                        "render": False, "create_json": False, "checkpoint_at_end": False}.items():  # fmt: skip
+        setattr(config, name, value)
+    model = MlpConfig.get_from_yaml()
+    model.num_cells = [8]
+    task = WildfireTask.WILDFIRE.get_task(TINY_TASK)
+    return Experiment(task=task, algorithm_config=algorithm_config, model_config=model, critic_model_config=model,
+                      seed=0, config=config)  # fmt: skip
+
+
+def test_the_shipped_yaml_is_the_paper_setting_with_a_flat_state():
+    task = WildfireTask.WILDFIRE.get_from_yaml()
+    assert task.config == {"scenario": None, "grid_size": 32, "n_drones": 5, "max_cycles": 500, "state_format": "flat"}
+    env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")()
+    assert isinstance(env, WildfireTorchRLEnv) and env.batch_size == (2,)
+    assert task.max_steps(env) == 500 and task.group_map(env) == {"drone": [f"drone_{i}" for i in range(5)]}
+    assert task.state_spec(env)["state"].shape == (3 * 32 * 32,)
+    assert task.action_mask_spec(env)["drone", "action_mask"].shape == (5, 8)
+    assert not task.supports_continuous_actions() and task.supports_discrete_actions()
+    with pytest.raises(ValueError, match="`state_format` must be one of"):
+        WildfireTask.WILDFIRE.get_task({"state_format": "cube"})
+    with pytest.raises(TypeError, match="grid_sise"):
+        WildfireTask.WILDFIRE.get_task({"grid_sise": 8})
+
+
+def test_one_iteration_of_iql_runs_in_tmp_path_and_qmix_builds_on_the_flat_state(tmp_path):
+    experiment = _experiment(tmp_path / "iql", IqlConfig.get_from_yaml())
+    experiment.run()
+    assert experiment.total_frames == 40 and experiment.n_iters_performed == 1
+    qmix = _experiment(tmp_path / "qmix", QmixConfig.get_from_yaml())
+    assert qmix.state_spec["state"].shape == (3 * 8 * 8,)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["iql", "qmix"]  # BenchMARL wrote in its save folders only
+    assert len(list((tmp_path / "iql").iterdir())) == 1
+
+
+def test_the_marl_driver_writes_one_json_per_job_and_resumes(tmp_path):
+    settings = {"task_config": TINY_TASK, "experiment_config": TINY, "model_config": {"num_cells": [8]}}
+    record = run_marl(tmp_path, "ippo", seed=1, frames=40, episodes=3, **settings)
+    path = job_path(tmp_path, "ippo", 1, 40)
+    assert json.loads(path.read_text()) == record
+    assert record["frames_trained"] == 40 and len(record["scores"]) == 3
+    assert all(0.0 <= score <= 1.0 for score in record["scores"])
+    assert run_marl(tmp_path, "ippo", seed=1, frames=40, episodes=3, **settings) == record  # read, not run again
+    with pytest.raises(ValueError, match=r"`algorithm` must be one of \['iql', 'vdn', 'qmix', 'ippo', 'mappo'\]"):
+        run_marl(tmp_path, "dqn")
+    with pytest.raises(ValueError, match="`experiment_config` names 'frames_per_batch'"):
+        run_marl(tmp_path, "iql", frames=41, experiment_config={"frames_per_batch": 4})
