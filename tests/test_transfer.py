@@ -190,6 +190,10 @@ def test_the_cli_runs_a_small_matrix_and_plots_it(tmp_path, capsys):
     figure = tmp_path / "heat.png"
     assert main(["plot", "transfer", "--results", str(tmp_path), "--output", str(figure)]) == 0
     assert figure.is_file()
+    named = ["plot", "transfer", "--results", str(tmp_path), "--model", "shipped calm model", "--output", str(figure)]
+    assert main(named) == 0
+    assert main([*named[:-3], "nope", "--output", str(figure)]) == 2
+    assert "`model` must be one of the results' models ['shipped calm model'], got 'nope'" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["experiment", "robustness", "--grid-sizes", "16", "--summary-only", "--output", str(tmp_path)])
     assert "argument --grid-sizes: only the transfer experiment takes it, not robustness" in capsys.readouterr().err

@@ -126,16 +126,17 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         summarize,
     )
 
+    for owner, flags in (
+        ("marl", ("algorithm", "seed", "frames")),
+        ("transfer", ("model", "fire_seed", "grid_sizes", "team_sizes")),
+    ):
+        for flag in flags:
+            if args.name != owner and getattr(args, flag) is not None:
+                parser.error(f"argument --{flag.replace('_', '-')}: only the {owner} experiment takes it, not {args.name}")
     if args.name == "marl":
         return _marl(args)
-    for flag in ("algorithm", "seed", "frames"):
-        if getattr(args, flag) is not None:
-            parser.error(f"argument --{flag}: only the marl experiment takes it, not {args.name}")
     if args.name == "transfer":
         return _transfer(args)
-    for flag in ("model", "fire_seed", "grid_sizes", "team_sizes"):
-        if getattr(args, flag) is not None:
-            parser.error(f"argument --{flag.replace('_', '-')}: only the transfer experiment takes it, not {args.name}")
     if args.name == "robustness":
         return _robustness(args)
     jobs = jobs_for(args.name, range(args.seeds), args.timesteps, args.final_episodes)
@@ -279,6 +280,12 @@ def add_plot(commands: Any) -> None:
         f"transfer/ (default: {EXPERIMENTS_FOLDER})",
     )
     parser.add_argument(
+        "--model",
+        default=None,
+        metavar="LABEL",
+        help="transfer: the label of the model drawn (default: the results' first model)",
+    )
+    parser.add_argument(
         "--transfer",
         default=None,
         metavar="FOLDER",
@@ -302,10 +309,10 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
     if args.name != "compare" and args.runs:
         parser.error(f"argument RUN_DIR: only the compare figure takes run folders, got {args.runs} for {args.name}")
-    if args.name not in ("compare", "algorithms") and args.x is not None:
-        parser.error(f"argument --x: only the compare and algorithms figures take it, not {args.name}")
-    if args.name != "drones" and args.transfer is not None:
-        parser.error(f"argument --transfer: only the drones figure takes it, not {args.name}")
+    for flag, figures in (("x", ("compare", "algorithms")), ("transfer", ("drones",)), ("model", ("transfer",))):
+        if args.name not in figures and getattr(args, flag) is not None:
+            takers = f"{' and '.join(figures)} figures take" if len(figures) > 1 else f"{figures[0]} figure takes"
+            parser.error(f"argument --{flag}: only the {takers} it, not {args.name}")
     if args.name == "algorithms" and args.x not in (None, *ALGORITHMS_AXES):
         parser.error(f"argument --x: the algorithms figure takes {list(ALGORITHMS_AXES)}, got {args.x!r}")
     try:
@@ -326,7 +333,7 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         elif args.name == "algorithms":
             paths = [plot_algorithms(args.results, args.output, x=args.x or "fires")]
         elif args.name == "transfer":
-            paths = [plot_transfer(args.results, args.output)]
+            paths = [plot_transfer(args.results, args.output, model=args.model)]
         else:
             paths = [plot_drones(args.results, args.output, transfer=args.transfer)]
     except (FileNotFoundError, ValueError, ImportError) as error:
