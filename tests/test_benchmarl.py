@@ -80,3 +80,37 @@ def test_the_marl_driver_writes_one_json_per_job_and_resumes(tmp_path):
         run_marl(tmp_path, "dqn")
     with pytest.raises(ValueError, match="`experiment_config` names 'frames_per_batch'"):
         run_marl(tmp_path, "iql", frames=41, experiment_config={"frames_per_batch": 4})
+
+
+def test_a_torchrl_policy_is_scored_by_evaluate_on_the_project_fires(tmp_path):
+    import numpy as np
+    from tensordict.nn import TensorDictModule
+
+    from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.experiments.marl import TorchRLPredictor, score_policy
+
+    def rule(
+        observation, mask
+    ):  # each drone's own rule: towards the ignition point's row offset sign, else the first legal move
+        towards = (observation[..., 0] > 0).long() * 2
+        legal = mask.gather(-1, towards.unsqueeze(-1)).squeeze(-1)
+        return torch.where(legal, towards, mask.long().argmax(-1))
+
+    import torch
+
+    policy = TensorDictModule(
+        rule, in_keys=[("drone", "observation"), ("drone", "action_mask")], out_keys=[("drone", "action")]
+    )
+
+    class Numpy:  # the same rule on the vector env's slots
+        def predict(self, observation, state=None, episode_start=None, deterministic=False, action_masks=None):
+            towards = (observation[:, 0] > 0).astype(np.int64) * 2
+            legal = action_masks[np.arange(len(towards)), towards]
+            return np.where(legal, towards, action_masks.argmax(-1)), None
+
+    env = {"grid_size": 10, "n_drones": 3, "max_cycles": 30}
+    scores = score_policy(policy, 6, seed=4, state_format="flat", **env)
+    assert np.array_equal(scores, evaluate(Numpy(), 6, seed=4, **env).scores)
+    predictor = TorchRLPredictor(policy, 3)
+    assert np.array_equal(evaluate(predictor, 6, seed=4, **env).scores, scores)
+    assert job_path(tmp_path, "qmix", 2, 100, "spetses").name == "spetses-qmix_seed2_frames100.json"

@@ -13,6 +13,7 @@ from typing import Any
 
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in, seed_value
+from sb3_wildfire.envs.scenarios import SCENARIOS
 from sb3_wildfire.evaluation import EVAL_SEED
 from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
@@ -92,6 +93,12 @@ def add_experiment(commands: Any) -> None:
     )
     parser.add_argument("--seed", type=seed_value, default=None, help=f"marl: the training seed (default: {seed})")
     parser.add_argument(
+        "--scenario",
+        choices=tuple(SCENARIOS),
+        default=None,
+        help="marl: train and score under this scenario (default: the task's, calm air)",
+    )
+    parser.add_argument(
         "--frames",
         type=int_at_least(1),
         default=None,
@@ -127,7 +134,7 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
     )
 
     for owner, flags in (
-        ("marl", ("algorithm", "seed", "frames")),
+        ("marl", ("algorithm", "seed", "scenario", "frames")),
         ("transfer", ("model", "fire_seed", "grid_sizes", "team_sizes")),
     ):
         for flag in flags:
@@ -176,6 +183,8 @@ def _marl(args: argparse.Namespace) -> int:
 
     chosen = {"algorithm": args.algorithm, "seed": args.seed, "frames": args.frames}
     settings = {name: value for name, value in chosen.items() if value is not None}  # the others: run_marl's defaults
+    if args.scenario is not None:
+        settings["task_config"] = {"scenario": args.scenario}
     try:
         record = run_marl(args.output, episodes=args.final_episodes, **settings)
     except ImportError as error:

@@ -3,10 +3,11 @@
 ``sb3-wildfire experiment marl --algorithm qmix --seed 0 --frames N`` trains BenchMARL's ``ALGORITHM`` on
 :attr:`~sb3_wildfire.benchmarl.WildfireTask.WILDFIRE` (the batched TorchRL env, the task's shipped config) for
 ``N`` frames (a frame is one step of one forest, BenchMARL's count), then scores the trained policy, acting
-greedily, on ``episodes`` fires with the project's semantics: each fire's ``score`` (``1 - burned / N^2``, cells
-still burning counted as burned) at its team done, the fires drawn from :data:`~sb3_wildfire.evaluation.EVAL_SEED`
-(the seed every evaluation of the project scores on). Each job writes ``OUTPUT/marl/ALGORITHM_seedS_framesN.json``
-and BenchMARL's own folder beside it; a job whose JSON exists is not run again, so a stopped sweep goes on where
+greedily, on ``episodes`` fires with the project's semantics: :func:`~sb3_wildfire.evaluation.evaluate` plays
+it (:class:`TorchRLPredictor`) on the fires of :data:`~sb3_wildfire.experiments.sweeps.FINAL_SEED`, the very
+fires every experiment's final evaluation plays, and each fire's score is ``1 - burned / N^2`` (cells still
+burning counted as burned). Each job writes ``OUTPUT/marl/[SCENARIO-]ALGORITHM_seedS_framesN.json`` and
+BenchMARL's own folder beside it; a job whose JSON exists is not run again, so a stopped sweep goes on where
 it stopped.
 """
 
@@ -22,47 +23,94 @@ import numpy as np
 
 from sb3_wildfire.common.files import write_json
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
-from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.evaluation import check_episodes
+from sb3_wildfire.experiments.sweeps import FINAL_SEED
 
-__all__ = ["ALGORITHMS", "job_path", "run_marl", "score_policy"]
+__all__ = ["ALGORITHMS", "TorchRLPredictor", "job_path", "run_marl", "score_policy"]
 
 #: BenchMARL's algorithms for discrete actions, by the name the command takes: their config classes.
 ALGORITHMS = {"iql": "IqlConfig", "vdn": "VdnConfig", "qmix": "QmixConfig", "ippo": "IppoConfig", "mappo": "MappoConfig"}
 
 
-def job_path(output: str | os.PathLike, algorithm: str, seed: int, frames: int) -> Path:
-    """Return the JSON of one job: ``OUTPUT/marl/ALGORITHM_seedS_framesN.json``."""
-    return Path(output) / "marl" / f"{algorithm}_seed{seed}_frames{frames}.json"
+def job_path(output: str | os.PathLike, algorithm: str, seed: int, frames: int, scenario: str | None = None) -> Path:
+    """Return the JSON of one job: ``OUTPUT/marl/[SCENARIO-]ALGORITHM_seedS_framesN.json``."""
+    prefix = "" if scenario is None else f"{scenario}-"
+    return Path(output) / "marl" / f"{prefix}{algorithm}_seed{seed}_frames{frames}.json"
 
 
-def score_policy(policy: Any, n_episodes: int, seed: int = EVAL_SEED, **env_kwargs: Any) -> np.ndarray:
-    """Return the score of ``policy`` on ``n_episodes`` fires, each played to its end in a forest of its own.
+class TorchRLPredictor:
+    """A trained TorchRL multi-agent policy behind SB3's ``predict``, so :func:`~sb3_wildfire.evaluation.evaluate` scores it.
 
-    The fires are the first of each forest of one :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv` of
-    ``n_episodes`` forests seeded with ``seed``; the policy acts deterministically (TorchRL's
-    ``ExplorationType.DETERMINISTIC``: greedy Q-values, the mode of a stochastic actor).
+    ``predict`` takes the vector env's slots (forest-major, ``n_drones`` per forest) and their action masks,
+    lays them out as the batched env's ``("drone", "observation")`` and ``("drone", "action_mask")``
+    (``(forests, n_drones, ...)``), runs the policy (greedy with ``deterministic=True``: TorchRL's
+    ``ExplorationType.DETERMINISTIC``, else ``RANDOM``) and returns one action per slot.
+
+    :param policy: a TorchRL policy that reads those keys and writes ``("drone", "action")``
+    :param n_drones: the drones of each forest
+    """
+
+    def __init__(self, policy: Any, n_drones: int) -> None:
+        self.policy = policy
+        self.n_drones = check_int("n_drones", n_drones, 1)
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+        action_masks: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, None]:
+        import torch
+        from tensordict import TensorDict
+        from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+        from sb3_wildfire.torchrl import GROUP
+
+        observation = np.asarray(observation, dtype=np.float32)
+        forests = observation.shape[0] // self.n_drones
+        if action_masks is None:
+            action_masks = np.ones((observation.shape[0], N_ACTIONS), dtype=bool)
+        inputs = TensorDict(
+            {
+                (GROUP, "observation"): torch.from_numpy(observation.reshape(forests, self.n_drones, -1)),
+                (GROUP, "action_mask"): torch.from_numpy(
+                    np.asarray(action_masks, dtype=bool).reshape(forests, self.n_drones, -1)
+                ),
+            },
+            batch_size=[forests],
+        )
+        exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
+        with torch.no_grad(), set_exploration_type(exploration):
+            actions = self.policy(inputs)[GROUP, "action"]
+        return actions.reshape(-1).numpy().astype(np.int64), None
+
+
+def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwargs: Any) -> np.ndarray:
+    """Return the score of ``policy`` (greedy) on ``n_episodes`` fires, each played to its end.
+
+    The fires are those :func:`~sb3_wildfire.evaluation.evaluate` plays for ``seed``, the project's semantics:
+    SB3 models scored with the same seed play the very same fires, so scores compare fire by fire.
 
     :param policy: a TorchRL policy that reads the env's keys and writes ``("drone", "action")``
     :param n_episodes: the number of fires
-    :param seed: the seed of the fires
-    :param env_kwargs: the env's keywords (``scenario``, ``state_format``, ``grid_size``, ...)
+    :param seed: the seed of the fires (by default the experiments' final evaluation seed)
+    :param env_kwargs: the env's keywords (``scenario``, ``grid_size``, ...; a ``state_format`` is dropped:
+        the policy acts on each drone's own features)
     """
-    import torch
-    from torchrl.envs.utils import ExplorationType, set_exploration_type
+    from sb3_wildfire.envs.config import WildfireConfig
+    from sb3_wildfire.envs.scenarios import scenario_kwargs
+    from sb3_wildfire.evaluation import evaluate
 
-    from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv
-
-    n_episodes = check_episodes(n_episodes)
-    env = WildfireTorchRLEnv(n_forests=n_episodes, seed=check_seed("seed", seed, optional=False), **env_kwargs)
-    scores = np.full(n_episodes, np.nan)
-    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
-        tensordict = env.reset()
-        while np.isnan(scores).any():
-            step, tensordict = env.step_and_maybe_reset(policy(tensordict))
-            done = step["next", "done"].reshape(-1).numpy()
-            fresh = done & np.isnan(scores)
-            scores[fresh] = step["next", GROUP, "info", "score"][:, 0].numpy()[fresh]
-    return scores
+    env_kwargs = {key: value for key, value in env_kwargs.items() if key != "state_format"}
+    scenario = env_kwargs.pop("scenario", None)
+    n_drones = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).n_drones
+    result = evaluate(
+        TorchRLPredictor(policy, n_drones), check_episodes(n_episodes), seed=seed, scenario=scenario, **env_kwargs
+    )
+    return result.scores
 
 
 def run_marl(
@@ -96,7 +144,7 @@ def run_marl(
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     frames = check_int("frames", frames, 1)
     episodes = check_episodes(episodes)
-    path = job_path(output, algorithm, seed, frames)
+    path = job_path(output, algorithm, seed, frames, (task_config or {}).get("scenario"))
     if path.exists():
         import json
 
@@ -149,7 +197,7 @@ def run_marl(
         "frames_trained": int(experiment.total_frames),
         "train_seconds": round(seconds, 3),
         "task_config": dict(task.config),
-        "eval_seed": EVAL_SEED,
+        "eval_seed": FINAL_SEED,
         "episodes": episodes,
         "scores": scores.tolist(),
         "score_mean": float(scores.mean()),
