@@ -181,6 +181,11 @@ def _marl(args: argparse.Namespace) -> int:
     """Train one BenchMARL algorithm for one seed on the shipped task, score it, and print its record."""
     from sb3_wildfire.experiments.marl import run_marl
 
+    if args.summary_only:
+        from sb3_wildfire.experiments.marl import marl_table
+
+        print(marl_table(args.output))
+        return 0
     chosen = {"algorithm": args.algorithm, "seed": args.seed, "frames": args.frames}
     settings = {name: value for name, value in chosen.items() if value is not None}  # the others: run_marl's defaults
     if args.scenario is not None:
@@ -285,8 +290,8 @@ def add_plot(commands: Any) -> None:
     parser.add_argument(
         "--results",
         default=EXPERIMENTS_FOLDER,
-        help=f"algorithms, drones, guidance, transfer: the experiment folder holding algorithms/, drones/, guidance/ or "
-        f"transfer/ (default: {EXPERIMENTS_FOLDER})",
+        help=f"algorithms, drones, guidance, marl, transfer: the experiment folder holding algorithms/, drones/, guidance/, "
+        f"marl/ or transfer/ (default: {EXPERIMENTS_FOLDER})",
     )
     parser.add_argument(
         "--model",
@@ -313,6 +318,7 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         plot_curves,
         plot_drones,
         plot_guidance,
+        plot_marl,
         plot_transfer,
     )
 
@@ -337,14 +343,15 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 paths = plot_curves(args.run, args.output)
             for warning in caught:
                 print(f"sb3-wildfire: warning: {warning.message}", file=sys.stderr)
-        elif args.name == "guidance":
-            paths = [plot_guidance(args.results, args.output)]
-        elif args.name == "algorithms":
-            paths = [plot_algorithms(args.results, args.output, x=args.x or "fires")]
-        elif args.name == "transfer":
-            paths = [plot_transfer(args.results, args.output, model=args.model)]
-        else:
-            paths = [plot_drones(args.results, args.output, transfer=args.transfer)]
+        else:  # the figures of an experiments folder
+            from_results: dict[str, Callable[..., Path]] = {
+                "algorithms": functools.partial(plot_algorithms, x=args.x or "fires"),
+                "drones": functools.partial(plot_drones, transfer=args.transfer),
+                "guidance": plot_guidance,
+                "marl": plot_marl,
+                "transfer": functools.partial(plot_transfer, model=args.model),
+            }
+            paths = [from_results[args.name](args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:
         return fail(str(error))
     for path in paths:

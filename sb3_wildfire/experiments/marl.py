@@ -27,7 +27,7 @@ from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import check_episodes
 from sb3_wildfire.experiments.sweeps import FINAL_SEED
 
-__all__ = ["ALGORITHMS", "TorchRLPredictor", "job_path", "run_marl", "score_policy"]
+__all__ = ["ALGORITHMS", "TorchRLPredictor", "job_path", "load_marl", "marl_summary", "marl_table", "run_marl", "score_policy"]
 
 #: BenchMARL's algorithms for discrete actions, by the name the command takes: their config classes.
 ALGORITHMS = {"iql": "IqlConfig", "vdn": "VdnConfig", "qmix": "QmixConfig", "ippo": "IppoConfig", "mappo": "MappoConfig"}
@@ -205,3 +205,93 @@ def run_marl(
     }
     write_json(path, record)
     return record
+
+
+def load_marl(output: str | os.PathLike) -> list[dict[str, Any]]:
+    """Return the finished jobs' records under ``OUTPUT/marl``, in file-name order (none: an empty list)."""
+    import json
+
+    return [json.loads(path.read_text()) for path in sorted((Path(output) / "marl").glob("*.json"))]
+
+
+def _reference_rows(output: str | os.PathLike) -> dict[tuple[str | None, str], list[dict[str, Any]]]:
+    """Return the ``algorithms`` sweep's tuned MADQN and heuristics finished under ``output``, by (scenario, label)."""
+    from sb3_wildfire.experiments.results import load_results
+    from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO
+
+    labels = {
+        "dqn_tuned": "MADQN (SB3 DQN, tuned)",
+        "baseline_oracle": "full-map oracle",
+        "baseline_coordinated": "coordinated heuristic",
+    }
+    rows: dict[tuple[str | None, str], list[dict[str, Any]]] = {}
+    for result in load_results("algorithms", output):
+        config = result["job"]["config"]
+        scenario = COMPARISON_SCENARIO if config.startswith(f"{COMPARISON_SCENARIO}-") else None
+        label = labels.get(config.removeprefix(f"{COMPARISON_SCENARIO}-"))
+        if label is not None:
+            rows.setdefault((scenario, label), []).append(result)
+    return rows
+
+
+def _row(scenario: str | None, label: str, records: list[dict[str, Any]], frames: int | None) -> dict[str, Any]:
+    from sb3_wildfire.evaluation import mean_ci
+
+    scores = [float(record["score_mean"]) for record in records]
+    mean, half = mean_ci(np.array(scores))
+    seconds = [record["train_seconds"] for record in records if record.get("train_seconds")]
+    return {
+        "scenario": scenario,
+        "label": label,
+        "frames": frames,
+        "seeds": len(records),
+        "episodes": records[0]["episodes"],
+        "score_mean": mean,
+        "score_ci95": half,
+        "per_seed": scores,
+        "train_seconds": float(np.mean(seconds)) if seconds else None,
+    }
+
+
+def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
+    """Return one row per scenario and algorithm of the finished jobs under ``OUTPUT/marl``, then the references.
+
+    Each row: ``scenario`` (``None``: calm air), ``label``, ``frames`` (``None`` for a heuristic), ``seeds``,
+    ``episodes`` (fires per model), ``score_mean`` and ``score_ci95`` over seeds (Student t, 0 with one seed),
+    ``per_seed`` and ``train_seconds`` (mean; ``None`` for a heuristic). The references are the ``algorithms``
+    sweep's tuned MADQN, full-map oracle and coordinated heuristic found under ``output``: their final
+    evaluations play the same fires (:data:`FINAL_SEED`'s).
+    """
+    from sb3_wildfire.envs.config import WildfireConfig
+
+    groups: dict[tuple[str | None, str, int], list[dict[str, Any]]] = {}
+    for record in load_marl(output):
+        groups.setdefault((record["task_config"].get("scenario"), record["algorithm"], record["frames"]), []).append(record)
+    order = list(ALGORITHMS)
+    rows = []
+    for (scenario, algorithm, frames), records in sorted(
+        groups.items(), key=lambda item: (item[0][0] or "", order.index(item[0][1]), item[0][2])
+    ):
+        rows.append(_row(scenario, algorithm.upper(), sorted(records, key=lambda record: record["seed"]), frames))
+    for (scenario, label), results in sorted(_reference_rows(output).items(), key=lambda item: (item[0][0] or "", item[0][1])):
+        job = results[0]["job"]
+        n_drones = job["env_kwargs"].get("n_drones", WildfireConfig().n_drones)
+        trained = None if job["algo"] == "baseline" else job["timesteps"] // n_drones
+        rows.append(_row(scenario, label, sorted(results, key=lambda result: result["job"]["seed"]), trained))
+    return rows
+
+
+def marl_table(output: str | os.PathLike) -> str:
+    """Return :func:`marl_summary` as a Markdown table."""
+    lines = [
+        "| weather | algorithm | frames | seeds | fires | score (mean ± 95% CI over seeds) | per seed | train s (mean) |",
+        "|---|---|---:|---:|---:|---:|---|---:|",
+    ]
+    for row in marl_summary(output):
+        frames = "" if row["frames"] is None else f"{row['frames']:,}"
+        interval = f" ± {row['score_ci95']:.3f}" if row["seeds"] > 1 else ""
+        seconds = "" if row["train_seconds"] is None else f"{row['train_seconds']:.0f}"
+        per_seed = ", ".join(f"{score:.3f}" for score in row["per_seed"])
+        cells = [row["scenario"] or "calm", row["label"], frames, str(row["seeds"]), str(row["episodes"])]
+        lines.append("| " + " | ".join([*cells, f"{row['score_mean']:.3f}{interval}", per_seed, seconds]) + " |")
+    return "\n".join(lines)

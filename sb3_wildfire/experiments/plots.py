@@ -24,6 +24,7 @@ __all__ = [
     "plot_curves",
     "plot_drones",
     "plot_guidance",
+    "plot_marl",
     "plot_transfer",
     "run_folders",
 ]
@@ -33,7 +34,7 @@ _COORDINATED_STYLE = {"linestyle": "-.", "color": "tab:brown"}
 #: The team sizes of Fig. 5b (the drones experiment's).
 DRONES_AXIS = range(1, 9)
 #: The figures ``sb3-wildfire plot`` draws.
-PLOTS = ("algorithms", "compare", "curves", "drones", "guidance", "transfer")
+PLOTS = ("algorithms", "compare", "curves", "drones", "guidance", "marl", "transfer")
 
 #: The x axes of :func:`plot_compare`: the key of ``evaluations.npz`` each reads, and its label.
 COMPARE_AXES = {
@@ -132,6 +133,42 @@ def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int, with_coordina
         style = _COORDINATED_STYLE if policy == "coordinated full map" else {"marker": next(markers)}
         label = f"{policy} ({transfer['episodes']} fires)"
         axes.errorbar(x, y, yerr=err, capsize=2, label=label, linewidth=1, markersize=4, **style)
+
+
+def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
+    """Draw the MARL comparison: each algorithm's score (mean and 95% CI over seeds), calm air and each scenario.
+
+    One panel per weather; the bars are BenchMARL's algorithms of the ``marl`` jobs under ``results_dir``
+    (:func:`~sb3_wildfire.experiments.marl.marl_summary`) and the ``algorithms`` sweep's tuned MADQN; the full-map
+    oracle and the coordinated heuristic are lines. Written as PNG, atomically. Needs matplotlib.
+    """
+    from sb3_wildfire.experiments.marl import marl_summary
+
+    rows = marl_summary(results_dir)
+    if not any(row["frames"] is not None and not row["label"].startswith("MADQN") for row in rows):
+        raise FileNotFoundError(f"no finished marl job under {str(Path(results_dir) / 'marl')!r}")
+    weathers = list(dict.fromkeys(row["scenario"] for row in rows))
+    plt = _pyplot()
+    figure, panels = plt.subplots(1, len(weathers), figsize=(5 * len(weathers), 4), sharey=True, squeeze=False)
+    for axes, weather in zip(panels[0], weathers, strict=True):
+        here = [row for row in rows if row["scenario"] == weather]
+        bars = [row for row in here if row["frames"] is not None]
+        x = np.arange(len(bars))
+        colours = ["tab:orange" if row["label"].startswith("MADQN") else "tab:blue" for row in bars]
+        axes.bar(x, [row["score_mean"] for row in bars], yerr=[row["score_ci95"] for row in bars], capsize=3, color=colours)
+        axes.set_xticks(x, [row["label"].split(" (")[0] for row in bars])
+        for row, style in zip([row for row in here if row["frames"] is None], ("--", ":"), strict=False):
+            axes.axhline(row["score_mean"], color="black", linestyle=style, linewidth=1, label=row["label"])
+        frames = sorted({row["frames"] for row in bars})
+        axes.set_title(f"{weather or 'calm air'} ({'/'.join(f'{n:,}' for n in frames)} frames)")
+        axes.grid(alpha=0.3, axis="y")
+        axes.legend(fontsize=8, loc="lower right")
+    panels[0][0].set_ylabel("score (mean and 95% CI over seeds)")
+    low = min(row["score_mean"] - row["score_ci95"] for row in rows)
+    panels[0][0].set_ylim(max(0.0, low - 0.05), 1.0)
+    figure.suptitle("BenchMARL's algorithms against the shared MADQN, grid 32 with 5 drones")
+    figure.tight_layout()
+    return _save(figure, Path(path))
 
 
 def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60, x: str = "fires_trained") -> Path:
