@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 #: How Fig. 5b draws the coordinated heuristic.
-_COORDINATED_STYLE = {"linestyle": "-.", "color": "tab:brown"}
+_COORDINATED_STYLE = {"linestyle": "-.", "color": "darkgoldenrod"}
 #: The team sizes of Fig. 5b (the drones experiment's).
 DRONES_AXIS = range(1, 9)
 #: The figures ``sb3-wildfire plot`` draws.
@@ -105,7 +105,10 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
         _draw_transfer_lines(axes, transfer, grid, with_coordinated=not coordinated)
     axes.set_xlabel("drones")
     axes.set_ylabel(f"score ({'/'.join(map(str, episodes))} fires per model)")
-    axes.set_title(f"Score against team size: mean and 95% CI over {seeds} seeds per point")
+    title = f"Score against team size: mean and 95% CI over {seeds} seeds per point"
+    if transfer is not None:
+        title = f"Score against team size: per-size models over {seeds} seeds, single models over their fires"
+    axes.set_title(title, fontsize=10 if transfer is not None else None)
     axes.set_xticks(DRONES_AXIS)
     axes.legend(fontsize=8 if transfer is not None else None)
     axes.grid(alpha=0.3)

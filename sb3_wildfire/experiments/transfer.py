@@ -139,7 +139,7 @@ def run_transfer(
     from sb3_wildfire.baselines import evaluate_baseline
     from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.pretrained import PRETRAINED_MODELS, pretrained_model_path
     from sb3_wildfire.torch_layers import ScaledObservation
 
     episodes = check_episodes(episodes)
@@ -154,10 +154,10 @@ def run_transfer(
         kept = json.loads(results_file.read_text())
         if (kept.get("episodes"), kept.get("seed")) == (episodes, seed):
             results = kept
-    shipped = pretrained_model_path()
+    shipped = {pretrained_model_path(name) for name in PRETRAINED_MODELS}
     results["models"] = {
         label: {
-            "path": path.name if path == shipped else str(path),  # the package's own file: where it lies says nothing
+            "path": path.name if path in shipped else str(path),  # the package's own file: where it lies says nothing
             "grid_relative": any(
                 isinstance(module, ScaledObservation) and module.grid_relative for module in loaded[label].policy.modules()
             ),
