@@ -114,3 +114,38 @@ def test_a_torchrl_policy_is_scored_by_evaluate_on_the_project_fires(tmp_path):
     predictor = TorchRLPredictor(policy, 3)
     assert np.array_equal(evaluate(predictor, 6, seed=4, **env).scores, scores)
     assert job_path(tmp_path, "qmix", 2, 100, "spetses").name == "spetses-qmix_seed2_frames100.json"
+
+
+def test_the_comparison_table_and_figure_put_the_jobs_beside_the_sb3_madqn(tmp_path, capsys):
+    import shutil
+    from pathlib import Path
+
+    from sb3_wildfire.cli import main
+    from sb3_wildfire.experiments.marl import marl_summary, marl_table
+
+    (tmp_path / "marl").mkdir()
+    for seed, mean in ((0, 0.8), (1, 0.9)):
+        for scenario in (None, "spetses"):
+            record = {"algorithm": "qmix", "seed": seed, "frames": 100, "train_seconds": 2.0, "episodes": 3,
+                      "task_config": {"scenario": scenario}, "score_mean": mean, "scores": [mean] * 3}  # fmt: skip
+            job_path(tmp_path, "qmix", seed, 100, scenario).write_text(json.dumps(record))
+    (tmp_path / "algorithms").mkdir()
+    for name in ("dqn_tuned_seed0.json", "baseline_oracle_seed0.json", "spetses-dqn_tuned_seed0.json"):
+        shutil.copy(Path("docs/results/algorithms") / name, tmp_path / "algorithms" / name)
+    rows = marl_summary(tmp_path)
+    assert [(row["scenario"], row["label"]) for row in rows] == [
+        (None, "QMIX"), ("spetses", "QMIX"), (None, "MADQN (SB3 DQN, tuned)"), (None, "full-map oracle"),
+        ("spetses", "MADQN (SB3 DQN, tuned)"),
+    ]  # fmt: skip
+    assert rows[0]["seeds"] == 2 and rows[0]["score_mean"] == pytest.approx(0.85) and rows[0]["score_ci95"] > 0
+    assert rows[2]["frames"] == 30_000 and rows[3]["frames"] is None  # MADQN's 150,000 timesteps of 5 drones
+    assert "| calm | QMIX | 100 | 2 | 3 | 0.850 ± 0.635 | 0.800, 0.900 | 2 |" in marl_table(tmp_path)
+    assert main(["experiment", "marl", "--summary-only", "--output", str(tmp_path)]) == 0
+    assert "| spetses | QMIX |" in capsys.readouterr().out
+    pytest.importorskip("matplotlib")
+    figure = tmp_path / "marl.png"
+    assert main(["plot", "marl", "--results", str(tmp_path), "--output", str(figure)]) == 0 and figure.stat().st_size > 0
+    assert main(["plot", "marl", "--results", str(tmp_path / "none"), "--output", str(figure)]) == 2
+    with pytest.raises(SystemExit):
+        main(["experiment", "drones", "--scenario", "spetses", "--summary-only", "--output", str(tmp_path)])
+    assert "argument --scenario: only the marl experiment takes it, not drones" in capsys.readouterr().err

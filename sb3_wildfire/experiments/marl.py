@@ -127,8 +127,10 @@ def run_marl(
     """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
 
     A job whose JSON (:func:`job_path`) exists is read, not run. BenchMARL's defaults (its YAML configs) hold
-    except where the mappings given change them; BenchMARL's folder goes under ``OUTPUT/marl`` and it logs
-    nothing else (no loggers, no evaluation of its own, no checkpoints, no videos).
+    except where the mappings given change them, and but for the replay memory of the off-policy algorithms,
+    which holds at most ``frames`` transitions (all the run collects; BenchMARL allocates its whole memory at
+    once); BenchMARL's folder goes under ``OUTPUT/marl`` and it logs nothing else (no loggers, no evaluation
+    of its own, no checkpoints, no videos).
 
     :param output: the results folder
     :param algorithm: one of :data:`ALGORITHMS`
@@ -170,6 +172,9 @@ def run_marl(
         "create_json": False,
         "checkpoint_at_end": False,
         "checkpoint_interval": 0,
+        # a replay memory beyond the run's frames is never filled, but BenchMARL's storage allocates it whole
+        # (1,000,000 transitions with a 3 x 32 x 32 state: about 25 GB)
+        "off_policy_memory_size": min(config.off_policy_memory_size, frames),
         **dict(experiment_config or {}),
     }
     for name, value in settings.items():
