@@ -81,6 +81,21 @@ def rewritten_model(
     return path
 
 
+def random_actions(rng: np.random.Generator, env) -> np.ndarray:
+    """Return one uniform random move per slot of the SB3 vector env ``env``."""
+    return rng.integers(env.action_space.n, size=env.num_envs)
+
+
+def seeded_rollout(env, seed: int, steps: int) -> np.ndarray:
+    """Seed ``env``, reset it, step it ``steps`` times with random moves (``default_rng(0)``); return every observation."""
+    env.seed(seed)
+    frames = [env.reset()]
+    rng = np.random.default_rng(0)
+    for _ in range(steps):
+        frames.append(env.step(random_actions(rng, env))[0])
+    return np.stack(frames)
+
+
 def assert_vec_env_plays_parallel_env(vec, par, seed: int, steps: int) -> None:
     """Assert a one-forest vector env plays the PettingZoo env's fires from ``seed``.
 

@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from conftest import random_actions, seeded_rollout
 from stable_baselines3 import DQN
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv
@@ -18,10 +19,6 @@ from sb3_wildfire.torch_layers import ScaledObservation, rescaled
 torch.set_num_threads(1)
 
 MIX = {"grid_size": [8, 12], "n_drones": [1, 2], "max_cycles": 60}
-
-
-def random_actions(rng, env):
-    return rng.integers(8, size=env.num_envs)
 
 
 def test_configs_are_zipped_and_forests_split_evenly():
@@ -88,19 +85,11 @@ def test_terminal_observation_is_scaled_like_the_observations():
 
 
 def test_seeded_runs_repeat_bit_for_bit():
-    def rollout(env, seed):
-        env.seed(seed)
-        frames = [env.reset()]
-        rng = np.random.default_rng(0)
-        for _ in range(100):
-            frames.append(env.step(random_actions(rng, env))[0])
-        return np.stack(frames)
-
     env = make_vec_env(n_envs=3, **MIX)
-    first, second = rollout(env, 7), rollout(env, 7)
+    first, second = seeded_rollout(env, 7, 100), seeded_rollout(env, 7, 100)
     assert first.tobytes() == second.tobytes()
     assert make_vec_env(n_envs=3, seed=7, **MIX).reset().tobytes() == first[0].tobytes()
-    assert rollout(env, 8)[0].tobytes() != first[0].tobytes()
+    assert seeded_rollout(env, 8, 100)[0].tobytes() != first[0].tobytes()
     assert env.seed(7) == [7 + i for i in range(env.num_envs)]
     # each config draws from its own seed, derived from the mix's
     seeds = [sub._seeds[0] for sub in env.envs]

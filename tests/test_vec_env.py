@@ -6,6 +6,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import supersuit as ss
+from conftest import random_actions, seeded_rollout
 from stable_baselines3 import DQN
 from stable_baselines3.common.evaluation import evaluate_policy
 from stable_baselines3.common.monitor import Monitor
@@ -15,10 +16,6 @@ from sb3_wildfire import make_vec_env, parallel_env
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 SMALL = {"grid_size": 10, "max_cycles": 200}
-
-
-def random_actions(rng, env):
-    return rng.integers(8, size=env.num_envs)
 
 
 def test_slots_and_spaces():
@@ -90,16 +87,8 @@ def test_truncation_flag_only_on_time_limit():
 
 
 def test_seed_then_reset_repeats():
-    def rollout(env):
-        env.seed(7)
-        frames = [env.reset()]
-        rng = np.random.default_rng(0)
-        for _ in range(150):
-            frames.append(env.step(random_actions(rng, env))[0])
-        return np.stack(frames)
-
     env = make_vec_env(n_envs=2, **SMALL)
-    first, second = rollout(env), rollout(env)
+    first, second = seeded_rollout(env, 7, 150), seeded_rollout(env, 7, 150)
     assert first.tobytes() == second.tobytes()
     assert env.seed(7) == [7 + i for i in range(10)]
     other = make_vec_env(n_envs=2, seed=8, **SMALL)
