@@ -239,7 +239,9 @@ def _reference_rows(output: str | os.PathLike) -> dict[tuple[str | None, str], l
     return rows
 
 
-def _row(scenario: str | None, label: str, records: list[dict[str, Any]], frames: int | None) -> dict[str, Any]:
+def _row(
+    scenario: str | None, label: str, records: list[dict[str, Any]], frames: int | None, reference: bool
+) -> dict[str, Any]:
     from sb3_wildfire.evaluation import mean_ci
 
     scores = [float(record["score_mean"]) for record in records]
@@ -248,6 +250,7 @@ def _row(scenario: str | None, label: str, records: list[dict[str, Any]], frames
     return {
         "scenario": scenario,
         "label": label,
+        "reference": reference,
         "frames": frames,
         "seeds": len(records),
         "episodes": records[0]["episodes"],
@@ -261,7 +264,8 @@ def _row(scenario: str | None, label: str, records: list[dict[str, Any]], frames
 def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
     """Return one row per scenario and algorithm of the finished jobs under ``OUTPUT/marl``, then the references.
 
-    Each row: ``scenario`` (``None``: calm air), ``label``, ``frames`` (``None`` for a heuristic), ``seeds``,
+    Each row: ``scenario`` (``None``: calm air), ``label``, ``reference`` (``True`` for the ``algorithms``
+    sweep's rows), ``frames`` (``None`` for a heuristic), ``seeds``,
     ``episodes`` (fires per model), ``score_mean`` and ``score_ci95`` over seeds (Student t, 0 with one seed),
     ``per_seed`` and ``train_seconds`` (mean; ``None`` for a heuristic). The references are the ``algorithms``
     sweep's tuned MADQN, full-map oracle and coordinated heuristic found under ``output``: their final
@@ -277,12 +281,12 @@ def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
     for (scenario, algorithm, frames), records in sorted(
         groups.items(), key=lambda item: (item[0][0] or "", order.index(item[0][1]), item[0][2])
     ):
-        rows.append(_row(scenario, algorithm.upper(), sorted(records, key=lambda record: record["seed"]), frames))
+        rows.append(_row(scenario, algorithm.upper(), sorted(records, key=lambda record: record["seed"]), frames, False))
     for (scenario, label), results in sorted(_reference_rows(output).items(), key=lambda item: (item[0][0] or "", item[0][1])):
         job = results[0]["job"]
         n_drones = job["env_kwargs"].get("n_drones", WildfireConfig().n_drones)
         trained = None if job["algo"] == "baseline" else job["timesteps"] // n_drones
-        rows.append(_row(scenario, label, sorted(results, key=lambda result: result["job"]["seed"]), trained))
+        rows.append(_row(scenario, label, sorted(results, key=lambda result: result["job"]["seed"]), trained, True))
     return rows
 
 

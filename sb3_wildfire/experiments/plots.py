@@ -148,7 +148,7 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
     from sb3_wildfire.experiments.marl import marl_summary
 
     rows = marl_summary(results_dir)
-    if not any(row["frames"] is not None and not row["label"].startswith("MADQN") for row in rows):
+    if all(row["reference"] for row in rows):
         raise FileNotFoundError(f"no finished marl job under {str(Path(results_dir) / 'marl')!r}")
     weathers = list(dict.fromkeys(row["scenario"] for row in rows))
     plt = _pyplot()
@@ -157,7 +157,7 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
         here = [row for row in rows if row["scenario"] == weather]
         bars = [row for row in here if row["frames"] is not None]
         x = np.arange(len(bars))
-        colours = ["tab:orange" if row["label"].startswith("MADQN") else "tab:blue" for row in bars]
+        colours = ["tab:orange" if row["reference"] else "tab:blue" for row in bars]
         axes.bar(x, [row["score_mean"] for row in bars], yerr=[row["score_ci95"] for row in bars], capsize=3, color=colours)
         axes.set_xticks(x, [row["label"].split(" (")[0] for row in bars])
         for row, style in zip([row for row in here if row["frames"] is None], ("--", ":"), strict=False):
