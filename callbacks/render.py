@@ -8,6 +8,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import Image, Video
 
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.render import legend, montage
@@ -91,14 +92,14 @@ def _check_dependency(mode: str) -> None:
         try:
             import PIL  # noqa: F401
         except ImportError as error:
-            raise ImportError(
+            raise MissingExtraError(
                 "RenderEpisodeCallback(mode='image') needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'"
             ) from error
     else:
         try:
             import moviepy  # noqa: F401
         except ImportError as error:
-            raise ImportError(
+            raise MissingExtraError(
                 "RenderEpisodeCallback(mode='video') needs moviepy: install the `video` extra, "
                 "pip install 'sb3-wildfire[video]'"
             ) from error

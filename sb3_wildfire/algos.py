@@ -15,13 +15,16 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_registry_name
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
+
+    from sb3_wildfire.envs.config import WildfireConfig
 
 __all__ = [
     "ALGORITHMS",
@@ -47,6 +50,7 @@ __all__ = [
     "recorded_env_kwargs",
     "register_algorithm",
     "stamp_model",
+    "trained_configs",
 ]
 
 #: Hyperparameter presets: ``tuned`` (ours) and ``paper`` (the paper's; SB3's defaults where it is silent).
@@ -147,7 +151,7 @@ class Algorithm:
             if self.extra is None:
                 raise
             package = "sb3-contrib" if self.extra == "contrib" else self.module.split(".")[0].replace("_", "-")
-            raise ImportError(
+            raise MissingExtraError(
                 f"{self.class_name} needs {package}: install the `{self.extra}` extra, "
                 f"pip install 'sb3-wildfire[{self.extra}]'"
             ) from error
@@ -301,11 +305,34 @@ def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
     return env_kwargs if isinstance(env_kwargs, dict) else None
 
 
-def model_record(algo: str, env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
-    """Return the record a model carries in its ``wildfire`` attribute, saved inside its zip."""
+def trained_configs(model: Any) -> list[tuple[int, int]] | None:
+    """Return the ``(grid_size, n_drones)`` of each config a model trained on a mix records, or ``None``.
+
+    ``None`` for a model trained on one config, or without a record (:func:`model_record`'s ``trained_on``).
+    """
+    record = getattr(model, MODEL_RECORD, None)
+    configs = record.get("trained_on") if isinstance(record, dict) else None
+    if not isinstance(configs, list):
+        return None
+    return [(int(config["grid_size"]), int(config["n_drones"])) for config in configs]
+
+
+def model_record(
+    algo: str, env_kwargs: Mapping[str, Any], configs: Sequence[WildfireConfig] | None = None
+) -> dict[str, Any]:
+    """Return the record a model carries in its ``wildfire`` attribute, saved inside its zip.
+
+    :param algo: its name in :data:`ALGOS`
+    :param env_kwargs: the env keywords it plays by default
+    :param configs: the configs of the mix it trained on; with more than one, each one's grid and team is
+        recorded as ``trained_on``, so that playing any of them is not reported as transfer
+    """
     from sb3_wildfire import __version__
 
-    return {"algo": algo, "version": __version__, "env_kwargs": dict(env_kwargs)}
+    record: dict[str, Any] = {"algo": algo, "version": __version__, "env_kwargs": dict(env_kwargs)}
+    if configs is not None and len(configs) > 1:
+        record["trained_on"] = [{"grid_size": config.grid_size, "n_drones": config.n_drones} for config in configs]
+    return record
 
 
 def algo_name(model: BaseAlgorithm) -> str | None:
@@ -328,18 +355,24 @@ def algo_name(model: BaseAlgorithm) -> str | None:
     return matches[0] if matches else None
 
 
-def stamp_model(model: BaseAlgorithm, env_kwargs: Mapping[str, Any], algo: str | None = None) -> None:
+def stamp_model(
+    model: BaseAlgorithm,
+    env_kwargs: Mapping[str, Any],
+    algo: str | None = None,
+    configs: Sequence[WildfireConfig] | None = None,
+) -> None:
     """Give ``model`` its :func:`model_record` (kept if it has one), so every later ``save`` carries it.
 
     :param model: the model
     :param env_kwargs: the keywords of the env it trains on
     :param algo: its name in :data:`ALGOS` (default: :func:`algo_name`)
+    :param configs: the configs of the mix it trains on (:func:`model_record`)
     """
     if isinstance(getattr(model, MODEL_RECORD, None), dict):
         return
     algo = algo_name(model) if algo is None else algo
     if algo is not None:
-        setattr(model, MODEL_RECORD, model_record(algo, env_kwargs))
+        setattr(model, MODEL_RECORD, model_record(algo, env_kwargs, configs))
 
 
 def algorithm_class(algo: str) -> type[BaseAlgorithm]:

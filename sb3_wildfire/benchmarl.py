@@ -32,13 +32,15 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sb3_wildfire.common.extras import MissingExtraError
+
 try:
     import yaml
     from benchmarl.environments.common import Task, TaskClass
     from torchrl.data import Composite
     from torchrl.envs import EnvBase
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
-    raise ImportError("sb3_wildfire.benchmarl needs BenchMARL: pip install 'sb3-wildfire[benchmarl]'") from error
+    raise MissingExtraError("sb3_wildfire.benchmarl needs BenchMARL: pip install 'sb3-wildfire[benchmarl]'") from error
 
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.scenarios import scenario_kwargs

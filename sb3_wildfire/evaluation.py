@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from sb3_wildfire.algos import recorded_env_kwargs, trained_configs
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.mixing import MIXED_KEYS, is_mixed
@@ -98,8 +99,6 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
             f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
             f"env gives observations {_brief(observation_space)} and actions {_brief(action_space)}"
         )
-    from sb3_wildfire.algos import recorded_env_kwargs
-
     trained = recorded_env_kwargs(model)
     if config is not None and trained is not None:
         here = dataclasses.asdict(config)
@@ -110,11 +109,17 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
                 + ", ".join(f"`{key}`={trained[key]!r} there, {here[key]!r} here" for key in refused)
                 + " (its features would mean something else)"
             )
-        warned = [key for key in WARNED_DIFFERENCES if key in trained and trained[key] != here[key]]
+        mix = trained_configs(model)
+        trained_values = {"grid_size": {g for g, _ in mix}, "n_drones": {d for _, d in mix}} if mix else {}
+        warned = [key for key in WARNED_DIFFERENCES if here[key] not in trained_values.get(key, {trained.get(key, here[key])})]
         if warned:
             warnings.warn(
                 "the model was trained on another env: "
-                + ", ".join(f"`{key}`={trained[key]!r} there, {here[key]!r} here" for key in warned)
+                + ", ".join(
+                    f"`{key}`={sorted(trained_values[key]) if key in trained_values else trained[key]!r} there, "
+                    f"{here[key]!r} here"
+                    for key in warned
+                )
                 + "; its scores here measure transfer",
                 UserWarning,
                 stacklevel=3,
@@ -123,12 +128,20 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
     if isinstance(model_obs, spaces.Box) and not (
         np.array_equal(model_obs.low, observation_space.low) and np.array_equal(model_obs.high, observation_space.high)
     ):
+        if trained is not None and _played_in_training(model, config):
+            return  # a model trained on a mix observes each of its grids on that grid's bounds
         warnings.warn(
             "the model was trained on observations of other bounds (another grid size, max_temperature or "
             "wind speed): its scores here measure transfer",
             UserWarning,
             stacklevel=3,
         )
+
+
+def _played_in_training(model: Any, config: WildfireConfig) -> bool:
+    """Say whether ``model`` trained on a mix of configs that holds ``config``'s grid (:func:`trained_configs`)."""
+    mix = trained_configs(model)
+    return mix is not None and config.grid_size in {grid_size for grid_size, _ in mix}
 
 
 def check_episodes(n_episodes: Any) -> int:
@@ -148,9 +161,12 @@ def mean_ci(values: np.ndarray, confidence: float = 0.95) -> tuple[float, float]
     return mean, float(half)
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class EvaluationResult:
     """Per-fire results of :func:`evaluate`; reward components are summed over the team's drones.
+
+    Its ``repr`` is one line of means (``print(evaluate(...))``); the per-fire arrays are its fields, and
+    :meth:`summary` gives the figures as a dict.
 
     :param scores: ``1 - burned fraction`` of each fire
     :param lengths: steps of each fire
@@ -178,6 +194,15 @@ class EvaluationResult:
     def score_ci95(self) -> float:
         """Half-width of the 95% confidence interval of the mean score."""
         return mean_ci(self.scores)[1]
+
+    def __repr__(self) -> str:
+        figures = self.summary()
+        components = ", ".join(f"{name}={mean:.3f}" for name, mean in component_means(figures).items())
+        return (
+            f"EvaluationResult(episodes={self.n_episodes}, score_mean={figures['score_mean']:.4f}, "
+            f"score_ci95={figures['score_ci95']:.4f}, episode_length_mean={figures['episode_length_mean']:.1f}, "
+            f"components=({components}))"
+        )
 
     def summary(self) -> dict[str, float | int]:
         """Return the means (and the score's 95% CI half-width), ready for JSON.
@@ -215,7 +240,7 @@ def scaled_for(model: Any, config: WildfireConfig) -> contextlib.AbstractContext
         return contextlib.nullcontext()
     from sb3_wildfire.torch_layers import rescaled
 
-    return rescaled(model, config)
+    return rescaled(model, config, warn=not _played_in_training(model, config))
 
 
 def takes_action_masks(model: Any) -> bool:

@@ -18,7 +18,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from sb3_wildfire.algos import ALGORITHMS, ALGOS, MODEL_RECORD, model_data_keys, pickled_classes
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, COMMON_DATA_KEYS, MODEL_RECORD, model_data_keys, pickled_classes
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -121,6 +121,21 @@ def _check_record(path: Path, record: Any) -> None:
         WildfireConfig(**env_kwargs)
     except (TypeError, ValueError) as error:
         raise ModelFileError(f"{where}'s env_kwargs: {error}") from None
+    trained_on = record.get("trained_on")
+    if trained_on is not None and not (
+        isinstance(trained_on, list)
+        and 0 < len(trained_on) <= 1_000
+        and all(
+            isinstance(config, dict)
+            and set(config) == {"grid_size", "n_drones"}
+            and all(type(value) is int and 1 <= value <= 100_000 for value in config.values())
+            for config in trained_on
+        )
+    ):
+        raise ModelFileError(
+            f"{where}'s `trained_on` must be a list of up to 1000 {{grid_size, n_drones}} objects of positive "
+            f"integers, got {trained_on!r:.80}"
+        )
 
 
 def _check_sizes(path: Path, archive: zipfile.ZipFile) -> None:
@@ -327,14 +342,36 @@ def _zoo_args(path: Path) -> dict[str, Any]:
     return value if isinstance(value, dict) else {}
 
 
+def _algo_of_data_keys(data: Mapping[str, Any], module: str) -> str | None:
+    """Return the algorithm whose policy class is shared (PPO, A2C) that saved ``data``, told by the entries it holds.
+
+    Each such algorithm writes its own entries (PPO its ``clip_range`` and ``n_epochs``, TRPO its ``cg_damping``);
+    the one whose entries are the fewest that still cover the file's is the one that wrote it (A2C's are PPO's
+    less PPO's own). ``None`` when no algorithm or more than one fits.
+    """
+    written = set(data) - COMMON_DATA_KEYS - {MODEL_RECORD}
+    fitting = sorted(
+        (len(algorithm.data_keys), name)
+        for name, algorithm in ALGORITHMS.items()
+        if algorithm.guides is None
+        and not algorithm.policy_modules
+        and any(module.startswith(prefix) for prefix in algorithm.pickled_classes)
+        and written <= algorithm.data_keys
+    )
+    if not fitting or (len(fitting) > 1 and fitting[0][0] == fitting[1][0]):
+        return None
+    return fitting[0][1]
+
+
 def algo_of_model_file(path: str | os.PathLike) -> str:
     """Return the name in :data:`ALGOS` of the algorithm that saved the model at ``path``.
 
     In order: the model's own ``wildfire`` record (every model trained by this package since 0.2), the
     ``algo`` of the run folder's ``config.json`` (runs of 0.1), the package of the saved policy class
     (``stable_baselines3.dqn`` or ``sb3_contrib.qrdqn``: one algorithm each, guided where the data hold
-    ``guide``). PPO and A2C share their policy
-    class, so a PPO or A2C file with neither record is refused with a message saying so.
+    ``guide``), else the entries only one algorithm writes (PPO, A2C and TRPO share their policy class:
+    :func:`_algo_of_data_keys`), so a plain SB3 save loads without naming its algorithm. A file none of
+    these tell is refused with a message saying so.
     """
     path = Path(path)
     data = _read_model_data(path)
@@ -350,6 +387,9 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
     for name, algorithm in ALGORITHMS.items():
         if algorithm.guides is None and any(module.startswith(prefix) for prefix in algorithm.policy_modules):
             return guided.get(name, name) if "guide" in data else name  # only the guided classes save `guide`
+    from_keys = _algo_of_data_keys(data, module)
+    if from_keys is not None:
+        return from_keys
     raise ModelFileError(
         f"{str(path)!r} does not say which algorithm saved it (policy {module or 'unknown'!r}, no run folder "
         f"config.json beside it): name it (`algo=` or --algo, one of {list(ALGOS)})"

@@ -162,16 +162,17 @@ def rescale_for(model: Any, env: Any) -> int | None:
 
 
 @contextlib.contextmanager
-def rescaled(model: Any, env: Any) -> Iterator[int | None]:
+def rescaled(model: Any, env: Any, warn: bool = True) -> Iterator[int | None]:
     """Act with ``model`` rescaled for the grid of ``env`` (:func:`rescale_for`) inside the block, then as before.
 
-    A model rescaled warns once, naming both grids. The block gets the grid the model was scaled for before
+    A model rescaled warns once, naming both grids, unless ``warn`` is false (a model trained on a mix that
+    holds this grid: rescaling is how it plays each of its grids). The block gets the grid the model was scaled for before
     (``None``: nothing changed). What :func:`~sb3_wildfire.evaluation.evaluate` and
     :func:`~sb3_wildfire.episodes.play_episode` do, so a model trained on one grid acts on another.
     """
     grid_size = _grid_of(env)
     before = rescale_for(model, grid_size)
-    if before is not None:
+    if before is not None and warn:
         warnings.warn(
             f"the model's observation scale is grid-relative: its offsets and distances are rescaled from grid {before} "
             f"to grid {grid_size} (sb3_wildfire.torch_layers.rescale_for)",

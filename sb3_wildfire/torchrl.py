@@ -15,13 +15,17 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.extras import MissingExtraError
+
 try:
     import torch
     from tensordict import TensorDict, TensorDictBase
     from torchrl.data import Bounded, Categorical, Composite, Unbounded
     from torchrl.envs import EnvBase
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
-    raise ImportError("sb3_wildfire.torchrl needs TorchRL and tensordict: pip install 'sb3-wildfire[torchrl]'") from error
+    raise MissingExtraError(
+        "sb3_wildfire.torchrl needs TorchRL and tensordict: pip install 'sb3-wildfire[torchrl]'"
+    ) from error
 
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig

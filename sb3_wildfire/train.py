@@ -582,7 +582,8 @@ def _build(
         if verbose:
             print(f"Resuming {run_dir} from {checkpoint.model_file.name} ({model.num_timesteps} timesteps)")
     # every later file records its algo and env (a mix: its largest grid's config, the units the model observes in)
-    stamp_model(model, dataclasses.asdict(reference_config(env_configs(env_kwargs))), algo)
+    configs = env_configs(env_kwargs)
+    stamp_model(model, dataclasses.asdict(reference_config(configs)), algo, configs)
     return model
 
 

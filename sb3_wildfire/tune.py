@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
 from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
@@ -65,7 +66,7 @@ def import_optuna() -> Any:
     try:
         import optuna
     except ImportError as error:
-        raise ImportError(
+        raise MissingExtraError(
             "the hyperparameter search needs Optuna: install the `tune` extra, pip install 'sb3-wildfire[tune]'"
         ) from error
     return optuna

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import signal
 import sys
 from typing import Any
 
@@ -22,9 +23,11 @@ from sb3_wildfire.cli.experiments import add_experiment, add_plot
 from sb3_wildfire.cli.models import add_baseline, add_ceiling, add_evaluate, add_render
 from sb3_wildfire.cli.train import add_train
 from sb3_wildfire.cli.tune import add_tune
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.files import UnsafeFileError
 from sb3_wildfire.model_files import ModelFileError
 from sb3_wildfire.runs import RunFileError
+from sb3_wildfire.train import TrainingInterrupted
 
 __all__ = ["main"]
 
@@ -59,6 +62,14 @@ def main(argv: list[str] | None = None) -> int:
         return int(args.handler(args))
     except (ModelFileError, RunFileError, UnsafeFileError) as error:  # a missing, damaged, foreign or unsafe file
         return fail(str(error))
+    except MissingExtraError as error:  # an algorithm or a command of an extra that is not installed
+        return fail(str(error))
+    except TrainingInterrupted as stop:  # SIGINT or SIGTERM in a job of `experiment` or a trial of `tune`
+        print(f"sb3-wildfire {args.command}: {stop}; run the same command again to go on from it", file=sys.stderr)
+        return 128 + stop.signum
+    except KeyboardInterrupt:  # Ctrl-C outside training (which checkpoints and says how to resume): one line
+        print(f"sb3-wildfire {args.command}: interrupted", file=sys.stderr)
+        return 128 + signal.SIGINT
     except OSError as error:  # an unwritable folder, a full disk: the OS names the file
         return fail(f"could not read or write a file: {error}")
 

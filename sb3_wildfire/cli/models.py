@@ -45,7 +45,7 @@ def _add_model_arguments(parser: argparse.ArgumentParser) -> None:
         "--algo",
         choices=algo_names(),
         default=None,
-        help="the algorithm that saved MODEL (default: read from the file; PPO and A2C files saved by SB3 itself need it)",
+        help="the algorithm that saved MODEL (default: read from the file, also from a plain SB3 or sb3-contrib save)",
     )
 
 
@@ -99,8 +99,13 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
 
 
-def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
-    """Refuse, as a bad model file, a model built for other spaces than the env it is about to play."""
+def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any], warn: bool = True) -> None:
+    """Refuse, as a bad model file, a model built for other spaces than the env it is about to play.
+
+    ``warn=False`` keeps its transfer warnings for the call that checks again (``evaluate``), so each is printed once.
+    """
+    import warnings
+
     from sb3_wildfire.envs.global_state import global_observation_space, observes_global_state
     from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
     from sb3_wildfire.evaluation import check_model_fits
@@ -108,7 +113,10 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any]) -> None:
     try:
         config = WildfireConfig(**env_kwargs).require_drones()
         observed = global_observation_space(config) if observes_global_state(model) else drone_observation_space(config)
-        check_model_fits(model, observed, drone_action_space(), config)
+        with warnings.catch_warnings():
+            if not warn:
+                warnings.simplefilter("ignore", UserWarning)
+            check_model_fits(model, observed, drone_action_space(), config)
     except ValueError as error:
         raise ModelFileError(f"{path!r} does not fit this env: {error}") from None
 
@@ -134,7 +142,7 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     path = _model_path(parser, args)
     model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **parse_env_kwargs(parser, args)}
-    _check_fits(model, path, env_kwargs)
+    _check_fits(model, path, env_kwargs, warn=False)  # evaluate() checks again, and warns
     result = evaluate(
         model,
         args.episodes,
@@ -238,7 +246,7 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def add_ceiling(commands: Any) -> None:
-    from sb3_wildfire.planner import evaluate_planner
+    from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
 
     parser = commands.add_parser(
         "ceiling", help="mean score of the look-ahead planner over K fires (the ceiling), and its decisions per second"
@@ -247,10 +255,16 @@ def add_ceiling(commands: Any) -> None:
     parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
     parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     parser.add_argument(
-        "--horizon", type=int_at_least(1), default=horizon, help=f"steps each rollout plays (default: {horizon})"
+        "--horizon",
+        type=int_at_least(1),
+        default=horizon,
+        help=f"steps each rollout plays, 1 to {MAX_HORIZON:,} (a rollout stops at --max-cycles) (default: {horizon})",
     )
     parser.add_argument(
-        "--rollouts", type=int_at_least(1), default=rollouts, help=f"rollouts of each candidate move (default: {rollouts})"
+        "--rollouts",
+        type=int_at_least(1),
+        default=rollouts,
+        help=f"rollouts of each candidate move, 1 to {MAX_ROLLOUTS:,} (default: {rollouts})",
     )
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     add_env_arguments(parser)
@@ -258,8 +272,14 @@ def add_ceiling(commands: Any) -> None:
 
 
 def _ceiling(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.planner import evaluate_planner
+    from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
 
+    if args.horizon > MAX_HORIZON:
+        return common.fail(f"--horizon must be in [1, {MAX_HORIZON}] (a rollout stops at --max-cycles), got {args.horizon}")
+    if args.rollouts > MAX_ROLLOUTS:
+        return common.fail(
+            f"--rollouts must be in [1, {MAX_ROLLOUTS}] (one forest's rollout scores are held at once), got {args.rollouts}"
+        )
     env_kwargs = parse_env_kwargs(parser, args)
     result, planner = evaluate_planner(
         args.episodes,

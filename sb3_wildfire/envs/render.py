@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.files import atomic_write
 from sb3_wildfire.common.validation import check_float, check_int
 from sb3_wildfire.envs.forest import BURNED, BURNING, HEALTHY
@@ -212,7 +213,9 @@ def _pillow():
     try:
         from PIL import Image
     except ImportError as error:
-        raise ImportError("writing images needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'") from error
+        raise MissingExtraError(
+            "writing images needs Pillow, a dependency of sb3-wildfire: pip install 'pillow>=10,<14'"
+        ) from error
     return Image
 
 
@@ -235,7 +238,7 @@ def check_video_path(path: str | os.PathLike) -> str:
         try:
             import imageio_ffmpeg  # noqa: F401
         except ImportError as error:
-            raise ImportError(
+            raise MissingExtraError(
                 f"writing {os.fspath(path)!r} as MP4 needs imageio-ffmpeg: pip install 'sb3-wildfire[video]' (or write a .gif)"
             ) from error
     return suffix

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.files import atomic_write
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import mean_ci
@@ -51,7 +52,7 @@ def _pyplot() -> Any:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError as error:
-        raise ImportError(
+        raise MissingExtraError(
             "plotting needs matplotlib: install the `experiments` extra, pip install 'sb3-wildfire[experiments]'"
         ) from error
     return plt
