@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import inspect
 import json
@@ -13,6 +14,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import HParam, TensorBoardOutputFormat
 
 from sb3_wildfire.algos import algo_name
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.mixing import env_configs
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -75,7 +78,9 @@ def run_hparams(config: RunConfig) -> dict[str, HParamValue]:
     """Return the HParams of a run folder's :class:`~sb3_wildfire.runs.RunConfig`.
 
     ``algo``, ``seed``, ``preset``, ``n_envs`` and ``total_timesteps``, the algorithm's keyword arguments
-    under their own names and the environment's under ``env.`` (``env.grid_size``).
+    under their own names and every field of the environment's resolved config under ``env.``
+    (``env.grid_size``; defaults and a scenario's settings included, not only the keywords given). A field
+    that differs between the configs of a mix is their list (``env.grid_size``: ``"[16, 32]"``).
     """
     settings = {
         "algo": config.algo,
@@ -84,7 +89,12 @@ def run_hparams(config: RunConfig) -> dict[str, HParamValue]:
         "n_envs": config.n_envs,
         "total_timesteps": config.total_timesteps,
     }
-    return {**flatten_hparams(settings), **flatten_hparams(config.hyperparams), **flatten_hparams(config.env_kwargs, "env.")}
+    configs = env_configs(config.env_kwargs)
+    env: dict[str, Any] = {}
+    for field in dataclasses.fields(WildfireConfig):
+        values = [getattr(each, field.name) for each in configs]
+        env[field.name] = values[0] if all(value == values[0] for value in values) else values
+    return {**flatten_hparams(settings), **flatten_hparams(config.hyperparams), **flatten_hparams(env, "env.")}
 
 
 def model_hparams(model: BaseAlgorithm) -> dict[str, HParamValue]:

@@ -15,7 +15,7 @@ from pettingzoo import register as _register_pettingzoo
 from sb3_wildfire.common.compat import install_moved_modules
 from sb3_wildfire.common.lazy import lazy_getattr
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = [
     "LookaheadPlanner",

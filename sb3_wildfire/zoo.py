@@ -67,6 +67,8 @@ import threading
 import time
 from collections import OrderedDict
 from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -85,6 +87,7 @@ __all__ = [
     "ParameterSharingVecEnv",
     "TeamDones",
     "TrialScoreCallback",
+    "config_file",
     "main",
     "parameter_sharing",
     "zoo_name",
@@ -576,6 +579,22 @@ def _load_safely() -> None:
             return _load(path, *args, custom_objects=custom_objects, **kwargs)
 
         utils.ALGOS[name] = type(algo.__name__, (algo,), {"load": classmethod(load), "__module__": algo.__module__})
+
+
+def config_file(name: str, paper: bool = False) -> Path:
+    """Return the path of the shipped rl-zoo3 hyperparameter file ``NAME.yml`` (``zoo_configs/`` of the repository).
+
+    The files are package data, so ``--conf-file`` works from an install as from a clone.
+
+    :param name: the file's name without ``.yml``, rl-zoo3's ``--algo`` name (``dqn``, ``ppo_lstm``, ``guided-dqn``)
+    :param paper: the paper's settings (``zoo_configs/paper/``) instead of the tuned preset
+    """
+    folder = resources.files("sb3_wildfire.zoo_configs")
+    folder = folder / "paper" if paper else folder
+    names = sorted(entry.name[: -len(".yml")] for entry in folder.iterdir() if entry.name.endswith(".yml"))
+    if name not in names:
+        raise ValueError(f"`name` must be one of {names}{' (paper=True)' if paper else ''}, got {name!r}")
+    return Path(str(folder / f"{name}.yml"))
 
 
 def main(argv: list[str] | None = None) -> None:
