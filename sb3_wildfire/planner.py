@@ -16,6 +16,13 @@ It reads the full map and the simulator's dynamics, so it is the best a drone te
 to reach, to compare a learned policy against (``sb3-wildfire ceiling``), and costs
 ``(3 + 7 n_drones) * n_rollouts * horizon`` forest steps a decision (``sb3-wildfire ceiling`` prints the
 decisions per second).
+
+Memory is bounded whatever the grid, the team and the rollouts: the copies stepped at once hold at most
+:data:`MAX_ROLLOUT_CELLS` cells (several forests' candidates in one batch on small grids, one forest's candidates
+split over batches on large ones), ``n_rollouts`` is at most :data:`MAX_ROLLOUTS` and ``horizon`` at most
+:data:`MAX_HORIZON`. Each batch draws its rollouts' fires from a generator seeded by the planner's, so a seeded
+planner repeats exactly; where one forest's candidates are split (a copy per candidate and rollout would exceed the
+bound) the draws differ from what one batch of them would draw.
 """
 
 from __future__ import annotations
@@ -26,18 +33,44 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.config import MAX_CYCLES
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.heuristics import HeuristicPolicy, coordinated_offsets, towards
-from sb3_wildfire.evaluation import EVAL_SEED, MAX_PARALLEL, EvaluationResult, batch_forests, check_episodes, evaluate
+from sb3_wildfire.evaluation import (
+    EVAL_SEED,
+    MAX_CELLS,
+    MAX_PARALLEL,
+    EvaluationResult,
+    batch_forests,
+    check_episodes,
+    evaluate,
+)
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.simulator import WildfireSimulator
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
-__all__ = ["CONFIRM_MARGIN", "LookaheadPlanner", "candidate_moves", "evaluate_planner"]
+__all__ = [
+    "CONFIRM_MARGIN",
+    "MAX_HORIZON",
+    "MAX_ROLLOUTS",
+    "MAX_ROLLOUT_CELLS",
+    "LookaheadPlanner",
+    "candidate_moves",
+    "evaluate_planner",
+    "rollout_batch",
+]
 
-#: Most forests the rollouts of one batch step together (the forests of the env are planned in chunks).
+#: Most forest copies the rollouts of one batch step together (the forests of the env are planned in chunks).
 MAX_ROLLOUT_FORESTS = 4096
+#: Most cells the copies of one batch hold, copies times ``grid_size**2`` (about 30 bytes each while stepping):
+#: 4,096 copies of 32 x 32, 16 of 512 x 512, 4 of 1024 x 1024, so memory does not grow with the grid or the team.
+MAX_ROLLOUT_CELLS = MAX_CELLS
+#: Most rollouts of each candidate: one forest's rollout scores, ``(1 + 7 n_drones) * n_rollouts`` floats, are
+#: held at once (57 MB at 1,024 drones).
+MAX_ROLLOUTS = 1_000
+#: Longest horizon: a rollout stops at ``max_cycles``, itself at most :data:`~sb3_wildfire.envs.config.MAX_CYCLES`.
+MAX_HORIZON = MAX_CYCLES
 #: Standard errors by which the best candidate's fresh rollouts must beat the heuristic's move to be played.
 CONFIRM_MARGIN = 2.0
 
@@ -58,6 +91,14 @@ def candidate_moves(base: np.ndarray) -> np.ndarray:
     return np.concatenate(candidates, axis=1)
 
 
+def rollout_batch(grid_size: int) -> int:
+    """Return how many forest copies of a ``grid_size`` grid one batch of rollouts steps together.
+
+    At most :data:`MAX_ROLLOUT_FORESTS` copies and :data:`MAX_ROLLOUT_CELLS` cells, and at least one copy.
+    """
+    return max(1, min(MAX_ROLLOUT_FORESTS, MAX_ROLLOUT_CELLS // (grid_size * grid_size)))
+
+
 class LookaheadPlanner(HeuristicPolicy):
     """Move the drones of each forest by the candidate joint move whose rollouts scored best (see the module).
 
@@ -66,16 +107,19 @@ class LookaheadPlanner(HeuristicPolicy):
     so a seeded planner on seeded fires repeats its moves exactly.
 
     :param env: the vector env whose forests the drones fly over
-    :param horizon: steps each rollout plays, its first one included (fewer where ``max_cycles`` comes first)
-    :param n_rollouts: rollouts of each candidate
+    :param horizon: steps each rollout plays, its first one included (fewer where ``max_cycles`` comes first;
+        1 to :data:`MAX_HORIZON`)
+    :param n_rollouts: rollouts of each candidate (1 to :data:`MAX_ROLLOUTS`)
     :param seed: seed of the planner's generator (the rollouts' fires and the heuristic's random moves)
     """
 
     def __init__(self, env: WildfireVecEnv, horizon: int = 5, n_rollouts: int = 4, seed: int | None = None) -> None:
         super().__init__(seed)
         self.env = env
-        self.horizon = check_int("horizon", horizon, 1)
-        self.n_rollouts = check_int("n_rollouts", n_rollouts, 1)
+        self.horizon = check_int("horizon", horizon, 1, MAX_HORIZON)
+        self.n_rollouts = check_int("n_rollouts", n_rollouts, 1, MAX_ROLLOUTS)
+        #: Forest copies stepped together (:func:`rollout_batch`).
+        self.batch = rollout_batch(env.sim.config.grid_size)
         #: Joint moves decided so far (one per forest and step) and the seconds they took.
         self.decisions = 0
         self.seconds = 0.0
@@ -93,33 +137,47 @@ class LookaheadPlanner(HeuristicPolicy):
             )
         start = time.perf_counter()
         base = towards(coordinated_offsets(sim.forest.cells, sim.drones.positions).reshape(-1, 2), self.rng)
-        candidates = candidate_moves(base.reshape(sim.n_forests, -1))
-        per_forest = candidates.shape[1] * self.n_rollouts
-        chunk = max(1, MAX_ROLLOUT_FORESTS // per_forest)
+        base = base.reshape(sim.n_forests, -1)
+        per_forest = (1 + (N_ACTIONS - 1) * sim.drones.n_drones) * self.n_rollouts  # copies of one forest
+        chunk = max(1, self.batch // per_forest)  # whole forests per batch; one, split over batches, when too many
         actions = np.empty((sim.n_forests, sim.drones.n_drones), dtype=np.int64)
         for first in range(0, sim.n_forests, chunk):
             forests = np.arange(first, min(first + chunk, sim.n_forests))
-            values = self._rollout_scores(sim, forests, candidates[forests]).mean(axis=2)  # (forests, candidates)
-            best = candidates[forests, values.argmax(axis=1)]
+            candidates = candidate_moves(base[forests])
+            values = self._rollout_scores(sim, forests, candidates).mean(axis=2)  # (forests, candidates)
+            best = candidates[np.arange(len(forests)), values.argmax(axis=1)]
             # the best of many noisy means is flattered by its noise: fresh rollouts must confirm it against the
             # heuristic's move by more than CONFIRM_MARGIN standard errors of the difference of their means
-            check = self._rollout_scores(sim, forests, np.stack([candidates[forests, 0], best], axis=1))
+            check = self._rollout_scores(sim, forests, np.stack([candidates[:, 0], best], axis=1))
             gain = check[:, 1].mean(axis=1) - check[:, 0].mean(axis=1)
             error = np.sqrt(check.var(axis=2, ddof=1).sum(axis=1) / self.n_rollouts) if self.n_rollouts > 1 else 0.0
             confirmed = gain > CONFIRM_MARGIN * error
-            actions[forests] = np.where(confirmed[:, None], best, candidates[forests, 0])
+            actions[forests] = np.where(confirmed[:, None], best, candidates[:, 0])
         self.decisions += sim.n_forests
         self.seconds += time.perf_counter() - start
         return actions.reshape(-1)
 
     def _rollout_scores(self, sim: WildfireSimulator, forests: np.ndarray, candidates: np.ndarray) -> np.ndarray:
-        """Return the rollout scores of each candidate of each forest, ``(len(forests), n_candidates, n_rollouts)``."""
-        n_forests, n_candidates, n_drones = candidates.shape
-        copies = n_candidates * self.n_rollouts
+        """Return the rollout scores of each candidate of each forest, ``(len(forests), n_candidates, n_rollouts)``.
+
+        The copies, forest by forest, candidate by candidate, are played in batches of at most :attr:`batch`.
+        """
+        n_forests, n_candidates, _ = candidates.shape
+        per_forest = n_candidates * self.n_rollouts
+        total = n_forests * per_forest
+        values = np.empty(total)
+        for start in range(0, total, self.batch):
+            copies = np.arange(start, min(start + self.batch, total))
+            # copy k: forest k // per_forest, candidate (k % per_forest) // n_rollouts
+            local, within = np.divmod(copies, per_forest)
+            values[copies] = self._play(sim, forests[local], candidates[local, within // self.n_rollouts])
+        return values.reshape(n_forests, n_candidates, self.n_rollouts)
+
+    def _play(self, sim: WildfireSimulator, forests: np.ndarray, first: np.ndarray) -> np.ndarray:
+        """Return the scores of rollouts of copies of ``forests`` whose first joint moves are ``first``."""
+        n_drones = first.shape[1]
         rng = np.random.default_rng(self.rng.integers(2**63))
-        rollouts = sim.take(np.repeat(forests, copies), rng=rng)
-        # each forest's copies: candidate c's rollouts are rows c * n_rollouts ... (c + 1) * n_rollouts - 1
-        first = np.repeat(candidates, self.n_rollouts, axis=1).reshape(-1, n_drones)
+        rollouts = sim.take(forests, rng=rng)
         steps = np.minimum(self.horizon, sim.max_cycles - rollouts.lengths)  # >= 1: a live fire is below the cap
         values = np.full(len(first), np.nan)
         actions = first
@@ -132,7 +190,7 @@ class LookaheadPlanner(HeuristicPolicy):
                 break
             offsets = coordinated_offsets(rollouts.forest.cells, rollouts.drones.positions)
             actions = towards(offsets.reshape(-1, 2), rng).reshape(-1, n_drones)
-        return values.reshape(n_forests, n_candidates, self.n_rollouts)
+        return values
 
 
 def evaluate_planner(
