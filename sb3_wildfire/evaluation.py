@@ -128,7 +128,7 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
     if isinstance(model_obs, spaces.Box) and not (
         np.array_equal(model_obs.low, observation_space.low) and np.array_equal(model_obs.high, observation_space.high)
     ):
-        if trained is not None and _played_in_training(model, config):
+        if config is not None and trained is not None and _played_in_training(model, config):
             return  # a model trained on a mix observes each of its grids on that grid's bounds
         warnings.warn(
             "the model was trained on observations of other bounds (another grid size, max_temperature or "

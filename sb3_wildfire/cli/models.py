@@ -126,7 +126,13 @@ def add_evaluate(commands: Any) -> None:
     _add_model_arguments(parser)
     episodes = default_of(evaluate, "n_episodes")
     parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
-    parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
+    parser.add_argument(
+        "--seed",
+        type=seed_value,
+        default=EVAL_SEED,
+        help=f"seed of the fires (default: {EVAL_SEED}, the fires of training's evaluations, which chose a run's best "
+        "model: give another seed for fires the model was not selected on)",
+    )
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of acting greedily")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
     parser.add_argument("--threads", type=threads_value, default=1, help=f"torch threads, 1 to {MAX_THREADS} (default: 1)")
@@ -169,6 +175,7 @@ def add_render(commands: Any) -> None:
     parser.add_argument(
         "--fps", type=fps_value, default=fps, help=f"frames per second, {low:g} to {high:g} (default: {fps:g})"
     )
+    parser.add_argument("--threads", type=threads_value, default=1, help=f"torch threads, 1 to {MAX_THREADS} (default: 1)")
     add_device_argument(parser, "the model")
     add_env_arguments(parser, show_defaults=False)
     parser.set_defaults(handler=functools.partial(_render, parser))
@@ -176,6 +183,7 @@ def add_render(commands: Any) -> None:
 
 def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import numpy as np
+    import torch
 
     from sb3_wildfire.envs.render import check_video_path, legend, save_video
     from sb3_wildfire.episodes import play_episode
@@ -192,6 +200,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"argument --output: {str(output)!r} {what}")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
+    torch.set_num_threads(args.threads)
     path = _model_path(parser, args)
     model, run_env = _load(path, args.algo, args.device)
     env_kwargs = {**run_env, **parse_env_kwargs(parser, args)}
@@ -231,6 +240,13 @@ def add_baseline(commands: Any) -> None:
     parser.add_argument("--episodes", type=int_at_least(1), default=episodes, help=f"number of fires (default: {episodes})")
     parser.add_argument("--seed", type=seed_value, default=EVAL_SEED, help=f"seed of the fires (default: {EVAL_SEED})")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument(
+        "--threads",
+        type=threads_value,
+        default=1,
+        help=f"torch threads, 1 to {MAX_THREADS} (default: 1), as for evaluate: the heuristics run on NumPy, whose "
+        "matrix products the simulator keeps on one thread",
+    )
     add_env_arguments(parser)
     parser.set_defaults(handler=functools.partial(_baseline, parser))
 

@@ -71,7 +71,12 @@ def add_train(commands: Any) -> None:
         parser.add_argument(flag, default=None, **kwargs)
 
     new_run("--algo", choices=algo_names(), help="algorithm")
-    new_run("--preset", choices=PRESETS, help="hyperparameters: tuned (ours, for DQN and QR-DQN) or paper (the paper's)")
+    new_run(
+        "--preset",
+        choices=PRESETS,
+        help="hyperparameters: tuned (ours: each algorithm's own, the best of a random search of the same budget) "
+        "or paper (the paper's settings for DQN's family; the paper's network on the libraries' defaults for the others)",
+    )
     new_run("--n-envs", type=int_at_least(1), help="forests stepped together")
     parser.add_argument(
         "--timesteps",
