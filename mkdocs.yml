@@ -29,6 +29,8 @@ plugins:
         python:
           paths: ["."]
           options:
+            extensions:
+              - docs/_hooks/sphinx_roles.py
             docstring_style: sphinx
             show_source: false
             show_root_heading: true

@@ -7,7 +7,9 @@
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import inspect
+from pathlib import Path
 from typing import Any
 
 MARKER = "<!-- env-card -->"
@@ -20,11 +22,20 @@ def _guidance_table() -> str:
     return "\n".join(["| keyword | default | what it does |", "|---|---|---|", *rows])
 
 
+def _roles() -> Any:
+    """Return the docstrings' role converter (``sphinx_roles.py`` beside this file; hooks are loaded by path)."""
+    spec = importlib.util.spec_from_file_location("sphinx_roles", Path(__file__).with_name("sphinx_roles.py"))
+    module = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
+    spec.loader.exec_module(module)  # type: ignore[union-attr]
+    return module
+
+
 def on_page_markdown(markdown: str, page: Any, **kwargs: Any) -> str:
     """Replace the markers with what they stand for."""
     if MARKER in markdown:
         module = importlib.import_module("sb3_wildfire.envs.pettingzoo_env")
-        markdown = markdown.replace(MARKER, inspect.getdoc(module) or "")
+        roles = _roles()
+        markdown = markdown.replace(MARKER, roles.convert_roles(inspect.getdoc(module) or "", roles.api_identifiers()))
     if GUIDANCE_MARKER in markdown:
         markdown = markdown.replace(GUIDANCE_MARKER, _guidance_table())
     return markdown
