@@ -11,9 +11,12 @@ parser and holds its handler; :mod:`sb3_wildfire.cli.common` what they share.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import re
 import signal
 import sys
+import threading
+from collections.abc import Iterator
 from typing import Any
 
 from sb3_wildfire import __version__
@@ -29,7 +32,7 @@ from sb3_wildfire.model_files import ModelFileError
 from sb3_wildfire.runs import RunFileError
 from sb3_wildfire.train import TrainingInterrupted
 
-__all__ = ["main"]
+__all__ = ["Terminated", "main"]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -58,6 +61,31 @@ def _parser() -> _Parser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the command is, so that what it was writing is cleaned up as for Ctrl-C."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt() -> Iterator[None]:
+    """While active (in the main thread), SIGTERM raises :class:`Terminated`; training installs its own handler."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise Terminated(signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``sb3-wildfire`` with ``argv`` (the process's arguments when ``None``); return the exit status."""
     parser = _parser()
@@ -65,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:  # said by the subcommand's parser, with its usage (argparse's own error shows the top level's)
         parser.commands.choices[args.command].error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
-        return int(args.handler(args))
+        with _terminate_as_interrupt():
+            return int(args.handler(args))
     except (ModelFileError, RunFileError, UnsafeFileError) as error:  # a missing, damaged, foreign or unsafe file
         return fail(str(error))
     except MissingExtraError as error:  # an algorithm or a command of an extra that is not installed
@@ -73,9 +102,11 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingInterrupted as stop:  # SIGINT or SIGTERM in a job of `experiment` or a trial of `tune`
         print(f"sb3-wildfire {args.command}: {stop}; run the same command again to go on from it", file=sys.stderr)
         return 128 + stop.signum
-    except KeyboardInterrupt:  # Ctrl-C outside training (which checkpoints and says how to resume): one line
-        print(f"sb3-wildfire {args.command}: interrupted", file=sys.stderr)
-        return 128 + signal.SIGINT
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM outside training (which checkpoints, says how to resume)
+        signum = stop.signum if isinstance(stop, Terminated) else signal.SIGINT
+        by = f" by {signal.Signals(signum).name}" if signum != signal.SIGINT else ""
+        print(f"sb3-wildfire {args.command}: interrupted{by}", file=sys.stderr)
+        return 128 + signum
     except OSError as error:  # an unwritable folder, a full disk: the OS names the file
         return fail(f"could not read or write a file: {error}")
 

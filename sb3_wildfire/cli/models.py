@@ -22,6 +22,7 @@ from sb3_wildfire.cli.common import (
     seed_value,
     threads_value,
 )
+from sb3_wildfire.common.files import remove_temporaries
 from sb3_wildfire.common.validation import MAX_THREADS
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
@@ -200,6 +201,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         parser.error(f"argument --output: {str(output)!r} {what}")
     if not output.parent.exists():
         parser.error(f"argument --output: folder {str(output.parent)!r} does not exist")
+    remove_temporaries(output.parent, stem=output.stem)  # what a render of this file killed mid-write (kill -9) left
     torch.set_num_threads(args.threads)
     path = _model_path(parser, args)
     model, run_env = _load(path, args.algo, args.device)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 import numbers
 import os
+import re
 import sys
 from collections.abc import Iterable
 from typing import Any, TypeVar
@@ -156,11 +157,20 @@ def check_device(name: str, value: Any) -> str:
     return value
 
 
-def check_registry_name(name: Any) -> str:
-    """Return ``name`` if it can name a registry entry (lower-case letters, digits and ``-``), else raise ``ValueError``.
+#: What :func:`check_registry_name` accepts.
+_REGISTRY_NAME = re.compile(r"[a-z0-9][a-z0-9-]{0,63}")
 
-    The name of a scenario, heuristic or algorithm: a command-line choice and part of run-folder names.
+
+def check_registry_name(name: Any) -> str:
+    """Return ``name`` if it can name a registry entry, else raise ``ValueError``.
+
+    The name of a scenario, heuristic or algorithm: a command-line choice and part of run-folder names, so
+    ASCII lower-case letters, digits and ``-``, starting with a letter or a digit (``-h`` or ``--`` would read
+    as a flag), at most 64 characters.
     """
-    if not isinstance(name, str) or not name or name != name.lower() or not all(c.isalnum() or c == "-" for c in name):
-        raise ValueError(f"`name` must be lower-case letters, digits and '-', got {name!r}")
+    if not isinstance(name, str) or _REGISTRY_NAME.fullmatch(name) is None:
+        raise ValueError(
+            f"`name` must be ASCII lower-case letters, digits and '-', starting with a letter or a digit, "
+            f"at most 64 characters, got {name!r}"
+        )
     return name
