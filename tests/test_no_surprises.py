@@ -60,3 +60,45 @@ def test_sigterm_in_a_render_leaves_no_temporary_and_one_line(tmp_path, monkeypa
     assert capsys.readouterr().err == "sb3-wildfire render: interrupted by SIGTERM\n"
     assert not output.exists() and _temporaries(tmp_path) == []
     assert signal.getsignal(signal.SIGTERM) is before  # the command's handler is gone with the command
+
+
+def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(tmp_path, monkeypatch, capsys):
+    import dataclasses
+    import functools
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    import sb3_wildfire.train
+    from sb3_wildfire.experiments import jobs_for, run_job
+    from sb3_wildfire.runs import read_run_config
+    from sb3_wildfire.train import TrainingInterrupted
+
+    job = next(job for job in jobs_for("ablation", seeds=[0]))
+    job = dataclasses.replace(
+        job,
+        timesteps=600,
+        n_envs=1,
+        final_episodes=2,
+        eval_freq=300,
+        env_kwargs={**job.env_kwargs, "grid_size": 8, "max_cycles": 40},
+    )
+
+    class Interrupt(BaseCallback):  # Ctrl-C at timestep 300 (the handler train installs takes it)
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= 300 and not getattr(self, "sent", False):
+                self.sent = True
+                os.kill(os.getpid(), signal.SIGINT)
+            return True
+
+    train = sb3_wildfire.train.train
+    monkeypatch.setattr(sb3_wildfire.train, "train", functools.partial(train, callbacks=[Interrupt()]))
+    with pytest.raises(TrainingInterrupted):
+        run_job(job, tmp_path)
+    monkeypatch.setattr(sb3_wildfire.train, "train", train)
+    (run_dir,) = (tmp_path / job.experiment / "runs" / job.name).iterdir()
+    assert not (run_dir / "final_model.zip").exists()
+    result = run_job(job, tmp_path)  # the rerun: the same folder goes on, nothing trained twice
+    assert [path.name for path in (tmp_path / job.experiment / "runs" / job.name).iterdir()] == [run_dir.name]
+    resumes = read_run_config(run_dir).resumes
+    assert len(resumes) == 1 and 300 <= resumes[0]["from_timesteps"] < 600
+    assert (run_dir / "final_model.zip").is_file() and result["episodes"] == 2

@@ -66,6 +66,32 @@ def run_job(job: Job, output: str | os.PathLike, threads: int = 1, device: str =
         return None
 
 
+def _interrupted_run(job: Job, folder: Path) -> Path | None:
+    """Return the newest run folder of ``job`` that a signal stopped after a checkpoint, with the job's settings.
+
+    Such a run has a checkpoint and no final model (a job checkpoints only when stopped); one of other settings
+    (the job's flags changed since) or never checkpointed is left as it is, and the job trains a new one.
+    """
+    from sb3_wildfire.runs import RunFileError, never_checkpointed, read_run_config
+
+    runs = folder / "runs" / job.name
+    if not runs.is_dir() or runs.is_symlink():
+        return None
+    candidates = [run_dir for run_dir in runs.iterdir() if run_dir.is_dir() and not run_dir.is_symlink()]
+    for run_dir in sorted(candidates, key=lambda path: path.stat().st_mtime, reverse=True):
+        if os.path.lexists(run_dir / "final_model.zip") or never_checkpointed(run_dir):
+            continue
+        try:
+            config = read_run_config(run_dir)
+        except RunFileError:
+            continue
+        settings = (config.algo, config.seed, config.n_envs, config.total_timesteps, config.preset, config.env_kwargs)
+        wanted = (job.algo, job.seed, job.n_envs, job.timesteps, job.preset, json.loads(json.dumps(job.env_kwargs)))
+        if settings == wanted:
+            return run_dir
+    return None
+
+
 def _remove_job_temporaries(job: Job, folder: Path) -> None:
     """Remove what a worker killed while writing left of ``job``: its result's temporary, its run folders' ones.
 
@@ -87,27 +113,31 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
 
     from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.train import train
+    from sb3_wildfire.train import resume, train
 
     torch.set_num_threads(threads)
     started, started_cpu = time.perf_counter(), time.process_time()
     if job.algo == "baseline":
         return _write_result(job, result_file, _run_baseline(job), started, model=None)
-    _, run_dir = train(
-        job.algo,
-        n_envs=job.n_envs,
-        total_timesteps=job.timesteps,
-        seed=job.seed,
-        preset=job.preset,
-        env_kwargs=job.env_kwargs,
-        output=folder / "runs" / job.name,
-        checkpoint_freq=0,
-        eval_freq=job.eval_freq,
-        verbose=0,
-        threads=threads,
-        device=device,
-        **job.guidance,
-    )
+    interrupted = _interrupted_run(job, folder)
+    if interrupted is not None:  # stopped by SIGINT or SIGTERM, which checkpointed it: it goes on from there
+        _, run_dir = resume(interrupted, verbose=0, threads=threads, device=device)
+    else:
+        _, run_dir = train(
+            job.algo,
+            n_envs=job.n_envs,
+            total_timesteps=job.timesteps,
+            seed=job.seed,
+            preset=job.preset,
+            env_kwargs=job.env_kwargs,
+            output=folder / "runs" / job.name,
+            checkpoint_freq=0,
+            eval_freq=job.eval_freq,
+            verbose=0,
+            threads=threads,
+            device=device,
+            **job.guidance,
+        )
     train_seconds = time.perf_counter() - started
     best = run_dir / "eval" / "best_model.zip"
     model_file = best if is_regular_file(best) else run_dir / "final_model.zip"
