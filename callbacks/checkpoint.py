@@ -16,7 +16,28 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.runs import reward_normalizer_of, save_checkpoint
 
-__all__ = ["RunCheckpointCallback", "StopOnSignalCallback", "UpdateInterrupted"]
+__all__ = ["CallOnTrainingStart", "RunCheckpointCallback", "StopOnSignalCallback", "UpdateInterrupted"]
+
+
+class CallOnTrainingStart(BaseCallback):
+    """Call ``action()`` once training has started: every callback set up, before the first step.
+
+    A resumed run records its resume in ``config.json`` there, so a resume that fails before (a callback
+    that cannot start, a file that does not load) is not recorded.
+
+    :param action: what to call
+    :param verbose: 0 silent (it prints nothing)
+    """
+
+    def __init__(self, *, action: Callable[[], None], verbose: int = 0) -> None:
+        super().__init__(verbose=verbose)
+        self.action = action
+
+    def _on_training_start(self) -> None:
+        self.action()
+
+    def _on_step(self) -> bool:
+        return True
 
 
 class RunCheckpointCallback(BaseCallback):

@@ -253,7 +253,8 @@ def _check_weight_files(path: Path) -> None:
     ending in ``.__class__`` would rewrite a class for the whole process), and each ``NAME.pth`` to
     ``recursive_getattr(model, NAME).load_state_dict``. Our algorithms save no torch variables, the
     policy's state dict and its optimizer's; SB3 then loads the policy's strictly (its keys must be the
-    policy's own).
+    policy's own). A parameter that is not finite (NaN or infinite) is refused: such a model scores nothing
+    meaningful, and a run started from it trains NaN.
     """
     import io
 
@@ -286,6 +287,14 @@ def _check_weight_files(path: Path) -> None:
     ):
         raise ModelFileError(
             f"refusing to load {str(path)!r}: its policy.pth is not a state dict (names of parameters to tensors)"
+        )
+    not_finite = next(
+        (name for name, value in policy.items() if value.is_floating_point() and not bool(torch.isfinite(value).all())), None
+    )
+    if not_finite is not None:
+        raise ModelFileError(
+            f"refusing to load {str(path)!r}: its parameter {not_finite!r} holds values that are not finite (NaN or "
+            "infinite): the model diverged or was tampered with"
         )
     optimizer = files.get("policy.optimizer.pth")
     if optimizer is not None and not (

@@ -10,18 +10,22 @@ written through :func:`sb3_wildfire.common.files.atomic_write`, so a file that e
 from __future__ import annotations
 
 import dataclasses
+import errno
 import importlib
 import json
 import os
 import re
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from sb3_wildfire.common.files import (
+    UnsafeFileError,
     atomic_write,
+    check_npz_members,
     is_regular_file,
     is_temporary,
     open_regular,
@@ -30,6 +34,7 @@ from sb3_wildfire.common.files import (
     write_json,
 )
 from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.weather import wind_vector
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -38,6 +43,8 @@ __all__ = [
     "CONFIG",
     "KEEP_CHECKPOINTS",
     "LOCK",
+    "STATE_REBUILT",
+    "STATE_RESTORED",
     "Checkpoint",
     "RunConfig",
     "RunFileError",
@@ -47,6 +54,7 @@ __all__ = [
     "check_run_config",
     "check_run_subfolders",
     "elapsed_seconds",
+    "fall_back_from",
     "from_json",
     "holds_nothing_saved",
     "json_ready",
@@ -387,12 +395,8 @@ def _intact(file: Path) -> bool:
 
 def _damaged_buffer(path: Path) -> str | None:
     """Say what is wrong with the replay buffer ``.npz`` at ``path`` (``None`` when its content is sound)."""
-    import zipfile
-
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name] for name in (*_BUFFER_ARRAYS, *_DEMO_ARRAYS) if name in data.files}
+        meta, arrays = _read_buffer_npz(path)
         check_buffer_content(meta, arrays)
     except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
         return f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
@@ -460,6 +464,41 @@ def latest_checkpoint(run_dir: Path) -> Checkpoint:
     raise FileNotFoundError(f"no complete checkpoint in {str(run_dir / 'checkpoints')!r} to resume from")
 
 
+def fall_back_from(run_dir: Path, checkpoint: Checkpoint, damaged: Path | None, error: Exception) -> Checkpoint:
+    """Set aside the file of ``checkpoint`` that did not load (``damaged``: its training state or replay buffer).
+
+    Return the checkpoint to load instead, with a ``UserWarning`` naming the file (``error`` says what is
+    wrong with it), as :func:`latest_checkpoint` does with a damaged replay buffer: the checkpoint's model
+    and its other files are set aside too (``NAME.damaged-N``: without them the model would not resume
+    exactly) and the checkpoint before it is returned. The oldest checkpoint has none before it: without
+    its training state it resumes with fresh fires (as a checkpoint of an older version does); a replay
+    buffer of it that does not load raises ``error`` again.
+    """
+    import warnings
+
+    checkpoints = _checkpoints(run_dir)
+    if damaged is None or (checkpoints and checkpoint.timesteps <= checkpoints[0][0]):
+        if damaged is None or damaged != checkpoint.state_file:
+            raise error
+        aside = set_aside(damaged)
+        warnings.warn(
+            f"{error} (kept as {aside.name}): resuming from {checkpoint.model_file.name} with fresh fires, not exactly "
+            "where the run was (it is the oldest checkpoint)",
+            UserWarning,
+            stacklevel=3,
+        )
+        return dataclasses.replace(checkpoint, state_file=None)
+    files = (checkpoint.state_file, checkpoint.buffer_file, checkpoint.model_file)
+    kept = [set_aside(file) for file in files if file is not None and os.path.lexists(file)]
+    warnings.warn(
+        f"{error}; it and its checkpoint are kept as {', '.join(file.name for file in kept)}: resuming from the "
+        "checkpoint before",
+        UserWarning,
+        stacklevel=3,
+    )
+    return latest_checkpoint(run_dir)
+
+
 def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: int | None = None) -> Path:
     """Save the model (and the replay buffer of off-policy algorithms) under ``run_dir/checkpoints``.
 
@@ -470,6 +509,9 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
     deleted once the new checkpoint is complete, but for the one of the previous checkpoint (so a resume
     that has to fall back to it is exact); of the models, the newest ``keep`` are kept (all when ``None``),
     and never the one just written is deleted.
+
+    A file that cannot be written (a full disk) raises ``OSError`` naming it, the last complete checkpoint
+    and the command that resumes from it; nothing is deleted then.
     """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
@@ -478,11 +520,14 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
     steps = model.num_timesteps
     path = folder / f"model_{steps}_steps.zip"
     buffer = folder / f"replay_buffer_{steps}_steps.npz"
-    if isinstance(model, OffPolicyAlgorithm):
-        save_replay_buffer(model, buffer)
-    save_train_state(model, folder / f"state_{steps}_steps.npz")
-    write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
-    atomic_write(path, model.save)
+    try:
+        if isinstance(model, OffPolicyAlgorithm):
+            save_replay_buffer(model, buffer)
+        save_train_state(model, folder / f"state_{steps}_steps.npz")
+        write_json(folder / f"model_{steps}_steps.json", {"timesteps": steps, "fires": fires})
+        atomic_write(path, model.save)
+    except OSError as error:
+        raise _checkpoint_not_written(run_dir, steps, error) from error
     checkpoints = _checkpoints(run_dir)
     keep_buffers = {f"replay_buffer_{steps}_steps" for steps, _ in checkpoints[-2:]} | {buffer.stem}
     for old in [*folder.glob("replay_buffer_*_steps.npz"), *folder.glob("replay_buffer_*_steps.pkl")]:
@@ -497,61 +542,279 @@ def save_checkpoint(model: BaseAlgorithm, run_dir: Path, fires: int = 0, keep: i
     return path
 
 
-# ------------------------------------------------------------------------------ training state
-def _encode(value: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
-    """Return ``value`` as JSON, its arrays moved to ``arrays`` under names from ``key``."""
-    from sb3_wildfire.envs.config import WildfireConfig
+def _checkpoint_not_written(run_dir: Path, steps: int, error: OSError) -> OSError:
+    """Return the ``OSError`` of a checkpoint not written: the file, the last complete checkpoint, how to resume."""
+    earlier = [(n, file) for n, file in _checkpoints(run_dir) if n != steps]
+    last = f"the last complete checkpoint is {str(earlier[-1][1])!r}" if earlier else "the run has no complete checkpoint yet"
+    what = f"could not write {str(error.filename)!r}" if error.filename else "could not write a file"
+    then = "free some space, then continue" if error.errno == errno.ENOSPC else "continue"
+    return OSError(
+        error.errno,
+        f"{what} of the checkpoint at {steps} timesteps: {error.strerror or error}; {last}; "
+        f"{then} with: sb3-wildfire train --resume {run_dir}",
+    )
 
+
+# ------------------------------------------------------------------------------ training state
+#: What a training state restores of each env object: the state its steps change (the fires, the weather
+#: drawn for them, the drones, the step counts, the last observations, the generator). Everything else an
+#: object holds is built from the run's ``config.json`` (the reward table, the kernels, the lookup tables)
+#: or follows from these (a drone's cell and 3x3 window from its position, the wind's vectors and heat
+#: kernels from its direction), and is never read from the file.
+STATE_RESTORED: dict[str, tuple[str, ...]] = {
+    "WildfireSimulator": ("rng", "forest", "drones", "lengths", "observations"),
+    "Forest": (
+        "density", "cells", "temperature", "ignitions", "wind_direction", "moisture_base", "elevation", "_slope",
+        "slope_features",
+    ),
+    "Drones": ("positions", "help", "nearest"),
+}  # fmt: skip
+#: The other attributes of each env object, which files of version 0.2 hold too: accepted, never read.
+#: A file naming any attribute outside these and :data:`STATE_RESTORED` is refused.
+STATE_REBUILT: dict[str, frozenset[str]] = {
+    "WildfireSimulator": frozenset({"n_forests", "config"}),
+    "Forest": frozenset({
+        "n_forests", "config", "_density_kernel", "_max_temperature", "_left", "_right", "_band", "_ignition_box",
+        "_start_fire", "_wind_vectors", "_moisture_kernel", "_terrain_kernel", "_advects", "_unsettled",
+        "_centre_temperature", "_radius", "_left_b", "_right_b",
+    }),
+    "Drones": frozenset({
+        "n_forests", "config", "n_drones", "cell", "window", "window_inside", "_move_table", "_position_table",
+        "_window_inside_table", "_window_table", "_border", "_forest_offset", "_batch", "_drone",
+        "_move_inside_table", "_centre", "_first_drone", "_first_pair", "_not_self", "reward_names",
+        "reward_info_keys", "reward_counts", "reward_strides", "reward_table", "reward_values",
+    }),
+}  # fmt: skip
+#: The most bytes a training state's ``meta`` (JSON: the generators' states and the layout) may declare.
+_MAX_META_BYTES = 16 << 20
+
+
+def _encode(value: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
+    """Return ``value`` as JSON, its arrays moved to ``arrays`` under names from ``key``.
+
+    An env object keeps its :data:`STATE_RESTORED` attributes, each under ``key.NAME``.
+    """
     if isinstance(value, np.ndarray):
         arrays[key] = value
         return {"array": key}
     if isinstance(value, np.random.Generator):
         return {"generator": value.bit_generator.state}
-    if isinstance(value, np.generic):
-        return {"scalar": value.item(), "dtype": value.dtype.str}
-    if value is None or isinstance(value, (bool, int, float, str)):
-        return value
-    if isinstance(value, slice):
-        return {"slice": [value.start, value.stop, value.step]}
-    if isinstance(value, (list, tuple)):
-        items = [_encode(item, f"{key}.{i}", arrays) for i, item in enumerate(value)]
-        return {"tuple" if isinstance(value, tuple) else "list": items}
-    if isinstance(value, WildfireConfig):
-        return {"config": True}  # rebuilt from the run's env keywords
-    if type(value).__module__.startswith("sb3_wildfire.envs."):
-        return {"object": {name: _encode(item, f"{key}.{name}", arrays) for name, item in vars(value).items()}}
-    raise TypeError(f"cannot save {key} of type {type(value).__name__} in a training state")
+    if value is None:
+        return None
+    kind = type(value).__name__
+    if kind in STATE_RESTORED and type(value).__module__.startswith("sb3_wildfire.envs."):
+        return {"object": {name: _encode(getattr(value, name), f"{key}.{name}", arrays) for name in STATE_RESTORED[kind]}}
+    raise TypeError(f"cannot save {key} of type {kind} in a training state")
 
 
-def _decode(value: Any, target: Any, arrays: dict[str, np.ndarray]) -> Any:
-    """Return the value :func:`_encode` described; objects and generators are restored into ``target``."""
-    if not isinstance(value, dict):
-        return value
-    if "array" in value:
-        return arrays[value["array"]]
-    if "generator" in value:
-        if not isinstance(target, np.random.Generator):
-            raise ValueError("a generator where the env has none")
-        target.bit_generator.state = value["generator"]
-        return target
-    if "scalar" in value:
-        return np.dtype(value["dtype"]).type(value["scalar"])
-    if "slice" in value:
-        return slice(*value["slice"])
-    if "tuple" in value or "list" in value:
-        items: list[Any] = value["tuple"] if "tuple" in value else value["list"]
-        old = list(target) if isinstance(target, (list, tuple)) and len(target) == len(items) else [None] * len(items)
-        decoded = [_decode(item, old_item, arrays) for item, old_item in zip(items, old, strict=True)]
-        return tuple(decoded) if "tuple" in value else decoded
-    if "config" in value:
-        return target
-    if "object" in value:
-        if target is None or not type(target).__module__.startswith("sb3_wildfire.envs."):
-            raise ValueError(f"an env object where the env has {type(target).__name__}")
-        for name, item in value["object"].items():
-            setattr(target, name, _decode(item, getattr(target, name, None), arrays))
-        return target
-    raise ValueError(f"an unknown entry {sorted(value)}")
+class _StateReader:
+    """The checks of one training state against the live env, gathering the assignments to make once all pass.
+
+    Nothing is assigned while reading: :meth:`apply` makes every assignment, after the whole file was checked.
+
+    :param data: the open ``.npz``
+    :param layout: the shape and dtype of each array the live env implies, by name (checked from the headers)
+    """
+
+    def __init__(self, data: Any, layout: dict[str, tuple[tuple[int, ...], np.dtype]]) -> None:
+        self.data = data
+        self.layout = layout
+        self.steps: list[Callable[[], None]] = []
+        #: arrays the file names for attributes that are rebuilt (files of version 0.2): accepted, never read
+        self.unread: set[str] = set()
+        self.read: set[str] = set()
+
+    def array(self, value: Any, where: str, env: Any) -> np.ndarray:
+        """Return the array ``where`` that ``value`` names, checked against the live env's."""
+        if not (isinstance(value, dict) and value == {"array": where}) or where not in self.layout:
+            raise ValueError(f"its `{where}` must be the array {where!r} of the env's shape, got {value!r:.80}")
+        array = self.data[where]
+        self.read.add(where)
+        _check_state_array(where, array, env)
+        return array
+
+    def generator(self, value: Any, target: np.random.Generator, where: str) -> dict[str, Any]:
+        """Return the bit generator state ``value`` holds for ``target``, checked on a fresh generator of its kind."""
+        state = value.get("generator") if isinstance(value, dict) and set(value) == {"generator"} else None
+        _check_bit_generator_state(state, type(target.bit_generator), where)
+        return state  # type: ignore[return-value]
+
+    def rebuilt(self, value: Any) -> None:
+        """Note the arrays an attribute that is rebuilt names (files of version 0.2), so they are not unknown."""
+        if isinstance(value, dict):
+            if set(value) == {"array"} and isinstance(value["array"], str):
+                self.unread.add(value["array"])
+            for item in value.values():
+                self.rebuilt(item)
+        elif isinstance(value, list):
+            for item in value:
+                self.rebuilt(item)
+
+    def fields(self, value: Any, target: Any, where: str) -> dict[str, Any]:
+        """Return the attributes ``value`` holds for the env object ``target``, every name checked."""
+        kind = type(target).__name__
+        saved = value.get("object") if isinstance(value, dict) and set(value) == {"object"} else None
+        if not isinstance(saved, dict):
+            raise ValueError(f"its `{where}` must describe a {kind}, got {value!r:.80}")
+        unknown = sorted(set(saved) - set(STATE_RESTORED[kind]) - STATE_REBUILT[kind])
+        missing = sorted(set(STATE_RESTORED[kind]) - set(saved))
+        if unknown or missing:
+            raise ValueError(
+                f"its `{where}` ({kind}) must hold {list(STATE_RESTORED[kind])}"
+                + (f"; it names the unknown {unknown[:5]}" if unknown else "")
+                + (f"; it has no {missing}" if missing else "")
+            )
+        for name in set(saved) & STATE_REBUILT[kind]:
+            self.rebuilt(saved[name])
+        return saved
+
+    def part(self, env: Any, saved: Any, prefix: str) -> None:
+        """Check the state of one :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` and plan its assignments."""
+        if not isinstance(saved, dict):
+            raise ValueError(f"its state of the config {prefix or 'part0.'} is not a JSON object")
+        returns = self.array(saved.get("returns"), f"{prefix}returns", env)
+        sums = self.array(saved.get("component_sums"), f"{prefix}component_sums", env)
+        sim = env.sim
+        where = f"{prefix}sim"
+        simulator = self.fields(saved.get("sim"), sim, where)
+        rng = self.generator(simulator["rng"], sim.rng, f"{where}.rng")
+        lengths = self.array(simulator["lengths"], f"{where}.lengths", env)
+        observations = self.array(simulator["observations"], f"{where}.observations", env)
+        forest_fields = self.fields(simulator["forest"], sim.forest, f"{where}.forest")
+        forest: dict[str, np.ndarray | None] = {}
+        for name in STATE_RESTORED["Forest"]:
+            value, live = forest_fields[name], getattr(sim.forest, name)
+            if live is None or value is None:  # off in this config (moisture, terrain)
+                if (live is None) != (value is None):
+                    raise ValueError(
+                        f"its `{where}.forest.{name}` is {'an array' if live is None else 'none'} where the env's is not"
+                    )
+                forest[name] = None
+            else:
+                forest[name] = self.array(value, f"{where}.forest.{name}", env)
+        drone_fields = self.fields(simulator["drones"], sim.drones, f"{where}.drones")
+        drones = {name: self.array(drone_fields[name], f"{where}.drones.{name}", env) for name in STATE_RESTORED["Drones"]}
+
+        def assign() -> None:
+            env._returns, env._component_sums = returns, sums
+            sim.rng.bit_generator.state = rng
+            sim.lengths, sim.observations = lengths, observations
+            for name, array in forest.items():
+                setattr(sim.forest, name, array)
+            sim.forest._wind_vectors = wind_vector(sim.forest.wind_direction)  # as each step computes them
+            if sim.forest._advects:
+                sim.forest._set_heat_kernels(np.arange(sim.n_forests))
+            sim.drones.place(drones["positions"])  # the cells and 3x3 windows follow
+            sim.drones.help, sim.drones.nearest = drones["help"], drones["nearest"]
+
+        self.steps.append(assign)
+
+    def generators(self, model: BaseAlgorithm, meta: dict[str, Any], env: Any) -> None:
+        """Check the state of the generators training draws from, of the LSTM and of the reward normalization; plan them."""
+        import random
+
+        import torch
+
+        numpy_keys = self.array({"array": "numpy_keys"}, "numpy_keys", env)
+        numpy_state = _numpy_state(meta.get("numpy"), numpy_keys)
+        python_state = _python_state(meta.get("python"))
+        torch_state = torch.from_numpy(self.array({"array": "torch_rng"}, "torch_rng", env).copy())
+        torch.Generator().set_state(torch_state)  # refuses a state of another size
+        space_state = meta.get("action_space")
+        if space_state is not None:
+            _check_bit_generator_state(space_state, np.random.PCG64, "action_space")
+        names = [name for name in self.data.files if name.startswith(("lstm_", "reward_")) and name in self.layout]
+        extra = {name: self.array({"array": name}, name, env) for name in names}
+        normalizer = reward_normalizer_of(model)
+        lstm = getattr(model, "_last_lstm_states", None)
+
+        def assign() -> None:
+            np.random.set_state(numpy_state)
+            random.setstate(python_state)
+            torch.set_rng_state(torch_state)
+            if space_state is not None:
+                model.action_space.seed(0)  # creates its generator, whose state is then replaced
+                model.action_space.np_random.bit_generator.state = space_state
+            if normalizer is not None and "reward_returns" in extra:
+                normalizer.ret_rms.mean, normalizer.ret_rms.var = extra["reward_rms_mean"], extra["reward_rms_var"]
+                normalizer.ret_rms.count = float(extra["reward_rms_count"])
+                normalizer.returns = extra["reward_returns"]
+            if lstm is not None and "lstm_pi_hidden" in extra:
+                saved = [extra[f"lstm_{part}_{kind}"] for part in ("pi", "vf") for kind in ("hidden", "cell")]
+                current = [lstm.pi[0], lstm.pi[1], lstm.vf[0], lstm.vf[1]]
+                tensors = [torch.from_numpy(array).to(tensor.device) for array, tensor in zip(saved, current, strict=True)]
+                model._last_lstm_states = type(lstm)((tensors[0], tensors[1]), (tensors[2], tensors[3]))  # type: ignore[attr-defined]
+
+        self.steps.append(assign)
+
+    def apply(self) -> None:
+        """Make every assignment planned."""
+        for step in self.steps:
+            step()
+
+
+def _check_state_array(where: str, array: np.ndarray, env: Any) -> None:
+    """Check the values of a restored array of ``env``'s state (its shape and dtype were checked from its header)."""
+    config, name = env.config, where.rsplit(".", 1)[-1]
+    if array.dtype.kind == "f" and not np.all(np.isfinite(array)):
+        raise ValueError(f"its `{where}` holds values that are not finite (NaN or infinite)")
+    allowed = {
+        "cells": (0, 2, "0, 1 or 2 (healthy, burning, burned)"),
+        "density": (0.0, 1.0, "in [0, 1]"),
+        "moisture_base": (0.0, 1.0, "in [0, 1]"),
+        "temperature": (0.0, np.inf, ">= 0"),
+        "_slope": (np.finfo(np.float64).tiny, np.inf, "> 0"),
+        "ignitions": (0, config.grid_size - 1, f"cells of the grid, 0 to {config.grid_size - 1}"),
+        "positions": (0, config.grid_size - 1, f"cells of the grid, 0 to {config.grid_size - 1}"),
+        "nearest": (0, config.n_drones - 1, f"drones 0 to {config.n_drones - 1}"),
+        "lengths": (0, config.max_cycles, f"steps 0 to max_cycles={config.max_cycles}"),
+    }
+    if name in allowed and array.size:
+        low, high, what = allowed[name]
+        if array.min() < low or array.max() > high:
+            raise ValueError(f"its `{where}` holds values other than {what}: {array.min()} to {array.max()}")
+
+
+def _check_bit_generator_state(state: Any, kind: type, where: str) -> None:
+    """Check ``state`` is a state of the bit generator ``kind`` by setting it on a fresh one; raise ``ValueError``."""
+    try:
+        kind().state = state
+    except (TypeError, ValueError, KeyError, OverflowError) as error:
+        raise ValueError(f"its `{where}` is not a {kind.__name__} generator's state: {error}") from None
+
+
+def _state_layout(env: Any, parts: list[Any], model: BaseAlgorithm) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Return the shape and dtype of each array a training state of ``model`` on ``env`` holds, by name."""
+    import torch
+
+    def like(value: Any) -> tuple[tuple[int, ...], np.dtype]:
+        return tuple(value.shape), np.dtype(value.dtype)
+
+    layout: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    for c, part in enumerate(parts):
+        prefix = f"part{c}." if c else ""
+        arrays: dict[str, np.ndarray] = {}
+        _encode_part(part, prefix, arrays)
+        layout.update({name: like(array) for name, array in arrays.items()})
+        sim = part.sim  # a built env has observed nothing yet
+        layout[f"{prefix}sim.observations"] = (
+            (sim.n_forests, part.n_drones, *part.observation_space.shape),
+            np.dtype(part.observation_space.dtype),
+        )
+    numpy_state: tuple[Any, ...] = np.random.get_state()  # type: ignore[assignment]
+    layout["numpy_keys"] = like(np.asarray(numpy_state[1]))
+    layout["torch_rng"] = like(torch.get_rng_state().numpy())
+    lstm = getattr(model, "_last_lstm_states", None)
+    if lstm is not None:
+        for name, (hidden, cell) in zip(("pi", "vf"), (lstm.pi, lstm.vf), strict=True):
+            layout[f"lstm_{name}_hidden"] = (tuple(hidden.shape), np.dtype(np.float32))
+            layout[f"lstm_{name}_cell"] = (tuple(cell.shape), np.dtype(np.float32))
+    normalizer = reward_normalizer_of(model)
+    if normalizer is not None:
+        layout["reward_rms_mean"], layout["reward_rms_var"] = like(normalizer.ret_rms.mean), like(normalizer.ret_rms.var)
+        layout["reward_rms_count"] = ((), np.dtype(np.float64))
+        layout["reward_returns"] = like(normalizer.returns)
+    return layout
 
 
 def _training_env(model: BaseAlgorithm) -> Any:
@@ -585,15 +848,6 @@ def _encode_part(env: Any, prefix: str, arrays: dict[str, np.ndarray]) -> dict[s
     }
 
 
-def _decode_part(env: Any, saved: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
-    """Put the state :func:`_encode_part` described back into ``env``."""
-    if saved["returns"]["array"] not in arrays or arrays[saved["returns"]["array"]].shape != env._returns.shape:
-        raise ValueError(f"a config's state holds another number of slots than the env's {env.num_envs}")
-    _decode(saved["sim"], env.sim, arrays)
-    env._returns = _decode(saved["returns"], None, arrays)
-    env._component_sums = _decode(saved["component_sums"], None, arrays)
-
-
 def reward_normalizer_of(model: BaseAlgorithm) -> Any:
     """Return the ``VecNormalize`` among the wrappers of ``model``'s env (``normalize_reward``), or ``None``.
 
@@ -606,7 +860,7 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Write what an exact resume needs beyond the model zip, as plain arrays (``.npz``, no pickle), atomically.
 
     That is the state of the training env (a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: its fires,
-    drones, generator and episode sums, the model zip holds the last observations; a
+    drones, generator and episode sums, :data:`STATE_RESTORED`; a
     :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv`: that of each config's), of the random
     generators training draws from (torch's, NumPy's global one, Python's and the action space's), a
     recurrent policy's memory of each slot (RecurrentPPO's LSTM states) and the reward normalization's
@@ -651,64 +905,102 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     atomic_write(path, lambda tmp: np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays))
 
 
+#: The keys of a training state's ``meta``.
+_META_KEYS = frozenset({"n_envs", "sim", "returns", "component_sums", "parts", "numpy", "python", "action_space"})
+
+
 def load_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     """Restore what :func:`save_train_state` wrote into ``model``'s env and the random generators.
 
     The env must be a :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` (or the
     :class:`~sb3_wildfire.envs.mixed.MixedWildfireVecEnv`) of the run's settings; it needs no
-    ``reset()`` afterwards (its fires go on). A damaged file, or one of another env, raises
-    :class:`RunFileError` naming it.
+    ``reset()`` afterwards (its fires go on). Only the state the steps change is restored
+    (:data:`STATE_RESTORED`); what the config sets comes from the env built from the run's ``config.json``.
+    The whole file is checked before anything is restored: each array's shape and dtype from its header
+    against the live env's (so nothing a header declares is allocated), then its values (finite; cells 0, 1
+    or 2; positions and start fires inside the grid; step counts within ``max_cycles``), every generator's
+    state on a fresh generator, and every name (an attribute or an array the env does not have is refused).
+    A file that fails any check raises :class:`RunFileError` naming it, and nothing is changed.
     """
-    import random
-
-    import torch
-
     path = Path(path)
     env = _training_env(model)
     parts = _env_parts(env)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"]))
-            arrays = {name: data[name] for name in data.files if name != "meta"}
-        saved_parts = [meta, *meta.get("parts", [])]
-        if parts is None or meta["n_envs"] != env.num_envs or len(saved_parts) != len(parts):
-            raise ValueError(f"it holds {meta['n_envs']} slots of {len(saved_parts)} config(s), the model's env is {env!r}")
-        for part, saved in zip(parts, saved_parts, strict=True):
-            _decode_part(part, saved, arrays)
-        numpy_name, *numpy_rest = meta["numpy"]
-        numpy_state = (numpy_name, arrays["numpy_keys"], *numpy_rest)
-        python_state = meta["python"]
-        python_state = (python_state[0], tuple(python_state[1]), python_state[2])
-        torch_state = torch.from_numpy(arrays["torch_rng"].copy())
-    except (OSError, ValueError, TypeError, KeyError, AttributeError, EOFError, zipfile.BadZipFile) as error:
+        if parts is None:
+            raise ValueError(f"the model's env is {env!r}, not a wildfire vector env")
+        reader = _read_train_state(model, env, parts, path)
+    except (OSError, ValueError, TypeError, KeyError, AttributeError, EOFError, RuntimeError, zipfile.BadZipFile) as error:
         raise RunFileError(
             f"the training state {str(path)!r} is damaged or not this run's: {type(error).__name__}: {error}"
         ) from None
-    for part in {id(env): env, **{id(part): part for part in parts}}.values():
+    reader.apply()
+    for part in {id(env): env, **{id(part): part for part in parts or []}}.values():
         part._seeds = [None] * part.num_envs  # the generator goes on from its state, not from a seed
         part.reset_infos = [{} for _ in range(part.num_envs)]
         part._actions, part._needs_reset = None, False
-    np.random.set_state(numpy_state)
-    random.setstate(python_state)
-    torch.set_rng_state(torch_state)
-    if meta["action_space"] is not None:
-        model.action_space.seed(0)  # creates its generator, whose state is then replaced
-        model.action_space.np_random.bit_generator.state = meta["action_space"]
-    normalizer = reward_normalizer_of(model)
-    if normalizer is not None and "reward_returns" in arrays:
-        if arrays["reward_returns"].shape != normalizer.returns.shape:
-            raise RunFileError(f"the training state {str(path)!r} holds reward returns of another shape than the env's")
-        normalizer.ret_rms.mean, normalizer.ret_rms.var = arrays["reward_rms_mean"].copy(), arrays["reward_rms_var"].copy()
-        normalizer.ret_rms.count = float(arrays["reward_rms_count"])
-        normalizer.returns = arrays["reward_returns"].copy()
-    lstm = getattr(model, "_last_lstm_states", None)
-    if lstm is not None and "lstm_pi_hidden" in arrays:
-        saved = [arrays[f"lstm_{part}_{kind}"] for part in ("pi", "vf") for kind in ("hidden", "cell")]
-        current = [lstm.pi[0], lstm.pi[1], lstm.vf[0], lstm.vf[1]]
-        if any(array.shape != tuple(tensor.shape) for array, tensor in zip(saved, current, strict=True)):
-            raise RunFileError(f"the training state {str(path)!r} holds LSTM states of another shape than the model's")
-        tensors = [torch.from_numpy(array.copy()).to(tensor.device) for array, tensor in zip(saved, current, strict=True)]
-        model._last_lstm_states = type(lstm)((tensors[0], tensors[1]), (tensors[2], tensors[3]))  # type: ignore[attr-defined]
+
+
+def _read_train_state(model: BaseAlgorithm, env: Any, parts: list[Any], path: Path) -> _StateReader:
+    """Check the training state at ``path`` against ``model`` and its env; return the reader holding its assignments."""
+    layout = _state_layout(env, parts, model)
+
+    def expected(name: str, shape: tuple[int, ...], dtype: np.dtype) -> str | None:
+        if name == "meta":
+            fits = shape == () and dtype.kind == "U" and dtype.itemsize <= _MAX_META_BYTES
+            return None if fits else f"the meta must be one JSON string of at most {_MAX_META_BYTES} bytes"
+        if name in layout and (shape, dtype) != layout[name]:
+            return f"the env's is {layout[name][0]} of {layout[name][1]}"
+        return None  # an array of an attribute that is rebuilt (never read), or unknown (refused below)
+
+    with open_regular(path) as handle:
+        members = check_npz_members(handle, expected)
+        with np.load(handle, allow_pickle=False) as data:
+            if "meta" not in members:
+                raise ValueError("it has no meta")
+            meta = json.loads(str(data["meta"]))
+            if not isinstance(meta, dict) or not set(meta) <= _META_KEYS:
+                raise ValueError(f"its meta must be a JSON object of {sorted(_META_KEYS)}, got {str(meta)[:80]!r}")
+            saved_parts = [meta, *meta.get("parts", [])]
+            if meta.get("n_envs") != env.num_envs or len(saved_parts) != len(parts):
+                raise ValueError(
+                    f"it holds {meta.get('n_envs')!r:.20} slots of {len(saved_parts)} config(s), the model's env "
+                    f"{env.num_envs} of {len(parts)}"
+                )
+            reader = _StateReader(data, layout)
+            for c, (part, saved) in enumerate(zip(parts, saved_parts, strict=True)):
+                reader.part(part, saved, f"part{c}." if c else "")
+            reader.generators(model, meta, parts[0])
+            unknown = sorted(set(members) - reader.read - reader.unread - {"meta"})
+            if unknown:
+                raise ValueError(f"it holds arrays this run's state has not: {unknown[:5]}")
+    return reader
+
+
+def _numpy_state(value: Any, keys: np.ndarray) -> tuple[Any, ...]:
+    """Return NumPy's global generator state from a training state's meta and keys, checked on a fresh generator."""
+    if not isinstance(value, list) or len(value) != 4:
+        raise ValueError("its NumPy generator state (`numpy`, `numpy_keys`) is missing or not [name, pos, has_gauss, gauss]")
+    name, *rest = value
+    state = (name, keys, *rest)
+    try:
+        np.random.RandomState().set_state(state)  # type: ignore[arg-type]  # its parts are checked right here
+    except (TypeError, ValueError, OverflowError) as error:
+        raise ValueError(f"its NumPy generator state is not one: {error}") from None
+    return state
+
+
+def _python_state(value: Any) -> tuple[Any, ...]:
+    """Return Python's generator state from a training state's meta, checked on a fresh generator."""
+    import random
+
+    if not (isinstance(value, list) and len(value) == 3 and isinstance(value[1], list)):
+        raise ValueError("its Python generator state (`python`) is missing or not [version, [internal state], gauss]")
+    state = (value[0], tuple(value[1]), value[2])
+    try:
+        random.Random().setstate(state)
+    except (TypeError, ValueError, OverflowError) as error:
+        raise ValueError(f"its Python generator state is not one: {error}") from None
+    return state
 
 
 # ------------------------------------------------------------------------------ replay buffers
@@ -723,7 +1015,7 @@ def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: in
     """Check a saved replay buffer's content; raise ``ValueError`` naming the array and what is wrong.
 
     The meta (``pos``, ``full``, ``buffer_size``, ``n_envs``) must agree with itself and with the arrays'
-    lengths (the filled rows, the same for every array; the demonstrations one length of their own);
+    lengths (the filled rows, the same for every array; the demonstrations, all five or none, one length of their own);
     actions must be whole numbers in ``[0, n_actions)`` (the env's, by default); observations, rewards
     and flags finite, flags 0 or 1.
     """
@@ -737,6 +1029,9 @@ def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: in
         raise ValueError(f"its meta is inconsistent: {meta}")
     actions = int(drone_action_space().n) if n_actions is None else n_actions
     rows = meta["buffer_size"] if meta["full"] else meta["pos"]
+    demos = sorted(name for name in arrays if name in _DEMO_ARRAYS)
+    if demos and len(demos) != len(_DEMO_ARRAYS):
+        raise ValueError(f"its demonstrations must be all of {list(_DEMO_ARRAYS)} or none, it has only {demos}")
     demo_lengths = {len(array) for name, array in arrays.items() if name in _DEMO_ARRAYS}
     if len(demo_lengths) > 1:
         raise ValueError(f"its demonstrations have different lengths {sorted(demo_lengths)}")
@@ -751,6 +1046,62 @@ def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: in
             raise ValueError(f"its {name} hold values outside the actions 0 to {actions - 1}")
         if name.endswith(("dones", "timeouts")) and not np.all((array == 0) | (array == 1)):
             raise ValueError(f"its {name} hold values other than 0 and 1")
+
+
+#: The most bytes a replay buffer's ``meta`` (JSON: the write position, the sizes) may declare.
+_MAX_BUFFER_META_BYTES = 1 << 20
+#: The most demonstration rows a replay buffer file may hold beyond its ring's rows times its envs.
+_MAX_DEMO_ROWS = 1 << 20
+
+
+def _read_buffer_npz(path: Path, buffer: Any = None) -> tuple[Any, dict[str, np.ndarray]]:
+    """Return the meta and the arrays of a replay buffer ``.npz``, each array's size checked before it is read.
+
+    A member must be the meta (a JSON string) or an array of numbers of :data:`_BUFFER_ARRAYS` or
+    :data:`_DEMO_ARRAYS` (:func:`~sb3_wildfire.common.files.check_npz_members`); the ring's arrays may have
+    at most the meta's ``buffer_size`` rows of its ``n_envs`` slots. With ``buffer`` (the model's), each
+    must also have the model's row shape and at most its rows (the demonstrations at most the ring's rows
+    times its envs, or :data:`_MAX_DEMO_ROWS`). Anything else raises ``ValueError`` naming the array.
+    """
+    known = (*_BUFFER_ARRAYS, *_DEMO_ARRAYS)
+
+    def expected(name: str, shape: tuple[int, ...], dtype: np.dtype) -> str | None:
+        if name == "meta":
+            fits = shape == () and dtype.kind == "U" and dtype.itemsize <= _MAX_BUFFER_META_BYTES
+            return None if fits else f"the meta must be one JSON string of at most {_MAX_BUFFER_META_BYTES} bytes"
+        if name not in known:
+            return f"a replay buffer holds only the meta and {list(known)}"
+        if dtype.kind not in "biuf" or not shape:
+            return "not numbers per row"
+        live = getattr(buffer, name, None) if buffer is not None else None
+        if buffer is None:
+            return None
+        if live is None:
+            return "the model's replay buffer has no such array"
+        rows = len(live) if name in _BUFFER_ARRAYS else max(buffer.buffer_size * buffer.n_envs, _MAX_DEMO_ROWS)
+        if shape[1:] != live.shape[1:] or (name in _DEMO_ARRAYS and shape[0] > rows):
+            return (
+                f"the model's replay buffer holds {'at most ' if name in _DEMO_ARRAYS else ''}{rows} rows of {live.shape[1:]}"
+            )
+        return None  # the ring's rows: at most the meta's, which must be the model's
+
+    with open_regular(path) as handle:
+        members = check_npz_members(handle, expected)
+        with np.load(handle, allow_pickle=False) as data:
+            if "meta" not in members:
+                raise ValueError("it has no meta")
+            meta = json.loads(str(data["meta"]))
+            size, envs = (meta.get("buffer_size"), meta.get("n_envs")) if isinstance(meta, dict) else (None, None)
+            if buffer is not None and (size, envs) != (buffer.buffer_size, buffer.n_envs):
+                raise ValueError(
+                    f"it holds a buffer of {size!r:.20} rows x {envs!r:.20} envs, the model's has "
+                    f"{buffer.buffer_size} x {buffer.n_envs}"
+                )
+            for name, (shape, _) in members.items():
+                if name in _BUFFER_ARRAYS and isinstance(size, int) and (shape[0] > size or shape[1:2] not in ((), (envs,))):
+                    raise ValueError(f"its {name} have {shape[:2]} rows x envs, its meta says at most {size} x {envs}")
+            arrays = {name: data[name] for name in members if name != "meta"}
+    return meta, arrays
 
 
 def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
@@ -778,10 +1129,10 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     A ``.npz`` of :func:`save_replay_buffer` is read with ``allow_pickle=False``; a ``.pkl`` of version
     0.1 is unpickled by :func:`sb3_wildfire.common.safe_pickle.safe_loads`, which refuses anything but
     the buffer's own data types. A file that is damaged, unsafe or of another shape (other env, other
-    ``buffer_size``) raises :class:`RunFileError` naming it.
+    ``buffer_size``) raises :class:`RunFileError` naming it; the size of each array is checked against the
+    model's buffer before it is read (:func:`_read_buffer_npz`).
     """
     import pickle
-    import zipfile
 
     from stable_baselines3.common.buffers import ReplayBuffer
 
@@ -805,12 +1156,10 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         demos = {}
     else:
         try:
-            with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                arrays = {name: data[name] for name in _BUFFER_ARRAYS if name in data.files}
-                demos = {name: data[name] for name in _DEMO_ARRAYS if name in data.files}
+            meta, arrays = _read_buffer_npz(path, buffer)
         except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
             raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
+        demos = {name: arrays.pop(name) for name in _DEMO_ARRAYS if name in arrays}
     n_actions = getattr(getattr(model, "action_space", None), "n", None)
     try:
         check_buffer_content(meta, {**arrays, **demos}, int(n_actions) if n_actions is not None else None)
@@ -854,9 +1203,21 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     Scalars are floats (or ints); the per-fire arrays (:data:`PER_FIRE_KEYS`) are lists. Files written
     before those arrays existed give records without them. A path that is not a regular file (a FIFO, a
     device) raises :class:`~sb3_wildfire.common.files.UnsafeFileError` (a ``ValueError``) without blocking.
+    Each array's size is checked from its header before it is read: numbers, no more bytes than the file
+    holds, and nothing that inflates more than
+    :data:`~sb3_wildfire.common.files.MAX_NPZ_INFLATION` times (:class:`RunFileError` naming the file).
     """
-    with open_regular(path) as handle, np.load(handle, allow_pickle=False) as data:
-        arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
+    try:
+        with open_regular(path) as handle:
+            check_npz_members(handle, lambda name, shape, dtype: None if dtype.kind in "biuf" else "not numbers")
+            with np.load(handle, allow_pickle=False) as data:
+                arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
+    except (zipfile.BadZipFile, EOFError) as error:
+        raise RunFileError(f"the evaluations {str(path)!r} are damaged: {type(error).__name__}: {error}") from None
+    except ValueError as error:
+        if isinstance(error, (RunFileError, UnsafeFileError)):
+            raise
+        raise RunFileError(f"the evaluations {str(path)!r} are damaged: {error}") from None
     check_evaluations_content(arrays)
     n = len(arrays["timesteps"])
     return [{key: a[i].tolist() if a.ndim > 1 else a[i].item() for key, a in arrays.items()} for i in range(n)]

@@ -16,7 +16,7 @@ import shutil
 import signal
 import time
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -33,8 +33,10 @@ from sb3_wildfire.runs import (
     LOCK,
     Checkpoint,
     RunConfig,
+    RunFileError,
     check_folder_name,
     check_run_subfolders,
+    fall_back_from,
     from_json,
     holds_nothing_saved,
     json_ready,
@@ -324,7 +326,7 @@ def train(
             raise FileExistsError(f"run folder {str(run_dir)!r} already exists; choose another name or --resume it")
         remove_run_temporaries(run_dir)
         try:
-            model = _build(run_dir, record, None, verbose, device)
+            model, _ = _build(run_dir, record, None, verbose, device)
         except BaseException as error:
             shutil.rmtree(run_dir, ignore_errors=True)  # the run never started: no folder is left behind
             if isinstance(error, (ValueError, TypeError, RuntimeError, AssertionError, IndexError)):
@@ -366,12 +368,14 @@ def resume(
     A ``total_timesteps`` other than the run's extends (or shortens) it and keeps its exploration schedule:
     epsilon decays over the same timesteps as before, so a finished run goes on at its final epsilon.
     ``config.json`` records each resume (from which step, to which total), and is rewritten only once the
-    checkpoint has loaded. Evaluations go on in ``eval/evaluations.npz`` on the run's grid of multiples of
+    checkpoint has loaded and training has started (a resume that fails before is not recorded).
+    Evaluations go on in ``eval/evaluations.npz`` on the run's grid of multiples of
     ``eval_freq``, those past the checkpoint set aside in ``eval/set_aside/``, and ``eval/best_model.zip`` is
     replaced only by a better one (see :class:`~sb3_wildfire.callbacks.WildfireEvalCallback`). A damaged
-    newest checkpoint is skipped for the one before, with a warning; a checkpoint without a replay buffer
-    resumes with an empty one, with a warning. A run folder another process is training or resuming is
-    refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
+    newest checkpoint is skipped for the one before, with a warning; so is one whose training state or replay
+    buffer does not load (set aside, with a warning naming it: see :func:`~sb3_wildfire.runs.fall_back_from`);
+    a checkpoint without a replay buffer resumes with an empty one, with a warning. A run folder another
+    process is training or resuming is refused (:class:`~sb3_wildfire.common.files.FolderInUseError`).
 
     A run stopped before its first checkpoint (killed; or with ``checkpoint_freq=0``, before its end) has
     no model to go on from: it starts again from step 0 with its ``config.json``, with a warning, and the
@@ -394,7 +398,7 @@ def resume(
         if checkpoint is None and config.init_model is not None:  # started again from step 0: from the same file
             path, sha256 = config.init_model["path"], config.init_model["sha256"]
             start = (_load_init_model(path, config.algo, device, sha256=sha256)[0], path)
-        model = _build(run_dir, config, checkpoint, verbose, device)
+        model, checkpoint = _build(run_dir, config, checkpoint, verbose, device)
         if start is not None:
             _start_from(model, *start, reference_config(env_configs(config.env_kwargs)).grid_size)
         if checkpoint is None:
@@ -407,15 +411,19 @@ def resume(
         schedule_total = int(getattr(model, "_total_timesteps", 0) or previous_total)
         if checkpoint is not None and config.total_timesteps != schedule_total:  # a new model learns to the total
             _keep_exploration_schedule(model, schedule_total, config.total_timesteps)
-        config.resumes.append(
-            {
-                "from_timesteps": checkpoint.timesteps if checkpoint else 0,
-                "total_timesteps": config.total_timesteps,
-                "previous_total": previous_total,
-            }
+        record = {
+            "from_timesteps": checkpoint.timesteps if checkpoint else 0,
+            "total_timesteps": config.total_timesteps,
+            "previous_total": previous_total,
+        }
+
+        def record_resume() -> None:  # once training has started: a resume that fails before is not recorded
+            config.resumes.append(record)
+            write_run_config(run_dir, config)
+
+        return _learn(
+            model, run_dir, config, checkpoint, progress_bar, threads, (verbose, log_interval), callbacks, record_resume
         )
-        write_run_config(run_dir, config)
-        return _learn(model, run_dir, config, checkpoint, progress_bar, threads, (verbose, log_interval), callbacks)
 
 
 def _load_init_model(
@@ -435,14 +443,17 @@ def _load_init_model(
     if not path.is_file():
         reason = "is not a file" if os.path.lexists(path) else "does not exist"
         raise FileNotFoundError(f"`init_model` must be a model file saved by SB3 (a .zip), got {str(path)!r}, which {reason}")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    try:
+        file_algo = algo_of_model_file(path)  # a zip of SB3's entries, checked before a byte of it is hashed
+    except ModelFileError as error:
+        raise ModelFileError(f"`init_model`: {error}") from None
+    digest = _sha256(path)
     if sha256 is not None and digest != sha256:
         raise ValueError(
             f"`init_model` {str(path)!r} has changed since the run started from it: its sha256 is {digest}, "
             f"the run's {CONFIG} records {sha256}"
         )
     try:
-        file_algo = algo_of_model_file(path)
         model = load_model(path, algo=file_algo, device=device)
     except ModelFileError as error:
         raise ModelFileError(f"`init_model`: {error}") from None
@@ -452,6 +463,15 @@ def _load_init_model(
             f"`init_model` must be a model of {sorted(family)} for a run of {algo!r}, got a {file_algo!r} model: {str(path)!r}"
         )
     return model, {"path": os.path.abspath(path), "sha256": digest}
+
+
+def _sha256(path: Path) -> str:
+    """Return the sha256 of the file at ``path``, read in chunks of 1 MiB."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def _start_from(model: BaseAlgorithm, init: BaseAlgorithm, init_model: str, grid_size: int) -> None:
@@ -539,8 +559,12 @@ def _keep_exploration_schedule(model: BaseAlgorithm, previous_total: int, total:
 
 def _build(
     run_dir: Path, config: RunConfig, checkpoint: Checkpoint | None, verbose: int, device: str = "cpu"
-) -> BaseAlgorithm:
-    """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; write nothing."""
+) -> tuple[BaseAlgorithm, Checkpoint | None]:
+    """Build the model of a new run, or load it (and its replay buffer) from ``checkpoint``; return it and the checkpoint.
+
+    Nothing is written, but for a checkpoint whose training state or replay buffer does not load: it is set
+    aside and the checkpoint :func:`~sb3_wildfire.runs.fall_back_from` names is loaded instead (the one returned).
+    """
     from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
     from sb3_wildfire.algos import ALGORITHMS  # not at the top: `train.ALGORITHMS` is version 0.1's name list
@@ -566,14 +590,19 @@ def _build(
             device=device,
             force_reset=not exact,
         )
-        if exact:
-            load_train_state(model, checkpoint.state_file)  # type: ignore[arg-type]
-        else:  # a checkpoint of an older version: fresh fires
-            model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
-        if isinstance(model, OffPolicyAlgorithm):
-            if checkpoint.buffer_file is not None:
+        damaged = checkpoint.state_file  # the file loading, set aside if it does not load
+        try:
+            if exact:
+                load_train_state(model, checkpoint.state_file)  # type: ignore[arg-type]
+            else:  # a checkpoint of an older version: fresh fires
+                model.set_random_seed(seed + start_steps)  # load() re-seeded everything with the run's own seed
+            if isinstance(model, OffPolicyAlgorithm) and checkpoint.buffer_file is not None:
+                damaged = checkpoint.buffer_file
                 load_replay_buffer(model, checkpoint.buffer_file)
-            else:
+        except RunFileError as error:
+            return _build(run_dir, config, fall_back_from(run_dir, checkpoint, damaged, error), verbose, device)
+        if isinstance(model, OffPolicyAlgorithm):
+            if checkpoint.buffer_file is None:
                 warnings.warn(
                     f"{checkpoint.model_file.name} has no replay buffer beside it: resuming with an empty one",
                     UserWarning,
@@ -584,7 +613,7 @@ def _build(
     # every later file records its algo and env (a mix: its largest grid's config, the units the model observes in)
     configs = env_configs(env_kwargs)
     stamp_model(model, dataclasses.asdict(reference_config(configs)), algo, configs)
-    return model
+    return model, checkpoint
 
 
 def _learn(
@@ -596,8 +625,11 @@ def _learn(
     threads: int,
     display: tuple[int, int],
     callbacks: list[BaseCallback] | None,
+    on_start: Callable[[], None] | None = None,
 ) -> tuple[BaseAlgorithm, Path]:
     """Train ``model`` to the run's total with its checkpoints and evaluations; write the final model.
+
+    ``on_start`` is called once training has started (every callback set up), before the first step.
 
     ``display`` is ``(verbose, log_interval)``: SB3's console table every ``log_interval`` fires (an
     off-policy algorithm counts one episode per drone, so ``log_interval * n_drones`` of them; an on-policy
@@ -607,7 +639,12 @@ def _learn(
     import torch
     from stable_baselines3.common.callbacks import CallbackList
 
-    from sb3_wildfire.callbacks.checkpoint import RunCheckpointCallback, StopOnSignalCallback, UpdateInterrupted
+    from sb3_wildfire.callbacks.checkpoint import (
+        CallOnTrainingStart,
+        RunCheckpointCallback,
+        StopOnSignalCallback,
+        UpdateInterrupted,
+    )
     from sb3_wildfire.callbacks.evaluation import WildfireEvalCallback
     from sb3_wildfire.callbacks.hparams import WildfireHParamsCallback, run_hparams
     from sb3_wildfire.callbacks.metrics import WildfireMetricsCallback
@@ -618,6 +655,8 @@ def _learn(
     fires_before = checkpoint.fires if checkpoint else 0
     metrics = WildfireMetricsCallback(start_fire=fires_before, verbose=1 if verbose >= 2 else 0)
     callback_list: list[BaseCallback] = [metrics, WildfireHParamsCallback(hparams=run_hparams(config))]
+    if on_start is not None:
+        callback_list.insert(0, CallOnTrainingStart(action=on_start))
     if config.checkpoint_freq:
         callback_list.append(
             RunCheckpointCallback(run_dir=run_dir, save_freq=config.checkpoint_freq, fires=lambda: metrics.n_fires, keep=keep)
@@ -640,6 +679,8 @@ def _learn(
     with _signals_stop() as flag:
         stop = StopOnSignalCallback(flag=flag, run_dir=run_dir, fires=lambda: metrics.n_fires, keep=keep)
         interrupted = False
+        if remaining <= 0 and on_start is not None:
+            on_start()  # nothing to train: the resume goes straight to the final model
         if remaining > 0:
             try:
                 model.learn(

@@ -107,8 +107,9 @@ def test_a_crafted_replay_buffer_is_refused_on_resume(tmp_path):
     marker = tmp_path / "pwned"
     npz.with_suffix(".pkl").write_bytes(pickle.dumps(_Payload(marker)))
     npz.unlink()
-    assert main(["train", "--resume", str(run), "--timesteps", "300", "--quiet"]) == 2
-    assert not marker.exists()
+    with pytest.warns(UserWarning, match=r"refusing to load the replay buffer .*: resuming from the checkpoint before"):
+        assert main(["train", "--resume", str(run), "--timesteps", "300", "--quiet"]) == 0  # set aside, as a damaged one
+    assert not marker.exists() and npz.with_suffix(".pkl.damaged-1").exists()
 
 
 def test_the_replay_buffer_round_trips_without_pickle(tmp_path):

@@ -18,10 +18,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 __all__ = [
+    "MAX_NPZ_INFLATION",
     "FolderInUseError",
     "UnsafeFileError",
     "atomic_write",
+    "check_npz_members",
     "held_lock",
     "is_regular_file",
     "is_temporary",
@@ -74,6 +78,8 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
     one. If ``write`` fails, the temporary file is removed and ``path`` is left as it was. The temporary is
     created exclusively under an unpredictable name (:func:`temporary_path`); one left by a kill is removed
     by :func:`remove_temporaries` when the run or sweep starts again.
+    An ``OSError`` that names no file (a full disk: ``[Errno 28] No space left on device``) is raised again
+    naming ``path``.
     """
     path = Path(path)
     tmp = temporary_path(path)
@@ -85,6 +91,11 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
             os.fchmod(handle.fileno(), 0o666 & ~_umask())
             os.fsync(handle.fileno())
         os.replace(tmp, path)
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        if error.filename is None:
+            raise OSError(error.errno, error.strerror or str(error), str(path)) from error
+        raise
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
@@ -228,3 +239,63 @@ def set_aside(path: str | os.PathLike) -> Path:
     )
     os.replace(path, kept)
     return kept
+
+
+#: The most a member of an ``.npz`` above :data:`_SMALL_MEMBER` bytes may inflate (its declared size over its
+#: compressed size): ``np.savez`` stores arrays uncompressed, and a zip bomb's members inflate a thousandfold.
+MAX_NPZ_INFLATION = 50
+#: Members up to this many bytes may inflate any amount (a small array of zeros compresses well).
+_SMALL_MEMBER = 1 << 20
+
+
+def check_npz_members(
+    handle: IO[bytes], limit: Callable[[str, tuple[int, ...], np.dtype], str | None]
+) -> dict[str, tuple[tuple[int, ...], np.dtype]]:
+    """Return the shape and dtype of each array of the ``.npz`` open in ``handle``, having read none of them.
+
+    Only the zip's directory and each member's ``.npy`` header are read, so nothing is inflated or allocated
+    by what a file declares. Refused, with a ``ValueError`` naming the member: a member that is not
+    ``NAME.npy``; one that would inflate more than :data:`MAX_NPZ_INFLATION` times; one whose header is not
+    an ``.npy`` header of version 1 or 2, or is of objects (they need pickle); one whose header declares more
+    bytes (its shape times its item size) than the member holds; and one that ``limit(name, shape, dtype)``
+    refuses: it returns ``None`` for an array the caller expects, or says what is wrong (an unknown name, a
+    shape or a dtype the live env or buffer does not have, more bytes than it could hold). ``handle`` is
+    left at its start, for ``np.load``.
+    """
+    import zipfile
+
+    found: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+    try:
+        with zipfile.ZipFile(handle) as archive:
+            for info in archive.infolist():
+                name = info.filename.removesuffix(".npy")
+                if name == info.filename or name in found:
+                    raise ValueError(f"its member {info.filename!r:.80} is not one .npy array")
+                if info.file_size > _SMALL_MEMBER and info.file_size > MAX_NPZ_INFLATION * max(info.compress_size, 1):
+                    raise ValueError(
+                        f"its member {name!r:.80} would inflate {info.compress_size} bytes to {info.file_size} "
+                        f"(more than {MAX_NPZ_INFLATION} times)"
+                    )
+                with archive.open(info) as member:
+                    version = np.lib.format.read_magic(member)
+                    if version == (1, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+                    elif version == (2, 0):
+                        shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+                    else:
+                        raise ValueError(f"its member {name!r:.80} is an .npy of version {version}, not 1.0 or 2.0")
+                    header = member.tell()
+                if dtype.hasobject:
+                    raise ValueError(f"its member {name!r:.80} holds Python objects (dtype {dtype}), which need pickle")
+                declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                if declared > info.file_size - header:
+                    raise ValueError(
+                        f"its member {name!r:.80} declares {shape} of {dtype} ({declared} bytes) in {info.file_size} bytes"
+                    )
+                problem = limit(name, tuple(shape), dtype)
+                if problem is not None:
+                    raise ValueError(f"its member {name!r:.80} ({shape} of {dtype}): {problem}")
+                found[name] = (tuple(shape), dtype)
+    finally:
+        handle.seek(0)
+    return found
