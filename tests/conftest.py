@@ -2,8 +2,15 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import io
 import json
 import os
+import signal
+import subprocess
+import traceback
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -32,6 +39,80 @@ def _one_torch_thread():
     if torch is not None:
         torch.set_num_threads(1)
     yield
+
+
+#: The warning filters of a fresh ``python`` process (no ``-W``, no ``PYTHONWARNINGS``), newest first.
+PROCESS_WARNING_FILTERS = (
+    ("default", DeprecationWarning, "__main__"),
+    ("ignore", DeprecationWarning, None),
+    ("ignore", PendingDeprecationWarning, None),
+    ("ignore", ImportWarning, None),
+    ("ignore", ResourceWarning, None),
+)
+
+
+def _print_warning(stream, message, category, filename, lineno, file=None, line=None):
+    stream.write(warnings.formatwarning(message, category, filename, lineno, line))
+
+
+class CommandTimeout(BaseException):
+    """An in-process command ran past its time (a ``BaseException``: no handler of the command's may swallow it)."""
+
+
+def _time_out(signum, frame):
+    raise CommandTimeout("the command ran past its timeout")
+
+
+def run_cli(*args, cwd, check: bool = True, show_warnings: bool = False, timeout: int = 600) -> subprocess.CompletedProcess:
+    """Run ``sb3-wildfire ARGS`` in this process from the folder ``cwd``, as ``python -m sb3_wildfire.cli`` would.
+
+    Return what ``subprocess.run`` would: the exit status (argparse's usage errors included), stdout and stderr,
+    where an uncaught exception is a traceback and exit 1, and warnings are printed as a fresh interpreter's
+    filters print them; UserWarnings are left out unless ``show_warnings`` (a subprocess's ``-W
+    ignore::UserWarning``). With ``check``, a non-zero exit raises ``AssertionError`` with both streams. A command
+    still running after ``timeout`` seconds is stopped by ``SIGALRM`` (:class:`CommandTimeout`), as by
+    ``subprocess.run``'s ``timeout``. Torch's thread count is restored after the command.
+
+    This spares each command the seconds of importing torch and SB3 again; the process boundary itself (the
+    entry points, signals) is tested in processes of its own.
+    """
+    from sb3_wildfire.cli import main
+
+    argv = [str(arg) for arg in args]
+    stdout, stderr = io.StringIO(), io.StringIO()
+    threads = torch.get_num_threads() if torch is not None else None
+    with (
+        contextlib.chdir(cwd),
+        contextlib.redirect_stdout(stdout),
+        contextlib.redirect_stderr(stderr),
+        warnings.catch_warnings(),
+    ):
+        warnings.resetwarnings()
+        for action, category, module in reversed(PROCESS_WARNING_FILTERS):
+            warnings.filterwarnings(action, category=category, module=module or "")
+        if not show_warnings:
+            warnings.simplefilter("ignore", UserWarning)
+        warnings.showwarning = functools.partial(_print_warning, stderr)
+        previous_alarm = signal.signal(signal.SIGALRM, _time_out)
+        signal.alarm(timeout)
+        try:
+            returncode = main(argv)
+        except SystemExit as stop:  # argparse's usage errors, --help and --version
+            returncode = stop.code if isinstance(stop.code, int) else 0 if stop.code is None else 1
+            if isinstance(stop.code, str):
+                print(stop.code, file=stderr)
+        except Exception:  # what the interpreter prints of an uncaught exception
+            traceback.print_exc(file=stderr)
+            returncode = 1
+        finally:
+            signal.alarm(0)
+            signal.signal(signal.SIGALRM, previous_alarm)
+            if threads is not None:
+                torch.set_num_threads(threads)
+    result = subprocess.CompletedProcess(["sb3-wildfire", *argv], returncode, stdout.getvalue(), stderr.getvalue())
+    if check and result.returncode != 0:
+        raise AssertionError(f"exit {result.returncode}\n{result.stdout}\n{result.stderr}")
+    return result
 
 
 def tiny_run(output, **kwargs):

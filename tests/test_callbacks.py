@@ -14,6 +14,9 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from sb3_wildfire import make_vec_env
 
 TINY = {"grid_size": 8, "max_cycles": 60}
+#: Over the tuned preset, for runs whose records are tested, not their learning (its 512-256 network on batches of
+#: 512 is most of a short run's time)
+SMALL_LEARNER = {"batch_size": 64, "policy_kwargs": {"net_arch": [64]}}
 pytestmark = pytest.mark.filterwarnings("ignore:`max_cycles`")
 
 
@@ -159,27 +162,36 @@ def test_render_callback_names_the_missing_extra(monkeypatch):
         RenderEpisodeCallback(mode="gif")
 
 
-def test_rl_zoo3_plots_read_our_evaluations(tmp_path):
-    """rl-zoo3's own all_plots script reads an evaluations.npz of a run, in rl-zoo3's folder layout."""
-    import os
+def test_rl_zoo3_plots_read_our_evaluations(tmp_path, monkeypatch, capsys):
+    """rl-zoo3's own all_plots script reads an evaluations.npz of a run, in rl-zoo3's folder layout.
+
+    The script's function runs in this process, as ``python -m rl_zoo3.plots.all_plots`` would run it.
+    """
     import shutil
-    import subprocess
 
     pytest.importorskip("seaborn")
     pytest.importorskip("pytablewriter")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+    from rl_zoo3.plots.all_plots import all_plots
+
     from tests.conftest import tiny_run
 
     _, run_dir = tiny_run(tmp_path / "runs", total_timesteps=400, eval_freq=100, eval_episodes=3)
     logs = tmp_path / "logs" / "dqn" / "Wildfire-v0_1"
     logs.mkdir(parents=True)
     shutil.copy(run_dir / "eval" / "evaluations.npz", logs / "evaluations.npz")
-    result = subprocess.run(
-        [sys.executable, "-m", "rl_zoo3.plots.all_plots", "-a", "dqn", "-e", "Wildfire-v0", "-f", "logs", "--no-display",
-         "-o", "table"],
-        cwd=tmp_path, env={**os.environ, "MPLBACKEND": "Agg"}, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr
-    assert "Wildfire-v0" in result.stdout and (tmp_path / "table.pkl").is_file()
+    monkeypatch.chdir(tmp_path)
+    argv = ["all_plots", "-a", "dqn", "-e", "Wildfire-v0", "-f", "logs", "--no-display", "-o", "table"]
+    monkeypatch.setattr(sys, "argv", argv)
+    capsys.readouterr()
+    try:
+        all_plots()
+    finally:
+        plt.close("all")
+    assert "Wildfire-v0" in capsys.readouterr().out and (tmp_path / "table.pkl").is_file()
 
 
 def hparams_of(folder):
@@ -280,7 +292,7 @@ def test_train_records_hparams_once_and_training_seconds_over_a_resume(tmp_path)
     common = {"threads": 1, "verbose": 0}
     _, run_dir = train(
         n_envs=1, total_timesteps=400, env_kwargs=TINY, output=tmp_path, checkpoint_freq=200, eval_freq=200,
-        eval_episodes=2, hyperparams={"buffer_size": 1_000, "learning_starts": 100}, **common,
+        eval_episodes=2, hyperparams={"buffer_size": 1_000, "learning_starts": 100, **SMALL_LEARNER}, **common,
     )  # fmt: skip
     resume(run_dir, total_timesteps=800, **common)
     hparams, n_written = hparams_of(run_dir / "tb")

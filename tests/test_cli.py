@@ -1,4 +1,9 @@
-"""The ``sb3-wildfire`` command, through subprocess as a user runs it."""
+"""The ``sb3-wildfire`` command: each command run in this process (``conftest.run_cli``), the entry points as a user runs them.
+
+``run_cli`` gives what a subprocess would (exit status, stdout, stderr, tracebacks, warnings) without importing
+torch and SB3 again for each command; the last tests run the installed ``sb3-wildfire`` and ``python -m
+sb3_wildfire.cli`` in their own processes, where the exit status crosses a process boundary.
+"""
 
 from __future__ import annotations
 
@@ -11,25 +16,17 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import rewritten_model
+from tests.conftest import rewritten_model, run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY_FLAGS = ["--grid-size", "8", "--max-cycles", "60"]
+#: Over the tuned preset: a small replay memory, batches of 64 and a 64-unit network. The preset's batches of 512
+#: on a 512-256 network are most of a tiny run's time; this learner still shortens the fires (62 in the 3,000
+#: timesteps of the log-interval test, against 20 for an 8-unit one), which that test needs.
+TINY_LEARNER = '{"learning_starts": 100, "buffer_size": 5000, "batch_size": 64, "policy_kwargs": {"net_arch": [64]}}'
 
 
-def cli(*args, cwd, check=True):
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", *map(str, args)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    if check and result.returncode != 0:
-        raise AssertionError(f"exit {result.returncode}\n{result.stdout}\n{result.stderr}")
-    return result
+cli = run_cli  # each command in this process, as main(argv)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +45,7 @@ def trained_run(tmp_path_factory):
         "--checkpoint-freq",
         "1000",
         "--hyperparams",
-        '{"learning_starts": 100, "buffer_size": 5000}',
+        TINY_LEARNER,
         *TINY_FLAGS,
         cwd=folder,
     )
@@ -144,7 +141,7 @@ def test_bad_inputs_get_clear_errors(trained_run, tmp_path):
 
 
 def test_bench_prints_figures(tmp_path):
-    result = cli("bench", "--seconds", "0.2", "--dqn-timesteps", "2000", cwd=tmp_path)
+    result = cli("bench", "--seconds", "0.05", "--dqn-timesteps", "1000", cwd=tmp_path)  # 1000: the fewest it takes
     assert re.search(r"^\s+64\s+320\s+[\d,]+$", result.stdout, re.MULTILINE), result.stdout
     assert "slot-steps/s" in result.stdout and "share in the env" in result.stdout
     assert list(tmp_path.iterdir()) == []  # a benchmark writes no files
@@ -199,39 +196,13 @@ def test_a_model_of_another_env_of_the_same_shapes_is_refused_or_warned_naming_b
     model = run_dir / "final_model.zip"
     refused = cli("evaluate", model, "--episodes", "2", "--no-log-temperature", cwd=folder, check=False)
     _one_line_error(refused, "does not fit this env", "`log_temperature`=True there, False here")
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}  # the warnings shown, unlike cli()
-    warned = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sb3_wildfire.cli",
-            "evaluate",
-            str(model),
-            "--episodes",
-            "2",
-            "--grid-size",
-            "12",
-            "--n-drones",
-            "3",
-            "--json",
-        ],
-        cwd=folder,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
+    warned = cli(
+        "evaluate", model, "--episodes", "2", "--grid-size", "12", "--n-drones", "3", "--json", cwd=folder, show_warnings=True
     )
     assert warned.returncode == 0, warned.stderr
     assert "`grid_size`=8 there, 12 here" in warned.stderr and "`n_drones`=5 there, 3 here" in warned.stderr
     assert "measure transfer" in warned.stderr
-    same = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", str(model), "--episodes", "2", "--ignition-rate", "0.4"],
-        cwd=folder,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    same = cli("evaluate", model, "--episodes", "2", "--ignition-rate", "0.4", cwd=folder, show_warnings=True)
     assert same.returncode == 0 and "trained on another env" not in same.stderr  # the fire's dynamics are the evaluation's
 
 
@@ -297,7 +268,7 @@ def test_train_prints_a_table_every_log_interval_fires_and_quiet_prints_the_fold
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
     common = ["train", "--timesteps", "3000", "--n-envs", "2", "--eval-freq", "1500", "--eval-episodes", "2"]
-    common += ["--checkpoint-freq", "0", "--hyperparams", '{"learning_starts": 100, "buffer_size": 5000}', *TINY_FLAGS]
+    common += ["--checkpoint-freq", "0", "--hyperparams", TINY_LEARNER, *TINY_FLAGS]
     result = cli(*common, "--log-interval", "20", "--no-progress-bar", cwd=tmp_path)
     run_dir = tmp_path / result.stdout.strip().splitlines()[-1]
     (events,) = list((run_dir / "tb").rglob("events.out.tfevents.*"))
@@ -349,19 +320,12 @@ def _model_with_record(tmp_path, env_kwargs):
 
 def test_a_model_record_cannot_make_evaluate_or_render_endless(tmp_path):
     crafted = _model_with_record(tmp_path, {"max_cycles": 10**18, "burnout_rate": 0.0})  # fires that never end
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
     for command in (
         ["evaluate", crafted, "--episodes", "1"],
         ["render", crafted, "--output", tmp_path / "fire.gif"],
     ):
-        result = subprocess.run(  # a generous timeout: before the bound, these never finished
-            [sys.executable, "-m", "sb3_wildfire.cli", *map(str, command)],
-            cwd=tmp_path,
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-        )
+        # a generous timeout: before the bound, these never finished
+        result = cli(*command, cwd=tmp_path, check=False, timeout=300)
         assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
         assert "`max_cycles` must be in [1, 10000], got 1000000000000000000" in result.stderr
     assert not (tmp_path / "fire.gif").exists()
@@ -423,3 +387,23 @@ def test_negative_numbers_in_exponent_form_and_minus_infinity_are_values(tmp_pat
     assert args.stop_score == float("-inf") and args.wind_direction == -100.0
     args = _parser().parse_args(["train", "--stop-score", "-1.5E-3"])
     assert args.stop_score == -1.5e-3
+
+
+# ------------------------------------------------------------ the entry points, in processes of their own
+def test_the_installed_command_and_python_m_exit_with_mains_status(tmp_path):
+    """`sb3-wildfire` (the console script pip writes) and `python -m sb3_wildfire.cli` pass main's status to the shell."""
+    script = Path(sys.executable).with_name("sb3-wildfire")
+    assert script.is_file(), f"{script} is missing: install the package (pip install -e .)"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore::UserWarning"}
+
+    def run(*command):
+        return subprocess.run(list(map(str, command)), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+
+    for entry in ([script], [sys.executable, "-m", "sb3_wildfire.cli"]):
+        version = run(*entry, "--version")
+        assert version.returncode == 0 and re.fullmatch(r"sb3-wildfire \d+\.\d+\.\d+\S*\n", version.stdout), version
+        usage = run(*entry, "train", "--timesteps", "0")  # argparse's exit
+        assert usage.returncode == 2 and "argument --timesteps: must be >= 1, got 0" in usage.stderr
+    missing = run(script, "evaluate", tmp_path / "missing.zip")  # main's returned 2, after torch's import
+    assert missing.returncode == 2 and "does not exist" in missing.stderr and "Traceback" not in missing.stderr
+    assert not list(tmp_path.iterdir())

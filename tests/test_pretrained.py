@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 from stable_baselines3 import DQN
 
 from sb3_wildfire import pretrained_model_path
 from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.pretrained import pretrained_info
+from tests.conftest import run_cli
 
 
 def test_the_pretrained_model_loads_and_puts_out_fires():
@@ -25,32 +24,14 @@ def test_the_pretrained_model_loads_and_puts_out_fires():
 
 
 def test_cli_evaluate_and_render_pretrained(tmp_path):
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--pretrained", "--episodes", "20", "--json"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_cli("evaluate", "--pretrained", "--episodes", "20", "--json", cwd=tmp_path, check=False, show_warnings=True)
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["episodes"] == 20
     gif = tmp_path / "fire.gif"
-    result = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", "render", "--pretrained", "--output", gif],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_cli("render", "--pretrained", "--output", gif, cwd=tmp_path, check=False, show_warnings=True)
     assert result.returncode == 0, result.stderr
     assert gif.read_bytes()[:3] == b"GIF"
-    both = subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--pretrained", str(gif)],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    both = run_cli("evaluate", "--pretrained", gif, cwd=tmp_path, check=False, show_warnings=True)
     assert both.returncode == 2 and "either MODEL or --pretrained" in both.stderr
 
 
@@ -78,8 +59,8 @@ def test_no_model_is_shipped_for_other_scenarios():
 
 def test_cli_pretrained_follows_the_scenario(tmp_path):
     def run(*args):
-        command = [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--pretrained", "--episodes", "4", "--json", *args]
-        return subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        command = ["evaluate", "--pretrained", "--episodes", "4", "--json", *args]
+        return run_cli(*command, cwd=tmp_path, check=False, show_warnings=True)
 
     hardest = run("--scenario", "spetses")
     assert hardest.returncode == 0, hardest.stderr
@@ -116,10 +97,9 @@ def test_the_universal_model_acts_on_every_grid_and_team():
     assert small.mean_score > 0.8 and large.mean_score > 0.8  # no drones: about 0.5 and 0.2
 
 
-def test_cli_pretrained_takes_a_name():
+def test_cli_pretrained_takes_a_name(tmp_path):
     def run(*args):
-        command = [sys.executable, "-m", "sb3_wildfire.cli", "evaluate", "--episodes", "2", "--json", *args]
-        return subprocess.run(command, capture_output=True, text=True, timeout=300)
+        return run_cli("evaluate", "--episodes", "2", "--json", *args, cwd=tmp_path, check=False, show_warnings=True)
 
     universal = run("--pretrained", "universal", "--grid-size", "16", "--n-drones", "2")
     assert universal.returncode == 0, universal.stderr
