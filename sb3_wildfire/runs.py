@@ -398,7 +398,7 @@ def _damaged_buffer(path: Path) -> str | None:
     try:
         meta, arrays = _read_buffer_npz(path)
         check_buffer_content(meta, arrays)
-    except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
+    except (OSError, ValueError, TypeError, KeyError, EOFError, RecursionError, zipfile.BadZipFile) as error:
         return f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
     return None
 
@@ -1157,7 +1157,7 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     else:
         try:
             meta, arrays = _read_buffer_npz(path, buffer)
-        except (OSError, ValueError, TypeError, KeyError, EOFError, zipfile.BadZipFile) as error:
+        except (OSError, ValueError, TypeError, KeyError, EOFError, RecursionError, zipfile.BadZipFile) as error:
             raise RunFileError(f"the replay buffer {str(path)!r} is damaged: {type(error).__name__}: {error}") from None
         demos = {name: arrays.pop(name) for name in _DEMO_ARRAYS if name in arrays}
     n_actions = getattr(getattr(model, "action_space", None), "n", None)

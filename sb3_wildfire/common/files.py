@@ -93,7 +93,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[Path], Any]) -> Path:
         os.replace(tmp, path)
     except OSError as error:
         tmp.unlink(missing_ok=True)
-        if error.filename is None:
+        if error.filename is None and error.errno is not None:
             raise OSError(error.errno, error.strerror or str(error), str(path)) from error
         raise
     except BaseException:
@@ -263,6 +263,7 @@ def check_npz_members(
     left at its start, for ``np.load``.
     """
     import zipfile
+    import zlib
 
     found: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
     try:
@@ -276,15 +277,23 @@ def check_npz_members(
                         f"its member {name!r:.80} would inflate {info.compress_size} bytes to {info.file_size} "
                         f"(more than {MAX_NPZ_INFLATION} times)"
                     )
-                with archive.open(info) as member:
-                    version = np.lib.format.read_magic(member)
-                    if version == (1, 0):
-                        shape, _, dtype = np.lib.format.read_array_header_1_0(member)
-                    elif version == (2, 0):
-                        shape, _, dtype = np.lib.format.read_array_header_2_0(member)
-                    else:
-                        raise ValueError(f"its member {name!r:.80} is an .npy of version {version}, not 1.0 or 2.0")
-                    header = member.tell()
+                try:
+                    with archive.open(info) as member:
+                        version = np.lib.format.read_magic(member)
+                        if version == (1, 0):
+                            shape, _, dtype = np.lib.format.read_array_header_1_0(member)
+                        elif version == (2, 0):
+                            shape, _, dtype = np.lib.format.read_array_header_2_0(member)
+                        else:
+                            raise ValueError(f"its member {name!r:.80} is an .npy of version {version}, not 1.0 or 2.0")
+                        header = member.tell()
+                except (
+                    NotImplementedError,
+                    RuntimeError,
+                    EOFError,
+                    zlib.error,
+                ) as error:  # a method or encryption zipfile lacks
+                    raise ValueError(f"its member {name!r:.80} cannot be read: {error}") from None
                 if dtype.hasobject:
                     raise ValueError(f"its member {name!r:.80} holds Python objects (dtype {dtype}), which need pickle")
                 declared = int(np.prod(shape, dtype=object)) * dtype.itemsize
