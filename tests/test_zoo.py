@@ -18,6 +18,7 @@ import yaml
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import sb3_wildfire
+import sb3_wildfire.zoo
 from sb3_wildfire.algos import ALGORITHMS, is_guided
 from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -30,6 +31,7 @@ from sb3_wildfire.hyperparams import (
 )
 from sb3_wildfire.torch_layers import ScaledObservation
 from sb3_wildfire.zoo import ParameterSharingVecEnv, TeamDones, parameter_sharing, zoo_name
+from tests.conftest import run_cli
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = sorted((ROOT / "zoo_configs").glob("*.yml"))
@@ -38,18 +40,61 @@ ENV_ID = "sb3_wildfire/Wildfire-v0"
 SMALL = ["--env-kwargs", "grid_size:8", "max_cycles:60"]
 
 
-def zoo(*args, cwd, timeout=600):
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    result = subprocess.run(
-        [sys.executable, "-m", "rl_zoo3.train", *map(str, args)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-    )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+def run_module(module, *args, cwd, check=True) -> subprocess.CompletedProcess:
+    """Run ``python -m MODULE ARGS`` in this process from the folder ``cwd``, warnings ignored.
+
+    Return what ``subprocess.run`` would: the exit status, stdout and stderr (with a ``SystemExit`` message and an
+    uncaught exception's traceback).
+
+    ``sb3_wildfire.zoo`` runs its ``main`` (the module is imported here already: running it again would define its
+    classes twice); rl-zoo3's scripts run through ``runpy``, as ``python -m`` runs them. What a script changes in
+    the process is put back: ``sys.argv``, torch's thread count, and the safe loader's ``yaml.UnsafeLoader``,
+    ``VecNormalize.load`` and rl-zoo3's ``ALGOS`` (:func:`sb3_wildfire.zoo._load_safely`). With ``check``, a
+    non-zero exit raises ``AssertionError`` with the ends of both streams.
+    """
+    import runpy
+    import traceback
+    import warnings
+    from contextlib import chdir, redirect_stderr, redirect_stdout
+    from io import StringIO
+
+    import torch
+    from rl_zoo3 import utils
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    argv = [str(arg) for arg in args]
+    stdout, stderr = StringIO(), StringIO()
+    saved = (sys.argv, torch.get_num_threads(), yaml.UnsafeLoader, VecNormalize.__dict__["load"], dict(utils.ALGOS))
+    with chdir(cwd), redirect_stdout(stdout), redirect_stderr(stderr), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            if module == "sb3_wildfire.zoo":
+                sb3_wildfire.zoo.main(argv)
+            else:
+                sys.argv = [module, *argv]
+                runpy.run_module(module, run_name="__main__", alter_sys=True)
+            returncode = 0
+        except SystemExit as stop:
+            returncode = stop.code if isinstance(stop.code, int) else 0 if stop.code is None else 1
+            if isinstance(stop.code, str):
+                print(stop.code, file=stderr)
+        except Exception:
+            traceback.print_exc(file=stderr)
+            returncode = 1
+        finally:
+            sys.argv, threads, yaml.UnsafeLoader, VecNormalize.load, algos = saved
+            torch.set_num_threads(threads)
+            utils.ALGOS.clear()
+            utils.ALGOS.update(algos)
+    result = subprocess.CompletedProcess([module, *argv], returncode, stdout.getvalue(), stderr.getvalue())
+    if check:
+        assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
     return result
+
+
+def zoo(*args, cwd):
+    """rl-zoo3's train (``python -m rl_zoo3.train ARGS``), in this process."""
+    return run_module("rl_zoo3.train", *args, cwd=cwd)
 
 
 def _block(config):
@@ -358,26 +403,7 @@ def test_rl_zoo3_trains_each_config_and_evaluate_accepts_the_model(algo, tmp_pat
     monitor = load_results(str(run))  # one row per fire of the training forests
     assert len(monitor) > 0 and (monitor["l"] >= 1).all()
     assert monitor["score"].between(0, 1).all()  # every config logs each fire's score
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "sb3_wildfire.cli",
-            "evaluate",
-            model,
-            "--episodes",
-            "6",
-            "--json",
-            "--grid-size",
-            "8",
-            "--max-cycles",
-            "60",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
-    )
+    result = run_cli("evaluate", model, "--episodes", "6", "--json", "--grid-size", "8", "--max-cycles", "60", cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout)["episodes"] == 6
 
@@ -392,7 +418,7 @@ TINY = {
 
 
 def test_rl_zoo3_trains_the_contrib_configs_and_their_models_load_and_score(tmp_path):
-    """rl-zoo3's train on trpo, ars, ppo_lstm and ppo_mask (one process: `python -m sb3_wildfire.zoo train` four times)."""
+    """rl-zoo3's train on trpo, ars, ppo_lstm and ppo_mask (`python -m sb3_wildfire.zoo train`, in this process)."""
     from stable_baselines3.common.monitor import load_results
 
     from sb3_wildfire.evaluation import evaluate
@@ -404,14 +430,8 @@ def test_rl_zoo3_trains_the_contrib_configs_and_their_models_load_and_score(tmp_
          "--eval-episodes", "5", "-f", "logs", "--seed", "0", *SMALL, "--hyperparams", *hyperparams]
         for algo, hyperparams in TINY.items()
     ]  # fmt: skip
-    script = (
-        "import json, sys\nfrom sb3_wildfire.zoo import main\nfor argv in json.loads(sys.argv[1]):\n    main(['train', *argv])"
-    )
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    result = subprocess.run(
-        [sys.executable, "-c", script, json.dumps(runs)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
-    )
-    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    for argv in runs:
+        run_module("sb3_wildfire.zoo", "train", *argv, cwd=tmp_path)
     for algo in TINY:
         run = tmp_path / "logs" / algo / "sb3_wildfire-Wildfire-v0_1"
         assert (run / "evaluations.npz").is_file() and (run / "best_model.zip").is_file(), algo
@@ -524,6 +544,7 @@ huggingface_hub.HfApi = LocalHub
 
 
 def _script(*args, cwd, env=None, timeout=300):
+    """Run ``python -m ARGS`` in a process of its own (with ``env`` over this one's)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore", **(env or {})}
     result = subprocess.run(
         [sys.executable, "-m", *map(str, args)], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
@@ -533,7 +554,10 @@ def _script(*args, cwd, env=None, timeout=300):
 
 
 def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
-    """rl-zoo3's own scripts on a run of its train: enjoy (and its `if done`), the video and the model card."""
+    """rl-zoo3's own scripts on a run of its train: enjoy (and its `if done`), the video and the model card.
+
+    push_to_hub runs in a process of its own, whose ``sitecustomize`` stands in for the Hub before anything imports it.
+    """
     imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg")
     pytest.importorskip("moviepy")
     config = ROOT / "zoo_configs" / "dqn.yml"
@@ -542,12 +566,13 @@ def test_rl_zoo3_enjoy_record_video_and_push_to_hub_on_a_trained_run(tmp_path):
         "-n", "2000", "--eval-freq", "-1", "-f", "logs", "--seed", "0", *SMALL, cwd=tmp_path,
     )  # fmt: skip
     found = ["--algo", "dqn", "--env", ENV_ID, "-f", "logs"]
-    played = _script("rl_zoo3.enjoy", *found, "--gym-packages", "sb3_wildfire.zoo", "--no-render", "-n", "200", cwd=tmp_path)
+    enjoy = ["rl_zoo3.enjoy", *found, "--gym-packages", "sb3_wildfire.zoo"]
+    played = run_module(*enjoy, "--no-render", "-n", "200", cwd=tmp_path).stdout
     assert "Episode Reward" in played and "Episodes" in played and "Mean episode length" in played
-    shown = _script("rl_zoo3.enjoy", *found, "--gym-packages", "sb3_wildfire.zoo", "-n", "2", cwd=tmp_path)
+    shown = run_module(*enjoy, "-n", "2", cwd=tmp_path).stdout
     assert "step 1:" in shown  # render_mode="human" reached the parameter-sharing env: each step as text
 
-    _script("sb3_wildfire.zoo", "record_video", *found, "-n", "30", cwd=tmp_path)
+    run_module("sb3_wildfire.zoo", "record_video", *found, "-n", "30", cwd=tmp_path)
     (video,) = (tmp_path / "logs" / "dqn" / "sb3_wildfire-Wildfire-v0_1" / "videos").glob("*.mp4")
     # the reset's frame and 30 steps; moviepy may drop the last
     assert imageio_ffmpeg.count_frames_and_secs(str(video))[0] in (30, 31)
@@ -602,15 +627,8 @@ def _zoo_run_folder(root, config=None, args=None, model=None):
 
 
 def _zoo_script(*args, cwd):
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONWARNINGS": "ignore"}
-    return subprocess.run(
-        [sys.executable, "-m", "sb3_wildfire.zoo", *map(str, args)],
-        cwd=cwd,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    """``python -m sb3_wildfire.zoo ARGS`` in this process, its exit status returned, not checked."""
+    return run_module("sb3_wildfire.zoo", *args, cwd=cwd, check=False)
 
 
 def test_zoo_scripts_play_a_genuine_run_folder(tmp_path):
