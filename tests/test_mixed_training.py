@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import json
 import shutil
+import warnings
 
 import numpy as np
 import pytest
@@ -67,8 +68,12 @@ def test_train_on_a_mix_records_resumes_exactly_and_evaluates(tmp_path):
     loaded = load_model(run / "final_model.zip")
     for key, value in _weights(model).items():
         assert torch.equal(loaded.policy.state_dict()[key], value), key
-    with pytest.warns(UserWarning, match="from grid 12 to grid 8"):
+    assert loaded.wildfire["trained_on"] == [{"grid_size": 8, "n_drones": 1}, {"grid_size": 12, "n_drones": 2}]
+    with warnings.catch_warnings():  # a grid and team of its own mix: rescaled to grid 8, as it trained, no warning
+        warnings.simplefilter("error")
         assert evaluate(loaded, 2, grid_size=8, n_drones=1, max_cycles=50).n_episodes == 2
+    with pytest.warns(UserWarning, match="from grid 12 to grid 10"):  # outside its mix: transfer, said once
+        assert evaluate(loaded, 2, grid_size=10, n_drones=1, max_cycles=50).n_episodes == 2
     with pytest.raises(ValueError, match="`evaluate` plays one config"):
         evaluate(loaded, 2, **MIX)
     # a resume from the first checkpoint repeats the uninterrupted run bit for bit

@@ -82,12 +82,10 @@ def test_other_algorithms_train_on_the_same_env(algo, tmp_path):
     model = cls("MlpPolicy", env, seed=0, device="cpu", policy_kwargs=dict(MADQN_POLICY_KWARGS), **extra)
     model.learn(400)
     model.save(tmp_path / "model.zip")
-    if algo in ("ppo", "a2c"):  # they share their policy class: a file saved outside our runs must be named
-        with pytest.raises(ModelFileError, match="does not say which algorithm saved it"):
-            load_model(tmp_path / "model.zip")
-        assert type(load_model(tmp_path / "model.zip", algo=algo)) is cls
-    else:  # DQN and QR-DQN have a policy class of their own, which names them
-        assert type(load_model(tmp_path / "model.zip")) is cls
+    # DQN and QR-DQN have a policy class of their own, which names them; PPO and A2C share theirs, and are told
+    # by the entries only one of them writes (PPO's clip_range and n_epochs)
+    assert type(load_model(tmp_path / "model.zip")) is cls
+    assert type(load_model(tmp_path / "model.zip", algo=algo)) is cls
     stamp_model(model, TINY)  # what train() and WildfireMetricsCallback do: the file records its algorithm
     model.save(tmp_path / "model.zip")
     loaded = load_model(tmp_path / "model.zip")
@@ -231,12 +229,12 @@ def test_sigint_writes_a_checkpoint_and_resume_continues(tmp_path):
 
 
 def test_evaluate_names_the_algorithm_of_a_plain_sb3_file(tmp_path):
-    """A PPO file saved by SB3 alone records no algorithm: --algo names it; the env comes from its record when stamped."""
+    """A PPO file saved by SB3 alone records no algorithm: its entries tell it (or --algo names it); stamped, its env."""
     from sb3_wildfire.cli import main
 
     model = PPO("MlpPolicy", make_vec_env(n_envs=1, **TINY), n_steps=16, batch_size=40, device="cpu", seed=0)
     model.save(tmp_path / "ppo.zip")
-    assert main(["evaluate", str(tmp_path / "ppo.zip"), "--episodes", "2"]) == 2  # refused, in one line
+    assert main(["evaluate", str(tmp_path / "ppo.zip"), "--episodes", "2", "--grid-size", "8"]) == 0
     assert main(["evaluate", str(tmp_path / "ppo.zip"), "--episodes", "2", "--algo", "ppo", "--grid-size", "8"]) == 0
     stamp_model(model, TINY)
     model.save(tmp_path / "stamped.zip")
