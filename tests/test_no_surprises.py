@@ -102,3 +102,31 @@ def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(
     resumes = read_run_config(run_dir).resumes
     assert len(resumes) == 1 and 300 <= resumes[0]["from_timesteps"] < 600
     assert (run_dir / "final_model.zip").is_file() and result["episodes"] == 2
+
+
+def test_a_training_state_written_before_the_key_by_key_reader_resumes_exactly(tmp_path):
+    """A run whose state file holds every attribute of the env's objects resumes to the uninterrupted run's weights.
+
+    ``tests/data/run_dqn_full_state``: a tiny DQN run whose checkpoint at 200 steps holds a training state written
+    by the code before the state reader checked it key by key, and the uninterrupted run's final model at 400 steps
+    (``uninterrupted.zip``), both written by that code on this seed.
+    """
+    import shutil
+    import warnings
+    from pathlib import Path
+
+    import numpy as np
+
+    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.train import resume
+
+    run = tmp_path / "run"
+    shutil.copytree(Path(__file__).parent / "data" / "run_dqn_full_state", run)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*(set aside|damaged|fresh fires|not this run).*")
+        warnings.filterwarnings("ignore", message=".*max_cycles.*")
+        resume(run, verbose=0, threads=1)
+    resumed, uninterrupted = load_model(run / "final_model.zip"), load_model(run / "uninterrupted.zip")
+    assert resumed.num_timesteps == uninterrupted.num_timesteps == 400
+    for key, value in uninterrupted.policy.state_dict().items():
+        np.testing.assert_allclose(resumed.policy.state_dict()[key].numpy(), value.numpy(), rtol=1e-5, atol=1e-7, err_msg=key)
