@@ -124,7 +124,7 @@ class WildfireHParamsCallback(BaseCallback):
     hyperparameters. Nothing is written when the model logs to no TensorBoard folder.
 
     A ``learn`` that continues the timesteps of an earlier one (``reset_num_timesteps=False``, as
-    :func:`~sb3_wildfire.train.resume` does) writes to the same TensorBoard run, which already holds its
+    :func:`~sb3_wildfire.runs.train.resume` does) writes to the same TensorBoard run, which already holds its
     entry: nothing is written again, so the tab keeps one entry per run, with the settings it started with
     (a resume that extends ``total_timesteps`` leaves the first value). A run restarted from step 0 writes
     to a new ``ALGO_N`` folder, with its own entry.

@@ -12,7 +12,7 @@ from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.render import legend, montage
-from sb3_wildfire.episodes import record_episode
+from sb3_wildfire.evaluation.episodes import record_episode
 
 __all__ = ["RenderEpisodeCallback"]
 

@@ -38,9 +38,9 @@ if TYPE_CHECKING:
     from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
     from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv, env, parallel_env, raw_env
     from sb3_wildfire.envs.vec_env import WildfireVecEnv, make_vec_env
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.planner import LookaheadPlanner
-    from sb3_wildfire.pretrained import pretrained_info, pretrained_model_path
+    from sb3_wildfire.evaluation.planner import LookaheadPlanner
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.pretrained import pretrained_info, pretrained_model_path
 
 __getattr__ = lazy_getattr(
     __name__,
@@ -53,10 +53,10 @@ __getattr__ = lazy_getattr(
         "make_vec_env": "sb3_wildfire.envs.vec_env",
         "WildfireVecEnv": "sb3_wildfire.envs.vec_env",
         "MixedWildfireVecEnv": "sb3_wildfire.envs.mixed",
-        "load_model": "sb3_wildfire.model_files",
-        "LookaheadPlanner": "sb3_wildfire.planner",
-        "pretrained_model_path": "sb3_wildfire.pretrained",
-        "pretrained_info": "sb3_wildfire.pretrained",
+        "load_model": "sb3_wildfire.runs.model_files",
+        "LookaheadPlanner": "sb3_wildfire.evaluation.planner",
+        "pretrained_model_path": "sb3_wildfire.runs.pretrained",
+        "pretrained_info": "sb3_wildfire.runs.pretrained",
     },
 )
 

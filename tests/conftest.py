@@ -117,7 +117,7 @@ def run_cli(*args, cwd, check: bool = True, show_warnings: bool = False, timeout
 
 def tiny_run(output, **kwargs):
     """Train a tiny DQN run (grid 8, one forest, an 8-unit network) under ``output``: for tests of run folders."""
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     settings = {
         "n_envs": 1,

@@ -10,10 +10,10 @@ import pytest
 import torch
 
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, algo_names
-from sb3_wildfire.episodes import record_episode
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.model_files import algo_of_model_file, load_model
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.evaluation.episodes import record_episode
+from sb3_wildfire.runs.model_files import algo_of_model_file, load_model
+from sb3_wildfire.runs.train import resume, train
 
 torch.set_num_threads(1)
 
@@ -212,7 +212,7 @@ def test_a_crafted_file_of_a_new_algorithm_runs_no_code(tmp_path, algo):
 
     from conftest import rewritten_model
 
-    from sb3_wildfire.model_files import ModelFileError
+    from sb3_wildfire.runs.model_files import ModelFileError
 
     _, run = _train(algo, tmp_path, STEPS if algo != "ars" else 1)
     planted = tmp_path / "planted"

@@ -11,7 +11,9 @@ import pytest
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.baselines import (
+from sb3_wildfire.envs.drones import MOVES
+from sb3_wildfire.evaluation import evaluate
+from sb3_wildfire.evaluation.baselines import (
     GreedyPolicy,
     OraclePolicy,
     RandomPolicy,
@@ -19,8 +21,6 @@ from sb3_wildfire.baselines import (
     evaluate_no_drones,
     make_baseline,
 )
-from sb3_wildfire.envs.drones import MOVES
-from sb3_wildfire.evaluation import evaluate
 
 SMALL = {"grid_size": 16}
 
@@ -111,8 +111,8 @@ def test_baseline_command(tmp_path):
 
 def test_fires_are_played_in_batches_whose_size_is_bounded_by_the_grid(monkeypatch):
     """Memory does not grow with the number of fires: no simulator holds more than MAX_CELLS cells."""
-    import sb3_wildfire.baselines as baselines
     import sb3_wildfire.evaluation as evaluation
+    import sb3_wildfire.evaluation.baselines as baselines
     from sb3_wildfire.envs.simulator import WildfireSimulator
 
     sizes = []

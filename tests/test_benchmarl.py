@@ -12,9 +12,9 @@ from benchmarl.algorithms import IqlConfig, QmixConfig  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models import MlpConfig  # noqa: E402
 
-from sb3_wildfire.benchmarl import WildfireTask  # noqa: E402
+from sb3_wildfire.envs.benchmarl_task import WildfireTask  # noqa: E402
+from sb3_wildfire.envs.torchrl_env import WildfireTorchRLEnv  # noqa: E402
 from sb3_wildfire.experiments.marl import job_path, run_marl  # noqa: E402
-from sb3_wildfire.torchrl import WildfireTorchRLEnv  # noqa: E402
 
 TINY_TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20, "state_format": "flat"}
 TINY = {

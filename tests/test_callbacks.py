@@ -6,12 +6,12 @@ import sys
 
 import numpy as np
 import pytest
-from sb3_wildfire.callbacks import METRIC_TAGS, RenderEpisodeCallback, WildfireEvalCallback, WildfireMetricsCallback
 from stable_baselines3 import DQN
 from stable_baselines3.common.callbacks import BaseCallback
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 from sb3_wildfire import make_vec_env
+from sb3_wildfire.callbacks import METRIC_TAGS, RenderEpisodeCallback, WildfireEvalCallback, WildfireMetricsCallback
 
 TINY = {"grid_size": 8, "max_cycles": 60}
 #: Over the tuned preset, for runs whose records are tested, not their learning (its 512-256 network on batches of
@@ -213,9 +213,10 @@ def hparams_of(folder):
 @pytest.mark.parametrize("algo", ["dqn", "ppo"])
 def test_hparams_fps_and_exploration_without_console_dumps(tmp_path, algo):
     """With no logger dump at all (log_interval=None), each step that ends fires has time/fps and the exploration tag."""
-    from sb3_wildfire.callbacks import HPARAM_METRICS, WildfireHParamsCallback
     from stable_baselines3 import PPO
     from tensorboard.plugins.hparams import plugin_data_pb2
+
+    from sb3_wildfire.callbacks import HPARAM_METRICS, WildfireHParamsCallback
 
     env = make_vec_env(n_envs=1, seed=0, **TINY)
     if algo == "dqn":
@@ -257,6 +258,7 @@ def test_hparams_fps_and_exploration_without_console_dumps(tmp_path, algo):
 
 def test_hparams_flatten_nested_values():
     import torch
+
     from sb3_wildfire.callbacks.hparams import flatten_hparams
 
     flat = flatten_hparams(
@@ -287,7 +289,7 @@ def test_hparams_flatten_nested_values():
 
 def test_train_records_hparams_once_and_training_seconds_over_a_resume(tmp_path):
     from sb3_wildfire.runs import load_evaluations
-    from sb3_wildfire.train import resume, train
+    from sb3_wildfire.runs.train import resume, train
 
     common = {"threads": 1, "verbose": 0}
     _, run_dir = train(

@@ -21,7 +21,6 @@ from conftest import rewritten_model, tiny_run
 from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_wildfire.envs.vec_env import make_vec_env
-from sb3_wildfire.model_files import ModelFileError, load_model
 from sb3_wildfire.runs import (
     RunFileError,
     load_evaluations,
@@ -29,7 +28,8 @@ from sb3_wildfire.runs import (
     load_train_state,
     read_run_config,
 )
-from sb3_wildfire.train import resume
+from sb3_wildfire.runs.model_files import ModelFileError, load_model
+from sb3_wildfire.runs.train import resume
 
 pytestmark = pytest.mark.filterwarnings("ignore:`max_cycles`")
 
@@ -302,7 +302,7 @@ def test_a_model_with_nan_weights_is_refused_naming_the_parameter(run, tmp_path,
 
 def test_init_model_is_checked_as_a_zip_before_it_is_hashed(tmp_path, monkeypatch):
     """--init-model hashed the whole file in memory before checking it is a zip."""
-    import sb3_wildfire.train as train_module
+    import sb3_wildfire.runs.train as train_module
 
     not_a_model = tmp_path / "big.zip"
     not_a_model.write_bytes(b"\0" * (1 << 16))

@@ -148,7 +148,7 @@ def test_bench_prints_figures(tmp_path):
 
 
 def test_a_run_name_cannot_leave_the_output_folder(tmp_path):
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     output = tmp_path / "runs"
     for name in ("../../escaped", "a/b", "..", ""):

@@ -73,7 +73,7 @@ def test_command_line_defaults_are_read_from_the_functions():
     from sb3_wildfire.cli import _parser
     from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.experiments import jobs_for
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     parser = _parser()
     evaluate_args = parser.parse_args(["evaluate", "model.zip"])

@@ -9,7 +9,7 @@ import pytest
 from conftest import tiny_run
 
 from sb3_wildfire.runs import load_evaluations
-from sb3_wildfire.train import resume
+from sb3_wildfire.runs.train import resume
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

@@ -77,7 +77,7 @@ def test_parallel_runs_resume_and_summary(tmp_path):
 
 
 def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
-    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
     jobs = [tiny(job) for job in jobs_for("algorithms", seeds=[3]) if job.algo == "baseline" and not job.env_kwargs]
     results = run_jobs(jobs, tmp_path)
@@ -92,7 +92,7 @@ def test_baseline_jobs_score_fires_of_the_final_seed_without_training(tmp_path):
 def test_an_algorithms_job_records_its_learning_and_the_table_shows_it(tmp_path):
     job = tiny(next(job for job in jobs_for("algorithms", seeds=[0]) if job.algo == "ppo"))
     job = dataclasses.replace(job, timesteps=1280)
-    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.algos.presets import default_hyperparams
 
     preset = default_hyperparams("ppo", "tuned", 1280)
     rollout = preset["n_steps"] * 5  # one forest of 5 drones
@@ -128,7 +128,7 @@ def test_jobs_spread_through_an_optuna_storage(tmp_path):
 
 
 def test_curves_from_a_training_run(tmp_path):
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     _, run_dir = train(
         n_envs=4,
@@ -249,7 +249,7 @@ def test_the_tuned_preset_trains_under_weather():
     """The weather features get their own scale factors, so the tuned extractor fits the longer observation."""
     import tempfile
 
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     with tempfile.TemporaryDirectory() as folder:
         model, _ = train(

@@ -12,12 +12,12 @@ from stable_baselines3 import DQN
 
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.algos import ALGOS
-from sb3_wildfire.baselines import GreedyPolicy, OraclePolicy
 from sb3_wildfire.evaluation import evaluate
+from sb3_wildfire.evaluation.baselines import GreedyPolicy, OraclePolicy
 from sb3_wildfire.guidance import DemoReplayBuffer, GuidedDQN
-from sb3_wildfire.model_files import algo_of_model_file, load_model
 from sb3_wildfire.runs import load_replay_buffer, save_replay_buffer
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.model_files import algo_of_model_file, load_model
+from sb3_wildfire.runs.train import resume, train
 
 ENV = {"grid_size": 8, "n_drones": 3, "max_cycles": 50}
 #: A small DQN: an 8-unit network, learning from the first steps.
@@ -70,7 +70,7 @@ def test_a_guided_step_takes_the_heuristics_action(heuristic):
 
 
 def test_the_greedy_guide_reads_the_raw_observation_not_the_scaled_one():
-    from sb3_wildfire.hyperparams import tuned_dqn_kwargs
+    from sb3_wildfire.algos.presets import tuned_dqn_kwargs
 
     env = make_vec_env(n_envs=1, seed=1, **ENV)
     params = {**tuned_dqn_kwargs(1_000, ENV["grid_size"]), **ALWAYS_EXPLORE, "learning_starts": 0, "device": "cpu"}
@@ -341,8 +341,8 @@ def test_the_oracle_needs_the_wildfire_vec_env():
 
 def test_the_search_space_samples_guidance():
     optuna = pytest.importorskip("optuna")
+    from sb3_wildfire.algos.presets import sample_guided_madqn_params
     from sb3_wildfire.guidance import check_guidance
-    from sb3_wildfire.hyperparams import sample_guided_madqn_params
 
     seen, pretrained = set(), set()
     for seed in range(60):
@@ -555,7 +555,7 @@ def test_every_signature_with_guidance_keywords_has_the_same_defaults():
     pytest.importorskip("sb3_contrib")
     from sb3_wildfire import guidance
     from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     for function in (check_guidance, GuidedDQN.__init__, guidance.GuidedQRDQN.__init__, train):
         parameters = inspect.signature(function).parameters

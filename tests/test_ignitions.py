@@ -222,7 +222,7 @@ def test_every_road_takes_n_ignitions(capsys):
 
     from sb3_wildfire.cli import main
     from sb3_wildfire.envs.scenarios import register_scenario
-    from sb3_wildfire.model_files import ModelFileError, _check_record
+    from sb3_wildfire.runs.model_files import ModelFileError, _check_record
 
     vec = sb3_wildfire.make_vec_env(n_envs=2, seed=0, n_ignitions=2, grid_size=16, n_drones=2)
     vec.reset()

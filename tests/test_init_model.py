@@ -14,8 +14,8 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.algos import stamp_model
 from sb3_wildfire.cli import main
-from sb3_wildfire.model_files import load_model
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.train import resume, train
 
 torch.set_num_threads(1)
 pytestmark = pytest.mark.filterwarnings("ignore:`max_cycles`", "ignore:.*has no checkpoint")

@@ -20,7 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from sb3_wildfire.common.files import FolderInUseError
 from sb3_wildfire.runs import latest_checkpoint, load_evaluations
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.train import resume, train
 
 TINY_ENV = {"grid_size": 8, "max_cycles": 60}
 SMALL_NET = {"learning_starts": 20, "buffer_size": 100_000, "policy_kwargs": {"net_arch": [16]}}
@@ -197,7 +197,7 @@ def test_a_run_that_fails_while_training_keeps_what_it_wrote(tmp_path):
 
 def test_a_checkpoint_holds_the_gradient_steps_of_its_step_count(tmp_path):
     """Taken after the rollout's training: a resume never skips the gradient steps of the rollout before it."""
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
 
     hyperparams = {**SMALL_NET, "learning_starts": 20, "train_freq": 1, "gradient_steps": 1}
     _, run = tiny_run(tmp_path, total_timesteps=150, checkpoint_freq=100, hyperparams=hyperparams)
@@ -404,8 +404,8 @@ def _set(key: str, index: tuple, value: float):
 )
 def test_a_damaged_replay_buffer_is_set_aside_and_the_resume_falls_back(tmp_path, change, problem):
     """Out-of-range actions crashed training mid-run; NaN observations trained NaN weights silently."""
-    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.runs import RunFileError, load_replay_buffer
+    from sb3_wildfire.runs.model_files import load_model
 
     _, run = tiny_run(tmp_path, total_timesteps=300, checkpoint_freq=100)
     checkpoints = run / "checkpoints"

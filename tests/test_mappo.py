@@ -10,14 +10,14 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_wildfire.algos import algo_name
+from sb3_wildfire.algos.mappo import CentralCriticPolicy, StateCNN, StateFlatten
 from sb3_wildfire.cli import main
 from sb3_wildfire.envs.global_state import STATE_PLANES, GlobalStateVecEnv, wrap_for
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.episodes import record_episode
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.mappo import CentralCriticPolicy, StateCNN, StateFlatten
-from sb3_wildfire.model_files import algo_of_model_file, load_model
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.evaluation.episodes import record_episode
+from sb3_wildfire.runs.model_files import algo_of_model_file, load_model
+from sb3_wildfire.runs.train import resume, train
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

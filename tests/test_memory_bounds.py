@@ -9,7 +9,7 @@ import torch
 from sb3_wildfire.cli import main
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, LookaheadPlanner, rollout_batch
+from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, LookaheadPlanner, rollout_batch
 
 torch.set_num_threads(1)
 

@@ -15,9 +15,9 @@ from stable_baselines3.common.callbacks import BaseCallback
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.cli import main
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.model_files import load_model
 from sb3_wildfire.runs import RunConfig, RunFileError
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.train import resume, train
 
 torch.set_num_threads(1)
 pytestmark = pytest.mark.filterwarnings("ignore:`max_cycles`")

@@ -12,9 +12,9 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_wildfire import make_vec_env
+from sb3_wildfire.algos.torch_layers import ScaledObservation, rescaled
 from sb3_wildfire.envs.mixed import MixedWildfireVecEnv, env_configs, split_counts, split_env_kwargs
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.torch_layers import ScaledObservation, rescaled
 
 torch.set_num_threads(1)
 

@@ -21,7 +21,7 @@ from conftest import tiny_run
 import sb3_wildfire
 from sb3_wildfire.cli import main
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.model_files import load_model
+from sb3_wildfire.runs.model_files import load_model
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -94,7 +94,7 @@ def test_a_model_of_one_grid_warns_once_on_another(capsys):
 
 def test_the_shipped_universal_zip_records_its_mix_as_its_card_does():
     from sb3_wildfire.algos import trained_configs
-    from sb3_wildfire.pretrained import pretrained_info, pretrained_model_path
+    from sb3_wildfire.runs.pretrained import pretrained_info, pretrained_model_path
 
     model = load_model(pretrained_model_path("universal"))
     card = pretrained_info("universal")["env_kwargs"]
@@ -104,7 +104,7 @@ def test_the_shipped_universal_zip_records_its_mix_as_its_card_does():
 
 def test_a_mixed_run_records_its_configs_and_a_crafted_record_is_refused(tmp_path):
     from sb3_wildfire.algos import trained_configs
-    from sb3_wildfire.model_files import ModelFileError
+    from sb3_wildfire.runs.model_files import ModelFileError
 
     _, run_dir = tiny_run(
         tmp_path, n_envs=2, total_timesteps=100, checkpoint_freq=0, env_kwargs={"grid_size": [8, 10], "n_drones": [2, 3]}
@@ -130,7 +130,7 @@ def test_a_plain_sb3_save_is_told_by_its_entries(tmp_path, name):
     import stable_baselines3
 
     from sb3_wildfire import make_vec_env
-    from sb3_wildfire.model_files import algo_of_model_file
+    from sb3_wildfire.runs.model_files import algo_of_model_file
 
     cls = getattr(stable_baselines3, name, None) or getattr(sb3_contrib, name)
     env = make_vec_env(n_envs=1, seed=0, grid_size=8)
@@ -224,14 +224,14 @@ def test_evaluate_help_says_whose_fires_its_default_seed_draws(capsys):
 # ------------------------------------------------------------------ the API reference as the site renders it
 def test_sphinx_roles_become_links_or_code():
     roles = _sphinx_roles()
-    known = frozenset({"sb3_wildfire.train.train"})
+    known = frozenset({"sb3_wildfire.runs.train.train"})
     text = (
-        "See :func:`~sb3_wildfire.train.train`, :class:`sb3_wildfire.envs.vec_env.WildfireVecEnv`, "
+        "See :func:`~sb3_wildfire.runs.train.train`, :class:`sb3_wildfire.envs.vec_env.WildfireVecEnv`, "
         ":meth:`EvaluationResult.summary`, :data:`the registry <sb3_wildfire.algos.ALGORITHMS>` and :func:`f()`.\n"
         ":param x: untouched"
     )
     assert roles.convert_roles(text, known) == (
-        "See [`train`][sb3_wildfire.train.train], `sb3_wildfire.envs.vec_env.WildfireVecEnv`, "
+        "See [`train`][sb3_wildfire.runs.train.train], `sb3_wildfire.envs.vec_env.WildfireVecEnv`, "
         "`EvaluationResult.summary`, `the registry` and `f()`.\n:param x: untouched"
     )
 

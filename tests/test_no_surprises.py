@@ -68,10 +68,10 @@ def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(
 
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import sb3_wildfire.train
+    import sb3_wildfire.runs.train
     from sb3_wildfire.experiments import jobs_for, run_job
     from sb3_wildfire.runs import read_run_config
-    from sb3_wildfire.train import TrainingInterrupted
+    from sb3_wildfire.runs.train import TrainingInterrupted
 
     job = next(job for job in jobs_for("ablation", seeds=[0]))
     job = dataclasses.replace(
@@ -90,11 +90,11 @@ def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(
                 os.kill(os.getpid(), signal.SIGINT)
             return True
 
-    train = sb3_wildfire.train.train
-    monkeypatch.setattr(sb3_wildfire.train, "train", functools.partial(train, callbacks=[Interrupt()]))
+    train = sb3_wildfire.runs.train.train
+    monkeypatch.setattr(sb3_wildfire.runs.train, "train", functools.partial(train, callbacks=[Interrupt()]))
     with pytest.raises(TrainingInterrupted):
         run_job(job, tmp_path)
-    monkeypatch.setattr(sb3_wildfire.train, "train", train)
+    monkeypatch.setattr(sb3_wildfire.runs.train, "train", train)
     (run_dir,) = (tmp_path / job.experiment / "runs" / job.name).iterdir()
     assert not (run_dir / "final_model.zip").exists()
     result = run_job(job, tmp_path)  # the rerun: the same folder goes on, nothing trained twice
@@ -117,8 +117,8 @@ def test_a_training_state_written_before_the_key_by_key_reader_resumes_exactly(t
 
     import numpy as np
 
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.train import resume
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.train import resume
 
     run = tmp_path / "run"
     shutil.copytree(Path(__file__).parent / "data" / "run_dqn_full_state", run)

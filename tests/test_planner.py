@@ -9,13 +9,13 @@ import pytest
 import torch
 
 from sb3_wildfire import make_vec_env
-from sb3_wildfire.baselines import OraclePolicy, evaluate_baseline
 from sb3_wildfire.cli import main
 from sb3_wildfire.envs.drones import MOVES
 from sb3_wildfire.envs.heuristics import CoordinatedPolicy, coordinated_offsets
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.planner import LookaheadPlanner, candidate_moves, evaluate_planner
+from sb3_wildfire.evaluation.baselines import OraclePolicy, evaluate_baseline
+from sb3_wildfire.evaluation.planner import LookaheadPlanner, candidate_moves, evaluate_planner
 
 torch.set_num_threads(1)
 

@@ -8,7 +8,7 @@ from stable_baselines3 import DQN
 
 from sb3_wildfire import pretrained_model_path
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.pretrained import pretrained_info
+from sb3_wildfire.runs.pretrained import pretrained_info
 from tests.conftest import run_cli
 
 
@@ -37,7 +37,7 @@ def test_cli_evaluate_and_render_pretrained(tmp_path):
 
 def test_the_model_shipped_for_the_hardest_scenario_senses_the_weather_and_puts_out_fires():
     from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
 
     path = pretrained_model_path(HARDEST_SCENARIO)
     assert path.is_file() and path != pretrained_model_path() and path.stat().st_size < 5_000_000
@@ -78,8 +78,8 @@ def test_cli_pretrained_follows_the_scenario(tmp_path):
 def test_the_universal_model_acts_on_every_grid_and_team():
     import warnings
 
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.pretrained import PRETRAINED_MODELS
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS
 
     assert PRETRAINED_MODELS == ("paper", "spetses", "universal")
     path = pretrained_model_path("universal")

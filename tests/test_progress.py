@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_wildfire.baselines import evaluate_baseline
+from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 

@@ -38,7 +38,7 @@ def test_the_swap_snippet_trains_each_algorithm_with_its_own_preset(tmp_path, mo
     monkeypatch.chdir(tmp_path)
     namespace: dict = {}
     exec(compile(short, "README.md", "exec"), namespace)
-    from sb3_wildfire.hyperparams import default_hyperparams
+    from sb3_wildfire.algos.presets import default_hyperparams
 
     model, preset = namespace["model"], default_hyperparams("ppo", "tuned", 1_280)
     assert type(model).__name__ == "PPO" and model.num_timesteps >= 1_280

@@ -139,11 +139,11 @@ def toy_heuristic():
 
 
 def test_a_registered_heuristic_is_a_baseline_a_guide_and_a_search_choice(toy_heuristic, capsys):
-    from sb3_wildfire.baselines import BASELINES, evaluate_baseline
+    from sb3_wildfire.algos.presets import sample_guidance_params
     from sb3_wildfire.cli import _parser, main
+    from sb3_wildfire.evaluation.baselines import BASELINES, evaluate_baseline
     from sb3_wildfire.experiments.sweeps import Job, jobs_for
     from sb3_wildfire.guidance import GUIDES, check_guidance
-    from sb3_wildfire.hyperparams import sample_guidance_params
 
     assert toy_heuristic in BASELINES and toy_heuristic in GUIDES
     assert evaluate_baseline(toy_heuristic, 2, grid_size=12).scores.shape == (2,)
@@ -211,7 +211,7 @@ def toy_algorithm():
             "ToyDQN",
             data_keys=algos.OFF_POLICY_DATA_KEYS,
             pickled_classes={"stable_baselines3.dqn.policies": frozenset({"DQNPolicy"})},
-            defaults="sb3_wildfire.hyperparams:dqn_defaults",
+            defaults="sb3_wildfire.algos.presets:dqn_defaults",
         )
     )
     yield "toy-dqn"
@@ -220,9 +220,9 @@ def toy_algorithm():
 
 def test_a_registered_algorithm_trains_saves_loads_and_evaluates_on_every_road(toy_algorithm, tmp_path, capsys):
     from sb3_wildfire.algos import ALGOS, algo_names
+    from sb3_wildfire.algos.presets import default_hyperparams
     from sb3_wildfire.cli import _parser, main
-    from sb3_wildfire.hyperparams import default_hyperparams
-    from sb3_wildfire.model_files import algo_of_model_file, load_model
+    from sb3_wildfire.runs.model_files import algo_of_model_file, load_model
 
     assert toy_algorithm in algo_names() and ALGOS[toy_algorithm] is ToyDQN
     assert default_hyperparams(toy_algorithm, "tuned", 1_000).keys() == default_hyperparams("dqn", "tuned", 1_000).keys()
@@ -323,8 +323,8 @@ def test_a_registered_reward_component_is_in_the_vector_env_infos_and_episode_su
 
 
 def test_a_registered_reward_component_is_in_the_evaluation_and_the_command_line(toy_component, capsys):
-    from sb3_wildfire.baselines import evaluate_baseline
     from sb3_wildfire.cli import main
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
     result = evaluate_baseline("greedy", 3, grid_size=8, max_cycles=40)
     assert result.components.shape == (3, 4) and result.component_names[-1] == toy_component
@@ -342,9 +342,10 @@ def test_a_registered_reward_component_is_in_the_evaluation_and_the_command_line
 
 
 def test_a_registered_reward_component_is_a_tensorboard_tag(toy_component, tmp_path):
-    from sb3_wildfire.callbacks import WildfireMetricsCallback
     from stable_baselines3 import DQN
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    from sb3_wildfire.callbacks import WildfireMetricsCallback
 
     env = sb3_wildfire.make_vec_env(n_envs=2, seed=0, grid_size=8, max_cycles=30)
     model = DQN("MlpPolicy", env, seed=0, learning_starts=10_000, buffer_size=1_000, tensorboard_log=str(tmp_path))

@@ -18,7 +18,7 @@ import pytest
 from sb3_wildfire.cli import main
 from sb3_wildfire.common.files import UnsafeFileError, held_lock, write_json
 from sb3_wildfire.runs import RunFileError
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.train import resume, train
 
 TINY_ENV = {"grid_size": 8, "max_cycles": 40}
 SMALL_NET = {"learning_starts": 20, "buffer_size": 1_000, "policy_kwargs": {"net_arch": [8]}}
@@ -177,7 +177,7 @@ def _run_python(code: str, *args: str) -> subprocess.CompletedProcess:
 
 
 _RESUME = (
-    "import sys; from sb3_wildfire.train import resume; "
+    "import sys; from sb3_wildfire.runs.train import resume; "
     "print(resume(sys.argv[1], total_timesteps=300, verbose=0)[0].num_timesteps)"
 )
 

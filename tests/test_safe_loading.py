@@ -19,7 +19,7 @@ import pytest
 
 import sb3_wildfire
 from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
-from sb3_wildfire.model_files import ModelFileError, load_model
+from sb3_wildfire.runs.model_files import ModelFileError, load_model
 from tests.conftest import rewritten_model
 
 DATA = Path(__file__).parent / "data"
@@ -302,7 +302,7 @@ def _torch_bytes(value) -> bytes:
 
 _PARAMETER_SCRIPT = """
 import sys, torch
-from sb3_wildfire.model_files import ModelFileError, load_model
+from sb3_wildfire.runs.model_files import ModelFileError, load_model
 before = torch.nn.Parameter.__dict__.get("data")
 try:
     load_model(sys.argv[1])

@@ -14,8 +14,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from sb3_wildfire.model_files import load_model
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.train import resume, train
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -33,7 +33,7 @@ TOTAL = 3_000
 SCRIPT = """
 import json, os, signal, sys, threading, time
 from stable_baselines3.common.callbacks import BaseCallback
-from sb3_wildfire.train import TrainingInterrupted, train
+from sb3_wildfire.runs.train import TrainingInterrupted, train
 
 settings = json.loads(sys.argv[1])
 at, during_update = settings.pop("kill_at"), settings.pop("during_update")

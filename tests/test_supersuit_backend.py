@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import supersuit as ss
-from sb3_wildfire.callbacks import WildfireMetricsCallback
 from stable_baselines3 import DQN
 from stable_baselines3.common.evaluation import evaluate_policy
 
 from sb3_wildfire import make_vec_env, parallel_env
+from sb3_wildfire.callbacks import WildfireMetricsCallback
 from sb3_wildfire.envs.supersuit_vec_env import SuperSuitVecEnv
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 

@@ -12,7 +12,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("torchrl")
 from torchrl.envs.utils import check_env_specs  # noqa: E402
 
-from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv  # noqa: E402
+from sb3_wildfire.envs.torchrl_env import GROUP, WildfireTorchRLEnv  # noqa: E402
 
 KWARGS = {"grid_size": 12, "n_drones": 3, "max_cycles": 40}
 

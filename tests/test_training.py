@@ -17,9 +17,9 @@ from stable_baselines3 import DQN, PPO
 
 from sb3_wildfire import make_vec_env
 from sb3_wildfire.algos import algorithm_class, stamp_model
-from sb3_wildfire.hyperparams import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
-from sb3_wildfire.model_files import ModelFileError, load_model
-from sb3_wildfire.train import resume, train
+from sb3_wildfire.algos.presets import MADQN_POLICY_KWARGS, PAPER_DQN_KWARGS
+from sb3_wildfire.runs.model_files import ModelFileError, load_model
+from sb3_wildfire.runs.train import resume, train
 
 TINY = {"grid_size": 8, "max_cycles": 100}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -94,7 +94,7 @@ def test_other_algorithms_train_on_the_same_env(algo, tmp_path):
 
 @pytest.mark.parametrize("preset", ["tuned", "paper"])
 def test_qrdqn_presets_use_25_quantiles(preset):
-    from sb3_wildfire.hyperparams import QRDQN_N_QUANTILES, default_hyperparams
+    from sb3_wildfire.algos.presets import QRDQN_N_QUANTILES, default_hyperparams
 
     kwargs = default_hyperparams("qrdqn", preset, 300_000)
     assert kwargs["policy_kwargs"]["n_quantiles"] == QRDQN_N_QUANTILES == 25
@@ -244,7 +244,7 @@ def test_evaluate_names_the_algorithm_of_a_plain_sb3_file(tmp_path):
 def test_the_device_is_the_learners_and_auto_is_the_cpu_here_bit_for_bit(tmp_path):
     import torch
 
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
     from tests.conftest import tiny_run
 
     cpu, cpu_dir = tiny_run(tmp_path, run_name="cpu")

@@ -11,12 +11,12 @@ import torch
 from stable_baselines3 import DQN
 
 import sb3_wildfire
+from sb3_wildfire.algos.torch_layers import ScaledObservation, observation_scale, rescale_for, rescaled
 from sb3_wildfire.cli import main
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.experiments.plots import plot_transfer
 from sb3_wildfire.experiments.transfer import BASELINES, run_transfer, transfer_csv, transfer_table
-from sb3_wildfire.torch_layers import ScaledObservation, observation_scale, rescale_for, rescaled
 
 torch.set_num_threads(1)
 #: the shipped model scored on other grids and teams: the transfer measured here
@@ -35,7 +35,7 @@ def _extractors(model):
 
 def _observations(grid_size, n_drones=5, steps=5):
     """Observations of a few seeded steps on a grid (the greedy policy moving the drones)."""
-    from sb3_wildfire.baselines import make_heuristic
+    from sb3_wildfire.evaluation.baselines import make_heuristic
 
     env = WildfireVecEnv(n_envs=2, seed=3, grid_size=grid_size, n_drones=n_drones)
     policy = make_heuristic("greedy", env=env, seed=3)
@@ -85,7 +85,7 @@ def test_a_rescaled_model_acts_as_one_built_for_that_grid(shipped):
 
 
 def test_evaluate_and_play_rescale_with_a_warning_naming_both_grids(shipped):
-    from sb3_wildfire.episodes import record_episode
+    from sb3_wildfire.evaluation.episodes import record_episode
 
     with pytest.warns(UserWarning, match="rescaled from grid 32 to grid 24"):
         scaled = evaluate(shipped, 4, grid_size=24)
@@ -158,7 +158,7 @@ def test_the_experiment_scores_every_cell_on_the_same_fires_resumes_and_draws(tm
         raise AssertionError("a cell already scored was scored again")
 
     monkeypatch.setattr("sb3_wildfire.evaluation.evaluate", refuse)
-    monkeypatch.setattr("sb3_wildfire.baselines.evaluate_baseline", refuse)
+    monkeypatch.setattr("sb3_wildfire.evaluation.baselines.evaluate_baseline", refuse)
     assert run_transfer(tmp_path, 3, grid_sizes=[16, 24], team_sizes=[1, 2], verbose=0)["cells"] == results["cells"]
     table = transfer_table(tmp_path)
     assert "**shipped calm model - full-map oracle**" in table and "| 24 |" in table
@@ -201,7 +201,7 @@ def test_the_cli_runs_a_small_matrix_and_plots_it(tmp_path, capsys):
 
 def test_models_are_labelled_by_label_file_pairs_or_their_stems(tmp_path):
     from sb3_wildfire.experiments.transfer import parse_model_labels
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.runs.pretrained import pretrained_model_path
 
     labels = parse_model_labels(["mine=runs/a/best_model.zip", "other.zip", "pretrained:spetses"])
     assert labels == {
@@ -267,7 +267,7 @@ def test_the_cli_scores_the_fires_of_the_seed_it_is_given(tmp_path, capsys):
     args = ["experiment", "transfer", "--episodes", "2", "--grid-sizes", "16", "--team-sizes", "2", "--output"]
     assert main([*args, str(tmp_path / "a"), "--fire-seed", "5"]) == 0
     results = json.loads((tmp_path / "a" / "transfer" / "results.json").read_text())
-    expected = sb3_wildfire.baselines.evaluate_baseline("greedy", 2, seed=5, grid_size=16, n_drones=2)
+    expected = sb3_wildfire.evaluation.baselines.evaluate_baseline("greedy", 2, seed=5, grid_size=16, n_drones=2)
     assert results["seed"] == 5
     greedy = next(c for c in results["cells"] if c["policy"] == "local greedy")
     assert greedy["score_mean"] == pytest.approx(expected.mean_score, abs=1e-12)

@@ -11,8 +11,8 @@ import sys
 import optuna
 import pytest
 
-from sb3_wildfire.hyperparams import PRESET_TRIALS
-from sb3_wildfire.train import train
+from sb3_wildfire.algos.presets import PRESET_TRIALS
+from sb3_wildfire.runs.train import train
 from sb3_wildfire.tune import best_hyperparams, check_study_space, check_tunable, make_storage, open_study
 
 POSTGRES_URL = os.environ.get("SB3_WILDFIRE_POSTGRES_URL")
@@ -141,7 +141,7 @@ def test_tune_searches_another_algorithm_in_its_own_space(tmp_path, algo):
     recorded = json.loads((run / "config.json").read_text())["hyperparams"]["policy_kwargs"]
     assert recorded["net_arch"] == best["policy_kwargs"]["net_arch"]
     if algo == "ppo":
-        assert recorded["features_extractor_class"] == {"class": "sb3_wildfire.torch_layers.ScaledObservation"}
+        assert recorded["features_extractor_class"] == {"class": "sb3_wildfire.algos.torch_layers.ScaledObservation"}
 
 
 def test_a_study_of_one_algorithm_refuses_a_worker_of_another(tmp_path):
@@ -309,7 +309,8 @@ def test_a_storage_password_is_never_printed(url, secret, tmp_path):
     ],
 )
 def test_every_form_of_password_is_masked(url, masked, secret):
-    from sb3_wildfire.tune import _without_secret, mask_url
+    from sb3_wildfire.tune import mask_url
+    from sb3_wildfire.tune.study import _without_secret
 
     assert mask_url(url) == masked
     if secret is not None:
@@ -369,7 +370,7 @@ def test_a_crafted_journal_is_one_line_and_left_as_it_was(log, tmp_path):
 def test_each_preset_trial_is_its_preset_in_the_sampler_space(algo):
     # the trial a new study runs first must train the algorithm's tuned preset, not a near copy of it
     from sb3_wildfire.algos import ALGORITHMS, ALGOS
-    from sb3_wildfire.hyperparams import DEFAULT_SLOTS, default_hyperparams, merge_hyperparams
+    from sb3_wildfire.algos.presets import DEFAULT_SLOTS, default_hyperparams, merge_hyperparams
 
     preset = default_hyperparams(algo, "tuned", 100_000)
     sampled = ALGORITHMS[algo].load_sampler()(optuna.trial.FixedTrial(PRESET_TRIALS[algo]), 8, DEFAULT_SLOTS, {})

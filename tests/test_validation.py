@@ -99,11 +99,11 @@ def test_max_cycles_setter_validates():
 # ------------------------------------------------ one helper, one convention, every public function
 def _public_calls():
     import sb3_wildfire
-    from sb3_wildfire.baselines import RandomPolicy, evaluate_baseline
+    from sb3_wildfire.algos.presets import tuned_dqn_kwargs
     from sb3_wildfire.evaluation import evaluate
+    from sb3_wildfire.evaluation.baselines import RandomPolicy, evaluate_baseline
     from sb3_wildfire.experiments import jobs_for, run_jobs
-    from sb3_wildfire.hyperparams import tuned_dqn_kwargs
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     def tmp_train(**kwargs):  # arguments are checked before any folder is made, so nothing is written
         return train(output="/nonexistent/never-written", **kwargs)
@@ -169,7 +169,7 @@ def test_the_smallest_cell_size_keeps_terrain_observations_and_bounds_finite():
 
 def test_thread_counts_are_bounded(tmp_path):
     from sb3_wildfire.common.validation import MAX_THREADS, check_threads
-    from sb3_wildfire.train import train
+    from sb3_wildfire.runs.train import train
 
     assert check_threads("threads", MAX_THREADS) == MAX_THREADS
     for bad in (0, MAX_THREADS + 1, 20_000, 100_000):

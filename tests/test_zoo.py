@@ -20,16 +20,16 @@ from stable_baselines3.common.vec_env import DummyVecEnv
 import sb3_wildfire
 import sb3_wildfire.zoo
 from sb3_wildfire.algos import ALGORITHMS, is_guided
-from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
-from sb3_wildfire.envs.vec_env import WildfireVecEnv
-from sb3_wildfire.hyperparams import (
+from sb3_wildfire.algos.presets import (
     DEFAULT_SLOTS,
     default_hyperparams,
     sample_madqn_params,
     sample_tuned_madqn_params,
     tuned_dqn_kwargs,
 )
-from sb3_wildfire.torch_layers import ScaledObservation
+from sb3_wildfire.algos.torch_layers import ScaledObservation
+from sb3_wildfire.envs.gymnasium_env import WildfireJointEnv
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.zoo import ParameterSharingVecEnv, TeamDones, parameter_sharing, zoo_name
 from tests.conftest import run_cli
 
@@ -209,7 +209,7 @@ def test_the_default_configs_are_the_tuned_preset_and_paper_holds_the_papers(nam
 
 
 def test_grid_scale_follows_the_env_and_refuses_weather_features():
-    from sb3_wildfire.hyperparams import observation_scale
+    from sb3_wildfire.algos.presets import observation_scale
 
     for grid in (8, 32, 50):
         space = WildfireVecEnv(grid_size=grid).observation_space
@@ -422,7 +422,7 @@ def test_rl_zoo3_trains_the_contrib_configs_and_their_models_load_and_score(tmp_
     from stable_baselines3.common.monitor import load_results
 
     from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
 
     runs = [
         ["--algo", algo, "--env", ENV_ID, "--gym-packages", "sb3_wildfire.zoo",
@@ -441,7 +441,7 @@ def test_rl_zoo3_trains_the_contrib_configs_and_their_models_load_and_score(tmp_
         assert result.n_episodes == 2 and 0 <= result.mean_score <= 1
         monitor = load_results(str(run))  # one row per fire of the training forest
         assert len(monitor) > 0 and monitor["score"].between(0, 1).all()
-        if algo == "ars":  # sb3_wildfire.ars.ARS: one timestep per slot-step (sb3-contrib's ARS counts 5 per slot-step)
+        if algo == "ars":  # sb3_wildfire.algos.ars.ARS: one timestep per slot-step (sb3-contrib's ARS counts 5 per slot-step)
             assert model.num_timesteps == 5 * monitor["l"].sum() >= 400
 
 
@@ -483,7 +483,7 @@ def test_rl_zoo3_optimize_uses_our_sampler_and_maximises_the_score(algo, tmp_pat
     import torch
 
     from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
 
     forests = ["--hyperparams", "n_envs:1"] if algo == "ppo" else []  # 5 slots: the sampler's batch sizes count them
     zoo(

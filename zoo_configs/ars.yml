@@ -1,13 +1,13 @@
 # rl-zoo3 hyperparameters for ARS with parameter sharing on the wildfire env (our tuned preset).
 #   python -m rl_zoo3.train --algo ars --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/ars.yml
-# --gym-packages sb3_wildfire.zoo makes rl-zoo3's ars sb3_wildfire.ars.ARS, which counts one timestep per
+# --gym-packages sb3_wildfire.zoo makes rl-zoo3's ars sb3_wildfire.algos.ars.ARS, which counts one timestep per
 # slot-step (sb3-contrib's counts every slot at every step).
 # rl-zoo3 trains ARS on one forest whatever n_envs says: n_envs > 1 evaluates the candidates in that many
 # processes (sb3-contrib's AsyncEval, on one drone episode each and without the fires' infos), so keep n_envs 1.
 # n_timesteps counts SB3 timesteps (one per drone per step); see the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ars` (sb3_wildfire.hyperparams.ars_defaults): the best of 6
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ars` (sb3_wildfire.algos.presets.ars_defaults): the best of 6
 # trials of `sb3-wildfire tune --algo ars` at 100,000 timesteps each.
 # Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
 # paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)

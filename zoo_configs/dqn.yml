@@ -6,7 +6,7 @@
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
 # How this block was tuned: these are `sb3-wildfire train --algo dqn`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.tuned_dqn_kwargs(400_000); docs/results.md): the paper's 512-256 ReLU network;
+# sb3_wildfire.algos.presets.tuned_dqn_kwargs(400_000); docs/results.md): the paper's 512-256 ReLU network;
 # discount 0.90; one gradient step of batch 512 per vector step at learning rate 2e-4 (version 0.2 took four
 # of batch 128 at 1e-4: the same samples, fewer and larger steps); the target network copied every 20,000
 # timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps (exploration_fraction is
@@ -28,7 +28,7 @@ sb3_wildfire/Wildfire-v0:
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05
   exploration_fraction: 0.375
-  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
+  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.algos.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
   monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:
     grid_size: 32

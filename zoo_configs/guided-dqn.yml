@@ -8,7 +8,7 @@
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
 # How this block was tuned: dqn.yml, which is `sb3-wildfire train`'s defaults (the tuned preset,
-# sb3_wildfire.hyperparams.tuned_dqn_kwargs(400_000)), plus the guidance of the
+# sb3_wildfire.algos.presets.tuned_dqn_kwargs(400_000)), plus the guidance of the
 # `both` variant of `sb3-wildfire experiment guidance` (the full-map oracle takes half of the exploratory
 # actions and plays 50 demonstration fires into the replay buffer before learning), which scores
 # 0.944 +/- 0.002 over 5 seeds at 300k timesteps (docs/results.md): the paper's 512-256 ReLU
@@ -33,7 +33,7 @@ sb3_wildfire/Wildfire-v0:
   exploration_initial_eps: 1.0
   exploration_final_eps: 0.05
   exploration_fraction: 0.375
-  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
+  policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.algos.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'))"
   guide: 'oracle'
   guide_fraction: 0.5
   demo_fires: 50

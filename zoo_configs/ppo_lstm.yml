@@ -6,7 +6,7 @@
 # timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
 # --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
 #
-# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ppo-lstm` (sb3_wildfire.hyperparams.recurrent_ppo_defaults):
+# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ppo-lstm` (sb3_wildfire.algos.presets.recurrent_ppo_defaults):
 # the best of 6 trials of `sb3-wildfire tune --algo ppo-lstm` at 100,000 timesteps each.
 # Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
 # paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
@@ -24,7 +24,7 @@ sb3_wildfire/Wildfire-v0:
   clip_range: 0.2
   ent_coef: 0.024
   vf_coef: 0.769
-  policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'), lstm_hidden_size=128)"
+  policy_kwargs: "dict(net_arch=dict(pi=[512, 256], vf=[512, 256]), activation_fn=nn.ReLU, features_extractor_class=importlib.import_module('sb3_wildfire.algos.torch_layers').ScaledObservation, features_extractor_kwargs=dict(scale='grid'), lstm_hidden_size=128)"
   monitor_kwargs: "dict(info_keywords=('score', 'burned_fraction'))"
   env_kwargs:
     grid_size: 32

@@ -1,10 +1,11 @@
 """MAPPO's policy for SB3's ``PPO``: an actor of the drone's own features, a critic of the whole forest.
 
 With :class:`~sb3_wildfire.envs.global_state.GlobalStateVecEnv` every slot observes ``{"obs": ..., "state": ...}``.
-:class:`CentralCriticPolicy` gives the actor ``"obs"`` only (scaled as :class:`~sb3_wildfire.torch_layers.ScaledObservation`
-scales it) and the critic ``"state"`` only, as Yu et al. (2022, "The Surprising Effectiveness of PPO in
-Cooperative Multi-Agent Games") centralise MAPPO's value function: the critic trains on the global state, the
-actor alone acts, so a trained policy acts from each drone's own observation.
+:class:`CentralCriticPolicy` gives the actor ``"obs"`` only (scaled as
+:class:`~sb3_wildfire.algos.torch_layers.ScaledObservation` scales it) and the critic ``"state"`` only, as
+Yu et al. (2022, "The Surprising Effectiveness of PPO in Cooperative Multi-Agent Games") centralise MAPPO's
+value function: the critic trains on the global state, the actor alone acts, so a trained policy acts from each
+drone's own observation.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 from torch import nn
 
-from sb3_wildfire.torch_layers import ScaledObservation
+from sb3_wildfire.algos.torch_layers import ScaledObservation
 
 __all__ = ["ActorCriticMlp", "CentralCriticPolicy", "DictEntry", "StateCNN", "StateFlatten"]
 
@@ -33,7 +34,7 @@ def _entry(observation_space: spaces.Space, key: str) -> spaces.Space:
 
 
 class DictEntry(ScaledObservation):
-    """:class:`~sb3_wildfire.torch_layers.ScaledObservation` of one entry of a ``Dict`` observation (the actor's).
+    """:class:`~sb3_wildfire.algos.torch_layers.ScaledObservation` of one entry of a ``Dict`` observation (the actor's).
 
     :param observation_space: the ``Dict`` observation space
     :param key: the entry it reads (``"obs"``: the drone's own features)

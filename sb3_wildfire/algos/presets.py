@@ -6,7 +6,7 @@ hidden layers of 512 and 256 ReLU units), trained from one replay buffer that ev
 
     from stable_baselines3 import DQN
     from sb3_wildfire import make_vec_env
-    from sb3_wildfire.hyperparams import PAPER_DQN_KWARGS
+    from sb3_wildfire.algos.presets import PAPER_DQN_KWARGS
 
     model = DQN("MlpPolicy", make_vec_env(n_envs=8, seed=0), seed=0, **PAPER_DQN_KWARGS)
 
@@ -24,10 +24,10 @@ from typing import Any
 from torch import nn
 
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, PRESETS
+from sb3_wildfire.algos.mappo import DictEntry, StateCNN
+from sb3_wildfire.algos.torch_layers import ScaledObservation, observation_scale
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.mappo import DictEntry, StateCNN
-from sb3_wildfire.torch_layers import ScaledObservation, observation_scale
 
 __all__ = [
     "DEFAULT_HYPERPARAMS",
@@ -195,9 +195,9 @@ def mappo_defaults(
 ) -> dict[str, Any]:
     """Return MAPPO's keyword arguments: :func:`ppo_defaults` with a critic of the global state.
 
-    The policy is :class:`~sb3_wildfire.mappo.CentralCriticPolicy`: the actor is PPO's 512-256 ReLU network of
+    The policy is :class:`~sb3_wildfire.algos.mappo.CentralCriticPolicy`: the actor is PPO's 512-256 ReLU network of
     the drone's scaled features (``"obs"``), the critic a 4x4 convolution of stride 4 (32 channels) of the
-    forest's state planes (``"state"``, :class:`~sb3_wildfire.mappo.StateCNN`) then 256 ReLU units. ``"paper"``:
+    forest's state planes (``"state"``, :class:`~sb3_wildfire.algos.mappo.StateCNN`) then 256 ReLU units. ``"paper"``:
     the same networks, the actor of unscaled features, on SB3's defaults.
     """
     kwargs = ppo_defaults(preset, total_timesteps, grid_size, weather)
@@ -501,7 +501,7 @@ def sample_ppo_params(trial: Any, n_actions: int, n_envs: int, additional_args: 
     """Sample the shared PPO's (IPPO's) keyword arguments: :func:`sample_maskable_ppo_params` and reward normalization.
 
     ``normalize_reward`` in {False, True} trains on rewards over a running estimate of the discounted return's
-    spread (:data:`sb3_wildfire.train.ENV_HYPERPARAMS`), which also puts the critic's targets on a scale of
+    spread (:data:`sb3_wildfire.runs.train.ENV_HYPERPARAMS`), which also puts the critic's targets on a scale of
     order 1: SB3's PPO has no separate value normalization (PopArt), so this is the one normalization of the
     value targets the search has.
     """

@@ -2,9 +2,9 @@
 
 An :class:`Algorithm` entry names the class (imported on first use, so ``list(ALGOS)`` costs nothing), the extra
 that installs it, the entries its model files hold beyond SB3's common ones and the classes they pickle (what the
-safe loader of :mod:`sb3_wildfire.model_files` accepts), how its files are recognised, and its hyperparameter
+safe loader of :mod:`sb3_wildfire.runs.model_files` accepts), how its files are recognised, and its hyperparameter
 defaults. ``train --algo``, the presets, the run folders, the sweeps and the loader all read :data:`ALGORITHMS`;
-:func:`register_algorithm` adds one. Every model :func:`sb3_wildfire.train.train` builds carries a ``wildfire``
+:func:`register_algorithm` adds one. Every model :func:`sb3_wildfire.runs.train.train` builds carries a ``wildfire``
 record (:data:`MODEL_RECORD`: the algorithm's name, the package version and the environment keywords), which SB3
 saves inside the zip with the rest of the model's data.
 
@@ -112,7 +112,7 @@ class Algorithm:
     :param guides: the algorithm it adds heuristic guidance to (``None`` for a plain algorithm)
     :param off_policy: whether it learns from a replay buffer (checkpoints keep it)
     :param defaults: ``"module:function"`` returning its keyword arguments, called as
-        ``function(preset, total_timesteps, grid_size, weather)`` (:func:`sb3_wildfire.hyperparams.default_hyperparams`)
+        ``function(preset, total_timesteps, grid_size, weather)`` (:func:`sb3_wildfire.algos.presets.default_hyperparams`)
     :param policy: the policy its models are built with (SB3's alias: ``"MlpPolicy"``, ``"MlpLstmPolicy"``; or a
         class as ``"module:Class"``, imported when a model is built: :meth:`policy_class`)
     :param sampler: ``"module:function"``, its hyperparameter sampler for ``sb3-wildfire tune --algo`` (rl-zoo3's
@@ -135,7 +135,7 @@ class Algorithm:
     policy_modules: tuple[str, ...] = ()
     guides: str | None = None
     off_policy: bool = True
-    defaults: str = "sb3_wildfire.hyperparams:shared_network_defaults"
+    defaults: str = "sb3_wildfire.algos.presets:shared_network_defaults"
     policy: str = "MlpPolicy"
     sampler: str | None = None
     recurrent: bool = False
@@ -277,25 +277,7 @@ def __getattr__(name: str) -> Any:
         return guided_algos()
     if name == "MODEL_DATA_KEYS":
         return model_data_keys()
-    if name in _MOVED_TO_MODEL_FILES:  # the model-file reader moved to sb3_wildfire.model_files
-        import warnings
-
-        warnings.warn(
-            f"sb3_wildfire.algos.{name} is deprecated: import it from sb3_wildfire.model_files",
-            DeprecationWarning,
-            stacklevel=2,
-        )
-        return getattr(importlib.import_module("sb3_wildfire.model_files"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-#: The names of version 0.2 that moved to :mod:`sb3_wildfire.model_files`.
-_MOVED_TO_MODEL_FILES = frozenset(
-    {
-        "ModelFileError", "MODEL_ENTRIES", "MAX_INFLATION", "MAX_SPACE_SIZE", "algo_of_model_file", "load_model",
-        "safe_custom_objects",
-    }
-)  # fmt: skip
 
 
 def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
@@ -317,9 +299,7 @@ def trained_configs(model: Any) -> list[tuple[int, int]] | None:
     return [(int(config["grid_size"]), int(config["n_drones"])) for config in configs]
 
 
-def model_record(
-    algo: str, env_kwargs: Mapping[str, Any], configs: Sequence[WildfireConfig] | None = None
-) -> dict[str, Any]:
+def model_record(algo: str, env_kwargs: Mapping[str, Any], configs: Sequence[WildfireConfig] | None = None) -> dict[str, Any]:
     """Return the record a model carries in its ``wildfire`` attribute, saved inside its zip.
 
     :param algo: its name in :data:`ALGOS`
@@ -398,7 +378,7 @@ _TRPO_KEYS = frozenset(
     }
 )  # fmt: skip
 #: The entries of an ARS model zip (sb3-contrib's augmented random search: no optimizer, no rollout buffer).
-#: ``weights`` (the policy's parameters as one pickled tensor) is not unpickled: :mod:`sb3_wildfire.model_files`
+#: ``weights`` (the policy's parameters as one pickled tensor) is not unpickled: :mod:`sb3_wildfire.runs.model_files`
 #: rebuilds it from the policy's own weights.
 ARS_DATA_KEYS = frozenset(
     {
@@ -407,9 +387,9 @@ ARS_DATA_KEYS = frozenset(
     }
 )  # fmt: skip
 _DEMO_BUFFER = {"sb3_wildfire.guidance": frozenset({"DemoReplayBuffer"})}
-_TUNED = "sb3_wildfire.hyperparams:dqn_defaults"
-_DQN_SAMPLER = "sb3_wildfire.hyperparams:sample_tuned_madqn_params"
-_PPO_SAMPLER = "sb3_wildfire.hyperparams:sample_ppo_params"
+_TUNED = "sb3_wildfire.algos.presets:dqn_defaults"
+_DQN_SAMPLER = "sb3_wildfire.algos.presets:sample_tuned_madqn_params"
+_PPO_SAMPLER = "sb3_wildfire.algos.presets:sample_ppo_params"
 
 register_algorithm(
     Algorithm(
@@ -420,75 +400,75 @@ register_algorithm(
 register_algorithm(
     Algorithm(
         "ppo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_ACTOR_CRITIC,
-        off_policy=False, defaults="sb3_wildfire.hyperparams:ppo_defaults", sampler=_PPO_SAMPLER,
+        off_policy=False, defaults="sb3_wildfire.algos.presets:ppo_defaults", sampler=_PPO_SAMPLER,
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "a2c", "stable_baselines3", "A2C", data_keys=ON_POLICY_DATA_KEYS, pickled_classes=_ACTOR_CRITIC, off_policy=False,
-        defaults="sb3_wildfire.hyperparams:a2c_defaults", sampler="sb3_wildfire.hyperparams:sample_a2c_params",
+        defaults="sb3_wildfire.algos.presets:a2c_defaults", sampler="sb3_wildfire.algos.presets:sample_a2c_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "qrdqn", "sb3_contrib", "QRDQN", extra="contrib", data_keys=OFF_POLICY_DATA_KEYS | {"n_quantiles"},
         pickled_classes=_QRDQN_POLICIES, policy_modules=("sb3_contrib.qrdqn.",),
-        defaults="sb3_wildfire.hyperparams:qrdqn_defaults", sampler=_DQN_SAMPLER,
+        defaults="sb3_wildfire.algos.presets:qrdqn_defaults", sampler=_DQN_SAMPLER,
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "guided-dqn", "sb3_wildfire.guidance", "GuidedDQN", data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS,
         pickled_classes={**_DQN_POLICIES, **_DEMO_BUFFER}, guides="dqn", defaults=_TUNED,
-        sampler="sb3_wildfire.hyperparams:sample_guided_madqn_params",
+        sampler="sb3_wildfire.algos.presets:sample_guided_madqn_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "guided-qrdqn", "sb3_wildfire.guidance", "GuidedQRDQN", extra="contrib",
         data_keys=OFF_POLICY_DATA_KEYS | _GUIDANCE_KEYS | {"n_quantiles"}, pickled_classes={**_QRDQN_POLICIES, **_DEMO_BUFFER},
-        guides="qrdqn", defaults="sb3_wildfire.hyperparams:qrdqn_defaults",
+        guides="qrdqn", defaults="sb3_wildfire.algos.presets:qrdqn_defaults",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "trpo", "sb3_contrib", "TRPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _TRPO_KEYS,
         pickled_classes=_ACTOR_CRITIC, off_policy=False,
-        defaults="sb3_wildfire.hyperparams:trpo_defaults", sampler="sb3_wildfire.hyperparams:sample_trpo_params",
+        defaults="sb3_wildfire.algos.presets:trpo_defaults", sampler="sb3_wildfire.algos.presets:sample_trpo_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
-        "ars", "sb3_wildfire.ars", "ARS", extra="contrib", data_keys=ARS_DATA_KEYS, pickled_classes=_ARS_POLICIES,
+        "ars", "sb3_wildfire.algos.ars", "ARS", extra="contrib", data_keys=ARS_DATA_KEYS, pickled_classes=_ARS_POLICIES,
         policy_modules=("sb3_contrib.ars.",), off_policy=False, rebuilt=frozenset({"weights"}),
-        defaults="sb3_wildfire.hyperparams:ars_defaults", sampler="sb3_wildfire.hyperparams:sample_ars_params",
+        defaults="sb3_wildfire.algos.presets:ars_defaults", sampler="sb3_wildfire.algos.presets:sample_ars_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "ppo-lstm", "sb3_contrib", "RecurrentPPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_RECURRENT_POLICIES, policy_modules=("sb3_contrib.common.recurrent.",), off_policy=False,
-        defaults="sb3_wildfire.hyperparams:recurrent_ppo_defaults", policy="MlpLstmPolicy", recurrent=True,
-        sampler="sb3_wildfire.hyperparams:sample_recurrent_ppo_params",
+        defaults="sb3_wildfire.algos.presets:recurrent_ppo_defaults", policy="MlpLstmPolicy", recurrent=True,
+        sampler="sb3_wildfire.algos.presets:sample_recurrent_ppo_params",
     )
 )  # fmt: skip
 register_algorithm(
     Algorithm(
         "ppo-mask", "sb3_contrib", "MaskablePPO", extra="contrib", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS,
         pickled_classes=_MASKABLE_POLICIES, policy_modules=("sb3_contrib.common.maskable.",), off_policy=False,
-        defaults="sb3_wildfire.hyperparams:maskable_ppo_defaults", masked=True,
-        sampler="sb3_wildfire.hyperparams:sample_maskable_ppo_params",
+        defaults="sb3_wildfire.algos.presets:maskable_ppo_defaults", masked=True,
+        sampler="sb3_wildfire.algos.presets:sample_maskable_ppo_params",
     )
 )  # fmt: skip
-#: MAPPO's policy and extractors (:mod:`sb3_wildfire.mappo`), and the rollout buffer SB3 names for Dict observations.
+#: MAPPO's policy and extractors (:mod:`sb3_wildfire.algos.mappo`), and the rollout buffer SB3 names for Dict observations.
 _CENTRAL_CRITIC = {
-    "sb3_wildfire.mappo": frozenset({"CentralCriticPolicy", "DictEntry", "StateCNN", "StateFlatten"}),
+    "sb3_wildfire.algos.mappo": frozenset({"CentralCriticPolicy", "DictEntry", "StateCNN", "StateFlatten"}),
     "stable_baselines3.common.buffers": frozenset({"DictRolloutBuffer"}),
 }
 register_algorithm(
     Algorithm(
         "mappo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_CENTRAL_CRITIC,
-        policy_modules=("sb3_wildfire.mappo",), off_policy=False, defaults="sb3_wildfire.hyperparams:mappo_defaults",
-        policy="sb3_wildfire.mappo:CentralCriticPolicy", env_wrapper="sb3_wildfire.envs.global_state:GlobalStateVecEnv",
+        policy_modules=("sb3_wildfire.algos.mappo",), off_policy=False, defaults="sb3_wildfire.algos.presets:mappo_defaults",
+        policy="sb3_wildfire.algos.mappo:CentralCriticPolicy", env_wrapper="sb3_wildfire.envs.global_state:GlobalStateVecEnv",
     )
 )  # fmt: skip

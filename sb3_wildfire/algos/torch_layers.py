@@ -42,7 +42,7 @@ def grid_scale(observation_space: spaces.Space) -> list[float]:
 
     The five offsets and distances are in units of half the grid (factor ``2 / grid_size``, where the
     first offset's upper bound is ``grid_size - 1``); the help flag and the temperature map keep factor 1.
-    This is :func:`sb3_wildfire.hyperparams.observation_scale` for the paper's observation; weather
+    This is :func:`sb3_wildfire.algos.presets.observation_scale` for the paper's observation; weather
     features have no factor that their bounds would tell, so a space with them raises ``ValueError``.
     """
     if not isinstance(observation_space, spaces.Box) or observation_space.shape != (N_FEATURES,):
@@ -50,7 +50,7 @@ def grid_scale(observation_space: spaces.Space) -> list[float]:
         raise ValueError(
             f"`scale='grid'` reads the grid size from a drone's {N_FEATURES} features, got an observation space "
             f"of shape {shape}; with weather features pass the factors: "
-            "sb3_wildfire.hyperparams.observation_scale(grid_size, config)"
+            "sb3_wildfire.algos.presets.observation_scale(grid_size, config)"
         )
     return observation_scale(round(float(observation_space.high[0])) + 1)
 
@@ -168,14 +168,14 @@ def rescaled(model: Any, env: Any, warn: bool = True) -> Iterator[int | None]:
     A model rescaled warns once, naming both grids, unless ``warn`` is false (a model trained on a mix that
     holds this grid: rescaling is how it plays each of its grids). The block gets the grid the model was scaled for before
     (``None``: nothing changed). What :func:`~sb3_wildfire.evaluation.evaluate` and
-    :func:`~sb3_wildfire.episodes.play_episode` do, so a model trained on one grid acts on another.
+    :func:`~sb3_wildfire.evaluation.episodes.play_episode` do, so a model trained on one grid acts on another.
     """
     grid_size = _grid_of(env)
     before = rescale_for(model, grid_size)
     if before is not None and warn:
         warnings.warn(
             f"the model's observation scale is grid-relative: its offsets and distances are rescaled from grid {before} "
-            f"to grid {grid_size} (sb3_wildfire.torch_layers.rescale_for)",
+            f"to grid {grid_size} (sb3_wildfire.algos.torch_layers.rescale_for)",
             UserWarning,
             stacklevel=3,  # past contextlib's __enter__: the `with` line
         )

@@ -15,7 +15,7 @@ from sb3_wildfire.common.validation import check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.simulator import WildfireSimulator
-from sb3_wildfire.train import train, wrap_for_hyperparams
+from sb3_wildfire.runs.train import train, wrap_for_hyperparams
 
 #: The env's own defaults, so a benchmark measures the model users get.
 _GRID, _DRONES = WildfireConfig().grid_size, WildfireConfig().n_drones
@@ -138,7 +138,7 @@ def bench_torchrl(
 ) -> dict[str, float]:
     """Step a TorchRL env with random masked moves, as a collector does (``step_and_maybe_reset``), for ``seconds``.
 
-    ``backend="batched"`` measures :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv` with ``n_forests``
+    ``backend="batched"`` measures :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv` with ``n_forests``
     forests; ``"pettingzoo"`` TorchRL's ``PettingZooWrapper`` over the PettingZoo env, one forest (``n_forests``
     must be 1: BenchMARL runs ``n_forests`` of them in a ``SerialEnv``, each frame the same Python step). A frame is
     one step of one forest, BenchMARL's count.
@@ -147,7 +147,7 @@ def bench_torchrl(
     import torch
 
     from sb3_wildfire.common.validation import check_choice
-    from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv
+    from sb3_wildfire.envs.torchrl_env import GROUP, WildfireTorchRLEnv
 
     check_choice("backend", backend, ("batched", "pettingzoo"))
     env_kwargs: dict[str, Any] = {"grid_size": grid_size, "n_drones": n_drones}
@@ -248,8 +248,8 @@ def bench_learner(
     import torch
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
+    from sb3_wildfire.algos.presets import default_hyperparams, merge_hyperparams
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import default_hyperparams, merge_hyperparams
 
     class _Timed(VecEnvWrapper):
         def __init__(self, venv) -> None:
@@ -319,7 +319,7 @@ def bench_train(
     Training stops at the first ``eval_episodes``-fire evaluation whose mean score reaches ``target``.
     Return the wall-clock from the start (model and env construction, demonstrations and every evaluation
     included) and the fires trained until then (demonstration fires not counted: ``demo_fires`` says how
-    many came before). ``guidance`` holds :func:`~sb3_wildfire.train.train`'s heuristic-guidance keywords
+    many came before). ``guidance`` holds :func:`~sb3_wildfire.runs.train.train`'s heuristic-guidance keywords
     (``guide``, ``guide_fraction``, ``demo_fires``, ...); ``device`` the learner's torch device, ``threads``
     its torch threads; ``hyperparams`` update the preset's (as ``train``'s). ``learning_s`` is the wall-clock
     to the target without the evaluations' own seconds. The folder is deleted afterwards.

@@ -28,9 +28,9 @@ from sb3_wildfire.cli.train import add_train
 from sb3_wildfire.cli.tune import add_tune
 from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.files import UnsafeFileError
-from sb3_wildfire.model_files import ModelFileError
 from sb3_wildfire.runs import RunFileError
-from sb3_wildfire.train import TrainingInterrupted
+from sb3_wildfire.runs.model_files import ModelFileError
+from sb3_wildfire.runs.train import TrainingInterrupted
 
 __all__ = ["Terminated", "main"]
 

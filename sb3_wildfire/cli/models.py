@@ -10,7 +10,6 @@ from pathlib import Path
 from typing import Any
 
 from sb3_wildfire.algos import algo_names
-from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import (
     add_device_argument,
@@ -26,7 +25,8 @@ from sb3_wildfire.common.files import remove_temporaries
 from sb3_wildfire.common.validation import MAX_THREADS
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
-from sb3_wildfire.model_files import ModelFileError
+from sb3_wildfire.evaluation.baselines import baseline_names
+from sb3_wildfire.runs.model_files import ModelFileError
 
 __all__ = ["add_baseline", "add_ceiling", "add_evaluate", "add_render"]
 
@@ -55,7 +55,7 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     if bool(args.pretrained) == (args.model is not None):
         parser.error("give either MODEL or --pretrained")
     if isinstance(args.pretrained, str):
-        from sb3_wildfire.pretrained import PRETRAINED_MODELS, pretrained_model_path
+        from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path
 
         if args.pretrained not in PRETRAINED_MODELS:
             choices = ", ".join(PRETRAINED_MODELS)
@@ -67,7 +67,7 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     if args.pretrained:
         from sb3_wildfire.envs.config import WildfireConfig
         from sb3_wildfire.envs.scenarios import scenario_kwargs
-        from sb3_wildfire.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
+        from sb3_wildfire.runs.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
 
         scenario = getattr(args, "scenario", None)
         if scenario is not None and scenario not in PRETRAINED_SCENARIOS:
@@ -91,8 +91,8 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     """
     from sb3_wildfire.algos import recorded_env_kwargs
     from sb3_wildfire.envs.mixing import is_mixed
-    from sb3_wildfire.model_files import load_model
     from sb3_wildfire.runs import run_config_for
+    from sb3_wildfire.runs.model_files import load_model
 
     model = load_model(path, algo=algo, device=device)
     run = run_config_for(Path(path))
@@ -187,7 +187,7 @@ def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     import torch
 
     from sb3_wildfire.envs.render import check_video_path, legend, save_video
-    from sb3_wildfire.episodes import play_episode
+    from sb3_wildfire.evaluation.episodes import play_episode
 
     output = Path(args.output)
     try:  # the name first: a wrong suffix or a missing extra fails before the fire is played
@@ -234,7 +234,7 @@ def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool)
 
 
 def add_baseline(commands: Any) -> None:
-    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
     parser = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
     parser.add_argument("--policy", choices=baseline_names(), required=True, help="the baseline")
@@ -254,7 +254,7 @@ def add_baseline(commands: Any) -> None:
 
 
 def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
     env_kwargs = parse_env_kwargs(parser, args)
     result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, progress_bar=common.on_terminal(), **env_kwargs)
@@ -264,7 +264,7 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def add_ceiling(commands: Any) -> None:
-    from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
+    from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
 
     parser = commands.add_parser(
         "ceiling", help="mean score of the look-ahead planner over K fires (the ceiling), and its decisions per second"
@@ -290,7 +290,7 @@ def add_ceiling(commands: Any) -> None:
 
 
 def _ceiling(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
+    from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
 
     if args.horizon > MAX_HORIZON:
         return common.fail(f"--horizon must be in [1, {MAX_HORIZON}] (a rollout stops at --max-cycles), got {args.horizon}")

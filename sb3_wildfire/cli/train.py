@@ -27,9 +27,9 @@ from sb3_wildfire.cli.common import (
 )
 from sb3_wildfire.common.validation import MAX_THREADS
 from sb3_wildfire.guidance.config import GUIDE_HELP, GUIDE_KWARGS, guide_names
-from sb3_wildfire.model_files import ModelFileError
 from sb3_wildfire.runs import RunFileError
-from sb3_wildfire.train import train
+from sb3_wildfire.runs.model_files import ModelFileError
+from sb3_wildfire.runs.train import train
 
 __all__ = ["DEFAULT_TIMESTEPS", "GUIDE_FLAGS", "add_guide_arguments", "add_train"]
 
@@ -149,7 +149,7 @@ def add_guide_arguments(add: Callable[..., None]) -> None:
 
 def _train(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     from sb3_wildfire.common.files import FolderInUseError
-    from sb3_wildfire.train import TrainingInterrupted, resume
+    from sb3_wildfire.runs.train import TrainingInterrupted, resume
 
     verbose = 0 if args.quiet else 2 if args.verbose else 1
     # what a new run and a resumed one take alike: how it learns and what it shows

@@ -18,7 +18,16 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["MOVED_MODULES", "MovedModule", "MovedModuleFinder", "install_moved_modules", "moved_module"]
+__all__ = [
+    "MOVED_MODULES",
+    "MOVED_NAMES",
+    "MovedModule",
+    "MovedModuleFinder",
+    "install_moved_modules",
+    "moved_module",
+    "moved_name",
+    "resolve_moved",
+]
 
 
 @dataclass(frozen=True)
@@ -52,8 +61,8 @@ MOVED_MODULES: dict[str, MovedModule] = {
     ),
     # models of 0.1 (the shipped MADQN among them) name sb3_wildfire.policies.ScaledObservation
     "sb3_wildfire.policies": MovedModule(
-        "sb3_wildfire.hyperparams",
-        renamed={"ScaledObservation": ("sb3_wildfire.torch_layers", "ScaledObservation")},
+        "sb3_wildfire.algos.presets",
+        renamed={"ScaledObservation": ("sb3_wildfire.algos.torch_layers", "ScaledObservation")},
         silent=frozenset({"ScaledObservation"}),
     ),
     "sb3_wildfire.config": MovedModule("sb3_wildfire.envs.config", silent=frozenset({"WildfireConfig"})),
@@ -66,7 +75,81 @@ MOVED_MODULES: dict[str, MovedModule] = {
     "sb3_wildfire.gym_env": MovedModule("sb3_wildfire.envs.gymnasium_env", silent=frozenset({"WildfireJointEnv"})),
     "sb3_wildfire.render": MovedModule("sb3_wildfire.envs.render"),
     "sb3_wildfire.common.guidance": MovedModule("sb3_wildfire.guidance.config", since="0.3"),
+    # version 0.3 put the flat modules of the package into one subpackage per layer
+    "sb3_wildfire.hyperparams": MovedModule("sb3_wildfire.algos.presets", since="0.3"),
+    # models and run folders of 0.2 name sb3_wildfire.torch_layers.ScaledObservation
+    "sb3_wildfire.torch_layers": MovedModule(
+        "sb3_wildfire.algos.torch_layers", silent=frozenset({"ScaledObservation"}), since="0.3"
+    ),
+    # MAPPO's and ARS's model files name their policy and extractor classes
+    "sb3_wildfire.mappo": MovedModule(
+        "sb3_wildfire.algos.mappo",
+        silent=frozenset({"CentralCriticPolicy", "DictEntry", "StateCNN", "StateFlatten"}),
+        since="0.3",
+    ),
+    "sb3_wildfire.ars": MovedModule("sb3_wildfire.algos.ars", silent=frozenset({"ARS"}), since="0.3"),
+    "sb3_wildfire.baselines": MovedModule("sb3_wildfire.evaluation.baselines", since="0.3"),
+    "sb3_wildfire.planner": MovedModule("sb3_wildfire.evaluation.planner", since="0.3"),
+    "sb3_wildfire.episodes": MovedModule("sb3_wildfire.evaluation.episodes", since="0.3"),
+    "sb3_wildfire.train": MovedModule(
+        "sb3_wildfire.runs.train",
+        renamed={
+            # the names of version 0.1, which sb3_wildfire.train imported from elsewhere
+            "ALGORITHMS": ("sb3_wildfire.algos", "ALGO_NAMES"),
+            "load_model": ("sb3_wildfire.runs.model_files", "load_model"),
+            "ModelFileError": ("sb3_wildfire.runs.model_files", "ModelFileError"),
+            "DEFAULT_HYPERPARAMS": ("sb3_wildfire.algos.presets", "DEFAULT_HYPERPARAMS"),
+            "QRDQN_N_QUANTILES": ("sb3_wildfire.algos.presets", "QRDQN_N_QUANTILES"),
+            "default_hyperparams": ("sb3_wildfire.algos.presets", "default_hyperparams"),
+            "save_checkpoint": ("sb3_wildfire.runs", "save_checkpoint"),
+        },
+        since="0.3",
+    ),
+    "sb3_wildfire.model_files": MovedModule("sb3_wildfire.runs.model_files", since="0.3"),
+    "sb3_wildfire.pretrained": MovedModule("sb3_wildfire.runs.pretrained", since="0.3"),
+    "sb3_wildfire.torchrl": MovedModule("sb3_wildfire.envs.torchrl_env", since="0.3"),
+    # the BenchMARL YAML of 0.2 names sb3_wildfire.benchmarl.WildfireTask
+    "sb3_wildfire.benchmarl": MovedModule("sb3_wildfire.envs.benchmarl_task", silent=frozenset({"WildfireTask"}), since="0.3"),
 }
+
+#: Names that left a module which is still there: ``{module: {name: module that holds it now}}``, served by
+#: :func:`moved_name` from the module's ``__getattr__`` with a ``DeprecationWarning``.
+MOVED_NAMES: dict[str, dict[str, str]] = {
+    # version 0.2's model-file reader lived in sb3_wildfire.algos
+    "sb3_wildfire.algos": dict.fromkeys(
+        (
+            "ModelFileError", "MODEL_ENTRIES", "MAX_INFLATION", "MAX_SPACE_SIZE", "algo_of_model_file", "load_model",
+            "safe_custom_objects",
+        ),
+        "sb3_wildfire.runs.model_files",
+    ),
+}  # fmt: skip
+
+
+def moved_name(module: str, name: str) -> Any:
+    """Return ``name`` of ``module`` from where :data:`MOVED_NAMES` says it lives now, with a ``DeprecationWarning``.
+
+    ``AttributeError`` when the table does not list it, as a module ``__getattr__`` must raise.
+    """
+    new = MOVED_NAMES.get(module, {}).get(name)
+    if new is None:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    warnings.warn(f"{module}.{name} is deprecated: import it from {new}", DeprecationWarning, stacklevel=3)
+    return getattr(importlib.import_module(new), name)
+
+
+def resolve_moved(module: str, name: str) -> tuple[str, str]:
+    """Return where ``module.name``, as a saved file names it, lives now (``(module, name)`` if it did not move).
+
+    Follows :data:`MOVED_MODULES` (an old path may have moved twice), so that the safe unpickler, whose
+    allow-list names the current modules, accepts a file naming an old one.
+    """
+    for _ in range(len(MOVED_MODULES) + 1):
+        moved = MOVED_MODULES.get(module)
+        if moved is None:
+            return module, name
+        module, name = moved.renamed.get(name, (moved.new, name))
+    raise RuntimeError(f"MOVED_MODULES loops at {module!r}")  # pragma: no cover
 
 
 class MovedModuleFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):

@@ -36,6 +36,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from sb3_wildfire.common.compat import resolve_moved
+
 __all__ = ["ALLOWED", "UnsafePickleError", "buildable", "model_custom_objects", "safe_loads"]
 
 
@@ -147,9 +149,10 @@ ALLOWED: dict[str, set[str]] = {
     "stable_baselines3.common.type_aliases": {"TrainFreq", "TrainFrequencyUnit"},
     "stable_baselines3.common.buffers": {"ReplayBuffer", "RolloutBuffer"},
     "stable_baselines3.common.torch_layers": {"FlattenExtractor"},
-    "sb3_wildfire.torch_layers": {"ScaledObservation"},
-    "sb3_wildfire.policies": {"ScaledObservation"},  # the path models of version 0.1 name
+    "sb3_wildfire.algos.torch_layers": {"ScaledObservation"},
 }
+# a file naming an old module path (sb3_wildfire.policies in models of version 0.1, sb3_wildfire.algos.torch_layers
+# in those of 0.2) is read as naming the path it moved to (sb3_wildfire.common.compat.MOVED_MODULES)
 # the algorithms' own classes (their policies, the guided algorithms' buffer) come from the algorithm registry
 # (sb3_wildfire.algos.pickled_classes), given to safe_loads and model_custom_objects as `extra_allowed`
 _WRAPPERS: dict[str, Any] = {
@@ -231,6 +234,7 @@ class _RestrictedUnpickler(_PurePythonUnpickler):
         self._extents: dict[int, tuple[int, int, Any]] = {}
 
     def find_class(self, module: str, name: str) -> Any:
+        module, name = resolve_moved(module, name)
         if name not in ALLOWED.get(module, ()) and name not in self._extra_allowed.get(module, ()):
             raise UnsafePickleError(f"it names {module}.{name}, which sb3-wildfire does not load from files")
         if name in _WRAPPERS and module.startswith("numpy"):

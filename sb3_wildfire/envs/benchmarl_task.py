@@ -1,7 +1,7 @@
 """The wildfire as a BenchMARL task: :class:`WildfireTask` runs BenchMARL's algorithms on the batched TorchRL env.
 
 BenchMARL's extension point is a ``Task`` enum and its ``TaskClass`` (as its own VMAS and PettingZoo tasks
-are): :class:`WildfireClass` builds :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv` with BenchMARL's number of
+are): :class:`WildfireClass` builds :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv` with BenchMARL's number of
 envs as its number of forests, and reads the task's config (the env's keywords) from the YAML shipped with the
 package (:data:`TASK_CONFIG`)::
 
@@ -9,7 +9,7 @@ package (:data:`TASK_CONFIG`)::
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models import MlpConfig
 
-    from sb3_wildfire.benchmarl import WildfireTask
+    from sb3_wildfire.envs.benchmarl_task import WildfireTask
 
     experiment = Experiment(
         task=WildfireTask.WILDFIRE.get_from_yaml(),
@@ -40,12 +40,14 @@ try:
     from torchrl.data import Composite
     from torchrl.envs import EnvBase
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
-    raise MissingExtraError("sb3_wildfire.benchmarl needs BenchMARL: pip install 'sb3-wildfire[benchmarl]'") from error
+    raise MissingExtraError(
+        "sb3_wildfire.envs.benchmarl_task needs BenchMARL: pip install 'sb3-wildfire[benchmarl]'"
+    ) from error
 
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.spaces import check_state_format
-from sb3_wildfire.torchrl import GROUP, WildfireTorchRLEnv
+from sb3_wildfire.envs.torchrl_env import GROUP, WildfireTorchRLEnv
 
 __all__ = ["TASK_CONFIG", "WildfireClass", "WildfireTask", "task_config"]
 
@@ -58,7 +60,7 @@ _ENV_KEYWORDS = ("scenario", "state_format")
 def task_config(config: dict[str, Any]) -> dict[str, Any]:
     """Return ``config`` (a task's env keywords) after checking it, or raise naming the bad keyword.
 
-    ``scenario`` and ``state_format`` are :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv`'s; every other
+    ``scenario`` and ``state_format`` are :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv`'s; every other
     keyword is the model's, validated by :class:`~sb3_wildfire.envs.config.WildfireConfig`.
 
     :param config: the keywords, as a task's YAML holds them
@@ -74,7 +76,7 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
 class WildfireClass(TaskClass):
     """BenchMARL's ``TaskClass`` of the wildfire: the batched TorchRL env, its specs and its step cap.
 
-    Its config holds :class:`~sb3_wildfire.torchrl.WildfireTorchRLEnv`'s keywords (``scenario``,
+    Its config holds :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv`'s keywords (``scenario``,
     ``state_format``, ``grid_size``, ``n_drones``, ``max_cycles``, ...). Actions are discrete (8 moves) and
     masked; the global state (``"state"``) is given to algorithms that take one (QMIX's mixer, MAPPO's critic).
 

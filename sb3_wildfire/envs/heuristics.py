@@ -16,7 +16,7 @@ registry, and all of those read it; :func:`register_heuristic` adds one.
   earlier drone's target, or for the nearest burning cell when no such cell is left.
 
 The fire with no drones at all (``none``) is a baseline but not a drone policy
-(:func:`sb3_wildfire.baselines.evaluate_no_drones`).
+(:func:`sb3_wildfire.evaluation.baselines.evaluate_no_drones`).
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ try:
     from torchrl.envs import EnvBase
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
     raise MissingExtraError(
-        "sb3_wildfire.torchrl needs TorchRL and tensordict: pip install 'sb3-wildfire[torchrl]'"
+        "sb3_wildfire.envs.torchrl_env needs TorchRL and tensordict: pip install 'sb3-wildfire[torchrl]'"
     ) from error
 
 from sb3_wildfire.common.validation import check_int, check_seed

@@ -229,7 +229,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
     reference grid: multiplied by ``reference / grid_size`` of the slot's own grid, so every value stays within
     the reference space's bounds, and a model whose grid-relative scale is ``2 / reference`` (the scale a tuned
     preset gives on this space) sees each slot in units of half that slot's own grid: what
-    :func:`~sb3_wildfire.torch_layers.rescale_for` gives a model on a plain env of that grid. The other features
+    :func:`~sb3_wildfire.algos.torch_layers.rescale_for` gives a model on a plain env of that grid. The other features
     are as the sub-env gives them; all configs must observe the same features with the same bounds.
 
     **Seeding.** ``seed(s)`` (or ``seed`` at construction) gives sub-env ``c`` a seed drawn from

@@ -28,7 +28,7 @@ def play_episode(
 
     A recurrent policy carries its state through the fire; a masked one (MaskablePPO) gets each drone's
     ``action_mask`` info; a model with a grid-relative observation scale acts scaled for this grid while it
-    plays (:func:`~sb3_wildfire.torch_layers.rescaled`, with a warning naming both grids).
+    plays (:func:`~sb3_wildfire.algos.torch_layers.rescaled`, with a warning naming both grids).
 
     Yields each ``rgb_array`` frame (the first one before any move) with the info of ``drone_0`` at that
     step (``score``, ``episode_length``, ...), so a writer can take the frames as they come and the

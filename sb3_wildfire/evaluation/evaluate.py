@@ -35,6 +35,7 @@ __all__ = [
     "evaluate",
     "mean_ci",
     "scaled_for",
+    "takes_action_masks",
 ]
 
 #: Default seed of evaluation fires, distinct from the default training seed 0.
@@ -232,13 +233,13 @@ def component_means(summary: dict[str, Any]) -> dict[str, float]:
 
 
 def scaled_for(model: Any, config: WildfireConfig) -> contextlib.AbstractContextManager[int | None]:
-    """Return a context in which ``model`` acts scaled for ``config``'s grid (:func:`sb3_wildfire.torch_layers.rescaled`).
+    """Return a context in which ``model`` acts scaled for ``config``'s grid (see :mod:`sb3_wildfire.algos.torch_layers`).
 
     A model without a torch ``policy`` (a heuristic) gets a context that changes nothing, and torch is not imported.
     """
     if getattr(model, "policy", None) is None:
         return contextlib.nullcontext()
-    from sb3_wildfire.torch_layers import rescaled
+    from sb3_wildfire.algos.torch_layers import rescaled
 
     return rescaled(model, config, warn=not _played_in_training(model, config))
 

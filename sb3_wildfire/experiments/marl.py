@@ -1,7 +1,7 @@
 """BenchMARL's algorithms on the wildfire: one algorithm, one seed, a number of frames, then the trained policy scored.
 
 ``sb3-wildfire experiment marl --algorithm qmix --seed 0 --frames N`` trains BenchMARL's ``ALGORITHM`` on
-:attr:`~sb3_wildfire.benchmarl.WildfireTask.WILDFIRE` (the batched TorchRL env, the task's shipped config) for
+:attr:`~sb3_wildfire.envs.benchmarl_task.WildfireTask.WILDFIRE` (the batched TorchRL env, the task's shipped config) for
 ``N`` frames (a frame is one step of one forest, BenchMARL's count), then scores the trained policy, acting
 greedily, on ``episodes`` fires with the project's semantics: :func:`~sb3_wildfire.evaluation.evaluate` plays
 it (:class:`TorchRLPredictor`) on the fires of :data:`~sb3_wildfire.experiments.sweeps.FINAL_SEED`, the very
@@ -67,7 +67,7 @@ class TorchRLPredictor:
         from tensordict import TensorDict
         from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-        from sb3_wildfire.torchrl import GROUP
+        from sb3_wildfire.envs.torchrl_env import GROUP
 
         observation = np.asarray(observation, dtype=np.float32)
         forests = observation.shape[0] // self.n_drones
@@ -156,7 +156,7 @@ def run_marl(
     from benchmarl.experiment import Experiment, ExperimentConfig
     from benchmarl.models import MlpConfig
 
-    from sb3_wildfire.benchmarl import WildfireTask
+    from sb3_wildfire.envs.benchmarl_task import WildfireTask
 
     wildfire: Any = WildfireTask.WILDFIRE  # an enum member, whose value BenchMARL's Task sets at class creation
     task = wildfire.get_task({**wildfire.get_from_yaml().config, **dict(task_config or {})})

@@ -76,10 +76,10 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     "score_ci95", "env_kwargs"}]}``) are kept in ``OUTPUT/robustness/results.json``, written after each
     point; points already there for the same ``episodes`` and ``seed`` are not scored again.
     """
-    from sb3_wildfire.baselines import evaluate_baseline
     from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.pretrained import pretrained_model_path
 
     episodes = check_episodes(episodes)
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]

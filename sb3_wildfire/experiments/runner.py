@@ -1,6 +1,6 @@
 """Running a sweep's jobs: one at a time, in a local pool of processes, or over machines through Optuna.
 
-Each job trains one model (:func:`sb3_wildfire.train.train`, the eval callback keeping the best of its
+Each job trains one model (:func:`sb3_wildfire.runs.train.train`, the eval callback keeping the best of its
 200-fire evaluations), then scores that model on ``final_episodes`` fresh fires (seed
 :data:`~sb3_wildfire.experiments.sweeps.FINAL_SEED`, not the selection fires' seed, so the figure carries
 no selection bias) and writes ``<output>/<experiment>/<job>.json``; a baseline job trains nothing and
@@ -112,8 +112,8 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     import torch
 
     from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.train import resume, train
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.train import resume, train
 
     torch.set_num_threads(threads)
     started, started_cpu = time.perf_counter(), time.process_time()
@@ -225,7 +225,7 @@ def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> No
 
 
 def _run_baseline(job: Job) -> EvaluationResult:
-    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
 
     return evaluate_baseline(str(job.policy), job.final_episodes, seed=FINAL_SEED, policy_seed=job.seed, **job.env_kwargs)
 

@@ -18,9 +18,9 @@ from collections.abc import Iterable
 from typing import Any
 
 from sb3_wildfire.algos import PRESETS, algo_names
-from sb3_wildfire.baselines import baseline_names
 from sb3_wildfire.common.validation import MAX_SEED, check_choice, check_int, check_seed
-from sb3_wildfire.train import train
+from sb3_wildfire.evaluation.baselines import baseline_names
+from sb3_wildfire.runs.train import train
 
 #: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
 _TRAIN = inspect.signature(train).parameters
@@ -74,7 +74,7 @@ COMPARISON_SCENARIO = "spetses"
 def compared_algos() -> tuple[str, ...]:
     """Return the algorithms the ``algorithms`` sweep compares: every plain algorithm of the registry.
 
-    Each trains with its tuned preset (:func:`~sb3_wildfire.hyperparams.default_hyperparams`); MAPPO's is PPO's
+    Each trains with its tuned preset (:func:`~sb3_wildfire.algos.presets.default_hyperparams`); MAPPO's is PPO's
     with a critic of the global state, so IPPO and MAPPO differ by their critic alone.
     """
     return algo_names()
@@ -90,7 +90,7 @@ class Job:
     :param algo: one of :data:`sb3_wildfire.algos.ALGORITHMS`, or ``"baseline"``: no training, the heuristic
         ``policy`` scored on the final fires
     :param preset: the hyperparameter preset (``tuned`` or ``paper``) of a trained job
-    :param policy: the heuristic of a baseline job (one of :data:`sb3_wildfire.baselines.BASELINES`);
+    :param policy: the heuristic of a baseline job (one of :data:`sb3_wildfire.evaluation.baselines.BASELINES`);
         ``None`` for a trained job
     :param env_kwargs: environment keywords (:class:`~sb3_wildfire.envs.config.WildfireConfig`)
     :param timesteps: training budget, one timestep per drone per step (unused by a baseline)
@@ -154,8 +154,8 @@ class Job:
         import hashlib
         import json
 
+        from sb3_wildfire.algos.presets import default_hyperparams
         from sb3_wildfire.envs.config import WildfireConfig
-        from sb3_wildfire.hyperparams import default_hyperparams
         from sb3_wildfire.runs import json_ready
 
         config = WildfireConfig(**self.env_kwargs)

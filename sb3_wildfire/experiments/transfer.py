@@ -5,7 +5,7 @@ model(s) given (by default the shipped calm model, trained on grid 32 with 5 dro
 full-map oracle and the coordinated full-map heuristic, all on the same fires (one seed for every cell and
 policy). Parameter sharing lets one network act for any number of drones; a model whose observation scale
 is grid-relative acts with its offsets in units of half the cell's grid
-(:func:`~sb3_wildfire.torch_layers.rescale_for`). Every fire runs under the env's ``max_cycles`` (500 steps
+(:func:`~sb3_wildfire.algos.torch_layers.rescale_for`). Every fire runs under the env's ``max_cycles`` (500 steps
 whatever the grid): each cell records the fraction of its fires cut there.
 
 Each cell is written to ``OUTPUT/transfer/results.json`` as soon as it is scored, so a stopped run goes on
@@ -68,9 +68,9 @@ def _check_sizes(name: str, sizes: Sequence[int], least: int) -> tuple[int, ...]
 def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
     """Return ``LABEL=FILE`` or ``FILE`` arguments (``--model``) by label, a file's stem labelling it when none is given.
 
-    ``FILE`` may name a shipped model, ``pretrained:NAME`` (:data:`~sb3_wildfire.pretrained.PRETRAINED_MODELS`).
+    ``FILE`` may name a shipped model, ``pretrained:NAME`` (:data:`~sb3_wildfire.runs.pretrained.PRETRAINED_MODELS`).
     """
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.runs.pretrained import pretrained_model_path
 
     labelled: list[tuple[str | None, Path]] = []
     for argument in models:
@@ -93,7 +93,7 @@ def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
 
 def _model_labels(models: Mapping[str, str | os.PathLike] | Sequence[str | os.PathLike] | None) -> dict[str, Path]:
     """Return the models to score by label: the shipped calm model by default, a file's stem for a path."""
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.runs.pretrained import pretrained_model_path
 
     if models is None:
         return {SHIPPED_MODEL: pretrained_model_path()}
@@ -136,11 +136,11 @@ def run_transfer(
     :param verbose: 1: print each cell's score as it is done
     """
     from sb3_wildfire.algos import recorded_env_kwargs
-    from sb3_wildfire.baselines import evaluate_baseline
+    from sb3_wildfire.algos.torch_layers import ScaledObservation
     from sb3_wildfire.evaluation import evaluate
-    from sb3_wildfire.model_files import load_model
-    from sb3_wildfire.pretrained import PRETRAINED_MODELS, pretrained_model_path
-    from sb3_wildfire.torch_layers import ScaledObservation
+    from sb3_wildfire.evaluation.baselines import evaluate_baseline
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path
 
     episodes = check_episodes(episodes)
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]

@@ -8,9 +8,9 @@ of guidance, each off by default and each a constructor keyword (so it is saved 
   epsilon draw, or the warm-up before ``learning_starts``), each slot takes the heuristic's action with
   probability ``guide_fraction`` instead of the uniform random one. With ``guide_decay > 0`` the
   fraction falls linearly to 0 over that share of training (the share of ``total_timesteps``, as
-  ``exploration_fraction``). The heuristic is ``"greedy"`` (:class:`~sb3_wildfire.baselines.GreedyPolicy`,
+  ``exploration_fraction``). The heuristic is ``"greedy"`` (:class:`~sb3_wildfire.evaluation.baselines.GreedyPolicy`,
   from the drone's own raw observation: the tuned preset scales features inside the policy network, not
-  in the env) or ``"oracle"`` (:class:`~sb3_wildfire.baselines.OraclePolicy`, the full map read through the
+  in the env) or ``"oracle"`` (:class:`~sb3_wildfire.evaluation.baselines.OraclePolicy`, the full map read through the
   training :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`: training-time information only; the
   trained Q-network acts on the 15 features, and evaluation never calls the heuristic). SB3's DQN
   draws epsilon once per vector step (every slot explores, or none); the guide decides slot by slot.

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, COMMON_DATA_KEYS, MODEL_RECORD, model_data_keys, pickled_classes
+from sb3_wildfire.common.compat import resolve_moved
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -392,6 +393,7 @@ def algo_of_model_file(path: str | os.PathLike) -> str:
         return from_run
     policy = data.get("policy_class")
     module = policy.get("__module__", "") if isinstance(policy, dict) else ""
+    module = resolve_moved(module, "")[0]  # the path a file of an earlier version names (MOVED_MODULES)
     guided = {algorithm.guides: name for name, algorithm in ALGORITHMS.items() if algorithm.guides is not None}
     for name, algorithm in ALGORITHMS.items():
         if algorithm.guides is None and any(module.startswith(prefix) for prefix in algorithm.policy_modules):

@@ -5,7 +5,7 @@
 (:data:`~sb3_wildfire.envs.scenarios.HARDEST_SCENARIO`), which senses the weather (20 features);
 ``pretrained_model_path("universal")`` a calm model trained on a mix of grids of 16 to 128 cells and teams of
 1 to 8 drones (:class:`~sb3_wildfire.envs.vec_env.MixedWildfireVecEnv`), whose grid-relative observation scale
-follows the grid it plays on (:func:`~sb3_wildfire.torch_layers.rescale_for`).
+follows the grid it plays on (:func:`~sb3_wildfire.algos.torch_layers.rescale_for`).
 """
 
 from __future__ import annotations

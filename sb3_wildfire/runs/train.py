@@ -223,15 +223,15 @@ def train(
     Frequencies (``checkpoint_freq``, ``eval_freq``) count timesteps as SB3 does, one per drone per step
     (``n_envs * n_drones`` per vector step); 0 disables. Only the newest ``keep_checkpoints`` checkpoints are
     kept. ``hyperparams`` update the ``preset``'s keyword arguments
-    (:func:`~sb3_wildfire.hyperparams.default_hyperparams`: ``"tuned"``, each algorithm's tuned settings, or
-    ``"paper"``), ``policy_kwargs`` key by key (:func:`~sb3_wildfire.hyperparams.merge_hyperparams`: a new
+    (:func:`~sb3_wildfire.algos.presets.default_hyperparams`: ``"tuned"``, each algorithm's tuned settings, or
+    ``"paper"``), ``policy_kwargs`` key by key (:func:`~sb3_wildfire.algos.presets.merge_hyperparams`: a new
     ``net_arch`` keeps the preset's observation scaling).
 
     ``init_model`` (a model file) starts the run from that model's policy: the model is built as usual (its
     own hyperparameters, an empty replay buffer or rollout buffer, its own schedules and exploration), then
     its policy's parameters are set from the file's (SB3's ``policy.load_state_dict``; a grid-relative
     observation scale is first rescaled for the run's grid, the largest of a mix, as
-    :func:`~sb3_wildfire.torch_layers.rescale_for` does; DQN's and QR-DQN's target network starts equal to
+    :func:`~sb3_wildfire.algos.torch_layers.rescale_for` does; DQN's and QR-DQN's target network starts equal to
     the online one). A missing file, a model of another algorithm or a policy of another architecture is
     refused; ``config.json`` records the file's path and sha256 (a run restarted from step 0 starts from the
     same file again; a resume from a checkpoint goes on from the checkpoint).
@@ -259,7 +259,7 @@ def train(
     and model record that name; with ``guide="none"`` the model is SB3's own class, as before. The same
     keys in ``hyperparams`` (and ``margin``) take precedence over these arguments.
     """
-    from sb3_wildfire.hyperparams import default_hyperparams, merge_hyperparams
+    from sb3_wildfire.algos.presets import default_hyperparams, merge_hyperparams
 
     hyperparams = dict(hyperparams or {})
     given = {
@@ -437,7 +437,7 @@ def _load_init_model(
     generators with the file's seed, and the new model then seeds them with the run's.
     """
     from sb3_wildfire.algos import ALGORITHMS
-    from sb3_wildfire.model_files import ModelFileError, algo_of_model_file, load_model
+    from sb3_wildfire.runs.model_files import ModelFileError, algo_of_model_file, load_model
 
     path = Path(init_model)
     if not path.is_file():
@@ -478,7 +478,7 @@ def _start_from(model: BaseAlgorithm, init: BaseAlgorithm, init_model: str, grid
     """Set the parameters of ``model``'s policy to those of ``init``'s (``train(init_model=...)``), in place.
 
     ``init``'s grid-relative observation scales are first rescaled for ``grid_size``, as
-    :func:`~sb3_wildfire.torch_layers.rescale_for` does (a fixed scale is copied as it is), then its state dict
+    :func:`~sb3_wildfire.algos.torch_layers.rescale_for` does (a fixed scale is copied as it is), then its state dict
     is loaded with SB3's own ``policy.load_state_dict``; a target network (``q_net_target``,
     ``quantile_net_target``) starts equal to its online network. A policy of another architecture (other
     ``net_arch``, features extractor, observation shape or action space) raises ``ValueError`` naming what differs.
@@ -486,7 +486,7 @@ def _start_from(model: BaseAlgorithm, init: BaseAlgorithm, init_model: str, grid
     import torch
     from gymnasium import spaces
 
-    from sb3_wildfire.torch_layers import ScaledObservation, rescale_for
+    from sb3_wildfire.algos.torch_layers import ScaledObservation, rescale_for
 
     def shapes(space: spaces.Space) -> Any:
         return {key: box.shape for key, box in space.spaces.items()} if isinstance(space, spaces.Dict) else space.shape
@@ -569,7 +569,7 @@ def _build(
 
     from sb3_wildfire.algos import ALGORITHMS  # not at the top: `train.ALGORITHMS` is version 0.1's name list
     from sb3_wildfire.envs.vec_env import make_vec_env
-    from sb3_wildfire.model_files import load_model
+    from sb3_wildfire.runs.model_files import load_model
 
     algo, n_envs, seed = config.algo, config.n_envs, config.seed
     env_kwargs = config.env_kwargs
@@ -728,11 +728,11 @@ __getattr__ = moved_module(
     "sb3_wildfire.algos",
     renamed={
         "ALGORITHMS": ("sb3_wildfire.algos", "ALGO_NAMES"),
-        "load_model": ("sb3_wildfire.model_files", "load_model"),
-        "ModelFileError": ("sb3_wildfire.model_files", "ModelFileError"),
-        "DEFAULT_HYPERPARAMS": ("sb3_wildfire.hyperparams", "DEFAULT_HYPERPARAMS"),
-        "QRDQN_N_QUANTILES": ("sb3_wildfire.hyperparams", "QRDQN_N_QUANTILES"),
-        "default_hyperparams": ("sb3_wildfire.hyperparams", "default_hyperparams"),
+        "load_model": ("sb3_wildfire.runs.model_files", "load_model"),
+        "ModelFileError": ("sb3_wildfire.runs.model_files", "ModelFileError"),
+        "DEFAULT_HYPERPARAMS": ("sb3_wildfire.algos.presets", "DEFAULT_HYPERPARAMS"),
+        "QRDQN_N_QUANTILES": ("sb3_wildfire.algos.presets", "QRDQN_N_QUANTILES"),
+        "default_hyperparams": ("sb3_wildfire.algos.presets", "default_hyperparams"),
         "save_checkpoint": ("sb3_wildfire.runs", "save_checkpoint"),
     },
 )[0]

@@ -6,10 +6,10 @@ score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomS
 random search) over a preset's space:
 
 - ``"tuned"`` (the default): around our tuned preset, merged over it
-  (:func:`sb3_wildfire.hyperparams.sample_tuned_madqn_params`: learning rate, discount, final
+  (:func:`sb3_wildfire.algos.presets.sample_tuned_madqn_params`: learning rate, discount, final
   exploration rate, batch size, gradient steps and target interval; observation scaling kept);
 - ``"paper"``: the paper's four hyperparameters over its settings
-  (:func:`sb3_wildfire.hyperparams.sample_madqn_params`).
+  (:func:`sb3_wildfire.algos.presets.sample_madqn_params`).
 
 ``algo`` searches another algorithm in its own space around its tuned preset (its registry entry's
 ``sampler``: PPO, A2C, TRPO, ARS, RecurrentPPO, MaskablePPO, QR-DQN); a new study of the tuned space runs
@@ -34,7 +34,7 @@ from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
-from sb3_wildfire.train import train, wrap_for_hyperparams
+from sb3_wildfire.runs.train import train, wrap_for_hyperparams
 
 #: ``train``'s parameters: a trial trains with the same forests and evaluation fires by default.
 _TRAIN_DEFAULTS = inspect.signature(train).parameters
@@ -47,6 +47,7 @@ __all__ = [
     "JournalFileError",
     "best_hyperparams",
     "check_study_space",
+    "check_tunable",
     "describe",
     "import_optuna",
     "make_storage",
@@ -263,16 +264,16 @@ def objective(
     """Train ``algo`` with the trial's hyperparameters, then return the mean score over ``eval_episodes`` fires.
 
     The trial's values are sampled from ``algo``'s space (its registry entry's ``sampler``; for DQN with
-    ``preset="paper"``, the paper's random search, :data:`~sb3_wildfire.hyperparams.PRESET_SAMPLERS`) and merged
-    over ``preset``'s keyword arguments (:func:`~sb3_wildfire.hyperparams.default_hyperparams`, at the env's
+    ``preset="paper"``, the paper's random search, :data:`~sb3_wildfire.algos.presets.PRESET_SAMPLERS`) and merged
+    over ``preset``'s keyword arguments (:func:`~sb3_wildfire.algos.presets.default_hyperparams`, at the env's
     grid and weather; ``policy_kwargs`` key by key, so the observation scaling stays). With ``guided``, the
-    trial also samples heuristic guidance (:func:`~sb3_wildfire.hyperparams.sample_guidance_params`) and trains
+    trial also samples heuristic guidance (:func:`~sb3_wildfire.algos.presets.sample_guidance_params`) and trains
     ``guided-dqn``. The keyword arguments the trial trained with are kept in its ``hyperparams`` user
     attribute (:func:`best_hyperparams`). ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
     """
     from sb3_wildfire.algos import ALGORITHMS, ALGOS
+    from sb3_wildfire.algos.presets import PRESET_SAMPLERS, default_hyperparams, merge_hyperparams, sample_guidance_params
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.hyperparams import PRESET_SAMPLERS, default_hyperparams, merge_hyperparams, sample_guidance_params
     from sb3_wildfire.runs import json_ready
 
     if guided:
@@ -306,12 +307,12 @@ def check_study_space(study: optuna.Study, preset: str, guided: bool, algo: str 
     """Record the study's search space (``algo``, ``preset``, ``guided``) on a new study, or check it on a joined one.
 
     A new study of the tuned space (not guided) gets the algorithm's preset as its first trial
-    (:data:`~sb3_wildfire.hyperparams.PRESET_TRIALS`, with the user attribute ``preset_trial``). A study
+    (:data:`~sb3_wildfire.algos.presets.PRESET_TRIALS`, with the user attribute ``preset_trial``). A study
     created before spaces were recorded searched DQN in the paper's space; it is guided when its trials
     sampled ``guide``; one created before ``algo`` was recorded searched DQN. A different space raises
     ``ValueError`` naming both, since one study must not compare trials drawn from two spaces.
     """
-    from sb3_wildfire.hyperparams import PRESET_TRIALS
+    from sb3_wildfire.algos.presets import PRESET_TRIALS
 
     check_choice("preset", preset, PRESETS)
     attrs = study.user_attrs
@@ -373,7 +374,7 @@ def run_worker(
     ``algo`` is the algorithm searched (any of :data:`~sb3_wildfire.algos.ALGORITHMS` with a sampler), in its
     own space around its tuned preset; ``preset="paper"`` is the paper's random search of DQN; with ``guided``
     (DQN), the space includes heuristic guidance (see :func:`objective`). A new study runs the preset itself as
-    its first trial (:data:`~sb3_wildfire.hyperparams.PRESET_TRIALS`), so the search never ends below it. The
+    its first trial (:data:`~sb3_wildfire.algos.presets.PRESET_TRIALS`), so the search never ends below it. The
     study keeps the space it was created with (:func:`check_study_space`). ``device`` is each trial's learner
     device.
     """

@@ -6,7 +6,7 @@
 # How this block was tuned: not tuned; the paper's DQN settings (lr 1e-4, gamma 0.98, fixed epsilon
 # 0.15, batch 32, 512-256 network) carried over so that the comparison with DQN changes only the
 # algorithm; 25 quantiles (sb3-contrib's default, 200, makes each gradient step ~50x dearer on a CPU:
-# see QRDQN_N_QUANTILES in sb3_wildfire/train.py); SB3-contrib defaults otherwise.
+# see QRDQN_N_QUANTILES in sb3_wildfire/runs/train.py); SB3-contrib defaults otherwise.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
