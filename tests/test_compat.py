@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import sb3_wildfire
+import sb3_wildfire.common.compat
 
 DATA = Path(__file__).parent / "data"
 
@@ -25,12 +26,12 @@ DATA = Path(__file__).parent / "data"
 @pytest.mark.parametrize(
     ("old", "name", "new"),
     [
-        ("sb3_wildfire.policies", "PAPER_DQN_KWARGS", "sb3_wildfire.hyperparams"),
-        ("sb3_wildfire.policies", "tuned_dqn_kwargs", "sb3_wildfire.hyperparams"),
+        ("sb3_wildfire.policies", "PAPER_DQN_KWARGS", "sb3_wildfire.algos.presets"),
+        ("sb3_wildfire.policies", "tuned_dqn_kwargs", "sb3_wildfire.algos.presets"),
         ("sb3_wildfire.wildfire", "parallel_env", "sb3_wildfire.envs.pettingzoo_env"),
         ("sb3_wildfire.vec_env", "make_vec_env", "sb3_wildfire.envs.vec_env"),
-        ("sb3_wildfire.train", "load_model", "sb3_wildfire.model_files"),
-        ("sb3_wildfire.train", "default_hyperparams", "sb3_wildfire.hyperparams"),
+        ("sb3_wildfire.train", "load_model", "sb3_wildfire.runs.model_files"),
+        ("sb3_wildfire.train", "default_hyperparams", "sb3_wildfire.algos.presets"),
         ("sb3_wildfire.forest", "HEALTHY", "sb3_wildfire.envs.forest"),
         ("sb3_wildfire.render", "save_gif", "sb3_wildfire.envs.render"),
     ],
@@ -139,3 +140,131 @@ def test_old_train_names_keep_their_types():
     ):
         ALGOS["sac"]
     assert issubclass(UnknownAlgorithmError, KeyError) and issubclass(UnknownAlgorithmError, ValueError)
+
+
+# ------------------------------------------------------------------ the flat modules of 0.2, in subpackages since 0.3
+#: Every old path version 0.3 moved, with a name it held (a public one, which warns).
+MOVED_IN_0_3 = [
+    ("sb3_wildfire.hyperparams", "default_hyperparams"),
+    ("sb3_wildfire.torch_layers", "observation_scale"),
+    ("sb3_wildfire.mappo", "ActorCriticMlp"),
+    ("sb3_wildfire.baselines", "evaluate_baseline"),
+    ("sb3_wildfire.planner", "LookaheadPlanner"),
+    ("sb3_wildfire.episodes", "record_episode"),
+    ("sb3_wildfire.train", "resume"),
+    ("sb3_wildfire.model_files", "load_model"),
+    ("sb3_wildfire.pretrained", "pretrained_model_path"),
+    ("sb3_wildfire.torchrl", "WildfireTorchRLEnv"),
+    ("sb3_wildfire.benchmarl", "scenario_kwargs"),
+]
+
+
+def test_every_path_moved_in_0_3_is_tested():
+    moved = {old for old, entry in sb3_wildfire.common.compat.MOVED_MODULES.items() if entry.since == "0.3"}
+    assert moved - {"sb3_wildfire.common.guidance", "sb3_wildfire.ars"} == {old for old, _ in MOVED_IN_0_3}
+
+
+@pytest.mark.parametrize(("old", "name"), MOVED_IN_0_3)
+def test_a_path_moved_in_0_3_imports_with_a_warning_naming_the_new_one(old, name):
+    import importlib
+
+    from sb3_wildfire.common.compat import MOVED_MODULES
+
+    new = MOVED_MODULES[old].new
+    if old in ("sb3_wildfire.torchrl", "sb3_wildfire.benchmarl"):
+        pytest.importorskip("torchrl")
+    if old == "sb3_wildfire.benchmarl":
+        pytest.importorskip("benchmarl")
+    with pytest.warns(DeprecationWarning, match=rf"{old}\.{name} is deprecated: import {name} from {new}"):
+        value = getattr(importlib.import_module(old), name)
+    assert value is getattr(importlib.import_module(new), name)
+
+
+@pytest.mark.parametrize(
+    ("old", "name"),
+    [
+        ("sb3_wildfire.torch_layers", "ScaledObservation"),
+        ("sb3_wildfire.policies", "ScaledObservation"),
+        ("sb3_wildfire.mappo", "CentralCriticPolicy"),
+        ("sb3_wildfire.mappo", "DictEntry"),
+        ("sb3_wildfire.mappo", "StateCNN"),
+        ("sb3_wildfire.mappo", "StateFlatten"),
+    ],
+)
+def test_the_names_saved_files_carry_resolve_silently_and_through_the_safe_unpickler(old, name):
+    import importlib
+    import pickletools
+
+    from sb3_wildfire.algos import pickled_classes
+    from sb3_wildfire.common.compat import resolve_moved
+    from sb3_wildfire.common.safe_pickle import safe_loads
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        value = getattr(importlib.import_module(old), name)
+    module, new_name = resolve_moved(old, name)
+    assert value is getattr(importlib.import_module(module), new_name)
+    # a pickle naming the class by its old path, as a file of an earlier version does
+    data = pickletools.optimize(b"\x80\x04c" + old.encode() + b"\n" + name.encode() + b"\n.")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert safe_loads(data, pickled_classes()) is value
+
+
+def test_ars_files_of_0_2_name_the_old_path_and_resolve_silently():
+    pytest.importorskip("sb3_contrib")
+    import importlib
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        old = importlib.import_module("sb3_wildfire.ars").ARS
+    assert old is importlib.import_module("sb3_wildfire.algos.ars").ARS
+
+
+def test_the_new_packages_keep_the_old_modules_names_without_a_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        from sb3_wildfire.algos import ALGO_NAMES, ALGORITHMS, register_algorithm  # noqa: F401
+        from sb3_wildfire.evaluation import EVAL_SEED, evaluate, takes_action_masks  # noqa: F401
+        from sb3_wildfire.runs import RunConfig, load_evaluations, save_checkpoint, save_train_state  # noqa: F401
+        from sb3_wildfire.tune import make_storage, open_study  # noqa: F401
+        from sb3_wildfire.zoo import config_file, parameter_sharing  # noqa: F401
+    with pytest.warns(DeprecationWarning, match=r"sb3_wildfire\.algos\.load_model is deprecated"):
+        from sb3_wildfire.algos import load_model  # noqa: F401
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted(
+        str(path.relative_to(Path(__file__).parent.parent))
+        for path in [*(Path(__file__).parent.parent / "sb3_wildfire" / "data").glob("*.zip"), *DATA.rglob("*.zip")]
+    ),
+)
+def test_every_shipped_and_saved_model_zip_loads(path):
+    from sb3_wildfire.runs.model_files import load_model
+
+    root = Path(__file__).parent.parent
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        warnings.simplefilter("ignore", UserWarning)  # the tiny 0.1 run's max_cycles
+        model = load_model(root / path)
+    assert model.policy is not None
+
+
+def test_every_other_saved_file_of_tests_data_loads():
+    from sb3_wildfire.runs import load_replay_buffer, load_train_state, read_run_config
+    from sb3_wildfire.runs.model_files import load_model
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)
+        warnings.simplefilter("ignore", UserWarning)
+        for run in (DATA / "run_ppo_v0.1", DATA / "run_dqn_full_state"):
+            assert read_run_config(run) is not None
+        with (DATA / "parallel_env_v0.1.pkl").open("rb") as file:
+            assert pickle.load(file) is not None
+        run = DATA / "run_dqn_full_state"
+        config = read_run_config(run)
+        env = sb3_wildfire.make_vec_env(n_envs=config.n_envs, **config.env_kwargs)
+        model = load_model(run / "checkpoints" / "model_200_steps.zip", env=env)
+        load_replay_buffer(model, run / "checkpoints" / "replay_buffer_200_steps.npz")
+        load_train_state(model, run / "checkpoints" / "state_200_steps.npz")
