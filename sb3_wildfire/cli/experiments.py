@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import json
 import sys
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,31 @@ __all__ = ["EXPERIMENTS_FOLDER", "add_experiment", "add_plot"]
 
 #: Where ``experiment`` writes its results and ``plot drones`` reads them.
 EXPERIMENTS_FOLDER = "runs/experiments"
+#: The flags only the sweeps (:data:`~sb3_wildfire.experiments.sweeps.EXPERIMENTS`) take: robustness, transfer
+#: and marl refuse them rather than ignore them (``--device`` where it is not the CPU they run on).
+SWEEP_FLAGS = ("seeds", "timesteps", "workers", "storage", "study_name", "device")
+
+
+class _Given(argparse.Action):
+    """Store the flag's value, and note in ``args.given`` that it was given (an experiment that ignores it refuses it)."""
+
+    def __call__(
+        self, parser: argparse.ArgumentParser, namespace: argparse.Namespace, values: Any, option: Any = None
+    ) -> None:
+        setattr(namespace, self.dest, values)
+        namespace.given = (*getattr(namespace, "given", ()), self.dest)
+
+
+@contextlib.contextmanager
+def _warnings_in_one_line() -> Iterator[None]:
+    """Print each warning of the block as one line (a results file skipped, say), not Python's two."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        try:
+            yield
+        finally:
+            for warning in caught:
+                print(f"sb3-wildfire: warning: {warning.message}", file=sys.stderr)
 
 
 def add_experiment(commands: Any) -> None:
@@ -46,10 +72,15 @@ def add_experiment(commands: Any) -> None:
         "--seeds",
         type=int_in(1, MAX_SEEDS),
         default=seeds,
+        action=_Given,
         help=f"seeds per configuration, 1 to {MAX_SEEDS} (default: {seeds})",
     )
     parser.add_argument(
-        "--timesteps", type=int_at_least(1), default=timesteps, help=f"timesteps per run (default: {timesteps})"
+        "--timesteps",
+        type=int_at_least(1),
+        default=timesteps,
+        action=_Given,
+        help=f"timesteps per run (default: {timesteps})",
     )
     parser.add_argument(
         "--final-episodes",
@@ -102,16 +133,22 @@ def add_experiment(commands: Any) -> None:
         "--frames",
         type=int_at_least(1),
         default=None,
-        help=f"marl: frames to train for, one step of one forest each (default: {frames})",
+        help=f"marl: frames to train for, one step of one forest each, a multiple of BenchMARL's frames per iteration "
+        f"(6,000 by default) (default: {frames})",
     )
     workers = default_of(run_jobs, "workers")
-    parser.add_argument("--workers", type=int_at_least(1), default=workers, help=f"parallel processes (default: {workers})")
+    parser.add_argument(
+        "--workers", type=int_at_least(1), default=workers, action=_Given, help=f"parallel processes (default: {workers})"
+    )
     parser.add_argument(
         "--storage",
         default=None,
+        action=_Given,
         help="spread the jobs over machines through this Optuna storage (as tune's; env:NAME reads it from variable NAME)",
     )
-    parser.add_argument("--study-name", default=None, help="with --storage: the grid study (default: the experiment name)")
+    parser.add_argument(
+        "--study-name", default=None, action=_Given, help="with --storage: the grid study (default: the experiment name)"
+    )
     parser.add_argument(
         "--summary-only",
         action="store_true",
@@ -120,6 +157,25 @@ def add_experiment(commands: Any) -> None:
     )
     add_device_argument(parser, "each job's learner")
     parser.set_defaults(handler=functools.partial(_experiment, parser))
+
+
+def _foreign_flag(parser: argparse.ArgumentParser, args: argparse.Namespace) -> str | None:
+    """Return why a sweep's flag given is not the experiment's (``None``: all are its own).
+
+    Another experiment's own flag is a usage error.
+    """
+    for owner, flags in (
+        ("marl", ("algorithm", "seed", "scenario", "frames")),
+        ("transfer", ("model", "fire_seed", "grid_sizes", "team_sizes")),
+    ):
+        for flag in flags:
+            if args.name != owner and getattr(args, flag) is not None:
+                parser.error(f"argument --{flag.replace('_', '-')}: only the {owner} experiment takes it, not {args.name}")
+    given = [flag for flag in SWEEP_FLAGS if flag in getattr(args, "given", ()) or (flag == "device" and args.device != "cpu")]
+    if args.name not in EXPERIMENTS and given:
+        flag = "--" + given[0].replace("_", "-")
+        return f"{flag}: only the sweeps ({', '.join(EXPERIMENTS)}) take it, not the {args.name} experiment"
+    return None
 
 
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
@@ -133,13 +189,9 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
         summarize,
     )
 
-    for owner, flags in (
-        ("marl", ("algorithm", "seed", "scenario", "frames")),
-        ("transfer", ("model", "fire_seed", "grid_sizes", "team_sizes")),
-    ):
-        for flag in flags:
-            if args.name != owner and getattr(args, flag) is not None:
-                parser.error(f"argument --{flag.replace('_', '-')}: only the {owner} experiment takes it, not {args.name}")
+    refused = _foreign_flag(parser, args)
+    if refused is not None:
+        return fail(refused)
     if args.name == "marl":
         return _marl(args)
     if args.name == "transfer":
@@ -162,37 +214,44 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
                 parser.error(f"argument --storage: {error}")
         else:
             run_jobs(jobs, args.output, workers=args.workers, device=args.device, progress_bar=common.on_terminal())
-    print(summarize(args.name, args.output))
+    with _warnings_in_one_line():  # a results file that holds no result is skipped, with one line naming it
+        print(summarize(args.name, args.output))
     plots: dict[str, Callable[..., Path]] = {"algorithms": plot_algorithms, "drones": plot_drones, "guidance": plot_guidance}
     plot = plots.get(args.name)
-    if plot is not None and load_results(args.name, args.output):
-        try:
-            print(plot(args.output, Path(args.output) / f"{args.name}.png"))
-            if args.name == "guidance":
-                print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
-            if args.name == "algorithms":
-                print(plot_algorithms(args.output, Path(args.output) / "algorithms_seconds.png", x="seconds"))
-        except ImportError as error:  # the table is the result; the figure needs an extra
-            print(f"no figure: {error}", file=sys.stderr)
+    with warnings.catch_warnings():  # said once, by the table
+        warnings.filterwarnings("ignore", r".* is skipped: ")
+        if plot is not None and load_results(args.name, args.output):
+            try:
+                print(plot(args.output, Path(args.output) / f"{args.name}.png"))
+                if args.name == "guidance":
+                    print(plot_guidance(args.output, Path(args.output) / "guidance_timesteps.png", x="timesteps"))
+                if args.name == "algorithms":
+                    print(plot_algorithms(args.output, Path(args.output) / "algorithms_seconds.png", x="seconds"))
+            except ImportError as error:  # the table is the result; the figure needs an extra
+                print(f"no figure: {error}", file=sys.stderr)
     return 0
 
 
 def _marl(args: argparse.Namespace) -> int:
     """Train one BenchMARL algorithm for one seed on the shipped task, score it, and print its record."""
-    from sb3_wildfire.experiments.marl import run_marl
+    from sb3_wildfire.common.files import FolderInUseError
+    from sb3_wildfire.experiments.marl import check_frames, frames_per_iteration, run_marl
 
     if args.summary_only:
         from sb3_wildfire.experiments.marl import marl_table
 
-        print(marl_table(args.output))
+        with _warnings_in_one_line():  # a file that holds no job's record is skipped, with one line naming it
+            print(marl_table(args.output))
         return 0
     chosen = {"algorithm": args.algorithm, "seed": args.seed, "frames": args.frames}
     settings = {name: value for name, value in chosen.items() if value is not None}  # the others: run_marl's defaults
     if args.scenario is not None:
         settings["task_config"] = {"scenario": args.scenario}
     try:
+        if args.frames is not None:
+            check_frames(args.frames, frames_per_iteration(args.algorithm or default_of(run_marl, "algorithm")), "--frames")
         record = run_marl(args.output, episodes=args.final_episodes, **settings)
-    except ImportError as error:
+    except (ImportError, ValueError, FolderInUseError) as error:  # another job's result, or one running now
         return fail(str(error))
     summary = {key: value for key, value in record.items() if key != "scores"}
     print(json.dumps(summary, indent=2))
@@ -351,7 +410,8 @@ def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
                 "marl": plot_marl,
                 "transfer": functools.partial(plot_transfer, model=args.model),
             }
-            paths = [from_results[args.name](args.results, args.output)]
+            with _warnings_in_one_line():  # a results file that holds no result is skipped, with one line naming it
+                paths = [from_results[args.name](args.results, args.output)]
     except (FileNotFoundError, ValueError, ImportError) as error:
         return fail(str(error))
     for path in paths:

@@ -8,11 +8,14 @@ it (:class:`TorchRLPredictor`) on the fires of :data:`~sb3_wildfire.experiments.
 fires every experiment's final evaluation plays, and each fire's score is ``1 - burned / N^2`` (cells still
 burning counted as burned). Each job writes ``OUTPUT/marl/[SCENARIO-]ALGORITHM_seedS_framesN.json`` and
 BenchMARL's own folder beside it; a job whose JSON exists is not run again, so a stopped sweep goes on where
-it stopped.
+it stopped, unless that JSON was written for other settings (refused, as a sweep's job is), and a job another
+process runs (``.lock``) is refused. BenchMARL trains in whole iterations, so ``N`` must be a multiple of its
+frames per iteration (6,000 by default), and the off-policy replay memory is capped at :data:`MEMORY_BYTES`.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import time
 from collections.abc import Mapping
@@ -21,16 +24,39 @@ from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.files import held_lock, open_regular, remove_temporaries, write_json
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import check_episodes
+from sb3_wildfire.experiments.results import check_fields, load_checked
 from sb3_wildfire.experiments.sweeps import FINAL_SEED
 
-__all__ = ["ALGORITHMS", "TorchRLPredictor", "job_path", "load_marl", "marl_summary", "marl_table", "run_marl", "score_policy"]
+__all__ = [
+    "ALGORITHMS",
+    "DRIVER_FRAMES",
+    "MEMORY_BYTES",
+    "RECORD_FIELDS",
+    "TorchRLPredictor",
+    "check_frames",
+    "frames_per_iteration",
+    "job_path",
+    "load_marl",
+    "marl_summary",
+    "marl_table",
+    "memory_size",
+    "run_marl",
+    "score_policy",
+    "transition_bytes",
+]
 
 #: BenchMARL's algorithms for discrete actions, by the name the command takes: their config classes.
 ALGORITHMS = {"iql": "IqlConfig", "vdn": "VdnConfig", "qmix": "QmixConfig", "ippo": "IppoConfig", "mappo": "MappoConfig"}
+#: Most bytes the off-policy replay memory may take. BenchMARL's storage allocates its whole memory at once, and
+#: its default of 1,000,000 transitions of the flat 3 x 32 x 32 state would take about 25 GB: 2 GiB holds
+#: 84,000 transitions of the shipped task (grid 32, 5 drones), 5,400 of grid 128.
+MEMORY_BYTES = 2**31
+#: The fields of BenchMARL's ``ExperimentConfig`` that ``frames`` sets, which ``experiment_config`` may not.
+DRIVER_FRAMES = ("max_n_frames", "max_n_iters")
 
 
 def job_path(output: str | os.PathLike, algorithm: str, seed: int, frames: int, scenario: str | None = None) -> Path:
@@ -113,6 +139,121 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
     return result.scores
 
 
+def _configs(
+    algorithm: str,
+    experiment_config: Mapping[str, Any] | None,
+    algorithm_config: Mapping[str, Any] | None,
+    model_config: Mapping[str, Any] | None,
+) -> tuple[Any, Any, Any]:
+    """Return BenchMARL's experiment, algorithm and model configs: its YAMLs', changed by the mappings given."""
+    import benchmarl.algorithms
+    from benchmarl.experiment import ExperimentConfig
+    from benchmarl.models import MlpConfig
+
+    config = ExperimentConfig.get_from_yaml()
+    algo = getattr(benchmarl.algorithms, ALGORITHMS[algorithm]).get_from_yaml()
+    model = MlpConfig.get_from_yaml()
+    for target, changes, label in (
+        (config, experiment_config, "experiment_config"),
+        (algo, algorithm_config, "algorithm_config"),
+        (model, model_config, "model_config"),
+    ):
+        for name, value in (changes or {}).items():
+            if not hasattr(target, name):
+                raise ValueError(f"`{label}` names {name!r}, which {type(target).__name__} does not have")
+            if target is config and name in DRIVER_FRAMES:
+                raise ValueError(f"`experiment_config` may not set {name!r}: `frames` gives the frames to train")
+            setattr(target, name, value)
+    return config, algo, model
+
+
+def frames_per_iteration(algorithm: str, experiment_config: Mapping[str, Any] | None = None) -> int:
+    """Return the frames BenchMARL collects in one iteration of ``algorithm``: ``frames`` must be a multiple of it.
+
+    BenchMARL trains in whole iterations (a run of 600 frames collects one iteration of 6,000), so the frames
+    trained are exactly those asked only when they are a multiple of the experiment's
+    ``on_policy_collected_frames_per_batch`` (IPPO, MAPPO) or ``off_policy_collected_frames_per_batch`` (IQL,
+    VDN, QMIX): 6,000 in BenchMARL's YAML.
+
+    :param algorithm: one of :data:`ALGORITHMS`
+    :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change
+    """
+    algorithm = check_choice("algorithm", algorithm, ALGORITHMS)
+    config, algo, _ = _configs(algorithm, experiment_config, None, None)
+    return int(config.collected_frames_per_batch(algo.on_policy()))
+
+
+def check_frames(frames: int, per_iteration: int, name: str = "`frames`") -> int:
+    """Return ``frames`` if it is a multiple of ``per_iteration`` (:func:`frames_per_iteration`), else raise ``ValueError``.
+
+    The message names ``name`` and the nearest frames allowed.
+    """
+    if frames % per_iteration:
+        below, above = frames // per_iteration * per_iteration, -(-frames // per_iteration) * per_iteration
+        nearest = f"{below:,} or {above:,}" if below else f"{above:,}"
+        raise ValueError(
+            f"{name} must be a multiple of {per_iteration:,} (BenchMARL trains in whole iterations of that many "
+            f"frames), got {frames:,}: e.g. {nearest}"
+        )
+    return frames
+
+
+def transition_bytes(env: Any) -> int:
+    """Return the bytes one transition of ``env`` (a TorchRL env) takes in a replay memory.
+
+    A transition holds the observations (each drone's, their masks and infos, the global state) twice (now and
+    next), the actions, the rewards and the done flags (twice).
+    """
+    import torch
+
+    def size(spec: Any) -> int:
+        return sum(leaf.shape.numel() * torch.empty((), dtype=leaf.dtype).element_size() for _, leaf in spec.items(True, True))
+
+    observed = size(env.full_observation_spec_unbatched) + size(env.full_done_spec_unbatched)
+    return 2 * observed + size(env.full_reward_spec_unbatched) + size(env.full_action_spec_unbatched)
+
+
+def memory_size(configured: int, frames: int, transition: int) -> int:
+    """Return the off-policy replay memory of a run: ``configured``, at most the run's ``frames`` and :data:`MEMORY_BYTES`.
+
+    A memory beyond the run's frames is never filled, and one beyond :data:`MEMORY_BYTES` may not fit (BenchMARL
+    allocates it whole).
+
+    :param configured: BenchMARL's ``off_policy_memory_size``
+    :param frames: the run's frames
+    :param transition: the bytes of one transition (:func:`transition_bytes`)
+    """
+    return max(1, min(configured, frames, MEMORY_BYTES // transition))
+
+
+def _read_record(path: Path) -> dict[str, Any]:
+    """Return the record of ``path`` (a regular file: a FIFO under its name is refused, not waited on)."""
+    with open_regular(path, "r") as handle:
+        record = json.loads(handle.read())
+    if not isinstance(record, dict):
+        raise ValueError(f"{str(path)!r} is not a marl job's record (a JSON object): move it away")
+    return record
+
+
+#: What a record written before the settings were recorded in full ran with: BenchMARL's own configs.
+_UNRECORDED: dict[str, Any] = {"experiment_config": {}, "algorithm_config": {}, "model_config": {}}
+
+
+def _check_same_settings(settings: dict[str, Any], record: dict[str, Any], path: Path) -> None:
+    """Raise ``ValueError`` if the record of ``path`` was written for other ``settings`` than these."""
+    expected = json.loads(json.dumps(settings))  # as JSON gives it back
+    differ = [
+        f"{key}: {record.get(key, _UNRECORDED.get(key))!r} there, {value!r} here"
+        for key, value in expected.items()
+        if record.get(key, _UNRECORDED.get(key)) != value
+    ]
+    if differ:
+        raise ValueError(
+            f"{str(path)!r} holds the result of another job of the same name ({'; '.join(differ)}): "
+            "move it away or give another output folder"
+        )
+
+
 def run_marl(
     output: str | os.PathLike,
     algorithm: str = "qmix",
@@ -126,19 +267,25 @@ def run_marl(
 ) -> dict[str, Any]:
     """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
 
-    A job whose JSON (:func:`job_path`) exists is read, not run. BenchMARL's defaults (its YAML configs) hold
-    except where the mappings given change them, and but for the replay memory of the off-policy algorithms,
-    which holds at most ``frames`` transitions (all the run collects; BenchMARL allocates its whole memory at
-    once); BenchMARL's folder goes under ``OUTPUT/marl`` and it logs nothing else (no loggers, no evaluation
-    of its own, no checkpoints, no videos).
+    A job whose JSON (:func:`job_path`) exists is read, not run, if it was written for the same settings (every
+    argument but ``output``, and the task's whole config); for other settings it raises ``ValueError``, and a
+    job another process runs (its ``.lock`` held) raises
+    :class:`~sb3_wildfire.common.files.FolderInUseError`. BenchMARL's defaults (its YAML configs) hold except
+    where the mappings given change them, and but for the replay memory of the off-policy algorithms
+    (:func:`memory_size`: at most ``frames`` transitions, all the run collects, and at most
+    :data:`MEMORY_BYTES`, since BenchMARL allocates its whole memory at once; a larger
+    ``off_policy_memory_size`` given in ``experiment_config`` is refused); BenchMARL's folder goes under
+    ``OUTPUT/marl`` and it logs nothing else (no loggers, no evaluation of its own, no checkpoints, no videos).
 
     :param output: the results folder
     :param algorithm: one of :data:`ALGORITHMS`
     :param seed: the training seed
-    :param frames: the frames to train for (BenchMARL's ``max_n_frames``)
+    :param frames: the frames to train for (BenchMARL's ``max_n_frames``), a multiple of
+        :func:`frames_per_iteration` (6,000 by default)
     :param episodes: the fires scoring the trained policy
     :param task_config: the task's env keywords, over the shipped YAML's
-    :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change
+    :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change (not ``max_n_frames`` or
+        ``max_n_iters``: ``frames`` sets them)
     :param algorithm_config: fields of the algorithm's config to change
     :param model_config: fields of the ``MlpConfig`` of the actor (and critic) to change
     """
@@ -146,77 +293,108 @@ def run_marl(
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     frames = check_int("frames", frames, 1)
     episodes = check_episodes(episodes)
-    path = job_path(output, algorithm, seed, frames, (task_config or {}).get("scenario"))
-    if path.exists():
-        import json
-
-        return json.loads(path.read_text())
-
-    import benchmarl.algorithms
-    from benchmarl.experiment import Experiment, ExperimentConfig
-    from benchmarl.models import MlpConfig
+    from benchmarl.experiment import Experiment
 
     from sb3_wildfire.benchmarl import WildfireTask
 
     wildfire: Any = WildfireTask.WILDFIRE  # an enum member, whose value BenchMARL's Task sets at class creation
     task = wildfire.get_task({**wildfire.get_from_yaml().config, **dict(task_config or {})})
-    folder = path.parent / path.stem
-    folder.mkdir(parents=True, exist_ok=True)
-    config = ExperimentConfig.get_from_yaml()
+    config, algo, model = _configs(algorithm, experiment_config, algorithm_config, model_config)
+    check_frames(frames, int(config.collected_frames_per_batch(algo.on_policy())))
+    env = task.get_env_fun(1, False, seed, "cpu")()
+    transition = transition_bytes(env)
+    env.close()
+    memory = memory_size(config.off_policy_memory_size, frames, transition)
+    if "off_policy_memory_size" in (experiment_config or {}):
+        memory = check_int("experiment_config['off_policy_memory_size']", config.off_policy_memory_size, 1)
+        if memory * transition > MEMORY_BYTES:
+            raise ValueError(
+                f"`experiment_config['off_policy_memory_size']` must be <= {MEMORY_BYTES // transition:,} here "
+                f"({transition:,} bytes a transition, at most {MEMORY_BYTES:,} bytes), got {memory:,}"
+            )
     settings = {
-        "loggers": [],
-        "save_folder": str(folder),
-        "max_n_frames": frames,
-        "evaluation": False,
-        "render": False,
-        "create_json": False,
-        "checkpoint_at_end": False,
-        "checkpoint_interval": 0,
-        # a replay memory beyond the run's frames is never filled, but BenchMARL's storage allocates it whole
-        # (1,000,000 transitions with a 3 x 32 x 32 state: about 25 GB)
-        "off_policy_memory_size": min(config.off_policy_memory_size, frames),
-        **dict(experiment_config or {}),
-    }
-    for name, value in settings.items():
-        if not hasattr(config, name):
-            raise ValueError(f"`experiment_config` names {name!r}, which BenchMARL's ExperimentConfig does not have")
-        setattr(config, name, value)
-    algo = getattr(benchmarl.algorithms, ALGORITHMS[algorithm]).get_from_yaml()
-    model = MlpConfig.get_from_yaml()
-    for target, changes, label in ((algo, algorithm_config, "algorithm_config"), (model, model_config, "model_config")):
-        for name, value in (changes or {}).items():
-            if not hasattr(target, name):
-                raise ValueError(f"`{label}` names {name!r}, which {type(target).__name__} does not have")
-            setattr(target, name, value)
-    experiment = Experiment(
-        task=task, algorithm_config=algo, model_config=model, critic_model_config=model, seed=seed, config=config
-    )
-    start = time.perf_counter()
-    experiment.run()
-    seconds = time.perf_counter() - start
-    scores = score_policy(experiment.policy, episodes, **task.config)
-    record = {
         "algorithm": algorithm,
         "seed": seed,
         "frames": frames,
-        "frames_trained": int(experiment.total_frames),
-        "train_seconds": round(seconds, 3),
         "task_config": dict(task.config),
         "eval_seed": FINAL_SEED,
         "episodes": episodes,
-        "scores": scores.tolist(),
-        "score_mean": float(scores.mean()),
-        "score_std": float(scores.std()),
+        "experiment_config": dict(experiment_config or {}),
+        "algorithm_config": dict(algorithm_config or {}),
+        "model_config": dict(model_config or {}),
     }
-    write_json(path, record)
+    path = job_path(output, algorithm, seed, frames, task.config.get("scenario"))
+    if os.path.lexists(path):
+        record = _read_record(path)
+        _check_same_settings(settings, record, path)
+        return record
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with held_lock(path.parent / f"{path.stem}.lock", f"marl job {path.stem!r}"):
+        if os.path.lexists(path):  # finished by another process between the look and the lock
+            record = _read_record(path)
+            _check_same_settings(settings, record, path)
+            return record
+        remove_temporaries(path.parent, stem=path.stem)
+        folder = path.parent / path.stem
+        folder.mkdir(parents=True, exist_ok=True)
+        driver = {
+            "loggers": [],
+            "save_folder": str(folder),
+            "max_n_frames": frames,
+            "max_n_iters": None,
+            "evaluation": False,
+            "render": False,
+            "create_json": False,
+            "checkpoint_at_end": False,
+            "checkpoint_interval": 0,
+            "off_policy_memory_size": memory,
+        }
+        for name, value in {**driver, **dict(experiment_config or {})}.items():
+            setattr(config, name, value)
+        config.off_policy_memory_size = memory
+        experiment = Experiment(
+            task=task, algorithm_config=algo, model_config=model, critic_model_config=model, seed=seed, config=config
+        )
+        start = time.perf_counter()
+        experiment.run()
+        seconds = time.perf_counter() - start
+        scores = score_policy(experiment.policy, episodes, **task.config)
+        record = {
+            **settings,
+            "frames_trained": int(experiment.total_frames),
+            "train_seconds": round(seconds, 3),
+            "off_policy_memory_size": memory,
+            "scores": scores.tolist(),
+            "score_mean": float(scores.mean()),
+            "score_std": float(scores.std()),
+        }
+        write_json(path, record)
     return record
 
 
-def load_marl(output: str | os.PathLike) -> list[dict[str, Any]]:
-    """Return the finished jobs' records under ``OUTPUT/marl``, in file-name order (none: an empty list)."""
-    import json
+#: The fields of a job's record that the table and the figure read (:func:`~sb3_wildfire.experiments.results.check_fields`).
+RECORD_FIELDS: dict[str, Any] = {
+    "algorithm": "str",
+    "seed": "int",
+    "frames": "int",
+    "task_config": {"scenario?": "str?"},
+    "episodes": "int",
+    "score_mean": "number",
+    "train_seconds?": "number?",
+}
 
-    return [json.loads(path.read_text()) for path in sorted((Path(output) / "marl").glob("*.json"))]
+
+def _check_record(record: Any) -> None:
+    check_fields(record, RECORD_FIELDS)
+    check_choice("algorithm", record["algorithm"], ALGORITHMS)
+
+
+def load_marl(output: str | os.PathLike) -> list[dict[str, Any]]:
+    """Return the finished jobs' records under ``OUTPUT/marl``, in file-name order (none: an empty list).
+
+    A file that does not hold a job's record (:data:`RECORD_FIELDS`) is skipped with a warning naming it.
+    """
+    return [record for _, record in load_checked(sorted((Path(output) / "marl").glob("*.json")), _check_record)]
 
 
 def _reference_rows(output: str | os.PathLike) -> dict[tuple[str | None, str], list[dict[str, Any]]]:

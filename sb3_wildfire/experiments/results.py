@@ -1,25 +1,124 @@
-"""A sweep's finished jobs as a Markdown table."""
+"""A sweep's finished jobs as a Markdown table, and the checks of the results files the tables and figures read."""
 
 from __future__ import annotations
 
 import json
+import math
 import os
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.common.files import UnsafeFileError, open_regular
+from sb3_wildfire.common.validation import user_stacklevel
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.sweeps import PAPER_TABLE_I, Job, jobs_for
 
-__all__ = ["load_results", "summarize"]
+__all__ = ["RESULT_FIELDS", "check_fields", "load_checked", "load_results", "summarize"]
+
+#: What each kind of field holds (``"number"``: finite; a kind ending in ``?`` may also be ``null``).
+_KINDS: dict[str, Callable[[Any], bool]] = {
+    "int": lambda value: isinstance(value, int) and not isinstance(value, bool),
+    "number": lambda value: isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value),
+    "str": lambda value: isinstance(value, str),
+    "bool": lambda value: isinstance(value, bool),
+    "dict": lambda value: isinstance(value, dict),
+}
+
+#: The fields of a sweep's result that its tables and figures read (a key ending in ``?`` may be absent; a
+#: list of one schema: a list of such records).
+RESULT_FIELDS: dict[str, Any] = {
+    "job": {"config": "str", "seed": "int", "algo": "str", "env_kwargs": "dict", "timesteps": "int", "policy?": "str?"},
+    "score_mean": "number",
+    "episodes": "int",
+    "train_seconds": "number",
+    "final_model?": {"score_mean": "number"},
+    "to_target?": {
+        "reached": "bool",
+        "target?": "number",
+        "fires?": "number?",
+        "timesteps?": "number?",
+        "seconds?": "number?",
+        "learning_cpu_seconds?": "number?",
+    },
+    "evaluations?": [
+        {
+            "timesteps": "number",
+            "fires_trained": "number",
+            "score_mean": "number",
+            "learning_seconds?": "number?",
+            "learning_cpu_seconds?": "number?",
+        }
+    ],
+    "updates?": {"gradient_steps": "int"},
+    "demo_fires?": "int",
+}
+
+
+def check_fields(record: Any, fields: Any, name: str = "the record") -> None:
+    """Raise ``ValueError`` naming the first field of ``record`` that ``fields`` does not allow.
+
+    ``fields`` is a kind (``"int"``, ``"number"``, ``"str"``, ``"bool"``, ``"dict"``; ``?`` at its end: or
+    ``null``), a dict of fields (a key ending in ``?`` may be absent; other keys are not checked) or a list of
+    one such schema (a list of records).
+
+    :param record: what a JSON file held
+    :param fields: what it must hold
+    :param name: the record's name in the message
+    """
+    if isinstance(fields, str):
+        kind = fields.removesuffix("?")
+        if not (record is None and fields.endswith("?")) and not _KINDS[kind](record):
+            shown = repr(record) if len(repr(record)) <= 40 else repr(record)[:40] + "..."
+            raise ValueError(f"{name} must be {'an' if kind == 'int' else 'a'} {kind}, got {shown}")
+    elif isinstance(fields, list):
+        if not isinstance(record, list):
+            raise ValueError(f"{name} must be a list, got {type(record).__name__}")
+        for index, item in enumerate(record):
+            check_fields(item, fields[0], f"{name}[{index}]")
+    else:
+        if not isinstance(record, dict):
+            raise ValueError(f"{name} must be an object, got {type(record).__name__}")
+        for key, kind in fields.items():
+            field = key.removesuffix("?")
+            if field in record:
+                check_fields(record[field], kind, f"{name}[{field!r}]" if name != "the record" else f"{field!r}")
+            elif not key.endswith("?"):
+                raise ValueError(f"{name} lacks {field!r}" if name != "the record" else f"it lacks {field!r}")
+
+
+def load_checked(
+    files: list[Path], check: Callable[[Any], None], stacklevel: int | None = None
+) -> list[tuple[Path, dict[str, Any]]]:
+    """Return ``(file, record)`` for each of ``files`` that reads as JSON and passes ``check``; warn for the others.
+
+    A file that is not a regular file, is not JSON or fails ``check`` is skipped with a warning naming it and
+    what is wrong, so one crafted or half-written file does not stop a table or a figure.
+    """
+    loaded = []
+    for file in files:
+        try:
+            with open_regular(file, "r") as handle:
+                record = json.loads(handle.read())
+            check(record)
+        except (OSError, UnicodeDecodeError, UnsafeFileError, ValueError) as error:  # JSONDecodeError is a ValueError
+            warnings.warn(f"{file} is skipped: {error}", stacklevel=stacklevel or user_stacklevel())
+            continue
+        loaded.append((file, record))
+    return loaded
 
 
 def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, Any]]:
-    """Return every finished job's result of ``experiment`` under ``output``, its job record in today's fields."""
+    """Return every finished job's result of ``experiment`` under ``output``, its job record in today's fields.
+
+    A file that does not hold a result (:data:`RESULT_FIELDS`) is skipped with a warning naming it.
+    """
     folder = Path(output) / experiment
-    results = [json.loads(file.read_text()) for file in sorted(folder.glob("*.json"))]
-    return [{**result, "job": Job.normalize_record(result["job"])} for result in results]
+    loaded = load_checked(sorted(folder.glob("*.json")), lambda record: check_fields(record, RESULT_FIELDS))
+    return [{**result, "job": Job.normalize_record(result["job"])} for _, result in loaded]
 
 
 def _by_config(experiment: str, results: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
