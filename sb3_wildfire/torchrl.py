@@ -27,7 +27,7 @@ except ImportError as error:  # pragma: no cover - the extra is installed in the
         "sb3_wildfire.torchrl needs TorchRL and tensordict: pip install 'sb3-wildfire[torchrl]'"
     ) from error
 
-from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.common.validation import check_cells, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
@@ -87,6 +87,7 @@ class WildfireTorchRLEnv(EnvBase):
         seed = check_seed("seed", seed)
         self.state_format = check_state_format(state_format)
         config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).require_drones()
+        check_cells([n_forests], [config.grid_size], "n_forests")  # before the forests are allocated
         super().__init__(device=device, batch_size=torch.Size([n_forests]))
         self.sim = WildfireSimulator(n_forests, config)
         self.n_forests, self.n_drones = n_forests, config.n_drones

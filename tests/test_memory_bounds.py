@@ -2,11 +2,15 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 import torch
 
+from sb3_wildfire import make_vec_env
 from sb3_wildfire.cli import main
+from sb3_wildfire.common.validation import MAX_ENV_CELLS
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.planner import MAX_HORIZON, MAX_ROLLOUTS, LookaheadPlanner, rollout_batch
@@ -84,3 +88,37 @@ def test_ceiling_refuses_rollouts_and_horizons_above_their_caps_in_one_line(caps
     assert main(["ceiling", flag, value]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and flag in error and value in error and allowed in error, error
+
+
+@pytest.mark.parametrize(
+    ("make", "words"),
+    [
+        (lambda: WildfireVecEnv(n_envs=65, grid_size=1024), "got 65 * 1024**2 = 68,157,440"),
+        (lambda: make_vec_env(n_envs=65, grid_size=1024), "got 65 * 1024**2"),
+        (lambda: make_vec_env(n_envs=130, grid_size=[1024, 16]), "got 65 * 1024**2 + 65 * 16**2"),
+        (lambda: make_vec_env(n_envs=65, grid_size=1024, wrappers=[]), "got 65 * 1024**2"),
+    ],
+)
+def test_a_vector_env_above_the_cell_bound_is_refused_before_it_is_allocated(make, words):
+    with pytest.raises(
+        ValueError, match=rf"`n_envs` \* `grid_size`\*\*2 must be <= {MAX_ENV_CELLS:,} cells .*{re.escape(words)}"
+    ):
+        make()
+
+
+def test_the_torchrl_env_above_the_cell_bound_is_refused_before_it_is_allocated():
+    pytest.importorskip("torchrl")
+    from sb3_wildfire.torchrl import WildfireTorchRLEnv
+
+    with pytest.raises(
+        ValueError, match=r"`n_forests` \* `grid_size`\*\*2 must be <= 67,108,864 cells .*got 4097 \* 128\*\*2"
+    ):
+        WildfireTorchRLEnv(n_forests=4097, grid_size=128)
+    assert WildfireTorchRLEnv(n_forests=2, grid_size=8).batch_size == (2,)
+
+
+def test_train_refuses_too_many_cells_in_one_line(tmp_path, capsys):
+    assert main(["train", "--n-envs", "128", "--grid-size", "1024", "--timesteps", "10", "--output", str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "`n_envs` * `grid_size`**2 must be <= 67,108,864 cells" in error, error
+    assert not any(tmp_path.iterdir())  # no run folder

@@ -10,16 +10,18 @@ import numbers
 import os
 import re
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from typing import Any, TypeVar
 
 T = TypeVar("T")
 
 __all__ = [
     "DEVICES",
+    "MAX_ENV_CELLS",
     "MAX_SEED",
     "MAX_THREADS",
     "check_bool",
+    "check_cells",
     "check_choice",
     "check_device",
     "check_float",
@@ -35,6 +37,10 @@ MAX_SEED = 2**32 - 1
 #: Most torch threads a function or flag accepts: far above any machine's useful count, far below what
 #: OpenMP refuses (tens of thousands abort in libgomp, more crash the process).
 MAX_THREADS = 256
+
+#: Most forest cells one vector env holds, its forests times ``grid_size**2`` (about 30 to 80 bytes each while
+#: stepping, with the weather and the terrain: 2 to 5 GB): 64 forests of 1024 x 1024, 65,536 of 32 x 32.
+MAX_ENV_CELLS = 2**26
 
 _PACKAGE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -99,6 +105,26 @@ def check_float(
             allowed = f" in {left}{low}, {high}]"
         raise ValueError(f"`{name}` must be a finite float{allowed}, got {value}")
     return value
+
+
+def check_cells(counts: Sequence[int], grid_sizes: Sequence[int], name: str = "n_envs") -> int:
+    """Return the cells of ``counts[i]`` forests of ``grid_sizes[i]`` each, or raise if above :data:`MAX_ENV_CELLS`.
+
+    Called before anything is allocated, so a batch too large for memory is refused naming its arguments rather
+    than failing (or swapping) once built.
+
+    :param counts: the forests of each config (one config: a list of one)
+    :param grid_sizes: each config's ``grid_size``
+    :param name: the argument that gives the forests
+    """
+    cells = sum(int(count) * int(size) ** 2 for count, size in zip(counts, grid_sizes, strict=True))
+    if cells > MAX_ENV_CELLS:
+        terms = " + ".join(f"{count} * {size}**2" for count, size in zip(counts, grid_sizes, strict=True))
+        raise ValueError(
+            f"`{name}` * `grid_size`**2 must be <= {MAX_ENV_CELLS:,} cells (30 to 80 bytes each while stepping), "
+            f"got {terms} = {cells:,}: use fewer forests or a smaller grid"
+        )
+    return cells
 
 
 def check_bool(name: str, value: Any) -> bool:

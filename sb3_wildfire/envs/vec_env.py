@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, tile_images
 
-from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.common.validation import check_cells, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.mixing import (
@@ -97,6 +97,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         seed = check_seed("seed", seed)
         self.render_mode = check_render_mode(render_mode, ("rgb_array",))
         config = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).require_drones()
+        check_cells([self.n_forests], [config.grid_size])  # before the forests are allocated
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
         self.reward_names = self.sim.reward_names
@@ -266,6 +267,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
         if any(parsed.count(config) > 1 for config in parsed):
             raise ValueError(f"the configs of a mix must differ, got {labels}")
         counts = split_counts(n_envs, len(parsed))
+        check_cells(counts, [config.grid_size for config in parsed])  # the whole mix, before any forest is allocated
         seed = check_seed("seed", seed)
         self.render_mode = check_render_mode(render_mode, ("rgb_array",))
         reference = reference_config(parsed)
@@ -473,5 +475,8 @@ def make_vec_env(n_envs: int = 1, seed: int | None = None, wrappers: Sequence[An
             raise TypeError(f"`wrappers` must be a list of PettingZoo wrappers or None, got {wrappers!r}")
         from sb3_wildfire.envs.supersuit_vec_env import SuperSuitVecEnv
 
+        model = {key: value for key, value in env_kwargs.items() if key not in ("scenario", "render_mode")}
+        grid_size = WildfireConfig(**scenario_kwargs(env_kwargs.get("scenario"), model)).grid_size
+        check_cells([check_int("n_envs", n_envs, 1)], [grid_size])  # before SuperSuit builds its envs
         return SuperSuitVecEnv(n_envs=n_envs, wrappers=wrappers, seed=seed, **env_kwargs)
     return WildfireVecEnv(n_envs=n_envs, seed=seed, **env_kwargs)
