@@ -58,10 +58,13 @@ class WildfireTorchRLEnv(EnvBase):
     * ``"done"``, ``"terminated"``, ``"truncated"``: ``(F, 1)`` bool, the team's (a fire ends for every drone).
 
     A forest whose fire ended is reset when TorchRL asks (``"_reset"``, as collectors and
-    ``step_and_maybe_reset`` do); only that forest. One ``np.random.Generator`` drives the whole batch:
-    ``set_seed(s)`` (or ``seed`` here) replaces it at once. With the same seed and actions the forests play
-    exactly the fires of :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` with ``n_envs=n_forests``, and with
-    one forest those of ``parallel_env`` reset with that seed (then reset without one after each fire).
+    ``step_and_maybe_reset`` do); only that forest. Stepping before the first reset, or while a forest's fire
+    has ended and it was not reset, raises ``RuntimeError`` (the fire would play past ``max_cycles``), and so
+    does a first reset whose ``"_reset"`` leaves forests out (they would be observed as zeros). One ``np.random.Generator``
+    drives the whole batch: ``set_seed(s)`` (or ``seed`` here) replaces it at once. With the same seed and
+    actions the forests play exactly the fires of :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` with
+    ``n_envs=n_forests``, and with one forest those of ``parallel_env`` reset with that seed (then reset
+    without one after each fire).
 
     :param n_forests: number of forests stepped together (the batch size)
     :param seed: seed of the generator (``None``: fresh entropy)
@@ -97,6 +100,7 @@ class WildfireTorchRLEnv(EnvBase):
         self.info_keys = (*self.sim.reward_info_keys, *FINAL_INFO_KEYS)
         self._make_specs(config)
         self._info: np.ndarray | None = None  # the last info of every forest, (F, M, n_info_keys)
+        self._ended: np.ndarray | None = None  # whether each forest's fire ended since its reset (None: never reset)
         if seed is not None:
             self.sim.seed(seed)
 
@@ -138,12 +142,21 @@ class WildfireTorchRLEnv(EnvBase):
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         reset = None if tensordict is None else tensordict.get("_reset", None)
-        if reset is None:
+        if reset is not None and self._ended is None and not bool(reset.all()):
+            # TorchRL gives the forests not named the input's values, which before any reset are zeros
+            missing = (~reset.reshape(self.n_forests)).nonzero().reshape(-1).tolist()[:10]
+            raise RuntimeError(
+                f"the first reset must start every forest (no '_reset', or '_reset' all True): forests {missing} "
+                "have never been reset and would be observed as zeros"
+            )
+        if reset is None or self._ended is None:
             forests = np.arange(self.n_forests)
             observations = self.sim.reset()
+            self._ended = np.zeros(self.n_forests, dtype=bool)
         else:
             forests = reset.reshape(self.n_forests).cpu().numpy().nonzero()[0]
             observations = self.sim.reset(forests)
+            self._ended[forests] = False
         running = self._running_info()
         if self._info is not None:  # the other forests keep their last info (in a new array: the last step's is out)
             kept = np.ones(self.n_forests, dtype=bool)
@@ -154,9 +167,17 @@ class WildfireTorchRLEnv(EnvBase):
         return self._output(observations, self._info, {"done": flags, "terminated": flags.clone(), "truncated": flags.clone()})
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if self._ended is None:
+            raise RuntimeError("the env must be reset before its first step: call reset()")
+        if self._ended.any():
+            raise RuntimeError(
+                f"the fires of forests {self._ended.nonzero()[0].tolist()[:10]} have ended: reset them before the next "
+                "step (a tensordict with '_reset', as step_and_maybe_reset and collectors do)"
+            )
         actions = self._checked_actions(tensordict.get((GROUP, "action")))
         result = self.sim.step(actions)
         finished = result.terminated | result.truncated
+        self._ended = finished.copy()
         # the step's reward components, then score, burned_fraction and episode_length: the PettingZoo env's info
         info = np.concatenate(
             [result.reward_components.astype(np.float32), self._running_info()[:, :, -len(FINAL_INFO_KEYS) :]], axis=-1

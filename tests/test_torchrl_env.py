@@ -147,3 +147,42 @@ def test_the_pettingzoo_env_gives_a_flat_state_on_request():
     assert np.array_equal(flat.state_space.high, grid.state_space.high.reshape(-1))
     with pytest.raises(ValueError, match=r"`state_format` must be one of \['grid', 'flat'\], got 'vector'"):
         sb3_wildfire.parallel_env(state_format="vector")
+
+
+def test_a_finished_forest_is_not_stepped_past_its_end():
+    env = WildfireTorchRLEnv(n_forests=2, seed=0, grid_size=12, n_drones=3, max_cycles=5)
+    with pytest.raises(RuntimeError, match="must be reset before its first step"):
+        env.step(env.full_action_spec.zero())
+    td = env.reset()
+    for _ in range(5):
+        td[GROUP, "action"] = torch.zeros((2, 3), dtype=torch.int64)
+        td = env.step(td)["next"]
+    assert td["done"].all() and (env.sim.lengths <= 5).all()  # both cut at max_cycles
+    td[GROUP, "action"] = torch.zeros((2, 3), dtype=torch.int64)
+    with pytest.raises(RuntimeError, match=r"the fires of forests \[0, 1\] have ended: reset them"):
+        env.step(td)
+    assert (env.sim.lengths == 5).all()  # not stepped
+    td["_reset"] = torch.tensor([[True], [False]])
+    td = env.reset(td)
+    td[GROUP, "action"] = torch.zeros((2, 3), dtype=torch.int64)
+    with pytest.raises(RuntimeError, match=r"forests \[1\] have ended"):
+        env.step(td)
+    td = env.reset()
+    for _ in range(12):  # as collectors step: the ended forests reset, never stepped past max_cycles
+        td[GROUP, "action"] = torch.zeros((2, 3), dtype=torch.int64)
+        _, td = env.step_and_maybe_reset(td)
+        assert (env.sim.lengths <= 5).all()
+
+
+def test_a_partial_reset_before_the_first_full_one_is_refused():
+    from tensordict import TensorDict
+
+    env = WildfireTorchRLEnv(n_forests=3, seed=4, **KWARGS)
+    with pytest.raises(
+        RuntimeError, match=r"the first reset must start every forest .*forests \[0, 2\] have never been reset"
+    ):
+        env.reset(TensorDict({"_reset": torch.tensor([[False], [True], [False]])}, batch_size=[3]))
+    every = env.reset(TensorDict({"_reset": torch.ones((3, 1), dtype=torch.bool)}, batch_size=[3]))
+    full = WildfireTorchRLEnv(n_forests=3, seed=4, **KWARGS).reset()
+    assert (every[GROUP, "observation"].abs().sum(dim=(1, 2)) > 0).all()  # no forest observed as zeros
+    assert torch.equal(every[GROUP, "observation"], full[GROUP, "observation"])
