@@ -276,3 +276,33 @@ def test_a_result_of_another_preset_is_not_taken_for_todays_job(tmp_path):
     with pytest.raises(ValueError, match=r"another job of the same name " + digest):
         run_job(job, tmp_path)
     assert job.record()["hyperparams_digest"] != dataclasses.replace(job, preset="paper").record()["hyperparams_digest"]
+
+
+def test_crafted_or_partial_results_are_skipped_with_a_warning_naming_them(tmp_path, capsys):
+    from sb3_wildfire.cli import main
+    from sb3_wildfire.experiments import load_results, summarize
+
+    folder = tmp_path / "drones"
+    folder.mkdir()
+    job = next(job for job in jobs_for("drones", seeds=[0]) if job.algo == "baseline")
+    good = {"job": dataclasses.asdict(job), "episodes": 500, "score_mean": 0.9, "train_seconds": 1.0}
+    (folder / f"{job.name}.json").write_text(json.dumps(good))
+    (folder / "half.json").write_text(json.dumps(good)[:40])
+    (folder / "nojob.json").write_text(json.dumps({**good, "job": None}))
+    (folder / "text.json").write_text(json.dumps({**good, "score_mean": "high"}))
+    (folder / "curve.json").write_text(json.dumps({**good, "evaluations": [{"timesteps": 1}]}))
+    with pytest.warns(UserWarning, match="is skipped") as caught:
+        assert [result["job"]["config"] for result in load_results("drones", tmp_path)] == [job.config]
+    assert sorted(str(w.message).split(str(folder) + "/")[1].split(" ")[0] for w in caught) == [
+        "curve.json",
+        "half.json",
+        "nojob.json",
+        "text.json",
+    ]
+    assert "'score_mean' must be a number, got 'high'" in " ".join(str(w.message) for w in caught)
+    with pytest.warns(UserWarning):
+        assert f"| {job.config} | 1 |" in summarize("drones", tmp_path)
+    assert main(["experiment", "drones", "--output", str(tmp_path), "--summary-only"]) == 0
+    captured = capsys.readouterr()
+    assert f"| {job.config} | 1 |" in captured.out
+    assert captured.err.count("sb3-wildfire: warning:") == 4 and "Traceback" not in captured.err

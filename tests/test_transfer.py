@@ -274,3 +274,56 @@ def test_the_cli_scores_the_fires_of_the_seed_it_is_given(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["experiment", "drones", "--fire-seed", "5", "--summary-only", "--output", str(tmp_path)])
     assert "argument --fire-seed: only the transfer experiment takes it" in capsys.readouterr().err
+
+
+def test_every_size_is_checked_before_the_first_cell_is_scored(tmp_path, capsys):
+    with pytest.raises(
+        ValueError, match=r"`grid_sizes` holds 3, which no env takes: `grid_size` must be in \[5, 1024\], got 3"
+    ):
+        run_transfer(tmp_path, 1, grid_sizes=[16, 3], team_sizes=[1], verbose=0)
+    with pytest.raises(ValueError, match=r"`team_sizes` holds 2000, which no env takes: `n_drones` must be in \[0, 1024\]"):
+        run_transfer(tmp_path, 1, grid_sizes=[16], team_sizes=[1, 2000], verbose=0)
+    assert not (tmp_path / "transfer").exists()  # nothing scored
+    args = ["experiment", "transfer", "--episodes", "1", "--grid-sizes", "16", "3", "--team-sizes", "1", "--output"]
+    assert main([*args, str(tmp_path)]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "`grid_sizes` holds 3" in error and not (tmp_path / "transfer").exists()
+
+
+def test_a_label_given_another_model_file_is_scored_again(tmp_path):
+    import shutil
+
+    from sb3_wildfire.pretrained import pretrained_model_path
+
+    model = tmp_path / "model.zip"
+    shutil.copy(pretrained_model_path("paper"), model)
+    sizes = {"grid_sizes": [16], "team_sizes": [2], "verbose": 0}
+    first = run_transfer(tmp_path, 2, models={"mine": model}, **sizes)
+    assert len(first["models"]["mine"]["sha256"]) == 64
+    shutil.copy(pretrained_model_path("universal"), model)  # the same label and file name, another model
+    with pytest.warns(UserWarning, match=r"the transfer results of \['mine'\] were scored from another model file"):
+        second = run_transfer(tmp_path, 2, models={"mine": model}, **sizes)
+    assert second["models"]["mine"]["sha256"] != first["models"]["mine"]["sha256"]
+    scored = evaluate(sb3_wildfire.load_model(model), 2, seed=first["seed"], grid_size=16, n_drones=2)
+    cell = next(c for c in second["cells"] if c["policy"] == "mine")
+    assert cell["score_mean"] == pytest.approx(scored.mean_score, abs=1e-12)  # the new file's score, not the old one's
+    kept = json.loads((tmp_path / "transfer" / "results.json.previous-1").read_text())
+    assert kept["cells"] == first["cells"]  # the earlier results are kept
+    baselines = [c for c in second["cells"] if c["policy"] != "mine"]
+    assert baselines == [c for c in first["cells"] if c["policy"] != "mine"]  # the heuristics' cells are kept
+
+
+@pytest.mark.parametrize(
+    "text", ['{"episodes": 2, "seed": 1, "cells": [{"grid_size": 16', '{"episodes": 2, "seed": 1, "cells": [{"policy": 3}]}']
+)
+def test_crafted_or_partial_transfer_and_robustness_results_are_refused_in_one_line(tmp_path, capsys, text):
+    for experiment in ("transfer", "robustness"):
+        (tmp_path / experiment).mkdir(exist_ok=True)
+        (tmp_path / experiment / "results.json").write_text(text)
+        assert main(["experiment", experiment, "--summary-only", "--output", str(tmp_path)]) == 2
+        error = capsys.readouterr().err
+        assert error.count("\n") == 1 and f"{experiment} results" in error and "results.json" in error, error
+    assert main(["plot", "transfer", "--results", str(tmp_path), "--output", str(tmp_path / "t.png")]) == 2
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "does not hold transfer results" in error, error
+    assert (tmp_path / "transfer" / "results.json").read_text() == text  # nothing written over it

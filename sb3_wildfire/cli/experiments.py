@@ -260,15 +260,15 @@ def _marl(args: argparse.Namespace) -> int:
 
 def _robustness(args: argparse.Namespace) -> int:
     """Score the robustness sweep (evaluations only), print its table and draw its figure."""
-    from sb3_wildfire.experiments.robustness import AXES, POLICIES, plot_robustness, run_robustness
+    from sb3_wildfire.experiments.robustness import AXES, POLICIES, load_robustness, plot_robustness, run_robustness
 
     try:
         results = (
-            json.loads((Path(args.output) / "robustness" / "results.json").read_text())
+            load_robustness(Path(args.output) / "robustness" / "results.json")
             if args.summary_only
             else run_robustness(args.output, args.final_episodes, verbose=0)
         )
-    except FileNotFoundError as error:
+    except (FileNotFoundError, ValueError) as error:
         return fail(str(error).strip("'\""))
     for axis in AXES:
         print(f"| {axis} | " + " | ".join(POLICIES) + " |")

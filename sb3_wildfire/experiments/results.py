@@ -17,7 +17,7 @@ from sb3_wildfire.common.validation import user_stacklevel
 from sb3_wildfire.evaluation import mean_ci
 from sb3_wildfire.experiments.sweeps import PAPER_TABLE_I, Job, jobs_for
 
-__all__ = ["RESULT_FIELDS", "check_fields", "load_checked", "load_results", "summarize"]
+__all__ = ["RESULT_FIELDS", "check_fields", "load_checked", "load_results", "load_results_file", "summarize"]
 
 #: What each kind of field holds (``"number"``: finite; a kind ending in ``?`` may also be ``null``).
 _KINDS: dict[str, Callable[[Any], bool]] = {
@@ -109,6 +109,22 @@ def load_checked(
             continue
         loaded.append((file, record))
     return loaded
+
+
+def load_results_file(path: Path, fields: Any, what: str) -> dict[str, Any]:
+    """Return the record of the one results file ``path`` (transfer's, robustness's), or raise ``ValueError`` naming it.
+
+    :param path: the file
+    :param fields: what it must hold (:func:`check_fields`)
+    :param what: what it holds, for the message
+    """
+    try:
+        with open_regular(path, "r") as handle:
+            record = json.loads(handle.read())
+        check_fields(record, fields)
+    except (UnicodeDecodeError, ValueError) as error:  # JSONDecodeError is a ValueError
+        raise ValueError(f"{str(path)!r} does not hold {what} ({error}): move it away or run the experiment again") from None
+    return dict(record)
 
 
 def load_results(experiment: str, output: str | os.PathLike) -> list[dict[str, Any]]:

@@ -32,8 +32,9 @@ import numpy as np
 from sb3_wildfire.common.files import write_json
 from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+from sb3_wildfire.experiments.results import load_results_file
 
-__all__ = ["AXES", "FAINT", "plot_robustness", "robustness_env", "run_robustness"]
+__all__ = ["AXES", "FAINT", "RESULTS_FIELDS", "load_robustness", "plot_robustness", "robustness_env", "run_robustness"]
 
 #: The values of each weather factor the sweep scores, and its label.
 AXES: dict[str, tuple[tuple[float, ...], str]] = {
@@ -88,7 +89,7 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     results_file = output / "robustness" / "results.json"
     results: dict[str, Any] = {"episodes": episodes, "seed": seed, "points": []}
     if results_file.is_file():
-        kept = json.loads(results_file.read_text())
+        kept = load_robustness(results_file)
         if (kept.get("episodes"), kept.get("seed")) == (episodes, seed):
             results = kept
     done = {(p["axis"], p["value"], p["policy"]) for p in results["points"]}
@@ -121,6 +122,27 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     return results
 
 
+#: The fields of the robustness results that the table and the figure read
+#: (:func:`~sb3_wildfire.experiments.results.check_fields`).
+RESULTS_FIELDS: dict[str, Any] = {
+    "episodes": "int",
+    "seed": "int",
+    "points": [{"axis": "str", "value": "number", "policy": "str", "score_mean": "number", "score_ci95": "number"}],
+}
+
+
+def load_robustness(path: str | os.PathLike) -> dict[str, Any]:
+    """Return the robustness results of ``path`` (a ``results.json``), or raise naming the file.
+
+    A missing file raises ``FileNotFoundError``; one that does not hold the results (:data:`RESULTS_FIELDS`:
+    half-written, crafted) ``ValueError``, and nothing is written over it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no robustness results at {str(path)!r}: run `sb3-wildfire experiment robustness` first")
+    return load_results_file(path, RESULTS_FIELDS, "robustness results")
+
+
 def plot_robustness(results: Mapping[str, Any] | str | os.PathLike, path: str | os.PathLike) -> Path:
     """Draw the score against each weather factor, one panel per axis, 95% CIs over fires; write a PNG.
 
@@ -129,8 +151,7 @@ def plot_robustness(results: Mapping[str, Any] | str | os.PathLike, path: str | 
     from sb3_wildfire.experiments.plots import _pyplot, _save
 
     if not isinstance(results, Mapping):
-        results = dict(json.loads(Path(results).read_text()))
-    assert isinstance(results, Mapping)
+        results = load_robustness(results)
     plt = _pyplot()
     figure, panels = plt.subplots(1, len(AXES), figsize=(10, 4), sharey=True)
     styles = {

@@ -9,15 +9,16 @@ is grid-relative acts with its offsets in units of half the cell's grid
 whatever the grid): each cell records the fraction of its fires cut there.
 
 Each cell is written to ``OUTPUT/transfer/results.json`` as soon as it is scored, so a stopped run goes on
-where it stopped; :func:`transfer_table` tabulates the results and
-:func:`~sb3_wildfire.experiments.plots.plot_transfer` draws the heatmap of a model's score minus the oracle's.
+where it stopped (a model's cells are kept while its file's sha256 is the one recorded; a label given another
+file is scored again, the earlier results copied to ``results.json.previous-N`` first); :func:`transfer_table`
+tabulates the results and :func:`~sb3_wildfire.experiments.plots.plot_transfer` draws the heatmap of a
+model's score minus the oracle's.
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import json
 import os
 import warnings
 from collections.abc import Mapping, Sequence
@@ -26,15 +27,17 @@ from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.common.files import write_json
+from sb3_wildfire.common.files import atomic_write, open_regular, write_json
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+from sb3_wildfire.experiments.results import load_results_file
 
 __all__ = [
     "BASELINES",
     "GRID_SIZES",
     "OWN_KEYWORDS",
+    "RESULTS_FIELDS",
     "SHIPPED_MODEL",
     "TEAM_SIZES",
     "load_transfer",
@@ -53,6 +56,14 @@ TEAM_SIZES = (1, 2, 3, 5, 8, 12, 20)
 BASELINES = {"local greedy": "greedy", "full-map oracle": "oracle", "coordinated full map": "coordinated"}
 #: The label of the shipped calm model, scored when no model is given.
 SHIPPED_MODEL = "shipped calm model"
+#: The fields of the transfer results that the tables and figures read
+#: (:func:`~sb3_wildfire.experiments.results.check_fields`).
+RESULTS_FIELDS: dict[str, Any] = {
+    "episodes": "int",
+    "seed": "int",
+    "models?": "dict",
+    "cells": [{"grid_size": "int", "n_drones": "int", "policy": "str", "score_mean": "number", "score_ci95": "number"}],
+}
 #: The env keywords each model plays with as it was trained (read from its record): they change what its
 #: drones observe, never the fires, so every policy of a cell still plays the same fires.
 OWN_KEYWORDS = ("help_feature",)
@@ -63,6 +74,28 @@ def _check_sizes(name: str, sizes: Sequence[int], least: int) -> tuple[int, ...]
     if not sizes or len(set(sizes)) != len(sizes):
         raise ValueError(f"`{name}` must be distinct sizes, at least one, got {list(sizes)}")
     return sizes
+
+
+def _check_cells(grids: Sequence[int], teams: Sequence[int]) -> None:
+    """Raise ``ValueError`` naming ``grid_sizes`` or ``team_sizes`` for a size no env takes, before any scoring."""
+    for name, key, sizes in (("grid_sizes", "grid_size", grids), ("team_sizes", "n_drones", teams)):
+        for size in sizes:
+            try:
+                keywords: dict[str, Any] = {key: size}
+                WildfireConfig(**keywords).require_drones()
+            except ValueError as error:
+                raise ValueError(f"`{name}` holds {size}, which no env takes: {error}") from None
+
+
+def _sha256(path: Path) -> str:
+    """Return the sha256 of the file at ``path``, read in chunks."""
+    import hashlib
+
+    digest = hashlib.sha256()
+    with open_regular(path) as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
@@ -122,7 +155,8 @@ def run_transfer(
     The results (``{"episodes", "seed", "models", "cells": [{"grid_size", "n_drones", "policy",
     "score_mean", "score_ci95", "episode_length_mean", "capped_fraction"}]}``) are kept in
     ``OUTPUT/transfer/results.json``, written after each cell; cells already there for the same ``episodes``
-    and ``seed`` are not scored again (a model is known by its label: give a new one a new label).
+    and ``seed`` are not scored again, a model's while its file's sha256 is the one recorded (a label given
+    another file is scored again, after the earlier results are copied to ``results.json.previous-N``).
 
     :param output: the experiments folder (the results go to ``OUTPUT/transfer/``)
     :param episodes: fires per cell and policy
@@ -145,19 +179,31 @@ def run_transfer(
     episodes = check_episodes(episodes)
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     grids, teams = _check_sizes("grid_sizes", grid_sizes, 1), _check_sizes("team_sizes", team_sizes, 1)
+    _check_cells(grids, teams)  # every size, before the first cell is scored
     paths = _model_labels(models)
     loaded = {label: load_model(path) for label, path in paths.items()}  # every file checked before any scoring
     own = {label: _own_keywords(recorded_env_kwargs(model)) for label, model in loaded.items()}
+    digests = {label: _sha256(path) for label, path in paths.items()}
     results_file = Path(output) / "transfer" / "results.json"
     results: dict[str, Any] = {"episodes": episodes, "seed": seed, "cells": []}
     if results_file.is_file():
-        kept = json.loads(results_file.read_text())
+        kept = load_transfer(results_file)
         if (kept.get("episodes"), kept.get("seed")) == (episodes, seed):
             results = kept
+    changed = [label for label in paths if _has_cells(results, label) and _recorded_sha256(results, label) != digests[label]]
+    if changed:  # a label now names another file (or one whose file was not recorded): its cells are scored again
+        kept_copy = _keep_previous(results_file)
+        warnings.warn(
+            f"the transfer results of {changed} were scored from another model file (sha256): scored again, the "
+            f"earlier results kept in {str(kept_copy)!r}",
+            stacklevel=2,
+        )
+        results["cells"] = [cell for cell in results["cells"] if cell["policy"] not in changed]
     shipped = {pretrained_model_path(name) for name in PRETRAINED_MODELS}
     results["models"] = {
         label: {
             "path": path.name if path in shipped else str(path),  # the package's own file: where it lies says nothing
+            "sha256": digests[label],
             "grid_relative": any(
                 isinstance(module, ScaledObservation) and module.grid_relative for module in loaded[label].policy.modules()
             ),
@@ -196,13 +242,38 @@ def run_transfer(
     return results
 
 
+def _recorded_sha256(results: Mapping[str, Any], label: str) -> str | None:
+    """Return the sha256 the results record for ``label``'s model file (``None``: none recorded)."""
+    model = results.get("models", {}).get(label)
+    return model.get("sha256") if isinstance(model, dict) else None
+
+
+def _has_cells(results: Mapping[str, Any], label: str) -> bool:
+    return any(cell["policy"] == label for cell in results["cells"])
+
+
+def _keep_previous(results_file: Path) -> Path:
+    """Copy ``results_file`` to ``results.json.previous-N`` (the first free N) before cells are dropped; return the copy."""
+    index = 1
+    while os.path.lexists(f"{results_file}.previous-{index}"):
+        index += 1
+    copy = Path(f"{results_file}.previous-{index}")
+    text = results_file.read_text()
+    atomic_write(copy, lambda tmp: tmp.write_text(text))
+    return copy
+
+
 def _own_keywords(trained: Mapping[str, Any] | None) -> dict[str, Any]:
     """Return the :data:`OWN_KEYWORDS` a model was trained with (none for a model without a record)."""
     return {key: trained[key] for key in OWN_KEYWORDS if trained is not None and key in trained}
 
 
 def load_transfer(results: Mapping[str, Any] | str | os.PathLike) -> dict[str, Any]:
-    """Return the transfer results: ``results`` itself, or read from a ``results.json`` or the experiments folder."""
+    """Return the transfer results: ``results`` itself, or read from a ``results.json`` or the experiments folder.
+
+    A file that does not hold transfer results (:data:`RESULTS_FIELDS`: half-written, crafted) raises
+    ``ValueError`` naming it; nothing is written over it.
+    """
     if isinstance(results, Mapping):
         return dict(results)
     path = Path(results)
@@ -210,7 +281,7 @@ def load_transfer(results: Mapping[str, Any] | str | os.PathLike) -> dict[str, A
         path = path / "transfer" / "results.json"
     if not path.is_file():
         raise FileNotFoundError(f"no transfer results at {str(path)!r}: run `sb3-wildfire experiment transfer` first")
-    return dict(json.loads(path.read_text()))
+    return load_results_file(path, RESULTS_FIELDS, "transfer results")
 
 
 def _axes(results: Mapping[str, Any]) -> tuple[list[int], list[int], list[str]]:
