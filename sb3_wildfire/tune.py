@@ -29,6 +29,8 @@ import time
 from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
+import numpy as np
+
 from sb3_wildfire.algos import PRESETS
 from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
@@ -233,19 +235,28 @@ def open_study(
 
     :param storage: where the study lives (:func:`make_storage`)
     :param study_name: the study every worker joins
-    :param seed: seed of the default sampler, Optuna's ``RandomSampler`` (the paper's random search)
+    :param seed: seed of the default sampler, Optuna's ``RandomSampler`` (the paper's random search). A study
+        that has trials already (a rerun, another worker) is drawn from by a generator seeded by ``seed`` and
+        the number of its trials, so it draws new parameters rather than the first trials' again; a new study
+        with the same seed repeats exactly.
     :param sampler: another sampler (the experiments' grid over jobs)
     """
     optuna = import_optuna()
+    given = sampler
     sampler = sampler if sampler is not None else optuna.samplers.RandomSampler(seed=seed)
     try:
-        return optuna.create_study(
+        study = optuna.create_study(
             study_name=study_name, storage=storage, direction="maximize", sampler=sampler, load_if_exists=True
         )
     except optuna.exceptions.DuplicatedStudyError:
         if storage is None:  # an in-memory study cannot be duplicated
             raise
-        return optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+        study = optuna.load_study(study_name=study_name, storage=storage, sampler=sampler)
+    done = len(study.trials)
+    if given is None and seed is not None and done:
+        resumed = int(np.random.SeedSequence([seed, done]).generate_state(1)[0])
+        study.sampler = optuna.samplers.RandomSampler(seed=resumed)
+    return study
 
 
 def objective(

@@ -380,3 +380,15 @@ def test_each_preset_trial_is_its_preset_in_the_sampler_space(algo):
     extra = {key: sampled[key] for key in set(sampled) - set(preset)}
     assert extra == {key: defaults[key].default for key in extra}
     assert merge_hyperparams(preset, sampled) == {**preset, **extra}
+
+
+def test_a_resumed_seeded_study_draws_new_parameters_and_a_new_one_repeats(tmp_path):
+    def draws(url, name):
+        study = open_study(make_storage(url), name, seed=7)
+        study.optimize(lambda trial: trial.suggest_float("x", 0.0, 1.0), n_trials=3)
+        return [trial.params["x"] for trial in study.trials]
+
+    first = draws(f"journal:{tmp_path / 'a.log'}", "search")
+    resumed = draws(f"journal:{tmp_path / 'a.log'}", "search")  # the rerun with the same --seed
+    assert resumed[:3] == first and len(set(resumed)) == 6  # three new parameters, none of the first three
+    assert draws(f"journal:{tmp_path / 'b.log'}", "search") == first  # a new study of the same seed repeats exactly
