@@ -22,7 +22,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 ENV = {"grid_size": 8, "max_cycles": 30}
 #: Small settings per algorithm: a few thousand timesteps of one forest of 5 drones, an 8-unit network.
 HYPERPARAMS = {
-    "dqn": {"learning_starts": 100, "buffer_size": 2_000, "policy_kwargs": {"net_arch": [8]}},
+    "dqn": {"learning_starts": 100, "buffer_size": 2_000, "batch_size": 64, "policy_kwargs": {"net_arch": [8]}},
     "ppo": {"n_steps": 40, "batch_size": 50, "n_epochs": 2, "policy_kwargs": {"net_arch": [8]}},
     "a2c": {"n_steps": 8, "policy_kwargs": {"net_arch": [8]}},
 }
@@ -110,8 +110,10 @@ def weights(model) -> list[torch.Tensor]:
 def test_a_signal_checkpoints_a_state_that_resumes_to_the_uninterrupted_run(
     tmp_path, algo, kill_at, during_update, normalize_reward
 ):
-    # mid-update: an update long enough for the signal to land in it, over a shorter run
-    extra: dict = {"n_epochs": 150, "total": 1_000} if during_update else {}
+    # mid-update: an update long enough for the signal (0.05 s after the rollout) to land in it, over a shorter run;
+    # 50 epochs of 4 minibatches take about half a second on a quiet core (a signal landing later, in the next rollout,
+    # would still pass the checks below)
+    extra: dict = {"n_epochs": 50, "total": 1_000} if during_update else {}
     if normalize_reward:
         extra["normalize_reward"] = True
     uninterrupted, _ = train(**settings(algo, tmp_path / "straight", **extra))

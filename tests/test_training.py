@@ -22,6 +22,9 @@ from sb3_wildfire.model_files import ModelFileError, load_model
 from sb3_wildfire.train import resume, train
 
 TINY = {"grid_size": 8, "max_cycles": 100}
+#: Over the tuned preset, for runs whose files are tested, not their learning (its 512-256 network on batches of
+#: 512 is most of a short run's time)
+SMALL_LEARNER = {"batch_size": 64, "policy_kwargs": {"net_arch": [64]}}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 
@@ -129,7 +132,7 @@ def test_train_writes_a_new_run_folder_and_never_overwrites(tmp_path):
         "n_envs": 2,
         "total_timesteps": 1_000,
         "env_kwargs": TINY,
-        "hyperparams": {"learning_starts": 100, "buffer_size": 2_000},
+        "hyperparams": {"learning_starts": 100, "buffer_size": 2_000, **SMALL_LEARNER},
         "output": tmp_path,
         "checkpoint_freq": 500,
         "eval_freq": 500,
@@ -158,7 +161,7 @@ def test_train_writes_a_new_run_folder_and_never_overwrites(tmp_path):
 
 
 def test_resume_keeps_step_count_and_buffer(tmp_path):
-    params = {"learning_starts": 100, "buffer_size": 10_000}
+    params = {"learning_starts": 100, "buffer_size": 10_000, **SMALL_LEARNER}
     model, run_dir = train(
         "dqn",
         n_envs=2,
