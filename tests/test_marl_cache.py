@@ -132,7 +132,9 @@ def test_the_default_replay_memory_is_capped_in_bytes_from_the_tasks_sizes(tmp_p
     with pytest.raises(_Stop):
         run_marl(tmp_path, "qmix")  # BenchMARL's defaults: 3,000,000 frames, 1,000,000 transitions of memory
     assert seen["memory"] == MEMORY_BYTES // transition and seen["memory"] * transition <= 2**31
-    with pytest.raises(ValueError, match=rf"`experiment_config\['off_policy_memory_size'\]` must be <= {MEMORY_BYTES // transition:,} here"):
+    with pytest.raises(
+        ValueError, match=rf"`experiment_config\['off_policy_memory_size'\]` must be <= {MEMORY_BYTES // transition:,} here"
+    ):
         run_marl(tmp_path, "qmix", experiment_config={"off_policy_memory_size": 1_000_000})
 
 
