@@ -12,9 +12,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 pytest.importorskip("benchmarl")
 import benchmarl.experiment  # noqa: E402
 
-from sb3_wildfire.benchmarl import WildfireTask  # noqa: E402
 from sb3_wildfire.cli import main  # noqa: E402
 from sb3_wildfire.common.files import FolderInUseError, held_lock  # noqa: E402
+from sb3_wildfire.envs.benchmarl_task import WildfireTask  # noqa: E402
 from sb3_wildfire.experiments.marl import (  # noqa: E402
     MEMORY_BYTES,
     frames_per_iteration,

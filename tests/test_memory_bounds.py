@@ -108,7 +108,7 @@ def test_a_vector_env_above_the_cell_bound_is_refused_before_it_is_allocated(mak
 
 def test_the_torchrl_env_above_the_cell_bound_is_refused_before_it_is_allocated():
     pytest.importorskip("torchrl")
-    from sb3_wildfire.torchrl import WildfireTorchRLEnv
+    from sb3_wildfire.envs.torchrl_env import WildfireTorchRLEnv
 
     with pytest.raises(
         ValueError, match=r"`n_forests` \* `grid_size`\*\*2 must be <= 67,108,864 cells .*got 4097 \* 128\*\*2"

@@ -293,7 +293,7 @@ def test_every_size_is_checked_before_the_first_cell_is_scored(tmp_path, capsys)
 def test_a_label_given_another_model_file_is_scored_again(tmp_path):
     import shutil
 
-    from sb3_wildfire.pretrained import pretrained_model_path
+    from sb3_wildfire.runs.pretrained import pretrained_model_path
 
     model = tmp_path / "model.zip"
     shutil.copy(pretrained_model_path("paper"), model)

@@ -14,6 +14,7 @@ from typing import Any
 
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_at_least, int_in, seed_value
+from sb3_wildfire.common.files import FolderInUseError
 from sb3_wildfire.envs.scenarios import SCENARIOS
 from sb3_wildfire.evaluation import EVAL_SEED
 from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
@@ -234,7 +235,6 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
 
 def _marl(args: argparse.Namespace) -> int:
     """Train one BenchMARL algorithm for one seed on the shipped task, score it, and print its record."""
-    from sb3_wildfire.common.files import FolderInUseError
     from sb3_wildfire.experiments.marl import check_frames, frames_per_iteration, run_marl
 
     if args.summary_only:
