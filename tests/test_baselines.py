@@ -111,8 +111,8 @@ def test_baseline_command(tmp_path):
 
 def test_fires_are_played_in_batches_whose_size_is_bounded_by_the_grid(monkeypatch):
     """Memory does not grow with the number of fires: no simulator holds more than MAX_CELLS cells."""
-    import sb3_wildfire.evaluation as evaluation
     import sb3_wildfire.evaluation.baselines as baselines
+    import sb3_wildfire.evaluation.scoring as evaluation
     from sb3_wildfire.envs.simulator import WildfireSimulator
 
     sizes = []

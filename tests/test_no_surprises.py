@@ -42,7 +42,7 @@ def test_a_render_removes_what_a_killed_render_of_its_file_left(tmp_path, capsys
 
 
 def test_sigterm_in_a_render_leaves_no_temporary_and_one_line(tmp_path, monkeypatch, capsys):
-    from sb3_wildfire import episodes
+    from sb3_wildfire.evaluation import episodes
 
     original = episodes.play_episode
 

@@ -37,7 +37,12 @@ _MACHINE_NOTES = re.compile(r"byte-compiling is disabled")
 def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     """Build the wheel and the sdist from a copy of the repository (nothing is written into the checkout)."""
     source = tmp_path_factory.mktemp("source") / "sb3-wildfire"
-    ignored = shutil.ignore_patterns(".git", ".venv", "*.egg-info", "build", "dist", "site", "__pycache__", ".*_cache", "runs")
+    nested = shutil.ignore_patterns(".git", ".venv", "*.egg-info", "__pycache__", ".*_cache")
+    top = {"build", "dist", "site", "runs"}  # the checkout's outputs, not sb3_wildfire/runs
+
+    def ignored(folder: str, names: list[str]) -> set[str]:
+        return set(nested(folder, names)) | ({name for name in names if name in top} if Path(folder) == ROOT else set())
+
     shutil.copytree(ROOT, source, ignore=ignored)
     out = tmp_path_factory.mktemp("dist")
     result = subprocess.run(

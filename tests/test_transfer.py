@@ -157,7 +157,7 @@ def test_the_experiment_scores_every_cell_on_the_same_fires_resumes_and_draws(tm
     def refuse(*args, **kwargs):
         raise AssertionError("a cell already scored was scored again")
 
-    monkeypatch.setattr("sb3_wildfire.evaluation.evaluate", refuse)
+    monkeypatch.setattr("sb3_wildfire.experiments.transfer.evaluate", refuse)
     monkeypatch.setattr("sb3_wildfire.evaluation.baselines.evaluate_baseline", refuse)
     assert run_transfer(tmp_path, 3, grid_sizes=[16, 24], team_sizes=[1, 2], verbose=0)["cells"] == results["cells"]
     table = transfer_table(tmp_path)

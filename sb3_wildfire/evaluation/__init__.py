@@ -1,14 +1,14 @@
 """Evaluation over whole fires, the heuristic baselines, the lookahead planner and recorded episodes.
 
-:mod:`~sb3_wildfire.evaluation.evaluate` (scores with confidence intervals), :mod:`~sb3_wildfire.evaluation.baselines`,
+:mod:`~sb3_wildfire.evaluation.scoring` (scores with confidence intervals), :mod:`~sb3_wildfire.evaluation.baselines`,
 :mod:`~sb3_wildfire.evaluation.planner` and :mod:`~sb3_wildfire.evaluation.episodes`.
 
-The package re-exports :mod:`~sb3_wildfire.evaluation.evaluate`, which imports neither PettingZoo nor SB3.
+The package re-exports :mod:`~sb3_wildfire.evaluation.scoring`, which imports neither PettingZoo nor SB3.
 """
 
 from __future__ import annotations
 
-from sb3_wildfire.evaluation.evaluate import (
+from sb3_wildfire.evaluation.scoring import (
     EVAL_SEED,
     MAX_CELLS,
     MAX_PARALLEL,

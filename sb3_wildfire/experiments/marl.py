@@ -27,7 +27,7 @@ import numpy as np
 from sb3_wildfire.common.files import held_lock, open_regular, remove_temporaries, write_json
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
 from sb3_wildfire.envs.drones import N_ACTIONS
-from sb3_wildfire.evaluation import check_episodes
+from sb3_wildfire.evaluation import check_episodes, evaluate, mean_ci
 from sb3_wildfire.experiments.results import check_fields, load_checked
 from sb3_wildfire.experiments.sweeps import FINAL_SEED
 
@@ -128,7 +128,6 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
     """
     from sb3_wildfire.envs.config import WildfireConfig
     from sb3_wildfire.envs.scenarios import scenario_kwargs
-    from sb3_wildfire.evaluation import evaluate
 
     env_kwargs = {key: value for key, value in env_kwargs.items() if key != "state_format"}
     scenario = env_kwargs.pop("scenario", None)
@@ -420,7 +419,6 @@ def _reference_rows(output: str | os.PathLike) -> dict[tuple[str | None, str], l
 def _row(
     scenario: str | None, label: str, records: list[dict[str, Any]], frames: int | None, reference: bool
 ) -> dict[str, Any]:
-    from sb3_wildfire.evaluation import mean_ci
 
     scores = [float(record["score_mean"]) for record in records]
     mean, half = mean_ci(np.array(scores))

@@ -31,7 +31,7 @@ import numpy as np
 
 from sb3_wildfire.common.files import write_json
 from sb3_wildfire.common.validation import check_seed
-from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+from sb3_wildfire.evaluation import EVAL_SEED, check_episodes, evaluate
 from sb3_wildfire.experiments.results import load_results_file
 
 __all__ = ["AXES", "FAINT", "RESULTS_FIELDS", "load_robustness", "plot_robustness", "robustness_env", "run_robustness"]
@@ -77,7 +77,6 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     "score_ci95", "env_kwargs"}]}``) are kept in ``OUTPUT/robustness/results.json``, written after each
     point; points already there for the same ``episodes`` and ``seed`` are not scored again.
     """
-    from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.evaluation.baselines import evaluate_baseline
     from sb3_wildfire.runs.model_files import load_model
     from sb3_wildfire.runs.pretrained import pretrained_model_path

@@ -27,6 +27,7 @@ from sb3_wildfire.common.files import (
     write_json,
 )
 from sb3_wildfire.common.validation import check_device, check_int, check_threads
+from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
 
 if TYPE_CHECKING:
@@ -111,7 +112,6 @@ def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, devic
     """Train and score ``job``, whose lock this process holds; write and return its result."""
     import torch
 
-    from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.runs.model_files import load_model
     from sb3_wildfire.runs.train import resume, train
 

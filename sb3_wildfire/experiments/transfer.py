@@ -30,7 +30,7 @@ import numpy as np
 from sb3_wildfire.common.files import atomic_write, open_regular, write_json
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.evaluation import EVAL_SEED, check_episodes
+from sb3_wildfire.evaluation import EVAL_SEED, check_episodes, evaluate
 from sb3_wildfire.experiments.results import load_results_file
 
 __all__ = [
@@ -171,7 +171,6 @@ def run_transfer(
     """
     from sb3_wildfire.algos import recorded_env_kwargs
     from sb3_wildfire.algos.torch_layers import ScaledObservation
-    from sb3_wildfire.evaluation import evaluate
     from sb3_wildfire.evaluation.baselines import evaluate_baseline
     from sb3_wildfire.runs.model_files import load_model
     from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path

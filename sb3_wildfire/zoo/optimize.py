@@ -15,6 +15,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_wildfire.algos.presets import merge_hyperparams
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
+from sb3_wildfire.evaluation import evaluate, takes_action_masks
 
 __all__ = [
     "ZOO_NAMES",
@@ -128,7 +129,6 @@ class TrialScoreCallback(EvalCallback):
     def _on_step(self) -> bool:
         if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
             return True
-        from sb3_wildfire.evaluation import evaluate
 
         result = evaluate(self.model, self.n_fires, deterministic=self.deterministic, **self.env_kwargs)
         score = result.mean_score
@@ -166,8 +166,6 @@ def _masked_eval_callback() -> type[EvalCallback]:
     and is SB3's for every other model.
     """
     from sb3_contrib.common.maskable.callbacks import MaskableEvalCallback
-
-    from sb3_wildfire.evaluation import takes_action_masks
 
     class MaskedEvalCallback(MaskableEvalCallback):
         __doc__ = _masked_eval_callback.__doc__
