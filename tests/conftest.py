@@ -193,3 +193,18 @@ def assert_vec_env_plays_parallel_env(vec, par, seed: int, steps: int) -> None:
         par_obs, *_ = par.step(dict(zip(par.agents, actions.tolist(), strict=True)))
         if dones[0]:
             break
+
+
+#: A BenchMARL task and experiment small enough for a test: a grid of 8, two drones, batches of 40 frames.
+MARL_TINY_TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20, "state_format": "flat"}
+MARL_TINY = {
+    "on_policy_collected_frames_per_batch": 40,
+    "on_policy_n_envs_per_worker": 2,
+    "on_policy_minibatch_size": 20,
+    "on_policy_n_minibatch_iters": 1,
+    "off_policy_collected_frames_per_batch": 40,
+    "off_policy_n_envs_per_worker": 2,
+    "off_policy_n_optimizer_steps": 1,
+    "off_policy_train_batch_size": 16,
+    "off_policy_memory_size": 100,
+}

@@ -11,23 +11,12 @@ pytest.importorskip("benchmarl")
 from benchmarl.algorithms import IqlConfig, QmixConfig  # noqa: E402
 from benchmarl.experiment import Experiment, ExperimentConfig  # noqa: E402
 from benchmarl.models import MlpConfig  # noqa: E402
+from conftest import MARL_TINY as TINY  # noqa: E402
+from conftest import MARL_TINY_TASK as TINY_TASK  # noqa: E402
 
 from sb3_wildfire.envs.benchmarl_task import WildfireTask  # noqa: E402
 from sb3_wildfire.envs.torchrl_env import WildfireTorchRLEnv  # noqa: E402
 from sb3_wildfire.experiments.marl import job_path, run_marl  # noqa: E402
-
-TINY_TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20, "state_format": "flat"}
-TINY = {
-    "on_policy_collected_frames_per_batch": 40,
-    "on_policy_n_envs_per_worker": 2,
-    "on_policy_minibatch_size": 20,
-    "on_policy_n_minibatch_iters": 1,
-    "off_policy_collected_frames_per_batch": 40,
-    "off_policy_n_envs_per_worker": 2,
-    "off_policy_n_optimizer_steps": 1,
-    "off_policy_train_batch_size": 16,
-    "off_policy_memory_size": 100,
-}
 
 
 def _experiment(tmp_path, algorithm_config):

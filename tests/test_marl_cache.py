@@ -11,6 +11,8 @@ import pytest
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
 pytest.importorskip("benchmarl")
 import benchmarl.experiment  # noqa: E402
+from conftest import MARL_TINY as TINY  # noqa: E402
+from conftest import MARL_TINY_TASK as TINY_TASK  # noqa: E402
 
 from sb3_wildfire.cli import main  # noqa: E402
 from sb3_wildfire.common.files import FolderInUseError, held_lock  # noqa: E402
@@ -25,18 +27,6 @@ from sb3_wildfire.experiments.marl import (  # noqa: E402
     transition_bytes,
 )
 
-TINY_TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20, "state_format": "flat"}
-TINY = {
-    "on_policy_collected_frames_per_batch": 40,
-    "on_policy_n_envs_per_worker": 2,
-    "on_policy_minibatch_size": 20,
-    "on_policy_n_minibatch_iters": 1,
-    "off_policy_collected_frames_per_batch": 40,
-    "off_policy_n_envs_per_worker": 2,
-    "off_policy_n_optimizer_steps": 1,
-    "off_policy_train_batch_size": 16,
-    "off_policy_memory_size": 100,
-}
 SETTINGS = {"task_config": TINY_TASK, "experiment_config": TINY, "model_config": {"num_cells": [8]}}
 SHIPPED = Path(__file__).parent.parent / "docs" / "results" / "marl"
 

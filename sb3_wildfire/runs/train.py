@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.algos import ALGOS, guided_algos, is_guided, stamp_model
-from sb3_wildfire.common.compat import moved_module
 from sb3_wildfire.common.files import atomic_write, held_lock
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
 from sb3_wildfire.envs.mixing import env_configs, reference_config, split_counts
@@ -721,18 +720,3 @@ def _sb3_log_interval(model: BaseAlgorithm, fires: int) -> int | None:
         n_drones = env.num_envs / len(forest_starts_of(env))  # a mix: its mean team
         return max(round(fires * n_drones), 1)  # SB3 counts one episode per drone
     return 1  # on-policy: once per rollout
-
-
-__getattr__ = moved_module(
-    __name__,
-    "sb3_wildfire.algos",
-    renamed={
-        "ALGORITHMS": ("sb3_wildfire.algos", "ALGO_NAMES"),
-        "load_model": ("sb3_wildfire.runs.model_files", "load_model"),
-        "ModelFileError": ("sb3_wildfire.runs.model_files", "ModelFileError"),
-        "DEFAULT_HYPERPARAMS": ("sb3_wildfire.algos.presets", "DEFAULT_HYPERPARAMS"),
-        "QRDQN_N_QUANTILES": ("sb3_wildfire.algos.presets", "QRDQN_N_QUANTILES"),
-        "default_hyperparams": ("sb3_wildfire.algos.presets", "default_hyperparams"),
-        "save_checkpoint": ("sb3_wildfire.runs", "save_checkpoint"),
-    },
-)[0]
