@@ -111,3 +111,21 @@ def test_the_version_is_the_changelogs_latest_release_and_no_release_repeats_a_h
         assert len(headings) == len(set(headings)), (release.splitlines()[0], headings)
     citation = (ROOT / "CITATION.cff").read_text()
     assert f"version: {sb3_wildfire.__version__}" in citation
+
+
+def test_no_file_of_the_package_is_ignored_by_git():
+    """A file git ignores is missing from every clone (and from CI): none of the package's may be."""
+    if not (ROOT / ".git").exists() or shutil.which("git") is None:
+        pytest.skip("not a git checkout")
+    folders = [ROOT / "sb3_wildfire", ROOT / "callbacks", ROOT / "zoo_configs", ROOT / "tests", ROOT / "docs"]
+    files = [
+        str(path.relative_to(ROOT))
+        for folder in folders
+        for path in folder.rglob("*")
+        if path.is_file() and "__pycache__" not in path.parts and path.suffix != ".pyc"
+    ]
+    result = subprocess.run(
+        ["git", "check-ignore", "--no-index", "--stdin"], input="\n".join(files), capture_output=True, text=True, cwd=ROOT
+    )
+    assert result.returncode in (0, 1), result.stderr
+    assert result.stdout.split() == []
