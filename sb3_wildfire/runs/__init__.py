@@ -1,9 +1,10 @@
-"""Training runs: :mod:`~sb3_wildfire.runs.train` (``train`` and ``resume``), the run folder and its ``config.json``
+"""Training runs: ``train`` and ``resume``, the run folder, its checkpoints, evaluations and model files.
+
+The modules: :mod:`~sb3_wildfire.runs.train` (``train`` and ``resume``), the run folder and its ``config.json``
 (:mod:`~sb3_wildfire.runs.config`), :mod:`~sb3_wildfire.runs.checkpoints`, the exact training state
 (:mod:`~sb3_wildfire.runs.train_state`), the replay buffer codec (:mod:`~sb3_wildfire.runs.replay_buffer`),
 ``evaluations.npz`` (:mod:`~sb3_wildfire.runs.evaluations`), the model-file reader
 (:mod:`~sb3_wildfire.runs.model_files`) and the shipped models (:mod:`~sb3_wildfire.runs.pretrained`).
-
 The package re-exports the run-folder modules (the names of version 0.2's ``sb3_wildfire.runs``), which
 import neither torch nor SB3.
 """
@@ -48,15 +49,14 @@ from sb3_wildfire.runs.replay_buffer import (
     save_replay_buffer,
 )
 from sb3_wildfire.runs.train_state import (
-    reward_normalizer_of,
     STATE_REBUILT,
     STATE_RESTORED,
     load_train_state,
+    reward_normalizer_of,
     save_train_state,
 )
 
 __all__ = [
-    "reward_normalizer_of",
     "CONFIG",
     "KEEP_CHECKPOINTS",
     "LOCK",
@@ -83,6 +83,7 @@ __all__ = [
     "new_run_dir",
     "read_run_config",
     "remove_run_temporaries",
+    "reward_normalizer_of",
     "run_config_for",
     "save_checkpoint",
     "save_evaluations",

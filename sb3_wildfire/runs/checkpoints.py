@@ -25,7 +25,7 @@ from sb3_wildfire.runs.train_state import save_train_state
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ['Checkpoint', 'fall_back_from', 'latest_checkpoint', 'never_checkpointed', 'save_checkpoint']
+__all__ = ["Checkpoint", "fall_back_from", "latest_checkpoint", "never_checkpointed", "save_checkpoint"]
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,7 +27,25 @@ from sb3_wildfire.common.validation import check_int
 if TYPE_CHECKING:
     pass
 
-__all__ = ['CONFIG', 'KEEP_CHECKPOINTS', 'LOCK', 'RunConfig', 'RunFileError', 'check_folder_name', 'check_run_config', 'check_run_subfolders', 'from_json', 'holds_nothing_saved', 'json_ready', 'new_run_dir', 'read_run_config', 'remove_run_temporaries', 'run_config_for', 'set_aside', 'write_run_config']
+__all__ = [
+    "CONFIG",
+    "KEEP_CHECKPOINTS",
+    "LOCK",
+    "RunConfig",
+    "RunFileError",
+    "check_folder_name",
+    "check_run_config",
+    "check_run_subfolders",
+    "from_json",
+    "holds_nothing_saved",
+    "json_ready",
+    "new_run_dir",
+    "read_run_config",
+    "remove_run_temporaries",
+    "run_config_for",
+    "set_aside",
+    "write_run_config",
+]
 
 
 CONFIG = "config.json"

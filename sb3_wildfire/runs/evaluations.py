@@ -19,7 +19,7 @@ from sb3_wildfire.runs.config import RunFileError
 if TYPE_CHECKING:
     pass
 
-__all__ = ['check_evaluations_content', 'elapsed_seconds', 'load_evaluations', 'save_evaluations']
+__all__ = ["check_evaluations_content", "elapsed_seconds", "load_evaluations", "save_evaluations"]
 
 
 #: The per-fire arrays of ``evaluations.npz``, ``(n_evaluations, n_fires)``, named as SB3's ``EvalCallback`` names them.

@@ -21,7 +21,7 @@ from sb3_wildfire.runs.config import RunFileError
 if TYPE_CHECKING:
     pass
 
-__all__ = ['check_buffer_content', 'load_replay_buffer', 'read_buffer_npz', 'save_replay_buffer']
+__all__ = ["check_buffer_content", "load_replay_buffer", "read_buffer_npz", "save_replay_buffer"]
 
 
 #: The arrays of SB3's ``ReplayBuffer`` a checkpoint keeps (``next_observations`` is absent when the

@@ -22,7 +22,7 @@ from sb3_wildfire.runs.config import RunFileError
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
 
-__all__ = ['STATE_REBUILT', 'STATE_RESTORED', 'load_train_state', 'save_train_state']
+__all__ = ["STATE_REBUILT", "STATE_RESTORED", "load_train_state", "save_train_state"]
 
 
 #: What a training state restores of each env object: the state its steps change (the fires, the weather
