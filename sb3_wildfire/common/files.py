@@ -26,6 +26,7 @@ __all__ = [
     "UnsafeFileError",
     "atomic_write",
     "check_npz_members",
+    "checked_npz",
     "held_lock",
     "is_regular_file",
     "is_temporary",
@@ -308,3 +309,18 @@ def check_npz_members(
     finally:
         handle.seek(0)
     return found
+
+
+@contextmanager
+def checked_npz(
+    path: str | os.PathLike, limit: Callable[[str, tuple[int, ...], np.dtype], str | None]
+) -> Iterator[tuple[Any, dict[str, tuple[tuple[int, ...], np.dtype]]]]:
+    """Open the ``.npz`` at ``path`` (a regular file only), check its members, then give it to ``np.load``.
+
+    Yields NumPy's open file (``allow_pickle=False``) and the shape and dtype of each member, as
+    :func:`check_npz_members` found them with ``limit`` before anything was read.
+    """
+    with open_regular(path) as handle:
+        members = check_npz_members(handle, limit)
+        with np.load(handle, allow_pickle=False) as data:
+            yield data, members

@@ -11,8 +11,7 @@ import numpy as np
 from sb3_wildfire.common.files import (
     UnsafeFileError,
     atomic_write,
-    check_npz_members,
-    open_regular,
+    checked_npz,
 )
 from sb3_wildfire.runs.config import RunFileError
 
@@ -37,10 +36,8 @@ def load_evaluations(path: str | os.PathLike) -> list[dict[str, Any]]:
     :data:`~sb3_wildfire.common.files.MAX_NPZ_INFLATION` times (:class:`RunFileError` naming the file).
     """
     try:
-        with open_regular(path) as handle:
-            check_npz_members(handle, lambda name, shape, dtype: None if dtype.kind in "biuf" else "not numbers")
-            with np.load(handle, allow_pickle=False) as data:
-                arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
+        with checked_npz(path, lambda name, shape, dtype: None if dtype.kind in "biuf" else "not numbers") as (data, _):
+            arrays = {key: data[key] for key in data.files}  # each access to an NpzFile reads the array again
     except (zipfile.BadZipFile, EOFError) as error:
         raise RunFileError(f"the evaluations {str(path)!r} are damaged: {type(error).__name__}: {error}") from None
     except ValueError as error:

@@ -12,7 +12,7 @@ import numpy as np
 
 from sb3_wildfire.common.files import (
     atomic_write,
-    check_npz_members,
+    checked_npz,
     open_regular,
 )
 from sb3_wildfire.common.validation import check_int
@@ -105,22 +105,20 @@ def read_buffer_npz(path: Path, buffer: Any = None) -> tuple[Any, dict[str, np.n
             )
         return None  # the ring's rows: at most the meta's, which must be the model's
 
-    with open_regular(path) as handle:
-        members = check_npz_members(handle, expected)
-        with np.load(handle, allow_pickle=False) as data:
-            if "meta" not in members:
-                raise ValueError("it has no meta")
-            meta = json.loads(str(data["meta"]))
-            size, envs = (meta.get("buffer_size"), meta.get("n_envs")) if isinstance(meta, dict) else (None, None)
-            if buffer is not None and (size, envs) != (buffer.buffer_size, buffer.n_envs):
-                raise ValueError(
-                    f"it holds a buffer of {size!r:.20} rows x {envs!r:.20} envs, the model's has "
-                    f"{buffer.buffer_size} x {buffer.n_envs}"
-                )
-            for name, (shape, _) in members.items():
-                if name in _BUFFER_ARRAYS and isinstance(size, int) and (shape[0] > size or shape[1:2] not in ((), (envs,))):
-                    raise ValueError(f"its {name} have {shape[:2]} rows x envs, its meta says at most {size} x {envs}")
-            arrays = {name: data[name] for name in members if name != "meta"}
+    with checked_npz(path, expected) as (data, members):
+        if "meta" not in members:
+            raise ValueError("it has no meta")
+        meta = json.loads(str(data["meta"]))
+        size, envs = (meta.get("buffer_size"), meta.get("n_envs")) if isinstance(meta, dict) else (None, None)
+        if buffer is not None and (size, envs) != (buffer.buffer_size, buffer.n_envs):
+            raise ValueError(
+                f"it holds a buffer of {size!r:.20} rows x {envs!r:.20} envs, the model's has "
+                f"{buffer.buffer_size} x {buffer.n_envs}"
+            )
+        for name, (shape, _) in members.items():
+            if name in _BUFFER_ARRAYS and isinstance(size, int) and (shape[0] > size or shape[1:2] not in ((), (envs,))):
+                raise ValueError(f"its {name} have {shape[:2]} rows x envs, its meta says at most {size} x {envs}")
+        arrays = {name: data[name] for name in members if name != "meta"}
     return meta, arrays
 
 

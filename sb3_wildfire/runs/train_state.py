@@ -13,8 +13,7 @@ import numpy as np
 
 from sb3_wildfire.common.files import (
     atomic_write,
-    check_npz_members,
-    open_regular,
+    checked_npz,
 )
 from sb3_wildfire.envs.weather import wind_vector
 from sb3_wildfire.runs.config import RunFileError
@@ -421,27 +420,25 @@ def _read_train_state(model: BaseAlgorithm, env: Any, parts: list[Any], path: Pa
             return f"the env's is {layout[name][0]} of {layout[name][1]}"
         return None  # an array of an attribute that is rebuilt (never read), or unknown (refused below)
 
-    with open_regular(path) as handle:
-        members = check_npz_members(handle, expected)
-        with np.load(handle, allow_pickle=False) as data:
-            if "meta" not in members:
-                raise ValueError("it has no meta")
-            meta = json.loads(str(data["meta"]))
-            if not isinstance(meta, dict) or not set(meta) <= _META_KEYS:
-                raise ValueError(f"its meta must be a JSON object of {sorted(_META_KEYS)}, got {str(meta)[:80]!r}")
-            saved_parts = [meta, *meta.get("parts", [])]
-            if meta.get("n_envs") != env.num_envs or len(saved_parts) != len(parts):
-                raise ValueError(
-                    f"it holds {meta.get('n_envs')!r:.20} slots of {len(saved_parts)} config(s), the model's env "
-                    f"{env.num_envs} of {len(parts)}"
-                )
-            reader = _StateReader(data, layout)
-            for c, (part, saved) in enumerate(zip(parts, saved_parts, strict=True)):
-                reader.part(part, saved, f"part{c}." if c else "")
-            reader.generators(model, meta, parts[0])
-            unknown = sorted(set(members) - reader.read - reader.unread - {"meta"})
-            if unknown:
-                raise ValueError(f"it holds arrays this run's state has not: {unknown[:5]}")
+    with checked_npz(path, expected) as (data, members):
+        if "meta" not in members:
+            raise ValueError("it has no meta")
+        meta = json.loads(str(data["meta"]))
+        if not isinstance(meta, dict) or not set(meta) <= _META_KEYS:
+            raise ValueError(f"its meta must be a JSON object of {sorted(_META_KEYS)}, got {str(meta)[:80]!r}")
+        saved_parts = [meta, *meta.get("parts", [])]
+        if meta.get("n_envs") != env.num_envs or len(saved_parts) != len(parts):
+            raise ValueError(
+                f"it holds {meta.get('n_envs')!r:.20} slots of {len(saved_parts)} config(s), the model's env "
+                f"{env.num_envs} of {len(parts)}"
+            )
+        reader = _StateReader(data, layout)
+        for c, (part, saved) in enumerate(zip(parts, saved_parts, strict=True)):
+            reader.part(part, saved, f"part{c}." if c else "")
+        reader.generators(model, meta, parts[0])
+        unknown = sorted(set(members) - reader.read - reader.unread - {"meta"})
+        if unknown:
+            raise ValueError(f"it holds arrays this run's state has not: {unknown[:5]}")
     return reader
 
 
