@@ -331,6 +331,7 @@ LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset(
         "sb3_wildfire.cli.models -> sb3_wildfire.envs.spaces",
         "sb3_wildfire.cli.models -> sb3_wildfire.evaluation",
         "sb3_wildfire.cli.models -> sb3_wildfire.evaluation.baselines",
+        "sb3_wildfire.cli.models -> sb3_wildfire.evaluation.episodes",
         "sb3_wildfire.cli.models -> sb3_wildfire.evaluation.planner",
         "sb3_wildfire.cli.models -> sb3_wildfire.runs",
         "sb3_wildfire.cli.models -> sb3_wildfire.runs.model_files",

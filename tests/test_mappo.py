@@ -1,6 +1,8 @@
-"""MAPPO: the global-state wrapper, the central critic, and the ``mappo`` algorithm on every road."""
+"""MAPPO: the global-state observation, the central critic, and the ``mappo`` algorithm on every road."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -22,6 +24,8 @@ from sb3_wildfire.runs.train import resume, train
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 ENV = {"grid_size": 8, "max_cycles": 12}
+#: The env MAPPO trains on: the paper's features beside the forest's state.
+GLOBAL = {**ENV, "observation": "global_state"}
 #: A rollout of 32 steps of 5 slots, two minibatches, two epochs.
 HYPERPARAMS = {"n_steps": 32, "batch_size": 80, "n_epochs": 2}
 
@@ -51,7 +55,7 @@ def check_state(state: np.ndarray, sim_state: np.ndarray, cells: np.ndarray, env
 
 
 def test_each_slot_observes_its_drone_and_its_forests_scaled_state():
-    env = GlobalStateVecEnv(WildfireVecEnv(n_envs=2, seed=4, **ENV))
+    env = WildfireVecEnv(n_envs=2, seed=4, **GLOBAL)
     plain = WildfireVecEnv(n_envs=2, seed=4, **ENV)
     twin = WildfireVecEnv(n_envs=2, seed=4, **ENV)  # stepped without resets: its state at a fire's end stays
     n_drones, size = env.n_drones, ENV["grid_size"]
@@ -84,14 +88,45 @@ def test_each_slot_observes_its_drone_and_its_forests_scaled_state():
     assert all("terminal_observation" not in infos[slot] for slot in np.flatnonzero(~dones).tolist())
 
 
+def wrapped(**kwargs) -> GlobalStateVecEnv:
+    with pytest.warns(DeprecationWarning, match="observation='global_state'"):
+        return GlobalStateVecEnv(WildfireVecEnv(**kwargs))
+
+
+def test_the_deprecated_wrapper_observes_the_registry_s_global_state_bit_for_bit():
+    """The wrapper that made the published MAPPO figures, against the observation that replaces it."""
+    old, new = wrapped(n_envs=3, seed=7, **ENV), WildfireVecEnv(n_envs=3, seed=7, **GLOBAL)
+    assert old.observation_space == new.observation_space
+    pairs = [(old.reset(), new.reset())]
+    rng = np.random.default_rng(1)
+    ended = 0
+    for _ in range(4 * ENV["max_cycles"]):
+        actions = rng.integers(0, 8, size=old.num_envs)
+        (a, old_rewards, old_dones, old_infos), (b, rewards, dones, infos) = old.step(actions), new.step(actions)
+        pairs.append((a, b))
+        assert np.array_equal(old_rewards, rewards) and np.array_equal(old_dones, dones)
+        for slot in np.flatnonzero(dones).tolist():
+            pairs.append((old_infos[slot]["terminal_observation"], infos[slot]["terminal_observation"]))
+            ended += 1
+    assert ended > 0
+    for a, b in pairs:
+        assert set(a) == set(b) == {"obs", "state"}
+        assert all(np.array_equal(a[key], b[key]) and a[key].dtype == b[key].dtype for key in a)
+    settings = {"n_steps": 16, "batch_size": 40, "n_epochs": 1, "seed": 0, "device": "cpu"}
+    models = [
+        PPO(CentralCriticPolicy, env, **settings).learn(64) for env in (wrapped(n_envs=1, **ENV), WildfireVecEnv(**GLOBAL))
+    ]
+    assert all(torch.equal(a, b) for a, b in zip(weights(models[0]), weights(models[1]), strict=True))
+
+
 def test_the_wrapper_refuses_another_env():
-    with pytest.raises(TypeError, match="WildfireVecEnv"):
-        GlobalStateVecEnv(GlobalStateVecEnv(WildfireVecEnv(**ENV)))
+    with pytest.raises(TypeError, match="WildfireVecEnv of the paper's features"), pytest.warns(DeprecationWarning):
+        GlobalStateVecEnv(WildfireVecEnv(**GLOBAL))
 
 
 @pytest.mark.parametrize("critic", [StateCNN, StateFlatten])
 def test_the_critic_reads_the_state_and_the_actor_only_the_observation(critic):
-    env = GlobalStateVecEnv(WildfireVecEnv(n_envs=1, seed=0, **ENV))
+    env = WildfireVecEnv(n_envs=1, seed=0, **GLOBAL)
     model = PPO(CentralCriticPolicy, env, seed=0, device="cpu", policy_kwargs={"critic_extractor_class": critic})
     policy = model.policy
     observations = env.reset()
@@ -122,7 +157,7 @@ def test_the_policy_refuses_a_box_observation_space():
     with pytest.raises(ValueError, match="share_features_extractor"):
         PPO(
             CentralCriticPolicy,
-            GlobalStateVecEnv(WildfireVecEnv(**ENV)),
+            WildfireVecEnv(**GLOBAL),
             device="cpu",
             policy_kwargs={"share_features_extractor": True},
         )
@@ -135,7 +170,8 @@ def weights(model) -> list[torch.Tensor]:
 def test_mappo_trains_saves_loads_evaluates_and_resumes_bit_for_bit(tmp_path):
     settings = {"n_envs": 1, "env_kwargs": ENV, "hyperparams": HYPERPARAMS, "eval_freq": 0, "verbose": 0, "seed": 3}
     model, run_dir = train("mappo", total_timesteps=640, output=tmp_path / "straight", checkpoint_freq=320, **settings)
-    assert isinstance(model.policy, CentralCriticPolicy) and isinstance(model.get_env(), GlobalStateVecEnv)
+    assert isinstance(model.policy, CentralCriticPolicy) and model.get_env().config.observation == "global_state"
+    assert json.loads((run_dir / "config.json").read_text())["env_kwargs"] == GLOBAL  # every later road reads it
     assert model.wildfire["algo"] == "mappo" and algo_name(model) == "mappo"
     assert isinstance(model.observation_space, spaces.Dict)
 
@@ -147,6 +183,16 @@ def test_mappo_trains_saves_loads_evaluates_and_resumes_bit_for_bit(tmp_path):
     assert result.n_episodes == 4
     assert np.array_equal(result.scores, evaluate(model, 4, **ENV).scores)
     assert wrap_for(PPO("MlpPolicy", WildfireVecEnv(**ENV), device="cpu"), WildfireVecEnv(**ENV)).__class__ is WildfireVecEnv
+    with pytest.raises(ValueError, match="observation='global_state'"):
+        evaluate(loaded, 4, **{**ENV, "observation": "features"})  # another observation than its record's
+    with pytest.raises(ValueError, match="needs observation='global_state'"):
+        train(
+            "mappo",
+            total_timesteps=64,
+            output=tmp_path / "no",
+            **{**settings, "env_kwargs": {**ENV, "observation": "features"}},
+        )
+    assert not (tmp_path / "no").exists()
 
     frames, info = record_episode(loaded, seed=0, **ENV)  # the PettingZoo env's fire, the actor acting
     assert len(frames) == info["episode_length"] + 1

@@ -111,7 +111,7 @@ def test_the_command_line_trains_on_a_mix(tmp_path, capsys):
 @pytest.mark.parametrize(
     "kwargs, message",
     [
-        ({"algo": "mappo"}, "wraps its env"),
+        ({"algo": "mappo"}, "must observe the same features"),  # its global state: one plane per cell
         ({"guide": "greedy"}, "wraps its env"),
         ({"n_envs": 1}, "`n_envs` must be at least the number of configs"),
         ({"eval_episodes": 1, "eval_freq": 100}, "`eval_episodes` must be at least the number of configs"),

@@ -34,6 +34,7 @@ from sb3_wildfire.algos.registry import (
     register_algorithm,
     stamp_model,
     trained_configs,
+    with_model_observation,
 )
 from sb3_wildfire.common.compat import moved_name
 
@@ -62,6 +63,7 @@ __all__ = [
     "register_algorithm",
     "stamp_model",
     "trained_configs",
+    "with_model_observation",
 ]
 
 

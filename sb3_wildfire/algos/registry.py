@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_registry_name
+from sb3_wildfire.envs.observations import registered_observation
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -51,6 +52,7 @@ __all__ = [
     "register_algorithm",
     "stamp_model",
     "trained_configs",
+    "with_model_observation",
 ]
 
 #: Hyperparameter presets: ``tuned`` (ours) and ``paper`` (the paper's; SB3's defaults where it is silent).
@@ -123,7 +125,10 @@ class Algorithm:
     :param rebuilt: pickled entries of its model files that the loader does not unpickle, because loading
         rebuilds them from the weights (ARS's ``weights``, a pickled tensor)
     :param env_wrapper: ``"module:function"`` (or class) applied to the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv`
-        its models train on (``None``: the env as it is); MAPPO's adds the global state to each slot's observation
+        its models train on (``None``: the env as it is)
+    :param observation: the observation its models need, a name in
+        :data:`~sb3_wildfire.envs.observations.OBSERVATIONS` (MAPPO's critic reads ``"global_state"``); ``None``: the
+        env's, the paper's features by default. Every road that builds its env takes it from :meth:`env_kwargs_for`
     """
 
     name: str
@@ -142,6 +147,7 @@ class Algorithm:
     masked: bool = False
     rebuilt: frozenset[str] = frozenset()
     env_wrapper: str | None = None
+    observation: str | None = None
 
     def load_class(self) -> type[BaseAlgorithm]:
         """Import and return the class, with an error naming the extra it needs."""
@@ -163,15 +169,46 @@ class Algorithm:
         module, function = self.sampler.split(":")
         return getattr(importlib.import_module(module), function)
 
-    def policy_class(self) -> Any:
-        """Return :attr:`policy` as SB3's algorithm takes it: the alias itself, or the class a ``"module:Class"`` names."""
+    def policy_class(self, observation_space: Any = None) -> Any:
+        """Return :attr:`policy` as SB3's algorithm takes it: the alias itself, or the class a ``"module:Class"`` names.
+
+        For a ``Dict`` ``observation_space`` (an observation of several arrays), ``"MlpPolicy"`` is SB3's
+        ``"MultiInputPolicy"``, the same networks over each key's features concatenated.
+        """
         if ":" not in self.policy:
+            if self.policy == "MlpPolicy" and type(observation_space).__name__ == "Dict":
+                return "MultiInputPolicy"
             return self.policy
         module, name = self.policy.split(":")
         return getattr(importlib.import_module(module), name)
 
+    def env_kwargs_for(self, env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
+        """Return ``env_kwargs`` (a new dict) with the :attr:`observation` this algorithm needs, when it needs one.
+
+        ``ValueError`` when ``env_kwargs`` name another observation.
+        """
+        env_kwargs = dict(env_kwargs or {})
+        if self.observation is None:
+            return env_kwargs
+        given = env_kwargs.setdefault("observation", self.observation)
+        if given != self.observation:
+            raise ValueError(
+                f"`algo` {self.name!r} needs observation={self.observation!r} (its policy reads it), got "
+                f"observation={given!r}: leave `observation` out of the env keywords, or give {self.observation!r}"
+            )
+        return env_kwargs
+
     def wrap_env(self, env: Any) -> Any:
-        """Return ``env`` in :attr:`env_wrapper` (``env`` itself when there is none)."""
+        """Return ``env`` in :attr:`env_wrapper` (``env`` itself when there is none).
+
+        ``ValueError`` for an env that does not give :attr:`observation` (build it from :meth:`env_kwargs_for`).
+        """
+        observed = getattr(getattr(env, "config", None), "observation", None)
+        if self.observation is not None and observed != self.observation:
+            raise ValueError(
+                f"`algo` {self.name!r} needs an env built with observation={self.observation!r}, got one that observes "
+                f"{observed!r}: build it from ALGORITHMS[{self.name!r}].env_kwargs_for(env_kwargs)"
+            )
         if self.env_wrapper is None:
             return env
         module, name = self.env_wrapper.split(":")
@@ -204,6 +241,8 @@ def register_algorithm(algorithm: Algorithm, *, overwrite: bool = False) -> Algo
         value = getattr(algorithm, field)
         if value is not None and (not isinstance(value, str) or value.count(":") != 1):
             raise ValueError(f"`{field}` must be 'module:function', got {value!r}")
+    if algorithm.observation is not None:
+        registered_observation(algorithm.observation)
     ALGORITHMS[name] = algorithm
     return algorithm
 
@@ -281,10 +320,31 @@ def __getattr__(name: str) -> Any:
 
 
 def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
-    """Return the env keywords recorded in ``model``'s :data:`MODEL_RECORD` (:func:`stamp_model`), or ``None``."""
+    """Return the env keywords recorded in ``model``'s :data:`MODEL_RECORD` (:func:`stamp_model`), or ``None``.
+
+    A record written before the registry of observations names none: it gets its algorithm's (MAPPO's
+    ``"global_state"``), else the paper's ``"features"``, which every model of those versions observed.
+    """
     record = getattr(model, MODEL_RECORD, None)
     env_kwargs = record.get("env_kwargs") if isinstance(record, dict) else None
-    return env_kwargs if isinstance(env_kwargs, dict) else None
+    if not isinstance(env_kwargs, dict):
+        return None
+    if "observation" not in env_kwargs:
+        entry = ALGORITHMS.get(record.get("algo"))  # type: ignore[union-attr, arg-type]
+        env_kwargs = {**env_kwargs, "observation": entry.observation if entry and entry.observation else "features"}
+    return env_kwargs
+
+
+def with_model_observation(model: Any, env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
+    """Return ``env_kwargs`` (a new dict) observing what ``model`` observes, unless they name an observation.
+
+    The model's record (:func:`recorded_env_kwargs`) says which; a model without one keeps the env's default.
+    """
+    env_kwargs = dict(env_kwargs or {})
+    recorded = recorded_env_kwargs(model)
+    if "observation" not in env_kwargs and recorded is not None:
+        env_kwargs["observation"] = recorded["observation"]
+    return env_kwargs
 
 
 def trained_configs(model: Any) -> list[tuple[int, int]] | None:
@@ -361,13 +421,16 @@ def algorithm_class(algo: str) -> type[BaseAlgorithm]:
 
 
 # ------------------------------------------------------------------ the built-in algorithms
-_DQN_POLICIES = {"stable_baselines3.dqn.policies": frozenset({"DQNPolicy"})}
-_QRDQN_POLICIES = {"sb3_contrib.qrdqn.policies": frozenset({"QRDQNPolicy"})}
-_ACTOR_CRITIC = {"stable_baselines3.common.policies": frozenset({"ActorCriticPolicy"})}
+# each with its ``MultiInput`` twin, the policy of a ``Dict`` observation (:meth:`Algorithm.policy_class`)
+_DQN_POLICIES = {"stable_baselines3.dqn.policies": frozenset({"DQNPolicy", "MultiInputPolicy"})}
+_QRDQN_POLICIES = {"sb3_contrib.qrdqn.policies": frozenset({"QRDQNPolicy", "MultiInputPolicy"})}
+_ACTOR_CRITIC = {"stable_baselines3.common.policies": frozenset({"ActorCriticPolicy", "MultiInputActorCriticPolicy"})}
 _ARS_POLICIES = {"sb3_contrib.ars.policies": frozenset({"ARSPolicy", "ARSLinearPolicy"})}
-_RECURRENT_POLICIES = {"sb3_contrib.common.recurrent.policies": frozenset({"RecurrentActorCriticPolicy"})}
+_RECURRENT_POLICIES = {
+    "sb3_contrib.common.recurrent.policies": frozenset({"RecurrentActorCriticPolicy", "RecurrentMultiInputActorCriticPolicy"})
+}
 _MASKABLE_POLICIES = {
-    "sb3_contrib.common.maskable.policies": frozenset({"MaskableActorCriticPolicy"}),
+    "sb3_contrib.common.maskable.policies": frozenset({"MaskableActorCriticPolicy", "MaskableMultiInputActorCriticPolicy"}),
     "sb3_contrib.common.maskable.buffers": frozenset({"MaskableRolloutBuffer"}),
 }
 #: The entries TRPO adds beyond A2C's (sb3-contrib's conjugate-gradient step and its line search).
@@ -469,6 +532,6 @@ register_algorithm(
     Algorithm(
         "mappo", "stable_baselines3", "PPO", data_keys=ON_POLICY_DATA_KEYS | _PPO_KEYS, pickled_classes=_CENTRAL_CRITIC,
         policy_modules=("sb3_wildfire.algos.mappo",), off_policy=False, defaults="sb3_wildfire.algos.presets:mappo_defaults",
-        policy="sb3_wildfire.algos.mappo:CentralCriticPolicy", env_wrapper="sb3_wildfire.envs.global_state:GlobalStateVecEnv",
+        policy="sb3_wildfire.algos.mappo:CentralCriticPolicy", observation="global_state",
     )
 )  # fmt: skip

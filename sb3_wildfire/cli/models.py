@@ -89,7 +89,7 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     defaults); a run on a mix of configs plays the model's record, its largest grid. A bad file raises
     :class:`ModelFileError`, which :func:`main` prints in one line.
     """
-    from sb3_wildfire.algos import recorded_env_kwargs
+    from sb3_wildfire.algos import recorded_env_kwargs, with_model_observation
     from sb3_wildfire.envs.mixing import is_mixed
     from sb3_wildfire.runs import run_config_for
     from sb3_wildfire.runs.model_files import load_model
@@ -97,7 +97,8 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     model = load_model(path, algo=algo, device=device)
     run = run_config_for(Path(path))
     from_run = run.env_kwargs if run is not None and not is_mixed(run.env_kwargs) else None
-    return model, dict(from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {})
+    env_kwargs = from_run if isinstance(from_run, dict) else recorded_env_kwargs(model) or {}
+    return model, with_model_observation(model, env_kwargs)  # a run of 0.3 named no observation
 
 
 def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any], warn: bool = True) -> None:
@@ -107,13 +108,12 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any], warn: bool = 
     """
     import warnings
 
-    from sb3_wildfire.envs.global_state import global_observation_space, observes_global_state
     from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
     from sb3_wildfire.evaluation import check_model_fits
 
     try:
         config = WildfireConfig(**env_kwargs).require_drones()
-        observed = global_observation_space(config) if observes_global_state(model) else drone_observation_space(config)
+        observed = drone_observation_space(config)
         with warnings.catch_warnings():
             if not warn:
                 warnings.simplefilter("ignore", UserWarning)

@@ -147,8 +147,8 @@ ALLOWED: dict[str, set[str]] = {
     "gymnasium.spaces.multi_discrete": {"MultiDiscrete"},
     "stable_baselines3.common.utils": {"FloatSchedule", "ConstantSchedule", "LinearSchedule"},
     "stable_baselines3.common.type_aliases": {"TrainFreq", "TrainFrequencyUnit"},
-    "stable_baselines3.common.buffers": {"ReplayBuffer", "RolloutBuffer"},
-    "stable_baselines3.common.torch_layers": {"FlattenExtractor"},
+    "stable_baselines3.common.buffers": {"ReplayBuffer", "RolloutBuffer", "DictReplayBuffer", "DictRolloutBuffer"},
+    "stable_baselines3.common.torch_layers": {"FlattenExtractor", "CombinedExtractor"},
     "sb3_wildfire.algos.torch_layers": {"ScaledObservation"},
 }
 # a file naming an old module path (sb3_wildfire.policies in models of version 0.1, sb3_wildfire.algos.torch_layers

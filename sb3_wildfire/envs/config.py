@@ -11,6 +11,7 @@ from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
 from sb3_wildfire.envs import rewards
+from sb3_wildfire.envs.observations import FEATURES, Observation, registered_observation
 from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS, RewardComponent
 
 __all__ = [
@@ -93,9 +94,15 @@ class WildfireConfig:
         component names to weights (those left out weigh 1). Stored as a tuple of one weight per component.
         The paper's reward is their plain sum, ``(1.0, 1.0, 1.0)``. The infos report the components
         unweighted, so summaries and TensorBoard stay comparable across weights
+    :param observation: what each drone observes, a name in the registry of observations
+        (:data:`~sb3_wildfire.envs.observations.OBSERVATIONS`): ``"features"``, the paper's 15 features (then the
+        weather's), or ``"global_state"``, a ``Dict`` of those features (``"obs"``) and the forest's state with the
+        drone marked (``"state"``), or one registered with
+        :func:`~sb3_wildfire.envs.observations.register_observation`
 
     The reward components are those of the registry
-    (:data:`~sb3_wildfire.envs.rewards.REWARD_COMPONENTS`) when the config is built; :meth:`replace` keeps them.
+    (:data:`~sb3_wildfire.envs.rewards.REWARD_COMPONENTS`) when the config is built, and the observation is the
+    registry's entry of that name then; :meth:`replace` keeps both.
     """
 
     grid_size: int = 32
@@ -127,12 +134,16 @@ class WildfireConfig:
     n_ignitions: int = 1
     weather_features: bool = True
     reward_weights: tuple[float, ...] = (1.0, 1.0, 1.0)
+    observation: str = "features"
 
     def __post_init__(self) -> None:
         components = _PINNED_COMPONENTS.get() or rewards.registered_reward_components()
         if not components:
             raise ValueError("the model needs at least one reward component: `rewards.REWARD_COMPONENTS` is empty")
         object.__setattr__(self, "_reward_components", components)
+        pinned = _PINNED_OBSERVATION.get()
+        entry = pinned if pinned is not None and pinned.name == self.observation else registered_observation(self.observation)
+        object.__setattr__(self, "_observation", entry)
         grid = check_int("grid_size", self.grid_size, 5, 1024)
         checked = {
             "grid_size": check_int("grid_size", self.grid_size, 5, 1024),
@@ -242,13 +253,22 @@ class WildfireConfig:
         return self.__dict__.get("_reward_components") or (rewards.CLEAN, rewards.TEMPERATURE, rewards.HELP)
 
     @property
+    def observation_entry(self) -> Observation:
+        """The registered observation :attr:`observation` names, as it was when the config was built."""
+        # a config unpickled from a version before the registry observes the paper's features
+        return self.__dict__.get("_observation") or FEATURES
+
+    @property
     def reward_names(self) -> tuple[str, ...]:
         """The names of :attr:`reward_components`, the order of ``reward_weights`` and of the reward infos."""
         return tuple(component.name for component in self.reward_components)
 
     def replace(self, **changes: Any) -> WildfireConfig:
-        """Return a copy with some fields changed (and validated again), with the same reward components."""
-        with _pinned_components(self.reward_components):
+        """Return a copy with some fields changed (and validated again), with the same reward components.
+
+        The copy keeps this config's observation entry while ``observation`` names the same one.
+        """
+        with _pinned_components(self.reward_components, self.observation_entry):
             return dataclasses.replace(self, **changes)
 
 
@@ -310,16 +330,19 @@ def check_render_mode(render_mode: Any, allowed: tuple[str, ...] = RENDER_MODES)
 
 #: The reward components a config being built takes instead of the registry's (set by :meth:`WildfireConfig.replace`).
 _PINNED_COMPONENTS: ContextVar[tuple[RewardComponent, ...] | None] = ContextVar("_PINNED_COMPONENTS", default=None)
+#: The observation entry a config being built keeps when its ``observation`` names it (set by :meth:`WildfireConfig.replace`).
+_PINNED_OBSERVATION: ContextVar[Observation | None] = ContextVar("_PINNED_OBSERVATION", default=None)
 
 
 @contextmanager
-def _pinned_components(components: tuple[RewardComponent, ...]) -> Iterator[None]:
-    """Build configs with ``components`` (not the registry's) inside the block."""
-    token = _PINNED_COMPONENTS.set(components)
+def _pinned_components(components: tuple[RewardComponent, ...], observation: Observation) -> Iterator[None]:
+    """Build configs with ``components`` (not the registry's), and with ``observation`` if named, inside the block."""
+    tokens = _PINNED_COMPONENTS.set(components), _PINNED_OBSERVATION.set(observation)
     try:
         yield
     finally:
-        _PINNED_COMPONENTS.reset(token)
+        _PINNED_COMPONENTS.reset(tokens[0])
+        _PINNED_OBSERVATION.reset(tokens[1])
 
 
 def _check_reward_weights(value: Any, names: tuple[str, ...]) -> tuple[float, ...]:

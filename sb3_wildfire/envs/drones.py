@@ -11,6 +11,7 @@ import numpy as np
 
 from sb3_wildfire.envs.config import REWARD_COMPONENTS, WildfireConfig
 from sb3_wildfire.envs.forest import BURNING
+from sb3_wildfire.envs.observations import N_FEATURES
 from sb3_wildfire.envs.rewards import RewardStep, reward_strides
 
 __all__ = ["MOVES", "N_ACTIONS", "N_FEATURES", "REWARD_COMPONENTS", "WINDOW", "Drones", "border_cells"]
@@ -33,7 +34,6 @@ MOVES = np.array(
 N_ACTIONS = len(MOVES)
 #: The 3x3 neighbourhood I1 in row-major order; index 4 is the drone's own cell.
 WINDOW = np.array([[dr, dc] for dr in (-1, 0, 1) for dc in (-1, 0, 1)], dtype=np.int64)
-N_FEATURES = 15
 
 
 def border_cells(grid_size: int) -> np.ndarray:

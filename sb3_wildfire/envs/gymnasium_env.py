@@ -17,6 +17,7 @@ import numpy as np
 from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.observations import take
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.spaces import joint_action_space, joint_observation_space
@@ -53,7 +54,7 @@ class WildfireJointEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._sim.seed(seed)
-        return self._sim.reset()[0], {}
+        return take(self._sim.reset(), 0), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = np.asarray(action)
@@ -64,7 +65,7 @@ class WildfireJointEnv(gym.Env):
         result = self._sim.step(action.astype(np.int64).reshape(1, -1))
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         reward = float(result.rewards[0].sum())
-        return result.observations[0], reward, terminated, truncated, result.step_info(0)
+        return take(result.observations, 0), reward, terminated, truncated, result.step_info(0)
 
     def action_masks(self) -> np.ndarray:
         """Return which moves keep each drone inside the grid, ``(n_drones, 8)`` bool.

@@ -9,13 +9,18 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+from gymnasium import spaces
+
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.observations import layout
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.spaces import drone_observation_space
 
 __all__ = [
     "MIXED_KEYS",
+    "check_mixable",
     "config_label",
     "env_configs",
     "is_mixed",
@@ -68,13 +73,62 @@ def split_env_kwargs(env_kwargs: Mapping[str, Any]) -> list[dict[str, Any]]:
 def env_configs(env_kwargs: Mapping[str, Any], scenario: str | None = None) -> list[WildfireConfig]:
     """Return the validated :class:`WildfireConfig` of each config of ``env_kwargs`` (one when it is no mix).
 
-    Every config needs drones; a mix's configs must give observations of one length (the same weather features).
+    Every config needs drones; a mix's configs must observe alike (:func:`check_mixable`).
     """
     configs = [WildfireConfig(**scenario_kwargs(scenario, kw)).require_drones() for kw in split_env_kwargs(env_kwargs)]
-    lengths = {drone_observation_space(config).shape[0] for config in configs}
-    if len(lengths) > 1:
-        raise ValueError(f"the configs of a mix must observe the same features, got observation lengths {sorted(lengths)}")
+    if len(configs) > 1:
+        reference = reference_config(configs)
+        for config in configs:
+            check_mixable(config, reference, config_label(config))
     return configs
+
+
+def check_mixable(config: WildfireConfig, reference: WildfireConfig, label: str) -> None:
+    """Check that one policy can read ``config``'s observations in the units of ``reference``'s (the largest grid).
+
+    Both must name one observation with the same keys, shapes and dtypes. Across grid sizes the observation must
+    register a ``rescale`` (the paper's features do: their offsets are multiplied by the grids' ratio); every
+    bound it leaves unscaled must be the reference's (the same ``max_temperature``, wind, terrain), so each
+    value means the same in every config. Raises ``ValueError`` naming ``label`` and what differs.
+    """
+    if config.observation != reference.observation:
+        raise ValueError(
+            f"the configs of a mix must observe the same observation: {label} observes {config.observation!r}, "
+            f"{config_label(reference)} {reference.observation!r}"
+        )
+    space, other = drone_observation_space(reference), drone_observation_space(config)
+    if layout(other) != layout(space):
+        raise ValueError(
+            f"the configs of a mix must observe the same features: {label} gives {_shapes(other)} per drone, "
+            f"{config_label(reference)} {_shapes(space)}"
+        )
+    entry = config.observation_entry
+    factor = reference.grid_size / config.grid_size
+    if factor != 1 and entry.rescale is None:
+        raise ValueError(
+            f"observation {entry.name!r} cannot be mixed across grid sizes ({label} and {config_label(reference)}): "
+            "it registers no `rescale`"
+        )
+    boxes = space.spaces if isinstance(space, spaces.Dict) else {"": space}
+    others = other.spaces if isinstance(other, spaces.Dict) else {"": other}
+    ones = {key: np.ones((1, 1, *box.shape), dtype=box.dtype) for key, box in boxes.items()}
+    scaled = entry.rescale(ones if isinstance(space, spaces.Dict) else ones[""], factor) if factor != 1 else ones
+    scaled = scaled if isinstance(scaled, dict) else {"": scaled}
+    for key, box in boxes.items():
+        kept = (scaled[key] == 1)[0, 0]  # the values the rescale leaves as they are
+        low, high = others[key].low[kept], others[key].high[kept]
+        if not (np.array_equal(low, box.low[kept]) and np.array_equal(high, box.high[kept])):
+            where = "" if key == "" else f" of {key!r}"
+            raise ValueError(
+                f"the configs of a mix must bound their features{where} alike beyond the grid's: {label} differs "
+                f"from {config_label(reference)} (max_temperature, wind_speed or terrain)"
+            )
+
+
+def _shapes(space: spaces.Space) -> Any:
+    if isinstance(space, spaces.Dict):
+        return {key: box.shape for key, box in space.spaces.items()}
+    return space.shape[0] if len(space.shape) == 1 else space.shape
 
 
 def reference_config(configs: Sequence[WildfireConfig]) -> WildfireConfig:

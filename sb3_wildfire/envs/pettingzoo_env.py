@@ -120,6 +120,12 @@ blows), the moisture of their cell (1, with moisture) and the local slope, (E_do
 (E_right - E_left) / 2L (2, with relief). `weather_features=False` keeps the paper's 15 (to test a
 calm-trained model under weather).
 
+These are the default observation, `observation="features"`. The keyword names another from the registry of
+observations (`sb3_wildfire.envs.observations`): `"global_state"` gives each drone a `Dict` of these features
+(`"obs"`) and its forest's state (`"state"`, `(4, N, N)` float32: cell states 0/1/2, temperature in units of
+`max_temperature`, drones per cell in units of `n_drones`, and a one-hot plane of the drone's own cell), what
+MAPPO's centralised critic reads; `register_observation` adds others, which every face then offers.
+
 ### Actions
 
 Discrete(8): 0 up, 1 down, 2 left, 3 right, 4 up-left, 5 up-right, 6 down-left, 7 down-right. A move off
@@ -167,8 +173,8 @@ parallel_env(grid_size=32, n_drones=5, ignition_rate=0.25, burnout_rate=0.1, den
              wind_speed=0.0, wind_direction=0.0, wind_drift=0.0, heat_advection=0.1, moisture=0.0,
              moisture_variation=0.0, moisture_sigma=5.0, moisture_cycle=0.0, moisture_period=240,
              terrain_relief=0.0, terrain_sigma=8.0, cell_size=30.0, ignition="centre",
-             n_ignitions=1, weather_features=True, reward_weights=(1.0, 1.0, 1.0), scenario=None, render_mode=None,
-             state_format="grid")
+             n_ignitions=1, weather_features=True, reward_weights=(1.0, 1.0, 1.0), observation="features",
+             scenario=None, render_mode=None, state_format="grid")
 ```
 
 `grid_size`: N, the side of the square grid (5 to 1024).
@@ -235,6 +241,10 @@ when the sequence stops after the first three), or a mapping of component names 
 weigh 1), e.g. `{"temperature": 0.0}`; kept as a tuple of one weight per component. `(1.0, 1.0, 1.0)` is the
 paper's reward. `reward_weights=(1.0, 0.0, 0.0)` trains on dousing alone.
 
+`observation`: what each drone observes, a name in the registry of observations: "features" (the paper's 15,
+the default), "global_state" (those features beside the forest's state, what MAPPO's critic reads), or one
+added with `register_observation`.
+
 `scenario`: a named set of the keywords above, which the keywords given override.
 
 `render_mode`: None, "rgb_array" (two panels: the forest and the log-temperature field, drones in blue),
@@ -269,6 +279,7 @@ from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 
 from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.envs.config import RENDER_MODES, WildfireConfig, check_render_mode
+from sb3_wildfire.envs.observations import take
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, WildfireSimulator
 from sb3_wildfire.envs.spaces import (
@@ -314,8 +325,8 @@ class WildfireParallelEnv(ParallelEnv):
         config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
         self.agents: list[str] = []
-        box, discrete = drone_observation_space(config), drone_action_space()
-        self.observation_spaces = {agent: box for agent in self.possible_agents}
+        observed, discrete = drone_observation_space(config), drone_action_space()
+        self.observation_spaces = {agent: observed for agent in self.possible_agents}
         self.action_spaces = {agent: discrete for agent in self.possible_agents}
         self.state_space = state_space(config, self.state_format)
         self._sim = WildfireSimulator(1, config)
@@ -326,7 +337,7 @@ class WildfireParallelEnv(ParallelEnv):
         return self._sim.config
 
     # ------------------------------------------------------------------ spaces
-    def observation_space(self, agent: str) -> spaces.Box:
+    def observation_space(self, agent: str) -> spaces.Box | spaces.Dict:
         return self.observation_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Discrete:
@@ -348,13 +359,13 @@ class WildfireParallelEnv(ParallelEnv):
         if check_seed("seed", seed) is not None:  # as the vector env: no bool, nothing beyond 2**32 - 1
             self._sim.seed(seed)
         self.agents = self.possible_agents[:]
-        observations = self._sim.reset()[0]
+        observations = take(self._sim.reset(), 0)
         if self.render_mode == "human":
             self.render()
         info = {**dict.fromkeys(self._sim.reward_info_keys, 0.0), **self._running_info()}
         masks = self._info_masks()
         return (
-            {agent: observations[i] for i, agent in enumerate(self.agents)},
+            {agent: take(observations, i) for i, agent in enumerate(self.agents)},
             {agent: {**info, "action_mask": masks[i]} for i, agent in enumerate(self.agents)},
         )
 
@@ -389,14 +400,14 @@ class WildfireParallelEnv(ParallelEnv):
             raise ValueError(f"`actions` names agents that are not live: {unknown}; live agents are {self.agents}")
         chosen = np.array([check_action(f"actions[{agent!r}]", actions[agent]) for agent in self.agents], dtype=np.int64)
         result = self._sim.step(chosen[None, :])
-        observations = result.observations[0]
+        observations = take(result.observations, 0)
         terminated = bool(result.terminated[0])
         truncated = bool(result.truncated[0])
         agents = self.agents
         running = {} if terminated or truncated else self._running_info()  # the last step has the final ones
         masks = self._info_masks()
         infos = {agent: {**result.step_info(0, i), **running, "action_mask": masks[i]} for i, agent in enumerate(agents)}
-        obs = {agent: observations[i] for i, agent in enumerate(agents)}
+        obs = {agent: take(observations, i) for i, agent in enumerate(agents)}
         rewards = {agent: float(result.rewards[0, i]) for i, agent in enumerate(agents)}
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)

@@ -10,11 +10,12 @@ from typing import Any
 import numpy as np
 
 from sb3_wildfire.common.threads import one_blas_thread
+from sb3_wildfire.envs import observations as obs_batch
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
+from sb3_wildfire.envs.observations import FEATURES, Observations, observe_features
 from sb3_wildfire.envs.render import ansi_frame, rgb_frame
-from sb3_wildfire.envs.weather import wind_vector
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
 
@@ -29,7 +30,9 @@ FINAL_INFO_KEYS = ("score", "burned_fraction", "episode_length")
 class StepResult:
     """What one step of the batch returns. Arrays have a leading ``n_forests`` axis.
 
-    :param observations: ``(n_forests, n_drones, 15)`` float32, after the step
+    :param observations: every drone's observation after the step, leading shape ``(n_forests, n_drones)``: the
+        config's observation (``(n_forests, n_drones, 15)`` float32 for the paper's features; a dict of such arrays for a
+        ``Dict`` observation)
     :param reward_components: ``(n_forests, n_drones, n_components)`` each reward component (clean,
         temperature, help, then the registered ones: the order of ``reward_info_keys``)
     :param reward_codes: ``(n_forests, n_drones)`` the row of ``Drones.reward_table`` each drone's components are
@@ -42,7 +45,7 @@ class StepResult:
     :param reward_info_keys: the info key of each reward component, ``reward_<name>``
     """
 
-    observations: np.ndarray
+    observations: Observations
     reward_components: np.ndarray
     reward_codes: np.ndarray
     rewards: np.ndarray
@@ -98,7 +101,8 @@ class WildfireSimulator:
         self.forest = Forest(n_forests, config)
         self.drones = Drones(n_forests, config)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
-        self.observations: np.ndarray | None = None
+        self.observations: Observations | None = None
+        self.observation_space = config.observation_entry.space_for(config)
 
     @property
     def reward_names(self) -> tuple[str, ...]:
@@ -145,13 +149,14 @@ class WildfireSimulator:
         twin.forest = self.forest.take(forests)
         twin.drones = self.drones.take(forests)
         twin.lengths = self.lengths.take(forests)
-        twin.observations = None if self.observations is None else self.observations.take(forests, axis=0)
+        twin.observations = None if self.observations is None else obs_batch.take(self.observations, forests)
+        twin.observation_space = self.observation_space
         return twin
 
-    def reset(self, indices: Iterable[int] | None = None) -> np.ndarray:
+    def reset(self, indices: Iterable[int] | None = None) -> Observations:
         """Start new fires in the forests of ``indices`` (all when ``None``); return every forest's observations.
 
-        The returned array is new; only the reset forests are observed again.
+        The returned array (or dict of arrays) is new; only the reset forests are observed again.
         """
         forests = np.arange(self.n_forests) if indices is None else np.asarray(list(indices), dtype=np.int64)
         with one_blas_thread():  # the vegetation filters and first temperature fields are matrix products
@@ -165,39 +170,21 @@ class WildfireSimulator:
         if indices is None or self.observations is None:
             self.observations = self._observe()
         else:
-            self.observations = self.observations.copy()
-            self.observations[forests] = self._observe(forests)
-        return self.observations.copy()
+            self.observations = obs_batch.copy(self.observations)
+            obs_batch.put(self.observations, forests, self._observe(forests))
+        return obs_batch.copy(self.observations)
 
-    def _observe(self, forests: np.ndarray | None = None) -> np.ndarray:
-        """Return the drones' observations (of ``forests``, all when ``None``), weather features appended."""
-        cfg = self.config
-        if cfg.n_ignitions > 1:
-            ignition: np.ndarray | None = self.forest.ignitions
-        else:
-            ignition = None if cfg.ignition == "centre" else self.forest.ignition
-        observations = self.drones.observe(self.forest.temperature, forests, ignition)
-        if cfg.n_weather_features == 0:
-            return observations
-        return np.concatenate([observations, self._weather_features(forests)], axis=-1)
+    def _observe(self, forests: np.ndarray | None = None) -> Observations:
+        """Return the drones' observations (of ``forests``, all when ``None``): the config's observation.
 
-    def _weather_features(self, forests: np.ndarray | None) -> np.ndarray:
-        """Return what each drone senses of the weather: the wind vector, the moisture and the slope at its cell."""
-        cfg, forest, drones = self.config, self.forest, self.drones
-        sel = slice(None) if forests is None else forests
-        cell = drones.window[sel]  # flat indices of each drone's 3x3, own cell at 4
-        features = []
-        if cfg.wind_on:
-            speed, direction = forest.wind()
-            # every forest: the vectors the forest keeps; a few (a reset): computed for those, as they always were
-            vectors = forest.wind_vectors() if forests is None else wind_vector(direction[sel])
-            wind = (speed * vectors).astype(np.float32)  # (F, 2) m/s along rows, cols
-            features.append(np.broadcast_to(wind[:, None, :], (*cell.shape[:2], 2)))
-        if cfg.moisture_on:
-            features.append(forest.moisture_at(cell[:, :, 4], self.lengths)[..., None].astype(np.float32))
-        if forest.slope_features is not None:  # central differences of the elevation across the drone's 3x3
-            features.append(forest.slope_features.reshape(-1, 2)[cell[:, :, 4]])
-        return np.concatenate(features, axis=-1)
+        The paper's features are computed whatever the observation (they keep the help reward's flags), and
+        given to it.
+        """
+        features = observe_features(self, forests)
+        entry = self.config.observation_entry
+        if entry is FEATURES:
+            return features
+        return entry.observe_checked(self, forests, features, self.observation_space)
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from gymnasium import spaces
 
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.envs.drones import N_ACTIONS, N_FEATURES
+from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.observations import stacked_space
 
 
 def check_action(name: str, action: object) -> int:
@@ -44,32 +43,14 @@ __all__ = [
 ]
 
 
-def drone_observation_space(config: WildfireConfig) -> spaces.Box:
-    """Return the Box of one drone's :data:`~sb3_wildfire.envs.drones.N_FEATURES` features under ``config``.
+def drone_observation_space(config: WildfireConfig) -> spaces.Box | spaces.Dict:
+    """Return the space of what one drone observes under ``config``: its ``observation``'s.
 
-    The bounds are the tightest simple bounds the features satisfy: offsets within ``grid_size - 1`` cells,
-    distances up to the grid's diagonal, the help flag in {0, 1} and the 3x3 map within
-    ``ln(max_temperature + 1)`` (or ``max_temperature`` without the log). With weather on (and
-    ``weather_features``), the wind vector within ``wind_speed``, the moisture in [0, 1] and the slope
-    within ``terrain_relief / (2 cell_size)`` follow.
+    For the default ``"features"``, the Box of the paper's 15 features, weather features appended
+    (:func:`~sb3_wildfire.envs.observations.features_space`); for ``"global_state"``, a ``Dict`` of those
+    (``"obs"``) and the forest's state (``"state"``); a registered observation's own space otherwise.
     """
-    span = float(config.grid_size - 1)
-    t_bound = math.log1p(config.max_temperature) if config.log_temperature else config.max_temperature
-    n_map = N_FEATURES - 6
-    low = [-span, -span, 0.0, -span, -span, 0.0] + [-t_bound] * n_map
-    high = [span, span, math.sqrt(2.0) * span, span, span, 1.0] + [t_bound] * n_map
-    if config.weather_features:  # what the drones sense of the weather, after the paper's 15
-        if config.wind_on:
-            low += [-config.wind_speed] * 2
-            high += [config.wind_speed] * 2
-        if config.moisture_on:
-            low.append(0.0)
-            high.append(1.0)
-        if config.terrain_on:
-            slope = config.terrain_relief / (2.0 * config.cell_size)
-            low += [-slope] * 2
-            high += [slope] * 2
-    return spaces.Box(low=np.array(low, dtype=np.float32), high=np.array(high, dtype=np.float32), dtype=np.float32)
+    return config.observation_entry.space_for(config)
 
 
 def drone_action_space() -> spaces.Discrete:
@@ -77,12 +58,9 @@ def drone_action_space() -> spaces.Discrete:
     return spaces.Discrete(N_ACTIONS)
 
 
-def joint_observation_space(config: WildfireConfig) -> spaces.Box:
-    """Return the Box of every drone's features stacked, ``(n_drones, N_FEATURES)``."""
-    drone = drone_observation_space(config)
-    return spaces.Box(
-        low=np.tile(drone.low, (config.n_drones, 1)), high=np.tile(drone.high, (config.n_drones, 1)), dtype=np.float32
-    )
+def joint_observation_space(config: WildfireConfig) -> spaces.Box | spaces.Dict:
+    """Return the space of every drone's observation stacked, ``(n_drones, ...)`` (each key's, for a ``Dict``)."""
+    return stacked_space(drone_observation_space(config), config.n_drones)
 
 
 def joint_action_space(config: WildfireConfig) -> spaces.MultiDiscrete:

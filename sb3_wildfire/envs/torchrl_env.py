@@ -46,7 +46,9 @@ class WildfireTorchRLEnv(EnvBase):
     Keys (``F`` forests, ``M`` drones, ``N`` the grid size), as TorchRL's ``PettingZooWrapper`` names them for
     :func:`~sb3_wildfire.parallel_env` (``use_mask=True, categorical_actions=True``):
 
-    * ``("drone", "observation")``: ``(F, M, n_features)`` float32, each drone's features;
+    * ``("drone", "observation")``: ``(F, M, n_features)`` float32, each drone's features (the config's
+      ``observation``: for a ``Dict`` one, such as ``"global_state"``, one entry per key, ``("drone",
+      "observation", "state")``);
     * ``("drone", "action")``: ``(F, M)`` int64, one of the 8 moves;
     * ``("drone", "action_mask")``: ``(F, M, 8)`` bool, the moves that keep each drone inside the grid;
     * ``("drone", "reward")``: ``(F, M, 1)`` float32;
@@ -111,15 +113,25 @@ class WildfireTorchRLEnv(EnvBase):
 
     def _make_specs(self, config: WildfireConfig) -> None:
         forests, drones, device = self.n_forests, self.n_drones, self.device
-        box = drone_observation_space(config)
-        low = torch.as_tensor(box.low).expand(forests, drones, -1)
-        high = torch.as_tensor(box.high).expand(forests, drones, -1)
+
+        def bounded(box: Any) -> Bounded:
+            low = torch.as_tensor(box.low).expand(forests, drones, *box.shape)
+            high = torch.as_tensor(box.high).expand(forests, drones, *box.shape)
+            return Bounded(low=low, high=high, shape=low.shape, dtype=torch.float32, device=device)
+
+        observed = drone_observation_space(config)
+        if hasattr(observed, "spaces"):  # a Dict observation: one entry per key, as PettingZooWrapper nests them
+            observation: Any = Composite(
+                {key: bounded(box) for key, box in observed.spaces.items()}, shape=(forests, drones), device=device
+            )
+        else:
+            observation = bounded(observed)
         info = Composite(
             {key: Unbounded(shape=(forests, drones), dtype=torch.float32, device=device) for key in self.info_keys},
             shape=(forests, drones),
         )
         group = Composite(
-            observation=Bounded(low=low, high=high, shape=low.shape, dtype=torch.float32, device=device),
+            observation=observation,
             action_mask=Categorical(2, shape=(forests, drones, N_ACTIONS), dtype=torch.bool, device=device),
             info=info,
             shape=(forests, drones),
@@ -216,16 +228,22 @@ class WildfireTorchRLEnv(EnvBase):
         info[:, :, -1] = self.sim.lengths[:, None]
         return info
 
-    def _output(self, observations: np.ndarray, info: np.ndarray, flags: dict[str, torch.Tensor]) -> TensorDictBase:
+    def _output(self, observations: Any, info: np.ndarray, flags: dict[str, torch.Tensor]) -> TensorDictBase:
         """Return the tensordict of the drones' observations, masks and infos, the state and the team's flags."""
         forests, drones, device = self.n_forests, self.n_drones, self.device
         state = self.sim.state()
         if self.state_format == "flat":
             state = state.reshape(forests, -1)
         infos = torch.from_numpy(info)
+        if isinstance(observations, dict):  # a Dict observation: one entry per key
+            observed: Any = TensorDict(
+                {key: torch.from_numpy(value) for key, value in observations.items()}, batch_size=(forests, drones)
+            )
+        else:
+            observed = torch.from_numpy(observations)
         group = TensorDict(
             {
-                "observation": torch.from_numpy(observations),
+                "observation": observed,
                 "action_mask": torch.from_numpy(self.sim.action_masks()),
                 "info": TensorDict({key: infos[..., i] for i, key in enumerate(self.info_keys)}, batch_size=(forests, drones)),
             },

@@ -18,15 +18,18 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn, tile_images
 
 from sb3_wildfire.common.validation import check_cells, check_int, check_seed
+from sb3_wildfire.envs import observations as obs_batch
 from sb3_wildfire.envs.config import WildfireConfig, check_render_mode
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.mixing import (
+    check_mixable,
     config_label,
     is_mixed,
     reference_config,
     split_counts,
     split_env_kwargs,
 )
+from sb3_wildfire.envs.observations import Observations
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
@@ -82,7 +85,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
     n_forests: int
     n_drones: int
     #: Called as ``on_fires_end(forests)`` with the forests whose fire ended in a step, before they are reset (a
-    #: wrapper reads their last state: :class:`~sb3_wildfire.envs.global_state.GlobalStateVecEnv`); ``None``: nothing.
+    #: wrapper may read their last state there); ``None``: nothing.
     on_fires_end: Callable[[np.ndarray], None] | None = None
 
     def __init__(
@@ -124,7 +127,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
-        return observations.reshape(self.num_envs, -1)
+        return obs_batch.by_slot(observations, self.num_envs)
 
     def step_async(self, actions: np.ndarray) -> None:
         if self._needs_reset:
@@ -144,13 +147,13 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         self._component_sums += components
         finished = result.terminated | result.truncated
         dones = finished.repeat(n_drones)
-        observations = result.observations.reshape(self.num_envs, -1)
+        observations = obs_batch.by_slot(result.observations, self.num_envs)
         step_infos = self._step_infos
         infos: list[dict[str, Any]] = [step_infos[code].copy() for code in result.reward_codes.reshape(-1).tolist()]
         done_forests = finished.nonzero()[0]
         if done_forests.size:
             now = time.perf_counter()
-            terminal = observations.copy()
+            terminal = obs_batch.copy(observations)
             for forest in done_forests.tolist():
                 final = result.final_info(forest)
                 length = final["episode_length"]
@@ -159,7 +162,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
                 for slot in range(forest * n_drones, (forest + 1) * n_drones):
                     infos[slot].update(
                         final,
-                        terminal_observation=terminal[slot],
+                        terminal_observation=obs_batch.take(terminal, slot),
                         episode={"r": float(self._returns[slot]), "l": length, "t": elapsed},
                         episode_components=dict(zip(self.reward_names, self._component_sums[slot].tolist(), strict=True)),
                     )
@@ -169,7 +172,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
                 self._component_sums[forest * n_drones : (forest + 1) * n_drones] = 0.0
             if self.on_fires_end is not None:
                 self.on_fires_end(done_forests)
-            observations = self.sim.reset(done_forests).reshape(self.num_envs, -1)
+            observations = obs_batch.by_slot(self.sim.reset(done_forests), self.num_envs)
         return observations, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
@@ -211,10 +214,6 @@ class WildfireVecEnv(DroneSlotsVecEnv):
     def max_cycles(self) -> int:
         """The step cap of every forest."""
         return self.sim.max_cycles
-
-
-#: The features measured in cells (a drone's offsets and distances), which the mix scales to its largest grid.
-_GRID_FEATURES = 5
 
 
 class MixedWildfireVecEnv(DroneSlotsVecEnv):
@@ -271,20 +270,8 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
         seed = check_seed("seed", seed)
         self.render_mode = check_render_mode(render_mode, ("rgb_array",))
         reference = reference_config(parsed)
-        space = drone_observation_space(reference)
         for config, label in zip(parsed, labels, strict=True):
-            other = drone_observation_space(config)
-            if other.shape != space.shape:
-                raise ValueError(
-                    f"the configs of a mix must observe the same features: {label} gives {other.shape[0]} per drone, "
-                    f"{config_label(reference)} {space.shape[0]}"
-                )
-            rest = slice(_GRID_FEATURES, None)
-            if not (np.array_equal(other.low[rest], space.low[rest]) and np.array_equal(other.high[rest], space.high[rest])):
-                raise ValueError(
-                    f"the configs of a mix must bound their features alike beyond the grid's (features {_GRID_FEATURES} on): "
-                    f"{label} differs from {config_label(reference)} (max_temperature, wind_speed or terrain)"
-                )
+            check_mixable(config, reference, label)
         self.envs = [WildfireVecEnv(n_envs=n, render_mode=render_mode, **kw) for n, kw in zip(counts, kwargs, strict=True)]
         self.configs = [env.config for env in self.envs]
         self.reference_config = reference_config(self.configs)
@@ -301,7 +288,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
             [start + np.arange(0, env.num_envs, env.n_drones) for start, env in zip(self.env_bounds, self.envs, strict=False)]
         ).astype(np.int64)
         self.n_forests = len(self._forest_starts)
-        # features 0-4 of each slot multiplied by reference / grid_size of its grid
+        # each slot's observation in units of the reference grid: reference / grid_size of its own grid
         largest = self.reference_config.grid_size
         self._factors = [np.float32(largest / config.grid_size) for config in self.configs]
         super().__init__(self.env_bounds[-1].item(), obs_space, self.envs[0].action_space)
@@ -314,14 +301,12 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
         return self._forest_starts
 
     # ---------------------------------------------------------------- the contract
-    def _scaled(self, observations: np.ndarray, env: int) -> np.ndarray:
-        """Return a sub-env's observations (a new array when scaled) in units of the reference grid."""
+    def _scaled(self, observations: Observations, env: int) -> Observations:
+        """Return a sub-env's observations (new arrays when scaled) in units of the reference grid."""
         factor = self._factors[env]
         if factor == 1:
             return observations
-        observations = observations.copy()
-        observations[..., :_GRID_FEATURES] *= factor
-        return observations
+        return self.configs[env].observation_entry.rescale(observations, factor)  # type: ignore[misc]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Store ``seed`` (``seed + i`` for slot ``i``, as SB3 does) and give each sub-env its derived seed.
@@ -345,7 +330,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
         self.reset_infos = [info for env in self.envs for info in env.reset_infos]
         self._reset_seeds()
         self._reset_options()
-        return np.concatenate(observations)
+        return obs_batch.concatenate(observations)
 
     def step_async(self, actions: np.ndarray) -> None:
         if self._needs_reset:
@@ -366,7 +351,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
             dones.append(done)
             infos.extend(info)
         self.reset_infos = [info for env in self.envs for info in env.reset_infos]
-        return np.concatenate(observations), np.concatenate(rewards), np.concatenate(dones), infos
+        return obs_batch.concatenate(observations), np.concatenate(rewards), np.concatenate(dones), infos
 
     def close(self) -> None:
         for env in self.envs:

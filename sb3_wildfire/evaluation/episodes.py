@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.algos import with_model_observation
 from sb3_wildfire.common.validation import check_int, check_seed
-from sb3_wildfire.envs.global_state import observes_global_state, slot_states
 from sb3_wildfire.envs.pettingzoo_env import WildfireParallelEnv
 from sb3_wildfire.envs.render import overlay
 from sb3_wildfire.evaluation import scaled_for, takes_action_masks
@@ -28,7 +28,8 @@ def play_episode(
 
     A recurrent policy carries its state through the fire; a masked one (MaskablePPO) gets each drone's
     ``action_mask`` info; a model with a grid-relative observation scale acts scaled for this grid while it
-    plays (:func:`~sb3_wildfire.algos.torch_layers.rescaled`, with a warning naming both grids).
+    plays (:func:`~sb3_wildfire.algos.torch_layers.rescaled`, with a warning naming both grids). The drones
+    observe what the model's record says it observes, unless ``env_kwargs`` name an ``observation``.
 
     Yields each ``rgb_array`` frame (the first one before any move) with the info of ``drone_0`` at that
     step (``score``, ``episode_length``, ...), so a writer can take the frames as they come and the
@@ -36,6 +37,7 @@ def play_episode(
     the score so far (:func:`~sb3_wildfire.envs.render.overlay`).
     """
     check_seed("seed", seed)
+    env_kwargs = with_model_observation(model, env_kwargs)
     env = WildfireParallelEnv(render_mode="rgb_array", **env_kwargs)  # bad keywords fail here, not at the first frame
     return _frames(env, model, seed, deterministic, annotate)
 
@@ -68,9 +70,7 @@ def _play(
 
     yield frame(), info
     while env.agents:
-        batch: Any = np.stack([observations[agent] for agent in env.agents])
-        if observes_global_state(model):  # MAPPO's model: its observations carry the forest's state
-            batch = {"obs": batch, "state": slot_states(env._sim)}
+        batch = _stacked([observations[agent] for agent in env.agents])
         masks = {}
         if masked:
             masks["action_masks"] = np.stack([infos[agent]["action_mask"] for agent in env.agents]).astype(bool)
@@ -79,6 +79,13 @@ def _play(
         observations, _, _, _, infos = env.step(dict(zip(env.agents, np.asarray(actions).reshape(-1).tolist(), strict=True)))
         info = infos["drone_0"]
         yield frame(), info
+
+
+def _stacked(observations: list[Any]) -> Any:
+    """Return the drones' observations as one batch, key by key for a ``Dict`` observation."""
+    if isinstance(observations[0], dict):
+        return {key: np.stack([observation[key] for observation in observations]) for key in observations[0]}
+    return np.stack(observations)
 
 
 def record_episode(

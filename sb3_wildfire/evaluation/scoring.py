@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
-from sb3_wildfire.algos import recorded_env_kwargs, trained_configs
+from sb3_wildfire.algos import recorded_env_kwargs, trained_configs, with_model_observation
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.mixing import MIXED_KEYS, is_mixed
@@ -94,13 +94,18 @@ def check_model_fits(model: Any, observation_space: Any, action_space: Any, conf
     model_obs, model_act = getattr(model, "observation_space", None), getattr(model, "action_space", None)
     if model_obs is None or model_act is None:  # a heuristic policy: it has no spaces to compare
         return
+    trained = recorded_env_kwargs(model)
+    if config is not None and trained is not None and trained["observation"] != config.observation:
+        raise ValueError(
+            f"the model observes observation={trained['observation']!r} (its record says so); this env observes "
+            f"{config.observation!r}: build it with observation={trained['observation']!r}"
+        )
     same_kind = type(model_obs) is type(observation_space) and _brief(model_obs) == _brief(observation_space)
     if not same_kind or model_act != action_space:
         raise ValueError(
             f"the model was built for observations {_brief(model_obs)} and actions {_brief(model_act)}; this wildfire "
             f"env gives observations {_brief(observation_space)} and actions {_brief(action_space)}"
         )
-    trained = recorded_env_kwargs(model)
     if config is not None and trained is not None:
         here = dataclasses.asdict(config)
         refused = [key for key in REFUSED_DIFFERENCES if key in trained and trained[key] != here[key]]
@@ -273,7 +278,8 @@ def evaluate(
     at the next; a policy whose ``predict`` takes ``action_masks`` (MaskablePPO) gets the env's
     ``action_masks()`` (a move off the grid masked) at every step. A model whose observation scale is
     grid-relative (the tuned presets', the shipped models') acts scaled for the env's grid while it is
-    evaluated, with a warning naming both grids (:func:`scaled_for`); it is left as it was.
+    evaluated, with a warning naming both grids (:func:`scaled_for`); it is left as it was. The drones observe
+    what the model's record says it observes (its env's ``observation``), unless ``env_kwargs`` name one.
 
     :param model: an SB3 model or anything with its ``predict(observation, state=None, episode_start=None,
         deterministic=False)`` (:class:`Predictor`)
@@ -289,7 +295,6 @@ def evaluate(
     """
     from tqdm.auto import tqdm
 
-    from sb3_wildfire.envs.global_state import wrap_for
     from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
@@ -305,11 +310,11 @@ def evaluate(
     seed = check_seed("seed", seed)
     max_parallel = check_int("max_parallel", max_parallel, 1)
     if env is None:
+        env_kwargs = with_model_observation(model, env_kwargs)  # what its record says it observes
         grid_size = WildfireConfig(**env_kwargs).grid_size
         env = WildfireVecEnv(n_envs=batch_forests(n_episodes, grid_size, max_parallel), **env_kwargs)
     elif env_kwargs:
         raise ValueError(f"pass either `env` or environment keyword arguments, not both (got {sorted(env_kwargs)})")
-    env = wrap_for(model, env)  # type: ignore[assignment]  # a MAPPO model observes the forest's state too
     check_model_fits(model, env.observation_space, env.action_space, env.config)
     with scaled_for(model, env.config):  # a grid-relative scale follows the env's grid
         n_forests, n_drones = env.n_forests, env.n_drones

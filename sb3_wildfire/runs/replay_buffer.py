@@ -21,7 +21,7 @@ from sb3_wildfire.runs.config import RunFileError
 if TYPE_CHECKING:
     pass
 
-__all__ = ["check_buffer_content", "load_replay_buffer", "read_buffer_npz", "save_replay_buffer"]
+__all__ = ["buffer_arrays", "check_buffer_content", "load_replay_buffer", "read_buffer_npz", "save_replay_buffer"]
 
 
 #: The arrays of SB3's ``ReplayBuffer`` a checkpoint keeps (``next_observations`` is absent when the
@@ -29,6 +29,27 @@ __all__ = ["check_buffer_content", "load_replay_buffer", "read_buffer_npz", "sav
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 #: The demonstrations of a guided model's :class:`~sb3_wildfire.guidance.DemoReplayBuffer` (kept whole).
 _DEMO_ARRAYS = ("demo_observations", "demo_next_observations", "demo_actions", "demo_rewards", "demo_dones")
+
+
+def _base(name: str) -> str:
+    """Return the buffer array a member belongs to: ``observations.state`` (a key of a Dict buffer's) is ``observations``."""
+    return name.split(".", 1)[0]
+
+
+def buffer_arrays(buffer: Any) -> dict[str, np.ndarray]:
+    """Return the ring arrays of ``buffer`` by member name: a ``DictReplayBuffer``'s observations one per key.
+
+    SB3's ``DictReplayBuffer`` keeps ``observations`` and ``next_observations`` as dicts of arrays (one per key of
+    the observation space); each is the member ``observations.KEY`` (``observations.state``).
+    """
+    arrays: dict[str, np.ndarray] = {}
+    for name in _BUFFER_ARRAYS:
+        value = getattr(buffer, name, None)
+        if isinstance(value, dict):
+            arrays.update({f"{name}.{key}": array for key, array in value.items()})
+        elif value is not None:
+            arrays[name] = value
+    return arrays
 
 
 def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: int | None = None) -> None:
@@ -58,13 +79,14 @@ def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: in
     for name, array in arrays.items():
         if array.dtype.kind not in "biuf" or array.ndim == 0:
             raise ValueError(f"its {name} are of dtype {array.dtype} and shape {array.shape}, not numbers per row")
-        if name in _BUFFER_ARRAYS and (len(array) != rows or (array.ndim > 1 and array.shape[1] != meta["n_envs"])):
+        base = _base(name)
+        if base in _BUFFER_ARRAYS and (len(array) != rows or (array.ndim > 1 and array.shape[1] != meta["n_envs"])):
             raise ValueError(f"its {name} have {array.shape[:2]} rows x envs, its meta says {rows} x {meta['n_envs']}")
         if not np.all(np.isfinite(array)):
             raise ValueError(f"its {name} hold values that are not finite (NaN or infinite)")
-        if name.endswith("actions") and not np.all((array >= 0) & (array < actions) & (array == np.floor(array))):
+        if base.endswith("actions") and not np.all((array >= 0) & (array < actions) & (array == np.floor(array))):
             raise ValueError(f"its {name} hold values outside the actions 0 to {actions - 1}")
-        if name.endswith(("dones", "timeouts")) and not np.all((array == 0) | (array == 1)):
+        if base.endswith(("dones", "timeouts")) and not np.all((array == 0) | (array == 1)):
             raise ValueError(f"its {name} hold values other than 0 and 1")
 
 
@@ -77,28 +99,30 @@ _MAX_DEMO_ROWS = 1 << 20
 def read_buffer_npz(path: Path, buffer: Any = None) -> tuple[Any, dict[str, np.ndarray]]:
     """Return the meta and the arrays of a replay buffer ``.npz``, each array's size checked before it is read.
 
-    A member must be the meta (a JSON string) or an array of numbers of :data:`_BUFFER_ARRAYS` or
-    :data:`_DEMO_ARRAYS` (:func:`~sb3_wildfire.common.files.check_npz_members`); the ring's arrays may have
+    A member must be the meta (a JSON string) or an array of numbers of :data:`_BUFFER_ARRAYS` (a Dict
+    buffer's observations one per key, :func:`buffer_arrays`) or :data:`_DEMO_ARRAYS`
+    (:func:`~sb3_wildfire.common.files.check_npz_members`); the ring's arrays may have
     at most the meta's ``buffer_size`` rows of its ``n_envs`` slots. With ``buffer`` (the model's), each
     must also have the model's row shape and at most its rows (the demonstrations at most the ring's rows
     times its envs, or :data:`_MAX_DEMO_ROWS`). Anything else raises ``ValueError`` naming the array.
     """
     known = (*_BUFFER_ARRAYS, *_DEMO_ARRAYS)
+    ring = buffer_arrays(buffer) if buffer is not None else {}
 
     def expected(name: str, shape: tuple[int, ...], dtype: np.dtype) -> str | None:
         if name == "meta":
             fits = shape == () and dtype.kind == "U" and dtype.itemsize <= _MAX_BUFFER_META_BYTES
             return None if fits else f"the meta must be one JSON string of at most {_MAX_BUFFER_META_BYTES} bytes"
-        if name not in known:
-            return f"a replay buffer holds only the meta and {list(known)}"
+        if _base(name) not in known or (name != _base(name) and _base(name) not in ("observations", "next_observations")):
+            return f"a replay buffer holds only the meta and {list(known)} (observations one per key of a Dict's)"
         if dtype.kind not in "biuf" or not shape:
             return "not numbers per row"
-        live = getattr(buffer, name, None) if buffer is not None else None
         if buffer is None:
             return None
+        live = ring.get(name) if _base(name) in _BUFFER_ARRAYS else getattr(buffer, name, None)
         if live is None:
             return "the model's replay buffer has no such array"
-        rows = len(live) if name in _BUFFER_ARRAYS else max(buffer.buffer_size * buffer.n_envs, _MAX_DEMO_ROWS)
+        rows = len(live) if _base(name) in _BUFFER_ARRAYS else max(buffer.buffer_size * buffer.n_envs, _MAX_DEMO_ROWS)
         if shape[1:] != live.shape[1:] or (name in _DEMO_ARRAYS and shape[0] > rows):
             return (
                 f"the model's replay buffer holds {'at most ' if name in _DEMO_ARRAYS else ''}{rows} rows of {live.shape[1:]}"
@@ -116,7 +140,11 @@ def read_buffer_npz(path: Path, buffer: Any = None) -> tuple[Any, dict[str, np.n
                 f"{buffer.buffer_size} x {buffer.n_envs}"
             )
         for name, (shape, _) in members.items():
-            if name in _BUFFER_ARRAYS and isinstance(size, int) and (shape[0] > size or shape[1:2] not in ((), (envs,))):
+            if (
+                _base(name) in _BUFFER_ARRAYS
+                and isinstance(size, int)
+                and (shape[0] > size or shape[1:2] not in ((), (envs,)))
+            ):
                 raise ValueError(f"its {name} have {shape[:2]} rows x envs, its meta says at most {size} x {envs}")
         arrays = {name: data[name] for name in members if name != "meta"}
     return meta, arrays
@@ -126,11 +154,12 @@ def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     """Write ``model``'s replay buffer to ``path`` as plain arrays (``.npz``, no pickle), atomically.
 
     Only the filled rows are written, with the write position and whether the buffer wrapped around, so
-    a loaded buffer samples exactly what the saved one did.
+    a loaded buffer samples exactly what the saved one did. A ``DictReplayBuffer`` (a ``Dict`` observation)
+    keeps each key's observations as an array of its own (:func:`buffer_arrays`).
     """
     buffer = model.replay_buffer
     rows = buffer.buffer_size if buffer.full else buffer.pos
-    arrays = {name: getattr(buffer, name)[:rows] for name in _BUFFER_ARRAYS if getattr(buffer, name, None) is not None}
+    arrays = {name: array[:rows] for name, array in buffer_arrays(buffer).items()}
     arrays.update({name: getattr(buffer, name) for name in _DEMO_ARRAYS if getattr(buffer, name, None) is not None})
     meta = {
         "pos": int(buffer.pos),
@@ -188,8 +217,11 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
             f"{str(path)!r} holds a buffer of {meta['buffer_size']} rows x {meta['n_envs']} envs, "
             f"the model's has {buffer.buffer_size} x {buffer.n_envs}"
         )
+    ring = buffer_arrays(buffer)
+    if set(arrays) - set(ring) or not {"observations", "actions"} <= {_base(name) for name in arrays}:
+        raise RunFileError(f"{str(path)!r}: its arrays {sorted(arrays)} do not fit the model's replay buffer's {sorted(ring)}")
     for name, array in arrays.items():
-        target = getattr(buffer, name, None)
+        target = ring.get(name)
         if target is None or target.shape[1:] != array.shape[1:] or len(array) > len(target):
             raise RunFileError(f"{str(path)!r}: its {name} do not fit the model's replay buffer")
         target[: len(array)] = array

@@ -132,7 +132,7 @@ def _check_mix(algo: str, n_configs: int, n_envs: int, eval_episodes: int | None
 
     if ALGORITHMS[algo].env_wrapper is not None or is_guided(algo):
         raise ValueError(
-            f"`algo` {algo!r} wraps its env (a global state, heuristic guidance), which needs one config: "
+            f"`algo` {algo!r} wraps its env (heuristic guidance), which needs one config: "
             "a mix of `grid_size` and `n_drones` lists trains the algorithms without a wrapper "
             f"({[name for name, entry in ALGORITHMS.items() if entry.env_wrapper is None and not is_guided(name)]})"
         )
@@ -278,8 +278,10 @@ def train(
         if algo not in guided:
             raise ValueError(f"`guide` ({guidance['guide']!r}) works with `algo` {list(guided)}, got {algo!r}")
         algo = guided[algo]
+    from sb3_wildfire.algos import ALGORITHMS
+
     cls = ALGOS[algo]  # validates algo and the extra before any file is written
-    env_kwargs = dict(env_kwargs or {})
+    env_kwargs = ALGORITHMS[algo].env_kwargs_for(env_kwargs)  # MAPPO's observation, recorded in config.json
     configs = env_configs(env_kwargs)  # validates the env (a mix: each of its configs)
     config = reference_config(configs)  # a mix is observed in units of its largest grid
     check_int("n_envs", n_envs, 1)
@@ -571,13 +573,13 @@ def _build(
     from sb3_wildfire.runs.model_files import load_model
 
     algo, n_envs, seed = config.algo, config.n_envs, config.seed
-    env_kwargs = config.env_kwargs
+    env_kwargs = ALGORITHMS[algo].env_kwargs_for(config.env_kwargs)  # a run of 0.3 named none
     start_steps = checkpoint.timesteps if checkpoint else 0
     params = from_json(config.hyperparams)
     env = ALGORITHMS[algo].wrap_env(make_vec_env(n_envs=n_envs, seed=seed + start_steps, **env_kwargs))
     env = wrap_for_hyperparams(env, params, ALGOS[algo])
     if checkpoint is None:
-        policy, tensorboard_log = ALGORITHMS[algo].policy_class(), str(run_dir / "tb")
+        policy, tensorboard_log = ALGORITHMS[algo].policy_class(env.observation_space), str(run_dir / "tb")
         model = ALGOS[algo](policy, env, seed=seed, tensorboard_log=tensorboard_log, verbose=verbose, device=device, **params)
     else:
         exact = checkpoint.state_file is not None  # the env's fires and the generators go on where they were

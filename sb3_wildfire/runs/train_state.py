@@ -67,6 +67,9 @@ def _encode(value: Any, key: str, arrays: dict[str, np.ndarray]) -> Any:
         return {"array": key}
     if isinstance(value, np.random.Generator):
         return {"generator": value.bit_generator.state}
+    if isinstance(value, dict) and value and all(isinstance(item, np.ndarray) for item in value.values()):
+        # the observations of a Dict observation: each key's array under ``key[name]``
+        return {"arrays": {str(name): _encode(item, f"{key}[{name}]", arrays) for name, item in value.items()}}
     if value is None:
         return None
     kind = type(value).__name__
@@ -100,6 +103,16 @@ class _StateReader:
         self.read.add(where)
         _check_state_array(where, array, env)
         return array
+
+    def observations(self, value: Any, where: str, env: Any) -> np.ndarray | dict[str, np.ndarray]:
+        """Return the observations ``value`` names: one array, or one per key of the env's ``Dict`` observation."""
+        space = env.observation_space
+        if not hasattr(space, "spaces"):
+            return self.array(value, where, env)
+        keys = value.get("arrays") if isinstance(value, dict) and set(value) == {"arrays"} else None
+        if not isinstance(keys, dict) or set(keys) != set(space.spaces):
+            raise ValueError(f"its `{where}` must name one array per key {sorted(space.spaces)}, got {value!r:.80}")
+        return {name: self.array(keys[name], f"{where}[{name}]", env) for name in space.spaces}
 
     def generator(self, value: Any, target: np.random.Generator, where: str) -> dict[str, Any]:
         """Return the bit generator state ``value`` holds for ``target``, checked on a fresh generator of its kind."""
@@ -147,7 +160,7 @@ class _StateReader:
         simulator = self.fields(saved.get("sim"), sim, where)
         rng = self.generator(simulator["rng"], sim.rng, f"{where}.rng")
         lengths = self.array(simulator["lengths"], f"{where}.lengths", env)
-        observations = self.array(simulator["observations"], f"{where}.observations", env)
+        observations = self.observations(simulator["observations"], f"{where}.observations", env)
         forest_fields = self.fields(simulator["forest"], sim.forest, f"{where}.forest")
         forest: dict[str, np.ndarray | None] = {}
         for name in STATE_RESTORED["Forest"]:
@@ -265,10 +278,10 @@ def _state_layout(env: Any, parts: list[Any], model: BaseAlgorithm) -> dict[str,
         _encode_part(part, prefix, arrays)
         layout.update({name: like(array) for name, array in arrays.items()})
         sim = part.sim  # a built env has observed nothing yet
-        layout[f"{prefix}sim.observations"] = (
-            (sim.n_forests, part.n_drones, *part.observation_space.shape),
-            np.dtype(part.observation_space.dtype),
-        )
+        space = part.observation_space
+        boxes = {f"[{name}]": box for name, box in space.spaces.items()} if hasattr(space, "spaces") else {"": space}
+        for suffix, box in boxes.items():
+            layout[f"{prefix}sim.observations{suffix}"] = ((sim.n_forests, part.n_drones, *box.shape), np.dtype(box.dtype))
     numpy_state: tuple[Any, ...] = np.random.get_state()  # type: ignore[assignment]
     layout["numpy_keys"] = like(np.asarray(numpy_state[1]))
     layout["torch_rng"] = like(torch.get_rng_state().numpy())
