@@ -10,7 +10,8 @@ theme:
     - content.code.copy
 exclude_docs: |
   _hooks/
-  results/
+  results/*/
+  /results.md
 hooks:
   - docs/_hooks/env_card.py
 markdown_extensions:
@@ -60,7 +61,23 @@ nav:
       - Reward and scenario hooks: guides/hooks.md
       - Transfer across grids and teams: guides/transfer.md
       - Files from other people: guides/files.md
-  - Results: results.md
+  - Results:
+      - Overview: results/index.md
+      - Baselines: results/baselines.md
+      - "MADQN: the paper's settings and ours": results/madqn.md
+      - "Fig. 3: reward and score curves": results/fig3.md
+      - "Table I: help feature x log temperature": results/ablation.md
+      - Every algorithm with the same budget: results/algorithms.md
+      - BenchMARL's algorithms: results/marl.md
+      - The learner uses the machine: results/learner.md
+      - "Fig. 5b: the number of drones": results/drones.md
+      - The search behind the tuned preset: results/recipe-search.md
+      - Weather: results/weather.md
+      - Robustness: results/robustness.md
+      - One policy for every forest and team: results/transfer.md
+      - Several fires at once: results/wildland.md
+      - Heuristic guidance: results/guidance.md
+      - The ceiling: results/ceiling.md
   - Benchmarks: benchmarks.md
   - API reference: api.md
   - Upgrading: upgrading.md

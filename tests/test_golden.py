@@ -1,6 +1,6 @@
 """Golden trajectories: the default model, the shipped MADQN and a short seeded training, held against stored arrays.
 
-Every figure in docs/results.md and the shipped models were made with this model. The arrays under
+Every figure in docs/results/ and the shipped models were made with this model. The arrays under
 ``tests/data/golden/`` were recorded from it; any change that alters one fire, one drone position, one action of the
 shipped model or the outcome of a seeded training run fails here. A change meant to alter the model must say so and
 record the arrays again on purpose: ``python tests/test_golden.py --record``.

@@ -1,19 +1,8 @@
 """sb3-contrib's ARS on the parameter-sharing vector env, with its timesteps and callbacks counted per slot-step.
 
-sb3-contrib's ``ARS`` evaluates each candidate policy with SB3's ``evaluate_policy``, whose callback runs once
-per slot and vector step, and adds the number of slots to ``num_timesteps`` at every call: on a vector env of
-40 slots that counts 40 times the slot-steps played, so an ARS run of "150,000 timesteps" would play 3,750.
-:class:`ARS` counts one timestep per call (each call is one slot-step of a slot still playing its episode),
-all of a vector step's at its first call, and calls the callbacks once per vector step with the step's
-``dones`` and ``infos``, as every other algorithm does,
-so ``total_timesteps``, the checkpoints, the evaluations and the fire metrics mean the same as for DQN or PPO.
-A loaded model searches around its loaded weights (sb3-contrib's searches around a fresh policy's), and
-the callbacks' rollout starts before the update draws its directions, so a checkpoint taken there resumes
-bit for bit. A stop asked by a callback (``on_step`` returning ``False``, a signal) takes effect at the
-end of the update's evaluations.
-
-A candidate is scored on ``n_eval_episodes`` drone episodes (``evaluate_policy`` shares them over the slots:
-one per slot when it equals the number of slots, which the ``tuned`` preset asks for).
+sb3-contrib's ``ARS`` adds the number of slots to ``num_timesteps`` at each per-slot call of ``evaluate_policy``'s
+callback; this ``ARS`` counts one timestep per slot-step and calls the callbacks once per vector step, as the other
+algorithms do, and searches around a loaded model's weights (docs/guides/algorithms.md, "ARS").
 """
 
 from __future__ import annotations

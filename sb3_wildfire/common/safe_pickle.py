@@ -1,22 +1,8 @@
 """Reading the pickled parts of model and buffer files without running code from them.
 
-An SB3 model zip stores some attributes (spaces, schedules, the policy class and its keyword arguments,
-the last observations) as cloudpickle bytes, which ``pickle`` would turn back into objects by calling
-whatever the bytes name: a crafted file can make that ``os.system``. :func:`safe_loads` unpickles with the
-pure-Python unpickler of the standard library, restricted in two ways:
-
-- ``find_class`` resolves only the names in :data:`ALLOWED`: the data types of the files SB3 writes for
-  the algorithms we train (spaces, schedules, buffers, NumPy arrays and generators, the policy classes,
-  torch activations and optimizers), and nothing callable from ``builtins``, ``os`` or the like. NumPy's
-  array and dtype constructors are wrapped so that only plain numeric and string dtypes are built (an
-  object dtype over raw bytes would read memory at addresses the file chooses).
-- ``BUILD`` (setting an object's state) is allowed only on instances of the classes of :func:`buildable`,
-  never on a class itself (which would rewrite the class for the whole process), and a dtype's state only
-  when it is the state NumPy itself gives that dtype.
-
-:func:`model_custom_objects` does this for every pickled entry of a model zip, so that SB3's
-``load(..., custom_objects=...)`` takes the results and unpickles nothing itself. It does not bound
-resources: a file can still ask for a huge network or buffer.
+``safe_loads`` unpickles with a restricted pure-Python unpickler (only the names of ``ALLOWED``, state set only on
+instances of the classes of ``buildable``); ``model_custom_objects`` gives SB3's ``load`` every pickled entry of a
+model zip so read, so that SB3 unpickles nothing itself. What it refuses, and why: docs/guides/files.md.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ __all__ = ["GuidedDQN"]
 
 @with_guidance_signature
 class GuidedDQN(GuidanceMixin, DQN):
-    """SB3's ``DQN`` with heuristic guidance (the package docstring says what each kind of guidance does).
+    """SB3's ``DQN`` with heuristic guidance (docs/guides/guidance.md says what each kind of guidance does).
 
     :param policy: as ``DQN``
     :param env: the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` (any VecEnv with a guide that reads the

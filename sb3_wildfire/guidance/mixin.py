@@ -39,7 +39,7 @@ class GuidanceMixin:
     """Guided exploration, demonstrations and the margin loss for an SB3 DQN-style algorithm.
 
     Put it before the algorithm class (``class GuidedDQN(GuidanceMixin, DQN)``); the keywords are
-    described in the module docstring and checked by :func:`check_guidance`.
+    described in ``GUIDE_HELP`` and docs/guides/guidance.md, and checked by :func:`check_guidance`.
     """
 
     guide: str
