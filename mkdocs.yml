@@ -58,7 +58,7 @@ nav:
       - Heuristic guidance: guides/guidance.md
       - rl-zoo3: guides/rl-zoo3.md
       - Tuning and sweeps: guides/tuning.md
-      - Reward and scenario hooks: guides/hooks.md
+      - Reward, observation and scenario hooks: guides/hooks.md
       - Transfer across grids and teams: guides/transfer.md
       - Files from other people: guides/files.md
   - Results:

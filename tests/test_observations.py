@@ -253,3 +253,10 @@ def test_a_registered_observation_trains_checkpoints_resumes_exactly_evaluates_a
     assert main(["evaluate", str(run_dir / "final_model.zip"), "--episodes", "2"]) == 0
     assert main(["render", str(run_dir / "final_model.zip"), "--output", str(tmp_path / "fire.gif")]) == 0
     assert dataclasses.asdict(WildfireConfig(**env_kwargs))["observation"] == name
+
+
+@pytest.mark.parametrize("name", ["toy_box", "toy_dict"])
+def test_the_tuned_preset_says_it_scales_the_paper_s_features_only(toys, tmp_path, name):
+    with pytest.raises(ValueError, match="train another observation with preset='paper'"):
+        train("dqn", total_timesteps=100, n_envs=1, env_kwargs={**SMALL, "observation": name}, output=tmp_path, verbose=0)
+    assert not any(tmp_path.iterdir())  # nothing written

@@ -91,6 +91,12 @@ class ScaledObservation(FlattenExtractor):
     scale: torch.Tensor
 
     def __init__(self, observation_space: spaces.Space, scale: list[float] | str | None = None) -> None:
+        if isinstance(observation_space, spaces.Dict):
+            raise ValueError(
+                f"ScaledObservation scales one Box of features, got a Dict observation space {list(observation_space.spaces)}: "
+                "the tuned presets scale the paper's features, so train another observation with preset='paper' or "
+                "policy_kwargs of its own"
+            )
         super().__init__(observation_space)
         size = int(np.prod(observation_space.shape or (1,)))
         if isinstance(scale, str):
@@ -99,7 +105,10 @@ class ScaledObservation(FlattenExtractor):
             scale = grid_scale(observation_space)
         scale = [1.0] * size if scale is None else list(scale)
         if len(scale) != size:
-            raise ValueError(f"`scale` must have {size} factors, one per feature, got {len(scale)}")
+            raise ValueError(
+                f"`scale` must have {size} factors, one per feature, got {len(scale)} (the tuned presets scale the "
+                "paper's features: train another observation with preset='paper' or policy_kwargs of its own)"
+            )
         self.register_buffer("scale", torch.as_tensor(scale, dtype=torch.float32))
         #: whether the offsets' factors follow the grid acted on (see the class docstring)
         self.grid_relative = _is_grid_relative(scale, _space_grid(observation_space))
