@@ -82,14 +82,6 @@ def toys():
     OBSERVATIONS.update(before)
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
-
-
 # ------------------------------------------------------------------------------------ the registry
 def test_the_paper_s_features_are_the_default_and_the_global_state_is_built_in():
     assert WildfireConfig().observation == "features" and list(OBSERVATIONS)[:2] == ["features", "global_state"]

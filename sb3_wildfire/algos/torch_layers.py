@@ -93,9 +93,9 @@ class ScaledObservation(FlattenExtractor):
     def __init__(self, observation_space: spaces.Space, scale: list[float] | str | None = None) -> None:
         if isinstance(observation_space, spaces.Dict):
             raise ValueError(
-                f"ScaledObservation scales one Box of features, got a Dict observation space {list(observation_space.spaces)}: "
-                "the tuned presets scale the paper's features, so train another observation with preset='paper' or "
-                "policy_kwargs of its own"
+                "ScaledObservation scales one Box of features, got a Dict observation space "
+                f"{list(observation_space.spaces)}: the tuned presets scale the paper's features, so train another "
+                "observation with preset='paper' or policy_kwargs of its own"
             )
         super().__init__(observation_space)
         size = int(np.prod(observation_space.shape or (1,)))

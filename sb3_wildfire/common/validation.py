@@ -10,7 +10,7 @@ import numbers
 import os
 import re
 import sys
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -24,6 +24,7 @@ __all__ = [
     "check_cells",
     "check_choice",
     "check_device",
+    "check_entry_name",
     "check_float",
     "check_int",
     "check_registry_name",
@@ -181,6 +182,26 @@ def check_device(name: str, value: Any) -> str:
                 "use 'auto' (a GPU when there is one) or 'cpu'"
             )
     return value
+
+
+#: What :func:`check_entry_name` accepts: the name is part of keys, tags and config values.
+_ENTRY_NAME = re.compile(r"[a-z][a-z0-9_]*")
+
+
+def check_entry_name(kind: str, name: Any, registry: Mapping[str, Any], overwrite: bool, used_as: str) -> str:
+    """Return ``name`` for a new entry of ``registry`` (lower-case letters, digits and ``_``, starting with a letter).
+
+    ``ValueError`` for another name, saying what it is ``used_as``, or for a name ``registry`` holds unless ``overwrite``.
+
+    :param kind: what the registry holds, for the message (``"reward component"``)
+    """
+    if not isinstance(name, str) or not _ENTRY_NAME.fullmatch(name):
+        raise ValueError(
+            f"`name` must be lower-case letters, digits and '_', starting with a letter ({used_as}), got {name!r}"
+        )
+    if name in registry and not overwrite:
+        raise ValueError(f"{kind} {name!r} is already registered; pass overwrite=True to replace it")
+    return name
 
 
 #: What :func:`check_registry_name` accepts.

@@ -4,6 +4,7 @@ The core, with no RL library in it: :mod:`~sb3_wildfire.envs.config` (every para
 :mod:`~sb3_wildfire.envs.forest` (vegetation, fire and temperature over a batch of forests),
 :mod:`~sb3_wildfire.envs.drones` (moves, retardant, observations, rewards),
 :mod:`~sb3_wildfire.envs.rewards` (the registry of reward components),
+:mod:`~sb3_wildfire.envs.observations` (the registry of what a drone observes),
 :mod:`~sb3_wildfire.envs.simulator` (the two stepped together), :mod:`~sb3_wildfire.envs.spaces` and
 :mod:`~sb3_wildfire.envs.render`. The faces over the same simulator:
 :mod:`~sb3_wildfire.envs.pettingzoo_env` (``ParallelEnv`` and AEC), :mod:`~sb3_wildfire.envs.gymnasium_env`

@@ -11,7 +11,6 @@ forest's state, for a critic that sees the whole forest), then those :func:`regi
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -19,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from gymnasium import spaces
 
+from sb3_wildfire.common.validation import check_entry_name
 from sb3_wildfire.envs.weather import wind_vector
 
 if TYPE_CHECKING:
@@ -49,8 +49,6 @@ GRID_FEATURES = 5
 #: The planes of ``global_state``'s ``"state"``: the forest's cell states, temperature (in units of
 #: ``max_temperature``) and drones per cell (in units of ``n_drones``), then the drone's own cell as a one-hot plane.
 STATE_PLANES = ("cells", "temperature", "drones", "own_drone")
-#: What an observation's name may be: it is a config value, a command-line value and part of file records.
-_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 #: One drone's observation space: a ``Box``, or a ``Dict`` of them.
 ObservationSpace = spaces.Box | spaces.Dict
@@ -159,13 +157,7 @@ def register_observation(
         observation right by construction
     :param overwrite: replace an observation of the same name (a built-in one included) instead of refusing
     """
-    if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise ValueError(
-            f"`name` must be lower-case letters, digits and '_', starting with a letter (it is the config's "
-            f"`observation`), got {name!r}"
-        )
-    if name in OBSERVATIONS and not overwrite:
-        raise ValueError(f"observation {name!r} is already registered; pass overwrite=True to replace it")
+    check_entry_name("observation", name, OBSERVATIONS, overwrite, "it is the config's `observation`")
     for argument, value, call in (("space", space, "space(config)"), ("observe", observe, "observe(sim, forests, features)")):
         if not callable(value):
             raise TypeError(f"`{argument}` must be callable as {call}, got {value!r}")

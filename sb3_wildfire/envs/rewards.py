@@ -16,12 +16,13 @@ the curves and the command line's summaries.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from sb3_wildfire.common.validation import check_entry_name
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.config import WildfireConfig
@@ -42,8 +43,6 @@ __all__ = [
 
 #: Cells of a drone's 3x3 window: it douses 0 to 9 burning cells a step.
 _WINDOW_CELLS = 9
-#: What a component's name may be: it is part of info keys, summary keys and TensorBoard tags.
-_NAME = re.compile(r"[a-z][a-z0-9_]*")
 
 
 @dataclass(frozen=True)
@@ -150,13 +149,7 @@ def register_reward_component(
         a step for a component whose indices are right by construction
     :param overwrite: replace a component of the same name (a built-in one included) instead of refusing
     """
-    if not isinstance(name, str) or not _NAME.fullmatch(name):
-        raise ValueError(
-            f"`name` must be lower-case letters, digits and '_', starting with a letter (it is part of the info "
-            f"key 'reward_<name>'), got {name!r}"
-        )
-    if name in REWARD_COMPONENTS and not overwrite:
-        raise ValueError(f"reward component {name!r} is already registered; pass overwrite=True to replace it")
+    check_entry_name("reward component", name, REWARD_COMPONENTS, overwrite, "it is part of the info key 'reward_<name>'")
     if not callable(values):
         raise TypeError(f"`values` must be callable as values(config), got {values!r}")
     if not callable(index):
