@@ -306,7 +306,6 @@ def light_function_level_imports() -> list[str]:
 #: breaks a circle of imports at the top or is debt to move to the top of its file. The list only shrinks.
 LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset(
     {
-        "sb3_wildfire.algos.presets -> sb3_wildfire.guidance.config",
         "sb3_wildfire.bench -> sb3_wildfire.algos",
         "sb3_wildfire.bench -> sb3_wildfire.common.threads",
         "sb3_wildfire.bench -> sb3_wildfire.common.validation",
@@ -390,15 +389,6 @@ LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset(
         "sb3_wildfire.runs.replay_buffer -> sb3_wildfire.envs.spaces",
         "sb3_wildfire.runs.train -> sb3_wildfire.algos",
         "sb3_wildfire.runs.train -> sb3_wildfire.runs.model_files",
-        "sb3_wildfire.tune.study -> sb3_wildfire.algos",
-        "sb3_wildfire.tune.study -> sb3_wildfire.runs",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.algos",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.envs.config",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.evaluation",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.evaluation.scoring",
-        "sb3_wildfire.zoo.optimize -> sb3_wildfire.runs.train",
-        "sb3_wildfire.zoo.scripts -> sb3_wildfire.runs.model_files",
     }
 )
 

@@ -11,7 +11,7 @@ import sys
 import optuna
 import pytest
 
-from sb3_wildfire.algos.presets import PRESET_TRIALS
+from sb3_wildfire.algos.presets import SEARCH_SPACES, preset_trial
 from sb3_wildfire.runs.train import train
 from sb3_wildfire.tune import best_hyperparams, check_study_space, check_tunable, make_storage, open_study
 
@@ -61,7 +61,7 @@ def two_workers_one_study(storage_url, study_name, cwd):
     assert len({t.user_attrs["worker"] for t in finished}) == 2  # one trial from each process
     assert all(0.0 <= t.value <= 1.0 for t in finished)  # the objective is the mean score
     presets = [t for t in finished if t.user_attrs.get("preset_trial")]
-    assert len(presets) == 1 and presets[0].params == PRESET_TRIALS["dqn"]  # the preset is the first trial
+    assert len(presets) == 1 and presets[0].params == preset_trial("dqn")  # the preset is the first trial
     best = json.loads(tune("--storage", storage_url, "--study-name", study_name, "--show-best", cwd=cwd))
     # the default space is the tuned preset's (epsilon's final rate, not a fixed one)
     assert set(best) == {
@@ -128,8 +128,8 @@ def test_tune_searches_another_algorithm_in_its_own_space(tmp_path, algo):
     assert f"study '{algo}': 2 finished trials" in stdout  # the study is named after the algorithm
     study = optuna.load_study(study_name=algo, storage=make_storage(f"journal:{tmp_path / 'j.log'}"))
     assert study.user_attrs["algo"] == algo
-    assert study.trials[0].params == PRESET_TRIALS[algo]  # the preset first, then the sampler's points
-    assert study.trials[1].params != PRESET_TRIALS[algo]
+    assert study.trials[0].params == preset_trial(algo)  # the preset first, then the sampler's points
+    assert study.trials[1].params != preset_trial(algo)
     best = json.loads(tune("--algo", algo, "--storage", f"journal:{tmp_path / 'j.log'}", "--show-best", cwd=tmp_path))
     assert best == study.best_trial.user_attrs["hyperparams"]  # train's own keywords: batch sizes, networks
     assert "net_arch" in best["policy_kwargs"]
@@ -366,14 +366,14 @@ def test_a_crafted_journal_is_one_line_and_left_as_it_was(log, tmp_path):
     assert journal.read_text() == log and sorted(p.name for p in tmp_path.iterdir()) == ["crafted.log"]
 
 
-@pytest.mark.parametrize("algo", sorted(PRESET_TRIALS))
+@pytest.mark.parametrize("algo", sorted(SEARCH_SPACES))
 def test_each_preset_trial_is_its_preset_in_the_sampler_space(algo):
     # the trial a new study runs first must train the algorithm's tuned preset, not a near copy of it
     from sb3_wildfire.algos import ALGORITHMS, ALGOS
     from sb3_wildfire.algos.presets import DEFAULT_SLOTS, default_hyperparams, merge_hyperparams
 
     preset = default_hyperparams(algo, "tuned", 100_000)
-    sampled = ALGORITHMS[algo].load_sampler()(optuna.trial.FixedTrial(PRESET_TRIALS[algo]), 8, DEFAULT_SLOTS, {})
+    sampled = ALGORITHMS[algo].load_sampler()(optuna.trial.FixedTrial(preset_trial(algo)), 8, DEFAULT_SLOTS, {})
     if sampled.get("normalize_reward") is False:  # the env as it is: the preset's default
         del sampled["normalize_reward"]
     # a key the preset leaves out is sampled at the library's default value; every other key is the preset's

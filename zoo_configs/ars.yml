@@ -1,17 +1,16 @@
-# rl-zoo3 hyperparameters for ARS with parameter sharing on the wildfire env (our tuned preset).
-#   python -m rl_zoo3.train --algo ars --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for ARS (ars) with parameter sharing on the wildfire env, preset 'tuned'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
+#   python -m sb3_wildfire.zoo train --algo ars --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/ars.yml
-# --gym-packages sb3_wildfire.zoo makes rl-zoo3's ars sb3_wildfire.algos.ars.ARS, which counts one timestep per
-# slot-step (sb3-contrib's counts every slot at every step).
-# rl-zoo3 trains ARS on one forest whatever n_envs says: n_envs > 1 evaluates the candidates in that many
-# processes (sb3-contrib's AsyncEval, on one drone episode each and without the fires' infos), so keep n_envs 1.
-# n_timesteps counts SB3 timesteps (one per drone per step); see the module docstring of sb3_wildfire.zoo.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ars` (sb3_wildfire.algos.presets.ars_defaults): the best of 6
-# trials of `sb3-wildfire tune --algo ars` at 100,000 timesteps each.
-# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
-# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
-# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('ars', 'tuned',
+# 2000000) of sb3_wildfire.algos.presets at grid 32: the best of 6 trials of `sb3-wildfire tune --algo ars` at
+# 100,000 timesteps each. ARS evaluates each of its `2 * n_delta` candidate policies on whole fires (one drone
+# episode per slot of the default 40), so a small population gets more updates from a budget; sb3-contrib's ARS
+# policy takes no features extractor, so it sees the raw features.
 sb3_wildfire/Wildfire-v0:
   n_envs: 1
   n_timesteps: !!float 2e6

@@ -1,23 +1,16 @@
-# rl-zoo3 hyperparameters for the heuristic-guided MADQN (sb3_wildfire.guidance.GuidedDQN), our tuned preset.
+# rl-zoo3 hyperparameters for GuidedDQN (guided-dqn) with parameter sharing on the wildfire env, preset 'tuned'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
 #   python -m sb3_wildfire.zoo train --algo guided-dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/guided-dqn.yml
-# (rl-zoo3's own `python -m rl_zoo3.train` reads its --algo choices before importing --gym-packages, so it
-# does not know guided-dqn; `python -m sb3_wildfire.zoo train` registers it first, then runs rl-zoo3's train.)
-# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
-# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
-# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: dqn.yml, which is `sb3-wildfire train`'s defaults (the tuned preset,
-# sb3_wildfire.algos.presets.tuned_dqn_kwargs(400_000)), plus the guidance of the
-# `both` variant of `sb3-wildfire experiment guidance` (the full-map oracle takes half of the exploratory
-# actions and plays 50 demonstration fires into the replay buffer before learning), which scores
-# 0.944 +/- 0.002 over 5 seeds at 300k timesteps (docs/results.md): the paper's 512-256 ReLU
-# network; learning rate 2e-4; discount 0.90; one gradient step of batch 512 per vector step; the target
-# network copied every 20,000 timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps
-# (exploration_fraction is 150,000 / n_timesteps: change both together); observations scaled to order 1
-# (ScaledObservation with scale='grid': offsets and distances in units of half the grid, at the env's grid
-# size). Each forest's monitor file gets the fire's score and burned fraction. The paper's own settings are
-# zoo_configs/paper/guided-dqn.yml.
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('guided-dqn', 'tuned',
+# 400000) of sb3_wildfire.algos.presets at grid 32: our settings (`tuned_dqn_kwargs`), from the 27 runs of
+# docs/results.md's search behind the tuned preset, which score 0.944 +/- 0.004 over 5 seeds at 300k timesteps. The
+# guidance is the `both` variant of `sb3-wildfire experiment guidance`
+# (sb3_wildfire.experiments.sweeps.GUIDANCE_VARIANTS).
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 4e5

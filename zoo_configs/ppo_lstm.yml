@@ -1,16 +1,15 @@
-# rl-zoo3 hyperparameters for RecurrentPPO (sb3-contrib) with parameter sharing on the wildfire env (our tuned preset).
-#   python -m rl_zoo3.train --algo ppo_lstm --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for RecurrentPPO (ppo-lstm) with parameter sharing on the wildfire env, preset 'tuned'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
+#   python -m sb3_wildfire.zoo train --algo ppo_lstm --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/ppo_lstm.yml
-# Each drone's slot carries its own LSTM state; rl-zoo3's evaluations and enjoy carry it through a fire.
-# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
-# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
-# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: the tuned preset of `sb3-wildfire train --algo ppo-lstm` (sb3_wildfire.algos.presets.recurrent_ppo_defaults):
-# the best of 6 trials of `sb3-wildfire tune --algo ppo-lstm` at 100,000 timesteps each.
-# Batch sizes assume 8 forests x 5 drones (40 slots): change them with n_envs or n_drones. The network is the
-# paper's 512-256 ReLU over observations scaled to order 1 (ScaledObservation, scale='grid', as zoo_configs/dqn.yml)
-# but for ARS, whose policy takes no features extractor. tests/test_zoo.py keeps this block equal to the preset.
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('ppo-lstm', 'tuned',
+# 2000000) of sb3_wildfire.algos.presets at grid 32: the best of 6 trials of `sb3-wildfire tune --algo ppo-lstm` at
+# 100,000 timesteps each, an LSTM before a separate actor and critic of the paper's network over the scaled
+# observations. `"paper"`: the paper's network on sb3-contrib's defaults.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6

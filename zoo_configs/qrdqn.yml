@@ -1,18 +1,15 @@
-# rl-zoo3 hyperparameters for QR-DQN (sb3-contrib) with parameter sharing on the wildfire env (our tuned preset).
-#   python -m rl_zoo3.train --algo qrdqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for QRDQN (qrdqn) with parameter sharing on the wildfire env, preset 'tuned'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
+#   python -m sb3_wildfire.zoo train --algo qrdqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/qrdqn.yml
-# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
-# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
-# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: these are `sb3-wildfire train --algo qrdqn`'s defaults (the tuned preset and 25 quantiles,
-# sb3_wildfire.algos.presets.tuned_dqn_kwargs(400_000); docs/results.md): the paper's 512-256 ReLU network;
-# discount 0.90; one gradient step of batch 512 per vector step at learning rate 2e-4 (version 0.2 took four
-# of batch 128 at 1e-4: the same samples, fewer and larger steps); the target network copied every 20,000
-# timesteps; epsilon decaying from 1.0 to 0.05 over the first 150,000 timesteps (exploration_fraction is
-# 150,000 / n_timesteps: change both together); observations scaled to order 1 (ScaledObservation with
-# scale='grid': offsets and distances in units of half the grid, at the env's grid size). Each forest's
-# monitor file gets the fire's score and burned fraction. The paper's own settings are zoo_configs/paper/qrdqn.yml.
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('qrdqn', 'tuned',
+# 400000) of sb3_wildfire.algos.presets at grid 32: Not tuned on its own: DQN's settings of either preset carried
+# over (`dqn_defaults`), so that the comparison with DQN changes only the algorithm; sb3-contrib's defaults
+# otherwise.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 4e5

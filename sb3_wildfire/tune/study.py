@@ -1,21 +1,8 @@
-"""The paper's random hyperparameter search, on Optuna, one study shared by any number of workers.
+"""The hyperparameter search on Optuna: one study, in a storage any number of workers share.
 
-Every worker started with the same ``storage`` and ``study_name`` joins one study: a journal file works on
-one machine or a shared disk, an RDB URL (PostgreSQL, MySQL) across machines. The objective is the mean
-score over evaluation fires (not the raw reward), the sampler Optuna's ``RandomSampler`` (the paper's
-random search) over a preset's space:
-
-- ``"tuned"`` (the default): around our tuned preset, merged over it
-  (:func:`sb3_wildfire.algos.presets.sample_tuned_madqn_params`: learning rate, discount, final
-  exploration rate, batch size, gradient steps and target interval; observation scaling kept);
-- ``"paper"``: the paper's four hyperparameters over its settings
-  (:func:`sb3_wildfire.algos.presets.sample_madqn_params`).
-
-``algo`` searches another algorithm in its own space around its tuned preset (its registry entry's
-``sampler``: PPO, A2C, TRPO, ARS, RecurrentPPO, MaskablePPO, QR-DQN); a new study of the tuned space runs
-the preset first. MAPPO has no space of its own: it trains on PPO's preset. A study records its algorithm
-and preset (and whether it searches guidance) when it is created; a worker with another is refused, so one
-study never mixes two spaces.
+A trial trains an algorithm with a point of its search space (:data:`sb3_wildfire.algos.presets.SEARCH_SPACES`)
+merged over its preset and is scored by the mean score of evaluation fires; the guide "Tuning and sweeps" of
+the documentation says how to run one.
 """
 
 from __future__ import annotations
@@ -31,11 +18,12 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.algos import ALGORITHMS, ALGOS, PRESETS, algo_names
 from sb3_wildfire.common.extras import MissingExtraError
 from sb3_wildfire.common.validation import check_choice, check_device, check_int, check_seed, check_threads
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.evaluation import EVAL_SEED, evaluate
+from sb3_wildfire.runs import json_ready
 from sb3_wildfire.runs.train import train, wrap_for_hyperparams
 
 #: ``train``'s parameters: a trial trains with the same forests and evaluation fires by default.
@@ -282,10 +270,9 @@ def objective(
     ``guided-dqn``. The keyword arguments the trial trained with are kept in its ``hyperparams`` user
     attribute (:func:`best_hyperparams`). ``device`` is the learner's (``"auto"``, ``"cpu"``, ``"cuda"``).
     """
-    from sb3_wildfire.algos import ALGORITHMS, ALGOS
+    # the presets and the env load torch and SB3, which `sb3-wildfire tune --help` does without
     from sb3_wildfire.algos.presets import PRESET_SAMPLERS, default_hyperparams, merge_hyperparams, sample_guidance_params
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
-    from sb3_wildfire.runs import json_ready
 
     if guided:
         algo = "guided-dqn"
@@ -318,12 +305,12 @@ def check_study_space(study: optuna.Study, preset: str, guided: bool, algo: str 
     """Record the study's search space (``algo``, ``preset``, ``guided``) on a new study, or check it on a joined one.
 
     A new study of the tuned space (not guided) gets the algorithm's preset as its first trial
-    (:data:`~sb3_wildfire.algos.presets.PRESET_TRIALS`, with the user attribute ``preset_trial``). A study
+    (:func:`~sb3_wildfire.algos.presets.preset_trial`, with the user attribute ``preset_trial``). A study
     created before spaces were recorded searched DQN in the paper's space; it is guided when its trials
     sampled ``guide``; one created before ``algo`` was recorded searched DQN. A different space raises
     ``ValueError`` naming both, since one study must not compare trials drawn from two spaces.
     """
-    from sb3_wildfire.algos.presets import PRESET_TRIALS
+    from sb3_wildfire.algos.presets import SEARCH_SPACES, preset_trial  # torch and SB3, as objective's
 
     check_choice("preset", preset, PRESETS)
     attrs = study.user_attrs
@@ -331,8 +318,8 @@ def check_study_space(study: optuna.Study, preset: str, guided: bool, algo: str 
         study.set_user_attr("preset", preset)
         study.set_user_attr("guided", bool(guided))
         study.set_user_attr("algo", algo)
-        if preset == "tuned" and not guided and algo in PRESET_TRIALS:
-            study.enqueue_trial(PRESET_TRIALS[algo], user_attrs={"preset_trial": True})
+        if preset == "tuned" and not guided and algo in SEARCH_SPACES:
+            study.enqueue_trial(preset_trial(algo), user_attrs={"preset_trial": True})
         return
     recorded = (
         attrs.get("preset", "paper"),
@@ -353,8 +340,6 @@ def _space_name(preset: str, guided: bool, algo: str = "dqn") -> str:
 
 def check_tunable(algo: str, preset: str, guided: bool) -> str:
     """Check that ``algo`` can be searched with ``preset`` and ``guided``; return ``algo``."""
-    from sb3_wildfire.algos import ALGORITHMS, algo_names
-
     tunable = [name for name in algo_names() if ALGORITHMS[name].sampler is not None]
     check_choice("algo", algo, tunable)
     if guided and algo != "dqn":
@@ -385,7 +370,7 @@ def run_worker(
     ``algo`` is the algorithm searched (any of :data:`~sb3_wildfire.algos.ALGORITHMS` with a sampler), in its
     own space around its tuned preset; ``preset="paper"`` is the paper's random search of DQN; with ``guided``
     (DQN), the space includes heuristic guidance (see :func:`objective`). A new study runs the preset itself as
-    its first trial (:data:`~sb3_wildfire.algos.presets.PRESET_TRIALS`), so the search never ends below it. The
+    its first trial (:func:`~sb3_wildfire.algos.presets.preset_trial`), so the search never ends below it. The
     study keeps the space it was created with (:func:`check_study_space`). ``device`` is each trial's learner
     device.
     """

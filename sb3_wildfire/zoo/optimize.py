@@ -13,9 +13,13 @@ import numpy as np
 from stable_baselines3.common.callbacks import EvalCallback
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_wildfire.algos import ALGORITHMS
 from sb3_wildfire.algos.presets import merge_hyperparams
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import evaluate, takes_action_masks
+from sb3_wildfire.runs.train import ENV_HYPERPARAMS
 
 __all__ = [
     "ZOO_NAMES",
@@ -37,9 +41,6 @@ def zoo_name(algo: str) -> str:
 
 def _n_drones(env_kwargs: dict[str, Any] | None) -> int:
     """Return the drones per forest of the env ``env_kwargs`` builds (a scenario's keywords included)."""
-    from sb3_wildfire.envs.config import WildfireConfig
-    from sb3_wildfire.envs.scenarios import scenario_kwargs
-
     kwargs = dict(env_kwargs or {})
     kwargs.pop("render_mode", None)
     return WildfireConfig(**scenario_kwargs(kwargs.pop("scenario", None), kwargs)).n_drones
@@ -60,7 +61,6 @@ def _sampler_over_the_config(sample: Callable[..., dict[str, Any]]) -> Callable[
     (:data:`sb3_wildfire.runs.train.ENV_HYPERPARAMS`: PPO's ``normalize_reward``) is left out: the zoo's search
     trains on the rewards as they are, ``sb3-wildfire tune`` searches both.
     """
-    from sb3_wildfire.runs.train import ENV_HYPERPARAMS
 
     def sampler(trial: Any, n_actions: int, n_envs: int, additional_args: dict) -> dict[str, Any]:
         config = getattr(_TRIAL_CONFIG, "hyperparams", None) or {}
@@ -197,12 +197,16 @@ def _objective_with_the_trials_config(objective: Callable[..., float]) -> Callab
 
 
 def register_with_rl_zoo3() -> None:
-    """Give rl-zoo3 every algorithm of the registry, our samplers and evaluations (see the module docstring)."""
+    """Give rl-zoo3 every algorithm of the registry, our samplers and evaluations (docs/guides/rl-zoo3.md).
+
+    rl-zoo3's ``--algo`` names (:data:`ZOO_NAMES`) get the registry's classes; ``--optimize`` samples with the
+    registry's samplers (:func:`_sampler_over_the_config`) and scores trials by :class:`TrialScoreCallback`;
+    rl-zoo3's evaluations during training hand MaskablePPO the env's action masks.
+    """
     try:
         from rl_zoo3 import exp_manager, hyperparams_opt, utils
     except ImportError:  # rl-zoo3 is optional
         return
-    from sb3_wildfire.algos import ALGORITHMS
 
     for name, algorithm in ALGORITHMS.items():
         if algorithm.env_wrapper is not None:  # trains on another env than the parameter-sharing one (MAPPO)

@@ -9,6 +9,8 @@ from typing import Any
 
 from stable_baselines3.common.vec_env import VecEnv
 
+from sb3_wildfire.runs.model_files import ModelFileError, safe_custom_objects
+
 __all__ = [
     "RUN_FOLDER_SCRIPTS",
     "SCRIPTS",
@@ -130,8 +132,6 @@ def _load_safely() -> None:
     from rl_zoo3 import utils
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from sb3_wildfire.runs.model_files import safe_custom_objects
-
     yaml.UnsafeLoader = _zoo_yaml_loader()  # type: ignore[misc]
 
     def refuse_statistics(cls: type, load_path: str, venv: VecEnv) -> VecNormalize:
@@ -186,8 +186,6 @@ def main(argv: list[str] | None = None) -> None:
     if script not in RUN_FOLDER_SCRIPTS:
         runpy.run_module(module, run_name="__main__", alter_sys=True)
         return
-    from sb3_wildfire.runs.model_files import ModelFileError
-
     _load_safely()
     try:
         runpy.run_module(module, run_name="__main__", alter_sys=True)

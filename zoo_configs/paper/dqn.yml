@@ -1,23 +1,24 @@
-# rl-zoo3 hyperparameters for the shared MADQN on the wildfire env.
-#   python -m rl_zoo3.train --algo dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for DQN (dqn) with parameter sharing on the wildfire env, preset 'paper'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
+#   python -m sb3_wildfire.zoo train --algo dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/paper/dqn.yml
-# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3
-# timesteps (one per drone per step); rl-zoo3's --eval-freq/--save-freq count forest-steps and
-# --eval-episodes counts drones' episodes (use a multiple of n_drones). See the module docstring of sb3_wildfire.zoo.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: the paper's random-search optimum (the paper's section II-B: lr 1e-4, gamma 0.98,
-# epsilon fixed at 0.15, batch 32) with the paper's 512-256 ReLU network; all other settings are SB3's
-# DQN defaults. These are the paper's numbers, not ours: they score 0.320 +/- 0.023 over 5 seeds at 300k timesteps
-# (docs/results.md); zoo_configs/dqn.yml is our tuned preset (0.944).
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('dqn', 'paper',
+# 2000000) of sb3_wildfire.algos.presets at grid 32: the paper's random-search optimum with its 512-256 ReLU
+# network (`PAPER_DQN_KWARGS`), SB3's defaults for what it does not state, which scores 0.320 +/- 0.023 over 5
+# seeds at 300k timesteps.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-4
   gamma: 0.98
-  batch_size: 32
   exploration_initial_eps: 0.15
   exploration_final_eps: 0.15
+  batch_size: 32
   policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU)"
   env_kwargs:
     grid_size: 32

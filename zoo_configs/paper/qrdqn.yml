@@ -1,21 +1,24 @@
-# rl-zoo3 hyperparameters for QR-DQN (sb3-contrib) with parameter sharing on the wildfire env.
-#   python -m rl_zoo3.train --algo qrdqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
+# rl-zoo3 hyperparameters for QRDQN (qrdqn) with parameter sharing on the wildfire env, preset 'paper'.
+# Written by `python -m sb3_wildfire.zoo.configs zoo_configs` from sb3_wildfire.algos.presets: change the preset, then run it.
+#   python -m sb3_wildfire.zoo train --algo qrdqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/paper/qrdqn.yml
-# Units of n_envs, n_timesteps and the frequencies: see zoo_configs/paper/dqn.yml.
+# n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
+# docs/guides/rl-zoo3.md.
 #
-# How this block was tuned: not tuned; the paper's DQN settings (lr 1e-4, gamma 0.98, fixed epsilon
-# 0.15, batch 32, 512-256 network) carried over so that the comparison with DQN changes only the
-# algorithm; 25 quantiles (sb3-contrib's default, 200, makes each gradient step ~50x dearer on a CPU:
-# see QRDQN_N_QUANTILES in sb3_wildfire/runs/train.py); SB3-contrib defaults otherwise.
+# How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('qrdqn', 'paper',
+# 2000000) of sb3_wildfire.algos.presets at grid 32: Not tuned on its own: DQN's settings of either preset carried
+# over (`dqn_defaults`), so that the comparison with DQN changes only the algorithm; sb3-contrib's defaults
+# otherwise.
 sb3_wildfire/Wildfire-v0:
   n_envs: 8
   n_timesteps: !!float 2e6
   policy: 'MlpPolicy'
   learning_rate: !!float 1e-4
   gamma: 0.98
-  batch_size: 32
   exploration_initial_eps: 0.15
   exploration_final_eps: 0.15
+  batch_size: 32
   policy_kwargs: "dict(net_arch=[512, 256], activation_fn=nn.ReLU, n_quantiles=25)"
   env_kwargs:
     grid_size: 32
