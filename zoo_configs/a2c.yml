@@ -3,8 +3,8 @@
 #   python -m sb3_wildfire.zoo train --algo a2c --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/a2c.yml
 # n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
-# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
-# docs/guides/rl-zoo3.md.
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes; the
+# presets' batch sizes assume the n_envs and n_drones written here. See docs/guides/rl-zoo3.md.
 #
 # How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('a2c', 'tuned',
 # 2000000) of sb3_wildfire.algos.presets at grid 32: the first of 6 trials of `sb3-wildfire tune --algo a2c` at

@@ -3,8 +3,8 @@
 #   python -m sb3_wildfire.zoo train --algo dqn --env sb3_wildfire/Wildfire-v0 --gym-packages sb3_wildfire.zoo \
 #       --conf-file zoo_configs/dqn.yml
 # n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 timesteps
-# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes. See
-# docs/guides/rl-zoo3.md.
+# (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes drones' episodes; the
+# presets' batch sizes assume the n_envs and n_drones written here. See docs/guides/rl-zoo3.md.
 #
 # How this block was tuned: it is what `sb3-wildfire train` trains with, default_hyperparams('dqn', 'tuned',
 # 400000) of sb3_wildfire.algos.presets at grid 32: our settings (`tuned_dqn_kwargs`), from the 27 runs of

@@ -562,7 +562,7 @@ def preset_trial(algo: str) -> dict[str, Any]:
     :param algo: an algorithm of :data:`SEARCH_SPACES`
     """
     space = SEARCH_SPACES[check_choice("algo", algo, SEARCH_SPACES)]
-    preset = default_hyperparams(algo, "tuned", 400_000)
+    preset = default_hyperparams(algo, "tuned", 1)  # no dimension of a space depends on the budget
     policy = preset.get("policy_kwargs", {})
     known = {**_library_defaults(algo), "normalize_reward": False, **preset}
     derived = {

@@ -188,7 +188,8 @@ def render_config(config: ZooConfig) -> str:
         *_comment(
             "n_envs counts forests (the model sees n_envs * n_drones slots, one per drone); n_timesteps counts SB3 "
             "timesteps (one per drone per step); --eval-freq and --save-freq count forest-steps, --eval-episodes "
-            "drones' episodes. See docs/guides/rl-zoo3.md."
+            "drones' episodes; the presets' batch sizes assume the n_envs and n_drones written here. See "
+            "docs/guides/rl-zoo3.md."
         ),
         "#",
         *_comment(tuned),
@@ -224,7 +225,10 @@ def write_configs(folder: str | Path, check: bool = False) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m sb3_wildfire.zoo.configs FOLDER [--check]``: write (or check) the files; 1 when ``--check`` differs."""
-    parser = argparse.ArgumentParser(prog="python -m sb3_wildfire.zoo.configs", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m sb3_wildfire.zoo.configs",
+        description="Write rl-zoo3's hyperparameter files (zoo_configs/) from the presets of sb3_wildfire.algos.presets.",
+    )
     parser.add_argument("folder", help="the zoo_configs folder to write (zoo_configs in a clone)")
     parser.add_argument("--check", action="store_true", help="write nothing; list the files that differ, exit 1 if any")
     args = parser.parse_args(argv)
