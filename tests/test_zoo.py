@@ -131,7 +131,7 @@ def test_configs_parse_and_their_paths_import():
 #: The registry's name of each config of ``zoo_configs/`` that holds its algorithm's tuned preset (guided DQN's
 #: adds guidance to the preset, which is checked above; MAPPO trains on its own env, which rl-zoo3 does not build).
 PRESET_CONFIGS = {
-    zoo_name(algo): algo for algo, entry in ALGORITHMS.items() if not is_guided(algo) and entry.env_wrapper is None
+    zoo_name(algo): algo for algo, entry in ALGORITHMS.items() if not is_guided(algo) and entry.plain_env
 }
 
 

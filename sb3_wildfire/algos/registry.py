@@ -182,6 +182,11 @@ class Algorithm:
         module, name = self.policy.split(":")
         return getattr(importlib.import_module(module), name)
 
+    @property
+    def plain_env(self) -> bool:
+        """Whether its models train on the parameter-sharing env as it is: no :attr:`env_wrapper`, no :attr:`observation`."""
+        return self.env_wrapper is None and self.observation is None
+
     def env_kwargs_for(self, env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
         """Return ``env_kwargs`` (a new dict) with the :attr:`observation` this algorithm needs, when it needs one.
 

@@ -276,7 +276,7 @@ def objective(
 
     if guided:
         algo = "guided-dqn"
-    plain = WildfireVecEnv(n_envs=n_envs, **env_kwargs)
+    plain = WildfireVecEnv(n_envs=n_envs, **ALGORITHMS[algo].env_kwargs_for(env_kwargs))
     config = plain.config
     env = ALGORITHMS[algo].wrap_env(plain)
     params = default_hyperparams(algo, preset, timesteps, config.grid_size, config)

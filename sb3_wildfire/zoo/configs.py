@@ -73,7 +73,7 @@ class ZooConfig:
 
 def zoo_configs() -> list[ZooConfig]:
     """Return every file: each algorithm that trains on the parameter-sharing env, guided DQN, and the paper's DQNs."""
-    plain = [name for name, entry in ALGORITHMS.items() if not is_guided(name) and entry.env_wrapper is None]
+    plain = [name for name, entry in ALGORITHMS.items() if not is_guided(name) and entry.plain_env]
     return [
         *(ZooConfig(algo) for algo in [*plain, "guided-dqn"]),
         *(ZooConfig(algo, "paper") for algo in ("dqn", "qrdqn", "guided-dqn")),

@@ -209,7 +209,7 @@ def register_with_rl_zoo3() -> None:
         return
 
     for name, algorithm in ALGORITHMS.items():
-        if algorithm.env_wrapper is not None:  # trains on another env than the parameter-sharing one (MAPPO)
+        if not algorithm.plain_env:  # trains on another env than the parameter-sharing one (MAPPO's observation)
             continue
         try:
             algo_class = algorithm.load_class()
