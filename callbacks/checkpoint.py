@@ -14,6 +14,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
 from sb3_wildfire.runs import reward_normalizer_of, save_checkpoint
 
 __all__ = ["CallOnTrainingStart", "RunCheckpointCallback", "StopOnSignalCallback", "UpdateInterrupted"]
@@ -238,8 +239,6 @@ _ENV_STATE = ("sim", "_returns", "_component_sums", "reset_infos")
 
 def _env_state(env: Any) -> dict[str, Any]:
     """Return the :data:`_ENV_STATE` attributes of ``env`` (not copied); a mixed env's each config's under ``"envs"``."""
-    from sb3_wildfire.envs.mixed import MixedWildfireVecEnv
-
     state = {name: getattr(env, name) for name in _ENV_STATE if hasattr(env, name)}
     if isinstance(env, MixedWildfireVecEnv):
         state["envs"] = [_env_state(part) for part in env.envs]

@@ -7,7 +7,7 @@ import pytest
 
 from sb3_wildfire.cli import main
 from sb3_wildfire.evaluation import mean_ci
-from sb3_wildfire.experiments.plots import compare_curves, plot_compare, plot_curves
+from sb3_wildfire.experiments.curves import compare_curves, plot_compare, plot_curves
 from sb3_wildfire.runs import RunConfig, elapsed_seconds, save_evaluations, write_run_config
 
 pytest.importorskip("matplotlib")

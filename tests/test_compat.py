@@ -156,6 +156,7 @@ MOVED_IN_0_3 = [
     ("sb3_wildfire.pretrained", "pretrained_model_path"),
     ("sb3_wildfire.torchrl", "WildfireTorchRLEnv"),
     ("sb3_wildfire.benchmarl", "scenario_kwargs"),
+    ("sb3_wildfire.experiments.plots", "plot_drones"),
 ]
 
 
@@ -178,6 +179,28 @@ def test_a_path_moved_in_0_3_imports_with_a_warning_naming_the_new_one(old, name
     with pytest.warns(DeprecationWarning, match=rf"{old}\.{name} is deprecated: import {name} from {new}"):
         value = getattr(importlib.import_module(old), name)
     assert value is getattr(importlib.import_module(new), name)
+
+
+@pytest.mark.parametrize(
+    ("name", "new"),
+    [
+        ("plot_curves", "sb3_wildfire.experiments.curves"),
+        ("fire_series", "sb3_wildfire.experiments.curves"),
+        ("plot_compare", "sb3_wildfire.experiments.curves"),
+        ("plot_transfer", "sb3_wildfire.experiments.figures"),
+        ("PLOTS", "sb3_wildfire.experiments.figures"),
+    ],
+)
+def test_the_plots_module_split_by_job_keeps_every_name(name, new):
+    """``experiments.plots`` became ``figures`` (the sweeps') and ``curves`` (a run's): each old name warns where it is."""
+    import importlib
+
+    import sb3_wildfire.experiments.plots as plots
+
+    with pytest.warns(DeprecationWarning, match=rf"plots\.{name} is deprecated: import {name} from {new}"):
+        value = getattr(plots, name)
+    assert value is getattr(importlib.import_module(new), name)
+    assert name in plots.__all__
 
 
 @pytest.mark.parametrize(

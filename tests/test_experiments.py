@@ -10,7 +10,7 @@ import pytest
 
 from sb3_wildfire import experiments
 from sb3_wildfire.experiments import Job, jobs_for, run_job, run_jobs, run_jobs_on_storage, summarize
-from sb3_wildfire.experiments.plots import fire_series
+from sb3_wildfire.experiments.curves import fire_series
 
 TINY = {"grid_size": 8, "max_cycles": 60}
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
@@ -187,7 +187,7 @@ def test_drones_figure_and_table_from_finished_jobs(tmp_path, capsys):
     assert "| drones1_helpOn | 2 | 0.555 ± 0.064 | 0.550, 0.560 | 500 | 1 |" in printed
     assert "| drones8_oracle | 2 | 0.905 ± 0.064 | 0.900, 0.910 | 500 | 1 |" in printed
     # each curve of the figure takes its own jobs: models by help feature, baselines by policy
-    from sb3_wildfire.experiments.plots import _matches
+    from sb3_wildfire.experiments.figures import _matches
 
     oracle, help_on = {"algo": "baseline", "policy": "oracle"}, {"algo": "dqn", "help_feature": True}
     assert _matches({"algo": "baseline", "policy": "oracle", "env_kwargs": {"n_drones": 8}}, 8, oracle)

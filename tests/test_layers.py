@@ -232,6 +232,19 @@ def test_no_module_imports_from_a_layer_above_its_own():
     assert upward == []
 
 
+def test_no_module_imports_a_private_name_of_another():
+    """A name used by other modules is public (no ``_``): ``from sb3_wildfire.x import _helper`` is refused."""
+    private = sorted(
+        f"{module} imports {node.module or '.'}.{alias.name}"
+        for module, path in _modules().items()
+        for node in ast.walk(ast.parse(path.read_text()))
+        if isinstance(node, ast.ImportFrom) and (node.level > 0 or (node.module or "").startswith("sb3_wildfire"))
+        for alias in node.names
+        if alias.name.startswith("_") and not alias.name.startswith("__")
+    )
+    assert private == []
+
+
 def test_the_checker_sees_a_circle():
     assert _cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
 
@@ -258,6 +271,18 @@ def test_an_unplaced_module_is_refused():
 
 
 # ------------------------------------------------------------------ imports inside functions
+def _import_time_nodes(tree: ast.AST) -> list[ast.AST]:
+    """Return the statements that run when the module is imported: all but function bodies and ``if TYPE_CHECKING:``."""
+    found: list[ast.AST] = []
+    for node in ast.iter_child_nodes(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)) or (
+            isinstance(node, ast.If) and _is_type_checking(node)
+        ):
+            continue
+        found += [node, *_import_time_nodes(node)]
+    return found
+
+
 def _heavy_closure(modules: dict[str, Path]) -> dict[str, bool]:
     """Return, for every package module, whether importing it loads one of :data:`HEAVY` (at import time)."""
     direct: dict[str, set[str]] = {}
@@ -266,7 +291,7 @@ def _heavy_closure(modules: dict[str, Path]) -> dict[str, bool]:
     for name, path in modules.items():
         tree = ast.parse(path.read_text())
         heavy = False
-        for node in ast.iter_child_nodes(tree):
+        for node in _import_time_nodes(tree):  # a `try: import torch` at the top loads torch too
             if isinstance(node, ast.Import):
                 heavy |= any(alias.name.split(".")[0] in HEAVY for alias in node.names)
             elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -307,85 +332,17 @@ def light_function_level_imports() -> list[str]:
 LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset(
     {
         "sb3_wildfire.algos.presets -> sb3_wildfire.guidance.config",
-        "sb3_wildfire.bench -> sb3_wildfire.algos",
-        "sb3_wildfire.bench -> sb3_wildfire.common.threads",
-        "sb3_wildfire.bench -> sb3_wildfire.common.validation",
-        "sb3_wildfire.bench -> sb3_wildfire.envs.pettingzoo_env",
-        "sb3_wildfire.bench -> sb3_wildfire.envs.torchrl_env",
-        "sb3_wildfire.bench -> sb3_wildfire.runs",
-        "sb3_wildfire.cli.bench -> sb3_wildfire.algos",
-        "sb3_wildfire.cli.bench -> sb3_wildfire.bench",
         "sb3_wildfire.cli.common -> sb3_wildfire.envs.pettingzoo_env",
         "sb3_wildfire.cli.common -> sb3_wildfire.envs.render",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments.marl",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments.plots",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments.robustness",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments.runner",
-        "sb3_wildfire.cli.experiments -> sb3_wildfire.experiments.transfer",
-        "sb3_wildfire.cli.models -> sb3_wildfire.algos",
-        "sb3_wildfire.cli.models -> sb3_wildfire.envs.config",
-        "sb3_wildfire.cli.models -> sb3_wildfire.envs.mixing",
-        "sb3_wildfire.cli.models -> sb3_wildfire.envs.render",
-        "sb3_wildfire.cli.models -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.cli.models -> sb3_wildfire.envs.spaces",
-        "sb3_wildfire.cli.models -> sb3_wildfire.evaluation",
-        "sb3_wildfire.cli.models -> sb3_wildfire.evaluation.baselines",
-        "sb3_wildfire.cli.models -> sb3_wildfire.evaluation.planner",
-        "sb3_wildfire.cli.models -> sb3_wildfire.runs",
-        "sb3_wildfire.cli.models -> sb3_wildfire.runs.model_files",
-        "sb3_wildfire.cli.models -> sb3_wildfire.runs.pretrained",
         "sb3_wildfire.cli.train -> sb3_wildfire.common.files",
         "sb3_wildfire.cli.train -> sb3_wildfire.runs.train",
-        "sb3_wildfire.cli.tune -> sb3_wildfire.algos",
-        "sb3_wildfire.cli.tune -> sb3_wildfire.tune",
         "sb3_wildfire.envs.global_state -> sb3_wildfire.envs.spaces",
         "sb3_wildfire.envs.scenarios -> sb3_wildfire.envs.config",
         "sb3_wildfire.envs.supersuit_vec_env -> sb3_wildfire.envs.pettingzoo_env",
         "sb3_wildfire.evaluation.scoring -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.evaluation.planner -> sb3_wildfire.envs.config",
-        "sb3_wildfire.evaluation.planner -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.envs.benchmarl_task",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.envs.config",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.envs.torchrl_env",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.evaluation",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.evaluation.scoring",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.experiments.results",
-        "sb3_wildfire.experiments.marl -> sb3_wildfire.experiments.sweeps",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.algos",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.common.validation",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.experiments.marl",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.experiments.sweeps",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.experiments.transfer",
-        "sb3_wildfire.experiments.plots -> sb3_wildfire.runs",
-        "sb3_wildfire.experiments.robustness -> sb3_wildfire.evaluation.baselines",
-        "sb3_wildfire.experiments.robustness -> sb3_wildfire.evaluation.scoring",
-        "sb3_wildfire.experiments.robustness -> sb3_wildfire.experiments.plots",
-        "sb3_wildfire.experiments.robustness -> sb3_wildfire.runs.model_files",
-        "sb3_wildfire.experiments.robustness -> sb3_wildfire.runs.pretrained",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.evaluation.baselines",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.evaluation.scoring",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.runs",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.runs.model_files",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.runs.train",
-        "sb3_wildfire.experiments.runner -> sb3_wildfire.tune",
-        "sb3_wildfire.experiments.sweeps -> sb3_wildfire.envs.config",
-        "sb3_wildfire.experiments.sweeps -> sb3_wildfire.envs.scenarios",
-        "sb3_wildfire.experiments.sweeps -> sb3_wildfire.guidance.config",
-        "sb3_wildfire.experiments.sweeps -> sb3_wildfire.runs",
-        "sb3_wildfire.experiments.transfer -> sb3_wildfire.algos",
-        "sb3_wildfire.experiments.transfer -> sb3_wildfire.evaluation.baselines",
-        "sb3_wildfire.experiments.transfer -> sb3_wildfire.evaluation.scoring",
-        "sb3_wildfire.experiments.transfer -> sb3_wildfire.runs.model_files",
-        "sb3_wildfire.experiments.transfer -> sb3_wildfire.runs.pretrained",
         "sb3_wildfire.runs.config -> sb3_wildfire.algos",
         "sb3_wildfire.runs.config -> sb3_wildfire.common.validation",
         "sb3_wildfire.runs.config -> sb3_wildfire.envs.mixing",
-        "sb3_wildfire.runs.model_files -> sb3_wildfire.common.safe_pickle",
-        "sb3_wildfire.runs.model_files -> sb3_wildfire.common.validation",
-        "sb3_wildfire.runs.model_files -> sb3_wildfire.envs.config",
-        "sb3_wildfire.runs.model_files -> sb3_wildfire.runs",
         "sb3_wildfire.runs.replay_buffer -> sb3_wildfire.common.safe_pickle",
         "sb3_wildfire.runs.replay_buffer -> sb3_wildfire.envs.spaces",
         "sb3_wildfire.runs.train -> sb3_wildfire.algos",

@@ -68,8 +68,7 @@ def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(
 
     from stable_baselines3.common.callbacks import BaseCallback
 
-    import sb3_wildfire.runs.train
-    from sb3_wildfire.experiments import jobs_for, run_job
+    from sb3_wildfire.experiments import jobs_for, run_job, runner
     from sb3_wildfire.runs import read_run_config
     from sb3_wildfire.runs.train import TrainingInterrupted
 
@@ -90,11 +89,11 @@ def test_an_interrupted_experiment_job_goes_on_from_its_checkpoint_on_the_rerun(
                 os.kill(os.getpid(), signal.SIGINT)
             return True
 
-    train = sb3_wildfire.runs.train.train
-    monkeypatch.setattr(sb3_wildfire.runs.train, "train", functools.partial(train, callbacks=[Interrupt()]))
+    train = runner.train  # the runner's train
+    monkeypatch.setattr(runner, "train", functools.partial(train, callbacks=[Interrupt()]))
     with pytest.raises(TrainingInterrupted):
         run_job(job, tmp_path)
-    monkeypatch.setattr(sb3_wildfire.runs.train, "train", train)
+    monkeypatch.setattr(runner, "train", train)
     (run_dir,) = (tmp_path / job.experiment / "runs" / job.name).iterdir()
     assert not (run_dir / "final_model.zip").exists()
     result = run_job(job, tmp_path)  # the rerun: the same folder goes on, nothing trained twice

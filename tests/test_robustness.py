@@ -60,7 +60,7 @@ def test_the_sweep_scores_every_point_resumes_and_draws(tmp_path, monkeypatch):
         raise AssertionError("a point already scored was scored again")
 
     monkeypatch.setattr("sb3_wildfire.experiments.robustness.evaluate", refuse)
-    monkeypatch.setattr("sb3_wildfire.evaluation.baselines.evaluate_baseline", refuse)
+    monkeypatch.setattr("sb3_wildfire.experiments.robustness.evaluate_baseline", refuse)
     again = run_robustness(tmp_path, episodes=2, verbose=0)
     assert again["points"] == results["points"]
     figure = plot_robustness(tmp_path / "robustness" / "results.json", tmp_path / "robustness.png")

@@ -15,7 +15,7 @@ from sb3_wildfire.algos.torch_layers import ScaledObservation, observation_scale
 from sb3_wildfire.cli import main
 from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.experiments.plots import plot_transfer
+from sb3_wildfire.experiments.figures import plot_transfer
 from sb3_wildfire.experiments.transfer import BASELINES, run_transfer, transfer_csv, transfer_table
 
 torch.set_num_threads(1)
@@ -158,7 +158,7 @@ def test_the_experiment_scores_every_cell_on_the_same_fires_resumes_and_draws(tm
         raise AssertionError("a cell already scored was scored again")
 
     monkeypatch.setattr("sb3_wildfire.experiments.transfer.evaluate", refuse)
-    monkeypatch.setattr("sb3_wildfire.evaluation.baselines.evaluate_baseline", refuse)
+    monkeypatch.setattr("sb3_wildfire.experiments.transfer.evaluate_baseline", refuse)
     assert run_transfer(tmp_path, 3, grid_sizes=[16, 24], team_sizes=[1, 2], verbose=0)["cells"] == results["cells"]
     table = transfer_table(tmp_path)
     assert "**shipped calm model - full-map oracle**" in table and "| 24 |" in table
@@ -245,7 +245,7 @@ def test_the_drones_figure_draws_the_models_of_transfer_results(tmp_path, capsys
     import shutil
     from pathlib import Path
 
-    from sb3_wildfire.experiments.plots import plot_drones
+    from sb3_wildfire.experiments.figures import plot_drones
 
     drones = tmp_path / "drones"
     drones.mkdir()

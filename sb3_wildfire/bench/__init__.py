@@ -6,15 +6,20 @@ Figures are wall-clock rates on whatever machine runs them; compare variants mea
 from __future__ import annotations
 
 import inspect
+import tempfile
 import time
 from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.common.validation import check_float, check_int, check_seed
+from sb3_wildfire.algos import ALGORITHMS, ALGOS
+from sb3_wildfire.common.threads import one_blas_thread
+from sb3_wildfire.common.validation import check_choice, check_float, check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.pettingzoo_env import parallel_env
 from sb3_wildfire.envs.simulator import WildfireSimulator
+from sb3_wildfire.runs import load_evaluations
 from sb3_wildfire.runs.train import train, wrap_for_hyperparams
 
 #: The env's own defaults, so a benchmark measures the model users get.
@@ -53,8 +58,6 @@ def bench_parallel_env(
     Return env steps per second (one step moves every drone), drone-steps per second and episodes.
     """
     _check(seconds, seed)
-    from sb3_wildfire.envs.pettingzoo_env import parallel_env
-
     env = parallel_env(grid_size=grid_size, n_drones=n_drones)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
@@ -146,7 +149,6 @@ def bench_torchrl(
     _check(seconds, seed, n_forests)
     import torch
 
-    from sb3_wildfire.common.validation import check_choice
     from sb3_wildfire.envs.torchrl_env import GROUP, WildfireTorchRLEnv
 
     check_choice("backend", backend, ("batched", "pettingzoo"))
@@ -157,8 +159,6 @@ def bench_torchrl(
     else:
         check_int("n_forests", n_forests, 1, 1)
         from torchrl.envs.libs.pettingzoo import PettingZooWrapper
-
-        from sb3_wildfire.envs.pettingzoo_env import parallel_env
 
         env = PettingZooWrapper(parallel_env(**env_kwargs), use_mask=True, categorical_actions=True, seed=seed)
     generator = torch.Generator().manual_seed(seed + 1)
@@ -189,8 +189,6 @@ def bench_grid(grid_size: int, seconds: float = 3.0, seed: int = 0) -> dict[str,
     """
     _check(seconds, seed)
     check_int("grid_size", grid_size, 5, 1024)
-    from sb3_wildfire.common.threads import one_blas_thread
-
     n_forests = max(1, min(64, 2**20 // (grid_size * grid_size)))
     sim = WildfireSimulator(n_forests, WildfireConfig(grid_size=grid_size), np.random.default_rng(seed))
     rng = np.random.default_rng(seed + 1)
@@ -237,9 +235,6 @@ def bench_learner(
     a pass-through ``VecEnvWrapper`` around it (and around the algorithm's own wrapper, if any: MAPPO's global
     state), so the share is measured, not estimated; no evaluation, no file.
     """
-    from sb3_wildfire.algos import ALGORITHMS, ALGOS
-    from sb3_wildfire.common.validation import check_choice
-
     check_choice("algo", algo, tuple(ALGORITHMS))
     check_int("total_timesteps", total_timesteps, 1)
     check_int("n_envs", n_envs, 1)
@@ -324,10 +319,6 @@ def bench_train(
     its torch threads; ``hyperparams`` update the preset's (as ``train``'s). ``learning_s`` is the wall-clock
     to the target without the evaluations' own seconds. The folder is deleted afterwards.
     """
-    import tempfile
-
-    from sb3_wildfire.runs import load_evaluations
-
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as folder:
         _, run_dir = train(

@@ -7,7 +7,20 @@ import functools
 import json
 from typing import Any
 
-from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.algos import PRESETS, algo_names
+from sb3_wildfire.bench import (
+    GRIDS,
+    PREVIOUS_DQN_LEARNER,
+    bench_dqn,
+    bench_grid,
+    bench_learner,
+    bench_parallel_env,
+    bench_simulator,
+    bench_torchrl,
+    bench_train,
+    bench_vec_env,
+    ratio_of,
+)
 from sb3_wildfire.cli.common import (
     add_device_argument,
     default_of,
@@ -26,9 +39,6 @@ __all__ = ["add_bench"]
 
 
 def add_bench(commands: Any) -> None:
-    from sb3_wildfire.algos import algo_names
-    from sb3_wildfire.bench import bench_dqn, bench_train, bench_vec_env
-
     parser = commands.add_parser(
         "bench",
         help="throughput of the envs and of DQN (env, the default), time to a 0.90 MADQN (train), each "
@@ -104,20 +114,7 @@ def add_bench(commands: Any) -> None:
 
 
 def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.bench import (
-        GRIDS,
-        bench_dqn,
-        bench_grid,
-        bench_parallel_env,
-        bench_simulator,
-        bench_train,
-        bench_vec_env,
-    )
-
     if args.what == "learner":
-        from sb3_wildfire.algos import algo_names
-        from sb3_wildfire.bench import bench_learner
-
         forests = default_of(bench_learner, "n_envs")
         print(f"Each algorithm's tuned preset, {forests} forests, {args.learner_timesteps} timesteps, no evaluation")
         print(f"{'algorithm':>10} {'slot-steps/s, 1 thread':>23} {'2 threads':>10} {'2 / 1':>6} {'env share, 1':>13}")
@@ -134,8 +131,6 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
         guidance = {name: getattr(args, name) for name in GUIDE_FLAGS if getattr(args, name) is not None}
         common = {"target": args.target, "seed": args.seed, "preset": args.preset, "device": args.device}
         if args.versus_previous:
-            from sb3_wildfire.bench import PREVIOUS_DQN_LEARNER, ratio_of
-
             if guidance or args.preset != "tuned":
                 parser.error("--versus-previous compares the tuned learners: it takes no --preset paper nor guide flag")
             previous = bench_train(**common, threads=1, hyperparams=PREVIOUS_DQN_LEARNER)
@@ -207,8 +202,6 @@ def _bench(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 def _bench_torchrl(args: argparse.Namespace) -> int:
     """Print the frames/s of TorchRL's PettingZooWrapper and of the batched TorchRL env at 1, 16 and 64 forests."""
-    from sb3_wildfire.bench import bench_torchrl
-
     grid = WildfireConfig().grid_size
     print(f"TorchRL envs, grid {grid}, {args.n_drones} drones, random masked moves, step_and_maybe_reset, one process")
     print(f"{'env':>40} {'forests':>8} {'frames/s':>10}")

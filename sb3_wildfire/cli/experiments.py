@@ -17,8 +17,29 @@ from sb3_wildfire.cli.common import add_device_argument, default_of, fail, int_a
 from sb3_wildfire.common.files import FolderInUseError
 from sb3_wildfire.envs.scenarios import SCENARIOS
 from sb3_wildfire.evaluation import EVAL_SEED
-from sb3_wildfire.experiments.plots import COMPARE_AXES, PLOTS
+from sb3_wildfire.experiments import load_results, run_jobs, run_jobs_on_storage, summarize
+from sb3_wildfire.experiments.curves import COMPARE_AXES, plot_compare, plot_curves
+from sb3_wildfire.experiments.figures import (
+    ALGORITHMS_AXES,
+    PLOTS,
+    plot_algorithms,
+    plot_drones,
+    plot_guidance,
+    plot_marl,
+    plot_transfer,
+)
+from sb3_wildfire.experiments.marl import ALGORITHMS as MARL_ALGORITHMS
+from sb3_wildfire.experiments.marl import check_frames, frames_per_iteration, marl_table, run_marl
+from sb3_wildfire.experiments.robustness import AXES, POLICIES, load_robustness, plot_robustness, run_robustness
 from sb3_wildfire.experiments.sweeps import EXPERIMENTS, MAX_SEEDS, jobs_for
+from sb3_wildfire.experiments.transfer import (
+    GRID_SIZES,
+    TEAM_SIZES,
+    load_transfer,
+    run_transfer,
+    transfer_csv,
+    transfer_table,
+)
 
 __all__ = ["EXPERIMENTS_FOLDER", "add_experiment", "add_plot"]
 
@@ -53,9 +74,6 @@ def _warnings_in_one_line() -> Iterator[None]:
 
 
 def add_experiment(commands: Any) -> None:
-    from sb3_wildfire.experiments.marl import ALGORITHMS, run_marl
-    from sb3_wildfire.experiments.runner import run_jobs
-
     parser = commands.add_parser(
         "experiment",
         help="the paper's experiments and ours beyond it, as resumable sweeps",
@@ -121,7 +139,7 @@ def add_experiment(commands: Any) -> None:
     )
     algorithm, seed, frames = (default_of(run_marl, name) for name in ("algorithm", "seed", "frames"))
     parser.add_argument(
-        "--algorithm", choices=ALGORITHMS, default=None, help=f"marl: BenchMARL's algorithm (default: {algorithm})"
+        "--algorithm", choices=MARL_ALGORITHMS, default=None, help=f"marl: BenchMARL's algorithm (default: {algorithm})"
     )
     parser.add_argument("--seed", type=seed_value, default=None, help=f"marl: the training seed (default: {seed})")
     parser.add_argument(
@@ -180,16 +198,6 @@ def _foreign_flag(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
 
 
 def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments import (
-        load_results,
-        plot_algorithms,
-        plot_drones,
-        plot_guidance,
-        run_jobs,
-        run_jobs_on_storage,
-        summarize,
-    )
-
     refused = _foreign_flag(parser, args)
     if refused is not None:
         return fail(refused)
@@ -235,11 +243,7 @@ def _experiment(parser: argparse.ArgumentParser, args: argparse.Namespace) -> in
 
 def _marl(args: argparse.Namespace) -> int:
     """Train one BenchMARL algorithm for one seed on the shipped task, score it, and print its record."""
-    from sb3_wildfire.experiments.marl import check_frames, frames_per_iteration, run_marl
-
     if args.summary_only:
-        from sb3_wildfire.experiments.marl import marl_table
-
         with _warnings_in_one_line():  # a file that holds no job's record is skipped, with one line naming it
             print(marl_table(args.output))
         return 0
@@ -260,8 +264,6 @@ def _marl(args: argparse.Namespace) -> int:
 
 def _robustness(args: argparse.Namespace) -> int:
     """Score the robustness sweep (evaluations only), print its table and draw its figure."""
-    from sb3_wildfire.experiments.robustness import AXES, POLICIES, load_robustness, plot_robustness, run_robustness
-
     try:
         results = (
             load_robustness(Path(args.output) / "robustness" / "results.json")
@@ -288,16 +290,6 @@ def _robustness(args: argparse.Namespace) -> int:
 
 def _transfer(args: argparse.Namespace) -> int:
     """Score the transfer matrix (evaluations only), print its table, write it as CSV and draw its heatmap."""
-    from sb3_wildfire.experiments.plots import plot_transfer
-    from sb3_wildfire.experiments.transfer import (
-        GRID_SIZES,
-        TEAM_SIZES,
-        load_transfer,
-        run_transfer,
-        transfer_csv,
-        transfer_table,
-    )
-
     try:
         if args.summary_only:
             results = load_transfer(args.output)
@@ -370,17 +362,6 @@ def add_plot(commands: Any) -> None:
 
 
 def _plot(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.experiments.plots import (
-        ALGORITHMS_AXES,
-        plot_algorithms,
-        plot_compare,
-        plot_curves,
-        plot_drones,
-        plot_guidance,
-        plot_marl,
-        plot_transfer,
-    )
-
     if args.name != "compare" and args.runs:
         parser.error(f"argument RUN_DIR: only the compare figure takes run folders, got {args.runs} for {args.name}")
     for flag, figures in (("x", ("compare", "algorithms")), ("transfer", ("drones",)), ("model", ("transfer",))):

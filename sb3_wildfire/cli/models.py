@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from sb3_wildfire.algos import algo_names
+import numpy as np
+
+from sb3_wildfire.algos import algo_names, recorded_env_kwargs
 from sb3_wildfire.cli import common
 from sb3_wildfire.cli.common import (
     add_device_argument,
@@ -24,9 +27,16 @@ from sb3_wildfire.cli.common import (
 from sb3_wildfire.common.files import remove_temporaries
 from sb3_wildfire.common.validation import MAX_THREADS
 from sb3_wildfire.envs.config import WildfireConfig
-from sb3_wildfire.evaluation import EVAL_SEED, component_means, evaluate
-from sb3_wildfire.evaluation.baselines import baseline_names
-from sb3_wildfire.runs.model_files import ModelFileError
+from sb3_wildfire.envs.mixing import is_mixed
+from sb3_wildfire.envs.render import FPS_RANGE, check_video_path, legend, save_video
+from sb3_wildfire.envs.scenarios import scenario_kwargs
+from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
+from sb3_wildfire.evaluation import EVAL_SEED, check_model_fits, component_means, evaluate
+from sb3_wildfire.evaluation.baselines import baseline_names, evaluate_baseline
+from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
+from sb3_wildfire.runs import run_config_for
+from sb3_wildfire.runs.model_files import ModelFileError, load_model
+from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, PRETRAINED_SCENARIOS, pretrained_model_path
 
 __all__ = ["add_baseline", "add_ceiling", "add_evaluate", "add_render"]
 
@@ -55,8 +65,6 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
     if bool(args.pretrained) == (args.model is not None):
         parser.error("give either MODEL or --pretrained")
     if isinstance(args.pretrained, str):
-        from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path
-
         if args.pretrained not in PRETRAINED_MODELS:
             choices = ", ".join(PRETRAINED_MODELS)
             parser.error(
@@ -65,10 +73,6 @@ def _model_path(parser: argparse.ArgumentParser, args: argparse.Namespace) -> st
             )
         return str(pretrained_model_path(args.pretrained))
     if args.pretrained:
-        from sb3_wildfire.envs.config import WildfireConfig
-        from sb3_wildfire.envs.scenarios import scenario_kwargs
-        from sb3_wildfire.runs.pretrained import PRETRAINED_SCENARIOS, pretrained_model_path
-
         scenario = getattr(args, "scenario", None)
         if scenario is not None and scenario not in PRETRAINED_SCENARIOS:
             calm = not WildfireConfig(**scenario_kwargs(scenario, {})).weather_on  # e.g. wildland: the calm model's own
@@ -89,11 +93,6 @@ def _load(path: str, algo: str | None, device: str = "cpu") -> tuple[Any, dict[s
     defaults); a run on a mix of configs plays the model's record, its largest grid. A bad file raises
     :class:`ModelFileError`, which :func:`main` prints in one line.
     """
-    from sb3_wildfire.algos import recorded_env_kwargs
-    from sb3_wildfire.envs.mixing import is_mixed
-    from sb3_wildfire.runs import run_config_for
-    from sb3_wildfire.runs.model_files import load_model
-
     model = load_model(path, algo=algo, device=device)
     run = run_config_for(Path(path))
     from_run = run.env_kwargs if run is not None and not is_mixed(run.env_kwargs) else None
@@ -105,11 +104,7 @@ def _check_fits(model: Any, path: str, env_kwargs: dict[str, Any], warn: bool = 
 
     ``warn=False`` keeps its transfer warnings for the call that checks again (``evaluate``), so each is printed once.
     """
-    import warnings
-
     from sb3_wildfire.envs.global_state import global_observation_space, observes_global_state
-    from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
-    from sb3_wildfire.evaluation import check_model_fits
 
     try:
         config = WildfireConfig(**env_kwargs).require_drones()
@@ -163,8 +158,6 @@ def _evaluate(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def add_render(commands: Any) -> None:
-    from sb3_wildfire.envs.render import FPS_RANGE, save_video
-
     parser = commands.add_parser("render", help="one fire played by a model, as a GIF or an MP4")
     _add_model_arguments(parser)
     parser.add_argument(
@@ -183,10 +176,8 @@ def add_render(commands: Any) -> None:
 
 
 def _render(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    import numpy as np
     import torch
 
-    from sb3_wildfire.envs.render import check_video_path, legend, save_video
     from sb3_wildfire.evaluation.episodes import play_episode
 
     output = Path(args.output)
@@ -234,8 +225,6 @@ def _print_result(label: str, seed: int, summary: dict[str, Any], as_json: bool)
 
 
 def add_baseline(commands: Any) -> None:
-    from sb3_wildfire.evaluation.baselines import evaluate_baseline
-
     parser = commands.add_parser("baseline", help="mean score of a heuristic baseline over K fires")
     parser.add_argument("--policy", choices=baseline_names(), required=True, help="the baseline")
     episodes = default_of(evaluate_baseline, "n_episodes")
@@ -254,8 +243,6 @@ def add_baseline(commands: Any) -> None:
 
 
 def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.evaluation.baselines import evaluate_baseline
-
     env_kwargs = parse_env_kwargs(parser, args)
     result = evaluate_baseline(args.policy, args.episodes, seed=args.seed, progress_bar=common.on_terminal(), **env_kwargs)
     summary = {"policy": args.policy, "seed": args.seed, "env_kwargs": env_kwargs, **result.summary()}
@@ -264,8 +251,6 @@ def _baseline(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
 
 
 def add_ceiling(commands: Any) -> None:
-    from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
-
     parser = commands.add_parser(
         "ceiling", help="mean score of the look-ahead planner over K fires (the ceiling), and its decisions per second"
     )
@@ -290,8 +275,6 @@ def add_ceiling(commands: Any) -> None:
 
 
 def _ceiling(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.evaluation.planner import MAX_HORIZON, MAX_ROLLOUTS, evaluate_planner
-
     if args.horizon > MAX_HORIZON:
         return common.fail(f"--horizon must be in [1, {MAX_HORIZON}] (a rollout stops at --max-cycles), got {args.horizon}")
     if args.rollouts > MAX_ROLLOUTS:

@@ -7,7 +7,7 @@ import functools
 import json
 from typing import Any
 
-from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.algos import ALGORITHMS, PRESETS, algo_names
 from sb3_wildfire.cli.common import (
     add_device_argument,
     add_env_arguments,
@@ -19,14 +19,12 @@ from sb3_wildfire.cli.common import (
     threads_value,
 )
 from sb3_wildfire.common.validation import MAX_THREADS
+from sb3_wildfire.tune import best_hyperparams, check_study_space, describe, make_storage, open_study, run_worker
 
 __all__ = ["add_tune"]
 
 
 def add_tune(commands: Any) -> None:
-    from sb3_wildfire.algos import ALGORITHMS, algo_names
-    from sb3_wildfire.tune import run_worker
-
     parser = commands.add_parser(
         "tune", help="random hyperparameter search (Optuna), around our preset or the paper's, shared by many workers"
     )
@@ -77,8 +75,6 @@ def add_tune(commands: Any) -> None:
 
 
 def _tune(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
-    from sb3_wildfire.tune import best_hyperparams, check_study_space, describe, make_storage, open_study, run_worker
-
     try:
         storage = make_storage(args.storage)
     except ValueError as error:

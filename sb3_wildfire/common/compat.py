@@ -110,6 +110,15 @@ MOVED_MODULES: dict[str, MovedModule] = {
     "sb3_wildfire.torchrl": MovedModule("sb3_wildfire.envs.torchrl_env", since="0.3"),
     # the BenchMARL YAML of 0.2 names sb3_wildfire.benchmarl.WildfireTask
     "sb3_wildfire.benchmarl": MovedModule("sb3_wildfire.envs.benchmarl_task", silent=frozenset({"WildfireTask"}), since="0.3"),
+    # the figures, split by job: the sweeps' in experiments.figures, a run's learning curves in experiments.curves
+    "sb3_wildfire.experiments.plots": MovedModule(
+        "sb3_wildfire.experiments.figures",
+        renamed={
+            name: ("sb3_wildfire.experiments.curves", name)
+            for name in ("COMPARE_AXES", "compare_curves", "fire_series", "plot_compare", "plot_curves", "run_folders")
+        },
+        since="0.3",
+    ),
 }
 
 #: Names that left a module which is still there: ``{module: {name: module that holds it now}}``, served by

@@ -33,9 +33,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from sb3_wildfire.common.validation import check_int
-from sb3_wildfire.envs.config import MAX_CYCLES
+from sb3_wildfire.envs.config import MAX_CYCLES, WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.heuristics import HeuristicPolicy, coordinated_offsets, towards
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.evaluation import (
     EVAL_SEED,
     MAX_CELLS,
@@ -219,8 +220,6 @@ def evaluate_planner(
     :param env_kwargs: environment keywords
     :return: the evaluation and the planner (its :attr:`~LookaheadPlanner.decisions_per_second`)
     """
-    from sb3_wildfire.envs.config import WildfireConfig
-    from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     n_episodes = check_episodes(n_episodes)

@@ -26,10 +26,12 @@ import numpy as np
 
 from sb3_wildfire.common.files import held_lock, open_regular, remove_temporaries, write_json
 from sb3_wildfire.common.validation import check_choice, check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.evaluation import check_episodes, evaluate, mean_ci
-from sb3_wildfire.experiments.results import check_fields, load_checked
-from sb3_wildfire.experiments.sweeps import FINAL_SEED
+from sb3_wildfire.experiments.results import check_fields, load_checked, load_results
+from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO, FINAL_SEED
 
 __all__ = [
     "ALGORITHMS",
@@ -126,9 +128,6 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
     :param env_kwargs: the env's keywords (``scenario``, ``grid_size``, ...; a ``state_format`` is dropped:
         the policy acts on each drone's own features)
     """
-    from sb3_wildfire.envs.config import WildfireConfig
-    from sb3_wildfire.envs.scenarios import scenario_kwargs
-
     env_kwargs = {key: value for key, value in env_kwargs.items() if key != "state_format"}
     scenario = env_kwargs.pop("scenario", None)
     n_drones = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).n_drones
@@ -398,9 +397,6 @@ def load_marl(output: str | os.PathLike) -> list[dict[str, Any]]:
 
 def _reference_rows(output: str | os.PathLike) -> dict[tuple[str | None, str], list[dict[str, Any]]]:
     """Return the ``algorithms`` sweep's tuned MADQN and heuristics finished under ``output``, by (scenario, label)."""
-    from sb3_wildfire.experiments.results import load_results
-    from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO
-
     labels = {
         "dqn_tuned": "MADQN (SB3 DQN, tuned)",
         "baseline_oracle": "full-map oracle",
@@ -447,8 +443,6 @@ def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
     sweep's tuned MADQN, full-map oracle and coordinated heuristic found under ``output``: their final
     evaluations play the same fires (:data:`FINAL_SEED`'s).
     """
-    from sb3_wildfire.envs.config import WildfireConfig
-
     groups: dict[tuple[str | None, str, int], list[dict[str, Any]]] = {}
     for record in load_marl(output):
         groups.setdefault((record["task_config"].get("scenario"), record["algorithm"], record["frames"]), []).append(record)

@@ -32,7 +32,11 @@ import numpy as np
 from sb3_wildfire.common.files import write_json
 from sb3_wildfire.common.validation import check_seed
 from sb3_wildfire.evaluation import EVAL_SEED, check_episodes, evaluate
+from sb3_wildfire.evaluation.baselines import evaluate_baseline
+from sb3_wildfire.experiments.drawing import pyplot, save_figure
 from sb3_wildfire.experiments.results import load_results_file
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.pretrained import pretrained_model_path
 
 __all__ = ["AXES", "FAINT", "RESULTS_FIELDS", "load_robustness", "plot_robustness", "robustness_env", "run_robustness"]
 
@@ -77,10 +81,6 @@ def run_robustness(output: str | os.PathLike, episodes: int = 500, seed: int = E
     "score_ci95", "env_kwargs"}]}``) are kept in ``OUTPUT/robustness/results.json``, written after each
     point; points already there for the same ``episodes`` and ``seed`` are not scored again.
     """
-    from sb3_wildfire.evaluation.baselines import evaluate_baseline
-    from sb3_wildfire.runs.model_files import load_model
-    from sb3_wildfire.runs.pretrained import pretrained_model_path
-
     episodes = check_episodes(episodes)
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     output = Path(output)
@@ -147,11 +147,9 @@ def plot_robustness(results: Mapping[str, Any] | str | os.PathLike, path: str | 
 
     ``results`` is what :func:`run_robustness` returns, or its ``results.json``.
     """
-    from sb3_wildfire.experiments.plots import _pyplot, _save
-
     if not isinstance(results, Mapping):
         results = load_robustness(results)
-    plt = _pyplot()
+    plt = pyplot()
     figure, panels = plt.subplots(1, len(AXES), figsize=(10, 4), sharey=True)
     styles = {
         "shipped calm model": {"marker": "o"},
@@ -177,4 +175,4 @@ def plot_robustness(results: Mapping[str, Any] | str | os.PathLike, path: str | 
     panels[0].set_ylabel(f"score ({results['episodes']} fires per point, 95% CI)")
     figure.suptitle("Robustness: score as one weather factor changes (everything else calm)")
     figure.tight_layout()
-    return _save(figure, Path(path))
+    return save_figure(figure, path)

@@ -28,7 +28,12 @@ from sb3_wildfire.common.files import (
 )
 from sb3_wildfire.common.validation import check_device, check_int, check_threads
 from sb3_wildfire.evaluation import evaluate
+from sb3_wildfire.evaluation.baselines import evaluate_baseline
 from sb3_wildfire.experiments.sweeps import FINAL_SEED, GUIDANCE_TARGET, Job
+from sb3_wildfire.runs import RunFileError, load_evaluations, never_checkpointed, read_run_config, remove_run_temporaries
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.train import resume, train
+from sb3_wildfire.tune import import_optuna, make_storage, open_study
 
 if TYPE_CHECKING:
     import optuna
@@ -73,8 +78,6 @@ def _interrupted_run(job: Job, folder: Path) -> Path | None:
     Such a run has a checkpoint and no final model (a job checkpoints only when stopped); one of other settings
     (the job's flags changed since) or never checkpointed is left as it is, and the job trains a new one.
     """
-    from sb3_wildfire.runs import RunFileError, never_checkpointed, read_run_config
-
     runs = folder / "runs" / job.name
     if not runs.is_dir() or runs.is_symlink():
         return None
@@ -98,8 +101,6 @@ def _remove_job_temporaries(job: Job, folder: Path) -> None:
 
     Called holding the job's lock: no live worker writes these files.
     """
-    from sb3_wildfire.runs import remove_run_temporaries
-
     remove_temporaries(folder, stem=job.name)
     runs = folder / "runs" / job.name
     if runs.is_dir() and not runs.is_symlink():
@@ -111,9 +112,6 @@ def _remove_job_temporaries(job: Job, folder: Path) -> None:
 def _run_held_job(job: Job, folder: Path, result_file: Path, threads: int, device: str) -> dict[str, Any]:
     """Train and score ``job``, whose lock this process holds; write and return its result."""
     import torch
-
-    from sb3_wildfire.runs.model_files import load_model
-    from sb3_wildfire.runs.train import resume, train
 
     torch.set_num_threads(threads)
     started, started_cpu = time.perf_counter(), time.process_time()
@@ -162,8 +160,6 @@ def _learning_record(job: Job, run_dir: Path, started: float, started_cpu: float
     cost, whatever else ran on the machine); ``fires`` are
     training fires, demonstration fires not included (``demo_fires`` says how many came before).
     """
-    from sb3_wildfire.runs import load_evaluations
-
     evaluations = run_dir / "eval" / "evaluations.npz"
     history = load_evaluations(evaluations) if is_regular_file(evaluations) else []
     hit = next((record for record in history if record["score_mean"] >= GUIDANCE_TARGET), None)
@@ -225,8 +221,6 @@ def _check_same_job(job: Job, recorded: dict[str, Any], result_file: Path) -> No
 
 
 def _run_baseline(job: Job) -> EvaluationResult:
-    from sb3_wildfire.evaluation.baselines import evaluate_baseline
-
     return evaluate_baseline(str(job.policy), job.final_episodes, seed=FINAL_SEED, policy_seed=job.seed, **job.env_kwargs)
 
 
@@ -298,8 +292,6 @@ def run_jobs_on_storage(
 
     ``progress_bar`` shows Optuna's bar of this worker's trials.
     """
-    from sb3_wildfire.tune import import_optuna, make_storage, open_study
-
     optuna_module = import_optuna()
     samplers, pruned = optuna_module.samplers, optuna_module.TrialPruned
     storage = make_storage(storage_url)

@@ -6,20 +6,26 @@ against PPO, A2C and QR-DQN at an equal budget, and the four baselines) and ``we
 under each weather scenario beyond the paper, beside the four baselines under the same weather) and
 ``guidance`` (heuristic-guided MADQN, :mod:`sb3_wildfire.guidance`: no guidance, guided exploration,
 demonstrations, both, and both with DQfD's margin loss, for the tuned and the paper's presets).
-:mod:`.runner` runs the jobs, :mod:`.results` tabulates them and :mod:`.plots` draws Fig. 5b, Fig. 3 and
-the guidance learning curves.
+:mod:`.runner` runs the jobs, :mod:`.results` tabulates them and :mod:`.figures` draws Fig. 5b and the
+guidance and algorithms learning curves (:mod:`.curves` Fig. 3, from one run).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import inspect
+import json
 from collections.abc import Iterable
 from typing import Any
 
 from sb3_wildfire.algos import PRESETS, algo_names
 from sb3_wildfire.common.validation import MAX_SEED, check_choice, check_int, check_seed
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
 from sb3_wildfire.evaluation.baselines import baseline_names
+from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
+from sb3_wildfire.runs import json_ready
 from sb3_wildfire.runs.train import train
 
 #: ``train``'s parameters: a job trains with the same forests and evaluations as ``sb3-wildfire train``.
@@ -114,8 +120,6 @@ class Job:
     guidance: dict[str, Any] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from sb3_wildfire.guidance.config import GUIDE_KWARGS, check_guidance
-
         unknown = sorted(set(self.guidance) - set(GUIDE_KWARGS))
         if unknown:
             raise ValueError(f"`guidance` has keys train() does not take: {unknown}; it takes {sorted(GUIDE_KWARGS)}")
@@ -151,12 +155,7 @@ class Job:
         """
         if self.algo == "baseline":
             return None
-        import hashlib
-        import json
-
         from sb3_wildfire.algos.presets import default_hyperparams
-        from sb3_wildfire.envs.config import WildfireConfig
-        from sb3_wildfire.runs import json_ready
 
         config = WildfireConfig(**self.env_kwargs)
         params = default_hyperparams(self.algo, self.preset, self.timesteps, config.grid_size, config)
@@ -232,8 +231,6 @@ def jobs_for(
                 for n in range(1, 9)
             ]
     elif experiment == "weather":
-        from sb3_wildfire.envs.scenarios import SCENARIOS
-
         for scenario in WEATHER_SCENARIOS:  # the tuned MADQN, then the baselines under the same weather
             env = dict(SCENARIOS[scenario])
             configs.append({"config": f"{scenario}_dqn", "env_kwargs": env})
@@ -242,8 +239,6 @@ def jobs_for(
                 for name in baseline_names()
             ]
     elif experiment == "guidance":
-        from sb3_wildfire.envs.scenarios import HARDEST_SCENARIO, SCENARIOS
-
         configs = [
             {"config": f"{variant}_{preset}", "preset": preset, "guidance": dict(guidance)}
             for preset in PRESETS
@@ -258,8 +253,6 @@ def jobs_for(
             for variant in GUIDANCE_SCENARIO_VARIANTS
         ]
     else:  # algorithms: every algorithm with its tuned preset, in calm air and under the comparison's weather
-        from sb3_wildfire.envs.scenarios import SCENARIOS
-
         for weather in (None, COMPARISON_SCENARIO):
             env = dict(SCENARIOS[weather]) if weather else {}
             prefix = f"{weather}-" if weather else ""

@@ -11,13 +11,14 @@ whatever the grid): each cell records the fraction of its fires cut there.
 Each cell is written to ``OUTPUT/transfer/results.json`` as soon as it is scored, so a stopped run goes on
 where it stopped (a model's cells are kept while its file's sha256 is the one recorded; a label given another
 file is scored again, the earlier results copied to ``results.json.previous-N`` first); :func:`transfer_table`
-tabulates the results and :func:`~sb3_wildfire.experiments.plots.plot_transfer` draws the heatmap of a
+tabulates the results and :func:`~sb3_wildfire.experiments.figures.plot_transfer` draws the heatmap of a
 model's score minus the oracle's.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import os
 import warnings
@@ -27,11 +28,15 @@ from typing import Any
 
 import numpy as np
 
+from sb3_wildfire.algos import recorded_env_kwargs
 from sb3_wildfire.common.files import atomic_write, open_regular, write_json
 from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import EVAL_SEED, check_episodes, evaluate
+from sb3_wildfire.evaluation.baselines import evaluate_baseline
 from sb3_wildfire.experiments.results import load_results_file
+from sb3_wildfire.runs.model_files import load_model
+from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path
 
 __all__ = [
     "BASELINES",
@@ -89,8 +94,6 @@ def _check_cells(grids: Sequence[int], teams: Sequence[int]) -> None:
 
 def _sha256(path: Path) -> str:
     """Return the sha256 of the file at ``path``, read in chunks."""
-    import hashlib
-
     digest = hashlib.sha256()
     with open_regular(path) as handle:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
@@ -103,8 +106,6 @@ def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
 
     ``FILE`` may name a shipped model, ``pretrained:NAME`` (:data:`~sb3_wildfire.runs.pretrained.PRETRAINED_MODELS`).
     """
-    from sb3_wildfire.runs.pretrained import pretrained_model_path
-
     labelled: list[tuple[str | None, Path]] = []
     for argument in models:
         label, sep, path = str(argument).rpartition("=")
@@ -126,8 +127,6 @@ def parse_model_labels(models: Sequence[str]) -> dict[str, Path]:
 
 def _model_labels(models: Mapping[str, str | os.PathLike] | Sequence[str | os.PathLike] | None) -> dict[str, Path]:
     """Return the models to score by label: the shipped calm model by default, a file's stem for a path."""
-    from sb3_wildfire.runs.pretrained import pretrained_model_path
-
     if models is None:
         return {SHIPPED_MODEL: pretrained_model_path()}
     if not isinstance(models, Mapping):
@@ -169,11 +168,7 @@ def run_transfer(
     :param seed: seed of the fires, the same at every cell
     :param verbose: 1: print each cell's score as it is done
     """
-    from sb3_wildfire.algos import recorded_env_kwargs
     from sb3_wildfire.algos.torch_layers import ScaledObservation
-    from sb3_wildfire.evaluation.baselines import evaluate_baseline
-    from sb3_wildfire.runs.model_files import load_model
-    from sb3_wildfire.runs.pretrained import PRETRAINED_MODELS, pretrained_model_path
 
     episodes = check_episodes(episodes)
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -12,19 +12,15 @@ from stable_baselines3.common.buffers import ReplayBuffer
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from sb3_wildfire.envs.heuristics import HEURISTICS, HeuristicPolicy, make_heuristic
+from sb3_wildfire.envs.vec_env import WildfireVecEnv
 from sb3_wildfire.guidance.buffers import DemoReplayBuffer
 from sb3_wildfire.guidance.config import DEMO_FORESTS, GUIDE_STREAM, PRETRAIN_TARGET_INTERVAL, check_guidance
-
-if TYPE_CHECKING:
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 __all__ = ["GuidanceMixin", "wildfire_vec_env"]
 
 
 def wildfire_vec_env(env: VecEnv | None) -> WildfireVecEnv:
     """Return the :class:`~sb3_wildfire.envs.vec_env.WildfireVecEnv` under ``env``'s wrappers."""
-    from sb3_wildfire.envs.vec_env import WildfireVecEnv
-
     while isinstance(env, VecEnvWrapper):
         env = env.venv
     if not isinstance(env, WildfireVecEnv):
@@ -218,8 +214,6 @@ class GuidanceMixin:
         generator; each transition is one drone's step, ``next_obs`` the terminal observation on a fire's
         last step. ``demo_lengths`` records each fire's length.
         """
-        from sb3_wildfire.envs.vec_env import WildfireVecEnv
-
         buffer = self.replay_buffer
         assert isinstance(buffer, DemoReplayBuffer)
         config = wildfire_vec_env(self.env).config

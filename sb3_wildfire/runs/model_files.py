@@ -8,6 +8,8 @@ its entry in :data:`sb3_wildfire.algos.ALGORITHMS`.
 
 from __future__ import annotations
 
+import dataclasses
+import io
 import json
 import math
 import os
@@ -18,8 +20,16 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+from gymnasium import spaces
+
+from sb3_wildfire import __version__
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, COMMON_DATA_KEYS, MODEL_RECORD, model_data_keys, pickled_classes
 from sb3_wildfire.common.compat import resolve_moved
+from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
+from sb3_wildfire.common.validation import check_device, check_float, check_int
+from sb3_wildfire.envs.config import WildfireConfig
+from sb3_wildfire.runs import run_config_for
 
 if TYPE_CHECKING:
     from stable_baselines3.common.base_class import BaseAlgorithm
@@ -76,8 +86,6 @@ _OPTIONAL_FIELDS = frozenset({"seed", "max_grad_norm", "target_kl", "clip_range_
 
 def _check_field(name: str, value: Any) -> None:
     """Check one JSON field of a model's data (see :data:`_INT_FIELDS`); raise ``TypeError``/``ValueError`` naming it."""
-    from sb3_wildfire.common.validation import check_float, check_int
-
     if isinstance(value, dict) and ":serialized:" in value:
         if not isinstance(value[":serialized:"], str):
             raise TypeError(f"`{name}` is a pickled entry whose bytes are not a base64 str")
@@ -100,11 +108,6 @@ def _check_field(name: str, value: Any) -> None:
 
 def _check_record(path: Path, record: Any) -> None:
     """Check a model's :data:`MODEL_RECORD`: its algorithm, version and env keywords (all known to this version)."""
-    import dataclasses
-
-    from sb3_wildfire import __version__
-    from sb3_wildfire.envs.config import WildfireConfig
-
     where = f"{str(path)!r}: its {MODEL_RECORD!r} record"
     if not isinstance(record, dict) or not isinstance(record.get("env_kwargs", {}), dict):
         raise ModelFileError(f"{where} must be a JSON object with an `env_kwargs` object, got {record!r:.80}")
@@ -204,9 +207,6 @@ MAX_SPACE_SIZE = 1 << 20
 
 def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
     """Refuse spaces none of our envs has: a Box of a sane shape (or a Dict of them), a Discrete of sane size."""
-    import numpy as np
-    from gymnasium import spaces
-
     observation, action = objects.get("observation_space"), objects.get("action_space")
     problem = None
     if isinstance(observation, spaces.Dict):  # MAPPO's: the drone's features and the global state, each a Box
@@ -231,8 +231,6 @@ def _check_spaces(path: Path, objects: Mapping[str, Any]) -> None:
 
 def _box_problem(name: str, space: Any) -> str | None:
     """Say what is wrong with ``space`` as an observation Box of a sane shape (``None``: nothing)."""
-    from gymnasium import spaces
-
     if not isinstance(space, spaces.Box):
         return f"`{name}` is a {type(space).__name__}, not a Box"
     if not (
@@ -257,8 +255,6 @@ def _check_weight_files(path: Path) -> None:
     policy's own). A parameter that is not finite (NaN or infinite) is refused: such a model scores nothing
     meaningful, and a run started from it trains NaN.
     """
-    import io
-
     import torch
 
     files: dict[str, Any] = {}
@@ -317,8 +313,6 @@ def _algo_of_run_folder(path: Path) -> str | None:
     An ``sb3-wildfire train`` run has ``config.json`` one or two levels up; an rl-zoo3 run has
     ``ENV/args.yml`` beside the model, read with a safe YAML loader (rl-zoo3 writes an ``OrderedDict``).
     """
-    from sb3_wildfire.runs import run_config_for
-
     run = run_config_for(path)
     algo = run.algo if run is not None else None
     if algo in ALGOS:
@@ -417,8 +411,6 @@ def safe_custom_objects(path: str | os.PathLike, algo: str | None = None) -> dic
     :param path: the model's zip
     :param algo: its algorithm, whose :attr:`~sb3_wildfire.algos.Algorithm.rebuilt` entries come back as ``None``
     """
-    from sb3_wildfire.common.safe_pickle import UnsafePickleError, model_custom_objects
-
     path = Path(path)
     _read_model_data(path)
     skipped = ALGORITHMS[algo].rebuilt if algo is not None else frozenset()
@@ -447,8 +439,6 @@ def load_model(
         a model saved on any device loads on any other
     :param kwargs: more keyword arguments of SB3's ``load``
     """
-    from sb3_wildfire.common.validation import check_device
-
     check_device("device", device)
 
     path = Path(path)

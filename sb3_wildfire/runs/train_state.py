@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -179,8 +180,6 @@ class _StateReader:
 
     def generators(self, model: BaseAlgorithm, meta: dict[str, Any], env: Any) -> None:
         """Check the state of the generators training draws from, of the LSTM and of the reward normalization; plan them."""
-        import random
-
         import torch
 
         numpy_keys = self.array({"array": "numpy_keys"}, "numpy_keys", env)
@@ -335,8 +334,6 @@ def save_train_state(model: BaseAlgorithm, path: str | os.PathLike) -> None:
     running statistics and discounted returns (``normalize_reward``). Nothing
     is written for another kind of env.
     """
-    import random
-
     import torch
 
     env = _training_env(model)
@@ -457,8 +454,6 @@ def _numpy_state(value: Any, keys: np.ndarray) -> tuple[Any, ...]:
 
 def _python_state(value: Any) -> tuple[Any, ...]:
     """Return Python's generator state from a training state's meta, checked on a fresh generator."""
-    import random
-
     if not (isinstance(value, list) and len(value) == 3 and isinstance(value[1], list)):
         raise ValueError("its Python generator state (`python`) is missing or not [version, [internal state], gauss]")
     state = (value[0], tuple(value[1]), value[2])

@@ -1,61 +1,40 @@
-"""Figures from finished runs: Fig. 5b (``drones``), Fig. 3 (one run), ``guidance`` curves, ``compare`` (runs by algorithm)."""
+"""The sweeps' figures: Fig. 5b (``drones``), the ``guidance`` and ``algorithms`` curves, ``marl`` and ``transfer``."""
 
 from __future__ import annotations
 
-import json
 import os
-import warnings
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from sb3_wildfire.common.extras import MissingExtraError
-from sb3_wildfire.common.files import atomic_write
+from sb3_wildfire.algos import PRESETS
+from sb3_wildfire.common.validation import check_choice
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.evaluation import mean_ci
+from sb3_wildfire.experiments.drawing import pyplot, save_figure
+from sb3_wildfire.experiments.marl import marl_summary
 from sb3_wildfire.experiments.results import load_results
+from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO, GUIDANCE_TARGET, GUIDANCE_VARIANTS, compared_algos
+from sb3_wildfire.experiments.transfer import BASELINES, load_transfer, score_matrix
 
 __all__ = [
-    "COMPARE_AXES",
+    "ALGORITHMS_AXES",
+    "DRONES_AXIS",
     "PLOTS",
-    "compare_curves",
-    "fire_series",
-    "plot_compare",
-    "plot_curves",
+    "plot_algorithms",
     "plot_drones",
     "plot_guidance",
     "plot_marl",
     "plot_transfer",
-    "run_folders",
 ]
 
 #: How Fig. 5b draws the coordinated heuristic.
 _COORDINATED_STYLE = {"linestyle": "-.", "color": "darkgoldenrod"}
 #: The team sizes of Fig. 5b (the drones experiment's).
 DRONES_AXIS = range(1, 9)
-#: The figures ``sb3-wildfire plot`` draws.
+#: The figures ``sb3-wildfire plot`` draws: these, and the runs' ``compare`` and ``curves`` (:mod:`.curves`).
 PLOTS = ("algorithms", "compare", "curves", "drones", "guidance", "marl", "transfer")
-
-#: The x axes of :func:`plot_compare`: the key of ``evaluations.npz`` each reads, and its label.
-COMPARE_AXES = {
-    "fires": ("fires_trained", "fires trained"),
-    "timesteps": ("timesteps", "timesteps"),
-    "seconds": ("train_seconds", "training time (s, wall clock, evaluations not counted)"),
-}
-
-
-def _pyplot() -> Any:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError as error:
-        raise MissingExtraError(
-            "plotting needs matplotlib: install the `experiments` extra, pip install 'sb3-wildfire[experiments]'"
-        ) from error
-    return plt
 
 
 def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfer: Any = None) -> Path:
@@ -73,7 +52,7 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     results = load_results("drones", results_dir)
     if not results:
         raise FileNotFoundError(f"no finished drones job under {str(Path(results_dir) / 'drones')!r}")
-    plt = _pyplot()
+    plt = pyplot()
     figure, axes = plt.subplots(figsize=(7.5, 4.5) if transfer is not None else (6.5, 4))
     seeds_per_point = []
     lines: list[tuple[str, dict[str, Any], dict[str, Any], float]] = [
@@ -114,13 +93,11 @@ def plot_drones(results_dir: str | os.PathLike, path: str | os.PathLike, transfe
     axes.legend(fontsize=8 if transfer is not None else None)
     axes.grid(alpha=0.3)
     figure.tight_layout()
-    return _save(figure, Path(path))
+    return save_figure(figure, path)
 
 
 def _draw_transfer_lines(axes: Any, transfer: Any, grid_size: int, with_coordinated: bool = True) -> None:
     """Draw each model of the ``transfer`` results (and the coordinated heuristic) at ``grid_size`` against the team size."""
-    from sb3_wildfire.experiments.transfer import load_transfer
-
     transfer = load_transfer(transfer)
     cells = [cell for cell in transfer["cells"] if cell["grid_size"] == grid_size and cell["n_drones"] in DRONES_AXIS]
     if not cells:
@@ -146,13 +123,11 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
     (:func:`~sb3_wildfire.experiments.marl.marl_summary`) and the ``algorithms`` sweep's tuned MADQN; the full-map
     oracle and the coordinated heuristic are lines. Written as PNG, atomically. Needs matplotlib.
     """
-    from sb3_wildfire.experiments.marl import marl_summary
-
     rows = marl_summary(results_dir)
     if all(row["reference"] for row in rows):
         raise FileNotFoundError(f"no finished marl job under {str(Path(results_dir) / 'marl')!r}")
     weathers = list(dict.fromkeys(row["scenario"] for row in rows))
-    plt = _pyplot()
+    plt = pyplot()
     figure, panels = plt.subplots(1, len(weathers), figsize=(5 * len(weathers), 4), sharey=True, squeeze=False)
     for axes, weather in zip(panels[0], weathers, strict=True):
         here = [row for row in rows if row["scenario"] == weather]
@@ -172,7 +147,7 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
     panels[0][0].set_ylim(max(0.0, low - 0.05), 1.0)
     figure.suptitle("BenchMARL's algorithms against the shared MADQN, grid 32 with 5 drones")
     figure.tight_layout()
-    return _save(figure, Path(path))
+    return save_figure(figure, path)
 
 
 def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, points: int = 60, x: str = "fires_trained") -> Path:
@@ -185,16 +160,11 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
     so ``x="timesteps"`` draws the same curves against timesteps. Written as PNG, atomically. Needs
     matplotlib (the ``experiments`` extra).
     """
-    from sb3_wildfire.common.validation import check_choice
-
     check_choice("x", x, ("fires_trained", "timesteps"))
-    from sb3_wildfire.algos import PRESETS
-    from sb3_wildfire.experiments.sweeps import GUIDANCE_TARGET, GUIDANCE_VARIANTS
-
     results = [r for r in load_results("guidance", results_dir) if r.get("evaluations")]
     if not results:
         raise FileNotFoundError(f"no finished guidance job under {str(Path(results_dir) / 'guidance')!r}")
-    plt = _pyplot()
+    plt = pyplot()
     figure, panels = plt.subplots(1, len(PRESETS), figsize=(11, 4), sharey=True)
     for axes, preset in zip(panels, PRESETS, strict=True):
         for variant in GUIDANCE_VARIANTS:
@@ -210,7 +180,7 @@ def plot_guidance(results_dir: str | os.PathLike, path: str | os.PathLike, point
     against = "fires trained" if x == "fires_trained" else "timesteps"
     figure.suptitle(f"Heuristic guidance: evaluation score against {against}, mean and 95% band over seeds")
     figure.tight_layout()
-    return _save(figure, Path(path))
+    return save_figure(figure, path)
 
 
 def _draw_band(axes: Any, runs: list[list[dict[str, Any]]], x: str, label: str, points: int) -> None:
@@ -250,9 +220,6 @@ def plot_algorithms(results_dir: str | os.PathLike, path: str | os.PathLike, x: 
     them against each job's learning CPU seconds (one torch thread, the evaluations' seconds taken out).
     Written as PNG, atomically. Needs matplotlib (the ``experiments`` extra).
     """
-    from sb3_wildfire.common.validation import check_choice
-    from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO, GUIDANCE_TARGET, compared_algos
-
     check_choice("x", x, ALGORITHMS_AXES)
     key, label = ALGORITHMS_AXES[x]
     results = [r for r in load_results("algorithms", results_dir) if r.get("evaluations")]
@@ -262,7 +229,7 @@ def plot_algorithms(results_dir: str | os.PathLike, path: str | os.PathLike, x: 
     panels_of = [("calm air", calm)] + (
         [(COMPARISON_SCENARIO, [r for r in results if r not in calm])] if len(calm) < len(results) else []
     )
-    plt = _pyplot()
+    plt = pyplot()
     figure, panels = plt.subplots(1, len(panels_of), figsize=(6.5 * len(panels_of), 4.5), sharey=True, squeeze=False)
     for axes, (title, rows) in zip(panels[0], panels_of, strict=True):
         for algo in compared_algos():
@@ -276,16 +243,7 @@ def plot_algorithms(results_dir: str | os.PathLike, path: str | os.PathLike, x: 
     panels[0][0].set_ylabel("evaluation score (200 fires)")
     figure.suptitle(f"Every algorithm with its tuned preset: evaluation score against {ALGORITHMS_AXES[x][1].split(' (')[0]}")
     figure.tight_layout()
-    return _save(figure, Path(path))
-
-
-def _save(figure: Any, path: Path) -> Path:
-    """Write ``figure`` as an image to ``path`` (format from its suffix), atomically, and close it."""
-    plt = _pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    atomic_write(path, lambda tmp: figure.savefig(tmp, dpi=120))
-    plt.close(figure)
-    return path
+    return save_figure(figure, path)
 
 
 def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
@@ -297,218 +255,6 @@ def _matches(job: dict[str, Any], n_drones: int, match: dict[str, Any]) -> bool:
     return bool(env.get("help_feature", True) == match["help_feature"])
 
 
-def plot_curves(run_dir: str | os.PathLike, output: str | os.PathLike) -> list[Path]:
-    """Draw Fig. 3 from a training run's event files.
-
-    Total reward (team return) and each reward component (every ``wildfire/reward_<name>`` tag of the run, the
-    built-in ones first) with moving averages over 100 and 500 fires,
-    and score x 10, over the first 1,000 and the first 10,000 fires (``curves_1000.png``,
-    ``curves_10000.png``; a shorter run draws all of its fires and says how many). Return the files written.
-
-    A figure needs at least as many fires as its moving average (100 for ``curves_1000.png``, 500 for
-    ``curves_10000.png``): with fewer it would have no line, so it is not written, with a ``UserWarning``
-    saying how many fires the run has (a run of fewer than 100 fires writes nothing).
-    Needs matplotlib (the ``experiments`` extra).
-    """
-    plt = _pyplot()
-    values = fire_series(run_dir)
-    output = Path(output)
-    output.mkdir(parents=True, exist_ok=True)
-    from sb3_wildfire.callbacks.metrics import METRIC_TAGS
-
-    prefix = "wildfire/reward_"
-    builtin = [tag for tag in METRIC_TAGS if tag.startswith(prefix)]
-    component_tags = builtin + sorted(tag for tag in values if tag.startswith(prefix) and tag not in builtin)
-    curves = [
-        ("wildfire/team_return", "total reward", 1.0),
-        *((tag, tag.removeprefix(prefix), 1.0) for tag in component_tags),
-        ("wildfire/score", "score x 10", 10.0),
-    ]
-    written = []
-    n_fires = len(values["wildfire/score"])
-    for limit, window, name in ((1000, 100, "curves_1000.png"), (10_000, 500, "curves_10000.png")):
-        if n_fires < window:
-            warnings.warn(
-                f"{name} not written: its moving average takes {window} fires and {str(run_dir)!r} has {n_fires}",
-                UserWarning,
-                stacklevel=2,
-            )
-            continue
-        figure, axes = plt.subplots(figsize=(8, 4.5))
-        for tag, label, factor in curves:
-            data = values.get(tag)
-            if data is None:
-                continue
-            data = data[:limit] * factor
-            if len(data) >= window:
-                smooth = np.convolve(data, np.ones(window) / window, mode="valid")
-                axes.plot(np.arange(window, len(data) + 1), smooth, label=label)
-        n = min(len(values["wildfire/score"]), limit)
-        axes.set_xlabel("fire (episode)")
-        axes.set_title(f"Reward and score, moving average of {window} fires ({n} fires)")
-        axes.legend()
-        axes.grid(alpha=0.3)
-        figure.tight_layout()
-        written.append(_save(figure, output / name))
-    return written
-
-
-def fire_series(run_dir: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Return each ``wildfire/*`` tag of a run's event files as one value per fire, in fire order.
-
-    Each point's fire is the ``wildfire/fires`` point written with it (points are stepped by the
-    timestep); event files of version 0.2 and earlier, whose per-fire points were stepped by the fire,
-    are read too. Where a resumed run logged a fire twice, the later point is kept.
-    """
-    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
-
-    events = sorted(Path(run_dir).rglob("events.out.tfevents.*"))
-    if not events:
-        raise FileNotFoundError(f"no TensorBoard event file under {str(run_dir)!r}")
-    series: dict[str, list[tuple[int, float]]] = {}
-    for file in events:
-        accumulator = EventAccumulator(str(file), size_guidance={"scalars": 0})
-        accumulator.Reload()
-        tags = [tag for tag in accumulator.Tags()["scalars"] if tag.startswith("wildfire/")]
-        # 0.2 and earlier: the per-fire points stepped by fire, wildfire/fires from SB3's logger (one per dump)
-        fires = [int(e.value) for e in accumulator.Scalars("wildfire/fires")] if "wildfire/fires" in tags else []
-        if "wildfire/score" in tags and len(fires) != len(accumulator.Scalars("wildfire/score")):
-            fires = []
-        for tag in tags:
-            points = accumulator.Scalars(tag)
-            if fires and len(points) != len(fires):
-                continue  # not one point per fire
-            numbers = fires if fires else [e.step for e in points]
-            series.setdefault(tag, []).extend(zip(numbers, (e.value for e in points), strict=True))
-    if "wildfire/score" not in series:
-        raise ValueError(f"{str(run_dir)!r} has no wildfire/* points: train with WildfireMetricsCallback")
-    return {tag: np.array([value for _, value in sorted(dict(points).items())]) for tag, points in series.items()}
-
-
-def run_folders(paths: str | os.PathLike | list[str | os.PathLike] | tuple[str | os.PathLike, ...]) -> list[Path]:
-    """Return the run folders (those with a ``config.json``) ``paths`` name, each a run or a folder holding runs.
-
-    A folder holding runs gives those directly in it, sorted by name, or, where none is, those one level
-    further down (a sweep's ``runs/<job>/<ALGO_N>``). A path that is neither raises ``FileNotFoundError``
-    naming it.
-    """
-    from sb3_wildfire.runs import CONFIG
-
-    folders: list[Path] = []
-    for path in map(Path, [paths] if isinstance(paths, (str, os.PathLike)) else paths):
-        if (path / CONFIG).is_file():
-            folders.append(path)
-            continue
-        runs = sorted(child for child in path.iterdir() if (child / CONFIG).is_file()) if path.is_dir() else []
-        if not runs and path.is_dir():
-            below = (run for child in path.iterdir() if child.is_dir() for run in child.iterdir())
-            runs = sorted(run for run in below if (run / CONFIG).is_file())
-        if not runs:
-            raise FileNotFoundError(f"{str(path)!r} is not a run folder (no {CONFIG}), nor a folder holding run folders")
-        folders.extend(runs)
-    if not folders:
-        raise ValueError("`run_dirs` is empty: give at least one run folder")
-    return list(dict.fromkeys(folders))
-
-
-def _evaluation_curve(run_dir: Path, key: str) -> tuple[np.ndarray, np.ndarray]:
-    """Return the x values (``key`` of ``evaluations.npz``) and the mean evaluation scores of a run."""
-    from sb3_wildfire.runs import elapsed_seconds, load_evaluations
-
-    path = run_dir / "eval" / "evaluations.npz"
-    if not path.is_file():
-        raise FileNotFoundError(f"run {str(run_dir)!r} has no evaluations ({str(path)!r}): train it with eval_freq > 0")
-    try:
-        history = load_evaluations(path)
-        if not history:
-            raise ValueError("it holds no evaluation")
-        if key == "train_seconds":  # the evaluations' own seconds taken out, where recorded
-            evaluating = np.cumsum([float(record.get("eval_seconds", 0.0)) for record in history])
-            x = list(np.asarray(elapsed_seconds(history)) - evaluating)
-        else:
-            x = [float(record[key]) for record in history]
-    except (ValueError, KeyError, OSError) as error:
-        raise ValueError(f"run {str(run_dir)!r}: cannot read {str(path)!r} ({error})") from error
-    order = np.argsort(x, kind="stable")
-    return np.asarray(x)[order], np.array([record["score_mean"] for record in history])[order]
-
-
-def compare_curves(
-    run_dirs: str | os.PathLike | list[str | os.PathLike] | tuple[str | os.PathLike, ...], x: str = "fires", points: int = 60
-) -> dict[str, dict[str, Any]]:
-    """Return what :func:`plot_compare` draws: for each algorithm, in the order of its first run, its curve.
-
-    Each curve is a dict: ``x`` (the common grid), ``mean`` (the mean score over the algorithm's runs at
-    each grid point), ``ci95`` (the half-width of the 95% band, Student t; ``None`` with one run) and
-    ``runs`` (its run folders).
-    """
-    from sb3_wildfire.common.validation import check_choice, check_int
-    from sb3_wildfire.runs import read_run_config
-
-    check_choice("x", x, COMPARE_AXES)
-    check_int("points", points, 2)
-    key = COMPARE_AXES[x][0]
-    runs: dict[str, list[tuple[Path, np.ndarray, np.ndarray]]] = {}
-    settings: dict[str, set[str]] = {}  # the preset and env of each algorithm's runs
-    for run_dir in run_folders(run_dirs):
-        config = read_run_config(run_dir)
-        runs.setdefault(config.algo, []).append((run_dir, *_evaluation_curve(run_dir, key)))
-        settings.setdefault(config.algo, set()).add(json.dumps([config.preset, config.env_kwargs], sort_keys=True))
-    mixed = sorted(algo for algo, seen in settings.items() if len(seen) > 1)
-    if mixed:
-        raise ValueError(
-            f"the runs of {mixed} differ in preset or environment: a band averages seeds of one setting; plot each "
-            "setting's runs apart"
-        )
-    curves = {}
-    for algo, group in runs.items():
-        low, top = max(xs[0] for _, xs, _ in group), min(xs[-1] for _, xs, _ in group)
-        grid = np.linspace(low, top, points) if top > low else np.array([top])
-        values = np.array([np.interp(grid, xs, scores) for _, xs, scores in group])
-        half = np.array([mean_ci(column)[1] for column in values.T]) if len(group) > 1 else None
-        curves[algo] = {"x": grid, "mean": values.mean(axis=0), "ci95": half, "runs": [run_dir for run_dir, _, _ in group]}
-    return curves
-
-
-def plot_compare(
-    run_dirs: str | os.PathLike | list[str | os.PathLike] | tuple[str | os.PathLike, ...],
-    path: str | os.PathLike,
-    x: str = "fires",
-    points: int = 60,
-) -> Path:
-    """Draw the evaluation score of several runs, one line per algorithm, and write it as PNG to ``path``.
-
-    ``run_dirs`` are run folders or folders holding them (:func:`run_folders`); each run's algorithm comes from
-    its ``config.json``. A line is the mean over an algorithm's runs (its seeds) of their evaluation scores
-    (``eval/evaluations.npz``), interpolated linearly on a common grid of ``points`` values of ``x``, from the
-    latest first evaluation of its runs to the earliest last one, with a 95% band over them (Student t, as
-    :func:`~sb3_wildfire.evaluation.mean_ci`) when it has two or more; the legend says
-    ``"ALGO (n seeds)"`` (:func:`compare_curves` returns the numbers). ``x`` is ``"fires"`` (training
-    fires), ``"timesteps"`` or ``"seconds"`` (the wall-clock seconds of training, over a run's resumes:
-    :func:`~sb3_wildfire.runs.elapsed_seconds`, less the evaluations' own seconds where the file records
-    them). A folder that is not a run, or a run without evaluations,
-    raises an error naming it. Written atomically. Needs matplotlib (the ``experiments`` extra).
-    """
-    curves = compare_curves(run_dirs, x, points)
-    label = COMPARE_AXES[x][1]
-    plt = _pyplot()
-    figure, axes = plt.subplots(figsize=(8, 4.5))
-    for algo, curve in curves.items():
-        n = len(curve["runs"])
-        style = {"marker": "o"} if len(curve["x"]) == 1 else {}
-        line = axes.plot(curve["x"], curve["mean"], label=f"{algo} ({n} seed{'s' * (n > 1)})", **style)[0]
-        if curve["ci95"] is not None:
-            low, high = curve["mean"] - curve["ci95"], curve["mean"] + curve["ci95"]
-            axes.fill_between(curve["x"], low, high, color=line.get_color(), alpha=0.2)
-    axes.set_xlabel(label)
-    axes.set_ylabel("evaluation score (mean over its fires)")
-    axes.set_title(f"Evaluation score against {label}: mean and 95% band over seeds")
-    axes.legend()
-    axes.grid(alpha=0.3)
-    figure.tight_layout()
-    return _save(figure, Path(path))
-
-
 def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = None) -> Path:
     """Draw the transfer matrix: a model's score minus the full-map oracle's at each grid and team size; write a PNG.
 
@@ -517,8 +263,6 @@ def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = Non
     first). Cells where the model beats the oracle are blue, where it trails red; each cell is written with
     its difference, and the grid and team the shipped models were trained on (32, 5) are outlined.
     """
-    from sb3_wildfire.experiments.transfer import BASELINES, load_transfer, score_matrix
-
     results = load_transfer(results)
     models = [label for label in results.get("models", {}) if label not in BASELINES]
     if not models:
@@ -529,7 +273,7 @@ def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = Non
     grids = sorted({cell["grid_size"] for cell in results["cells"]})
     teams = sorted({cell["n_drones"] for cell in results["cells"]})
     difference = score_matrix(results, model, "full-map oracle")
-    plt = _pyplot()
+    plt = pyplot()
     figure, axes = plt.subplots(figsize=(7, 5.5))
     bound = max(float(np.nanmax(np.abs(difference))) if np.isfinite(difference).any() else 0.0, 0.01)
     image = axes.imshow(difference, cmap="RdBu", vmin=-bound, vmax=bound, origin="lower", aspect="auto")
@@ -547,4 +291,4 @@ def plot_transfer(results: Any, path: str | os.PathLike, model: str | None = Non
     figure.colorbar(image, ax=axes, label="score minus the full-map oracle's")
     axes.set_title(f"{model} on every forest and team ({results['episodes']} fires per cell)")
     figure.tight_layout()
-    return _save(figure, Path(path))
+    return save_figure(figure, path)
