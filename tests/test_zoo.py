@@ -130,9 +130,7 @@ def test_configs_parse_and_their_paths_import():
 
 #: The registry's name of each config of ``zoo_configs/`` that holds its algorithm's tuned preset (guided DQN's
 #: adds guidance to the preset, which is checked above; MAPPO trains on its own env, which rl-zoo3 does not build).
-PRESET_CONFIGS = {
-    zoo_name(algo): algo for algo, entry in ALGORITHMS.items() if not is_guided(algo) and entry.plain_env
-}
+PRESET_CONFIGS = {zoo_name(algo): algo for algo, entry in ALGORITHMS.items() if not is_guided(algo) and entry.plain_env}
 
 
 def _zoo_kwargs(config, tmp_path):

@@ -343,11 +343,12 @@ def recorded_env_kwargs(model: Any) -> dict[str, Any] | None:
 def with_model_observation(model: Any, env_kwargs: Mapping[str, Any] | None) -> dict[str, Any]:
     """Return ``env_kwargs`` (a new dict) observing what ``model`` observes, unless they name an observation.
 
-    The model's record (:func:`recorded_env_kwargs`) says which; a model without one keeps the env's default.
+    The model's record (:func:`recorded_env_kwargs`) says which; a model without one, or of the default
+    observation (the paper's features), keeps the env's default and ``env_kwargs`` as they are.
     """
     env_kwargs = dict(env_kwargs or {})
     recorded = recorded_env_kwargs(model)
-    if "observation" not in env_kwargs and recorded is not None:
+    if "observation" not in env_kwargs and recorded is not None and recorded["observation"] != "features":
         env_kwargs["observation"] = recorded["observation"]
     return env_kwargs
 

@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 from sb3_wildfire.common.validation import check_choice, check_registry_name
+from sb3_wildfire.envs.config import WildfireConfig
 
 __all__ = ["HARDEST_SCENARIO", "SCENARIOS", "register_scenario", "scenario_kwargs"]
 
@@ -62,7 +63,6 @@ def register_scenario(name: str, env_kwargs: Mapping[str, Any], *, overwrite: bo
     :param env_kwargs: the model keywords it sets (those it leaves out keep their defaults)
     :param overwrite: replace a scenario of the same name (the built-in ones included) instead of refusing
     """
-    from sb3_wildfire.envs.config import WildfireConfig
 
     check_registry_name(name)
     if name in SCENARIOS and not overwrite:

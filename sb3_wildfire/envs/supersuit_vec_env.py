@@ -41,6 +41,7 @@ from pettingzoo import ParallelEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from sb3_wildfire.common.validation import check_int, check_seed
+from sb3_wildfire.envs.pettingzoo_env import parallel_env
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
 
 __all__ = ["SuperSuitVecEnv"]
@@ -90,8 +91,6 @@ class SuperSuitVecEnv(DroneSlotsVecEnv):
 
     def __init__(self, n_envs: int = 1, wrappers: Sequence[Wrapper] = (), seed: int | None = None, **env_kwargs: Any) -> None:
         import supersuit as ss
-
-        from sb3_wildfire.envs.pettingzoo_env import parallel_env
 
         self.n_forests = check_int("n_envs", n_envs, 1)
         seed = check_seed("seed", seed)

@@ -18,6 +18,7 @@ from sb3_wildfire.common.validation import check_int, check_seed
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.mixing import MIXED_KEYS, is_mixed
 from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS
+from sb3_wildfire.envs.scenarios import scenario_kwargs
 
 if TYPE_CHECKING:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
@@ -295,7 +296,6 @@ def evaluate(
     """
     from tqdm.auto import tqdm
 
-    from sb3_wildfire.envs.scenarios import scenario_kwargs
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
     env_kwargs = scenario_kwargs(scenario, env_kwargs)

@@ -15,7 +15,9 @@ from sb3_wildfire.common.files import (
     checked_npz,
     open_regular,
 )
+from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
 from sb3_wildfire.common.validation import check_int
+from sb3_wildfire.envs.spaces import drone_action_space
 from sb3_wildfire.runs.config import RunFileError
 
 if TYPE_CHECKING:
@@ -60,8 +62,6 @@ def check_buffer_content(meta: Any, arrays: dict[str, np.ndarray], n_actions: in
     actions must be whole numbers in ``[0, n_actions)`` (the env's, by default); observations, rewards
     and flags finite, flags 0 or 1.
     """
-    from sb3_wildfire.envs.spaces import drone_action_space
-
     if not isinstance(meta, dict):
         raise ValueError("its meta is not a JSON object")
     for name, low in (("pos", 0), ("buffer_size", 1), ("n_envs", 1)):
@@ -182,8 +182,6 @@ def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
     import pickle
 
     from stable_baselines3.common.buffers import ReplayBuffer
-
-    from sb3_wildfire.common.safe_pickle import UnsafePickleError, safe_loads
 
     path = Path(path)
     buffer = model.replay_buffer
