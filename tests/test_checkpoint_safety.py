@@ -302,10 +302,10 @@ def test_a_model_with_nan_weights_is_refused_naming_the_parameter(run, tmp_path,
 
 def test_init_model_is_checked_as_a_zip_before_it_is_hashed(tmp_path, monkeypatch):
     """--init-model hashed the whole file in memory before checking it is a zip."""
-    import sb3_wildfire.runs.train as train_module
+    import sb3_wildfire.runs.init_model as init_model_module
 
     not_a_model = tmp_path / "big.zip"
     not_a_model.write_bytes(b"\0" * (1 << 16))
-    monkeypatch.setattr(train_module.hashlib, "sha256", lambda *args: pytest.fail("hashed before it was checked"))
+    monkeypatch.setattr(init_model_module.hashlib, "sha256", lambda *args: pytest.fail("hashed before it was checked"))
     with pytest.raises(ModelFileError, match=r"`init_model`: .*big.zip' is not a Stable-Baselines3 model"):
         tiny_run(tmp_path / "out", init_model=not_a_model)

@@ -370,7 +370,8 @@ def test_thread_counts_beyond_the_bound_are_usage_errors(tmp_path):
         (["bench", "train", "--target", "-inf"], "argument --target: must be a finite float in [0.0, 1.0], got -inf"),
         (["experiment", "drones", "--seeds", "1" + "0" * 23, "--summary-only"], "argument --seeds: must be in [1, 1000]"),
         (["train", "--timesteps", "-1e3"], "argument --timesteps: must be an integer, got '-1e3'"),
-        (["train", "--stop-score", "-inf", "--timesteps", "1"], "`stop_score` must be a finite float, got -inf"),
+        # a value, not a flag (no "expected one argument"), checked as the setting is
+        (["train", "--stop-score", "-inf", "--timesteps", "1"], "argument --stop-score: must be a finite float, got -inf"),
     ],
 )
 def test_small_bad_inputs_are_one_line_usage_errors(args, message, tmp_path):
@@ -383,8 +384,8 @@ def test_small_bad_inputs_are_one_line_usage_errors(args, message, tmp_path):
 def test_negative_numbers_in_exponent_form_and_minus_infinity_are_values(tmp_path):
     from sb3_wildfire.cli import _parser
 
-    args = _parser().parse_args(["train", "--stop-score", "-inf", "--wind-direction", "-1e2", "--guide-decay", "0"])
-    assert args.stop_score == float("-inf") and args.wind_direction == -100.0
+    args = _parser().parse_args(["train", "--stop-score", "-1e2", "--wind-direction", "-1e2", "--guide-decay", "0"])
+    assert args.stop_score == -100.0 and args.wind_direction == -100.0
     args = _parser().parse_args(["train", "--stop-score", "-1.5E-3"])
     assert args.stop_score == -1.5e-3
 

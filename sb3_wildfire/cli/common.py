@@ -1,7 +1,8 @@
 """What every command shares.
 
 Argument types, the environment flags (one per field of the config, its help from the config's docstring), the
-device flag, the progress-bar switch and the one-line error.
+run flags (one per setting of :class:`~sb3_wildfire.runs.RunConfig`, its help from the class docstring), the device
+flag, the progress-bar switch and the one-line error.
 """
 
 from __future__ import annotations
@@ -18,15 +19,18 @@ from pathlib import Path
 from typing import Any
 
 from sb3_wildfire.common.validation import check_device, check_float, check_int, check_seed, check_threads
-from sb3_wildfire.envs import scenarios
+from sb3_wildfire.envs import pettingzoo_env, scenarios
 from sb3_wildfire.envs.config import IGNITIONS, WildfireConfig
 from sb3_wildfire.envs.mixing import MIXED_KEYS, env_configs
+from sb3_wildfire.envs.render import check_fps
 from sb3_wildfire.envs.scenarios import scenario_kwargs
+from sb3_wildfire.runs.config import RunConfig, setting_help, settings_fields
 
 __all__ = [
     "ENV_FIELDS",
     "add_device_argument",
     "add_env_arguments",
+    "add_run_arguments",
     "add_scenario_argument",
     "checked_argument",
     "default_of",
@@ -43,7 +47,10 @@ __all__ = [
     "on_terminal",
     "parse_env_kwargs",
     "positive_float",
+    "run_settings",
     "seed_value",
+    "setting_argument",
+    "setting_value",
     "threads_value",
     "unit_float",
 ]
@@ -128,8 +135,6 @@ def seed_value(text: str) -> int:
 @functools.cache
 def env_keyword_help() -> dict[str, str]:
     """Return what each env keyword is, from the env docstring's Arguments paragraphs (`name`: text): written once."""
-    from sb3_wildfire.envs import pettingzoo_env
-
     doc = inspect.getdoc(pettingzoo_env) or ""
     paragraphs = re.finditer(r"^`(\w+)`: (.+?)(?=\n\n|\Z)", doc, re.S | re.M)
     return {match.group(1): " ".join(match.group(2).split()).replace("%", "%%") for match in paragraphs}
@@ -210,6 +215,82 @@ def parse_env_kwargs(parser: argparse.ArgumentParser, args: argparse.Namespace) 
     return kwargs
 
 
+def setting_value(name: str, kind: str) -> Callable[[str], Any]:
+    """Return the argparse type of the setting ``name`` of type ``kind``: parsed, then :meth:`RunConfig.check_setting`."""
+    convert: Callable[[str], Any] = str
+    if kind == "int":
+        convert = int_value
+    elif kind.startswith("float"):
+        convert = float_value
+    elif kind.startswith("dict"):
+        convert = hyperparams_value
+
+    def parse(text: str) -> Any:
+        value = convert(text)
+        try:
+            return RunConfig.check_setting(name, value)
+        except (TypeError, ValueError) as error:
+            raise argparse.ArgumentTypeError(str(error).removeprefix(f"`{name}` ")) from None
+
+    parse.__name__ = name
+    return parse
+
+
+def setting_argument(name: str) -> tuple[str, dict[str, Any]]:
+    """Return the flag of the setting ``name`` of :class:`RunConfig` and its ``add_argument`` keywords (help without default).
+
+    The help is the field's (:func:`~sb3_wildfire.runs.config.setting_help`); a field with ``choices`` offers them,
+    a ``bool`` is ``--name/--no-name``, any other is parsed by its type and checked by :meth:`RunConfig.check_setting`.
+    """
+    field = settings_fields()[name]
+    metadata = field.metadata
+    kwargs: dict[str, Any] = {"help": _plain(setting_help()[name]).replace("%", "%%")}
+    if "choices" in metadata:
+        kwargs["choices"] = metadata["choices"]()
+    elif field.type in ("bool", bool):
+        kwargs["action"] = argparse.BooleanOptionalAction
+    else:  # the annotation, a string under `from __future__ import annotations`
+        kwargs["type"] = setting_value(name, field.type if isinstance(field.type, str) else field.type.__name__)
+    flag = metadata.get("flag", "--" + name.replace("_", "-"))
+    if "metavar" in metadata or "type" in kwargs:
+        kwargs["metavar"] = metadata.get("metavar", flag.removeprefix("--").replace("-", "_").upper())
+    return flag, kwargs
+
+
+def add_run_arguments(parser: Any) -> None:
+    """Add one flag per setting of :class:`RunConfig` (but those whose field has ``cli=False``), with the field's default.
+
+    An unset flag is ``None`` (:func:`run_settings` leaves it out, so the setting keeps its default). A flag that can go
+    with ``--resume`` (the field's ``resumable``) says so.
+    """
+    for name, field in settings_fields().items():
+        if not field.metadata.get("cli", True):
+            continue
+        flag, kwargs = setting_argument(name)
+        default = None if field.default is dataclasses.MISSING else field.default
+        resumed = "; with --resume: the run's own" if field.metadata.get("resumable") else ""
+        kwargs["help"] += f" (default: {default}{resumed})"
+        parser.add_argument(flag, dest=name, default=None, **kwargs)
+
+
+def run_settings(args: argparse.Namespace, resumable: bool | None = None) -> dict[str, Any]:
+    """Return the run flags given (not ``None``) of :func:`add_run_arguments`, by setting name.
+
+    With ``resumable`` ``True`` (``False``), only those that can (cannot) go with ``--resume``.
+    """
+    return {
+        name: getattr(args, name)
+        for name, field in settings_fields().items()
+        if getattr(args, name, None) is not None and (resumable is None or bool(field.metadata.get("resumable")) == resumable)
+    }
+
+
+def _plain(text: str) -> str:
+    """Return docstring text as the command line shows it: ``code`` as 'code', a cross-reference as its name."""
+    text = re.sub(r":\w+:`~?(?:\w+\.)*(\w+)`", r"\1", text)
+    return text.replace("``", "'")
+
+
 def direction_value(text: str) -> float | None:
     """Parse a wind direction: degrees, or ``random`` (``None``: drawn per fire)."""
     return None if text.lower() in ("random", "none") else float_value(text)
@@ -249,8 +330,6 @@ def device_value(text: str) -> str:
 
 def fps_value(text: str) -> float:
     """Parse a frame rate :func:`~sb3_wildfire.envs.render.save_video` can write (checked before the fire)."""
-    from sb3_wildfire.envs.render import check_fps
-
     return float(checked_argument(lambda: check_fps(float_value(text))))
 
 

@@ -9,12 +9,17 @@ written through :func:`sb3_wildfire.common.files.atomic_write`, so a file that e
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
+import inspect
 import json
 import os
+import re
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
+from sb3_wildfire.algos import ALGORITHMS, PRESETS, algo_names, is_guided
 from sb3_wildfire.common.files import (
     is_temporary,
     open_regular,
@@ -22,10 +27,9 @@ from sb3_wildfire.common.files import (
     set_aside,
     write_json,
 )
-from sb3_wildfire.common.validation import check_int
-
-if TYPE_CHECKING:
-    pass
+from sb3_wildfire.common.validation import check_choice, check_float, check_int, check_seed
+from sb3_wildfire.envs.mixing import env_configs, split_counts
+from sb3_wildfire.guidance.config import GUIDE_HELP, GUIDE_KWARGS, check_guidance, guide_names
 
 __all__ = [
     "CONFIG",
@@ -44,6 +48,8 @@ __all__ = [
     "remove_run_temporaries",
     "run_config_for",
     "set_aside",
+    "setting_help",
+    "settings_fields",
     "write_run_config",
 ]
 
@@ -139,47 +145,157 @@ def _load_json(path: Path) -> Any:
         raise RunFileError(f"{str(path)!r} is damaged: {error}") from None
 
 
+def _at_least(low: int) -> Callable[[str, Any], Any]:
+    return lambda name, value: check_int(name, value, low)
+
+
+def _algo(name: str, value: Any) -> Any:
+    return check_choice(name, value, ALGORITHMS)  # the guided ones too: a guided run's file names its algorithm
+
+
+def _seed(name: str, value: Any) -> Any:
+    return check_seed(name, value, optional=False)
+
+
+def _score(name: str, value: Any) -> Any:
+    return None if value is None else check_float(name, value)
+
+
+def _guide_check(name: str, value: Any) -> Any:
+    """Check a guidance keyword on its own (:func:`~sb3_wildfire.guidance.config.check_guidance`, the others allowing it).
+
+    How the guidance keywords go together is :meth:`RunConfig.check`'s to check.
+    """
+    allowing = {} if name == "guide" else {"guide": guide_names()[-1], "demo_fires": 1}
+    return check_guidance(**{**allowing, name: value})[name]
+
+
+def _guidance(name: str, **metadata: Any) -> dict[str, Any]:
+    """Return the ``metadata`` of a guidance keyword's field: its check and help from :mod:`sb3_wildfire.guidance`.
+
+    Not a key of ``config.json``: the guided algorithm's ``hyperparams`` hold it.
+    """
+    return {"check": _guide_check, "file": False, "help": GUIDE_HELP[name], **metadata}
+
+
 @dataclasses.dataclass
 class RunConfig:
-    """A run's settings, as ``config.json`` holds them: what :func:`~sb3_wildfire.runs.train.resume` rebuilds the run from.
+    """A run's settings: what :func:`~sb3_wildfire.runs.train.train` takes and ``config.json`` holds.
 
-    :param algo: the algorithm (:data:`~sb3_wildfire.algos.ALGORITHMS`)
-    :param n_envs: forests of the training env
-    :param total_timesteps: the timesteps the run trains to
-    :param seed: the run's seed
+    Each field is a keyword of ``train()`` and a flag of ``sb3-wildfire train``, with its default, its check and its
+    help written here once; :func:`~sb3_wildfire.runs.train.resume` rebuilds the run from the file.
+
+    :param algo: the algorithm, one of the registry's (a ``guide`` trains the guided one: ``guided-dqn`` for ``dqn``)
+    :param n_envs: forests stepped together
+    :param total_timesteps: total timesteps, one per drone per step
+    :param seed: seed of the model and the training fires
     :param env_kwargs: the environment keywords; lists of ``grid_size`` and ``n_drones`` for a mix of configs
-        (:func:`~sb3_wildfire.envs.mixed.split_env_kwargs`), kept as given
-    :param hyperparams: the algorithm's keyword arguments, as JSON (:func:`json_ready`; classes as ``{"class": ...}``)
-    :param preset: the hyperparameter preset the run started from
-    :param checkpoint_freq: timesteps between checkpoints (0: none)
-    :param keep_checkpoints: checkpoints kept
-    :param eval_freq: timesteps between evaluations (0: none)
+        (:func:`~sb3_wildfire.envs.mixing.split_env_kwargs`), kept as given
+    :param hyperparams: keyword arguments updating the preset's (a JSON object or file on the command line);
+        ``config.json`` holds the resolved ones (:func:`json_ready`: classes as ``{"class": ...}``)
+    :param preset: hyperparameters: tuned (ours: each algorithm's own, the best of a random search of the same budget)
+        or paper (the paper's settings for DQN's family; the paper's network on the libraries' defaults for the others)
+    :param checkpoint_freq: timesteps between checkpoints, 0 for none
+    :param keep_checkpoints: how many of the newest checkpoints are kept
+    :param eval_freq: timesteps between evaluations, 0 for none
     :param eval_episodes: fires per evaluation
-    :param stop_score: the evaluation score that ends the run early (``None``: none)
+    :param stop_score: stop once an evaluation reaches this mean score (``None``: never)
     :param resumes: one record per resume (``from_timesteps``, ``total_timesteps``, ``previous_total``)
-    :param init_model: the model file whose policy the run started from (``path``, ``sha256``; ``None``: a new
-        policy), see :func:`~sb3_wildfire.runs.train.train`
+    :param init_model: start from this model's policy (same algorithm and network; fresh buffer, schedules and
+        exploration): a model file's path; ``config.json`` records its ``path`` and ``sha256`` (``None``: a new policy)
+    :param guide: heuristic guidance (:mod:`sb3_wildfire.guidance`; DQN and QR-DQN): the heuristic, or ``"none"``
+    :param guide_fraction: share of the exploratory actions the guide takes
+    :param guide_decay: share of training over which that share falls linearly to 0 (0: constant)
+    :param demo_fires: fires the guide plays into the replay buffer before learning
+    :param protect_demos: keep the demonstrations in the replay buffer for good
+    :param margin_weight: weight of DQfD's large-margin loss on the demonstrations (DQN only)
+    :param pretrain_steps: gradient steps on the demonstrations alone before the first environment step
     :param extra: keys of the file this version does not know, kept as they are when the file is written again
     """
 
-    algo: str
-    n_envs: int
-    total_timesteps: int
-    seed: int
-    env_kwargs: dict[str, Any]
-    hyperparams: dict[str, Any]
-    preset: str = "tuned"
-    checkpoint_freq: int = 0
-    keep_checkpoints: int = KEEP_CHECKPOINTS
-    eval_freq: int = 0
-    eval_episodes: int = 200
-    stop_score: float | None = None
-    resumes: list[dict[str, Any]] = dataclasses.field(default_factory=list)
-    init_model: dict[str, str] | None = None
-    extra: dict[str, Any] = dataclasses.field(default_factory=dict)
+    # metadata: `check` (check(name, value): the value checked on its own, or an error naming it), `choices` (a function
+    # returning the values the command line offers), `flag` (when not --field-name), `cli=False` (no flag),
+    # `resumable=True` (a flag that goes with --resume too), `file=False` (not a key of config.json), `help` (when
+    # not the field's :param: line), `metavar`
+    algo: str = dataclasses.field(default="dqn", metadata={"check": _algo, "choices": algo_names})
+    n_envs: int = dataclasses.field(default=8, metadata={"check": _at_least(1)})
+    total_timesteps: int = dataclasses.field(
+        default=400_000, metadata={"check": _at_least(1), "flag": "--timesteps", "resumable": True}
+    )
+    seed: int = dataclasses.field(default=0, metadata={"check": _seed})
+    # the environment's own flags are WildfireConfig's fields
+    env_kwargs: dict[str, Any] = dataclasses.field(default_factory=dict, metadata={"cli": False})
+    hyperparams: dict[str, Any] = dataclasses.field(default_factory=dict)
+    preset: str = dataclasses.field(default="tuned", metadata={"choices": lambda: PRESETS})
+    checkpoint_freq: int = dataclasses.field(default=100_000, metadata={"check": _at_least(0)})
+    keep_checkpoints: int = dataclasses.field(default=KEEP_CHECKPOINTS, metadata={"check": _at_least(1)})
+    eval_freq: int = dataclasses.field(default=25_000, metadata={"check": _at_least(0)})
+    eval_episodes: int = dataclasses.field(default=200, metadata={"check": _at_least(1)})
+    stop_score: float | None = dataclasses.field(default=None, metadata={"check": _score})
+    resumes: list[dict[str, Any]] = dataclasses.field(default_factory=list, metadata={"cli": False})
+    init_model: str | os.PathLike | dict[str, str] | None = dataclasses.field(default=None, metadata={"metavar": "FILE"})
+    guide: str = dataclasses.field(default=GUIDE_KWARGS["guide"], metadata=_guidance("guide", choices=guide_names))
+    guide_fraction: float = dataclasses.field(default=GUIDE_KWARGS["guide_fraction"], metadata=_guidance("guide_fraction"))
+    guide_decay: float = dataclasses.field(default=GUIDE_KWARGS["guide_decay"], metadata=_guidance("guide_decay"))
+    demo_fires: int = dataclasses.field(default=GUIDE_KWARGS["demo_fires"], metadata=_guidance("demo_fires"))
+    protect_demos: bool = dataclasses.field(default=GUIDE_KWARGS["protect_demos"], metadata=_guidance("protect_demos"))
+    margin_weight: float = dataclasses.field(default=GUIDE_KWARGS["margin_weight"], metadata=_guidance("margin_weight"))
+    pretrain_steps: int = dataclasses.field(default=GUIDE_KWARGS["pretrain_steps"], metadata=_guidance("pretrain_steps"))
+    extra: dict[str, Any] = dataclasses.field(default_factory=dict, metadata={"cli": False})
 
     #: the keys a file must hold (the others have defaults: files of version 0.1 lack some)
     REQUIRED: ClassVar[tuple[str, ...]] = ("algo", "n_envs", "total_timesteps", "seed", "env_kwargs", "hyperparams")
+    #: the value of a key a file lacks or holds as null, where it is not the field's default (files of 0.1)
+    FILE_DEFAULTS: ClassVar[dict[str, Any]] = {"checkpoint_freq": 0, "eval_freq": 0}
+
+    @classmethod
+    def check_setting(cls, name: str, value: Any) -> Any:
+        """Return ``value`` checked as the setting ``name`` on its own (an error names it, the value and what is allowed)."""
+        metadata = {field.name: field for field in dataclasses.fields(cls)}[name].metadata
+        if "check" in metadata:
+            return metadata["check"](name, value)
+        if "choices" in metadata:
+            return check_choice(name, value, metadata["choices"]())
+        return value
+
+    def check(self) -> RunConfig:
+        """Check every setting and how they go together (before any file is written); return ``self``.
+
+        The guidance keywords are normalised as :func:`~sb3_wildfire.guidance.config.check_guidance` returns them.
+        """
+        self.check_setting("algo", self.algo)
+        if not isinstance(self.env_kwargs, dict) or not isinstance(self.hyperparams, dict):
+            raise TypeError("`env_kwargs` and `hyperparams` must be dicts (JSON objects)")
+        configs = env_configs(self.env_kwargs)  # validates the env (a mix: each of its configs)
+        for name in settings_fields(type(self)):
+            self.check_setting(name, getattr(self, name))
+        if len(configs) > 1:
+            self._check_mix(len(configs))
+        init = self.init_model
+        if isinstance(init, dict) and not (
+            set(init) == {"path", "sha256"} and all(isinstance(item, str) for item in init.values())
+        ):
+            raise TypeError(f"`init_model` must be null or a JSON object of strings `path` and `sha256`, got {init!r:.80}")
+        if not isinstance(init, (str, os.PathLike, dict, type(None))):
+            raise TypeError(f"`init_model` must be a model file's path or None, got {init!r} of type {type(init).__name__}")
+        names = [name for name in GUIDE_KWARGS if name != "margin"]
+        margin = self.hyperparams.get("margin", GUIDE_KWARGS["margin"])
+        guidance = check_guidance(**{name: getattr(self, name) for name in names}, margin=margin)
+        for name in names:
+            setattr(self, name, guidance[name])
+        return self
+
+    def _check_mix(self, n_configs: int) -> None:
+        """Refuse a mix of configs that ``algo``, ``n_envs`` or ``eval_episodes`` cannot serve."""
+        if ALGORITHMS[self.algo].env_wrapper is not None or is_guided(self.algo):
+            raise ValueError(
+                f"`algo` {self.algo!r} wraps its env (a global state, heuristic guidance), which needs one config: "
+                "a mix of `grid_size` and `n_drones` lists trains the algorithms without a wrapper "
+                f"({[name for name, entry in ALGORITHMS.items() if entry.env_wrapper is None and not is_guided(name)]})"
+            )
+        split_counts(self.n_envs, n_configs, "n_envs")
+        if self.eval_freq:
+            split_counts(self.eval_episodes, n_configs, "eval_episodes")
 
     @classmethod
     def from_json(cls, value: Any, path: Path) -> RunConfig:
@@ -187,54 +303,64 @@ class RunConfig:
 
         A file edited by hand or damaged is named, with the field and what is allowed, before anything runs.
         """
-        from sb3_wildfire.algos import ALGORITHMS, PRESETS
-        from sb3_wildfire.common.validation import check_choice, check_float, check_seed
-        from sb3_wildfire.envs.mixing import env_configs, split_counts
-
         try:
             if not isinstance(value, dict):
                 raise TypeError(f"it must hold a JSON object, got {type(value).__name__}")
             missing = sorted(set(cls.REQUIRED) - set(value))
             if missing:
                 raise ValueError(f"it has no {missing}")
-            check_choice("algo", value["algo"], ALGORITHMS)
-            check_choice("preset", value.get("preset", "tuned"), PRESETS)
-            check_int("n_envs", value["n_envs"], 1)
-            check_int("total_timesteps", value["total_timesteps"], 1)
-            check_seed("seed", value["seed"], optional=False)
-            for name, low in (("checkpoint_freq", 0), ("eval_freq", 0), ("eval_episodes", 1), ("keep_checkpoints", 1)):
-                if value.get(name) is not None:
-                    check_int(name, value[name], low)
-            if value.get("stop_score") is not None:
-                check_float("stop_score", value["stop_score"])
             if not isinstance(value["env_kwargs"], dict) or not isinstance(value["hyperparams"], dict):
                 raise TypeError("`env_kwargs` and `hyperparams` must be JSON objects")
             if not isinstance(value.get("resumes", []), list):
                 raise TypeError("`resumes` must be a JSON array")
             init = value.get("init_model")
-            if init is not None and not (
-                isinstance(init, dict) and set(init) == {"path", "sha256"} and all(isinstance(v, str) for v in init.values())
-            ):
+            if not isinstance(init, (dict, type(None))):  # a file records a dict (train() takes a path)
                 raise TypeError(f"`init_model` must be null or a JSON object of strings `path` and `sha256`, got {init!r:.80}")
-            configs = env_configs(value["env_kwargs"])  # a mix (lists of grid_size, n_drones) has one config per entry
-            if len(configs) > 1:
-                split_counts(value["n_envs"], len(configs))
+            fields = {field.name for field in dataclasses.fields(cls) if field.metadata.get("file", True)} - {"extra"}
+            known: dict[str, Any] = dict(cls.FILE_DEFAULTS)
+            for key, item in value.items():
+                # a null field keeps its default (files of earlier versions wrote some), but stop_score's default is null
+                if key in fields and (item is not None or key == "stop_score"):
+                    known[key] = item
+            # the guidance keywords are the guided algorithm's: the file keeps them in `hyperparams` only
+            guidance = {name: item for name, item in value["hyperparams"].items() if name in GUIDE_KWARGS and name != "margin"}
+            config = cls(**known, **guidance, extra={key: item for key, item in value.items() if key not in fields})
+            config.check()
             from_json(value["hyperparams"])  # every class it names must be one of the learning libraries
         except (RunFileError, TypeError, ValueError) as error:
             raise RunFileError(f"{str(path)!r} is not a valid run config: {error}") from None
-        fields = {field.name for field in dataclasses.fields(cls)} - {"extra"}
-        # a null field keeps its default (files of earlier versions wrote some), but stop_score's default is null
-        known = {key: item for key, item in value.items() if key in fields and (item is not None or key == "stop_score")}
-        return cls(**known, extra={key: item for key, item in value.items() if key not in fields})
+        return config
 
     def to_json(self) -> dict[str, Any]:
         """Return the config as ``config.json`` holds it (the unknown keys it was read with kept)."""
-        record = {field.name: getattr(self, field.name) for field in dataclasses.fields(self) if field.name != "extra"}
+        record = {
+            field.name: getattr(self, field.name)
+            for field in dataclasses.fields(self)
+            if field.name != "extra" and field.metadata.get("file", True)
+        }
         if not record["resumes"]:
             del record["resumes"]  # a run never resumed has none, as before
         if record["init_model"] is None:
             del record["init_model"]  # nor a run started from a new policy
         return {**self.extra, **record}
+
+
+def settings_fields(config_class: type[RunConfig] | None = None) -> dict[str, dataclasses.Field]:
+    """Return the fields of :class:`RunConfig` (or ``config_class``) that are settings of a run, by name.
+
+    All but ``resumes`` and ``extra``, which record what happened to the run and what the file held.
+    """
+    fields = dataclasses.fields(config_class or RunConfig)
+    return {field.name: field for field in fields if field.name not in ("resumes", "extra")}
+
+
+@functools.cache
+def setting_help() -> dict[str, str]:
+    """Return what each setting is: its ``help``, else its ``:param:`` line of :class:`RunConfig`'s docstring."""
+    doc = inspect.getdoc(RunConfig) or ""
+    found = re.finditer(r"^:param (\w+): (.+?)(?=\n:|\Z)", doc, re.S | re.M)
+    lines = {match.group(1): " ".join(match.group(2).split()) for match in found}
+    return {name: field.metadata.get("help", lines.get(name, "")) for name, field in settings_fields().items()}
 
 
 def check_run_config(config: Any, path: Path) -> RunConfig:
