@@ -327,21 +327,10 @@ def light_function_level_imports() -> list[str]:
     )
 
 
-#: Function-level imports of modules that load nothing heavy, kept where they are for now: each one either
-#: breaks a circle of imports at the top or is debt to move to the top of its file. The list only shrinks.
-LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset(
-    {
-        "sb3_wildfire.cli.common -> sb3_wildfire.envs.pettingzoo_env",
-        "sb3_wildfire.cli.common -> sb3_wildfire.envs.render",
-        "sb3_wildfire.cli.train -> sb3_wildfire.common.files",
-        "sb3_wildfire.cli.train -> sb3_wildfire.runs.train",
-        "sb3_wildfire.runs.config -> sb3_wildfire.algos",
-        "sb3_wildfire.runs.config -> sb3_wildfire.common.validation",
-        "sb3_wildfire.runs.config -> sb3_wildfire.envs.mixing",
-        "sb3_wildfire.runs.train -> sb3_wildfire.algos",
-        "sb3_wildfire.runs.train -> sb3_wildfire.runs.model_files",
-    }
-)
+#: Function-level imports of modules that load nothing heavy (``module -> target``), each breaking a circle of
+#: imports at the top: none. Every import of our modules inside a function defers torch, SB3, optuna,
+#: matplotlib or an optional extra; add one here only with the circle it breaks.
+LIGHT_FUNCTION_LEVEL_IMPORTS: frozenset[str] = frozenset()
 
 
 def test_function_level_imports_of_our_modules_defer_something_heavy():
