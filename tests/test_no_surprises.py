@@ -42,9 +42,9 @@ def test_a_render_removes_what_a_killed_render_of_its_file_left(tmp_path, capsys
 
 
 def test_sigterm_in_a_render_leaves_no_temporary_and_one_line(tmp_path, monkeypatch, capsys):
-    from sb3_wildfire.evaluation import episodes
+    from sb3_wildfire.cli import models
 
-    original = episodes.play_episode
+    original = models.play_episode
 
     def play_then_terminate(*args, **kwargs):
         for index, item in enumerate(original(*args, **kwargs)):
@@ -52,7 +52,7 @@ def test_sigterm_in_a_render_leaves_no_temporary_and_one_line(tmp_path, monkeypa
                 os.kill(os.getpid(), signal.SIGTERM)  # raised as Terminated right here, in the main thread
             yield item
 
-    monkeypatch.setattr(episodes, "play_episode", play_then_terminate)
+    monkeypatch.setattr(models, "play_episode", play_then_terminate)  # where the command reads it
     before = signal.getsignal(signal.SIGTERM)
     output = tmp_path / "fire.gif"
     status = main(["render", "--pretrained", "--output", str(output), "--grid-size", "8", "--max-cycles", "20"])
