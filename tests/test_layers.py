@@ -305,10 +305,17 @@ def _heavy_closure(modules: dict[str, Path]) -> dict[str, bool]:
         direct[old] = {moved.new}
         loads_heavy[old] = False
 
-    def heavy(name: str, seen: frozenset[str] = frozenset()) -> bool:
-        if loads_heavy.get(name):
-            return True
-        return any(heavy(target, seen | {name}) for target in direct.get(name, ()) if target not in seen)
+    def heavy(name: str) -> bool:
+        """Say whether a module that loads something heavy is reachable from ``name`` (a walk of the graph, once)."""
+        seen, todo = {name}, [name]
+        while todo:
+            current = todo.pop()
+            if loads_heavy.get(current):
+                return True
+            fresh = direct.get(current, set()) - seen
+            seen |= fresh
+            todo.extend(fresh)
+        return False
 
     return {name: heavy(name) for name in direct}
 
