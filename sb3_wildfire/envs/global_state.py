@@ -36,7 +36,9 @@ __all__ = [
 
 def global_observation_space(config: WildfireConfig) -> spaces.Dict:
     """Return the ``Dict`` of ``observation="global_state"``: ``"obs"`` (the drone's features) and ``"state"``."""
-    return observations.OBSERVATIONS["global_state"].space_for(config.replace(observation="global_state"))
+    space = observations.OBSERVATIONS["global_state"].space_for(config.replace(observation="global_state"))
+    assert isinstance(space, spaces.Dict)
+    return space
 
 
 def slot_states(sim: WildfireSimulator, forests: np.ndarray | None = None) -> np.ndarray:

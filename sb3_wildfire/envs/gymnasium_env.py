@@ -49,14 +49,14 @@ class WildfireJointEnv(gym.Env):
         self.action_space = joint_action_space(self.config)
         self._sim = WildfireSimulator(1, self.config)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
         check_seed("seed", seed)  # as the vector env: Gymnasium's own check lets True and seeds >= 2**32 through
         super().reset(seed=seed)
         if seed is not None:
             self._sim.seed(seed)
         return take(self._sim.reset(), 0), {}
 
-    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         action = np.asarray(action)
         n_drones = self.config.n_drones
         integers = np.issubdtype(action.dtype, np.integer)

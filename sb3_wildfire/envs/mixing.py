@@ -109,10 +109,12 @@ def check_mixable(config: WildfireConfig, reference: WildfireConfig, label: str)
             f"observation {entry.name!r} cannot be mixed across grid sizes ({label} and {config_label(reference)}): "
             "it registers no `rescale`"
         )
-    boxes = space.spaces if isinstance(space, spaces.Dict) else {"": space}
-    others = other.spaces if isinstance(other, spaces.Dict) else {"": other}
+    boxes: dict[str, Any] = dict(space.spaces) if isinstance(space, spaces.Dict) else {"": space}
+    others: dict[str, Any] = dict(other.spaces) if isinstance(other, spaces.Dict) else {"": other}
     ones = {key: np.ones((1, 1, *box.shape), dtype=box.dtype) for key, box in boxes.items()}
-    scaled = entry.rescale(ones if isinstance(space, spaces.Dict) else ones[""], factor) if factor != 1 else ones
+    scaled: Any = ones
+    if factor != 1 and entry.rescale is not None:
+        scaled = entry.rescale(ones if isinstance(space, spaces.Dict) else ones[""], factor)
     scaled = scaled if isinstance(scaled, dict) else {"": scaled}
     for key, box in boxes.items():
         kept = (scaled[key] == 1)[0, 0]  # the values the rescale leaves as they are
@@ -125,7 +127,7 @@ def check_mixable(config: WildfireConfig, reference: WildfireConfig, label: str)
             )
 
 
-def _shapes(space: spaces.Space) -> Any:
+def _shapes(space: Any) -> Any:
     if isinstance(space, spaces.Dict):
         return {key: box.shape for key, box in space.spaces.items()}
     return space.shape[0] if len(space.shape) == 1 else space.shape

@@ -113,7 +113,7 @@ class Observation:
                     f"{sorted(space.spaces)}, got {got}"
                 )
             for key, box in space.spaces.items():
-                _check_array(f"{self.name!r}[{key!r}]", observations[key], lead, box)
+                _check_array(f"{self.name!r}[{key!r}]", observations[key], lead, box)  # type: ignore[arg-type]
         else:
             _check_array(repr(self.name), observations, lead, space)
         return observations
@@ -220,7 +220,7 @@ def concatenate(batches: list[Observations]) -> Observations:
 def stacked_space(space: ObservationSpace, n: int) -> ObservationSpace:
     """Return the space of ``n`` observations of ``space`` stacked on a new first axis (a team's, for one controller)."""
     if isinstance(space, spaces.Dict):
-        return spaces.Dict({key: stacked_space(box, n) for key, box in space.spaces.items()})
+        return spaces.Dict({key: stacked_space(box, n) for key, box in space.spaces.items()})  # type: ignore[arg-type]
     return spaces.Box(
         low=np.repeat(space.low[None], n, axis=0), high=np.repeat(space.high[None], n, axis=0), dtype=space.dtype
     )
@@ -229,7 +229,7 @@ def stacked_space(space: ObservationSpace, n: int) -> ObservationSpace:
 def layout(space: ObservationSpace) -> Any:
     """Return what two spaces must share for one model to read both: their keys, shapes and dtypes (not bounds)."""
     if isinstance(space, spaces.Dict):
-        return tuple((key, layout(box)) for key, box in space.spaces.items())
+        return tuple((key, layout(box)) for key, box in space.spaces.items())  # type: ignore[arg-type]
     return (space.shape, str(space.dtype))
 
 
@@ -301,9 +301,9 @@ def _weather_features(sim: WildfireSimulator, forests: np.ndarray | None) -> np.
 
 def rescale_features(observations: Observations, factor: float) -> Observations:
     """Return features in units of a grid ``factor`` times larger: the offsets and distances (0-4) times ``factor``."""
-    observations = observations.copy()  # type: ignore[union-attr]
-    observations[..., :GRID_FEATURES] *= np.float32(factor)
-    return observations
+    scaled = np.array(observations, copy=True)  # one Box of features
+    scaled[..., :GRID_FEATURES] *= np.float32(factor)
+    return scaled
 
 
 def global_state_space(config: WildfireConfig) -> spaces.Box:

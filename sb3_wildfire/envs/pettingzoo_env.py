@@ -355,7 +355,7 @@ class WildfireParallelEnv(ParallelEnv):
     # ---------------------------------------------------------------- dynamics
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         if check_seed("seed", seed) is not None:  # as the vector env: no bool, nothing beyond 2**32 - 1
             self._sim.seed(seed)
         self.agents = self.possible_agents[:]

@@ -306,7 +306,7 @@ class MixedWildfireVecEnv(DroneSlotsVecEnv):
         factor = self._factors[env]
         if factor == 1:
             return observations
-        return self.configs[env].observation_entry.rescale(observations, factor)  # type: ignore[misc]
+        return self.configs[env].observation_entry.rescale(observations, float(factor))  # type: ignore[misc]
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Store ``seed`` (``seed + i`` for slot ``i``, as SB3 does) and give each sub-env its derived seed.

@@ -167,7 +167,8 @@ def save_replay_buffer(model: Any, path: str | os.PathLike) -> None:
         "buffer_size": int(buffer.buffer_size),
         "n_envs": int(buffer.n_envs),
     }
-    atomic_write(path, lambda tmp: np.savez(tmp, meta=np.array(json.dumps(meta)), **arrays))
+    members: dict[str, Any] = {"meta": np.array(json.dumps(meta)), **arrays}
+    atomic_write(path, lambda tmp: np.savez(tmp, **members))
 
 
 def load_replay_buffer(model: Any, path: str | os.PathLike) -> None:
