@@ -17,7 +17,7 @@ from torch import nn
 
 from sb3_wildfire.algos import ALGORITHMS, ALGOS, PRESETS
 from sb3_wildfire.algos.mappo import DictEntry, StateCNN
-from sb3_wildfire.algos.torch_layers import ScaledObservation, observation_scale
+from sb3_wildfire.algos.torch_layers import ScaledObservation, observation_scale, with_map_extractor
 from sb3_wildfire.common.validation import check_choice, check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.guidance.config import guide_names
@@ -377,7 +377,8 @@ def default_hyperparams(
     check_choice("algo", algo, ALGOS)
     check_choice("preset", preset, PRESETS)
     total_timesteps = check_int("total_timesteps", total_timesteps, 1)
-    return ALGORITHMS[algo].default_kwargs(preset, total_timesteps, grid_size, weather)
+    kwargs = ALGORITHMS[algo].default_kwargs(preset, total_timesteps, grid_size, weather)
+    return with_map_extractor(kwargs, weather)  # a map observation (weather: the env's config) gets MapExtractor
 
 
 # ------------------------------------------------------------------ the search spaces

@@ -10,13 +10,24 @@ from typing import Any
 import numpy as np
 import torch
 from gymnasium import spaces
-from stable_baselines3.common.torch_layers import FlattenExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
+from torch import nn
 
 from sb3_wildfire.common.validation import check_int
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_FEATURES
 
-__all__ = ["GRID_FEATURES", "ScaledObservation", "grid_scale", "observation_scale", "rescale_for", "rescaled"]
+__all__ = [
+    "GRID_FEATURES",
+    "MAP_LAYERS",
+    "MapExtractor",
+    "ScaledObservation",
+    "grid_scale",
+    "observation_scale",
+    "rescale_for",
+    "rescaled",
+    "with_map_extractor",
+]
 
 #: The features measured in cells (a drone's offsets and distances, features 0-4): a grid-relative scale
 #: gives them the factor ``2 / grid_size`` of the grid the model acts on.
@@ -129,6 +140,90 @@ class ScaledObservation(FlattenExtractor):
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
         return self.flatten(observations) * self.scale
+
+
+#: The convolutions ``(channels, kernel, stride)`` the tuned presets put over the ``"map"`` of each map observation
+#: (:func:`with_map_extractor`): 12 x 9 x 9 windows to 16 x 9 x 9 then 32 x 3 x 3 (288 features); the 5 x 16 x 16
+#: global map to 16 x 16 x 16 then 32 x 4 x 4 (512 features).
+MAP_LAYERS: dict[str, tuple[tuple[int, int, int], ...]] = {
+    "egocentric": ((16, 3, 1), (32, 3, 3)),
+    "global_map": ((16, 3, 1), (32, 4, 4)),
+}
+
+
+class MapExtractor(BaseFeaturesExtractor):
+    """A drone's scaled features beside convolutions over its map, concatenated (a ``Dict`` observation's extractor).
+
+    As SB3's ``CombinedExtractor`` reads each key of a ``Dict`` by its own extractor: ``"features"`` by a
+    :class:`ScaledObservation` (so :func:`rescale_for` rescales a grid-relative scale, as for the paper's
+    observation), ``"map"`` by convolutions, each padded by ``(kernel - stride + 1) // 2`` and followed by a ReLU,
+    then flattened. With ``layers=()`` the map is flattened as it is, and the head is an MLP of it. The policy's
+    ``net_arch`` (the paper's 512-256) follows, so a shared DQN over a map observation is the paper's MADQN with
+    another input.
+
+    :param observation_space: a ``Dict`` of ``"features"`` (a Box of features) and ``"map"`` (a ``(planes, H, W)``
+        Box), as the observations ``"egocentric"`` and ``"global_map"`` give
+    :param scale: one factor per feature, ``"grid"`` or ``None`` (as :class:`ScaledObservation` takes it)
+    :param layers: ``(channels, kernel, stride)`` of each convolution
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        scale: list[float] | str | None = None,
+        layers: list[tuple[int, int, int]] | tuple[tuple[int, int, int], ...] = MAP_LAYERS["egocentric"],
+    ) -> None:
+        keys = sorted(observation_space.spaces) if isinstance(observation_space, spaces.Dict) else None
+        if keys != ["features", "map"]:
+            raise ValueError(
+                "`observation_space` must be a Dict of 'features' and 'map' (the map observations 'egocentric' and "
+                f"'global_map'), got {type(observation_space).__name__}" + (f" with keys {keys}" if keys else "")
+            )
+        shape = observation_space["map"].shape or ()
+        if len(shape) != 3:
+            raise ValueError(f"`observation_space`'s 'map' must be of shape (planes, H, W), got {shape}")
+        if not isinstance(layers, (list, tuple)) or not all(
+            isinstance(layer, (list, tuple)) and len(layer) == 3 and all(isinstance(n, int) and n >= 1 for n in layer)
+            for layer in layers
+        ):
+            raise ValueError(f"`layers` must be (channels, kernel, stride) triples of ints >= 1, got {layers!r}")
+        features = ScaledObservation(observation_space["features"], scale)
+        modules: list[nn.Module] = []
+        channels, height, width = shape
+        for out, kernel, stride in layers:
+            padding = (kernel - stride + 1) // 2
+            modules += [nn.Conv2d(channels, out, kernel, stride, padding), nn.ReLU()]
+            channels = out
+            height, width = (height + 2 * padding - kernel) // stride + 1, (width + 2 * padding - kernel) // stride + 1
+            if height < 1 or width < 1:
+                raise ValueError(f"`layers` {layers!r} shrink the {shape[1]} x {shape[2]} map to nothing")
+        super().__init__(observation_space, features.features_dim + channels * height * width)
+        self.features = features
+        self.cnn = nn.Sequential(*modules, nn.Flatten())
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:  # type: ignore[override]
+        return torch.cat([self.features(observations["features"]), self.cnn(observations["map"])], dim=1)
+
+
+def with_map_extractor(kwargs: dict[str, Any], config: WildfireConfig | None) -> dict[str, Any]:
+    """Return an algorithm's keyword arguments with :class:`MapExtractor` for ``config``'s map observation.
+
+    When ``config`` observes one of :data:`MAP_LAYERS` and ``kwargs``' policy reads its features by
+    :class:`ScaledObservation` (every tuned preset but MAPPO's), the extractor becomes a :class:`MapExtractor` of the
+    same scale over the features and the observation's convolutions: how ``train`` gives the tuned settings to the
+    map observations. Anything else is returned as it is.
+
+    :param kwargs: an algorithm's keyword arguments (:func:`~sb3_wildfire.algos.presets.default_hyperparams`'s)
+    :param config: the env's config (``None``: no change)
+    """
+    policy_kwargs = kwargs.get("policy_kwargs")
+    if not isinstance(config, WildfireConfig) or config.observation not in MAP_LAYERS or not isinstance(policy_kwargs, dict):
+        return kwargs
+    if policy_kwargs.get("features_extractor_class") is not ScaledObservation:
+        return kwargs
+    extractor_kwargs = {**policy_kwargs.get("features_extractor_kwargs", {}), "layers": MAP_LAYERS[config.observation]}
+    policy_kwargs = {**policy_kwargs, "features_extractor_class": MapExtractor, "features_extractor_kwargs": extractor_kwargs}
+    return {**kwargs, "policy_kwargs": policy_kwargs}
 
 
 def _grid_of(where: Any) -> int:

@@ -135,7 +135,7 @@ ALLOWED: dict[str, set[str]] = {
     "stable_baselines3.common.type_aliases": {"TrainFreq", "TrainFrequencyUnit"},
     "stable_baselines3.common.buffers": {"ReplayBuffer", "RolloutBuffer", "DictReplayBuffer", "DictRolloutBuffer"},
     "stable_baselines3.common.torch_layers": {"FlattenExtractor", "CombinedExtractor"},
-    "sb3_wildfire.algos.torch_layers": {"ScaledObservation"},
+    "sb3_wildfire.algos.torch_layers": {"ScaledObservation", "MapExtractor"},
 }
 # a file naming an old module path (sb3_wildfire.policies in models of version 0.1, sb3_wildfire.algos.torch_layers
 # in those of 0.2) is read as naming the path it moved to (sb3_wildfire.common.compat.MOVED_MODULES)

@@ -10,7 +10,7 @@ from contextvars import ContextVar
 from typing import Any
 
 from sb3_wildfire.common.validation import check_bool, check_choice, check_float, check_int, user_stacklevel
-from sb3_wildfire.envs import rewards
+from sb3_wildfire.envs import map_observations, rewards  # noqa: F401  (map_observations: its built-in registrations)
 from sb3_wildfire.envs.observations import FEATURES, Observation, registered_observation
 from sb3_wildfire.envs.rewards import BUILTIN_REWARD_COMPONENTS, RewardComponent
 

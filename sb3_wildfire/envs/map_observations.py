@@ -1,0 +1,213 @@
+"""Map observations: the fire around each drone at a few scales, and the whole forest pooled to a fixed size.
+
+Two built-in entries of :data:`~sb3_wildfire.envs.observations.OBSERVATIONS`, each a ``Dict`` of the drone's
+paper features (``"features"``, as ``observation="features"`` gives them) and a map of fixed shape
+(``"map"``, float32 in [0, 1]) whatever the grid, so one network reads every grid size:
+
+- ``"egocentric"``: :data:`WINDOW` x :data:`WINDOW` windows centred on the drone at each of :data:`SCALES`
+  (cells per pixel side), :data:`EGOCENTRIC_PLANES` per scale (:func:`egocentric_maps`);
+- ``"global_map"``: the forest's state average-pooled to :data:`POOLED_SIZE` x :data:`POOLED_SIZE`, with a
+  plane marking the drone (:data:`GLOBAL_PLANES`, :func:`pooled_maps`).
+
+The env card (``sb3_wildfire.envs.pettingzoo_env``, *Observations*) says what each number is.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from gymnasium import spaces
+
+from sb3_wildfire.envs.observations import (
+    Observations,
+    features_space,
+    register_observation,
+    rescale_features,
+)
+
+if TYPE_CHECKING:
+    from sb3_wildfire.envs.config import WildfireConfig
+    from sb3_wildfire.envs.simulator import WildfireSimulator
+
+__all__ = [
+    "EGOCENTRIC",
+    "EGOCENTRIC_PLANES",
+    "GLOBAL_MAP",
+    "GLOBAL_PLANES",
+    "POOLED_SIZE",
+    "SCALES",
+    "WINDOW",
+    "egocentric_maps",
+    "egocentric_space",
+    "global_map_space",
+    "pooled_maps",
+    "pooling_bounds",
+]
+
+#: Pixels along each side of an egocentric window (odd: the drone's cell is in the centre pixel).
+WINDOW = 9
+#: Cells along each side of a pixel, one window per scale: 9 x 9 cells, 36 x 36 and 144 x 144 around the drone.
+SCALES = (1, 4, 16)
+#: The planes of each scale's window, in this order (scale by scale, so ``map[4 * i + j]`` is plane ``j`` at
+#: ``SCALES[i]``): the share of the pixel's cells burning, their mean temperature in units of
+#: ``max_temperature``, the share of the drone's teammates on them, and the share of them outside the grid.
+EGOCENTRIC_PLANES = ("burning", "temperature", "teammates", "outside")
+#: Pixels along each side of the global map.
+POOLED_SIZE = 16
+#: The planes of the global map: the share of the pixel's cells burning and burned, their mean temperature in
+#: units of ``max_temperature``, the share of the team on them, and 1 where the drone is.
+GLOBAL_PLANES = ("burning", "burned", "temperature", "drones", "own_drone")
+
+_BURNING, _BURNED = 1, 2
+
+
+def _map_space(config: WildfireConfig, shape: tuple[int, int, int]) -> spaces.Dict:
+    return spaces.Dict(
+        {"features": features_space(config), "map": spaces.Box(0.0, 1.0, shape, dtype=np.float32)},
+    )
+
+
+def egocentric_space(config: WildfireConfig) -> spaces.Dict:
+    """Return one drone's ``"egocentric"`` space: its features and ``(4 * len(SCALES), WINDOW, WINDOW)`` in [0, 1]."""
+    return _map_space(config, (len(EGOCENTRIC_PLANES) * len(SCALES), WINDOW, WINDOW))
+
+
+def global_map_space(config: WildfireConfig) -> spaces.Dict:
+    """Return one drone's ``"global_map"`` space: its features and ``(5, POOLED_SIZE, POOLED_SIZE)`` in [0, 1]."""
+    return _map_space(config, (len(GLOBAL_PLANES), POOLED_SIZE, POOLED_SIZE))
+
+
+def _selected(sim: WildfireSimulator, forests: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Return the cells, temperatures, drone counts per cell and drone positions of ``forests`` (all when ``None``)."""
+    sel = slice(None) if forests is None else np.asarray(forests, dtype=np.int64)
+    occupancy = sim.drones.occupancy()
+    return sim.forest.cells[sel], sim.forest.temperature[sel], occupancy[sel], sim.drones.positions[sel]
+
+
+def egocentric_maps(
+    sim: WildfireSimulator,
+    forests: np.ndarray | None = None,
+    window: int = WINDOW,
+    scales: tuple[int, ...] = SCALES,
+) -> np.ndarray:
+    """Return every drone's windows of the fire around it, ``(n_forests, n_drones, 4 * len(scales), window, window)``.
+
+    At scale ``s`` pixel ``(i, j)`` covers the ``s x s`` cells from row ``r + (i - window // 2) * s - s // 2`` and
+    column ``c + (j - window // 2) * s - s // 2``, ``(r, c)`` the drone's cell (so the centre pixel holds it).
+    Cells outside the grid read 0 (no fire, no heat, no drone); the ``outside`` plane is their share. Block sums
+    come from one summed-area table per forest and plane, four look-ups a pixel, over the whole batch.
+
+    :param sim: the simulator
+    :param forests: indices of its forests (``None``: every forest)
+    :param window: pixels along each side of a window
+    :param scales: cells along each side of a pixel, one window per scale
+    """
+    cells, temperature, occupancy, positions = _selected(sim, forests)
+    config = sim.config
+    n_forests, n_drones, size = len(cells), config.n_drones, config.grid_size
+    planes = np.stack(
+        [(cells == _BURNING).astype(np.float64), temperature.astype(np.float64), occupancy.astype(np.float64)], axis=-1
+    )  # (F, N, N, 3): what is summed
+    table = np.zeros((n_forests, size + 1, size + 1, 3), dtype=np.float64)
+    table[:, 1:, 1:] = planes.cumsum(axis=1).cumsum(axis=2)
+    forest = np.arange(n_forests)[:, None, None, None]
+    half = window // 2
+    teammates = max(n_drones - 1, 1)
+    maps = np.empty((n_forests, n_drones, len(scales), len(EGOCENTRIC_PLANES), window, window), dtype=np.float32)
+    for k, scale in enumerate(scales):  # a loop over scales; every drone of the batch at once
+        offsets = (np.arange(window) - half) * scale - scale // 2  # (window,) each pixel's first cell, from the drone
+        first = positions[:, :, :, None] + offsets  # (F, D, 2, window): first row (col) of each pixel
+        start, stop = np.clip(first, 0, size), np.clip(first + scale, 0, size)
+        r0, r1 = start[:, :, 0, :, None], stop[:, :, 0, :, None]  # (F, D, window, 1)
+        c0, c1 = start[:, :, 1, None, :], stop[:, :, 1, None, :]  # (F, D, 1, window)
+        sums = table[forest, r1, c1] - table[forest, r0, c1] - table[forest, r1, c0] + table[forest, r0, c0]
+        inside = (r1 - r0) * (c1 - c0)  # (F, D, window, window) cells of the pixel in the grid
+        area = float(scale * scale)
+        out = maps[:, :, k]
+        out[:, :, 0] = sums[..., 0] / area
+        out[:, :, 1] = sums[..., 1] / (area * config.max_temperature)
+        own = np.zeros((window, window))
+        own[half, half] = 1.0  # the drone itself, always in the centre pixel
+        out[:, :, 2] = (np.rint(sums[..., 2]) - own) / teammates
+        out[:, :, 3] = 1.0 - inside / area
+    np.clip(maps, 0.0, 1.0, out=maps)  # the float sums' rounding: the bounds hold exactly
+    return maps.reshape(n_forests, n_drones, len(scales) * len(EGOCENTRIC_PLANES), window, window)
+
+
+def pooling_bounds(grid_size: int, pooled_size: int = POOLED_SIZE) -> tuple[np.ndarray, np.ndarray]:
+    """Return the first and past-the-last cell of each pixel of a pooled side, ``(pooled_size,)`` each.
+
+    Pixel ``p`` covers cells ``floor(p N / P)`` to ``ceil((p + 1) N / P) - 1``, as torch's ``AdaptiveAvgPool2d``:
+    blocks of ``N / P`` cells when ``N`` is a multiple of ``P``; otherwise neighbouring blocks share a cell, and a
+    grid smaller than the map repeats its cells.
+    """
+    pixel = np.arange(pooled_size)
+    return (pixel * grid_size) // pooled_size, -((-(pixel + 1) * grid_size) // pooled_size)
+
+
+def pooled_maps(sim: WildfireSimulator, forests: np.ndarray | None = None, pooled_size: int = POOLED_SIZE) -> np.ndarray:
+    """Return every drone's global map, ``(n_forests, n_drones, 5, pooled_size, pooled_size)`` float32.
+
+    Each of :data:`GLOBAL_PLANES` but the last is the mean over a pixel's cells (:func:`pooling_bounds`), as two
+    matrix products per plane; ``drones`` counts the drones on the pixel's cells, in units of ``n_drones``, and
+    ``own_drone`` is 1 on every pixel whose cells hold the drone's.
+
+    :param sim: the simulator
+    :param forests: indices of its forests (``None``: every forest)
+    :param pooled_size: pixels along each side
+    """
+    cells, temperature, occupancy, positions = _selected(sim, forests)
+    config = sim.config
+    n_forests, n_drones, size = len(cells), config.n_drones, config.grid_size
+    start, stop = pooling_bounds(size, pooled_size)
+    cell = np.arange(size)
+    member = ((cell >= start[:, None]) & (cell < stop[:, None])).astype(np.float32)  # (P, N): pixel p holds cell n
+    mean = member / member.sum(axis=1, keepdims=True)
+    planes = np.stack(
+        [cells == _BURNING, cells == _BURNED, temperature / np.float32(config.max_temperature), occupancy / n_drones],
+        axis=1,
+        dtype=np.float32,
+    )  # (F, 4, N, N)
+    pooled = np.empty((n_forests, len(GLOBAL_PLANES), pooled_size, pooled_size), dtype=np.float32)
+    pooled[:, :3] = mean @ planes[:, :3] @ mean.T
+    pooled[:, 3] = member @ planes[:, 3] @ member.T
+    np.clip(pooled, 0.0, 1.0, out=pooled)
+    maps = np.repeat(pooled[:, None], n_drones, axis=1)
+    rows, cols = member.T[positions[..., 0]], member.T[positions[..., 1]]  # (F, D, P): the pixels holding the drone
+    maps[:, :, 4] = rows[..., :, None] * cols[..., None, :]
+    return maps
+
+
+def _observe_egocentric(sim: WildfireSimulator, forests: np.ndarray | None, features: np.ndarray) -> dict[str, np.ndarray]:
+    return {"features": features, "map": egocentric_maps(sim, forests)}
+
+
+def _observe_global_map(sim: WildfireSimulator, forests: np.ndarray | None, features: np.ndarray) -> dict[str, np.ndarray]:
+    return {"features": features, "map": pooled_maps(sim, forests)}
+
+
+def rescale_map_features(observations: Observations, factor: float) -> dict[str, np.ndarray]:
+    """Return map observations in units of a grid ``factor`` times larger: the features' offsets scaled, the map kept."""
+    features = rescale_features(observations["features"], factor)  # type: ignore[index,call-overload]
+    return {"features": features, "map": observations["map"]}  # type: ignore[index,call-overload]
+
+
+#: The built-in map observations: the fire around each drone at three scales, and the whole forest pooled.
+EGOCENTRIC = register_observation(
+    "egocentric",
+    egocentric_space,
+    _observe_egocentric,
+    description="a Dict of the features and 9 x 9 windows of the fire around the drone at 1, 4 and 16 cells a pixel "
+    '("map", 12 x 9 x 9)',
+    rescale=rescale_map_features,
+    check=False,
+)
+GLOBAL_MAP = register_observation(
+    "global_map",
+    global_map_space,
+    _observe_global_map,
+    description='a Dict of the features and the forest pooled to 16 x 16 with the drone marked ("map", 5 x 16 x 16)',
+    rescale=rescale_map_features,
+    check=False,
+)
