@@ -215,6 +215,17 @@ def test_the_tuned_preset_reads_a_map_observation_by_the_map_extractor():
     }
 
 
+@pytest.mark.parametrize("algo", ["qrdqn", "ppo", "a2c"])
+def test_other_algorithms_build_and_act_over_a_map_observation(algo):
+    from sb3_wildfire.algos import ALGORITHMS, ALGOS
+
+    env = WildfireVecEnv(n_envs=2, seed=0, observation="egocentric", **SMALL)
+    kwargs = default_hyperparams(algo, "tuned", 1_000, 8, env.config)
+    model = ALGOS[algo](ALGORITHMS[algo].policy_class(env.observation_space), env, seed=0, **kwargs)
+    assert any(isinstance(module, MapExtractor) for module in model.policy.modules())
+    assert model.predict(env.reset(), deterministic=True)[0].shape == (env.num_envs,)
+
+
 def test_the_map_extractor_checks_its_arguments():
     space = map_observations.egocentric_space(WildfireConfig(**SMALL))
     with pytest.raises(ValueError, match="`observation_space` must be a Dict of 'features' and 'map'"):

@@ -143,11 +143,12 @@ class ScaledObservation(FlattenExtractor):
 
 
 #: The convolutions ``(channels, kernel, stride)`` the tuned presets put over the ``"map"`` of each map observation
-#: (:func:`with_map_extractor`): 12 x 9 x 9 windows to 16 x 9 x 9 then 32 x 3 x 3 (288 features); the 5 x 16 x 16
-#: global map to 16 x 16 x 16 then 32 x 4 x 4 (512 features).
+#: (:func:`with_map_extractor`): the 12 x 9 x 9 windows to 8 x 9 x 9 then 32 x 3 x 3 (288 features); the 5 x 16 x 16
+#: global map to 16 x 8 x 8 then 32 x 4 x 4 (512 features). Small, so that a gradient step costs a few times the MLP's
+#: (``python -m sb3_wildfire.bench.extractors``).
 MAP_LAYERS: dict[str, tuple[tuple[int, int, int], ...]] = {
-    "egocentric": ((16, 3, 1), (32, 3, 3)),
-    "global_map": ((16, 3, 1), (32, 4, 4)),
+    "egocentric": ((8, 3, 1), (32, 3, 3)),
+    "global_map": ((16, 2, 2), (32, 2, 2)),
 }
 
 

@@ -5,7 +5,8 @@ An observation is a space (one drone's, built from the config: a ``Box``, or a `
 ``observation`` names one; every face (PettingZoo, Gymnasium, the vector envs, SuperSuit, TorchRL, BenchMARL),
 the replay buffers, the checkpoints and the model files read it from there. :data:`OBSERVATIONS` holds the
 built-in ``features`` (the paper's 15 features, the default) and ``global_state`` (those features beside the
-forest's state, for a critic that sees the whole forest), then those :func:`register_observation` adds.
+forest's state, for a critic that sees the whole forest), the map observations of
+:mod:`sb3_wildfire.envs.map_observations` (``egocentric``, ``global_map``), then those :func:`register_observation` adds.
 """
 
 from __future__ import annotations
@@ -173,7 +174,7 @@ def registered_observation(name: str) -> Observation:
     """Return the observation ``name`` of :data:`OBSERVATIONS`, or raise ``ValueError`` listing them."""
     if not isinstance(name, str) or name not in OBSERVATIONS:
         raise ValueError(
-            f"`observation` must be one of the registered observations {sorted(OBSERVATIONS)}, got {name!r} "
+            f"`observation` must be one of the registered observations {list(OBSERVATIONS)}, got {name!r} "
             "(register another with sb3_wildfire.envs.observations.register_observation)"
         )
     return OBSERVATIONS[name]

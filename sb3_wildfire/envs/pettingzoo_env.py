@@ -126,6 +126,28 @@ observations (`sb3_wildfire.envs.observations`): `"global_state"` gives each dro
 `max_temperature`, drones per cell in units of `n_drones`, and a one-hot plane of the drone's own cell), what
 MAPPO's centralised critic reads; `register_observation` adds others, which every face then offers.
 
+Two map observations (`sb3_wildfire.envs.map_observations`) give each drone a `Dict` of these features
+(`"features"`, as above) and a float32 `"map"` in [0, 1] whose shape does not depend on the grid, so one network
+reads grid 16 and grid 512:
+
+* `observation="egocentric"`: `"map"` is (12, 9, 9), three 9 x 9 windows centred on the drone at 1, 4 and 16
+  cells per pixel side (9, 36 and 144 cells across), four planes each, scale by scale (`map[4 i + j]` is plane j
+  at scale i). At scale s, pixel (a, b) covers the s x s cells from row r + (a - 4) s - s // 2 and column
+  c + (b - 4) s - s // 2, (r, c) the drone's cell, so the centre pixel holds it. The planes: the share of the
+  pixel's cells burning; their mean temperature in units of `max_temperature`; the share of the drone's
+  teammates (the other `n_drones` - 1 drones; 0 with one drone) on them; and the share of them outside the grid.
+  Cells outside the grid read 0 in the first three planes (no fire, no heat, no drone), as they read T = 0 in `t`.
+* `observation="global_map"`: `"map"` is (5, 16, 16), the forest pooled to 16 x 16 pixels. Pixel (p, q) covers
+  rows floor(p N / 16) to ceil((p + 1) N / 16) - 1 and the same columns (torch's `AdaptiveAvgPool2d`): blocks of
+  N / 16 cells when N is a multiple of 16; otherwise neighbouring blocks share a row or column, and a grid
+  smaller than 16 repeats its cells. The planes: the share of the pixel's cells burning, and burned; their mean
+  temperature in units of `max_temperature`; the drones on them in units of `n_drones`; and 1 on every pixel
+  whose cells hold the drone's own cell, 0 elsewhere.
+
+The tuned presets read them with `sb3_wildfire.algos.torch_layers.MapExtractor` (the scaled features beside a
+small CNN over the map, then the paper's 512-256 network); a mix of grids rescales their features' offsets
+and keeps the maps as they are.
+
 ### Actions
 
 Discrete(8): 0 up, 1 down, 2 left, 3 right, 4 up-left, 5 up-right, 6 down-left, 7 down-right. A move off
