@@ -175,12 +175,12 @@ class MapExtractor(BaseFeaturesExtractor):
         layers: list[tuple[int, int, int]] | tuple[tuple[int, int, int], ...] = MAP_LAYERS["egocentric"],
     ) -> None:
         keys = sorted(observation_space.spaces) if isinstance(observation_space, spaces.Dict) else None
-        if keys != ["features", "map"]:
+        if not isinstance(observation_space, spaces.Dict) or keys != ["features", "map"]:
             raise ValueError(
                 "`observation_space` must be a Dict of 'features' and 'map' (the map observations 'egocentric' and "
                 f"'global_map'), got {type(observation_space).__name__}" + (f" with keys {keys}" if keys else "")
             )
-        shape = observation_space["map"].shape or ()
+        shape: tuple[int, ...] = tuple(observation_space["map"].shape or ())
         if len(shape) != 3:
             raise ValueError(f"`observation_space`'s 'map' must be of shape (planes, H, W), got {shape}")
         if not isinstance(layers, (list, tuple)) or not all(

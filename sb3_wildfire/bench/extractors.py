@@ -40,11 +40,12 @@ def _model(observation: str, grid_size: int, n_transitions: int, seed: int) -> D
     model = DQN(policy, env, seed=seed, device="cpu", **params)
     model.set_logger(configure(None, []))
     rng = np.random.default_rng(seed)
+    buffer: Any = model.replay_buffer  # a ReplayBuffer, or a DictReplayBuffer for a Dict observation
     observations = env.reset()
-    while not model.replay_buffer.full:
+    while not buffer.full:
         actions = rng.integers(0, 8, env.num_envs)
         next_observations, rewards, dones, infos = env.step(actions)
-        model.replay_buffer.add(observations, next_observations, actions[:, None], rewards, dones, infos)
+        buffer.add(observations, next_observations, actions[:, None], rewards, dones, infos)
         observations = next_observations
     return model
 

@@ -14,11 +14,12 @@ The env card (``sb3_wildfire.envs.pettingzoo_env``, *Observations*) says what ea
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from gymnasium import spaces
 
+from sb3_wildfire.common.threads import one_blas_thread
 from sb3_wildfire.envs.observations import (
     Observations,
     features_space,
@@ -43,6 +44,7 @@ __all__ = [
     "global_map_space",
     "pooled_maps",
     "pooling_bounds",
+    "rescale_map_features",
 ]
 
 #: Pixels along each side of an egocentric window (odd: the drone's cell is in the centre pixel).
@@ -109,29 +111,29 @@ def egocentric_maps(
     planes = np.stack(
         [(cells == _BURNING).astype(np.float64), temperature.astype(np.float64), occupancy.astype(np.float64)], axis=-1
     )  # (F, N, N, 3): what is summed
-    table = np.zeros((n_forests, size + 1, size + 1, 3), dtype=np.float64)
+    side = size + 1
+    table = np.zeros((n_forests, side, side, 3), dtype=np.float64)  # table[f, i, j] sums the cells above and left
     table[:, 1:, 1:] = planes.cumsum(axis=1).cumsum(axis=2)
-    forest = np.arange(n_forests)[:, None, None, None]
-    half = window // 2
-    teammates = max(n_drones - 1, 1)
-    maps = np.empty((n_forests, n_drones, len(scales), len(EGOCENTRIC_PLANES), window, window), dtype=np.float32)
-    for k, scale in enumerate(scales):  # a loop over scales; every drone of the batch at once
-        offsets = (np.arange(window) - half) * scale - scale // 2  # (window,) each pixel's first cell, from the drone
-        first = positions[:, :, :, None] + offsets  # (F, D, 2, window): first row (col) of each pixel
-        start, stop = np.clip(first, 0, size), np.clip(first + scale, 0, size)
-        r0, r1 = start[:, :, 0, :, None], stop[:, :, 0, :, None]  # (F, D, window, 1)
-        c0, c1 = start[:, :, 1, None, :], stop[:, :, 1, None, :]  # (F, D, 1, window)
-        sums = table[forest, r1, c1] - table[forest, r0, c1] - table[forest, r1, c0] + table[forest, r0, c0]
-        inside = (r1 - r0) * (c1 - c0)  # (F, D, window, window) cells of the pixel in the grid
-        area = float(scale * scale)
-        out = maps[:, :, k]
-        out[:, :, 0] = sums[..., 0] / area
-        out[:, :, 1] = sums[..., 1] / (area * config.max_temperature)
-        own = np.zeros((window, window))
-        own[half, half] = 1.0  # the drone itself, always in the centre pixel
-        out[:, :, 2] = (np.rint(sums[..., 2]) - own) / teammates
-        out[:, :, 3] = 1.0 - inside / area
+    scale = np.asarray(scales, dtype=np.int64)[:, None, None, None, None]  # (S, 1, 1, 1, 1)
+    offsets = (np.arange(window) - window // 2) * scale - scale // 2  # (S, 1, 1, 1, window): each pixel's first cell
+    first = positions[None, :, :, :, None] + offsets  # (S, F, D, 2, window): first row (col) of each pixel
+    start, stop = np.clip(first, 0, size), np.clip(first + scale, 0, size)
+    r0, r1 = start[:, :, :, 0, :, None], stop[:, :, :, 0, :, None]  # (S, F, D, window, 1)
+    c0, c1 = start[:, :, :, 1, None, :], stop[:, :, :, 1, None, :]  # (S, F, D, 1, window)
+    base = (np.arange(n_forests) * side * side)[:, None, None, None]  # (F, 1, 1, 1): each forest's first row of table
+    corners = np.stack([r1 * side + c1, r0 * side + c1, r1 * side + c0, r0 * side + c0]) + base  # (4, S, F, D, w, w)
+    values = table.reshape(-1, 3).take(corners, axis=0)  # one gather for every corner, scale and drone
+    sums = values[0] - values[1] - values[2] + values[3]  # (S, F, D, window, window, 3)
+    area = (scale * scale).astype(np.float64)[..., None]  # (S, 1, 1, 1, 1, 1)
+    own = np.zeros((window, window))
+    own[window // 2, window // 2] = 1.0  # the drone itself, always in the centre pixel
+    maps = np.empty((len(scales), len(EGOCENTRIC_PLANES), n_forests, n_drones, window, window), dtype=np.float32)
+    maps[:, 0] = sums[..., 0] / area[..., 0]
+    maps[:, 1] = sums[..., 1] / (area[..., 0] * config.max_temperature)
+    maps[:, 2] = (np.rint(sums[..., 2]) - own) / max(n_drones - 1, 1)
+    maps[:, 3] = 1.0 - (r1 - r0) * (c1 - c0) / area[..., 0]  # the share of the pixel outside the grid
     np.clip(maps, 0.0, 1.0, out=maps)  # the float sums' rounding: the bounds hold exactly
+    maps = np.ascontiguousarray(maps.transpose(2, 3, 0, 1, 4, 5))  # (F, D, S, 4, window, window), C order
     return maps.reshape(n_forests, n_drones, len(scales) * len(EGOCENTRIC_PLANES), window, window)
 
 
@@ -139,7 +141,7 @@ def pooling_bounds(grid_size: int, pooled_size: int = POOLED_SIZE) -> tuple[np.n
     """Return the first and past-the-last cell of each pixel of a pooled side, ``(pooled_size,)`` each.
 
     Pixel ``p`` covers cells ``floor(p N / P)`` to ``ceil((p + 1) N / P) - 1``, as torch's ``AdaptiveAvgPool2d``:
-    blocks of ``N / P`` cells when ``N`` is a multiple of ``P``; otherwise neighbouring blocks share a cell, and a
+    blocks of ``N / P`` cells when ``N`` is a multiple of ``P``; otherwise neighbouring blocks may share a cell, and a
     grid smaller than the map repeats its cells.
     """
     pixel = np.arange(pooled_size)
@@ -170,8 +172,9 @@ def pooled_maps(sim: WildfireSimulator, forests: np.ndarray | None = None, poole
         dtype=np.float32,
     )  # (F, 4, N, N)
     pooled = np.empty((n_forests, len(GLOBAL_PLANES), pooled_size, pooled_size), dtype=np.float32)
-    pooled[:, :3] = mean @ planes[:, :3] @ mean.T
-    pooled[:, 3] = member @ planes[:, 3] @ member.T
+    with one_blas_thread():  # small products: fastest, and rounded the same, on one thread (as the simulator's)
+        pooled[:, :3] = mean @ planes[:, :3] @ mean.T
+        pooled[:, 3] = member @ planes[:, 3] @ member.T
     np.clip(pooled, 0.0, 1.0, out=pooled)
     maps = np.repeat(pooled[:, None], n_drones, axis=1)
     rows, cols = member.T[positions[..., 0]], member.T[positions[..., 1]]  # (F, D, P): the pixels holding the drone
@@ -189,8 +192,8 @@ def _observe_global_map(sim: WildfireSimulator, forests: np.ndarray | None, feat
 
 def rescale_map_features(observations: Observations, factor: float) -> dict[str, np.ndarray]:
     """Return map observations in units of a grid ``factor`` times larger: the features' offsets scaled, the map kept."""
-    features = rescale_features(observations["features"], factor)  # type: ignore[index,call-overload]
-    return {"features": features, "map": observations["map"]}  # type: ignore[index,call-overload]
+    batch = cast("dict[str, np.ndarray]", observations)  # a map observation is a Dict
+    return {"features": rescale_features(batch["features"], factor), "map": batch["map"]}  # type: ignore[dict-item]
 
 
 #: The built-in map observations: the fire around each drone at three scales, and the whole forest pooled.
