@@ -232,13 +232,15 @@ def test_the_map_extractor_checks_its_arguments():
         MapExtractor(space["features"])
     with pytest.raises(ValueError, match=r"`layers` must be \(channels, kernel, stride\) triples"):
         MapExtractor(space, layers=[(16, 3)])
+    two = MapExtractor(space, layers=[(8, 3, 1), (32, 3, 3)])  # padded by (kernel - stride + 1) // 2: 9 x 9, then 3 x 3
+    assert two.features_dim == 15 + 32 * 3 * 3 and two.cnn[0].padding == (1, 1)
     with pytest.raises(ValueError, match="shrink the 9 x 9 map to nothing"):
         MapExtractor(space, layers=[(16, 10, 10)])
     flat = MapExtractor(space, layers=())
     assert flat.features_dim == 15 + 12 * 81
     extractor = MapExtractor(space, scale="grid")
     batch = {key: torch.as_tensor(np.stack([box.sample() for _ in range(4)])) for key, box in space.spaces.items()}
-    assert extractor(batch).shape == (4, extractor.features_dim) == (4, 15 + 32 * 3 * 3)
+    assert extractor(batch).shape == (4, extractor.features_dim) == (4, 15 + 16 * 3 * 3)
     assert rescale_for(extractor, 16) == 8 and extractor.features.grid_size == 16  # as the paper's features rescale
 
 

@@ -143,12 +143,13 @@ class ScaledObservation(FlattenExtractor):
 
 
 #: The convolutions ``(channels, kernel, stride)`` the tuned presets put over the ``"map"`` of each map observation
-#: (:func:`with_map_extractor`): the 12 x 9 x 9 windows to 8 x 9 x 9 then 32 x 3 x 3 (288 features); the 5 x 16 x 16
-#: global map to 16 x 8 x 8 then 32 x 4 x 4 (512 features). Small, so that a gradient step costs a few times the MLP's
-#: (``python -m sb3_wildfire.bench.extractors``).
+#: (:func:`with_map_extractor`): one convolution of each 3 x 3 block of the 12 x 9 x 9 windows into 16 channels (16 x 3
+#: x 3 = 144 features), and of each 4 x 4 block of the 5 x 16 x 16 global map (16 x 4 x 4 = 256 features), the
+#: 512-256 network mixing the blocks. Small, so that a gradient step costs about twice the MLP's on CPU
+#: (``python -m sb3_wildfire.bench.extractors``; a second 3 x 3 convolution before it cost half as much again).
 MAP_LAYERS: dict[str, tuple[tuple[int, int, int], ...]] = {
-    "egocentric": ((8, 3, 1), (32, 3, 3)),
-    "global_map": ((16, 2, 2), (32, 2, 2)),
+    "egocentric": ((16, 3, 3),),
+    "global_map": ((16, 4, 4),),
 }
 
 
