@@ -422,3 +422,22 @@ def test_a_zip_bomb_is_refused_by_its_declared_sizes_before_inflating(tmp_path, 
         ModelFileError, match=r"its entry '_stable_baselines3_version' declares 2000 bytes, more than the 1024"
     ):
         load_model(big)
+
+
+@pytest.mark.parametrize("axes", [(2, 0, 1), (1, 0, 2), (0, 2, 1)])
+def test_an_array_in_another_memory_order_loads_as_numpy_pickled_it(axes):
+    """Protocol 5 pickles a transposed array as its bytes in memory order, ``"K"`` and its axis order."""
+    array = np.arange(24, dtype=np.float32).reshape(2, 3, 4).transpose(axes)
+    loaded = safe_loads(pickle.dumps(array, protocol=5))
+    assert np.array_equal(loaded, array) and loaded.dtype == array.dtype
+    assert np.array_equal(pickle.loads(pickle.dumps(array, protocol=5)), loaded)
+
+
+def test_an_array_of_a_bad_axis_order_is_refused():
+    array = np.arange(24, dtype=np.float32).reshape(2, 3, 4).transpose(2, 0, 1)
+    payload = pickle.dumps(array, protocol=5)
+    axes = b"K\x02K\x00K\x01\x87"  # the tuple (2, 0, 1), as pickle writes three small ints
+    assert payload.count(axes) == 1
+    bad = payload.replace(axes, b"K\x02K\x02K\x01\x87")  # (2, 2, 1): no permutation
+    with pytest.raises(UnsafePickleError, match="axis order"):
+        safe_loads(bad)

@@ -60,10 +60,20 @@ def _check_array_parts(data: Any, dtype: Any, shape: Any, order: Any) -> tuple[i
     return tuple(shape)
 
 
-def _frombuffer(buffer: Any, dtype: np.dtype, shape: tuple[int, ...], order: str) -> np.ndarray:
-    """NumPy's array unpickling helper, for plain dtypes and a buffer of exactly the array's size."""
-    shape = _check_array_parts(buffer, dtype, shape, order)
-    return np.frombuffer(bytes(buffer), dtype=dtype).reshape(shape, order="F" if order == "F" else "C").copy(order="A")
+def _frombuffer(buffer: Any, dtype: np.dtype, shape: tuple[int, ...], order: str, axis_order: Any = None) -> np.ndarray:
+    """NumPy's array unpickling helper, for plain dtypes and a buffer of exactly the array's size.
+
+    Protocol 5 pickles an array that is neither C- nor F-contiguous (a transposed one) as its bytes in memory
+    order, ``order="K"`` and the permutation of its axes (``axis_order``), which must then be one.
+    """
+    shape = _check_array_parts(buffer, dtype, shape, "C" if order == "K" else order)
+    array = np.frombuffer(bytes(buffer), dtype=dtype)
+    if order == "K":
+        axes = list(axis_order) if isinstance(axis_order, (tuple, list)) else None
+        if axes is None or not all(type(axis) is int for axis in axes) or sorted(axes) != list(range(len(shape))):
+            raise UnsafePickleError(f"it builds an array of memory order 'K' with the axis order {axis_order!r}")
+        return array.reshape(shape, order="C").transpose(axes).copy(order="K")
+    return array.reshape(shape, order="F" if order == "F" else "C").copy(order="A")
 
 
 def _scalar(dtype: np.dtype, data: Any = None) -> Any:
