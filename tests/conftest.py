@@ -208,3 +208,30 @@ MARL_TINY = {
     "off_policy_train_batch_size": 16,
     "off_policy_memory_size": 100,
 }
+
+
+def same_weights(a, b) -> bool:
+    """Say whether two SB3 models' policies hold exactly the same parameters and buffers."""
+    import torch
+
+    first, second = a.policy.state_dict(), b.policy.state_dict()
+    return list(first) == list(second) and all(torch.equal(first[key], second[key]) for key in first)
+
+
+def train_and_resume_exactly(tmp_path, algo: str, settings: dict, total: int = 320, half: int = 160):
+    """Train ``algo`` to ``total`` timesteps straight and, in another folder, to ``half`` then resumed to ``total``.
+
+    Check the resumed model's weights are the straight one's, bit for bit, and that the straight run's final model
+    loads (through the safe loader) with the same weights; return the straight model, its run folder and the loaded model.
+    """
+    from sb3_wildfire.runs.model_files import load_model
+    from sb3_wildfire.runs.train import resume, train
+
+    model, run_dir = train(algo, total_timesteps=total, output=tmp_path / "straight", checkpoint_freq=half, **settings)
+    loaded = load_model(run_dir / "final_model.zip")
+    assert same_weights(loaded, model)
+    _, half_dir = train(algo, total_timesteps=half, output=tmp_path / "halves", checkpoint_freq=half, **settings)
+    resumed, _ = resume(half_dir, total_timesteps=total, verbose=0)
+    assert resumed.num_timesteps == model.num_timesteps == total
+    assert same_weights(resumed, model)
+    return model, run_dir, loaded

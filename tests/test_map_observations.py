@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from conftest import train_and_resume_exactly
 from gymnasium import spaces
 from pettingzoo.test import parallel_api_test
 from stable_baselines3 import DQN
@@ -20,21 +21,11 @@ from sb3_wildfire.envs.observations import OBSERVATIONS, features_space
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.vec_env import MixedWildfireVecEnv, WildfireVecEnv
 from sb3_wildfire.evaluation import evaluate
-from sb3_wildfire.runs.model_files import load_model
-from sb3_wildfire.runs.train import resume, train
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 SMALL = {"grid_size": 8, "max_cycles": 12}
 MAPS = ("egocentric", "global_map")
-
-
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
 
 
 def hand_forest(observation: str) -> WildfireSimulator:
@@ -244,10 +235,6 @@ def test_the_map_extractor_checks_its_arguments():
     assert rescale_for(extractor, 16) == 8 and extractor.features.grid_size == 16  # as the paper's features rescale
 
 
-def weights(model):
-    return [p.detach().clone() for p in model.policy.state_dict().values()]
-
-
 @pytest.mark.parametrize("name", MAPS)
 def test_a_map_dqn_trains_checkpoints_resumes_exactly_evaluates_and_loads_safely(tmp_path, name):
     env_kwargs = {**SMALL, "observation": name}
@@ -267,19 +254,12 @@ def test_a_map_dqn_trains_checkpoints_resumes_exactly_evaluates_and_loads_safely
         "verbose": 0,
         "seed": 5,
     }  # the tuned preset (the default): its DQN over the map extractor
-    model, run_dir = train("dqn", total_timesteps=320, output=tmp_path / "straight", checkpoint_freq=160, **settings)
+    model, _, loaded = train_and_resume_exactly(tmp_path, "dqn", settings)  # loaded by the safe loader
     assert isinstance(model.policy.q_net.features_extractor, MapExtractor) and model.policy.net_arch == [512, 256]
     assert type(model.replay_buffer).__name__ == "DictReplayBuffer"
     assert "MapExtractor" in ALLOWED["sb3_wildfire.algos.torch_layers"]
-    loaded = load_model(run_dir / "final_model.zip")  # the safe loader: MapExtractor is on its allow-list
     assert isinstance(loaded, DQN) and isinstance(loaded.policy.q_net.features_extractor, MapExtractor)
     assert loaded.wildfire["env_kwargs"]["observation"] == name
-    assert all(torch.equal(a, b) for a, b in zip(weights(loaded), weights(model), strict=True))
-
-    _, half_dir = train("dqn", total_timesteps=160, output=tmp_path / "halves", checkpoint_freq=160, **settings)
-    resumed, _ = resume(half_dir, total_timesteps=320, verbose=0)
-    assert resumed.num_timesteps == model.num_timesteps == 320
-    assert all(torch.equal(a, b) for a, b in zip(weights(resumed), weights(model), strict=True))
 
     result = evaluate(loaded, 4, **SMALL)  # the observation comes from the model's record
     assert result.n_episodes == 4 and np.array_equal(result.scores, evaluate(model, 4, **env_kwargs).scores)

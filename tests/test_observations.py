@@ -7,7 +7,7 @@ import pickle
 
 import numpy as np
 import pytest
-import torch
+from conftest import train_and_resume_exactly
 from gymnasium import spaces
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test
@@ -26,8 +26,7 @@ from sb3_wildfire.envs.pettingzoo_env import env as aec_env
 from sb3_wildfire.envs.vec_env import MixedWildfireVecEnv, WildfireVecEnv
 from sb3_wildfire.evaluation import evaluate
 from sb3_wildfire.evaluation.episodes import record_episode
-from sb3_wildfire.runs.model_files import load_model
-from sb3_wildfire.runs.train import resume, train
+from sb3_wildfire.runs.train import train
 
 pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
@@ -210,10 +209,6 @@ def test_a_mix_reads_the_observation_of_its_configs(toys):
         MixedWildfireVecEnv(2, [{"grid_size": 8}, {"grid_size": 12, "observation": "toy_box"}])
 
 
-def weights(model):
-    return [p.detach().clone() for p in model.policy.state_dict().values()]
-
-
 @pytest.mark.parametrize("name, buffer", [("toy_box", "ReplayBuffer"), ("toy_dict", "DictReplayBuffer")])
 def test_a_registered_observation_trains_checkpoints_resumes_exactly_evaluates_and_renders(toys, tmp_path, name, buffer):
     env_kwargs = {**SMALL, "observation": name}
@@ -226,17 +221,10 @@ def test_a_registered_observation_trains_checkpoints_resumes_exactly_evaluates_a
         "verbose": 0,
         "seed": 5,
     }
-    model, run_dir = train("dqn", total_timesteps=320, output=tmp_path / "straight", checkpoint_freq=160, **settings)
+    model, run_dir, loaded = train_and_resume_exactly(tmp_path, "dqn", settings)  # the resume reads the buffer back
     assert type(model.replay_buffer).__name__ == buffer and model.observation_space == model.get_env().observation_space
     assert (run_dir / "checkpoints" / "replay_buffer_160_steps.npz").is_file()
-    loaded = load_model(run_dir / "final_model.zip")
     assert loaded.wildfire["env_kwargs"]["observation"] == name  # the record names it, so every road rebuilds it
-    assert all(torch.equal(a, b) for a, b in zip(weights(loaded), weights(model), strict=True))
-
-    _, half_dir = train("dqn", total_timesteps=160, output=tmp_path / "halves", checkpoint_freq=160, **settings)
-    resumed, _ = resume(half_dir, total_timesteps=320, verbose=0)
-    assert resumed.num_timesteps == model.num_timesteps == 320
-    assert all(torch.equal(a, b) for a, b in zip(weights(resumed), weights(model), strict=True))
 
     result = evaluate(loaded, 4, **SMALL)  # the observation comes from the model's record
     assert result.n_episodes == 4 and np.array_equal(result.scores, evaluate(model, 4, **env_kwargs).scores)
