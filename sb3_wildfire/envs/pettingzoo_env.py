@@ -308,7 +308,6 @@ from sb3_wildfire.envs.spaces import (
     check_action,
     check_state_format,
     drone_action_space,
-    drone_observation_space,
     state_space,
 )
 
@@ -347,11 +346,11 @@ class WildfireParallelEnv(ParallelEnv):
         config.require_drones()
         self.possible_agents = [f"drone_{i}" for i in range(config.n_drones)]
         self.agents: list[str] = []
-        observed, discrete = drone_observation_space(config), drone_action_space()
+        self._sim = WildfireSimulator(1, config)
+        observed, discrete = self._sim.observation_space, drone_action_space()
         self.observation_spaces = {agent: observed for agent in self.possible_agents}
         self.action_spaces = {agent: discrete for agent in self.possible_agents}
         self.state_space = state_space(config, self.state_format)
-        self._sim = WildfireSimulator(1, config)
 
     @property
     def config(self) -> WildfireConfig:

@@ -14,7 +14,7 @@ from sb3_wildfire.envs import observations as obs_batch
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
-from sb3_wildfire.envs.observations import FEATURES, Observations, observe_features
+from sb3_wildfire.envs.observations import Observations, observe_features
 from sb3_wildfire.envs.render import ansi_frame, rgb_frame
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
@@ -102,6 +102,7 @@ class WildfireSimulator:
         self.drones = Drones(n_forests, config)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
         self.observations: Observations | None = None
+        #: one drone's space, the config's observation's: what every face built on this simulator offers
         self.observation_space = config.observation_entry.space_for(config)
 
     @property
@@ -181,10 +182,7 @@ class WildfireSimulator:
         given to it.
         """
         features = observe_features(self, forests)
-        entry = self.config.observation_entry
-        if entry is FEATURES:
-            return features
-        return entry.observe_checked(self, forests, features, self.observation_space)
+        return self.config.observation_entry.observe_checked(self, forests, features, self.observation_space)
 
     def step(self, actions: np.ndarray) -> StepResult:
         """Advance every forest by one step with ``actions`` of shape ``(n_forests, n_drones)``."""

@@ -32,7 +32,7 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import FINAL_INFO_KEYS, WildfireSimulator
-from sb3_wildfire.envs.spaces import check_state_format, drone_observation_space, state_space
+from sb3_wildfire.envs.spaces import check_state_format, state_space
 
 __all__ = ["GROUP", "WildfireTorchRLEnv"]
 
@@ -119,7 +119,7 @@ class WildfireTorchRLEnv(EnvBase):
             high = torch.as_tensor(box.high).expand(forests, drones, *box.shape)
             return Bounded(low=low, high=high, shape=low.shape, dtype=torch.float32, device=device)
 
-        observed = drone_observation_space(config)
+        observed = self.sim.observation_space
         if hasattr(observed, "spaces"):  # a Dict observation: one entry per key, as PettingZooWrapper nests them
             observation: Any = Composite(
                 {key: bounded(box) for key, box in observed.spaces.items()}, shape=(forests, drones), device=device

@@ -33,7 +33,7 @@ from sb3_wildfire.envs.observations import Observations
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.envs.simulator import WildfireSimulator
 from sb3_wildfire.envs.slots import DroneSlotsVecEnv
-from sb3_wildfire.envs.spaces import drone_action_space, drone_observation_space
+from sb3_wildfire.envs.spaces import drone_action_space
 
 __all__ = ["DroneSlotsVecEnv", "MixedWildfireVecEnv", "WildfireVecEnv", "make_mixed_vec_env", "make_vec_env"]
 
@@ -104,7 +104,7 @@ class WildfireVecEnv(DroneSlotsVecEnv):
         self.n_drones = config.n_drones
         self.sim = WildfireSimulator(self.n_forests, config)
         self.reward_names = self.sim.reward_names
-        super().__init__(self.n_forests * self.n_drones, drone_observation_space(config), drone_action_space())
+        super().__init__(self.n_forests * self.n_drones, self.sim.observation_space, drone_action_space())
         self.metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}
         # a step's info per reward code (the few combinations of the components), copied for each slot
         keys, table = self.sim.reward_info_keys, self.sim.drones.reward_table
