@@ -14,7 +14,7 @@ from sb3_wildfire.envs import observations as obs_batch
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import REWARD_COMPONENTS, Drones
 from sb3_wildfire.envs.forest import BURNING, Forest
-from sb3_wildfire.envs.observations import Observations, observe_features
+from sb3_wildfire.envs.observations import Observations, ObservationSpace, observe_features
 from sb3_wildfire.envs.render import ansi_frame, rgb_frame
 
 __all__ = ["FINAL_INFO_KEYS", "REWARD_COMPONENTS", "REWARD_INFO_KEYS", "StepResult", "WildfireSimulator"]
@@ -102,8 +102,15 @@ class WildfireSimulator:
         self.drones = Drones(n_forests, config)
         self.lengths = np.zeros(n_forests, dtype=np.int64)
         self.observations: Observations | None = None
-        #: one drone's space, the config's observation's: what every face built on this simulator offers
-        self.observation_space = config.observation_entry.space_for(config)
+        self._observation_space = config.observation_entry.space_for(config)
+
+    @property
+    def observation_space(self) -> ObservationSpace:
+        """One drone's space, the config's observation's: what every face built on this simulator offers."""
+        space = self.__dict__.get("_observation_space")
+        if space is None:  # a simulator pickled by a version before the registry of observations
+            space = self._observation_space = self.config.observation_entry.space_for(self.config)
+        return space
 
     @property
     def reward_names(self) -> tuple[str, ...]:
@@ -151,7 +158,7 @@ class WildfireSimulator:
         twin.drones = self.drones.take(forests)
         twin.lengths = self.lengths.take(forests)
         twin.observations = None if self.observations is None else obs_batch.take(self.observations, forests)
-        twin.observation_space = self.observation_space
+        twin._observation_space = self.observation_space
         return twin
 
     def reset(self, indices: Iterable[int] | None = None) -> Observations:
