@@ -38,8 +38,9 @@ try:
     import torch
     import yaml
     from benchmarl.environments.common import Task, TaskClass
-    from torchrl.data import Composite
-    from torchrl.envs import EnvBase, ObservationNorm, Transform
+    from torchrl.data import Composite, TensorSpec
+    from torchrl.envs import EnvBase, ObservationNorm, ObservationTransform, PermuteTransform, Transform
+    from torchrl.envs.transforms.transforms import _apply_to_composite, _set_missing_tolerance
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
     raise MissingExtraError(
         "sb3_wildfire.envs.benchmarl_task needs BenchMARL: pip install 'sb3-wildfire[benchmarl]'"
@@ -48,17 +49,36 @@ except ImportError as error:  # pragma: no cover - the extra is installed in the
 from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.observations import observation_scale
 from sb3_wildfire.envs.scenarios import scenario_kwargs
-from sb3_wildfire.envs.spaces import check_state_format
+from sb3_wildfire.envs.spaces import check_state_format, state_space
 from sb3_wildfire.envs.torchrl_env import GROUP, WildfireTorchRLEnv
 
-__all__ = ["TASK_CONFIG", "TASK_OPTIONS", "WildfireClass", "WildfireTask", "observation_transforms", "task_config"]
+__all__ = [
+    "TASK_CONFIG",
+    "TASK_OPTIONS",
+    "ChannelsLast",
+    "PooledState",
+    "WildfireClass",
+    "WildfireTask",
+    "observation_transforms",
+    "state_transforms",
+    "task_config",
+]
 
 #: The YAML of :attr:`WildfireTask.WILDFIRE`'s config, shipped with the package.
 TASK_CONFIG = resources.files("sb3_wildfire") / "data" / "benchmarl" / "task" / "wildfire" / "wildfire.yaml"
 #: The keywords of a task's config that are the env's, not the model's (:class:`~sb3_wildfire.envs.config.WildfireConfig`).
 _ENV_KEYWORDS = ("scenario", "state_format")
-#: The keywords of a task's config that are the task's own, with their defaults: what the learner sees of the env.
-TASK_OPTIONS: dict[str, Any] = {"observation_scale": None, "action_mask": True}
+#: The keywords of a task's config that are the task's own, with their defaults: what the learner sees of the env
+#: (:class:`WildfireClass`). Each default shows the env as it is.
+TASK_OPTIONS: dict[str, Any] = {
+    "observation_scale": None,
+    "action_mask": True,
+    "state_scale": None,
+    "state_size": None,
+    "channels_last": False,
+}
+#: The entry of a ``Dict`` observation that holds the drone's paper features, by the observation's keys.
+_FEATURE_ENTRIES = ("features", "obs")
 
 
 def _model_config(config: dict[str, Any]) -> WildfireConfig:
@@ -67,10 +87,32 @@ def _model_config(config: dict[str, Any]) -> WildfireConfig:
     return WildfireConfig(**scenario_kwargs(config.get("scenario"), model))
 
 
+def _feature_key(config: WildfireConfig) -> tuple[str, ...]:
+    """Return the key of the drone's features in the env's tensordict: its observation, or a ``Dict``'s features entry."""
+    space = config.observation_entry.space_for(config)
+    if not hasattr(space, "spaces"):
+        return (GROUP, "observation")
+    entry = next((key for key in _FEATURE_ENTRIES if key in space.spaces), None)
+    if entry is None:
+        raise ValueError(
+            f"`observation_scale` scales the drone's features, and the observation {config.observation!r} has none "
+            f"(its entries: {sorted(space.spaces)}): leave it null"
+        )
+    return (GROUP, "observation", entry)
+
+
+def _image_keys(config: WildfireConfig) -> list[tuple[str, ...]]:
+    """Return the keys of the ``(planes, H, W)`` entries of the drones' observation (a map observation's ``"map"``)."""
+    space = config.observation_entry.space_for(config)
+    entries = space.spaces if hasattr(space, "spaces") else {}
+    return [(GROUP, "observation", key) for key, box in entries.items() if len(box.shape or ()) == 3]
+
+
 def _check_scale(scale: Any, config: WildfireConfig) -> list[float] | None:
     """Return the factors of ``observation_scale`` (``None``, ``"grid"`` or one factor per feature), or raise."""
     if scale is None:
         return None
+    _feature_key(config)
     if scale == "grid":
         return observation_scale(config.grid_size, config)
     n_features = len(observation_scale(config.grid_size, config))
@@ -100,26 +142,122 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
     check_state_format(config.get("state_format", "grid"))
     model = _model_config(config).require_drones()
     _check_scale(config.get("observation_scale"), model)
-    if not isinstance(config.get("action_mask", TASK_OPTIONS["action_mask"]), bool):
-        raise ValueError(f"`action_mask` must be true or false, got {config['action_mask']!r}")
+    for flag in ("action_mask", "channels_last"):
+        if not isinstance(config.get(flag, TASK_OPTIONS[flag]), bool):
+            raise ValueError(f"`{flag}` must be true or false, got {config[flag]!r}")
+    if config.get("state_scale") not in (None, "unit"):
+        raise ValueError(f"`state_scale` must be null or 'unit', got {config['state_scale']!r}")
+    size = config.get("state_size")
+    if size is not None:
+        if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= model.grid_size:
+            raise ValueError(f"`state_size` must be null or an int from 1 to the grid size {model.grid_size}, got {size!r}")
+        if config.get("state_format", "grid") != "grid":
+            raise ValueError(
+                f"`state_size` pools the state's planes, so `state_format` must be 'grid', got {config['state_format']!r}"
+            )
     return dict(config)
 
 
 def observation_transforms(config: dict[str, Any], device: Any = "cpu") -> list[Transform]:
-    """Return the ``ObservationNorm`` of a task config's ``observation_scale`` on ``("drone", "observation")``.
+    """Return the transforms of what each drone observes that a task config asks: those its policy reads behind.
 
-    None without a scale. BenchMARL applies it to its collection and test envs; whoever runs the trained policy
-    elsewhere applies it too (the policy learned on scaled features), as
+    An ``ObservationNorm`` of ``observation_scale`` on the drone's features (``("drone", "observation")``, or a
+    ``Dict`` observation's ``"features"`` entry), then, with ``channels_last``, :class:`ChannelsLast` laying
+    each ``(planes, H, W)`` entry (a map observation's ``"map"``) out as ``(H, W, planes)``, as BenchMARL's
+    ``Cnn`` model reads images. None by default. BenchMARL applies them to its collection and test envs; whoever runs
+    the trained policy elsewhere applies them too (the policy learned behind them), as
     :func:`~sb3_wildfire.experiments.marl.score_policy` does.
 
     :param config: a task's keywords (:func:`task_config`)
     :param device: the torch device of the factors
     """
-    scale = _check_scale(config.get("observation_scale"), _model_config(config))
-    if scale is None:
-        return []
-    factors = torch.tensor(scale, dtype=torch.float32, device=device)
-    return [ObservationNorm(loc=torch.zeros_like(factors), scale=factors, in_keys=[(GROUP, "observation")])]
+    model = _model_config(config)
+    transforms: list[Transform] = []
+    scale = _check_scale(config.get("observation_scale"), model)
+    if scale is not None:
+        factors = torch.tensor(scale, dtype=torch.float32, device=device)
+        transforms.append(ObservationNorm(loc=torch.zeros_like(factors), scale=factors, in_keys=[_feature_key(model)]))
+    images = _image_keys(model)
+    if config.get("channels_last", TASK_OPTIONS["channels_last"]) and images:
+        transforms.append(ChannelsLast(in_keys=images))
+    return transforms
+
+
+def state_transforms(config: dict[str, Any], device: Any = "cpu") -> list[Transform]:
+    """Return the transforms of the global state (``"state"``: QMIX's mixer, MAPPO's critic) that a task config asks.
+
+    In this order: ``state_scale="unit"`` divides each plane by its largest value (the cell state by 2, the
+    temperature by ``max_temperature``, the drones by ``n_drones``), an ``ObservationNorm``, so every number is
+    in [0, 1]; ``state_size=K`` average-pools the ``(3, N, N)`` planes to ``(3, K, K)`` (:class:`PooledState`);
+    with ``channels_last`` a ``(3, K, K)`` state is laid out ``(K, K, 3)`` for BenchMARL's ``Cnn``. None by
+    default: the state is the env's own.
+
+    :param config: a task's keywords (:func:`task_config`)
+    :param device: the torch device of the factors
+    """
+    model = _model_config(config)
+    state_format = check_state_format(config.get("state_format", "grid"))
+    transforms: list[Transform] = []
+    if config.get("state_scale") == "unit":
+        factors = torch.as_tensor(1.0 / state_space(model, state_format).high, dtype=torch.float32, device=device)
+        transforms.append(ObservationNorm(loc=torch.zeros_like(factors), scale=factors, in_keys=["state"]))
+    if config.get("state_size") is not None:
+        transforms.append(PooledState(int(config["state_size"])))
+    if config.get("channels_last", TASK_OPTIONS["channels_last"]) and state_format == "grid":
+        transforms.append(ChannelsLast(in_keys=["state"]))
+    return transforms
+
+
+class ChannelsLast(PermuteTransform):
+    """Lay ``(..., planes, H, W)`` entries out as ``(..., H, W, planes)``, contiguous, as BenchMARL's ``Cnn`` reads images.
+
+    TorchRL's ``PermuteTransform`` of the last three dimensions, its output made contiguous (QMIX's mixer views
+    the state flat).
+
+    :param in_keys: the entries laid out
+    """
+
+    def __init__(self, in_keys: list[Any]) -> None:
+        super().__init__(dims=[-2, -1, -3], in_keys=list(in_keys), out_keys=list(in_keys))
+
+    def _apply_transform(self, observation: torch.Tensor) -> torch.Tensor:
+        return super()._apply_transform(observation).contiguous()
+
+
+class PooledState(ObservationTransform):
+    """Average-pool ``(..., planes, N, N)`` entries to ``(..., planes, size, size)`` (torch's ``adaptive_avg_pool2d``).
+
+    With ``N`` a multiple of ``size`` each pixel is the mean of an ``N / size`` square of cells: the share of
+    them burning and burned (the cell state's mean over 2, once ``state_scale`` is ``"unit"``), their mean
+    temperature, the drones on them over their number.
+
+    :param size: the pixels along each side
+    :param in_keys: the entries pooled (the global state by default)
+    """
+
+    def __init__(self, size: int, in_keys: list[Any] | None = None) -> None:
+        keys = ["state"] if in_keys is None else list(in_keys)
+        super().__init__(in_keys=keys, out_keys=list(keys))
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"`size` must be an int >= 1, got {size!r}")
+        self.size = size
+
+    def _apply_transform(self, state: torch.Tensor) -> torch.Tensor:
+        lead = state.shape[:-3]
+        pooled = torch.nn.functional.adaptive_avg_pool2d(state.reshape(-1, *state.shape[-3:]), self.size)
+        return pooled.reshape(*lead, *pooled.shape[-3:])
+
+    def _reset(self, tensordict: Any, tensordict_reset: Any) -> Any:
+        with _set_missing_tolerance(self, True):
+            return self._call(tensordict_reset)
+
+    @_apply_to_composite
+    def transform_observation_spec(self, observation_spec: TensorSpec) -> TensorSpec:
+        space = observation_spec.space
+        space.low = self._apply_transform(space.low)
+        space.high = self._apply_transform(space.high)
+        observation_spec.shape = space.low.shape
+        return observation_spec
 
 
 class WildfireClass(TaskClass):
@@ -184,8 +322,8 @@ class WildfireClass(TaskClass):
         return self._group_spec(env, "action_mask") if self.config.get("action_mask", TASK_OPTIONS["action_mask"]) else None
 
     def get_env_transforms(self, env: EnvBase) -> list[Transform]:
-        """Return the task's transforms of ``env``: :func:`observation_transforms` of its config."""
-        return observation_transforms(self.config, env.device)
+        """Return the task's transforms of ``env``: :func:`observation_transforms`, then :func:`state_transforms`."""
+        return [*observation_transforms(self.config, env.device), *state_transforms(self.config, env.device)]
 
     def action_spec(self, env: EnvBase) -> Composite:
         return env.full_action_spec_unbatched

@@ -72,7 +72,7 @@ CONFIGS: dict[str, Traversable] = {
     if entry.is_file() and entry.name.endswith(".yaml")
 }
 #: The mappings of :func:`run_marl` that a shipped configuration may give (each changes BenchMARL's YAML of it).
-CONFIG_SECTIONS = ("task_config", "experiment_config", "algorithm_config", "model_config")
+CONFIG_SECTIONS = ("task_config", "experiment_config", "algorithm_config", "model_config", "critic_model_config")
 #: Most bytes the off-policy replay memory may take. BenchMARL's storage allocates its whole memory at once, and
 #: its default of 1,000,000 transitions of the flat 3 x 32 x 32 state would take about 25 GB: 2 GiB holds
 #: 84,000 transitions of the shipped task (grid 32, 5 drones), 5,400 of grid 128.
@@ -122,10 +122,11 @@ def job_path(output: str | os.PathLike, algorithm: str, seed: int, frames: int, 
 class TorchRLPredictor:
     """A trained TorchRL multi-agent policy behind SB3's ``predict``, so :func:`~sb3_wildfire.evaluation.evaluate` scores it.
 
-    ``predict`` takes the vector env's slots (forest-major, ``n_drones`` per forest) and their action masks,
-    lays them out as the batched env's ``("drone", "observation")`` and ``("drone", "action_mask")``
-    (``(forests, n_drones, ...)``), runs the policy (greedy with ``deterministic=True``: TorchRL's
-    ``ExplorationType.DETERMINISTIC``, else ``RANDOM``) and returns one action per slot.
+    ``predict`` takes the vector env's slots (forest-major, ``n_drones`` per forest; a ``Dict`` observation's
+    entries each so) and their action masks, lays them out as the batched env's ``("drone", "observation")``
+    (``("drone", "observation", KEY)`` per entry) and ``("drone", "action_mask")`` (``(forests, n_drones,
+    ...)``), runs the policy (greedy with ``deterministic=True``: TorchRL's ``ExplorationType.DETERMINISTIC``,
+    else ``RANDOM``) and returns one action per slot.
 
     :param policy: a TorchRL policy that reads those keys and writes ``("drone", "action")``
     :param n_drones: the drones of each forest
@@ -152,19 +153,20 @@ class TorchRLPredictor:
 
         from sb3_wildfire.envs.torchrl_env import GROUP
 
-        observation = np.asarray(observation, dtype=np.float32)
-        forests = observation.shape[0] // self.n_drones
+        def by_forest(values: Any) -> torch.Tensor:
+            values = np.asarray(values, dtype=np.float32)
+            return torch.from_numpy(values.reshape(values.shape[0] // self.n_drones, self.n_drones, *values.shape[1:]))
+
+        if isinstance(observation, dict):  # a Dict observation: one entry per key, as the batched env nests them
+            observed = {(GROUP, "observation", key): by_forest(value) for key, value in observation.items()}
+        else:
+            observed = {(GROUP, "observation"): by_forest(observation)}
+        slots = next(iter(observed.values())).shape[:2].numel()
+        forests = slots // self.n_drones
         if action_masks is None:
-            action_masks = np.ones((observation.shape[0], N_ACTIONS), dtype=bool)
-        inputs = TensorDict(
-            {
-                (GROUP, "observation"): torch.from_numpy(observation.reshape(forests, self.n_drones, -1)),
-                (GROUP, "action_mask"): torch.from_numpy(
-                    np.asarray(action_masks, dtype=bool).reshape(forests, self.n_drones, -1)
-                ),
-            },
-            batch_size=[forests],
-        )
+            action_masks = np.ones((slots, N_ACTIONS), dtype=bool)
+        masks = np.asarray(action_masks, dtype=bool).reshape(forests, self.n_drones, -1)
+        inputs = TensorDict({**observed, (GROUP, "action_mask"): torch.from_numpy(masks)}, batch_size=[forests])
         exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
         with torch.no_grad(), set_exploration_type(exploration):
             if self.transform is not None:
@@ -182,19 +184,21 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
     :param policy: a TorchRL policy that reads the env's keys and writes ``("drone", "action")``
     :param n_episodes: the number of fires
     :param seed: the seed of the fires (by default the experiments' final evaluation seed)
-    :param env_kwargs: the task's keywords (``scenario``, ``grid_size``, ...; a ``state_format`` and an
-        ``action_mask`` are dropped: the policy acts on each drone's own features, and takes the env's masks if it
-        reads them; an ``observation_scale`` scales the features the policy reads, as the task's transform did in
-        training: :func:`~sb3_wildfire.envs.benchmarl_task.observation_transforms`)
+    :param env_kwargs: the task's keywords (``scenario``, ``grid_size``, ``observation``, ...; the state's
+        options and ``action_mask`` are dropped: the policy acts on each drone's own observation, and takes the
+        env's masks if it reads them; an ``observation_scale`` and ``channels_last`` transform what the policy
+        reads, as the task's transforms did in training:
+        :func:`~sb3_wildfire.envs.benchmarl_task.observation_transforms`)
     """
     transform = None
-    if env_kwargs.get("observation_scale") is not None:
+    if any(env_kwargs.get(option) is not None for option in ("observation_scale", "channels_last")):
         from torchrl.envs import Compose
 
         from sb3_wildfire.envs.benchmarl_task import observation_transforms
 
-        transform = Compose(*observation_transforms(dict(env_kwargs)))
-    dropped = ("state_format", "action_mask", "observation_scale")
+        transforms = observation_transforms(dict(env_kwargs))
+        transform = Compose(*transforms) if transforms else None
+    dropped = ("state_format", "action_mask", "observation_scale", "state_scale", "state_size", "channels_last")
     env_kwargs = {key: value for key, value in env_kwargs.items() if key not in dropped}
     scenario = env_kwargs.pop("scenario", None)
     n_drones = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).n_drones
@@ -208,31 +212,44 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
     return result.scores
 
 
+def _model(model_config: Mapping[str, Any] | None, label: str) -> tuple[Any, dict[str, Any]]:
+    """Return the BenchMARL model config that ``model_config`` names (``name``: ``"mlp"`` by default) and its changes.
+
+    ``name`` is one of BenchMARL's models (its ``model_config_registry``: ``mlp``, ``cnn``, ...), whose YAML the
+    other fields change; a field named ``*_class`` may be given as a dotted path (``"torch.nn.ReLU"``), as
+    BenchMARL's YAMLs name classes.
+    """
+    from benchmarl.models import model_config_registry
+    from benchmarl.models.common import parse_model_config
+
+    fields = {"name": "mlp", **dict(model_config or {})}
+    name = check_choice(f"`{label}`'s name", fields["name"], model_config_registry)
+    return model_config_registry[name].get_from_yaml(), parse_model_config(fields)
+
+
 def _configs(
     algorithm: str,
     experiment_config: Mapping[str, Any] | None,
     algorithm_config: Mapping[str, Any] | None,
     model_config: Mapping[str, Any] | None,
-) -> tuple[Any, Any, Any]:
-    """Return BenchMARL's experiment, algorithm and model configs: its YAMLs', changed by the mappings given.
+    critic_model_config: Mapping[str, Any] | None = None,
+) -> tuple[Any, Any, Any, Any]:
+    """Return BenchMARL's experiment, algorithm, model and critic model configs: its YAMLs', changed by the mappings.
 
-    A model field named ``*_class`` may be given as a dotted path (``"torch.nn.ReLU"``), as BenchMARL's YAMLs
-    name classes.
+    The critic's (MAPPO's, IPPO's) is the model's unless ``critic_model_config`` gives fields (:func:`_model`).
     """
     import benchmarl.algorithms
     from benchmarl.experiment import ExperimentConfig
-    from benchmarl.models import MlpConfig
-    from benchmarl.models.common import parse_model_config
-
-    model_config = parse_model_config({"name": "mlp", **dict(model_config or {})})
 
     config = ExperimentConfig.get_from_yaml()
     algo = getattr(benchmarl.algorithms, ALGORITHMS[algorithm]).get_from_yaml()
-    model = MlpConfig.get_from_yaml()
+    model, model_changes = _model(model_config, "model_config")
+    critic, critic_changes = (model, {}) if not critic_model_config else _model(critic_model_config, "critic_model_config")
     for target, changes, label in (
         (config, experiment_config, "experiment_config"),
         (algo, algorithm_config, "algorithm_config"),
-        (model, model_config, "model_config"),
+        (model, model_changes, "model_config"),
+        (critic, critic_changes, "critic_model_config"),
     ):
         for name, value in (changes or {}).items():
             if not hasattr(target, name):
@@ -240,7 +257,7 @@ def _configs(
             if target is config and name in DRIVER_FRAMES:
                 raise ValueError(f"`experiment_config` may not set {name!r}: `frames` gives the frames to train")
             setattr(target, name, value)
-    return config, algo, model
+    return config, algo, model, critic
 
 
 def frames_per_iteration(algorithm: str, experiment_config: Mapping[str, Any] | None = None) -> int:
@@ -256,7 +273,7 @@ def frames_per_iteration(algorithm: str, experiment_config: Mapping[str, Any] | 
     :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change
     """
     algorithm, mappings = _resolve(algorithm, experiment_config=experiment_config)
-    config, algo, _ = _configs(algorithm, mappings["experiment_config"], None, None)
+    config, algo, _, _ = _configs(algorithm, mappings["experiment_config"], None, None)
     return int(config.collected_frames_per_batch(algo.on_policy()))
 
 
@@ -313,7 +330,7 @@ def _read_record(path: Path) -> dict[str, Any]:
 
 
 #: What a record written before the settings were recorded in full ran with: BenchMARL's own configs.
-_UNRECORDED: dict[str, Any] = {"experiment_config": {}, "algorithm_config": {}, "model_config": {}}
+_UNRECORDED: dict[str, Any] = {"experiment_config": {}, "algorithm_config": {}, "model_config": {}, "critic_model_config": {}}
 
 
 def _check_same_settings(settings: dict[str, Any], record: dict[str, Any], path: Path) -> None:
@@ -342,6 +359,7 @@ def run_marl(
     algorithm_config: Mapping[str, Any] | None = None,
     model_config: Mapping[str, Any] | None = None,
     eval_seed: int = FINAL_SEED,
+    critic_model_config: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
 
@@ -369,9 +387,13 @@ def run_marl(
     :param experiment_config: fields of BenchMARL's ``ExperimentConfig`` to change (not ``max_n_frames`` or
         ``max_n_iters``: ``frames`` sets them)
     :param algorithm_config: fields of the algorithm's config to change
-    :param model_config: fields of the ``MlpConfig`` of the actor (and critic) to change
+    :param model_config: fields of the actor's (and the critic's) model config to change: BenchMARL's
+        ``MlpConfig`` unless ``name`` names another of its models (``"cnn"``: its ``CnnConfig``)
     :param eval_seed: the seed of the scoring fires (:func:`score_policy`; by default the experiments' final
         evaluation's, the fires the SB3 MADQN's final evaluation plays)
+    :param critic_model_config: the critic's model config, if not the actor's (the same fields as
+        ``model_config``): MAPPO's critic reads the global state, so ``{"name": "cnn", ...}`` with the task's
+        ``state_format="grid"`` and ``channels_last`` gives it convolutions over the grid
     """
     choice = check_choice("algorithm", algorithm, (*ALGORITHMS, *CONFIGS))
     algorithm, mappings = _resolve(
@@ -380,9 +402,11 @@ def run_marl(
         experiment_config=experiment_config,
         algorithm_config=algorithm_config,
         model_config=model_config,
+        critic_model_config=critic_model_config,
     )
     task_config, experiment_config = mappings["task_config"], mappings["experiment_config"]
     algorithm_config, model_config = mappings["algorithm_config"], mappings["model_config"]
+    critic_model_config = mappings["critic_model_config"]
     seed = int(check_seed("seed", seed, optional=False))  # type: ignore[arg-type]
     frames = check_int("frames", frames, 1)
     episodes = check_episodes(episodes)
@@ -393,7 +417,7 @@ def run_marl(
 
     wildfire: Any = WildfireTask.WILDFIRE  # an enum member, whose value BenchMARL's Task sets at class creation
     task = wildfire.get_task({**wildfire.get_from_yaml().config, **dict(task_config or {})})
-    config, algo, model = _configs(algorithm, experiment_config, algorithm_config, model_config)
+    config, algo, model, critic = _configs(algorithm, experiment_config, algorithm_config, model_config, critic_model_config)
     check_frames(frames, int(config.collected_frames_per_batch(algo.on_policy())))
     env = task.get_env_fun(1, False, seed, "cpu")()
     transition = transition_bytes(env)
@@ -416,6 +440,7 @@ def run_marl(
         "experiment_config": dict(experiment_config or {}),
         "algorithm_config": dict(algorithm_config or {}),
         "model_config": dict(model_config or {}),
+        "critic_model_config": dict(critic_model_config or {}),
     }
     path = job_path(output, choice, seed, frames, task.config.get("scenario"))
     if os.path.lexists(path):
@@ -447,7 +472,7 @@ def run_marl(
             setattr(config, name, value)
         config.off_policy_memory_size = memory
         experiment = Experiment(
-            task=task, algorithm_config=algo, model_config=model, critic_model_config=model, seed=seed, config=config
+            task=task, algorithm_config=algo, model_config=model, critic_model_config=critic, seed=seed, config=config
         )
         start = time.perf_counter()
         experiment.run()
