@@ -264,14 +264,16 @@ class WildfireClass(TaskClass):
     """BenchMARL's ``TaskClass`` of the wildfire: the batched TorchRL env, its specs and its step cap.
 
     Its config holds :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv`'s keywords (``scenario``,
-    ``state_format``, ``grid_size``, ``n_drones``, ``max_cycles``, ...) and two of the task's own
-    (:data:`TASK_OPTIONS`). Actions are discrete (8 moves), masked unless ``action_mask`` is false (then an
-    algorithm sees no mask and a move off the grid is clipped per axis, as SB3's DQN acts on the vector env);
-    ``observation_scale`` multiplies each drone's features by fixed factors, with a TorchRL ``ObservationNorm``
-    (:meth:`get_env_transforms`): ``"grid"`` gives the tuned SB3 presets' factors
-    (:func:`~sb3_wildfire.envs.observations.observation_scale`), a list gives one factor per feature, ``None``
-    (the default) none. The global state (``"state"``) is given to algorithms that take one (QMIX's mixer,
-    MAPPO's critic).
+    ``state_format``, ``grid_size``, ``n_drones``, ``max_cycles``, ``observation``, ...) and the task's own
+    (:data:`TASK_OPTIONS`), which say what the learner sees. Actions are discrete (8 moves), masked unless
+    ``action_mask`` is false (then an algorithm sees no mask and a move off the grid is clipped per axis, as
+    SB3's DQN acts on the vector env); ``observation_scale`` multiplies each drone's features by fixed factors,
+    with a TorchRL ``ObservationNorm`` (:meth:`get_env_transforms`): ``"grid"`` gives the tuned SB3 presets'
+    factors (:func:`~sb3_wildfire.envs.observations.observation_scale`), a list gives one factor per feature,
+    ``None`` (the default) none. The global state (``"state"``) is given to algorithms that take one (QMIX's
+    mixer, MAPPO's critic): ``state_scale="unit"`` puts each plane in [0, 1] and ``state_size`` pools it
+    (:func:`state_transforms`); ``channels_last`` lays the images (a map observation's ``"map"``, a grid
+    state) out as BenchMARL's ``Cnn`` model reads them (:func:`observation_transforms`).
 
     :param name: the task's name (``"WILDFIRE"``)
     :param config: the env's and the task's keywords

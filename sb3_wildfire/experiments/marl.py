@@ -157,6 +157,7 @@ class TorchRLPredictor:
             values = np.asarray(values, dtype=np.float32)
             return torch.from_numpy(values.reshape(values.shape[0] // self.n_drones, self.n_drones, *values.shape[1:]))
 
+        observed: dict[tuple[str, ...], torch.Tensor]
         if isinstance(observation, dict):  # a Dict observation: one entry per key, as the batched env nests them
             observed = {(GROUP, "observation", key): by_forest(value) for key, value in observation.items()}
         else:
@@ -166,7 +167,8 @@ class TorchRLPredictor:
         if action_masks is None:
             action_masks = np.ones((slots, N_ACTIONS), dtype=bool)
         masks = np.asarray(action_masks, dtype=bool).reshape(forests, self.n_drones, -1)
-        inputs = TensorDict({**observed, (GROUP, "action_mask"): torch.from_numpy(masks)}, batch_size=[forests])
+        entries: dict[tuple[str, ...], torch.Tensor] = {**observed, (GROUP, "action_mask"): torch.from_numpy(masks)}
+        inputs = TensorDict(entries, batch_size=[forests])
         exploration = ExplorationType.DETERMINISTIC if deterministic else ExplorationType.RANDOM
         with torch.no_grad(), set_exploration_type(exploration):
             if self.transform is not None:
@@ -223,7 +225,7 @@ def _model(model_config: Mapping[str, Any] | None, label: str) -> tuple[Any, dic
     from benchmarl.models.common import parse_model_config
 
     fields = {"name": "mlp", **dict(model_config or {})}
-    name = check_choice(f"`{label}`'s name", fields["name"], model_config_registry)
+    name = check_choice(f"{label}['name']", fields["name"], model_config_registry)
     return model_config_registry[name].get_from_yaml(), parse_model_config(fields)
 
 
