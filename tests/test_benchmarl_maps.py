@@ -203,3 +203,51 @@ def test_a_record_written_before_critic_model_config_existed_is_still_read(tmp_p
     assert "critic_model_config" not in shipped and shipped["model_config"]
     assert run_marl(tmp_path, "vdn_tuned", seed=0, frames=30_000, episodes=500) == shipped  # read, not trained
     assert job_path(tmp_path, "vdn_tuned", 0, 30_000).read_text() == (SHIPPED / name).read_text()
+
+
+def test_the_trained_policy_is_paired_with_a_heuristic_on_the_same_fires():
+    from sb3_wildfire.evaluation.paired import evaluate_on_same_fires
+    from sb3_wildfire.experiments.marl import paired_with
+
+    config = {**TASK, "observation_scale": "grid"}
+    policy = TensorDictModule(lambda observation: (observation[..., 0] * 4.0 > 2.5).long() * 2,
+                              in_keys=[("drone", "observation")], out_keys=[("drone", "action")])  # fmt: skip
+
+    class Raw:
+        def predict(self, observation, state=None, episode_start=None, deterministic=False):
+            return (observation[:, 0] > 2.5).astype(np.int64) * 2, None
+
+    paired = paired_with(policy, "greedy", 6, seed=5, **config)
+    expected = evaluate_on_same_fires({"raw": Raw(), "greedy": "greedy"}, 6, seed=5, **TASK)
+    np.testing.assert_array_equal(paired["scores"], expected.scores["raw"])
+    np.testing.assert_array_equal(paired["reference_scores"], expected.scores["greedy"])
+    assert (paired["difference_mean"], paired["difference_ci95"]) == expected.difference("raw", "greedy")
+    assert paired["reference"] == "greedy"
+    with pytest.raises(ValueError, match=r"`reference` must be one of \['random', 'greedy', 'oracle', 'coordinated'\]"):
+        paired_with(policy, "planner", 6, **config)
+
+
+def test_each_job_records_its_paired_difference_and_the_table_shows_it(tmp_path):
+    from sb3_wildfire.experiments.marl import marl_summary, marl_table
+
+    tiny = {key: value for key, value in TINY.items() if key.startswith("off_policy")}
+    record = run_marl(tmp_path, "iql", seed=0, frames=40, episodes=3, task_config=TASK, experiment_config=tiny)
+    paired = record["paired"]
+    assert paired["reference"] == "coordinated" and len(paired["scores"]) == len(paired["reference_scores"]) == 3
+    assert paired["difference_mean"] == pytest.approx(np.mean(np.subtract(paired["scores"], paired["reference_scores"])))
+    with pytest.raises(ValueError, match=r"`paired` must be one of \[.*'coordinated'\], got 'planner'"):
+        run_marl(tmp_path / "bad", "iql", seed=0, frames=40, episodes=3, task_config=TASK, paired="planner")
+    assert not (tmp_path / "bad").exists()  # refused before training
+
+    for seed, difference in ((1, 0.01), (2, 0.03)):
+        crafted = {**record, "seed": seed, "paired": {**paired, "difference_mean": difference}}
+        job_path(tmp_path, "iql", seed, 40).write_text(json.dumps(crafted))
+    job_path(tmp_path, "iql", 0, 40).unlink()
+    (row,) = marl_summary(tmp_path)
+    assert row["paired_reference"] == "coordinated" and row["paired_mean"] == pytest.approx(0.02)
+    assert row["paired_ci95"] == pytest.approx(12.706 * 0.01 / 1.0, rel=1e-3)  # Student t over the 2 seeds
+    assert "| +0.0200 ± 0.1271 (coordinated) |" in marl_table(tmp_path)
+    unpaired = {key: value for key, value in record.items() if key != "paired"}
+    job_path(tmp_path, "iql", 3, 40).write_text(json.dumps({**unpaired, "seed": 3}))
+    (row,) = marl_summary(tmp_path)
+    assert row["paired_mean"] is None and row["seeds"] == 3  # a seed without it: no paired figure for the row

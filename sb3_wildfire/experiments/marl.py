@@ -52,6 +52,7 @@ __all__ = [
     "marl_summary",
     "marl_table",
     "memory_size",
+    "paired_with",
     "run_marl",
     "score_policy",
     "shipped_config",
@@ -177,6 +178,23 @@ class TorchRLPredictor:
         return actions.reshape(-1).numpy().astype(np.int64), None
 
 
+def _predictor(policy: Any, env_kwargs: Mapping[str, Any]) -> tuple[TorchRLPredictor, str | None, dict[str, Any]]:
+    """Return ``policy`` as a :class:`TorchRLPredictor` behind the task's transforms, its scenario and its env keywords."""
+    transform = None
+    if any(env_kwargs.get(option) is not None for option in ("observation_scale", "channels_last")):
+        from torchrl.envs import Compose
+
+        from sb3_wildfire.envs.benchmarl_task import observation_transforms
+
+        transforms = observation_transforms(dict(env_kwargs))
+        transform = Compose(*transforms) if transforms else None
+    dropped = ("state_format", "action_mask", "observation_scale", "state_scale", "state_size", "channels_last")
+    kwargs = {key: value for key, value in env_kwargs.items() if key not in dropped}
+    scenario = kwargs.pop("scenario", None)
+    n_drones = WildfireConfig(**scenario_kwargs(scenario, kwargs)).n_drones
+    return TorchRLPredictor(policy, n_drones, transform), scenario, kwargs
+
+
 def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwargs: Any) -> np.ndarray:
     """Return the score of ``policy`` (greedy) on ``n_episodes`` fires, each played to its end.
 
@@ -192,26 +210,39 @@ def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwa
         reads, as the task's transforms did in training:
         :func:`~sb3_wildfire.envs.benchmarl_task.observation_transforms`)
     """
-    transform = None
-    if any(env_kwargs.get(option) is not None for option in ("observation_scale", "channels_last")):
-        from torchrl.envs import Compose
+    predictor, scenario, kwargs = _predictor(policy, env_kwargs)
+    return evaluate(predictor, check_episodes(n_episodes), seed=seed, scenario=scenario, **kwargs).scores
 
-        from sb3_wildfire.envs.benchmarl_task import observation_transforms
 
-        transforms = observation_transforms(dict(env_kwargs))
-        transform = Compose(*transforms) if transforms else None
-    dropped = ("state_format", "action_mask", "observation_scale", "state_scale", "state_size", "channels_last")
-    env_kwargs = {key: value for key, value in env_kwargs.items() if key not in dropped}
-    scenario = env_kwargs.pop("scenario", None)
-    n_drones = WildfireConfig(**scenario_kwargs(scenario, env_kwargs)).n_drones
-    result = evaluate(
-        TorchRLPredictor(policy, n_drones, transform),
-        check_episodes(n_episodes),
-        seed=seed,
-        scenario=scenario,
-        **env_kwargs,
-    )
-    return result.scores
+def paired_with(policy: Any, reference: str, n_episodes: int, seed: int = FINAL_SEED, **env_kwargs: Any) -> dict[str, Any]:
+    """Return ``policy``'s scores and a heuristic's on the same fires, and their mean paired difference.
+
+    :func:`~sb3_wildfire.evaluation.paired.evaluate_on_same_fires` plays both (fire ``i`` the first fire of
+    forest ``i``, so each fire starts alike for both), unlike :func:`score_policy`, whose later fires of a
+    forest follow the policy's earlier ones. The mapping: ``reference``, ``difference_mean`` and
+    ``difference_ci95`` (the policy's score minus the reference's, fire by fire, and the half-width of its 95%
+    Student-t interval), ``scores`` and ``reference_scores`` (fire by fire).
+
+    :param policy: a TorchRL policy, as :func:`score_policy` takes it
+    :param reference: one of :data:`~sb3_wildfire.evaluation.paired.PAIRED_POLICIES` but the planner (a heuristic)
+    :param n_episodes: the number of fires
+    :param seed: the seed of the fires
+    :param env_kwargs: the task's keywords, as :func:`score_policy` takes them
+    """
+    from sb3_wildfire.evaluation.paired import PAIRED_POLICIES, evaluate_on_same_fires
+
+    reference = check_choice("reference", reference, [name for name in PAIRED_POLICIES if name != "planner"])
+    predictor, scenario, kwargs = _predictor(policy, env_kwargs)
+    policies: dict[str, Any] = {"policy": predictor, reference: reference}
+    comparison = evaluate_on_same_fires(policies, check_episodes(n_episodes), seed=seed, scenario=scenario, **kwargs)
+    mean, half = comparison.difference("policy", reference)
+    return {
+        "reference": reference,
+        "difference_mean": mean,
+        "difference_ci95": half,
+        "scores": comparison.scores["policy"].tolist(),
+        "reference_scores": comparison.scores[reference].tolist(),
+    }
 
 
 def _model(model_config: Mapping[str, Any] | None, label: str) -> tuple[Any, dict[str, Any]]:
@@ -362,6 +393,7 @@ def run_marl(
     model_config: Mapping[str, Any] | None = None,
     eval_seed: int = FINAL_SEED,
     critic_model_config: Mapping[str, Any] | None = None,
+    paired: str | None = "coordinated",
 ) -> dict[str, Any]:
     """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
 
@@ -396,6 +428,8 @@ def run_marl(
     :param critic_model_config: the critic's model config, if not the actor's (the same fields as
         ``model_config``): MAPPO's critic reads the global state, so ``{"name": "cnn", ...}`` with the task's
         ``state_format="grid"`` and ``channels_last`` gives it convolutions over the grid
+    :param paired: a heuristic to play the trained policy against on the same fires (:func:`paired_with`; the
+        record's ``paired``), or ``None``. A measurement, not a setting: a record without it is read as well
     """
     choice = check_choice("algorithm", algorithm, (*ALGORITHMS, *CONFIGS))
     algorithm, mappings = _resolve(
@@ -413,6 +447,10 @@ def run_marl(
     frames = check_int("frames", frames, 1)
     episodes = check_episodes(episodes)
     eval_seed = int(check_seed("eval_seed", eval_seed, optional=False))  # type: ignore[arg-type]
+    if paired is not None:
+        from sb3_wildfire.evaluation.paired import PAIRED_POLICIES
+
+        check_choice("paired", paired, [name for name in PAIRED_POLICIES if name != "planner"])
     from benchmarl.experiment import Experiment
 
     from sb3_wildfire.envs.benchmarl_task import WildfireTask
@@ -480,6 +518,9 @@ def run_marl(
         experiment.run()
         seconds = time.perf_counter() - start
         scores = score_policy(experiment.policy, episodes, eval_seed, **task.config)
+        compared = {}
+        if paired is not None:
+            compared["paired"] = paired_with(experiment.policy, paired, episodes, eval_seed, **task.config)
         record = {
             **settings,
             "frames_trained": int(experiment.total_frames),
@@ -488,6 +529,7 @@ def run_marl(
             "scores": scores.tolist(),
             "score_mean": float(scores.mean()),
             "score_std": float(scores.std()),
+            **compared,
         }
         write_json(path, record)
     return record
@@ -502,6 +544,7 @@ RECORD_FIELDS: dict[str, Any] = {
     "episodes": "int",
     "score_mean": "number",
     "train_seconds?": "number?",
+    "paired?": {"reference": "str", "difference_mean": "number", "difference_ci95": "number"},
 }
 
 
@@ -542,6 +585,14 @@ def _row(
     scores = [float(record["score_mean"]) for record in records]
     mean, half = mean_ci(np.array(scores))
     seconds = [record["train_seconds"] for record in records if record.get("train_seconds")]
+    compared = [record["paired"] for record in records if isinstance(record.get("paired"), dict)]
+    paired: dict[str, Any] = {"paired_reference": None, "paired_mean": None, "paired_ci95": None}
+    if compared and len(compared) == len(records) and len({one["reference"] for one in compared}) == 1:
+        differences = np.array([float(one["difference_mean"]) for one in compared])
+        paired_mean, paired_half = mean_ci(differences)
+        if len(differences) == 1:  # one seed: the interval over its fires
+            paired_half = float(compared[0]["difference_ci95"])
+        paired = {"paired_reference": compared[0]["reference"], "paired_mean": paired_mean, "paired_ci95": paired_half}
     return {
         "scenario": scenario,
         "label": label,
@@ -553,6 +604,7 @@ def _row(
         "score_ci95": half,
         "per_seed": scores,
         "train_seconds": float(np.mean(seconds)) if seconds else None,
+        **paired,
     }
 
 
@@ -562,7 +614,10 @@ def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
     Each row: ``scenario`` (``None``: calm air), ``label``, ``reference`` (``True`` for the ``algorithms``
     sweep's rows), ``frames`` (``None`` for a heuristic), ``seeds``,
     ``episodes`` (fires per model), ``score_mean`` and ``score_ci95`` over seeds (Student t, 0 with one seed),
-    ``per_seed`` and ``train_seconds`` (mean; ``None`` for a heuristic). The references are the ``algorithms``
+    ``per_seed``, ``train_seconds`` (mean; ``None`` for a heuristic) and, when every seed's record holds its
+    paired comparison with one heuristic (:func:`paired_with`), ``paired_reference``, ``paired_mean`` (the mean
+    over seeds of each seed's mean paired difference) and ``paired_ci95`` (Student t over seeds; with one seed,
+    over its fires), else ``None``. The references are the ``algorithms``
     sweep's tuned MADQN, full-map oracle and coordinated heuristic found under ``output``: their final
     evaluations play the same fires (:data:`FINAL_SEED`'s).
     """
@@ -587,8 +642,9 @@ def marl_summary(output: str | os.PathLike) -> list[dict[str, Any]]:
 def marl_table(output: str | os.PathLike) -> str:
     """Return :func:`marl_summary` as a Markdown table."""
     lines = [
-        "| weather | algorithm | frames | seeds | fires | score (mean ± 95% CI over seeds) | per seed | train s (mean) |",
-        "|---|---|---:|---:|---:|---:|---|---:|",
+        "| weather | algorithm | frames | seeds | fires | score (mean ± 95% CI over seeds) | per seed | train s (mean) "
+        "| paired difference on the same fires |",
+        "|---|---|---:|---:|---:|---:|---|---:|---:|",
     ]
     for row in marl_summary(output):
         frames = "" if row["frames"] is None else f"{row['frames']:,}"
@@ -596,5 +652,8 @@ def marl_table(output: str | os.PathLike) -> str:
         seconds = "" if row["train_seconds"] is None else f"{row['train_seconds']:.0f}"
         per_seed = ", ".join(f"{score:.3f}" for score in row["per_seed"])
         cells = [row["scenario"] or "calm", row["label"], frames, str(row["seeds"]), str(row["episodes"])]
-        lines.append("| " + " | ".join([*cells, f"{row['score_mean']:.3f}{interval}", per_seed, seconds]) + " |")
+        paired = ""
+        if row.get("paired_reference") is not None:
+            paired = f"{row['paired_mean']:+.4f} ± {row['paired_ci95']:.4f} ({row['paired_reference']})"
+        lines.append("| " + " | ".join([*cells, f"{row['score_mean']:.3f}{interval}", per_seed, seconds, paired]) + " |")
     return "\n".join(lines)

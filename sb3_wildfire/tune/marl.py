@@ -217,7 +217,14 @@ def marl_objective(
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="sb3-wildfire-marl-trial-") as output:
         record = run_marl(
-            output, algorithm, seed=trial.number, frames=frames, episodes=eval_episodes, eval_seed=EVAL_SEED, **config
+            output,
+            algorithm,
+            seed=trial.number,
+            frames=frames,
+            episodes=eval_episodes,
+            eval_seed=EVAL_SEED,
+            paired=None,
+            **config,
         )
     scores = np.asarray(record["scores"], dtype=float)
     trial.set_user_attr("score_ci95", float(mean_ci(scores)[1]))
