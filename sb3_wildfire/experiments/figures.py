@@ -128,8 +128,10 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
     if all(row["reference"] for row in rows):
         raise FileNotFoundError(f"no finished marl job under {str(Path(results_dir) / 'marl')!r}")
     weathers = list(dict.fromkeys(row["scenario"] for row in rows))
+    most = max(sum(row["scenario"] == weather and row["frames"] is not None for row in rows) for weather in weathers)
+    width = max(5.0, 0.55 * most + 1.0)  # each panel as wide as its bars need
     plt = pyplot()
-    figure, panels = plt.subplots(1, len(weathers), figsize=(5 * len(weathers), 4), sharey=True, squeeze=False)
+    figure, panels = plt.subplots(1, len(weathers), figsize=(width * len(weathers), 4), sharey=True, squeeze=False)
     for axes, weather in zip(panels[0], weathers, strict=True):
         here = [row for row in rows if row["scenario"] == weather]
         bars = [row for row in here if row["frames"] is not None]

@@ -198,8 +198,10 @@ def _predictor(policy: Any, env_kwargs: Mapping[str, Any]) -> tuple[TorchRLPredi
 def score_policy(policy: Any, n_episodes: int, seed: int = FINAL_SEED, **env_kwargs: Any) -> np.ndarray:
     """Return the score of ``policy`` (greedy) on ``n_episodes`` fires, each played to its end.
 
-    The fires are those :func:`~sb3_wildfire.evaluation.evaluate` plays for ``seed``, the project's semantics:
-    SB3 models scored with the same seed play the very same fires, so scores compare fire by fire.
+    The fires are those :func:`~sb3_wildfire.evaluation.evaluate` plays for ``seed``, the project's semantics,
+    as the SB3 models' final evaluations play them: each of its forests (128 at once) starts its first fire
+    alike whatever the policy, and its later fires follow from the earlier ones, so the means compare, not the
+    fires one by one (:func:`paired_with` pairs them).
 
     :param policy: a TorchRL policy that reads the env's keys and writes ``("drone", "action")``
     :param n_episodes: the number of fires
