@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 from pathlib import Path
 
@@ -26,6 +27,8 @@ from sb3_wildfire.evaluation import evaluate  # noqa: E402
 from sb3_wildfire.experiments.marl import CONFIGS, job_path, run_marl, score_policy, shipped_config  # noqa: E402
 
 TASK = {"grid_size": 8, "n_drones": 2, "max_cycles": 20}
+#: A grid on which the shipped configurations' convolutions and pooling act (qmix_pooled_state pools to 8 x 8)
+SHIPPED_TASK = {"grid_size": 16, "n_drones": 2, "max_cycles": 20}
 SHIPPED = Path(__file__).parent.parent / "docs" / "results" / "marl"
 
 
@@ -42,17 +45,17 @@ def _apply(transforms, tensordict):
 
 
 def test_the_state_in_unit_planes_is_each_plane_over_its_largest_value():
-    config = {**TASK, "state_format": "grid", "max_temperature": 50.0}
+    config = {**TASK, "n_drones": 3, "state_format": "grid", "max_temperature": 50.0}
     _, env, transforms = _env_and_transforms({**config, "state_scale": "unit"})
     observed = env.rand_step(env.reset())["next"]  # a fire with drones on it, after one step
     scaled = _apply(transforms, observed.clone())["state"]
-    factors = torch.tensor([1 / 2, 1 / 50, 1 / 2], dtype=torch.float32)[:, None, None]  # cell state, temperature, drones
+    factors = torch.tensor([1 / 2, 1 / 50, 1 / 3], dtype=torch.float32)[:, None, None]  # cell state, temperature, drones
     assert torch.equal(scaled, observed["state"] * factors)
     assert scaled.max() <= 1.0 and scaled.min() >= 0.0 and (scaled[:, 1] > 0).any()
     assert state_transforms(config) == [] and observation_transforms(config) == []  # the env as it is by default
-    _, flat, (norm,) = _env_and_transforms({**TASK, "state_format": "flat", "state_scale": "unit"})
+    _, flat, (norm,) = _env_and_transforms({**TASK, "n_drones": 3, "state_format": "flat", "state_scale": "unit"})
     observed = flat.reset()
-    factors = torch.tensor([1 / 2, 1 / 100, 1 / 2], dtype=torch.float32).repeat_interleave(64)
+    factors = torch.tensor([1 / 2, 1 / 100, 1 / 3], dtype=torch.float32).repeat_interleave(64)
     assert torch.equal(norm._call(observed.clone())["state"], observed["state"] * factors)
 
 
@@ -100,35 +103,57 @@ def test_channels_last_lays_the_map_and_the_grid_state_out_as_benchmarls_cnn_rea
     ("option", "value", "words"),
     [
         ("state_scale", "max", "`state_scale` must be null or 'unit', got 'max'"),
-        ("state_size", 9, "`state_size` must be null or an int from 1 to the grid size 8, got 9"),
-        ("state_size", True, "`state_size` must be null or an int from 1 to the grid size 8, got True"),
+        ("state_size", 9, "`state_size` must be null or a divisor of the grid size 8 ([1, 2, 4, 8]), got 9"),
+        ("state_size", 3, "`state_size` must be null or a divisor of the grid size 8 ([1, 2, 4, 8]), got 3"),
+        ("state_size", True, "`state_size` must be null or a divisor of the grid size 8 ([1, 2, 4, 8]), got True"),
         ("channels_last", "yes", "`channels_last` must be true or false, got 'yes'"),
     ],
 )
 def test_bad_state_and_image_options_are_refused_naming_them(option, value, words):
-    with pytest.raises(ValueError, match=words.replace("(", r"\(").replace(")", r"\)")):
+    with pytest.raises(ValueError, match=re.escape(words)):
         WildfireTask.WILDFIRE.get_task({**TASK, "state_format": "grid", option: value})
 
 
 def test_a_pooled_state_needs_the_grid_layout_and_a_scale_needs_the_features():
+    from gymnasium import spaces
+
+    from sb3_wildfire.envs.observations import OBSERVATIONS, register_observation
+
     with pytest.raises(ValueError, match="pools the state's planes, so `state_format` must be 'grid', got 'flat'"):
         WildfireTask.WILDFIRE.get_task({**TASK, "state_format": "flat", "state_size": 4})
-    with pytest.raises(ValueError, match="the observation 'toy_map_only' has none"):
-        from gymnasium import spaces
 
-        from sb3_wildfire.envs.observations import OBSERVATIONS, register_observation
+    def observe(sim, forests, features):
+        n = sim.n_forests if forests is None else len(forests)
+        return np.zeros((n, sim.config.n_drones, 1, 2, 2), dtype=np.float32)
 
-        def observe(sim, forests, features):
-            n = sim.n_forests if forests is None else len(forests)
-            return {"map": np.zeros((n, sim.config.n_drones, 1, 2, 2), dtype=np.float32)}
+    register_observation("toy_image", lambda config: spaces.Box(0, 1, (1, 2, 2), np.float32), observe, check=False)
+    try:
+        words = "the observation 'toy_image' has none (its entries: ['a (1, 2, 2) Box']): it must be null there, got 'grid'"
+        with pytest.raises(ValueError, match=re.escape(words)):
+            WildfireTask.WILDFIRE.get_task({**TASK, "observation": "toy_image", "observation_scale": "grid"})
+        (permute,) = observation_transforms({**TASK, "observation": "toy_image", "channels_last": True})
+        assert permute.in_keys == [("drone", "observation")]  # a (planes, H, W) Box is an image too
+    finally:
+        OBSERVATIONS.pop("toy_image", None)
+    with pytest.warns(UserWarning, match="`channels_last` is true, but the observation 'features' has no"):
+        WildfireTask.WILDFIRE.get_task({**TASK, "state_format": "flat", "channels_last": True})
 
-        try:
-            register_observation(
-                "toy_map_only", lambda config: spaces.Dict({"map": spaces.Box(0, 1, (1, 2, 2), np.float32)}), observe
-            )
-            WildfireTask.WILDFIRE.get_task({**TASK, "observation": "toy_map_only", "observation_scale": "grid"})
-        finally:
-            OBSERVATIONS.pop("toy_map_only", None)
+
+def test_the_defaults_leave_the_env_and_the_critic_as_they_were(tmp_path, monkeypatch):
+    import benchmarl.experiment
+
+    task = WildfireTask.WILDFIRE.get_from_yaml()
+    env = task.get_env_fun(num_envs=2, continuous_actions=False, seed=0, device="cpu")()
+    assert task.get_env_transforms(env) == []
+    built = {}
+    monkeypatch.setattr(benchmarl.experiment, "Experiment", lambda **kwargs: built.update(kwargs) or 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        run_marl(tmp_path, "iql", frames=6_000, episodes=1, task_config=TASK)
+    assert built["critic_model_config"] is built["model_config"]
+    made = {}
+    monkeypatch.setattr("sb3_wildfire.envs.benchmarl_task.WildfireTorchRLEnv", lambda **kwargs: made.update(kwargs))
+    WildfireTask.WILDFIRE.get_task({**TASK, "state_scale": "unit", "channels_last": True}).get_env_fun(2, False, 0, "cpu")()
+    assert sorted(made) == ["device", "grid_size", "max_cycles", "n_drones", "n_forests", "seed"]  # no task option
 
 
 def test_a_policy_over_the_map_is_scored_on_the_project_fires_as_it_was_trained():
@@ -163,9 +188,9 @@ def test_each_shipped_configuration_loads_and_one_tiny_iteration_of_it_runs(name
     config = shipped_config(name)
     on_policy = config["algorithm"] in ("ippo", "mappo")
     tiny = {key: value for key, value in TINY.items() if key.startswith("on_policy" if on_policy else "off_policy")}
-    record = run_marl(tmp_path, name, seed=0, frames=40, episodes=2, task_config=TASK, experiment_config=tiny)
+    record = run_marl(tmp_path, name, seed=0, frames=40, episodes=2, task_config=SHIPPED_TASK, experiment_config=tiny)
     assert record["frames_trained"] == 40 and len(record["scores"]) == 2
-    assert record["task_config"] == {**WildfireTask.WILDFIRE.get_from_yaml().config, **config["task_config"], **TASK}
+    assert record["task_config"] == {**WildfireTask.WILDFIRE.get_from_yaml().config, **config["task_config"], **SHIPPED_TASK}
     assert record["critic_model_config"] == config["critic_model_config"]
 
 
@@ -190,6 +215,11 @@ def test_the_model_configs_name_picks_benchmarls_model_and_the_critic_may_differ
     assert isinstance(built["model"], MlpConfig) and built["model"].num_cells == [8]
     assert isinstance(built["critic"], CnnConfig) and built["critic"].cnn_num_cells == [4]
     assert built["critic"].cnn_activation_class is torch.nn.ReLU
+    words = "BenchMARL's Cnn (`critic_model_config`) reads images as (H, W, planes), the env's are (planes, H, W)"
+    with pytest.raises(ValueError, match=re.escape(words)):
+        run_marl(tmp_path / "planes", "mappo", frames=40, episodes=1, task_config={**task, "channels_last": False},
+                 experiment_config=tiny, critic_model_config=critic)  # fmt: skip
+    assert not (tmp_path / "planes").exists()
     with pytest.raises(ValueError, match=r"`model_config\['name'\]` must be one of \[.*'cnn'.*\], got 'resnet'"):
         run_marl(tmp_path / "bad", "iql", frames=40, episodes=1, task_config=TASK, model_config={"name": "resnet"})
     assert not (tmp_path / "bad").exists()

@@ -27,6 +27,7 @@ It needs BenchMARL: ``pip install "sb3-wildfire[benchmarl]"``.
 from __future__ import annotations
 
 import copy
+import warnings
 from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
@@ -40,6 +41,8 @@ try:
     from benchmarl.environments.common import Task, TaskClass
     from torchrl.data import Composite, TensorSpec
     from torchrl.envs import EnvBase, ObservationNorm, ObservationTransform, PermuteTransform, Transform
+
+    # TorchRL's own helpers of its ObservationTransforms (Resize's, PermuteTransform's): private, pinned below 0.12
     from torchrl.envs.transforms.transforms import _apply_to_composite, _set_missing_tolerance
 except ImportError as error:  # pragma: no cover - the extra is installed in the tests
     raise MissingExtraError(
@@ -87,32 +90,37 @@ def _model_config(config: dict[str, Any]) -> WildfireConfig:
     return WildfireConfig(**scenario_kwargs(config.get("scenario"), model))
 
 
-def _feature_key(config: WildfireConfig) -> tuple[str, ...]:
-    """Return the key of the drone's features in the env's tensordict: its observation, or a ``Dict``'s features entry."""
+def _entries(config: WildfireConfig) -> dict[tuple[str, ...], Any]:
+    """Return the Box of each entry of the drones' observation, by its key in the env's tensordict."""
     space = config.observation_entry.space_for(config)
     if not hasattr(space, "spaces"):
-        return (GROUP, "observation")
-    entry = next((key for key in _FEATURE_ENTRIES if key in space.spaces), None)
-    if entry is None:
+        return {(GROUP, "observation"): space}
+    return {(GROUP, "observation", key): box for key, box in space.spaces.items()}
+
+
+def _feature_key(scale: Any, config: WildfireConfig) -> tuple[str, ...]:
+    """Return the key of the drone's features in the env's tensordict: a flat observation, or a ``Dict``'s features entry."""
+    entries = _entries(config)
+    flat = [key for key, box in entries.items() if len(box.shape or ()) == 1 and (len(key) == 2 or key[2] in _FEATURE_ENTRIES)]
+    if not flat:
+        names = [key[-1] if len(key) == 3 else f"a {tuple(box.shape)} Box" for key, box in entries.items()]
         raise ValueError(
             f"`observation_scale` scales the drone's features, and the observation {config.observation!r} has none "
-            f"(its entries: {sorted(space.spaces)}): leave it null"
+            f"(its entries: {names}): it must be null there, got {scale!r}"
         )
-    return (GROUP, "observation", entry)
+    return flat[0]
 
 
 def _image_keys(config: WildfireConfig) -> list[tuple[str, ...]]:
     """Return the keys of the ``(planes, H, W)`` entries of the drones' observation (a map observation's ``"map"``)."""
-    space = config.observation_entry.space_for(config)
-    entries = space.spaces if hasattr(space, "spaces") else {}
-    return [(GROUP, "observation", key) for key, box in entries.items() if len(box.shape or ()) == 3]
+    return [key for key, box in _entries(config).items() if len(box.shape or ()) == 3]
 
 
 def _check_scale(scale: Any, config: WildfireConfig) -> list[float] | None:
     """Return the factors of ``observation_scale`` (``None``, ``"grid"`` or one factor per feature), or raise."""
     if scale is None:
         return None
-    _feature_key(config)
+    _feature_key(scale, config)
     if scale == "grid":
         return observation_scale(config.grid_size, config)
     n_features = len(observation_scale(config.grid_size, config))
@@ -131,8 +139,9 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
     """Return ``config`` (a task's keywords) after checking it, or raise naming the bad keyword.
 
     ``scenario`` and ``state_format`` are :class:`~sb3_wildfire.envs.torchrl_env.WildfireTorchRLEnv`'s;
-    ``observation_scale`` and ``action_mask`` are the task's (:data:`TASK_OPTIONS`: what the learner sees, see
-    :class:`WildfireClass`); every other keyword is the model's, validated by
+    ``observation_scale``, ``action_mask``, ``state_scale``, ``state_size`` and ``channels_last`` are the task's
+    (:data:`TASK_OPTIONS`: what the learner sees, see :class:`WildfireClass`); every other keyword is the model's,
+    validated by
     :class:`~sb3_wildfire.envs.config.WildfireConfig`.
 
     :param config: the keywords, as a task's YAML holds them
@@ -145,12 +154,22 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
     for flag in ("action_mask", "channels_last"):
         if not isinstance(config.get(flag, TASK_OPTIONS[flag]), bool):
             raise ValueError(f"`{flag}` must be true or false, got {config[flag]!r}")
+    if config.get("channels_last") and not _image_keys(model) and config.get("state_format", "grid") != "grid":
+        warnings.warn(
+            f"`channels_last` is true, but the observation {model.observation!r} has no (planes, H, W) entry and the "
+            f"state is {config['state_format']!r}: nothing is laid out",
+            UserWarning,
+            stacklevel=2,
+        )
     if config.get("state_scale") not in (None, "unit"):
         raise ValueError(f"`state_scale` must be null or 'unit', got {config['state_scale']!r}")
     size = config.get("state_size")
     if size is not None:
-        if isinstance(size, bool) or not isinstance(size, int) or not 1 <= size <= model.grid_size:
-            raise ValueError(f"`state_size` must be null or an int from 1 to the grid size {model.grid_size}, got {size!r}")
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1 or model.grid_size % size:
+            divisors = [n for n in range(1, model.grid_size + 1) if model.grid_size % n == 0]
+            raise ValueError(
+                f"`state_size` must be null or a divisor of the grid size {model.grid_size} ({divisors}), got {size!r}"
+            )
         if config.get("state_format", "grid") != "grid":
             raise ValueError(
                 f"`state_size` pools the state's planes, so `state_format` must be 'grid', got {config['state_format']!r}"
@@ -164,7 +183,7 @@ def observation_transforms(config: dict[str, Any], device: Any = "cpu") -> list[
     An ``ObservationNorm`` of ``observation_scale`` on the drone's features (``("drone", "observation")``, or a
     ``Dict`` observation's ``"features"`` entry), then, with ``channels_last``, :class:`ChannelsLast` laying
     each ``(planes, H, W)`` entry (a map observation's ``"map"``) out as ``(H, W, planes)``, as BenchMARL's
-    ``Cnn`` model reads images. None by default. BenchMARL applies them to its collection and test envs; whoever runs
+    ``Cnn`` model reads images. An empty list by default. BenchMARL applies them to its collection and test envs; whoever runs
     the trained policy elsewhere applies them too (the policy learned behind them), as
     :func:`~sb3_wildfire.experiments.marl.score_policy` does.
 
@@ -176,7 +195,8 @@ def observation_transforms(config: dict[str, Any], device: Any = "cpu") -> list[
     scale = _check_scale(config.get("observation_scale"), model)
     if scale is not None:
         factors = torch.tensor(scale, dtype=torch.float32, device=device)
-        transforms.append(ObservationNorm(loc=torch.zeros_like(factors), scale=factors, in_keys=[_feature_key(model)]))
+        key = _feature_key(scale, model)
+        transforms.append(ObservationNorm(loc=torch.zeros_like(factors), scale=factors, in_keys=[key]))
     images = _image_keys(model)
     if config.get("channels_last", TASK_OPTIONS["channels_last"]) and images:
         transforms.append(ChannelsLast(in_keys=images))
@@ -189,8 +209,8 @@ def state_transforms(config: dict[str, Any], device: Any = "cpu") -> list[Transf
     In this order: ``state_scale="unit"`` divides each plane by its largest value (the cell state by 2, the
     temperature by ``max_temperature``, the drones by ``n_drones``), an ``ObservationNorm``, so every number is
     in [0, 1]; ``state_size=K`` average-pools the ``(3, N, N)`` planes to ``(3, K, K)`` (:class:`PooledState`);
-    with ``channels_last`` a ``(3, K, K)`` state is laid out ``(K, K, 3)`` for BenchMARL's ``Cnn``. None by
-    default: the state is the env's own.
+    with ``channels_last`` a ``(3, K, K)`` state is laid out ``(K, K, 3)`` for BenchMARL's ``Cnn``. An empty
+    list by default: the state is the env's own.
 
     :param config: a task's keywords (:func:`task_config`)
     :param device: the torch device of the factors
@@ -227,9 +247,10 @@ class ChannelsLast(PermuteTransform):
 class PooledState(ObservationTransform):
     """Average-pool ``(..., planes, N, N)`` entries to ``(..., planes, size, size)`` (torch's ``adaptive_avg_pool2d``).
 
-    With ``N`` a multiple of ``size`` each pixel is the mean of an ``N / size`` square of cells: the share of
-    them burning and burned (the cell state's mean over 2, once ``state_scale`` is ``"unit"``), their mean
-    temperature, the drones on them over their number.
+    With ``N`` a multiple of ``size`` (the task's ``state_size`` must be one) each pixel is the mean of an
+    ``N / size`` square of cells, plane by plane: of the cell states (0 healthy, 1 burning, 2 burned; once
+    ``state_scale`` is ``"unit"``, half the share burning plus the share burned), of the temperatures, and of
+    the drones per cell (the square's drones over its cells).
 
     :param size: the pixels along each side
     :param in_keys: the entries pooled (the global state by default)
@@ -273,7 +294,8 @@ class WildfireClass(TaskClass):
     ``None`` (the default) none. The global state (``"state"``) is given to algorithms that take one (QMIX's
     mixer, MAPPO's critic): ``state_scale="unit"`` puts each plane in [0, 1] and ``state_size`` pools it
     (:func:`state_transforms`); ``channels_last`` lays the images (a map observation's ``"map"``, a grid
-    state) out as BenchMARL's ``Cnn`` model reads them (:func:`observation_transforms`).
+    state) out as BenchMARL's ``Cnn`` model reads them (:func:`observation_transforms`,
+    :func:`state_transforms`).
 
     :param name: the task's name (``"WILDFIRE"``)
     :param config: the env's and the task's keywords

@@ -46,6 +46,7 @@ if TYPE_CHECKING:
     from sb3_wildfire.envs.vec_env import WildfireVecEnv
 
 __all__ = [
+    "PAIRED_HEURISTICS",
     "PAIRED_POLICIES",
     "PairedComparison",
     "PolicySpec",
@@ -62,6 +63,8 @@ PolicySpec: TypeAlias = "str | Predictor | Callable[[WildfireVecEnv], Predictor]
 
 #: The policies ``sb3-wildfire evaluate --paired-with`` names: the heuristics, and the look-ahead planner on its defaults.
 PAIRED_POLICIES = ("random", "greedy", "oracle", "coordinated", "planner")
+#: The heuristics of :data:`PAIRED_POLICIES`: those a policy is paired with by name alone (no env to plan on).
+PAIRED_HEURISTICS = tuple(name for name in PAIRED_POLICIES if name != "planner")
 
 
 def paired_policy(name: str, seed: int | None = None) -> PolicySpec:

@@ -34,6 +34,7 @@ from sb3_wildfire.envs.config import WildfireConfig
 from sb3_wildfire.envs.drones import N_ACTIONS
 from sb3_wildfire.envs.scenarios import scenario_kwargs
 from sb3_wildfire.evaluation import check_episodes, evaluate, mean_ci
+from sb3_wildfire.evaluation.paired import PAIRED_HEURISTICS, evaluate_on_same_fires
 from sb3_wildfire.experiments.results import check_fields, load_checked, load_results
 from sb3_wildfire.experiments.sweeps import COMPARISON_SCENARIO, FINAL_SEED
 
@@ -142,7 +143,7 @@ class TorchRLPredictor:
 
     def predict(
         self,
-        observation: np.ndarray,
+        observation: np.ndarray | dict[str, np.ndarray],
         state: Any = None,
         episode_start: np.ndarray | None = None,
         deterministic: bool = False,
@@ -188,7 +189,9 @@ def _predictor(policy: Any, env_kwargs: Mapping[str, Any]) -> tuple[TorchRLPredi
 
         transforms = observation_transforms(dict(env_kwargs))
         transform = Compose(*transforms) if transforms else None
-    dropped = ("state_format", "action_mask", "observation_scale", "state_scale", "state_size", "channels_last")
+    from sb3_wildfire.envs.benchmarl_task import TASK_OPTIONS
+
+    dropped = ("state_format", *TASK_OPTIONS)  # the state's layout and what the learner sees: not the env's
     kwargs = {key: value for key, value in env_kwargs.items() if key not in dropped}
     scenario = kwargs.pop("scenario", None)
     n_drones = WildfireConfig(**scenario_kwargs(scenario, kwargs)).n_drones
@@ -226,14 +229,12 @@ def paired_with(policy: Any, reference: str, n_episodes: int, seed: int = FINAL_
     Student-t interval), ``scores`` and ``reference_scores`` (fire by fire).
 
     :param policy: a TorchRL policy, as :func:`score_policy` takes it
-    :param reference: one of :data:`~sb3_wildfire.evaluation.paired.PAIRED_POLICIES` but the planner (a heuristic)
+    :param reference: one of :data:`~sb3_wildfire.evaluation.paired.PAIRED_HEURISTICS`
     :param n_episodes: the number of fires
     :param seed: the seed of the fires
     :param env_kwargs: the task's keywords, as :func:`score_policy` takes them
     """
-    from sb3_wildfire.evaluation.paired import PAIRED_POLICIES, evaluate_on_same_fires
-
-    reference = check_choice("reference", reference, [name for name in PAIRED_POLICIES if name != "planner"])
+    reference = check_choice("reference", reference, PAIRED_HEURISTICS)
     predictor, scenario, kwargs = _predictor(policy, env_kwargs)
     policies: dict[str, Any] = {"policy": predictor, reference: reference}
     comparison = evaluate_on_same_fires(policies, check_episodes(n_episodes), seed=seed, scenario=scenario, **kwargs)
@@ -400,7 +401,7 @@ def run_marl(
     """Train BenchMARL's ``algorithm`` for ``frames`` frames with ``seed``, score it, and return (and write) its record.
 
     A job whose JSON (:func:`job_path`) exists is read, not run, if it was written for the same settings (every
-    argument but ``output``, and the task's whole config); for other settings it raises ``ValueError``, and a
+    argument but ``output`` and ``paired``, and the task's whole config); for other settings it raises ``ValueError``, and a
     job another process runs (its ``.lock`` held) raises
     :class:`~sb3_wildfire.common.files.FolderInUseError`. BenchMARL's defaults (its YAML configs) hold except
     where the mappings given change them, and but for the replay memory of the off-policy algorithms
@@ -450,19 +451,26 @@ def run_marl(
     episodes = check_episodes(episodes)
     eval_seed = int(check_seed("eval_seed", eval_seed, optional=False))  # type: ignore[arg-type]
     if paired is not None:
-        from sb3_wildfire.evaluation.paired import PAIRED_POLICIES
-
-        check_choice("paired", paired, [name for name in PAIRED_POLICIES if name != "planner"])
+        check_choice("paired", paired, PAIRED_HEURISTICS)
     from benchmarl.experiment import Experiment
 
     from sb3_wildfire.envs.benchmarl_task import WildfireTask
 
     wildfire: Any = WildfireTask.WILDFIRE  # an enum member, whose value BenchMARL's Task sets at class creation
     task = wildfire.get_task({**wildfire.get_from_yaml().config, **dict(task_config or {})})
+    cnns = [label for label, fields in (("model_config", model_config), ("critic_model_config", critic_model_config))
+            if (fields or {}).get("name") == "cnn"]  # fmt: skip
+    if cnns and not task.config.get("channels_last", False):
+        raise ValueError(
+            f"BenchMARL's Cnn ({' and '.join(f'`{label}`' for label in cnns)}) reads images as (H, W, planes), the "
+            "env's are (planes, H, W): set `task_config['channels_last']` to true"
+        )
     config, algo, model, critic = _configs(algorithm, experiment_config, algorithm_config, model_config, critic_model_config)
     check_frames(frames, int(config.collected_frames_per_batch(algo.on_policy())))
+    from torchrl.envs import Compose, TransformedEnv
+
     env = task.get_env_fun(1, False, seed, "cpu")()
-    transition = transition_bytes(env)
+    transition = transition_bytes(TransformedEnv(env, Compose(*task.get_env_transforms(env))))  # what the memory holds
     env.close()
     memory = memory_size(config.off_policy_memory_size, frames, transition)
     if "off_policy_memory_size" in (experiment_config or {}):
@@ -520,7 +528,7 @@ def run_marl(
         experiment.run()
         seconds = time.perf_counter() - start
         scores = score_policy(experiment.policy, episodes, eval_seed, **task.config)
-        compared = {}
+        compared: dict[str, Any] = {}
         if paired is not None:
             compared["paired"] = paired_with(experiment.policy, paired, episodes, eval_seed, **task.config)
         record = {
@@ -645,7 +653,7 @@ def marl_table(output: str | os.PathLike) -> str:
     """Return :func:`marl_summary` as a Markdown table."""
     lines = [
         "| weather | algorithm | frames | seeds | fires | score (mean ± 95% CI over seeds) | per seed | train s (mean) "
-        "| paired difference on the same fires |",
+        "| paired difference on the same fires (95% CI over seeds; one seed: over its fires) |",
         "|---|---|---:|---:|---:|---:|---|---:|---:|",
     ]
     for row in marl_summary(output):
