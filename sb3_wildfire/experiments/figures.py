@@ -129,7 +129,7 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
         raise FileNotFoundError(f"no finished marl job under {str(Path(results_dir) / 'marl')!r}")
     weathers = list(dict.fromkeys(row["scenario"] for row in rows))
     most = max(sum(row["scenario"] == weather and row["frames"] is not None for row in rows) for weather in weathers)
-    width = max(5.0, 0.55 * most + 1.0)  # each panel as wide as its bars need
+    width = max(5.0, 0.75 * most + 1.0)  # each panel as wide as its bars need
     plt = pyplot()
     figure, panels = plt.subplots(1, len(weathers), figsize=(width * len(weathers), 4), sharey=True, squeeze=False)
     for axes, weather in zip(panels[0], weathers, strict=True):
@@ -138,7 +138,7 @@ def plot_marl(results_dir: str | os.PathLike, path: str | os.PathLike) -> Path:
         x = np.arange(len(bars))
         colours = ["tab:orange" if row["reference"] else "tab:blue" for row in bars]
         axes.bar(x, [row["score_mean"] for row in bars], yerr=[row["score_ci95"] for row in bars], capsize=3, color=colours)
-        axes.set_xticks(x, [textwrap.fill(row["label"].split(" (")[0], 7) for row in bars])  # "IQL as MADQN": two lines
+        axes.set_xticks(x, [textwrap.fill(row["label"].split(" (")[0], 9) for row in bars], fontsize=8)  # two lines or more
         for row, style in zip([row for row in here if row["frames"] is None], ("--", ":"), strict=False):
             axes.axhline(row["score_mean"], color="black", linestyle=style, linewidth=1, label=row["label"])
         frames = sorted({row["frames"] for row in bars})
