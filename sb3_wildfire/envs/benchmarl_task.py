@@ -148,16 +148,16 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
     """
     if not isinstance(config, dict):
         raise TypeError(f"a wildfire task's config must be a dict of env keywords, got {config!r}")
-    check_state_format(config.get("state_format", "grid"))
+    state_format = check_state_format(config.get("state_format", "grid"))
     model = _model_config(config).require_drones()
     _check_scale(config.get("observation_scale"), model)
     for flag in ("action_mask", "channels_last"):
         if not isinstance(config.get(flag, TASK_OPTIONS[flag]), bool):
             raise ValueError(f"`{flag}` must be true or false, got {config[flag]!r}")
-    if config.get("channels_last") and not _image_keys(model) and config.get("state_format", "grid") != "grid":
+    if config.get("channels_last") and not _image_keys(model) and state_format != "grid":
         warnings.warn(
             f"`channels_last` is true, but the observation {model.observation!r} has no (planes, H, W) entry and the "
-            f"state is {config['state_format']!r}: nothing is laid out",
+            f"state is {state_format!r}: nothing is laid out",
             UserWarning,
             stacklevel=2,
         )
@@ -170,10 +170,8 @@ def task_config(config: dict[str, Any]) -> dict[str, Any]:
             raise ValueError(
                 f"`state_size` must be null or a divisor of the grid size {model.grid_size} ({divisors}), got {size!r}"
             )
-        if config.get("state_format", "grid") != "grid":
-            raise ValueError(
-                f"`state_size` pools the state's planes, so `state_format` must be 'grid', got {config['state_format']!r}"
-            )
+        if state_format != "grid":
+            raise ValueError(f"`state_size` pools the state's planes, so `state_format` must be 'grid', got {state_format!r}")
     return dict(config)
 
 

@@ -181,16 +181,12 @@ class TorchRLPredictor:
 
 def _predictor(policy: Any, env_kwargs: Mapping[str, Any]) -> tuple[TorchRLPredictor, str | None, dict[str, Any]]:
     """Return ``policy`` as a :class:`TorchRLPredictor` behind the task's transforms, its scenario and its env keywords."""
-    transform = None
-    if any(env_kwargs.get(option) is not None for option in ("observation_scale", "channels_last")):
-        from torchrl.envs import Compose
+    from torchrl.envs import Compose
 
-        from sb3_wildfire.envs.benchmarl_task import observation_transforms
+    from sb3_wildfire.envs.benchmarl_task import TASK_OPTIONS, observation_transforms
 
-        transforms = observation_transforms(dict(env_kwargs))
-        transform = Compose(*transforms) if transforms else None
-    from sb3_wildfire.envs.benchmarl_task import TASK_OPTIONS
-
+    transforms = observation_transforms(dict(env_kwargs))  # none when the task's options are their defaults
+    transform = Compose(*transforms) if transforms else None
     dropped = ("state_format", *TASK_OPTIONS)  # the state's layout and what the learner sees: not the env's
     kwargs = {key: value for key, value in env_kwargs.items() if key not in dropped}
     scenario = kwargs.pop("scenario", None)
